@@ -1,0 +1,16 @@
+"""mtjo-bench core: contracts, plugin host, config, run loop, executors, store."""
+
+from __future__ import annotations
+
+from .errors import ConfigError, MtjoError, PluginError, StoreError
+from .hookspec import hookimpl
+from .loop import Budget, Context, run_search
+from .optimizer import Evaluated, Optimizer, OptimizerParams, SearchState, Strategy, StrategyParams
+from .problem import BlockInfo, Evaluation, Problem, ProblemParams
+from .report import Reporter
+
+__all__ = [
+    "BlockInfo", "Budget", "ConfigError", "Context", "Evaluated", "Evaluation", "MtjoError",
+    "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
+    "SearchState", "StoreError", "Strategy", "StrategyParams", "hookimpl", "run_search",
+]

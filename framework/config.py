@@ -1,0 +1,360 @@
+"""Experiment files: loading, complete validation, and resolution.
+
+An experiment is a TOML file (reference: ``docs/config.md``).  :func:`load_experiment`
+validates all of it before any run starts; every error names the file, the field
+path, the bad value and what is allowed.  The result is a :class:`ResolvedExperiment`
+whose variants carry fully resolved, JSON-able parameters (defaults filled in,
+presets expanded, scenario files inlined), ready to expand into runs.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal, Mapping, Sequence
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from .errors import ConfigError, MtjoError
+from .optimizer import FRAMEWORK_HOOKS
+from .registry import PluginHost, Preset, get_host
+
+__all__ = [
+    "ExperimentFile",
+    "ResolvedExperiment",
+    "Variant",
+    "ProblemSetup",
+    "load_experiment",
+    "resolve_experiment",
+]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class BudgetModel(_Model):
+    iterations: int | None = Field(None, ge=1, description="iterations after initialisation, per agent")
+    evaluations: int | None = Field(None, ge=1, description="function evaluations, per agent")
+
+    @model_validator(mode="after")
+    def _one(self) -> "BudgetModel":
+        if self.iterations is None and self.evaluations is None:
+            raise ValueError("set iterations, evaluations, or both (e.g. iterations = 100)")
+        return self
+
+
+class StrategyEntry(_Model):
+    name: str
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class AlgorithmEntry(_Model):
+    label: str = Field(min_length=1)
+    optimizer: str
+    params: dict[str, Any] = Field(default_factory=dict)
+    strategies: list[StrategyEntry] = Field(default_factory=list)
+    population: int | None = Field(None, ge=2)
+
+
+class ProblemEntry(_Model):
+    name: str
+    label: str | None = None
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class SweepEntry(_Model):
+    base: str = Field(description="label of the algorithm entry to vary")
+    mode: Literal["one_at_a_time", "grid"] = "one_at_a_time"
+    parameters: dict[str, list[Any]] = Field(min_length=1)
+    keep_base: bool = True
+
+
+class ExperimentFile(_Model):
+    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
+    description: str = ""
+    runs: int = Field(ge=1, le=100_000)
+    seed: int = Field(ge=0)
+    population: int = Field(ge=2, le=1_000_000)
+    comparison: Literal["fitness", "feasibility_first"] = "fitness"
+    bound_handling: Literal["clip", "reflect", "random"] = "clip"
+    budget: BudgetModel
+    problem: ProblemEntry | None = None
+    problems: list[ProblemEntry] | None = None
+    algorithms: list[AlgorithmEntry] = Field(min_length=1)
+    sweeps: list[SweepEntry] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _problems(self) -> "ExperimentFile":
+        if (self.problem is None) == (self.problems is None):
+            raise ValueError("give exactly one of [problem] (one table) or [[problems]] (a list)")
+        return self
+
+
+@dataclass(frozen=True)
+class ProblemSetup:
+    label: str
+    name: str
+    params: dict[str, Any]  # resolved, self-contained
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One algorithm configuration, fully resolved."""
+
+    label: str
+    optimizer: str
+    params: dict[str, Any]
+    strategies: tuple[tuple[str, dict[str, Any]], ...]
+    population: int
+    preset: str | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "optimizer": self.optimizer,
+            "params": self.params,
+            "strategies": [[n, p] for n, p in self.strategies],
+            "population": self.population,
+        }
+
+
+@dataclass(frozen=True)
+class ResolvedExperiment:
+    name: str
+    description: str
+    source: str
+    runs: int
+    seed: int
+    comparison: str
+    bound_handling: str
+    budget: dict[str, int | None]
+    problems: tuple[ProblemSetup, ...]
+    variants: tuple[Variant, ...]
+    raw: dict[str, Any]
+
+
+# ---------------------------------------------------------------- errors
+def _loc(loc: Sequence[Any]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "<top level>"
+
+
+def _format_validation(source: str, prefix: str, err: ValidationError, model: type[BaseModel] | None) -> str:
+    lines = []
+    for e in err.errors():
+        path = _loc([*filter(None, [prefix]), *e["loc"]]) if prefix else _loc(e["loc"])
+        if e["type"] == "extra_forbidden":
+            parent = _parent_fields(model, e["loc"][:-1]) if model is not None else []
+            allowed = f"; allowed keys here: {', '.join(parent)}" if parent else ""
+            lines.append(f"{source}: {path}: unknown key{allowed}. Remove or rename it.")
+        elif e["type"] == "missing":
+            lines.append(f"{source}: {path}: required field is missing. Add it.")
+        else:
+            lines.append(f"{source}: {path}: {e['msg']}; got {e.get('input')!r}")
+    return "\n".join(lines)
+
+
+def _parent_fields(model: type[BaseModel] | None, loc: Sequence[Any]) -> list[str]:
+    m = model
+    for part in loc:
+        if m is None or isinstance(part, int):
+            continue
+        f = m.model_fields.get(str(part))
+        if f is None:
+            return []
+        ann = f.annotation
+        m = _model_in(ann)
+    return sorted(m.model_fields) if m is not None else []
+
+
+def _model_in(ann: Any) -> type[BaseModel] | None:
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return ann
+    for a in getattr(ann, "__args__", ()) or ():
+        found = _model_in(a)
+        if found is not None:
+            return found
+    return None
+
+
+def _validate_params(source: str, path: str, model: type[BaseModel], params: Mapping[str, Any]) -> dict[str, Any]:
+    try:
+        return model.model_validate(dict(params)).model_dump(mode="json")
+    except ValidationError as e:
+        raise ConfigError(_format_validation(source, path, e, model)) from None
+
+
+# ---------------------------------------------------------------- loading
+def load_experiment(path: str | Path, host: PluginHost | None = None) -> ResolvedExperiment:
+    """Read, validate and resolve an experiment file; raise :class:`ConfigError`."""
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"{p}: no such experiment file (give the path of a .toml file)")
+    try:
+        raw = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{p}: not valid TOML: {e}") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"{p}: not UTF-8 text: {e}") from None
+    return resolve_experiment(raw, source=str(p), base_dir=p.parent, host=host)
+
+
+def resolve_experiment(
+    raw: Mapping[str, Any], source: str = "<config>", base_dir: Path | None = None,
+    host: PluginHost | None = None,
+) -> ResolvedExperiment:
+    host = host or get_host()
+    try:
+        exp = ExperimentFile.model_validate(dict(raw))
+    except ValidationError as e:
+        raise ConfigError(_format_validation(source, "", e, ExperimentFile)) from None
+
+    problems = _resolve_problems(exp, source, base_dir or Path("."), host)
+    labels = [a.label for a in exp.algorithms]
+    dup = sorted({x for x in labels if labels.count(x) > 1})
+    if dup:
+        raise ConfigError(f"{source}: algorithms: labels must be unique; repeated: {', '.join(dup)}")
+    variants = [_resolve_algorithm(source, f"algorithms[{i}]", a, exp.population, host)
+                for i, a in enumerate(exp.algorithms)]
+    by_label = {v.label: (v, exp.algorithms[i]) for i, v in enumerate(variants)}
+    for si, sw in enumerate(exp.sweeps):
+        if sw.base not in by_label:
+            raise ConfigError(
+                f"{source}: sweeps[{si}].base: no algorithm labelled {sw.base!r}; "
+                f"labels: {', '.join(labels)}"
+            )
+        base_v, base_entry = by_label[sw.base]
+        new = _expand_sweep(source, si, sw, base_entry, exp.population, host)
+        if not sw.keep_base:
+            variants = [v for v in variants if v.label != sw.base]
+        for v in new:
+            if any(v.label == w.label for w in variants):
+                continue
+            variants.append(v)
+    return ResolvedExperiment(
+        name=exp.name, description=exp.description, source=source, runs=exp.runs, seed=exp.seed,
+        comparison=exp.comparison, bound_handling=exp.bound_handling,
+        budget=exp.budget.model_dump(), problems=tuple(problems), variants=tuple(variants),
+        raw=copy.deepcopy(dict(raw)),
+    )
+
+
+def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: PluginHost) -> list[ProblemSetup]:
+    entries = [exp.problem] if exp.problem is not None else list(exp.problems or [])
+    prefix = (lambda i: "problem") if exp.problem is not None else (lambda i: f"problems[{i}]")
+    out: list[ProblemSetup] = []
+    for i, pe in enumerate(entries):
+        if pe.name not in host.problems:
+            raise ConfigError(f"{source}: {prefix(i)}.name: {host.problems.unknown_message(pe.name)}")
+        cls = host.problems.get(pe.name).obj
+        try:
+            params = cls.resolve_params(pe.params, base_dir)
+        except ValidationError as e:
+            raise ConfigError(_format_validation(source, f"{prefix(i)}.params", e, cls.Params)) from None
+        except MtjoError as e:
+            raise ConfigError(f"{source}: {prefix(i)}.params: {e}") from None
+        out.append(ProblemSetup(pe.label or pe.name, pe.name, params))
+    plabels = [p.label for p in out]
+    if len(set(plabels)) != len(plabels):
+        raise ConfigError(f"{source}: problems: give each problem a unique label (labels: {plabels})")
+    return out
+
+
+def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: int, host: PluginHost) -> Variant:
+    if a.optimizer not in host.optimizers:
+        raise ConfigError(f"{source}: {path}.optimizer: {host.optimizers.unknown_message(a.optimizer)}")
+    obj = host.optimizers.get(a.optimizer).obj
+    preset: str | None = None
+    params = dict(a.params)
+    strategies: list[tuple[str, dict[str, Any]]] = []
+    if isinstance(obj, Preset):
+        preset = obj.name
+        params = {**obj.params, **params}
+        strategies = [(n, dict(p)) for n, p in obj.strategies]
+        opt_name = obj.optimizer
+        cls = host.optimizers.get(opt_name).obj
+    else:
+        opt_name, cls = a.optimizer, obj
+    for se in a.strategies:
+        for k, (n, p) in enumerate(strategies):
+            if n == se.name:
+                strategies[k] = (n, {**p, **se.params})
+                break
+        else:
+            strategies.append((se.name, dict(se.params)))
+    params = _validate_params(source, f"{path}.params", cls.Params, params)
+    offered = set(cls.hook_points) | set(FRAMEWORK_HOOKS)
+    resolved_s: list[tuple[str, dict[str, Any]]] = []
+    names = [n for n, _ in strategies]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{source}: {path}.strategies: each strategy may appear once; got {names}")
+    for k, (sname, sparams) in enumerate(strategies):
+        spath = f"{path}.strategies[{k}]"
+        if sname not in host.strategies:
+            raise ConfigError(f"{source}: {spath}.name: {host.strategies.unknown_message(sname)}")
+        scls = host.strategies.get(sname).obj
+        missing = set(scls.requires) - offered
+        if missing:
+            raise ConfigError(
+                f"{source}: {spath}: strategy {sname!r} needs hook point(s) {sorted(missing)}, "
+                f"which optimizer {opt_name!r} does not offer (it offers {sorted(offered)}). "
+                "Use an optimizer with that hook point (e.g. 'tjo') or drop the strategy."
+            )
+        resolved_s.append((sname, _validate_params(source, f"{spath}.params", scls.Params, sparams)))
+    return Variant(a.label, opt_name, params, tuple(resolved_s), a.population or population, preset)
+
+
+def _set_path(entry: dict[str, Any], dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    if parts[0] == "population" and len(parts) == 1:
+        entry["population"] = value
+    elif parts[0] == "params" and len(parts) == 2:
+        entry.setdefault("params", {})[parts[1]] = value
+    elif parts[0] == "strategies" and len(parts) == 3:
+        for s in entry.setdefault("strategies", []):
+            if s["name"] == parts[1]:
+                s.setdefault("params", {})[parts[2]] = value
+                return
+        entry["strategies"].append({"name": parts[1], "params": {parts[2]: value}})
+    else:
+        raise ValueError(
+            f"parameter path {dotted!r} is not one of 'population', 'params.NAME' or "
+            "'strategies.STRATEGY.NAME'"
+        )
+
+
+def _fmt(v: Any) -> str:
+    return "[" + ",".join(_fmt(x) for x in v) + "]" if isinstance(v, list) else str(v)
+
+
+def _expand_sweep(source: str, si: int, sw: SweepEntry, base: AlgorithmEntry, population: int,
+                  host: PluginHost) -> list[Variant]:
+    items = list(sw.parameters.items())
+    for pname, values in items:
+        if not values:
+            raise ConfigError(f"{source}: sweeps[{si}].parameters.{pname}: give at least one value")
+    if sw.mode == "grid":
+        combos = [tuple(zip([k for k, _ in items], vals)) for vals in itertools.product(*[v for _, v in items])]
+    else:
+        combos = [((k, v),) for k, vals in items for v in vals]
+    out = []
+    for combo in combos:
+        entry = base.model_dump(mode="python")
+        entry["strategies"] = [dict(s) for s in entry["strategies"]]
+        for pname, value in combo:
+            try:
+                _set_path(entry, pname, value)
+            except ValueError as e:
+                raise ConfigError(f"{source}: sweeps[{si}].parameters.{pname}: {e}") from None
+        entry["label"] = f"{base.label}[" + ",".join(f"{k}={_fmt(v)}" for k, v in combo) + "]"
+        ae = AlgorithmEntry.model_validate(entry)
+        out.append(_resolve_algorithm(source, f"sweeps[{si}] ({entry['label']})", ae, population, host))
+    return out

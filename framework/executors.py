@@ -1,0 +1,103 @@
+"""Executors: where runs execute.  The parent process alone writes the store.
+
+Every executor yields :class:`~framework.runs.RunResult` objects as runs finish,
+in completion order; results do not depend on the executor, since each run's
+random stream is fixed by its spec.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from abc import ABC, abstractmethod
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from typing import Iterable, Iterator
+
+from .errors import ConfigError
+from .runs import RunResult, RunSpec, execute_run
+
+__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "make_executor", "EXECUTORS"]
+
+
+class Executor(ABC):
+    name: str = ""
+
+    @abstractmethod
+    def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
+        """Execute ``specs``, yielding each result as soon as it is ready."""
+
+    def close(self) -> None:
+        """Release resources (optional)."""
+
+
+class SerialExecutor(Executor):
+    name = "serial"
+
+    def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
+        for spec in specs:
+            yield execute_run(spec)
+
+
+def _died(spec: RunSpec, detail: str) -> RunResult:
+    return RunResult(spec, "failed", error=f"worker process died while executing this run ({detail})")
+
+
+class ProcessExecutor(Executor):
+    """A local process pool (``spawn`` start method: workers discover plugins afresh).
+
+    A worker that dies (killed, segfault, out of memory) breaks the pool; the runs
+    that were in flight are then retried one at a time in a fresh one-worker pool,
+    so the run that kills its worker is recorded as failed and the others go on.
+    """
+
+    name = "process"
+
+    def __init__(self, jobs: int | None = None) -> None:
+        self.jobs = jobs or os.cpu_count() or 1
+        self._ctx = mp.get_context("spawn")
+
+    def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
+        pending = list(specs)
+        if not pending:
+            return
+        suspects: list[RunSpec] = []
+        with ProcessPoolExecutor(max_workers=min(self.jobs, len(pending)), mp_context=self._ctx) as pool:
+            futures: dict[Future, RunSpec] = {pool.submit(execute_run, s): s for s in pending}
+            while futures:
+                done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                broken = False
+                for f in done:
+                    spec = futures.pop(f)
+                    try:
+                        yield f.result()
+                    except BrokenProcessPool:
+                        suspects.append(spec)
+                        broken = True
+                if broken:
+                    suspects.extend(futures.values())
+                    futures.clear()
+        for spec in suspects:
+            yield self._isolated(spec)
+
+    def _isolated(self, spec: RunSpec) -> RunResult:
+        with ProcessPoolExecutor(max_workers=1, mp_context=self._ctx) as pool:
+            try:
+                return pool.submit(execute_run, spec).result()
+            except BrokenProcessPool as e:
+                return _died(spec, str(e) or type(e).__name__)
+
+
+EXECUTORS = ("serial", "process", "dask")
+
+
+def make_executor(name: str, jobs: int | None = None, scheduler: str | None = None) -> Executor:
+    if name == "serial":
+        return SerialExecutor()
+    if name == "process":
+        return ProcessExecutor(jobs)
+    if name == "dask":
+        from .dask_executor import DaskExecutor
+
+        return DaskExecutor(jobs=jobs, scheduler=scheduler)
+    raise ConfigError(f"--executor: unknown executor {name!r}; choose one of {', '.join(EXECUTORS)}")

@@ -1,0 +1,65 @@
+"""The hook specifications of mtjo-bench (entry-point group ``mtjo_bench``).
+
+Every hook hands the plugin a typed registry; the plugin calls ``registry.add``.
+A plugin module or object implements any subset of these with ``@hookimpl``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import pluggy
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .registry import Registry
+
+__all__ = [
+    "PROJECT",
+    "ENTRY_POINT_GROUP",
+    "hookspec",
+    "hookimpl",
+    "mtjo_register_optimizers",
+    "mtjo_register_strategies",
+    "mtjo_register_problems",
+    "mtjo_register_reporters",
+]
+
+PROJECT = "mtjo_bench"
+ENTRY_POINT_GROUP = "mtjo_bench"
+
+hookspec = pluggy.HookspecMarker(PROJECT)
+hookimpl = pluggy.HookimplMarker(PROJECT)
+
+
+@hookspec
+def mtjo_register_optimizers(registry: "Registry") -> None:
+    """Register optimizer classes and presets.
+
+    :param registry: call ``registry.add(OptimizerClass)`` for each optimizer and
+        ``registry.add_preset(name, optimizer=..., params=..., strategies=...)`` for
+        a named configuration of an existing optimizer (e.g. ``mtjo``).
+    """
+
+
+@hookspec
+def mtjo_register_strategies(registry: "Registry") -> None:
+    """Register strategy classes.
+
+    :param registry: call ``registry.add(StrategyClass)`` for each strategy.
+    """
+
+
+@hookspec
+def mtjo_register_problems(registry: "Registry") -> None:
+    """Register problem classes.
+
+    :param registry: call ``registry.add(ProblemClass)`` for each problem.
+    """
+
+
+@hookspec
+def mtjo_register_reporters(registry: "Registry") -> None:
+    """Register reporter classes (they turn a results folder into report files).
+
+    :param registry: call ``registry.add(ReporterClass)`` for each reporter.
+    """

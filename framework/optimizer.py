@@ -1,0 +1,228 @@
+"""Optimizer and Strategy contracts, and the state the framework owns.
+
+An optimizer plugin supplies its update rule only: :meth:`Optimizer.step` turns the
+current :class:`SearchState` into new candidate positions.  Everything else, the
+iteration loop, the budget, evaluation counting, bound handling, selection,
+personal/global best bookkeeping, history and stall counters, belongs to the
+framework (:mod:`framework.loop`) and is reached through the :class:`Context`.
+
+Strategies are switchable units attached to named *hook points*:
+
+``guidance``
+    offered by optimizers that have a guidance centre (TJO); the optimizer calls
+    :meth:`Context.guidance_centre` and :meth:`Context.guidance_points`.
+``after_update``
+    offered by the framework after every selection, on every optimizer.
+``end_of_iteration``
+    offered by the framework once per iteration, after ``after_update``; the place
+    for refining the best when stalled or late.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from .problem import Evaluation
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .loop import Context
+
+__all__ = [
+    "FRAMEWORK_HOOKS",
+    "Evaluated",
+    "Optimizer",
+    "OptimizerParams",
+    "SearchState",
+    "Strategy",
+    "StrategyParams",
+]
+
+#: hook points every optimizer offers, because the framework calls them
+FRAMEWORK_HOOKS: frozenset[str] = frozenset({"after_update", "end_of_iteration"})
+
+
+class OptimizerParams(BaseModel):
+    """Base class of an optimizer's parameter model (unknown keys are errors)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class StrategyParams(BaseModel):
+    """Base class of a strategy's parameter model (unknown keys are errors)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+@dataclass
+class Evaluated:
+    """Positions together with their evaluation.
+
+    ``evaluated[i]`` is False for rows the budget did not allow to evaluate; such
+    rows carry ``+inf`` fitness and violation and never replace anything.
+    """
+
+    X: np.ndarray
+    ev: Evaluation
+    evaluated: np.ndarray
+
+    @property
+    def fitness(self) -> np.ndarray:
+        return self.ev.fitness
+
+    @property
+    def violation(self) -> np.ndarray:
+        return self.ev.violation
+
+    def where(self, mask: np.ndarray, other: "Evaluated") -> "Evaluated":
+        """Row-wise: this row where ``mask`` is True, else ``other``'s row."""
+        m = np.asarray(mask, dtype=bool)
+        comps = {
+            k: np.where(m, c, other.ev.components.get(k, np.full_like(c, np.nan)))
+            for k, c in self.ev.components.items()
+        }
+        return Evaluated(
+            np.where(m[:, None], self.X, other.X),
+            Evaluation(
+                np.where(m, self.ev.fitness, other.ev.fitness),
+                np.where(m, self.ev.violation, other.ev.violation),
+                comps,
+            ),
+            np.where(m, self.evaluated, other.evaluated),
+        )
+
+
+@dataclass
+class SearchState:
+    """Everything the framework tracks for one population (one agent).
+
+    Arrays are owned by the framework; an optimizer reads them and keeps private
+    mutable state (velocities, archives) in :attr:`memory`.
+
+    Attributes
+    ----------
+    X, fitness, violation : current population (n, d), (n,), (n,)
+    pbest_X, pbest_f, pbest_v : personal bests
+    best_x, best_f, best_v : global best of this population
+    lower, upper : bounds, (d,)
+    t : 1-based index of the iteration being computed (0 during initialisation)
+    progress : fraction of the budget used at the start of iteration ``t``,
+        ``max(t / T, evaluations / max_evaluations)``: what ``t / T`` means in papers
+    stall : consecutive completed iterations without strict improvement of ``best_f``
+    ind_stall : per individual, consecutive iterations without personal-best improvement
+    rng : this agent's generator; the only source of randomness
+    """
+
+    X: np.ndarray
+    fitness: np.ndarray
+    violation: np.ndarray
+    pbest_X: np.ndarray
+    pbest_f: np.ndarray
+    pbest_v: np.ndarray
+    best_x: np.ndarray
+    best_f: float
+    best_v: float
+    lower: np.ndarray
+    upper: np.ndarray
+    rng: np.random.Generator
+    t: int = 0
+    progress: float = 0.0
+    stall: int = 0
+    ind_stall: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    evaluations: int = 0
+    memory: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return int(self.X.shape[0])
+
+    @property
+    def d(self) -> int:
+        return int(self.X.shape[1])
+
+    @property
+    def span(self) -> np.ndarray:
+        return self.upper - self.lower
+
+    @property
+    def best_index(self) -> int:
+        return int(np.argmin(self.fitness))
+
+
+class Optimizer(ABC):
+    """Base class of every optimizer plugin.
+
+    Class attributes
+    ----------------
+    name : registry name used in config files
+    Params : pydantic model of the parameters (defaults documented there)
+    hook_points : optimizer-specific hook points this optimizer calls
+        (the framework hooks ``after_update`` and ``end_of_iteration`` are always offered)
+    selection : how the framework merges ``step``'s candidates into the population:
+        ``"greedy"`` keeps the better of old and new per row (Eq. 16 of TJO);
+        ``"replace"`` takes the new rows unconditionally (WOA, HHO, SSA move the
+        swarm); personal and global bests are kept either way.
+    """
+
+    name: ClassVar[str] = ""
+    Params: ClassVar[type[OptimizerParams]] = OptimizerParams
+    hook_points: ClassVar[frozenset[str]] = frozenset()
+    selection: ClassVar[Literal["greedy", "replace"]] = "greedy"
+
+    def __init__(self, params: OptimizerParams) -> None:
+        self.params = params
+
+    def setup(self, state: SearchState, ctx: "Context") -> None:
+        """Called once after the initial population is evaluated (optional)."""
+
+    @abstractmethod
+    def step(self, state: SearchState, ctx: "Context") -> np.ndarray | Evaluated:
+        """Return the next candidate positions, shape (n, d).
+
+        Return a plain array to let the framework repair bounds and evaluate it, or
+        an :class:`Evaluated` when the rule had to evaluate candidates itself
+        (through ``ctx.evaluate``, which counts them), e.g. HHO's rapid dives.
+        """
+
+
+class Strategy(ABC):
+    """Base class of every strategy plugin.
+
+    ``requires`` names the hook points the strategy needs; a strategy that needs a
+    hook point the chosen optimizer does not offer is rejected when the config is
+    validated.  Implement the methods of the hook points you use; record what the
+    strategy did in ``self.stats`` (counters, stored with the run).
+    """
+
+    name: ClassVar[str] = ""
+    Params: ClassVar[type[StrategyParams]] = StrategyParams
+    requires: ClassVar[frozenset[str]] = frozenset()
+
+    def __init__(self, params: StrategyParams) -> None:
+        self.params = params
+        self.stats: dict[str, float] = {}
+
+    def count(self, key: str, amount: float = 1.0) -> None:
+        self.stats[key] = self.stats.get(key, 0.0) + float(amount)
+
+    def setup(self, state: SearchState, ctx: "Context") -> None:
+        """Called once after initialisation (optional)."""
+
+    # hook point "guidance"
+    def guidance_centre(self, state: SearchState, ctx: "Context", centre: np.ndarray) -> np.ndarray:
+        return centre
+
+    def guidance_points(self, state: SearchState, ctx: "Context", guides: np.ndarray) -> np.ndarray:
+        return guides
+
+    # hook point "after_update"
+    def after_update(self, state: SearchState, ctx: "Context") -> None:
+        """Correct individuals after the optimizer's update and selection."""
+
+    # hook point "end_of_iteration"
+    def end_of_iteration(self, state: SearchState, ctx: "Context") -> None:
+        """Refine the best (when stalled or late), once per iteration."""

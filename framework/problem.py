@@ -1,0 +1,176 @@
+"""The Problem contract.
+
+A problem evaluates a whole population at once: ``X.shape == (n, d)`` in, one
+:class:`Evaluation` out with per-row arrays.  Problems made of several coupled
+agents (one population per UAV, each candidate scored against the other agents'
+current best) use the same contract: the framework passes ``team``, the list of
+every agent's current best decision vector, and the index ``agent`` whose
+candidates are in ``X``.  Single-agent problems ignore both, so no optimizer ever
+needs a special case for cooperation.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Mapping, Sequence
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+__all__ = ["Evaluation", "Problem", "ProblemParams", "BlockInfo"]
+
+
+class ProblemParams(BaseModel):
+    """Base class of a problem's parameter model (unknown keys are errors)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """Per-row result of evaluating a population.
+
+    Attributes
+    ----------
+    fitness : ndarray, shape (n,)
+        Objective value to minimise; ``+inf`` is legal (e.g. a path below terrain).
+    violation : ndarray, shape (n,)
+        Constraint-violation degree, ``0`` for a feasible row, larger is worse.
+    components : mapping of str to ndarray, shape (n,)
+        Named cost components (for the multi-UAV problem: length, risk, ...).
+    """
+
+    fitness: np.ndarray
+    violation: np.ndarray
+    components: Mapping[str, np.ndarray] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        f = np.asarray(self.fitness, dtype=float)
+        if f.ndim != 1:
+            raise ValueError(f"Evaluation.fitness must be 1-D (n,), got shape {f.shape}")
+        v = np.asarray(self.violation, dtype=float)
+        if v.shape != f.shape:
+            raise ValueError(
+                f"Evaluation.violation shape {v.shape} differs from fitness shape {f.shape}"
+            )
+        # NaN means "could not be scored": treat it as the worst possible value so it
+        # never wins a comparison and never poisons a mean silently.
+        f = np.where(np.isnan(f), np.inf, f)
+        v = np.where(np.isnan(v), np.inf, v)
+        object.__setattr__(self, "fitness", f)
+        object.__setattr__(self, "violation", v)
+        comps = {k: np.asarray(c, dtype=float) for k, c in self.components.items()}
+        for k, c in comps.items():
+            if c.shape != f.shape:
+                raise ValueError(f"component {k!r} has shape {c.shape}, expected {f.shape}")
+        object.__setattr__(self, "components", comps)
+
+    def __len__(self) -> int:
+        return int(self.fitness.shape[0])
+
+    def take(self, index: np.ndarray | slice) -> "Evaluation":
+        """Rows ``index`` of this evaluation."""
+        return Evaluation(
+            self.fitness[index],
+            self.violation[index],
+            {k: c[index] for k, c in self.components.items()},
+        )
+
+    @staticmethod
+    def concat(parts: Sequence["Evaluation"]) -> "Evaluation":
+        names = list(parts[0].components) if parts else []
+        return Evaluation(
+            np.concatenate([p.fitness for p in parts]),
+            np.concatenate([p.violation for p in parts]),
+            {k: np.concatenate([p.components[k] for p in parts]) for k in names},
+        )
+
+
+@dataclass(frozen=True)
+class BlockInfo:
+    """Optional structure of the decision vector, for block-wise strategies.
+
+    ``blocks[k]`` holds the indices of the decision variables of control block
+    ``k`` (for the multi-UAV problem: ``(y'_k, z'_k)`` of key point ``k``).  Blocks
+    are ordered so that ``k - 1`` and ``k + 1`` are geometric neighbours.
+    """
+
+    blocks: tuple[tuple[int, ...], ...]
+
+
+class Problem(ABC):
+    """Base class of every problem plugin.
+
+    Subclasses set ``name`` and ``Params`` and implement :meth:`evaluate`.
+    The problem is built once per run in the worker from its validated params.
+    """
+
+    name: ClassVar[str] = ""
+    Params: ClassVar[type[ProblemParams]] = ProblemParams
+    #: number of coupled agents (populations); 1 for ordinary problems
+    n_agents: int = 1
+
+    def __init__(self, params: ProblemParams) -> None:
+        self.params = params
+
+    # -- configuration -------------------------------------------------
+    @classmethod
+    def resolve_params(cls, raw: Mapping[str, Any], base_dir: Any = None) -> dict[str, Any]:
+        """Validate ``raw`` and return a self-contained, JSON-able dict.
+
+        Problems whose params name files (scenario TOML files) override this to
+        inline the files' content, so a run's key hashes content, not paths.
+        """
+        return cls.Params.model_validate(dict(raw)).model_dump(mode="json")
+
+    @classmethod
+    def from_params(cls, resolved: Mapping[str, Any]) -> "Problem":
+        return cls(cls.Params.model_validate(dict(resolved)))
+
+    # -- geometry ---------------------------------------------------------
+    def dimension(self, agent: int = 0) -> int:
+        return int(self.bounds(agent)[0].shape[0])
+
+    @abstractmethod
+    def bounds(self, agent: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper bounds, each of shape (d,)."""
+
+    def agent_names(self) -> list[str]:
+        return [f"agent{i + 1}" for i in range(self.n_agents)] if self.n_agents > 1 else ["agent1"]
+
+    # -- evaluation ---------------------------------------------------------
+    @abstractmethod
+    def evaluate(
+        self, X: np.ndarray, agent: int = 0, team: Sequence[np.ndarray] | None = None
+    ) -> Evaluation:
+        """Evaluate the rows of ``X`` (shape (n, d)) for ``agent``.
+
+        ``team[j]`` is agent ``j``'s current best decision vector; ``team[agent]``
+        is ignored (the candidates replace it).  Single-agent problems get
+        ``team=None``.
+        """
+
+    # -- optional structure for strategies ---------------------------------
+    def block_info(self, agent: int = 0) -> BlockInfo | None:
+        """Control-block structure of the decision vector, or ``None``."""
+        return None
+
+    def block_risks(
+        self, X: np.ndarray, agent: int = 0, team: Sequence[np.ndarray] | None = None
+    ) -> Mapping[str, np.ndarray] | None:
+        """Per-block risk surrogates, each of shape (n, n_blocks) in [0, 1].
+
+        Keys the multi-UAV problem offers: ``"obstacle"`` (terrain clearance),
+        ``"cooperation"`` (inter-UAV distance violation), ``"smoothness"``.
+        ``None`` when the problem has no such data; strategies then fall back.
+        """
+        return None
+
+    def describe(self, team: Sequence[np.ndarray]) -> dict[str, Any]:
+        """Problem-specific summary of a final solution set (JSON-able).
+
+        The multi-UAV problem reports path lengths, synchronized arrival time and a
+        per-pair feasibility check here; the default is empty.
+        """
+        return {}

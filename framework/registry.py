@@ -1,0 +1,174 @@
+"""Plugin manager and registries.
+
+Built-ins and third-party plugins arrive by the same path: every module named in
+the ``mtjo_bench`` entry-point group is loaded by pluggy and its ``mtjo_register_*``
+hooks are called with a :class:`Registry`.  Discovery by entry points works in
+any process (workers included), because it never relies on import side effects.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from typing import Any, Generic, Iterable, TypeVar
+
+import pluggy
+
+from . import hookspec
+from .errors import PluginError
+
+__all__ = ["Entry", "Preset", "Registry", "PluginHost", "get_host", "build_host"]
+
+T = TypeVar("T")
+
+KINDS = ("optimizer", "strategy", "problem", "reporter")
+
+
+@dataclass(frozen=True)
+class Entry(Generic[T]):
+    """One registered plugin class and where it came from."""
+
+    name: str
+    obj: T
+    plugin: str
+    package: str
+    kind: str
+
+    @property
+    def summary(self) -> str:
+        doc = self.obj.doc if isinstance(self.obj, Preset) else (getattr(self.obj, "__doc__", None) or "")
+        return doc.strip().splitlines()[0] if doc.strip() else ""
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named configuration of an existing optimizer (e.g. ``mtjo`` = TJO + G + M + Q)."""
+
+    name: str
+    optimizer: str
+    params: dict[str, Any] = field(default_factory=dict)
+    strategies: tuple[tuple[str, dict[str, Any]], ...] = ()
+    doc: str = ""
+
+
+class Registry(Generic[T]):
+    """Name -> plugin class for one kind of plugin.
+
+    A second plugin that claims a taken name is an error naming both plugins; an
+    unknown name is an error listing the valid names.
+    """
+
+    def __init__(self, kind: str) -> None:
+        self.kind = kind
+        self._entries: dict[str, Entry] = {}
+        self._current: tuple[str, str] = ("<direct>", "<unknown>")
+
+    # set by the host while one plugin's hook runs, for attribution
+    def _set_current(self, plugin: str, package: str) -> None:
+        self._current = (plugin, package)
+
+    def add(self, obj: Any, name: str | None = None) -> None:
+        """Register ``obj`` under ``name`` (default: its ``name`` attribute)."""
+        key = name or getattr(obj, "name", "")
+        if not isinstance(key, str) or not key:
+            raise PluginError(
+                f"{self.kind} {obj!r} from plugin {self._current[0]!r} has no name: "
+                "set the class attribute `name = \"...\"`"
+            )
+        if key in self._entries:
+            old = self._entries[key]
+            raise PluginError(
+                f"{self.kind} name {key!r} is claimed twice: by plugin {old.plugin!r} "
+                f"(package {old.package}) and by plugin {self._current[0]!r} "
+                f"(package {self._current[1]}); rename one of them"
+            )
+        self._entries[key] = Entry(key, obj, self._current[0], self._current[1], self.kind)
+
+    def add_preset(
+        self,
+        name: str,
+        *,
+        optimizer: str,
+        params: dict[str, Any] | None = None,
+        strategies: Iterable[tuple[str, dict[str, Any]]] = (),
+        doc: str = "",
+    ) -> None:
+        """Register a named configuration of an optimizer (only on the optimizer registry)."""
+        if self.kind != "optimizer":
+            raise PluginError(f"presets belong to the optimizer registry, not the {self.kind} one")
+        preset = Preset(name, optimizer, dict(params or {}), tuple((s, dict(p)) for s, p in strategies), doc)
+        self.add(preset, name=name)
+
+    def get(self, name: str) -> Entry:
+        try:
+            return self._entries[name]
+        except KeyError:
+            raise PluginError(self.unknown_message(name)) from None
+
+    def unknown_message(self, name: Any) -> str:
+        valid = sorted(self._entries)
+        close = difflib.get_close_matches(str(name), valid, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        return f"unknown {self.kind} {name!r}{hint} Valid {self.kind}s: {', '.join(valid)}"
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._entries
+
+    def names(self) -> list[str]:
+        return sorted(self._entries)
+
+    def entries(self) -> list[Entry]:
+        return [self._entries[k] for k in sorted(self._entries)]
+
+
+class PluginHost:
+    """Holds the pluggy manager and the four registries."""
+
+    def __init__(self, pm: pluggy.PluginManager) -> None:
+        self.pm = pm
+        self.optimizers: Registry = Registry("optimizer")
+        self.strategies: Registry = Registry("strategy")
+        self.problems: Registry = Registry("problem")
+        self.reporters: Registry = Registry("reporter")
+        dists = {id(p): d for p, d in pm.list_plugin_distinfo()}
+        calls = [
+            ("mtjo_register_optimizers", self.optimizers),
+            ("mtjo_register_strategies", self.strategies),
+            ("mtjo_register_problems", self.problems),
+            ("mtjo_register_reporters", self.reporters),
+        ]
+        for hook_name, registry in calls:
+            hook = getattr(pm.hook, hook_name)
+            # call each implementation separately so every entry knows its plugin
+            for impl in reversed(hook.get_hookimpls()):
+                dist = dists.get(id(impl.plugin))
+                package = f"{dist.project_name} {dist.version}" if dist is not None else "<not installed>"
+                registry._set_current(impl.plugin_name, package)
+                impl.function(registry=registry)
+            registry._set_current("<direct>", "<unknown>")
+
+    def registry(self, kind: str) -> Registry:
+        return {"optimizer": self.optimizers, "strategy": self.strategies,
+                "problem": self.problems, "reporter": self.reporters}[kind]
+
+
+def build_host(*, entry_points: bool = True, plugins: Iterable[Any] = ()) -> PluginHost:
+    """A fresh host: entry-point plugins (unless disabled) plus ``plugins`` objects."""
+    pm = pluggy.PluginManager(hookspec.PROJECT)
+    pm.add_hookspecs(hookspec)
+    if entry_points:
+        pm.load_setuptools_entrypoints(hookspec.ENTRY_POINT_GROUP)
+    for p in plugins:
+        pm.register(p)
+    return PluginHost(pm)
+
+
+_HOST: PluginHost | None = None
+
+
+def get_host() -> PluginHost:
+    """The process-wide host, discovered through entry points on first use."""
+    global _HOST
+    if _HOST is None:
+        _HOST = build_host()
+    return _HOST

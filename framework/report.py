@@ -1,0 +1,37 @@
+"""Reporter contract: a reporter turns a results folder into report files."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from pathlib import Path
+from typing import ClassVar
+
+from .store import ResultStore
+
+__all__ = ["Reporter", "build_reports", "DEFAULT_REPORTERS"]
+
+#: reporters `mtjo-bench run` and `mtjo-bench report` use unless told otherwise
+DEFAULT_REPORTERS: tuple[str, ...] = ("markdown",)
+
+
+class Reporter(ABC):
+    """Base class of every reporter plugin."""
+
+    name: ClassVar[str] = ""
+
+    @abstractmethod
+    def build(self, store: ResultStore, out_dir: Path) -> list[Path]:
+        """Write report files for everything in ``store`` into ``out_dir``; return their paths."""
+
+
+def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None) -> list[Path]:
+    from .registry import get_host
+
+    host = get_host()
+    names = list(names or [n for n in DEFAULT_REPORTERS if n in host.reporters])
+    classes = [host.reporters.get(n).obj for n in names]  # unknown names fail before any work
+    written: list[Path] = []
+    with ResultStore(folder, create=False) as store:
+        for cls in classes:
+            written.extend(cls().build(store, Path(folder)))
+    return written

@@ -1,0 +1,148 @@
+"""Expanding an experiment into independent runs, and executing one run.
+
+Each run has a deterministic key: the SHA-256 of its resolved configuration
+(problem, algorithm variant without its label, budget, population, comparison rule,
+bound handling, master seed) and its run index.  Its random stream is
+``SeedSequence(master_seed, spawn_key=(run_index,))``: run ``r`` of every algorithm
+starts from the same stream (common random numbers), which makes the paired
+comparisons by run index meaningful.  Within a run, the stream is spawned into one
+child per agent.  Nothing depends on which executor or process runs it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import traceback
+from dataclasses import dataclass, field
+from importlib import metadata
+from typing import Any
+
+import numpy as np
+
+from .config import ResolvedExperiment
+from .loop import Budget, run_search
+from .registry import get_host
+
+__all__ = ["RunSpec", "RunResult", "expand_runs", "execute_run", "config_hash", "package_version"]
+
+
+def package_version() -> str:
+    try:
+        return metadata.version("mtjo-bench")
+    except metadata.PackageNotFoundError:  # running from a source tree without install
+        return "0+unknown"
+
+
+def _canonical(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
+
+
+def config_hash(cfg: dict[str, Any]) -> str:
+    return hashlib.sha256(_canonical(cfg).encode()).hexdigest()[:20]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything a worker needs to execute one run (picklable, JSON-able)."""
+
+    key: str
+    config_hash: str
+    experiment: str
+    problem_label: str
+    label: str
+    run_index: int
+    config: dict[str, Any]
+    seed_entropy: int
+    spawn_key: tuple[int, ...]
+
+
+@dataclass
+class RunResult:
+    spec: RunSpec
+    status: str  # "ok" | "failed"
+    error: str = ""
+    agents: list[dict[str, Any]] = field(default_factory=list)
+    iterations: int = 0
+    evaluations: int = 0
+    wall_time: float = 0.0
+    summary: dict[str, Any] = field(default_factory=dict)
+    histories: list[list[list[float]]] = field(default_factory=list)
+    version: str = ""
+
+
+def expand_runs(exp: ResolvedExperiment) -> list[RunSpec]:
+    """All runs of an experiment, in a stable order (problem, variant, run index)."""
+    specs: list[RunSpec] = []
+    for prob in exp.problems:
+        for v in exp.variants:
+            cfg = {
+                "problem": {"name": prob.name, "params": prob.params},
+                "algorithm": v.as_dict(),
+                "budget": exp.budget,
+                "comparison": exp.comparison,
+                "bound_handling": exp.bound_handling,
+                "seed": exp.seed,
+            }
+            h = config_hash(cfg)
+            for r in range(exp.runs):
+                key = hashlib.sha256(f"{h}:{r}".encode()).hexdigest()[:24]
+                specs.append(RunSpec(key, h, exp.name, prob.label, v.label, r, cfg, exp.seed, (r,)))
+    return specs
+
+
+def build_run(spec: RunSpec):
+    """Instantiate problem, optimizers and strategies of a run (one set per agent)."""
+    host = get_host()
+    cfg = spec.config
+    pcls = host.problems.get(cfg["problem"]["name"]).obj
+    problem = pcls.from_params(cfg["problem"]["params"])
+    alg = cfg["algorithm"]
+    ocls = host.optimizers.get(alg["optimizer"]).obj
+    m = problem.n_agents
+    optimizers = [ocls(ocls.Params.model_validate(alg["params"])) for _ in range(m)]
+    strategies = []
+    for _ in range(m):
+        row = []
+        for sname, sparams in alg["strategies"]:
+            scls = host.strategies.get(sname).obj
+            row.append(scls(scls.Params.model_validate(sparams)))
+        strategies.append(row)
+    ss = np.random.SeedSequence(spec.seed_entropy, spawn_key=spec.spawn_key)
+    rngs = [np.random.default_rng(c) for c in ss.spawn(m)]
+    return problem, optimizers, strategies, rngs
+
+
+def execute_run(spec: RunSpec) -> RunResult:
+    """Execute one run; a plugin that raises gives a ``failed`` result, never an exception."""
+    version = package_version()
+    try:
+        problem, optimizers, strategies, rngs = build_run(spec)
+        b = spec.config["budget"]
+        outcome = run_search(
+            problem, optimizers, strategies,
+            Budget(b.get("iterations"), b.get("evaluations")),
+            spec.config["algorithm"]["population"], rngs,
+            comparison=spec.config["comparison"], bound_handling=spec.config["bound_handling"],
+        )
+    except Exception:  # noqa: BLE001 - a plugin's failure is data: stored with its traceback
+        return RunResult(spec, "failed", error=traceback.format_exc(), version=version)
+    names = problem.agent_names()
+    agents = [
+        {
+            "agent": i,
+            "name": names[i],
+            "fitness": a.fitness,
+            "violation": a.violation,
+            "components": a.components,
+            "evaluations": a.evaluations,
+            "best_x": a.best_x.tolist(),
+            "strategy_stats": a.strategy_stats,
+        }
+        for i, a in enumerate(outcome.agents)
+    ]
+    return RunResult(
+        spec, "ok", agents=agents, iterations=outcome.iterations, evaluations=outcome.evaluations,
+        wall_time=outcome.wall_time, summary=outcome.summary,
+        histories=[a.history.tolist() for a in outcome.agents], version=version,
+    )

@@ -1,0 +1,13 @@
+"""Built-in problems: standard test functions and the offshore multi-UAV problem."""
+
+from __future__ import annotations
+
+from framework.hookspec import hookimpl
+
+from .test_functions import TEST_FUNCTIONS
+
+
+@hookimpl
+def mtjo_register_problems(registry) -> None:
+    for cls in TEST_FUNCTIONS:
+        registry.add(cls)

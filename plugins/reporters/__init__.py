@@ -1,0 +1,12 @@
+"""Built-in reporters."""
+
+from __future__ import annotations
+
+from framework.hookspec import hookimpl
+
+from .markdown import MarkdownSummary
+
+
+@hookimpl
+def mtjo_register_reporters(registry) -> None:
+    registry.add(MarkdownSummary)
