@@ -1,0 +1,51 @@
+"""Shared fixtures: small problems and helpers for building runs."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from framework import registry as registry_mod
+
+ROOT = Path(__file__).resolve().parents[1]
+QUICK = os.environ.get("MTJO_QUICK", "") == "1"
+
+
+@pytest.fixture
+def root() -> Path:
+    return ROOT
+
+
+@pytest.fixture
+def host_with(monkeypatch):
+    """Install a process-wide host that also holds the given plugin objects."""
+
+    def install(*plugins):
+        host = registry_mod.build_host(plugins=plugins)
+        monkeypatch.setattr(registry_mod, "_HOST", host)
+        return host
+
+    return install
+
+
+def small_experiment(**overrides) -> dict:
+    raw = {
+        "name": "t",
+        "runs": 3,
+        "seed": 11,
+        "population": 10,
+        "budget": {"iterations": 5},
+        "problem": {"name": "sphere", "params": {"dim": 4}},
+        "algorithms": [{"label": "TJO", "optimizer": "tjo"},
+                       {"label": "RS", "optimizer": "random_search"}],
+    }
+    raw.update(overrides)
+    return raw
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(12345)

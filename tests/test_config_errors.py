@@ -1,0 +1,151 @@
+"""Every kind of bad experiment file gives one clear error before any run starts."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from framework.config import load_experiment, resolve_experiment
+from framework.errors import ConfigError
+
+from conftest import small_experiment
+
+
+def _err(raw, source="exp.toml") -> str:
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(raw, source=source)
+    return str(info.value)
+
+
+def _with_alg(**alg):
+    raw = small_experiment()
+    raw["algorithms"] = [{"label": "A", "optimizer": "tjo", **alg}]
+    return raw
+
+
+def test_unknown_optimizer_lists_valid_names():
+    msg = _err(_with_alg(optimizer="tj0"))
+    assert "exp.toml: algorithms[0].optimizer: unknown optimizer 'tj0'" in msg
+    assert "did you mean 'tjo'" in msg and "random_search" in msg
+
+
+def test_unknown_problem_lists_valid_names():
+    raw = small_experiment(problem={"name": "spher", "params": {}})
+    msg = _err(raw)
+    assert "problem.name: unknown problem 'spher'" in msg and "rastrigin" in msg
+
+
+def test_wrong_type():
+    msg = _err(small_experiment(runs="ten"))
+    assert "exp.toml: runs:" in msg and "'ten'" in msg and "integer" in msg
+
+
+def test_out_of_range_value():
+    msg = _err(small_experiment(population=1))
+    assert "population" in msg and "greater than or equal to 2" in msg and "got 1" in msg
+
+
+def test_missing_field():
+    raw = small_experiment()
+    del raw["seed"]
+    msg = _err(raw)
+    assert "exp.toml: seed: required field is missing" in msg
+
+
+def test_unknown_top_level_key_lists_allowed_keys():
+    msg = _err(small_experiment(iteratoins=5))
+    assert "iteratoins: unknown key" in msg and "allowed keys here:" in msg and "budget" in msg
+
+
+def test_unknown_optimizer_parameter():
+    msg = _err(_with_alg(params={"gama": 1.0}))
+    assert "algorithms[0].params.gama: unknown key" in msg and "schedule" in msg
+
+
+def test_bad_optimizer_parameter_value():
+    msg = _err(_with_alg(params={"schedule": "fast"}))
+    assert "algorithms[0].params.schedule" in msg and "'table1'" in msg and "'fast'" in msg
+
+
+def test_strategy_hook_point_mismatch(host_with):
+    from framework.hookspec import hookimpl
+    from framework.optimizer import Strategy
+
+    class NeedsGuidance(Strategy):
+        name = "needs_guidance"
+        requires = frozenset({"guidance"})
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_strategies(self, registry):
+            registry.add(NeedsGuidance)
+
+    host = host_with(Plugin())
+    raw = small_experiment()
+    raw["algorithms"] = [{"label": "RS", "optimizer": "random_search", "strategies": [{"name": "needs_guidance"}]}]
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(raw, source="exp.toml", host=host)
+    msg = str(info.value)
+    assert "algorithms[0].strategies[0]" in msg and "needs hook point(s) ['guidance']" in msg
+    assert "'random_search' does not offer" in msg
+
+
+def test_unknown_strategy():
+    msg = _err(_with_alg(strategies=[{"name": "nope"}]))
+    assert "algorithms[0].strategies[0].name: unknown strategy 'nope'" in msg
+
+
+def test_budget_needs_a_limit():
+    msg = _err(small_experiment(budget={}))
+    assert "budget" in msg and "set iterations, evaluations, or both" in msg
+
+
+def test_duplicate_labels():
+    raw = small_experiment()
+    raw["algorithms"] = [{"label": "A", "optimizer": "tjo"}, {"label": "A", "optimizer": "random_search"}]
+    assert "labels must be unique; repeated: A" in _err(raw)
+
+
+def test_problem_and_problems_exclusive():
+    raw = small_experiment(problems=[{"name": "sphere"}])
+    assert "exactly one of [problem]" in _err(raw)
+
+
+def test_problem_parameter_validated():
+    raw = small_experiment(problem={"name": "sphere", "params": {"dim": 0}})
+    msg = _err(raw)
+    assert "problem.params.dim" in msg and "greater than or equal to 1" in msg
+
+
+def test_sweep_unknown_base_and_bad_path():
+    raw = small_experiment(sweeps=[{"base": "X", "parameters": {"params.schedule": ["text"]}}])
+    assert "sweeps[0].base: no algorithm labelled 'X'" in _err(raw)
+    raw = small_experiment(sweeps=[{"base": "TJO", "parameters": {"schedule": ["text"]}}])
+    assert "sweeps[0].parameters.schedule" in _err(raw) and "'params.NAME'" in _err(raw)
+    raw = small_experiment(sweeps=[{"base": "TJO", "parameters": {"params.schedule": ["warp"]}}])
+    assert "sweeps[0] (TJO[params.schedule=warp]).params.schedule" in _err(raw)
+
+
+def test_toml_syntax_error_names_file(tmp_path):
+    f = tmp_path / "bad.toml"
+    f.write_text("name = 'x\nruns = 3\n")
+    with pytest.raises(ConfigError) as info:
+        load_experiment(f)
+    assert str(f) in str(info.value) and "not valid TOML" in str(info.value)
+
+
+def test_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="no such experiment file"):
+        load_experiment(tmp_path / "none.toml")
+
+
+def test_valid_file_resolves_defaults_and_sweeps():
+    raw = small_experiment(sweeps=[{"base": "TJO", "mode": "grid",
+                                    "parameters": {"params.schedule": ["table1", "text"], "population": [10, 20]}}])
+    exp = resolve_experiment(copy.deepcopy(raw))
+    labels = [v.label for v in exp.variants]
+    assert labels[:2] == ["TJO", "RS"]
+    assert "TJO[params.schedule=text,population=20]" in labels and len(labels) == 6
+    tjo = exp.variants[0]
+    assert tjo.params["schedule"] == "table1" and tjo.params["adjust_threshold"] == 0.5

@@ -1,0 +1,153 @@
+"""Running experiments: store rows, resume without duplicates, failures isolated."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+
+import numpy as np
+import pytest
+
+from framework.config import resolve_experiment
+from framework.executors import Executor, ProcessExecutor, SerialExecutor
+from framework.experiment import run_experiment
+from framework.hookspec import hookimpl
+from framework.optimizer import Optimizer, OptimizerParams
+from framework.runs import expand_runs
+from framework.store import ResultStore
+
+from conftest import small_experiment
+
+
+class Interrupting(Executor):
+    """Serial executor that is interrupted (like Ctrl-C) after ``after`` runs."""
+
+    def __init__(self, after: int) -> None:
+        self.after = after
+
+    def map(self, specs):
+        for i, res in enumerate(SerialExecutor().map(specs)):
+            if i == self.after:
+                raise KeyboardInterrupt
+            yield res
+
+
+def _keys(folder):
+    with sqlite3.connect(folder / "results.sqlite") as c:
+        return [r[0] for r in c.execute("SELECT key FROM runs")]
+
+
+def test_resume_after_interruption_completes_without_duplicates(tmp_path):
+    exp = resolve_experiment(small_experiment(runs=4))
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(exp, tmp_path, Interrupting(after=3))
+    assert len(_keys(tmp_path)) == 3
+    summary = run_experiment(exp, tmp_path, SerialExecutor())
+    assert (summary.skipped, summary.ok, summary.failed) == (3, 5, 0)
+    keys = _keys(tmp_path)
+    assert len(keys) == len(set(keys)) == 8
+    again = run_experiment(exp, tmp_path, SerialExecutor())
+    assert (again.skipped, again.ok) == (8, 0)
+    # resumed results equal a clean run's
+    clean = tmp_path / "clean"
+    run_experiment(exp, clean, SerialExecutor())
+    a = ResultStore(tmp_path).runs_frame().sort_values(["label", "run"])["fitness"].to_numpy()
+    b = ResultStore(clean).runs_frame().sort_values(["label", "run"])["fitness"].to_numpy()
+    np.testing.assert_array_equal(a, b)
+
+
+class _BoomParams(OptimizerParams):
+    fail_on_first_iteration: bool = True
+
+
+class Boom(Optimizer):
+    """Raises on the run whose first sampled value is the largest (deterministic per seed)."""
+
+    name = "boom"
+    Params = _BoomParams
+
+    def step(self, state, ctx):
+        if state.memory.setdefault("calls", 0) == 0 and state.X[0, 0] > 0:
+            raise RuntimeError("plugin exploded on purpose")
+        state.memory["calls"] += 1
+        return state.X + 0.0
+
+
+class BoomPlugin:
+    @hookimpl
+    def mtjo_register_optimizers(self, registry):
+        registry.add(Boom)
+
+
+def test_failed_plugin_run_is_isolated_and_stored_with_traceback(tmp_path, host_with):
+    host = host_with(BoomPlugin())
+    raw = small_experiment(runs=6)
+    raw["algorithms"].append({"label": "Boom", "optimizer": "boom"})
+    exp = resolve_experiment(raw, host=host)
+    summary = run_experiment(exp, tmp_path, SerialExecutor())
+    runs = ResultStore(tmp_path).runs_frame()
+    failed = runs[runs["status"] == "failed"]
+    assert summary.failed == len(failed) > 0
+    assert set(failed["label"]) == {"Boom"}
+    assert all("RuntimeError: plugin exploded on purpose" in e and "Traceback" in e for e in failed["error"])
+    assert (runs[runs["label"] != "Boom"]["status"] == "ok").all()
+    assert summary.ok + summary.failed == 18
+    # a rerun retries failed runs in place (still one row per key) and skips the finished ones
+    again = run_experiment(exp, tmp_path, SerialExecutor())
+    assert again.skipped == summary.ok and again.failed == summary.failed
+    keys = _keys(tmp_path)
+    assert len(keys) == len(set(keys)) == 18
+
+
+def test_store_rows_and_history(tmp_path):
+    exp = resolve_experiment(small_experiment(runs=2))
+    run_experiment(exp, tmp_path)
+    store = ResultStore(tmp_path)
+    runs = store.runs_frame()
+    assert list(runs.columns[:6]) == ["experiment", "problem", "label", "position", "run", "key"]
+    assert len(runs) == 4 and (runs["status"] == "ok").all() and runs["feasible"].all()
+    hist = store.history_frame()
+    assert set(hist["iteration"]) == set(range(6)) and len(hist) == 4 * 6
+    det = store.run_details()
+    cfg = det.iloc[0]["config"]
+    assert cfg["algorithm"]["optimizer"] == "tjo" and det.iloc[0]["version"]
+    with sqlite3.connect(tmp_path / "results.sqlite") as c:
+        row = c.execute("SELECT seed_entropy, spawn_key, params_json, wall_time FROM runs LIMIT 1").fetchone()
+    assert row[0] == "11" and json.loads(row[1]) in ([0], [1]) and json.loads(row[2])["seed"] == 11
+    assert row[3] > 0
+
+
+def test_identical_configs_under_two_labels_run_once(tmp_path):
+    raw = small_experiment(runs=2)
+    raw["algorithms"].append({"label": "TJO again", "optimizer": "tjo", "params": {"schedule": "table1"}})
+    exp = resolve_experiment(raw)
+    summary = run_experiment(exp, tmp_path)
+    assert summary.ok == 4  # 3 labels, 2 distinct configs, 2 runs each
+    runs = ResultStore(tmp_path).runs_frame()
+    a = runs[runs["label"] == "TJO"]["fitness"].to_numpy()
+    b = runs[runs["label"] == "TJO again"]["fitness"].to_numpy()
+    np.testing.assert_array_equal(a, b)
+
+
+def test_common_random_numbers_and_keys_are_stable():
+    exp = resolve_experiment(small_experiment(runs=2))
+    specs = expand_runs(exp)
+    again = expand_runs(resolve_experiment(small_experiment(runs=2)))
+    assert [s.key for s in specs] == [s.key for s in again]
+    assert len({s.key for s in specs}) == 4
+    by_run = {}
+    for s in specs:
+        by_run.setdefault(s.run_index, set()).add((s.seed_entropy, s.spawn_key))
+    assert all(len(v) == 1 for v in by_run.values())  # run r of every algorithm shares its stream
+
+
+def test_process_pool_matches_serial(tmp_path):
+    exp = resolve_experiment(small_experiment(runs=3))
+    run_experiment(exp, tmp_path / "s", SerialExecutor())
+    run_experiment(exp, tmp_path / "p", ProcessExecutor(jobs=2))
+    a = ResultStore(tmp_path / "s").runs_frame().sort_values("key").reset_index(drop=True)
+    b = ResultStore(tmp_path / "p").runs_frame().sort_values("key").reset_index(drop=True)
+    np.testing.assert_array_equal(a["fitness"].to_numpy(), b["fitness"].to_numpy())
+    ha = ResultStore(tmp_path / "s").history_frame().sort_values(["label", "run", "iteration"])
+    hb = ResultStore(tmp_path / "p").history_frame().sort_values(["label", "run", "iteration"])
+    np.testing.assert_array_equal(ha["best_fitness"].to_numpy(), hb["best_fitness"].to_numpy())
