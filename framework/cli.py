@@ -88,7 +88,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
     if not args.no_report:
-        for p in build_reports(out, args.reporter or None):
+        for p in build_reports(out, args.reporter or list(exp.reporters)):
             print(f"report: {p}")
     return 1 if summary.failed else 0
 

@@ -86,6 +86,8 @@ class ExperimentFile(_Model):
     problems: list[ProblemEntry] | None = None
     algorithms: list[AlgorithmEntry] = Field(min_length=1)
     sweeps: list[SweepEntry] = Field(default_factory=list)
+    reporters: list[str] = Field(default_factory=lambda: ["markdown"],
+                                 description="reporters `run` builds afterwards (and `report` by default)")
 
     @model_validator(mode="after")
     def _problems(self) -> "ExperimentFile":
@@ -134,6 +136,7 @@ class ResolvedExperiment:
     problems: tuple[ProblemSetup, ...]
     variants: tuple[Variant, ...]
     raw: dict[str, Any]
+    reporters: tuple[str, ...] = ("markdown",)
 
 
 # ---------------------------------------------------------------- errors
@@ -217,6 +220,9 @@ def resolve_experiment(
     except ValidationError as e:
         raise ConfigError(_format_validation(source, "", e, ExperimentFile)) from None
 
+    for i, r in enumerate(exp.reporters):
+        if r not in host.reporters:
+            raise ConfigError(f"{source}: reporters[{i}]: {host.reporters.unknown_message(r)}")
     problems = _resolve_problems(exp, source, base_dir or Path("."), host)
     labels = [a.label for a in exp.algorithms]
     dup = sorted({x for x in labels if labels.count(x) > 1})
@@ -243,7 +249,7 @@ def resolve_experiment(
         name=exp.name, description=exp.description, source=source, runs=exp.runs, seed=exp.seed,
         comparison=exp.comparison, bound_handling=exp.bound_handling,
         budget=exp.budget.model_dump(), problems=tuple(problems), variants=tuple(variants),
-        raw=copy.deepcopy(dict(raw)),
+        raw=copy.deepcopy(dict(raw)), reporters=tuple(exp.reporters),
     )
 
 

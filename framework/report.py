@@ -28,10 +28,17 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
     from .registry import get_host
 
     host = get_host()
-    names = list(names or [n for n in DEFAULT_REPORTERS if n in host.reporters])
-    classes = [host.reporters.get(n).obj for n in names]  # unknown names fail before any work
-    written: list[Path] = []
     with ResultStore(folder, create=False) as store:
+        if not names:
+            # the reporters named by the stored experiments, in order, else the defaults
+            wanted: list[str] = []
+            for exp in store.experiments():
+                for n in store.experiment_config(exp).get("reporters", DEFAULT_REPORTERS):
+                    if n not in wanted:
+                        wanted.append(n)
+            names = wanted or list(DEFAULT_REPORTERS)
+        classes = [host.reporters.get(n).obj for n in names]  # unknown names fail before any work
+        written: list[Path] = []
         for cls in classes:
             written.extend(cls().build(store, Path(folder)))
     return written
