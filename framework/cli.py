@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .errors import MtjoError
+from .errors import ConfigError, MtjoError
 
 __all__ = ["main"]
 
@@ -58,39 +58,53 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .experiment import run_experiment
     from .report import build_reports
 
-    exp = load_experiment(args.config)
-    out = Path(args.out) if args.out else Path("results") / exp.name
-    executor = make_executor(args.executor, jobs=args.jobs, scheduler=args.scheduler)
+    # validate every file before any run starts
+    exps = [load_experiment(c) for c in args.config]
+    if len(exps) > 1 and not args.out:
+        raise ConfigError("--out: several experiment files go into one results folder; give --out DIR")
+    names = [e.name for e in exps]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"experiment names must differ within one results folder; got {names}")
+    out = Path(args.out) if args.out else Path("results") / exps[0].name
     failures: list[str] = []
     progress = Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("runs"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
         disable=args.quiet,
     )
-    task = None
-
-    def on_start(n: int, skipped: int) -> None:
-        nonlocal task
-        if skipped and not args.quiet:
-            print(f"resuming: {skipped} run(s) already stored in {out}, {n} to go")
-        task = progress.add_task(exp.name, total=n)
-
-    def on_result(res, i: int, n: int) -> None:
-        if res.status != "ok":
-            last = res.error.strip().splitlines()[-1] if res.error.strip() else "failed"
-            failures.append(f"{res.spec.label} run {res.spec.run_index}: {last}")
-        progress.update(task, completed=i)
-
+    failed_total = 0
     with progress:
-        summary = run_experiment(exp, out, executor, on_result=on_result, on_start=on_start)
-    print(f"{exp.name}: {summary.ok} run(s) done, {summary.failed} failed, {summary.skipped} already stored; "
-          f"results in {out / 'results.sqlite'}")
+        for exp in exps:
+            task = None
+
+            def on_start(n: int, skipped: int, exp=exp) -> None:
+                nonlocal task
+                if skipped and not args.quiet:
+                    progress.console.print(f"{exp.name}: resuming, {skipped} run(s) already stored in {out}, {n} to go")
+                task = progress.add_task(exp.name, total=n)
+
+            def on_result(res, i: int, n: int) -> None:
+                if res.status != "ok":
+                    last = res.error.strip().splitlines()[-1] if res.error.strip() else "failed"
+                    failures.append(f"{res.spec.experiment}: {res.spec.label} run {res.spec.run_index}: {last}")
+                progress.update(task, completed=i)
+
+            executor = make_executor(args.executor, jobs=args.jobs, scheduler=args.scheduler)
+            summary = run_experiment(exp, out, executor, on_result=on_result, on_start=on_start)
+            failed_total += summary.failed
+            progress.console.print(
+                f"{exp.name}: {summary.ok} run(s) done, {summary.failed} failed, {summary.skipped} already stored; "
+                f"results in {out / 'results.sqlite'}")
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
     if not args.no_report:
-        for p in build_reports(out, args.reporter or list(exp.reporters)):
+        reporters: list[str] = list(args.reporter or [])
+        if not reporters:
+            for exp in exps:
+                reporters += [r for r in exp.reporters if r not in reporters]
+        for p in build_reports(out, reporters):
             print(f"report: {p}")
-    return 1 if summary.failed else 0
+    return 1 if failed_total else 0
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
@@ -121,8 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("validate", help="validate an experiment file without running it")
     s.add_argument("config")
     s.set_defaults(func=_cmd_validate)
-    s = sub.add_parser("run", help="run (or resume) an experiment")
-    s.add_argument("config")
+    s = sub.add_parser("run", help="run (or resume) one or more experiments into one results folder")
+    s.add_argument("config", nargs="+", help="experiment file(s); all are validated before any run starts")
     s.add_argument("--out", help="output folder (default: results/<experiment name>)")
     s.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     s.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
