@@ -286,9 +286,11 @@ def run_search(
         st.X = init.X
         st.fitness = init.fitness.copy()
         st.violation = init.violation.copy()
+        # personal bests start "unset" so that _refresh_bests takes every evaluated row
+        # and sets the global best from the initial population
         st.pbest_X = st.X.copy()
-        st.pbest_f = st.fitness.copy()
-        st.pbest_v = st.violation.copy()
+        st.pbest_f = np.full(st.n, np.inf)
+        st.pbest_v = np.full(st.n, np.inf)
         _refresh_bests(st, np.arange(st.n), comparison)
         st.ind_stall[:] = 0
         team[i] = st.best_x.copy()

@@ -1,0 +1,121 @@
+r"""Differential evolution through SciPy's own solver (trusted baseline).
+
+Trial vectors come from :class:`scipy.optimize._differentialevolution.DifferentialEvolutionSolver`,
+the engine behind :func:`scipy.optimize.differential_evolution` (Storn & Price 1997),
+stepped one generation at a time with ``next(solver)`` and given a vectorized
+objective.  Nothing of the DE rule is re-implemented here: mutation (``best1bin`` by
+default: ``v = x_best + F (x_r1 - x_r2)``), dithering of ``F`` once per generation,
+binomial/exponential crossover and SciPy's bound rule (a coordinate that leaves the
+box is redrawn uniformly) are SciPy's code, drawing from this run's Generator
+(``state.rng`` is handed to SciPy as ``rng``).
+
+How the adapter fits the framework's loop:
+
+* **population** - the framework's (size ``N`` from the config, uniform initial
+  sample, already evaluated); SciPy's ``popsize`` and Latin-hypercube start are not
+  used.  ``setup`` builds the solver with ``init=state.X``.
+* **each step** - the solver's population and energies are overwritten with the
+  framework's current population (so strategies that edit ``state.X`` are seen), the
+  best row is swapped into row 0 (SciPy's convention for ``best*`` strategies, the
+  swap is undone on return), then ``next(solver)`` runs one deferred generation.
+  SciPy calls the objective once with all ``N`` trials; the objective is
+  ``ctx.evaluate``, so every trial is repaired, counted and cut at the evaluation
+  budget exactly (rows beyond it get ``+inf`` and are never accepted).
+* **selection** - the trial of row ``i`` competes with row ``i`` under the
+  framework's greedy rule (``selection = "greedy"``: strictly better, by the run's
+  comparison rule).  SciPy's internal acceptance (``<=``) in that generation is
+  discarded by the next overwrite; the two differ only on exact ties.
+* **no polishing** (``polish=False``) and no SciPy stopping test: the framework's
+  budget decides.
+
+Parameters: ``strategy = "best1bin"``, ``mutation_min = 0.5``, ``mutation_max = 1.0``
+(dithered ``F``), ``recombination = 0.7`` (SciPy's defaults).  The solver class
+lives in a private SciPy module; the adapter is tested against SciPy 1.17.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+from scipy.optimize._differentialevolution import DifferentialEvolutionSolver
+
+from framework.optimizer import Evaluated, Optimizer, OptimizerParams
+from framework.problem import Evaluation
+
+__all__ = ["ScipyDE", "ScipyDEParams"]
+
+Strategy = Literal[
+    "best1bin", "best1exp", "rand1bin", "rand1exp", "rand2bin", "rand2exp",
+    "randtobest1bin", "randtobest1exp", "currenttobest1bin", "currenttobest1exp",
+    "best2bin", "best2exp",
+]
+
+
+class ScipyDEParams(OptimizerParams):
+    strategy: Strategy = Field("best1bin", description="SciPy's mutation/crossover strategy name")
+    mutation_min: float = Field(0.5, ge=0.0, lt=2.0, description="lower end of the dithered differential weight F (equal ends: constant F)")
+    mutation_max: float = Field(1.0, ge=0.0, lt=2.0, description="upper end of the dithered differential weight F")
+    recombination: float = Field(0.7, ge=0.0, le=1.0, description="crossover probability CR")
+
+    @model_validator(mode="after")
+    def _order(self) -> "ScipyDEParams":
+        if self.mutation_min > self.mutation_max:
+            raise ValueError(
+                f"mutation_min ({self.mutation_min}) must not exceed mutation_max ({self.mutation_max})"
+            )
+        return self
+
+
+def _best_row(state, comparison: str) -> int:
+    if comparison == "feasibility_first":
+        return int(np.lexsort((state.fitness, state.violation))[0])
+    return int(np.argmin(state.fitness))
+
+
+class ScipyDE(Optimizer):
+    """SciPy's differential evolution, one generation per framework iteration."""
+
+    name = "scipy_de"
+    Params = ScipyDEParams
+    selection = "greedy"
+
+    def setup(self, state, ctx) -> None:
+        p: ScipyDEParams = self.params
+        if state.n < 5:
+            raise ValueError(f"scipy_de needs a population of at least 5 (SciPy's limit); got {state.n}")
+        link: dict = {}
+
+        def objective(x: np.ndarray) -> np.ndarray:  # x: (D, S), SciPy's vectorized layout
+            out = link["ctx"].evaluate(x.T)
+            link["out"] = out
+            return out.fitness
+
+        mutation = p.mutation_min if p.mutation_min == p.mutation_max else (p.mutation_min, p.mutation_max)
+        solver = DifferentialEvolutionSolver(
+            objective, bounds=np.column_stack([state.lower, state.upper]), strategy=p.strategy,
+            mutation=mutation, recombination=p.recombination, rng=state.rng, polish=False,
+            init=state.X.copy(), updating="deferred", vectorized=True, tol=0.0,
+        )
+        state.memory["scipy_de"] = (solver, link)
+
+    def step(self, state, ctx) -> Evaluated:
+        solver, link = state.memory["scipy_de"]
+        n = state.n
+        perm = np.arange(n)
+        j = _best_row(state, ctx.comparison)
+        perm[[0, j]] = perm[[j, 0]]  # a swap: its own inverse
+        solver.population = np.clip(solver._unscale_parameters(state.X[perm]), 0.0, 1.0)
+        energies = state.fitness[perm].astype(float)
+        solver.population_energies = np.where(np.isfinite(energies), energies, np.finfo(float).max)
+        solver.feasible = np.ones(n, dtype=bool)
+        solver.constraint_violation = np.zeros((n, 1))
+        link["ctx"], link["out"] = ctx, None
+        next(solver)
+        out: Evaluated = link.pop("out")
+        link.pop("ctx")
+        if out is None or out.X.shape[0] != n:
+            raise RuntimeError("scipy_de: SciPy did not evaluate one trial per population member")
+        comps = {k: c[perm] for k, c in out.ev.components.items()}
+        return Evaluated(out.X[perm], Evaluation(out.fitness[perm], out.violation[perm], comps), out.evaluated[perm])
