@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from framework.hookspec import hookimpl
 
+from .offshore import OffshoreUAV
 from .test_functions import TEST_FUNCTIONS
 
 
@@ -11,3 +12,4 @@ from .test_functions import TEST_FUNCTIONS
 def mtjo_register_problems(registry) -> None:
     for cls in TEST_FUNCTIONS:
         registry.add(cls)
+    registry.add(OffshoreUAV)

@@ -1,0 +1,222 @@
+"""The ``offshore_uav`` problem plugin: cooperative multi-UAV offshore path planning.
+
+One agent per UAV.  A candidate of UAV ``agent`` is decoded to a world path and
+scored by Eq. 37 against the other UAVs' current best paths (``team``), point k
+against point k.  The reference of every parameter and CHOOSE decision is
+``docs/offshore.md``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from pathlib import Path
+from typing import Any, ClassVar, Literal, Mapping, Sequence
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from framework.config import _format_validation
+from framework.errors import ConfigError
+from framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
+
+from .cost import CostSettings, Partner, path_cost
+from .encoding import PathEncoding
+from .environment import Environment, EnvironmentSpec
+from .fleet import Fleet, FleetSpec
+
+__all__ = ["OffshoreUAV", "OffshoreParams", "Weights"]
+
+
+class Weights(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    w1: float = Field(2.0, ge=0, description="weight of the path length Cl")
+    w2: float = Field(20.0, ge=0, description="weight of the length-scaled zone risk Cl * Cr")
+    w3: float = Field(2.0, ge=0, description="weight of the smoothness cost Cs")
+    w4: float = Field(300.0, ge=0, description="weight of the wind cost Cv")
+    w5: float = Field(1.0, ge=0, description="weight of the terrain cost Ct (0 or inf; 0 ignores terrain)")
+    w6: float = Field(1.0, ge=0, description="weight of the inter-UAV distance cost Cd")
+
+
+class OffshoreParams(ProblemParams):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    environment: EnvironmentSpec = Field(description="scenario: a TOML file path (relative to the experiment file) or an inline table")
+    fleet: FleetSpec = Field(description="fleet: a TOML file path (relative to the experiment file) or an inline table")
+    key_points: int = Field(10, ge=1, le=200, description="key points K per UAV; dimension D = 2K")
+    samples: int = Field(50, ge=3, le=100_000, description="path samples M on the spline, start and goal included")
+    zone_samples: int = Field(10, ge=1, le=1000, description="zone-test samples per segment (fractions 0, 1/s, ...)")
+    weights: Weights = Field(default_factory=Weights, description="w1..w6 of Eq. 37")
+    lateral_bound: float = Field(30.0, gt=0, description="y' of a key point lies in [-b, b] km")
+    altitude: tuple[float, float] = Field((0.5, 6.0), description="world altitude range [z_low, z_high] of the key points, km")
+    climb_cost: Literal["change", "angle", "both"] = Field(
+        "both", description="climb part of Cs: 'change' counts |phi_j - phi_j-1| beyond the limit (Eq. 39 as "
+        "restated), 'angle' counts |phi_j| beyond the limit (the 45 deg climb constraint), 'both' adds the two")
+    wind_a: float = Field(1.0, gt=0, description="sigmoid scale a of Eq. 44: Cv = a / (1 + exp(-x)) - b")
+    wind_b: float = Field(0.5, description="sigmoid offset b of Eq. 44 (a / 2 makes calm air cost 0)")
+    clearance_scale: float = Field(1.0, gt=0, description="terrain clearance (km) at which the obstacle block risk falls to 1/e")
+
+    @model_validator(mode="after")
+    def _scenario(self) -> "OffshoreParams":
+        lo, hi = self.altitude
+        if not lo < hi:
+            raise ValueError(f"altitude = {[lo, hi]}: need z_low < z_high (km), e.g. altitude = [0.5, 10]")
+        if self.samples < self.key_points + 2:
+            raise ValueError(
+                f"samples = {self.samples} is below key_points + 2 = {self.key_points + 2}; "
+                "sample the spline at least once per knot (default samples = 50)")
+        check_scenario(Environment.from_spec(self.environment), Fleet.from_spec(self.fleet))
+        return self
+
+
+def check_scenario(env: Environment, fleet: Fleet) -> None:
+    """Raise :class:`ConfigError` if a start or goal is unusable (terrain, zone, spacing)."""
+    for i, u in enumerate(fleet):
+        for what, p in (("start", u.start), ("goal", u.goal)):
+            field = f"fleet.uavs[{i}].{what}"
+            h = float(env.terrain.height(p[0], p[1]))
+            if p[2] <= h:
+                raise ConfigError(
+                    f"{field} = {p.tolist()} is at or below the terrain (height {h:.3f} km there); "
+                    f"its z must exceed {h:.3f} km: raise z or move the point or the terrain peak")
+            for j, z in enumerate(env.zones):
+                d = float(np.linalg.norm(p - z.centre))
+                if d < z.radius:
+                    raise ConfigError(
+                        f"{field} = {p.tolist()} lies inside restricted zone environment.zones[{j}] "
+                        f"(centre {z.centre.tolist()}, radius {z.radius}): its distance {d:.3f} km must be "
+                        f">= {z.radius}; move the point or shrink the zone")
+    for i in range(len(fleet)):
+        for j in range(i + 1, len(fleet)):
+            dmin, dmax = fleet.pair_limits(i, j)
+            if dmin > dmax:
+                raise ConfigError(
+                    f"fleet.uavs[{i}] and fleet.uavs[{j}]: the pair's safety distance {dmin} km exceeds its "
+                    f"communication distance {dmax} km (each pair uses the larger safety and the smaller "
+                    "communication distance); make every safety distance <= every communication distance")
+            d = float(np.linalg.norm(fleet[i].start - fleet[j].start))
+            if d < dmin:
+                raise ConfigError(
+                    f"fleet.uavs[{i}].start and fleet.uavs[{j}].start are {d:.3f} km apart, below the "
+                    f"safety distance {dmin} km; every start pair must be >= {dmin} km apart: move a start")
+
+
+def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) -> dict[str, Any]:
+    if isinstance(value, Mapping):
+        return dict(value)
+    if not isinstance(value, str):
+        raise ConfigError(f"{key}: give a TOML file path (string) or an inline table, got {value!r}")
+    path = Path(base_dir or ".") / value
+    if not path.is_file():
+        raise ConfigError(
+            f"{key} = {value!r}: no such file {path} (paths are relative to the experiment file's folder)")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+        raise ConfigError(f"{key} = {value!r}: {path} is not valid UTF-8 TOML: {e}") from None
+    try:
+        spec.model_validate(data)
+    except ValidationError as e:
+        raise ConfigError(_format_validation(str(path), key, e, spec)) from None
+    return data
+
+
+class OffshoreUAV(Problem):
+    """Risk-aware cooperative path planning of a UAV fleet over an offshore scenario."""
+
+    name: ClassVar[str] = "offshore_uav"
+    Params: ClassVar[type[ProblemParams]] = OffshoreParams
+
+    def __init__(self, params: OffshoreParams) -> None:
+        super().__init__(params)
+        p = params
+        self.environment = Environment.from_spec(p.environment)
+        self.fleet = Fleet.from_spec(p.fleet)
+        self.n_agents = len(self.fleet)
+        self.encodings = [PathEncoding(u, p.key_points, p.samples, p.zone_samples) for u in self.fleet]
+        w = p.weights
+        self.settings = CostSettings((w.w1, w.w2, w.w3, w.w4, w.w5, w.w6), p.wind_a, p.wind_b, p.climb_cost)
+        K = p.key_points
+        self._bounds = []
+        for u in self.fleet:
+            zl, zh = p.altitude[0] - u.start[2], p.altitude[1] - u.start[2]
+            lo = np.concatenate([np.full(K, -p.lateral_bound), np.full(K, zl)])
+            hi = np.concatenate([np.full(K, p.lateral_bound), np.full(K, zh)])
+            self._bounds.append((lo, hi))
+        self._blocks = BlockInfo(tuple((k, K + k) for k in range(K)))
+
+    @classmethod
+    def resolve_params(cls, raw: Mapping[str, Any], base_dir: Any = None) -> dict[str, Any]:
+        raw = dict(raw)
+        for key, spec in (("environment", EnvironmentSpec), ("fleet", FleetSpec)):
+            if key in raw:
+                raw[key] = _load_section(key, raw[key], base_dir, spec)
+        return cls.Params.model_validate(raw).model_dump(mode="json")
+
+    # -- geometry ----------------------------------------------------------
+    def bounds(self, agent: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        lo, hi = self._bounds[agent]
+        return lo.copy(), hi.copy()
+
+    def agent_names(self) -> list[str]:
+        return [u.name for u in self.fleet]
+
+    def decode(self, X: np.ndarray, agent: int = 0) -> np.ndarray:
+        """World path samples of UAV ``agent``'s decision vectors: (n, samples, 3)."""
+        return self.encodings[agent].decode(np.asarray(X, dtype=float))
+
+    def _partners(self, agent: int, team: Sequence[np.ndarray] | None) -> list[Partner]:
+        if team is None:
+            return []
+        out = []
+        for j, xj in enumerate(team):
+            if j == agent:
+                continue
+            coords = self.encodings[j].decode_coords(np.asarray(xj, dtype=float)[None, :])[0]
+            seg = np.diff(coords, axis=1)
+            dmin, dmax = self.fleet.pair_limits(agent, j)
+            u = self.fleet[j]
+            out.append(Partner(coords, float(np.sqrt((seg * seg).sum(0)).sum()), u.v_min, u.v_max, dmin, dmax))
+        return out
+
+    # -- evaluation ----------------------------------------------------------
+    def evaluate(self, X, agent=0, team=None) -> Evaluation:
+        X = np.asarray(X, dtype=float)
+        enc = self.encodings[agent]
+        if X.ndim != 2 or X.shape[1] != 2 * enc.n_key:
+            raise ValueError(f"offshore_uav: expected X of shape (n, {2 * enc.n_key}), got {X.shape}")
+        f, v, comps = path_cost(enc.decode_coords(X), enc.zone_fractions, self.fleet[agent],
+                                self.environment, self._partners(agent, team), self.settings)
+        return Evaluation(f, v, comps)
+
+    def block_info(self, agent: int = 0) -> BlockInfo:
+        return self._blocks
+
+    def block_risks(self, X, agent=0, team=None) -> dict[str, np.ndarray]:
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        enc = self.encodings[agent]
+        P = enc.decode(X)
+        mask = enc.block_mask[None, :, :]  # (1, M, K)
+        clear = P[..., 2] - self.environment.terrain.height(P[..., 0], P[..., 1])
+        r = np.where(clear <= 0, 1.0, np.exp(-np.maximum(clear, 0.0) / self.params.clearance_scale))
+        if len(self.environment.zones):
+            r = np.maximum(r, np.clip(self.environment.zones.depth(P).max(-1), 0.0, 1.0))
+        coop = np.zeros(P.shape[:2])
+        for q in self._partners(agent, team):
+            d = np.sqrt(((P - q.coords.T) ** 2).sum(-1))
+            low = np.maximum(q.d_min - d, 0.0) / q.d_min if q.d_min > 0 else np.zeros_like(d)
+            coop = np.maximum(coop, np.clip(low + np.maximum(d - q.d_max, 0.0) / q.d_max, 0.0, 1.0))
+        knots = enc.key_points_local(X)[:, :, 1:]
+        s = np.linalg.norm(knots[:, :-2] - 2 * knots[:, 1:-1] + knots[:, 2:], axis=-1)
+        h = enc.length_xy / (enc.n_key + 1)
+        return {
+            "obstacle": (r[:, :, None] * mask).max(1),
+            "cooperation": (coop[:, :, None] * mask).max(1),
+            "smoothness": s / (s + h),
+        }
+
+    # -- reporting ---------------------------------------------------------------
+    def describe(self, team: Sequence[np.ndarray]) -> dict[str, Any]:
+        from .report import describe_team
+
+        return describe_team(self, team)

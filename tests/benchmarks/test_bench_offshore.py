@@ -1,0 +1,58 @@
+"""Speed of the offshore cost: vectorized population evaluation against the loop reference.
+
+Run with ``pytest tests/benchmarks/test_bench_offshore.py --benchmark-enable -p no:cacheprovider``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import offshore_reference as ref  # noqa: E402
+from _offshore_util import scenario  # noqa: E402
+
+N = 100
+
+
+def _setup(fleet: str):
+    prob = scenario("scenario1", fleet)
+    rng = np.random.default_rng(2026)
+    lo, hi = prob.bounds(0)
+    X = lo + rng.random((N, lo.size)) * (hi - lo)
+    team = [lo_j + rng.random(lo_j.size) * (hi_j - lo_j) for lo_j, hi_j in (prob.bounds(j) for j in range(prob.n_agents))]
+    return prob, X, team
+
+
+@pytest.mark.benchmark(group="offshore two-UAV scenario 1, population 100")
+def test_bench_vectorized_two_uav(benchmark):
+    prob, X, team = _setup("two_uav")
+    ev = benchmark(prob.evaluate, X, 0, team)
+    assert len(ev) == N
+
+
+@pytest.mark.benchmark(group="offshore two-UAV scenario 1, population 100")
+def test_bench_reference_two_uav(benchmark):
+    prob, X, team = _setup("two_uav")
+    fits = benchmark.pedantic(lambda: [ref.cost(prob, x, 0, team)[1] for x in X], rounds=3, iterations=1)
+    ev = prob.evaluate(X, 0, team)
+    np.testing.assert_allclose(np.asarray(fits), ev.fitness, rtol=1e-9)
+
+
+@pytest.mark.benchmark(group="offshore three-UAV scenario 1, population 100")
+def test_bench_vectorized_three_uav(benchmark):
+    prob, X, team = _setup("three_uav")
+    ev = benchmark(prob.evaluate, X, 0, team)
+    assert len(ev) == N
+
+
+@pytest.mark.benchmark(group="offshore three-UAV scenario 1, population 100")
+def test_bench_reference_three_uav(benchmark):
+    prob, X, team = _setup("three_uav")
+    fits = benchmark.pedantic(lambda: [ref.cost(prob, x, 0, team)[1] for x in X], rounds=3, iterations=1)
+    ev = prob.evaluate(X, 0, team)
+    np.testing.assert_allclose(np.asarray(fits), ev.fitness, rtol=1e-9)

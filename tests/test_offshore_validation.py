@@ -1,0 +1,183 @@
+"""Bad scenario content is refused before any run, with a message that teaches."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import pytest
+from pydantic import ValidationError
+
+from _offshore_util import SCEN
+from framework.config import load_experiment
+from framework.errors import ConfigError
+from plugins.problems.offshore import OffshoreUAV
+
+EXPERIMENT = """
+name = "bad"
+runs = 1
+seed = 1
+population = 10
+[budget]
+iterations = 2
+[problem]
+name = "offshore_uav"
+params = {{ environment = "env.toml", fleet = "fleet.toml"{extra} }}
+[[algorithms]]
+label = "TJO"
+optimizer = "tjo"
+"""
+
+
+def _toml(d: dict) -> str:
+    lines: list[str] = []
+
+    def val(v):
+        if isinstance(v, str):
+            return f'"{v}"'
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(val(x) for x in v) + "]"
+        if isinstance(v, float) and math.isnan(v):
+            return "nan"
+        return repr(v)
+
+    def table(prefix, t):
+        scalars = {k: v for k, v in t.items() if not isinstance(v, (dict, list)) or (isinstance(v, list) and v and not isinstance(v[0], dict))}
+        for k, v in scalars.items():
+            lines.append(f"{k} = {val(v)}")
+        for k, v in t.items():
+            if isinstance(v, dict):
+                lines.append(f"[{prefix}{k}]")
+                table(f"{prefix}{k}.", v)
+            elif isinstance(v, list) and v and isinstance(v[0], dict):
+                for item in v:
+                    lines.append(f"[[{prefix}{k}]]")
+                    table(f"{prefix}{k}.", item)
+
+    table("", d)
+    return "\n".join(lines) + "\n"
+
+
+def _base():
+    env = tomllib.loads((SCEN / "env/scenario1.toml").read_text())
+    fleet = tomllib.loads((SCEN / "fleet/two_uav.toml").read_text())
+    return env, fleet
+
+
+def _load(tmp_path, env, fleet, extra=""):
+    (tmp_path / "env.toml").write_text(_toml(env))
+    (tmp_path / "fleet.toml").write_text(_toml(fleet))
+    (tmp_path / "exp.toml").write_text(EXPERIMENT.format(extra=extra))
+    return load_experiment(tmp_path / "exp.toml")
+
+
+def _error(tmp_path, env, fleet, extra="") -> str:
+    with pytest.raises(ConfigError) as e:
+        _load(tmp_path, env, fleet, extra)
+    msg = str(e.value)
+    assert "exp.toml" in msg and "problem.params" in msg
+    return msg
+
+
+def test_good_files_load_and_inline_content(tmp_path):
+    env, fleet = _base()
+    exp = _load(tmp_path, env, fleet)
+    params = exp.problems[0].params
+    assert params["environment"]["zones"][0]["radius"] == 12
+    assert len(params["fleet"]["uavs"]) == 2 and params["key_points"] == 10
+    # workers never read files: the resolved params rebuild the problem alone
+    (tmp_path / "env.toml").unlink()
+    assert OffshoreUAV.from_params(params).n_agents == 2
+
+
+def test_start_inside_terrain(tmp_path):
+    env, fleet = _base()
+    env["terrain"]["peaks"].append({"centre": [6, 34], "height": 3.0, "spread": [2, 2]})
+    msg = _error(tmp_path, env, fleet)
+    assert "fleet.uavs[0].start" in msg and "[6.0, 34.0, 2.0]" in msg and "below the terrain" in msg
+    assert "must exceed 3." in msg and "raise z" in msg
+
+
+def test_goal_inside_zone(tmp_path):
+    env, fleet = _base()
+    env["zones"].append({"centre": [80, 65, 0], "radius": 7, "risk": 1})
+    msg = _error(tmp_path, env, fleet)
+    assert "fleet.uavs[1].goal" in msg and "inside restricted zone environment.zones[4]" in msg
+    assert "radius 7" in msg and "must be >= 7" in msg and "move the point" in msg
+
+
+def test_vmin_above_vmax(tmp_path):
+    env, fleet = _base()
+    fleet["uavs"][1]["speed"] = [70, 60]
+    msg = _error(tmp_path, env, fleet)
+    assert "fleet.toml" in msg and "fleet.uavs[1]" in msg and "speed = [70.0, 60.0]" in msg
+    assert "0 < v_min <= v_max" in msg and "e.g. speed = [40, 60]" in msg
+
+
+def test_safety_above_communication(tmp_path):
+    env, fleet = _base()
+    fleet["uavs"][0]["distance"] = [50, 40]
+    msg = _error(tmp_path, env, fleet)
+    assert "fleet.uavs[0]" in msg and "distance = [50.0, 40.0]" in msg and "safety distance" in msg
+    assert "e.g. distance = [3, 40]" in msg
+
+
+def test_pair_safety_above_other_communication(tmp_path):
+    env, fleet = _base()
+    fleet["uavs"][0]["distance"] = [10, 40]
+    fleet["uavs"][1]["distance"] = [3, 8]
+    msg = _error(tmp_path, env, fleet)
+    assert "safety distance 10.0 km exceeds its communication distance 8.0 km" in msg
+
+
+@pytest.mark.parametrize("where", ["zone", "peak", "vortex"])
+def test_non_positive_radius(tmp_path, where):
+    env, fleet = _base()
+    if where == "zone":
+        env["zones"][2]["radius"] = 0
+        field = "environment.zones[2].radius"
+    elif where == "peak":
+        env["terrain"]["peaks"][1]["spread"] = [5, -1]
+        field = "environment.terrain.peaks[1].spread"
+    else:
+        env["wind"]["vortices"][0]["radius"] = -3
+        field = "environment.wind.vortices[0].radius"
+    msg = _error(tmp_path, env, fleet)
+    assert "env.toml" in msg and field in msg
+    assert "must be > 0" in msg and "e.g." in msg
+
+
+def test_nan_is_refused(tmp_path):
+    env, fleet = _base()
+    env["zones"][0]["centre"] = [20, float("nan"), 0]
+    msg = _error(tmp_path, env, fleet)
+    assert "environment.zones[0].centre[1]" in msg and "finite number" in msg and "nan" in msg
+
+
+def test_unknown_keys_in_files_and_params(tmp_path):
+    env, fleet = _base()
+    env["zones"][0]["danger"] = 3
+    msg = _error(tmp_path, env, fleet)
+    assert "environment.zones[0].danger: unknown key" in msg and "risk" in msg
+    env, fleet = _base()
+    msg = _error(tmp_path, env, fleet, extra=", keypoints = 8")
+    assert "problem.params.keypoints: unknown key" in msg and "key_points" in msg
+
+
+def test_missing_scenario_file(tmp_path):
+    (tmp_path / "exp.toml").write_text(EXPERIMENT.format(extra=""))
+    with pytest.raises(ConfigError, match="no such file .*env.toml .*relative to the experiment"):
+        load_experiment(tmp_path / "exp.toml")
+
+
+def test_inline_tables_and_direct_validation():
+    env, fleet = _base()
+    fleet["uavs"][0]["speed"] = [40, float("nan")]
+    with pytest.raises(ValidationError, match="finite number"):
+        OffshoreUAV.resolve_params({"environment": env, "fleet": fleet})
+    env, fleet = _base()
+    with pytest.raises(ValidationError, match="altitude = \\[6.0, 1.0\\]: need z_low < z_high"):
+        OffshoreUAV.resolve_params({"environment": env, "fleet": fleet, "altitude": [6, 1]})
+    fleet["uavs"][1]["start"] = [7, 35, 2]
+    with pytest.raises(ConfigError, match="below the safety distance 3.0 km"):
+        OffshoreUAV.resolve_params({"environment": env, "fleet": fleet})
