@@ -1,0 +1,125 @@
+"""Risk-opposition guidance: direction, fusion bound, correction decay, inf handling."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from _strategy_util import make_state
+from framework.loop import Budget, run_search
+from framework.registry import get_host
+from plugins.optimizers.tjo import TJO, TJOParams
+from plugins.strategies.risk_guidance import RiskGuidance, RiskGuidanceParams
+
+
+def _sphere(dim=2):
+    return get_host().problems.get("sphere").obj.from_params({"dim": dim})
+
+
+def _clustered():
+    """Best at (1, 1); the worst quarter clustered around (50, 60)."""
+    X = np.array([[1.0, 1.0], [2.0, -1.0], [-3.0, 2.0], [5.0, 5.0],
+                  [-6.0, 4.0], [7.0, -7.0], [50.0, 60.0], [52.0, 58.0]])
+    return X
+
+
+def test_opposition_points_away_from_the_high_risk_centre():
+    g = RiskGuidance(RiskGuidanceParams())
+    ctx, st = make_state(_sphere(), 8, X=_clustered(), strategies=[g])
+    st.progress = 0.5
+    x_h = g.high_risk_centre(st, "fitness")
+    np.testing.assert_allclose(x_h, [51.0, 59.0])
+    centre = g.guidance_centre(st, ctx, st.best_x.copy())
+    shift = centre - st.best_x
+    assert np.linalg.norm(shift) > 0
+    assert np.dot(shift, x_h - st.best_x) < 0
+    # exactly along -(x_h - x_best): Eqs. 18-20
+    d_o = (st.best_x - x_h) / np.linalg.norm(st.best_x - x_h)
+    np.testing.assert_allclose(shift / np.linalg.norm(shift), d_o, rtol=1e-12)
+    assert np.linalg.norm(shift) == pytest.approx(g.fusion(st) * g.step_length(st, 200.0))
+
+
+def test_corrected_guidance_moves_each_point_by_chi_times_mean_span_towards_x_g():
+    g = RiskGuidance(RiskGuidanceParams(w_dir=0.18))
+    ctx, st = make_state(_sphere(), 8, X=_clustered(), strategies=[g])
+    st.progress = 0.25
+    x_g = g.guidance_centre(st, ctx, st.best_x.copy())
+    B0 = np.zeros_like(st.X)
+    B = g.guidance_points(st, ctx, B0)
+    moved = B - B0
+    chi = 0.18 * 0.75
+    np.testing.assert_allclose(np.linalg.norm(moved, axis=1), chi * 200.0)
+    towards = x_g - st.X
+    cos = np.sum(moved * towards, axis=1) / np.linalg.norm(moved, axis=1) / np.linalg.norm(towards, axis=1)
+    np.testing.assert_allclose(cos, 1.0)
+
+
+def test_fusion_never_exceeds_its_bound():
+    rng = np.random.default_rng(11)
+    grid = [(0.0, 0), (1.0, 0), (0.0, 10**6), (1.0, 10**6)] + [
+        (float(rng.random()), int(rng.integers(0, 1000))) for _ in range(200)]
+    for bound in (0.0, 0.05, 0.1, 0.15, 1.0):
+        for floor in (0.0, 0.3, 1.0):
+            g = RiskGuidance(RiskGuidanceParams(fusion_max=bound, mu_floor=floor))
+            for progress, stall in grid:
+                class S:
+                    pass
+                S.progress, S.stall = progress, stall
+                mu = g.fusion(S)
+                assert bound * floor - 1e-15 <= mu <= bound + 1e-15
+
+
+def test_fusion_reaches_its_bound_late_or_stalled():
+    g = RiskGuidance(RiskGuidanceParams(fusion_max=0.1, stall_window=10))
+
+    class S:
+        progress, stall = 1.0, 0
+
+    assert g.fusion(S) == pytest.approx(0.1)
+    S.progress, S.stall = 0.0, 10
+    assert g.fusion(S) == pytest.approx(0.1)
+    S.stall = 0
+    assert g.fusion(S) == pytest.approx(0.1 * 0.3)
+
+
+@pytest.mark.parametrize("power,expected", [(1.0, [0.18, 0.09, 0.0]), (2.0, [0.18, 0.045, 0.0]),
+                                            (0.0, [0.18, 0.18, 0.18])])
+def test_correction_weight_decays_as_configured(power, expected):
+    g = RiskGuidance(RiskGuidanceParams(w_dir=0.18, chi_power=power))
+    assert [g.chi(t) for t in (0.0, 0.5, 1.0)] == pytest.approx(expected)
+
+
+def test_run_records_the_decay_and_bound():
+    g = RiskGuidance(RiskGuidanceParams(fusion_max=0.05))
+    run_search(_sphere(5), [TJO(TJOParams())], [[g]], Budget(iterations=20), 10, [np.random.default_rng(1)])
+    assert g.stats["applied"] == 20
+    assert g.stats["mu_sum"] <= 20 * 0.05 + 1e-12
+    assert g.stats["chi_last"] == pytest.approx(0.0)  # t = T
+
+
+def test_infinite_fitness_rows_are_the_highest_risk():
+    g = RiskGuidance(RiskGuidanceParams(high_risk_ratio=0.25))
+    ctx, st = make_state(_sphere(), 8, X=_clustered(), strategies=[g])
+    st.fitness[[2, 3]] = np.inf
+    x_h = g.high_risk_centre(st, "fitness")
+    np.testing.assert_allclose(x_h, st.X[[2, 3]].mean(axis=0))
+    centre = g.guidance_centre(st, ctx, st.best_x.copy())
+    assert np.all(np.isfinite(centre))
+
+
+def test_tiny_separation_keeps_the_original_guidance():
+    g = RiskGuidance(RiskGuidanceParams())
+    X = np.tile([[3.0, -4.0]], (8, 1))
+    ctx, st = make_state(_sphere(), 8, X=X, strategies=[g])
+    original = st.best_x.copy()
+    np.testing.assert_array_equal(g.guidance_centre(st, ctx, original.copy()), original)
+    guides = np.ones_like(X)
+    np.testing.assert_array_equal(g.guidance_points(st, ctx, guides), guides)
+    assert g.stats["skipped_close"] == 1
+
+
+@pytest.mark.parametrize("field,value", [("high_risk_ratio", 1.0), ("fusion_max", 1.5), ("w_dir", -0.1)])
+def test_bad_parameters_name_the_field(field, value):
+    with pytest.raises(ValidationError, match=field):
+        RiskGuidanceParams(**{field: value})
