@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from framework.hookspec import hookimpl
 
+from .full import FullReport
 from .markdown import MarkdownSummary
 
 
 @hookimpl
 def mtjo_register_reporters(registry) -> None:
     registry.add(MarkdownSummary)
+    registry.add(FullReport)

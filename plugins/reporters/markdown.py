@@ -8,36 +8,10 @@ import numpy as np
 import pandas as pd
 
 from framework.report import Reporter
+from framework.stats import run_totals, summary_table
 from framework.store import ResultStore
 
-
-def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
-    """One row per run: total fitness over agents (inf if any agent is infinite), feasibility."""
-    ok = runs[runs["status"] == "ok"]
-    g = ok.groupby(["experiment", "problem", "position", "label", "run"], sort=False)
-    out = g.agg(total=("fitness", "sum"), feasible=("feasible", "all"),
-                evaluations=("total_evaluations", "first"), wall_time=("wall_time", "first")).reset_index()
-    return out
-
-
-def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
-    """Per (experiment, problem, label): runs, failures, infeasible runs, and statistics
-    of the finite total fitness values (infinite ones are counted, never averaged)."""
-    totals = run_totals(runs)
-    failed = runs[runs["status"] != "ok"].groupby(["experiment", "problem", "label"]).size()
-    rows = []
-    for (exp, prob, pos, label), grp in totals.groupby(["experiment", "problem", "position", "label"], sort=True):
-        finite = grp["total"][np.isfinite(grp["total"])]
-        rows.append({
-            "experiment": exp, "problem": prob, "label": label, "runs": len(grp),
-            "failed": int(failed.get((exp, prob, label), 0)),
-            "feasible": int(grp["feasible"].sum()), "infinite": int((~np.isfinite(grp["total"])).sum()),
-            "mean": finite.mean() if len(finite) else np.nan, "std": finite.std(ddof=1) if len(finite) > 1 else np.nan,
-            "min": finite.min() if len(finite) else np.nan, "median": finite.median() if len(finite) else np.nan,
-            "max": finite.max() if len(finite) else np.nan,
-            "evaluations": grp["evaluations"].mean(), "wall_time_s": grp["wall_time"].mean(),
-        })
-    return pd.DataFrame(rows)
+__all__ = ["MarkdownSummary", "run_totals", "summary_table"]  # the helpers live in framework.stats
 
 
 def _md(df: pd.DataFrame) -> str:

@@ -1,0 +1,405 @@
+"""Statistics of stored results: pure functions of the store's DataFrames.
+
+Inputs are :meth:`ResultStore.runs_frame` (one row per run and agent) and
+:meth:`ResultStore.history_frame` (one row per run, agent and iteration).  Nothing
+here reads files, draws or formats; the reporters do that.
+
+Infinite costs (an infeasible or unscorable run) are data, never noise:
+
+* descriptive statistics (mean, std, min, median, max) use the finite values only
+  and report ``infinite`` (and ``feasible``) counts next to them;
+* rank-based statistics (Wilcoxon, Friedman, A12) rank an infinite cost worse than
+  every finite one and equal to another infinite one; a difference with an infinite
+  side has the largest absolute rank, two infinite sides are a zero difference;
+* failed runs (``status != "ok"``, NaN costs) are left out and counted separately;
+  a pair or block with a failed run is dropped, and the number dropped is reported.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+import pandas as pd
+import scikit_posthocs as sp
+from scipy import stats
+
+__all__ = [
+    "CASE", "run_totals", "summary_table", "describe_costs", "signed_rank_test", "WilcoxonResult",
+    "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
+    "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs",
+]
+
+#: columns that identify one comparison case (a problem inside an experiment)
+CASE = ["experiment", "problem"]
+
+
+# ------------------------------------------------------------------ descriptive
+def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
+    """One row per successful run: ``total`` = sum of the agents' costs (inf if any is inf).
+
+    Columns: experiment, problem, position, label, run, total, feasible, evaluations,
+    wall_time.  Failed runs are not included (see :func:`summary_table`).
+    """
+    ok = runs[runs["status"] == "ok"]
+    g = ok.groupby(["experiment", "problem", "position", "label", "run"], sort=False)
+    return g.agg(total=("fitness", "sum"), feasible=("feasible", "all"),
+                 evaluations=("total_evaluations", "first"), wall_time=("wall_time", "first")).reset_index()
+
+
+def _finite_stats(values: pd.Series) -> dict[str, float | int]:
+    v = values.to_numpy(dtype=float)
+    fin = v[np.isfinite(v)]
+    nan = float("nan")
+    return {
+        "n": int(v.size), "infinite": int(np.isinf(v).sum()),
+        "mean": float(fin.mean()) if fin.size else nan,
+        "std": float(fin.std(ddof=1)) if fin.size > 1 else nan,
+        "min": float(fin.min()) if fin.size else nan,
+        "median": float(np.median(fin)) if fin.size else nan,
+        "max": float(fin.max()) if fin.size else nan,
+    }
+
+
+def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per (experiment, problem, label): runs, failures, infeasible runs, and statistics
+    of the finite total costs (infinite ones are counted, never averaged)."""
+    totals = run_totals(runs)
+    failed = runs[runs["status"] != "ok"].groupby(["experiment", "problem", "label"]).size()
+    rows = []
+    for (exp, prob, _pos, label), grp in totals.groupby(["experiment", "problem", "position", "label"], sort=True):
+        st = _finite_stats(grp["total"])
+        rows.append({
+            "experiment": exp, "problem": prob, "label": label, "runs": st.pop("n"),
+            "failed": int(failed.get((exp, prob, label), 0)), "feasible": int(grp["feasible"].sum()),
+            **st, "evaluations": grp["evaluations"].mean(), "wall_time_s": grp["wall_time"].mean(),
+        })
+    return pd.DataFrame(rows)
+
+
+def describe_costs(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per case, label and agent (plus ``agent_name = "total"``, the sum over agents).
+
+    Columns: experiment, problem, position, label, agent, agent_name, n, feasible,
+    infinite, mean, std, min, median, max.  ``agent = -1`` is the per-run total.
+    Statistics are of finite values; ``infinite`` counts the rest.
+    """
+    ok = runs[runs["status"] == "ok"]
+    rows = []
+    keys = ["experiment", "problem", "position", "label"]
+    for k, grp in ok.groupby(keys + ["agent", "agent_name"], sort=True):
+        rows.append({**dict(zip(keys + ["agent", "agent_name"], k)), "feasible": int(grp["feasible"].sum()),
+                     **_finite_stats(grp["fitness"])})
+    for k, grp in run_totals(runs).groupby(keys, sort=True):
+        rows.append({**dict(zip(keys, k)), "agent": -1, "agent_name": "total",
+                     "feasible": int(grp["feasible"].sum()), **_finite_stats(grp["total"])})
+    cols = keys + ["agent", "agent_name", "n", "feasible", "infinite", "mean", "std", "min", "median", "max"]
+    out = pd.DataFrame(rows, columns=cols)
+    return out.sort_values(keys + ["agent"], key=lambda s: s.where(s != -1, 10**9) if s.name == "agent" else s,
+                           kind="stable").reset_index(drop=True)
+
+
+def pick_reference(labels: Sequence[str], reference: str | None = None) -> str:
+    """The reference label: ``reference`` if given (must exist), else "MTJO" if present, else the first."""
+    labels = list(labels)
+    if not labels:
+        raise ValueError("no algorithm labels to choose a reference from")
+    if reference is not None:
+        if reference not in labels:
+            raise ValueError(f"reference algorithm {reference!r} is not among the labels {labels}")
+        return reference
+    return "MTJO" if "MTJO" in labels else labels[0]
+
+
+def best_runs(totals: pd.DataFrame) -> pd.DataFrame:
+    """Per case and label, the best run of :func:`run_totals` rows: feasible runs first,
+    then the lowest total cost, then the lowest run index."""
+    t = totals.assign(_inf=~totals["feasible"].astype(bool)).sort_values(["_inf", "total", "run"], kind="stable")
+    return t.groupby(["experiment", "problem", "label"], sort=False).head(1).drop(columns="_inf").reset_index(drop=True)
+
+
+# ------------------------------------------------------------------ ranks
+def _rank_abs(d: np.ndarray) -> np.ndarray:
+    """Average ranks of |d|; ``inf`` ranks above every finite value, ties share ranks."""
+    return stats.rankdata(np.abs(d), method="average")
+
+
+def _differences(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """x - y with the infinite rule: inf - inf = 0 (a tie), inf - finite = +inf."""
+    both = np.isinf(x) & np.isinf(y) & (np.sign(x) == np.sign(y))
+    with np.errstate(invalid="ignore"):
+        d = x - y
+    d[both] = 0.0
+    return d
+
+
+def _signed_rank_null(twice_ranks: np.ndarray) -> np.ndarray:
+    """Exact null distribution of 2*T+ under random signs: counts for each integer sum."""
+    total = int(twice_ranks.sum())
+    dist = np.zeros(total + 1, dtype=float)
+    dist[0] = 1.0
+    for r in twice_ranks.astype(int):
+        dist[r:] = dist[r:] + dist[:-r].copy()
+    return dist / dist.sum()
+
+
+@dataclass(frozen=True)
+class WilcoxonResult:
+    """Outcome of :func:`signed_rank_test`.
+
+    ``statistic`` is T+ (sum of ranks of positive differences x - y), ``n`` the
+    number of non-zero differences used, ``zeros`` the zero differences dropped,
+    ``method`` ``"exact"`` or ``"normal"``.
+    """
+
+    statistic: float
+    pvalue: float
+    n: int
+    zeros: int
+    method: str
+
+
+def signed_rank_test(x: Sequence[float], y: Sequence[float], exact_max_n: int = 50) -> WilcoxonResult:
+    """Two-sided Wilcoxon signed-rank test of paired samples ``x`` and ``y``.
+
+    Zero differences are dropped (Wilcox's rule), absolute differences get average
+    ranks (ties share), an infinite difference ranks above every finite one.  For
+    ``n <= exact_max_n`` the p-value is exact: the distribution of T+ over all
+    ``2**n`` sign patterns of the (possibly tied) ranks, computed by dynamic
+    programming; two-sided ``p = min(1, 2 min(P[T+ <= t], P[T+ >= t]))``.  Above that
+    the normal approximation with tie correction and continuity correction is used.
+    Pairs with a NaN are not accepted: drop failed runs first.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"paired samples must be 1-D and of equal length; got shapes {x.shape} and {y.shape}")
+    if np.isnan(x).any() or np.isnan(y).any():
+        raise ValueError("paired samples contain NaN (a failed run); drop those pairs before testing")
+    d = _differences(x, y)
+    zeros = int((d == 0).sum())
+    d = d[d != 0]
+    n = d.size
+    if n == 0:
+        return WilcoxonResult(0.0, 1.0, 0, zeros, "exact")
+    ranks = _rank_abs(d)
+    t_plus = float(ranks[d > 0].sum())
+    if n <= exact_max_n:
+        twice = np.rint(2 * ranks).astype(int)
+        dist = _signed_rank_null(twice)
+        t2 = int(round(2 * t_plus))
+        lower = dist[: t2 + 1].sum()
+        upper = dist[t2:].sum()
+        p = min(1.0, 2.0 * min(lower, upper))
+        return WilcoxonResult(t_plus, float(p), n, zeros, "exact")
+    mean = n * (n + 1) / 4.0
+    _, counts = np.unique(ranks, return_counts=True)
+    var = n * (n + 1) * (2 * n + 1) / 24.0 - (counts**3 - counts).sum() / 48.0
+    z = (abs(t_plus - mean) - 0.5) / math.sqrt(var)
+    return WilcoxonResult(t_plus, float(min(1.0, 2 * stats.norm.sf(max(z, 0.0)))), n, zeros, "normal")
+
+
+def holm(pvalues: Sequence[float]) -> np.ndarray:
+    """Holm's step-down adjusted p-values (NaN entries stay NaN and are not counted)."""
+    p = np.asarray(pvalues, dtype=float)
+    out = np.full_like(p, np.nan)
+    idx = np.flatnonzero(~np.isnan(p))
+    m = idx.size
+    if m == 0:
+        return out
+    order = idx[np.argsort(p[idx], kind="stable")]
+    adj = np.minimum(1.0, np.maximum.accumulate((m - np.arange(m)) * p[order]))
+    out[order] = adj
+    return out
+
+
+def vargha_delaney_a12(x: Sequence[float], y: Sequence[float]) -> float:
+    """Vargha-Delaney A12 = P[X > Y] + 0.5 P[X = Y] over all pairs (inf > finite, inf = inf)."""
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.size == 0 or y.size == 0:
+        raise ValueError("A12 needs two non-empty samples")
+    if np.isnan(x).any() or np.isnan(y).any():
+        raise ValueError("A12 samples contain NaN (a failed run); drop them first")
+    gt = (x[:, None] > y[None, :]).sum()
+    eq = (x[:, None] == y[None, :]).sum()
+    return float((gt + 0.5 * eq) / (x.size * y.size))
+
+
+def a12_magnitude(a: float) -> str:
+    """Vargha and Delaney's labels on |A - 0.5|: <0.06 negligible, <0.14 small, <0.21 medium, else large."""
+    e = abs(a - 0.5)
+    return "negligible" if e < 0.06 else "small" if e < 0.14 else "medium" if e < 0.21 else "large"
+
+
+def _paired(totals: pd.DataFrame, a: str, b: str) -> tuple[np.ndarray, np.ndarray, int]:
+    pa = totals[totals["label"] == a].set_index("run")["total"]
+    pb = totals[totals["label"] == b].set_index("run")["total"]
+    runs = pa.index.union(pb.index)
+    both = pa.index.intersection(pb.index)
+    return pa.loc[both].to_numpy(float), pb.loc[both].to_numpy(float), int(len(runs) - len(both))
+
+
+def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: float = 0.05) -> pd.DataFrame:
+    """Reference label against every other label, per case, on per-run total costs paired by run index.
+
+    Columns: experiment, problem, reference, other, n_pairs (non-zero differences
+    used), zeros, dropped (pairs missing a side, e.g. a failed run), ref_median,
+    other_median, T_plus (ranks of ref - other > 0), p, p_holm (Holm over the others
+    within the case), a12 (= A12(other, ref): probability that a reference run costs
+    less; 0.5 is no effect), magnitude, outcome ("better"/"worse"/"no difference").
+    """
+    totals = run_totals(runs)
+    rows = []
+    for (exp, prob), grp in totals.groupby(CASE, sort=False):
+        labels = list(dict.fromkeys(grp.sort_values("position")["label"]))
+        if len(labels) < 2:
+            continue
+        ref = pick_reference(labels, reference if reference in labels else None)
+        case_rows = []
+        for other in labels:
+            if other == ref:
+                continue
+            x, y, dropped = _paired(grp, ref, other)
+            res = signed_rank_test(x, y)
+            xa = grp.loc[grp["label"] == ref, "total"].to_numpy(float)
+            ya = grp.loc[grp["label"] == other, "total"].to_numpy(float)
+            a = vargha_delaney_a12(ya, xa)
+            case_rows.append({
+                "experiment": exp, "problem": prob, "reference": ref, "other": other,
+                "n_pairs": res.n, "zeros": res.zeros, "dropped": dropped,
+                "ref_median": float(np.median(xa)), "other_median": float(np.median(ya)),
+                "T_plus": res.statistic, "p": res.pvalue, "method": res.method, "a12": a,
+                "magnitude": a12_magnitude(a),
+            })
+        adj = holm([r["p"] for r in case_rows])
+        for r, ph in zip(case_rows, adj):
+            r["p_holm"] = float(ph)
+            r["outcome"] = ("no difference" if not ph < alpha else "better" if r["a12"] > 0.5 else "worse")
+        rows += case_rows
+    cols = ["experiment", "problem", "reference", "other", "n_pairs", "zeros", "dropped", "ref_median",
+            "other_median", "T_plus", "p", "p_holm", "method", "a12", "magnitude", "outcome"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+# ------------------------------------------------------------------ Friedman
+@dataclass(frozen=True)
+class FriedmanResult:
+    """Friedman test over complete blocks (runs) of one case.
+
+    ``ranks`` is a Series of average ranks (1 = lowest cost) indexed by label,
+    ``posthoc`` the Nemenyi p-value matrix, ``cd`` the Nemenyi critical difference
+    at ``alpha``, ``blocks`` the number of complete runs used, ``dropped`` the
+    incomplete ones left out.
+    """
+
+    statistic: float
+    pvalue: float
+    ranks: pd.Series
+    posthoc: pd.DataFrame
+    cd: float
+    blocks: int
+    dropped: int
+    alpha: float
+
+
+def critical_difference(k: int, n: int, alpha: float = 0.05) -> float:
+    """Nemenyi critical difference q_alpha * sqrt(k (k + 1) / (6 n)), q from the studentized range."""
+    q = stats.studentized_range.ppf(1 - alpha, k, np.inf) / math.sqrt(2.0)
+    return float(q * math.sqrt(k * (k + 1) / (6.0 * n)))
+
+
+def friedman_test(totals: pd.DataFrame, alpha: float = 0.05) -> FriedmanResult:
+    """Friedman test of one case's per-run totals (``run_totals`` rows of one problem).
+
+    Blocks are run indices present for every label; costs are ranked within a
+    block (average ranks for ties, inf worst).  The statistic is the tie-corrected
+    chi-square form; p from chi-square with k - 1 degrees of freedom.
+    """
+    wide = totals.pivot_table(index="run", columns="label", values="total", aggfunc="first")
+    order = list(dict.fromkeys(totals.sort_values("position")["label"]))
+    wide = wide[order]
+    complete = wide.dropna()
+    n, k = complete.shape
+    if k < 2 or n < 2:
+        raise ValueError(f"Friedman needs at least 2 labels and 2 complete runs; got {k} labels, {n} runs")
+    ranks = stats.rankdata(complete.to_numpy(float), axis=1, method="average")
+    rbar = ranks.mean(axis=0)
+    ssr = n * ((rbar - (k + 1) / 2.0) ** 2).sum()
+    ties = sum(((c**3 - c).sum()) for c in (np.unique(row, return_counts=True)[1] for row in ranks))
+    denom = 1.0 - ties / (n * k * (k * k - 1))
+    stat = 12.0 * ssr / (k * (k + 1)) / denom if denom > 0 else 0.0
+    p = float(stats.chi2.sf(stat, k - 1)) if denom > 0 else 1.0
+    post = sp.posthoc_nemenyi_friedman(ranks)
+    post.index = post.columns = order
+    return FriedmanResult(float(stat), p, pd.Series(rbar, index=order, name="average rank"), post,
+                          critical_difference(k, n, alpha), n, int(len(wide) - n), alpha)
+
+
+# ------------------------------------------------------------------ convergence
+def _quantile_inf(a: np.ndarray, q: float) -> np.ndarray:
+    """Linear-interpolation quantile along axis 0; a quantile touching an inf value is inf."""
+    s = np.sort(a, axis=0)
+    n = s.shape[0]
+    h = (n - 1) * q
+    lo, hi = int(math.floor(h)), int(math.ceil(h))
+    frac = h - lo
+    a_lo, a_hi = s[lo], s[hi]
+    if frac == 0:
+        return a_lo
+    with np.errstate(invalid="ignore"):
+        out = a_lo + (a_hi - a_lo) * frac
+    return np.where(np.isinf(a_hi), np.inf, out)
+
+
+def convergence_bands(history: pd.DataFrame, axis: str = "iteration", quantiles: tuple[float, float] = (0.25, 0.75),
+                      grid_points: int = 60, per_agent: bool = False) -> pd.DataFrame:
+    """Median and quantile band of the best-so-far cost over runs.
+
+    ``axis="iteration"``: at every iteration.  ``axis="evaluations"``: on a common
+    grid of ``grid_points`` evaluation counts (per agent) from the smallest first
+    record to the largest last one; each run contributes its best-so-far value at
+    the last record not after the grid point (inf before its first record).
+    Without ``per_agent`` the agents' costs are summed per run (inf if any is).
+    Columns: experiment, problem, position, label, agent, x, median, lo, hi,
+    infinite (runs whose value is inf there), runs.  ``agent = -1`` is the total.
+    """
+    if axis not in ("iteration", "evaluations"):
+        raise ValueError(f"axis must be 'iteration' or 'evaluations', got {axis!r}")
+    lo_q, hi_q = quantiles
+    if not 0 <= lo_q <= 0.5 <= hi_q <= 1:
+        raise ValueError(f"quantiles must satisfy 0 <= lo <= 0.5 <= hi <= 1, got {quantiles}")
+    keys = ["experiment", "problem", "position", "label"]
+    out = []
+    for k, grp in history.groupby(keys, sort=True):
+        agents = sorted(grp["agent"].unique()) if per_agent else [-1]
+        for agent in agents:
+            g = grp if agent == -1 else grp[grp["agent"] == agent]
+            if axis == "iteration":
+                wide = g.pivot_table(index="iteration", columns=["run", "agent"], values="best_fitness", aggfunc="first")
+                wide = wide.T.groupby(level="run").sum(min_count=1).T.sort_index().ffill()
+                x = wide.index.to_numpy(float)
+                vals = wide.to_numpy(float)
+            else:
+                grid = np.linspace(g["evaluations"].min(), g.groupby(["run", "agent"])["evaluations"].max().max(), grid_points)
+                cols = []
+                for _run, rg in g.groupby("run"):
+                    per = []
+                    for _a, ag in rg.groupby("agent"):
+                        ag = ag.sort_values("evaluations")
+                        pos = np.searchsorted(ag["evaluations"].to_numpy(), grid, side="right") - 1
+                        bf = ag["best_fitness"].to_numpy(float)
+                        per.append(np.where(pos >= 0, bf[np.clip(pos, 0, None)], np.inf))
+                    cols.append(np.sum(per, axis=0))
+                x = grid
+                vals = np.column_stack(cols)
+            a = vals.T
+            out.append(pd.DataFrame({
+                **dict(zip(keys, k)), "agent": agent, "x": x, "median": _quantile_inf(a, 0.5),
+                "lo": _quantile_inf(a, lo_q), "hi": _quantile_inf(a, hi_q),
+                "infinite": np.isinf(a).sum(axis=0), "runs": a.shape[0],
+            }))
+    cols = keys + ["agent", "x", "median", "lo", "hi", "infinite", "runs"]
+    return pd.concat(out, ignore_index=True) if out else pd.DataFrame(columns=cols)

@@ -1,0 +1,355 @@
+"""Figures of a results folder: each a function of data returning a matplotlib Figure.
+
+Figures are built on :class:`matplotlib.figure.Figure` directly (no pyplot, so no
+global figure registry, no GUI backend and no "too many open figures" warning);
+:func:`save_figure` writes PNG and SVG with the Agg renderer and releases the
+figure.  Infinite costs are never drawn as numbers: boxplots show the finite
+runs and name the count of infinite ones in the axis label.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from framework.stats import FriedmanResult, run_totals
+
+__all__ = [
+    "save_figure", "cost_boxplot", "convergence_figure", "ablation_figure", "sensitivity_figure",
+    "rank_figure", "environment_figure", "paths_3d_figure", "top_view_figure", "distance_figure",
+]
+
+_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
+            "#7f7f7f", "#bcbd22"]
+
+
+def _colour(i: int) -> str:
+    return _COLOURS[i % len(_COLOURS)]
+
+
+def save_figure(fig: Figure, stem: str | Path, dpi: int = 110) -> list[Path]:
+    """Write ``stem.png`` and ``stem.svg``; the figure is cleared afterwards.  Returns both paths."""
+    stem = Path(stem)
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    out = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
+    fig.savefig(out[0], dpi=dpi, bbox_inches="tight")
+    fig.savefig(out[1], bbox_inches="tight")
+    fig.clear()
+    return out
+
+
+def _labels_in_order(frame: pd.DataFrame) -> list[str]:
+    return list(dict.fromkeys(frame.sort_values("position", kind="stable")["label"]))
+
+
+def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: str) -> None:
+    finite = [g[np.isfinite(g)] for g in groups]
+    ticks = [f"{n}\n({int(np.isinf(g).sum())} inf)" if np.isinf(g).any() else n for n, g in zip(names, groups)]
+    pos = [i + 1 for i, f in enumerate(finite) if f.size]
+    ax.boxplot([f for f in finite if f.size], positions=pos, widths=0.6, showmeans=True)
+    ax.set_xticks(range(1, len(names) + 1), ticks, rotation=30, ha="right", fontsize=8)
+    ax.set_xlim(0.4, len(names) + 0.6)
+    fin = np.concatenate(finite) if finite else np.empty(0)
+    if fin.size and fin.min() > 0 and fin.max() / fin.min() > 1e3:
+        ax.set_yscale("log")
+    ax.set_ylabel(ylabel)
+    ax.grid(axis="y", alpha=0.3)
+
+
+def cost_boxplot(runs: pd.DataFrame, title: str = "") -> Figure:
+    """Boxplots of the best cost per algorithm: one panel per agent (if several) and one of the total.
+
+    ``runs`` is the runs frame of one case (experiment and problem).
+    """
+    ok = runs[runs["status"] == "ok"]
+    if ok.empty:
+        raise ValueError("cost_boxplot: no successful runs to plot")
+    labels = _labels_in_order(ok)
+    agents = list(dict.fromkeys(ok.sort_values("agent")["agent_name"]))
+    totals = run_totals(ok)
+    panels = ([(a, ok[ok["agent_name"] == a], "fitness") for a in agents] if len(agents) > 1 else [])
+    panels.append(("total" if len(agents) > 1 else "cost", totals, "total"))
+    fig = Figure(figsize=(3.6 * len(panels) + 1, 4.2), layout="constrained")
+    axes = fig.subplots(1, len(panels), squeeze=False)[0]
+    for ax, (name, frame, col) in zip(axes, panels):
+        groups = [frame.loc[frame["label"] == lab, col].to_numpy(float) for lab in labels]
+        _finite_box(ax, groups, labels, f"best cost ({name})")
+        ax.set_title(name)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def convergence_figure(bands: pd.DataFrame, axis: str = "iteration", title: str = "", log: bool | None = None) -> Figure:
+    """Median best-so-far cost with its quantile band per algorithm (``convergence_bands`` of one case).
+
+    ``log`` picks a logarithmic y axis; by default it is used when all finite values
+    are positive and span more than two decades.
+    """
+    if bands.empty:
+        raise ValueError("convergence_figure: no convergence data")
+    fig = Figure(figsize=(7, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for i, lab in enumerate(_labels_in_order(bands)):
+        b = bands[bands["label"] == lab]
+        med = b["median"].to_numpy(float)
+        ax.plot(b["x"], np.where(np.isfinite(med), med, np.nan), color=_colour(i), label=lab, lw=1.6)
+        lo = b["lo"].to_numpy(float)
+        hi = b["hi"].to_numpy(float)
+        ok = np.isfinite(lo) & np.isfinite(hi)
+        ax.fill_between(b["x"].to_numpy(float), np.where(ok, lo, np.nan), np.where(ok, hi, np.nan),
+                        color=_colour(i), alpha=0.18, lw=0)
+    vals = bands[["median", "lo", "hi"]].to_numpy(float)
+    fin = vals[np.isfinite(vals)]
+    if log is None:
+        log = bool(fin.size and fin.min() > 0 and fin.max() / fin.min() > 100)
+    if log:
+        ax.set_yscale("log")
+    ax.set_xlabel("iteration" if axis == "iteration" else "function evaluations (per agent)")
+    ax.set_ylabel("best cost so far (median, band)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    if title:
+        ax.set_title(title)
+    return fig
+
+
+def ablation_figure(totals: pd.DataFrame, order: Sequence[str] | None = None, title: str = "") -> Figure:
+    """Left: boxplot of total cost per variant; right: mean +/- std bars (finite runs only)."""
+    if totals.empty:
+        raise ValueError("ablation_figure: no runs")
+    labels = list(order) if order is not None else _labels_in_order(totals)
+    groups = [totals.loc[totals["label"] == lab, "total"].to_numpy(float) for lab in labels]
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    _finite_box(ax1, groups, labels, "total best cost")
+    ax1.set_title("distribution")
+    means = [g[np.isfinite(g)].mean() if np.isfinite(g).any() else np.nan for g in groups]
+    stds = [g[np.isfinite(g)].std(ddof=1) if np.isfinite(g).sum() > 1 else 0.0 for g in groups]
+    x = np.arange(len(labels))
+    ax2.bar(x, means, yerr=stds, capsize=4, color=[_colour(i) for i in range(len(labels))], alpha=0.8)
+    ax2.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
+    ax2.set_ylabel("mean +/- std of finite totals")
+    ax2.set_title("mean and standard deviation")
+    ax2.grid(axis="y", alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def sensitivity_figure(table: pd.DataFrame, title: str = "") -> Figure:
+    """One panel per swept parameter: mean +/- std of the total cost against the setting.
+
+    ``table`` has columns parameter, setting, mean, std and ``base`` (True for the
+    base configuration's setting, drawn as a filled marker).
+    """
+    if table.empty:
+        raise ValueError("sensitivity_figure: empty table")
+    params = list(dict.fromkeys(table["parameter"]))
+    fig = Figure(figsize=(3.4 * len(params) + 0.6, 3.6), layout="constrained")
+    axes = fig.subplots(1, len(params), squeeze=False)[0]
+    for i, (ax, p) in enumerate(zip(axes, params)):
+        t = table[table["parameter"] == p]
+        x = np.arange(len(t))
+        ax.errorbar(x, t["mean"], yerr=t["std"].fillna(0.0), fmt="-o", color=_colour(i), capsize=4, mfc="white")
+        base = t["base"].to_numpy(bool)
+        ax.plot(x[base], t["mean"].to_numpy(float)[base], "o", color=_colour(i), ms=8)
+        ax.set_xticks(x, [str(s) for s in t["setting"]], rotation=20, fontsize=8)
+        ax.set_title(p, fontsize=9)
+        ax.set_ylabel("total cost (mean +/- std)")
+        ax.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def rank_figure(result: FriedmanResult, title: str = "") -> Figure:
+    """Critical-difference style plot: average Friedman ranks on an axis, and bars joining
+    algorithms whose rank difference is below the Nemenyi critical difference."""
+    ranks = result.ranks.sort_values()
+    k = len(ranks)
+    fig = Figure(figsize=(7, 1.6 + 0.32 * k), layout="constrained")
+    ax = fig.subplots()
+    ax.set_xlim(0.8, k + 0.2)
+    ax.set_ylim(-(k + 1) * 0.5 - 0.5, 1.6)
+    ax.hlines(0, 1, k, color="black")
+    for r in range(1, k + 1):
+        ax.vlines(r, 0, 0.15, color="black")
+        ax.text(r, 0.3, str(r), ha="center", fontsize=8)
+    for i, (lab, r) in enumerate(ranks.items()):
+        y = -0.5 * (i + 1)
+        left = i < (k + 1) // 2
+        xt = 0.85 if left else k + 0.15
+        ax.plot([r, r, xt], [0, y, y], color=_colour(i), lw=1)
+        ax.text(xt, y, f"{lab} ({r:.2f})", ha="right" if left else "left", va="center", fontsize=8)
+    vals = ranks.to_numpy(float)
+    cliques = []
+    for i in range(k):
+        j = int(np.searchsorted(vals, vals[i] + result.cd, side="right")) - 1
+        if j > i and not any(a <= i and j <= b for a, b in cliques):
+            cliques.append((i, j))
+    for c, (i, j) in enumerate(cliques):
+        y = -0.12 - 0.12 * c
+        ax.hlines(y, vals[i] - 0.03, vals[j] + 0.03, color="black", lw=3)
+    ax.hlines(1.2, 1, 1 + result.cd, color="black", lw=1.5)
+    ax.text(1 + result.cd / 2, 1.3, f"CD = {result.cd:.2f} (Nemenyi, alpha = {result.alpha})", ha="center", fontsize=8)
+    ax.axis("off")
+    ax.set_title(title or f"average ranks over {result.blocks} runs (Friedman p = {result.pvalue:.3g})", fontsize=9)
+    return fig
+
+
+# ------------------------------------------------------------------ environment and paths
+def _grid(environment, n: int = 80) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    (x0, x1), (y0, y1) = environment.extent
+    X, Y = np.meshgrid(np.linspace(x0, x1, n), np.linspace(y0, y1, n))
+    return X, Y, np.asarray(environment.terrain.height(X, Y), dtype=float)
+
+
+def _zones_top(ax, environment) -> None:
+    t = np.linspace(0, 2 * np.pi, 90)
+    for j, z in enumerate(environment.zones):
+        c = np.asarray(z.centre, dtype=float)
+        ax.fill(c[0] + z.radius * np.cos(t), c[1] + z.radius * np.sin(t), color="red", alpha=0.12 + 0.05 * min(z.risk, 10) / 10)
+        ax.plot(c[0] + z.radius * np.cos(t), c[1] + z.radius * np.sin(t), color="red", lw=0.8)
+        ax.text(c[0], c[1], f"R{j + 1}\nrisk {z.risk:g}", ha="center", va="center", fontsize=7, color="darkred")
+
+
+def _ends_top(ax, fleet) -> None:
+    if fleet is None:
+        return
+    for i, u in enumerate(fleet):
+        s, g = np.asarray(u.start, float), np.asarray(u.goal, float)
+        ax.plot(s[0], s[1], "^", color=_colour(i), ms=8, mec="black")
+        ax.plot(g[0], g[1], "*", color=_colour(i), ms=11, mec="black")
+
+
+def environment_figure(environment, fleet=None, altitude: float | None = None, title: str = "") -> Figure:
+    """The environment: terrain height (filled contours), horizontal wind (quiver) at
+    ``altitude`` (default: mid height of the terrain + 1 km), restricted zones (top view)."""
+    X, Y, Z = _grid(environment, 90)
+    z = float(altitude) if altitude is not None else float(Z.max() / 2 + 1.0)
+    fig = Figure(figsize=(11, 4.6), layout="constrained")
+    ax1, ax2 = fig.subplots(1, 2)
+    cs = ax1.contourf(X, Y, Z, levels=14, cmap="terrain")
+    fig.colorbar(cs, ax=ax1, label="terrain height (km)")
+    _zones_top(ax1, environment)
+    _ends_top(ax1, fleet)
+    ax1.set_title("terrain and restricted zones")
+    Xq, Yq, _ = _grid(environment, 21)
+    pts = np.stack([Xq.ravel(), Yq.ravel(), np.full(Xq.size, z)], axis=-1)
+    V = np.asarray(environment.wind.velocity(pts), dtype=float)
+    speed = np.hypot(V[:, 0], V[:, 1])
+    q = ax2.quiver(Xq.ravel(), Yq.ravel(), V[:, 0], V[:, 1], speed, cmap="viridis")
+    fig.colorbar(q, ax=ax2, label="horizontal wind speed (km/h)")
+    _zones_top(ax2, environment)
+    ax2.set_title(f"wind field at z = {z:.1f} km")
+    for ax in (ax1, ax2):
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (km)")
+        ax.set_ylabel("y (km)")
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def _sphere(ax, centre: np.ndarray, r: float) -> None:
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+    ax.plot_surface(centre[0] + r * np.cos(u) * np.sin(v), centre[1] + r * np.sin(u) * np.sin(v),
+                    centre[2] + r * np.cos(v), color="red", alpha=0.15, lw=0)
+
+
+def paths_3d_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], fleet=None, title: str = "") -> Figure:
+    """One 3-D panel per algorithm: its best run's UAV paths over the terrain surface,
+    with the restricted spheres.  ``paths[label]`` is a list of (samples, 3) arrays."""
+    if not paths:
+        raise ValueError("paths_3d_figure: no paths")
+    X, Y, Z = _grid(environment, 50)
+    n = len(paths)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(4.6 * cols, 4.2 * rows), layout="constrained")
+    top = max(float(Z.max()), max(float(np.asarray(p)[:, 2].max()) for ps in paths.values() for p in ps))
+    for k, (label, ps) in enumerate(paths.items()):
+        ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
+        ax.plot_surface(X, Y, Z, cmap="terrain", alpha=0.55, lw=0, rstride=2, cstride=2)
+        for zone in environment.zones:
+            _sphere(ax, np.asarray(zone.centre, float), zone.radius)
+        for i, p in enumerate(ps):
+            p = np.asarray(p, float)
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(i), lw=2, label=f"UAV-{i + 1}")
+            ax.scatter(*p[0], color=_colour(i), marker="^", s=30)
+            ax.scatter(*p[-1], color=_colour(i), marker="*", s=60)
+        (x0, x1), (y0, y1) = environment.extent
+        ax.set_xlim(x0, x1)
+        ax.set_ylim(y0, y1)
+        ax.set_zlim(0, top * 1.1)
+        ax.set_xlabel("x (km)", fontsize=7)
+        ax.set_ylabel("y (km)", fontsize=7)
+        ax.set_zlabel("z (km)", fontsize=7)
+        ax.set_title(label, fontsize=9)
+        if k == 0:
+            ax.legend(fontsize=7)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], fleet=None, title: str = "") -> Figure:
+    """One top-view panel per algorithm: terrain contours, zones, starts (^), goals (*) and paths."""
+    if not paths:
+        raise ValueError("top_view_figure: no paths")
+    X, Y, Z = _grid(environment, 80)
+    n = len(paths)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(4.4 * cols, 4.0 * rows), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax, (label, ps) in zip(axes, paths.items()):
+        ax.contour(X, Y, Z, levels=10, cmap="terrain", linewidths=0.7)
+        _zones_top(ax, environment)
+        _ends_top(ax, fleet)
+        for i, p in enumerate(ps):
+            p = np.asarray(p, float)
+            ax.plot(p[:, 0], p[:, 1], color=_colour(i), lw=1.8, label=f"UAV-{i + 1}")
+        ax.set_aspect("equal")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("x (km)", fontsize=8)
+        ax.set_ylabel("y (km)", fontsize=8)
+    axes[0].legend(fontsize=7)
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def distance_figure(series: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray]]],
+                    limits: tuple[float, float] = (3.0, 40.0), title: str = "") -> Figure:
+    """Inter-UAV distance over time: ``series[label][pair] = (times_h, distances_km)``,
+    one panel per algorithm, with the minimum and maximum separation limits."""
+    if not series:
+        raise ValueError("distance_figure: no distance series")
+    n = len(series)
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    fig = Figure(figsize=(4.4 * cols, 3.2 * rows), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax, (label, pairs) in zip(axes, series.items()):
+        for i, (pair, (t, d)) in enumerate(pairs.items()):
+            ax.plot(t, d, color=_colour(i), lw=1.5, label=pair)
+        ax.axhline(limits[0], color="red", ls="--", lw=1, label=f"min {limits[0]:g} km")
+        ax.axhline(limits[1], color="black", ls="--", lw=1, label=f"max {limits[1]:g} km")
+        ax.set_title(label, fontsize=9)
+        ax.set_xlabel("time (h)", fontsize=8)
+        ax.set_ylabel("distance (km)", fontsize=8)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=7)
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    if title:
+        fig.suptitle(title)
+    return fig

@@ -1,0 +1,289 @@
+"""The ``full`` reporter: headline findings, every table and every figure of a results folder.
+
+Writes ``DIR/report/report.md``, a self-contained ``DIR/report/report.html``,
+``DIR/report/figures/*.png|svg`` and ``DIR/report/tables/*.csv|md|tex``.  Which
+sections appear follows the store's content (rules in ``docs/reports.md``):
+
+* every experiment gets an overview table, and per problem ("case") the per-agent
+  statistics, boxplots and convergence curves; with two or more algorithms also the
+  Wilcoxon tests of the reference algorithm (Holm, A12); with three or more the
+  Friedman test with Nemenyi post-hoc and a rank plot;
+* an experiment is an ablation when its name contains "ablation" (two or more
+  strategy sets) or when all its variants use one optimizer and three or more
+  distinct strategy sets, each a subset of the largest;
+* an experiment with ``[[sweeps]]`` gets the sensitivity table and plot;
+* a problem that offers ``environment`` and ``decode`` (``offshore_uav``) gets the
+  environment figure, the best paths in 3-D and from the top, the inter-UAV
+  distance over time and the path length / flight time table.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from framework import stats
+from framework.report import Reporter
+from framework.store import ResultStore
+
+from . import figures as F
+from . import tables as T
+from .document import Document, Figure
+from .paths import path_data
+
+__all__ = ["FullReport", "ablation_plan", "sensitivity_rows"]
+
+#: environment variable naming the reference algorithm label (default: "MTJO" if present, else the first)
+REFERENCE_ENV = "MTJO_REFERENCE"
+
+
+def _slug(*parts: str) -> str:
+    return re.sub(r"[^A-Za-z0-9]+", "_", "_".join(parts)).strip("_").lower()[:90]
+
+
+def _strategy_names(cfg: dict[str, Any]) -> tuple[str, ...]:
+    return tuple(n for n, _ in cfg["algorithm"]["strategies"])
+
+
+def ablation_plan(experiment: str, variant_cfgs: dict[str, dict[str, Any]], has_sweeps: bool) -> tuple[str, dict[str, tuple[str, ...]], list[str]] | None:
+    """``(base label, {label: strategy names}, all strategy names)`` if the experiment is an ablation, else None."""
+    if has_sweeps or len(variant_cfgs) < 2:
+        return None
+    optimizers = {c["algorithm"]["optimizer"] for c in variant_cfgs.values()}
+    sets = {lab: _strategy_names(c) for lab, c in variant_cfgs.items()}
+    distinct = {frozenset(s) for s in sets.values()}
+    largest = max(distinct, key=len)
+    nested = all(s <= largest for s in distinct)
+    named = "ablation" in experiment.lower()
+    if len(optimizers) != 1 or not nested or len(distinct) < (2 if named else 3):
+        return None
+    base = min(sets, key=lambda lab: len(sets[lab]))  # dicts keep position order: first of the fewest
+    order = [n for n in max(sets.values(), key=len)]
+    return base, sets, order
+
+
+def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str, str]) -> pd.DataFrame:
+    """Rows (parameter, setting, label, mean, std, infinite, base) of every sweep of one case."""
+    rows = []
+    for sw in raw.get("sweeps", []):
+        base = sw["base"]
+        params = sw["parameters"]
+        grid = sw.get("mode", "one_at_a_time") == "grid"
+        for lab in hashes:
+            if not (lab.startswith(base + "[") and lab.endswith("]")):
+                continue
+            inner = lab[len(base) + 1:-1]
+            if grid:
+                pname, setting = "grid: " + ", ".join(params), inner
+            else:
+                found = [p for p in params if inner.startswith(p + "=")]
+                if not found:
+                    continue
+                pname, setting = found[0], inner[len(found[0]) + 1:]
+            v = totals.loc[totals["label"] == lab, "total"].to_numpy(float)
+            f = v[np.isfinite(v)]
+            rows.append({"parameter": pname, "setting": setting, "label": lab,
+                         "mean": f.mean() if f.size else np.nan, "std": f.std(ddof=1) if f.size > 1 else np.nan,
+                         "infinite": int(np.isinf(v).sum()), "base": hashes.get(base) == hashes[lab]})
+    return pd.DataFrame(rows, columns=["parameter", "setting", "label", "mean", "std", "infinite", "base"])
+
+
+class FullReport(Reporter):
+    """report/report.md and a self-contained report.html with headline findings, all tables and figures."""
+
+    name = "full"
+
+    def __init__(self, reference: str | None = None, alpha: float = 0.05) -> None:
+        self.reference = reference or os.environ.get(REFERENCE_ENV) or None
+        self.alpha = alpha
+
+    def build(self, store: ResultStore, out_dir: Path) -> list[Path]:
+        root = Path(out_dir) / "report"
+        self.fig_dir, self.tab_dir = root / "figures", root / "tables"
+        for folder, exts in ((self.fig_dir, (".png", ".svg")), (self.tab_dir, (".csv", ".md", ".tex"))):
+            folder.mkdir(parents=True, exist_ok=True)
+            for old in folder.iterdir():  # this folder is the reporter's own: drop stale output
+                if old.suffix in exts:
+                    old.unlink()
+        self.written: list[Path] = []
+        self.headlines: list[str] = []
+        body = Document("body")
+        runs = store.runs_frame()
+        if runs.empty:
+            self.headlines.append("No runs are stored in this folder yet.")
+        else:
+            history = store.history_frame()
+            details = store.run_details()
+            variants = store.variants_frame()
+            for exp in store.experiments():
+                if (runs["experiment"] == exp).any():
+                    self._experiment(body, exp, store.experiment_config(exp), runs[runs["experiment"] == exp],
+                                     history[history["experiment"] == exp], details[details["experiment"] == exp],
+                                     variants[variants["experiment"] == exp])
+        doc = Document("Benchmark report")
+        doc.heading("Headline findings")
+        doc.bullets(self.headlines)
+        doc.text("Costs are the best fitness per run; a run's total is the sum over its agents. Runs with an infinite "
+                 "cost (infeasible) are counted, never averaged; rank-based tests rank them worst. "
+                 f"Significance: two-sided, alpha = {self.alpha}, Holm-corrected within each case.")
+        doc.blocks += body.blocks
+        md, page = root / "report.md", root / "report.html"
+        md.write_text(doc.markdown(root) + "\n", encoding="utf-8")
+        page.write_text(doc.html(), encoding="utf-8")
+        return [md, page, *self.written]
+
+    # ------------------------------------------------------------------ helpers
+    def _fig(self, doc: Document, fig, stem: str, caption: str) -> None:
+        png, svg = F.save_figure(fig, self.fig_dir / stem)
+        self.written += [png, svg]
+        doc.figure(Figure(caption, png, svg))
+
+    def _tab(self, doc: Document, table: T.Table) -> None:
+        self.written += T.write_table(table, self.tab_dir)
+        doc.table(table)
+
+    # ------------------------------------------------------------------ sections
+    def _experiment(self, doc: Document, exp: str, config: dict[str, Any], runs: pd.DataFrame, history: pd.DataFrame,
+                    details: pd.DataFrame, variants: pd.DataFrame) -> None:
+        raw = config.get("raw", {})
+        doc.heading(f"Experiment {exp}", 2)
+        if raw.get("description"):
+            doc.text(raw["description"])
+        cfgs = {r.label: json.loads(r.config_json) for r in variants.drop_duplicates("label").itertuples()}
+        hashes = {r.label: r.config_hash for r in variants.drop_duplicates("label").itertuples()}
+        summary = stats.summary_table(runs)
+        self._tab(doc, T.Table(_slug(exp, "overview"), f"{exp}: runs and total-cost statistics",
+                               summary.drop(columns=["experiment"]), "Statistics of finite per-run totals."))
+        failed = int((runs["status"] != "ok").sum())
+        if failed:
+            self.headlines.append(f"{exp}: {failed} run(s) failed; they are left out of every statistic "
+                                  "(their tracebacks are in the store).")
+        inf = summary[summary["infinite"] > 0]
+        if len(inf):
+            parts = ", ".join(f"{r.label} on {r.problem}: {r.infinite} of {r.runs}" for r in inf.itertuples())
+            self.headlines.append(f"{exp}: runs with an infinite (infeasible) total cost: {parts}.")
+        self._best_mean_headline(exp, summary)
+        wtab = stats.wilcoxon_table(runs, self.reference, self.alpha)
+        plan = ablation_plan(exp, cfgs, bool(raw.get("sweeps")))
+        for prob in dict.fromkeys(runs.sort_values("position")["problem"]):
+            self._case(doc, exp, prob, runs[runs["problem"] == prob], history[history["problem"] == prob],
+                       details[details["problem"] == prob], wtab[wtab["problem"] == prob])
+            totals = stats.run_totals(runs[runs["problem"] == prob])
+            if plan is not None:
+                self._ablation(doc, exp, prob, totals, plan)
+            if raw.get("sweeps"):
+                self._sensitivity(doc, exp, prob, raw, totals, hashes)
+        if len(wtab):
+            self._wilcoxon_headline(exp, wtab)
+            doc.heading(f"{exp}: Wilcoxon signed-rank tests over all problems", 3)
+            self._tab(doc, T.wilcoxon_pvalue_table(wtab, _slug(exp, "wilcoxon_p")))
+            self._tab(doc, T.wilcoxon_pvalue_table(wtab, _slug(exp, "wilcoxon_p_holm"), column="p_holm"))
+
+    def _best_mean_headline(self, exp: str, summary: pd.DataFrame) -> None:
+        cases = summary.groupby("problem", sort=False)
+        if summary["label"].nunique() < 2:
+            return
+        wins: dict[str, list[str]] = {}
+        for prob, g in cases:
+            g = g.assign(_mean=g["mean"].fillna(np.inf)).sort_values(["infinite", "failed", "_mean"], kind="stable")
+            wins.setdefault(g.iloc[0]["label"], []).append(str(prob))
+        n = len(cases)
+        ranked = sorted(wins.items(), key=lambda kv: -len(kv[1]))
+        text = "; ".join(f"{lab} in {len(p)} of {n} ({', '.join(p)})" for lab, p in ranked)
+        self.headlines.append(f"{exp}: lowest mean total cost (fewest infinite runs first): {text}.")
+
+    def _wilcoxon_headline(self, exp: str, wtab: pd.DataFrame) -> None:
+        for ref, g in wtab.groupby("reference", sort=False):
+            n = g["problem"].nunique()
+            parts = []
+            for other, go in g.groupby("other", sort=False):
+                b, w = int((go["outcome"] == "better").sum()), int((go["outcome"] == "worse").sum())
+                parts.append(f"{other}: better in {b}, worse in {w} of {len(go)}")
+            floor = 2.0 / 2 ** int(g["n_pairs"].max()) if g["n_pairs"].max() > 0 else 1.0
+            caveat = (f" With at most {int(g['n_pairs'].max())} non-zero pairs the smallest attainable exact p is "
+                      f"{T.fmt(floor)}, so no difference can reach alpha = {self.alpha}." if floor >= self.alpha else "")
+            self.headlines.append(f"{exp}: {ref} against the others (Wilcoxon, Holm-corrected, {n} problem(s)): "
+                                  + "; ".join(parts) + "." + caveat)
+
+    def _case(self, doc: Document, exp: str, prob: str, runs: pd.DataFrame, history: pd.DataFrame,
+              details: pd.DataFrame, wtab: pd.DataFrame) -> None:
+        doc.heading(f"{exp}: {prob}", 3)
+        desc = stats.describe_costs(runs)
+        self._tab(doc, T.agent_stats_table(desc, _slug(exp, prob, "agent_stats"),
+                                           f"{exp} / {prob}: statistics of the best cost per agent and algorithm"))
+        if (runs["status"] == "ok").any():
+            self._fig(doc, F.cost_boxplot(runs, f"{exp} / {prob}"), _slug(exp, prob, "boxplot"),
+                      f"{prob}: best cost per algorithm (boxes over finite runs, triangles = means)")
+        if not history.empty:
+            for axis in ("iteration", "evaluations"):
+                bands = stats.convergence_bands(history, axis=axis)
+                self._fig(doc, F.convergence_figure(bands, axis, f"{exp} / {prob}"), _slug(exp, prob, "convergence", axis),
+                          f"{prob}: median best-so-far total cost with 25-75 % band, against {axis}")
+        if len(wtab):
+            self._tab(doc, T.wilcoxon_detail_table(wtab, _slug(exp, prob, "wilcoxon")))
+        totals = stats.run_totals(runs)
+        if totals["label"].nunique() >= 3:
+            try:
+                fr = stats.friedman_test(totals, self.alpha)
+            except ValueError as e:
+                doc.text(f"Friedman test not computed: {e}.")
+            else:
+                self._tab(doc, T.friedman_table(fr, _slug(exp, prob, "friedman"), f"{exp} / {prob}: Friedman average ranks"))
+                self._fig(doc, F.rank_figure(fr), _slug(exp, prob, "ranks"),
+                          f"{prob}: average ranks; bars join algorithms closer than the Nemenyi critical difference")
+                best = fr.ranks.idxmin()
+                self.headlines.append(f"{exp} / {prob}: best Friedman average rank {best} ({fr.ranks[best]:.2f}); "
+                                      f"Friedman p = {T.fmt(fr.pvalue)} over {fr.blocks} runs.")
+        pdata = path_data(details, totals)
+        if pdata is not None:
+            self._paths(doc, exp, prob, pdata)
+
+    def _paths(self, doc: Document, exp: str, prob: str, pdata) -> None:
+        env, fleet = pdata.environment, pdata.fleet
+        self._fig(doc, F.environment_figure(env, fleet), _slug(exp, prob, "environment"),
+                  f"{prob}: terrain, restricted zones, wind field, starts (^) and goals (*)")
+        self._fig(doc, F.paths_3d_figure(env, pdata.paths, fleet), _slug(exp, prob, "paths_3d"),
+                  f"{prob}: best run's paths of each algorithm over the terrain, with the restricted spheres")
+        self._fig(doc, F.top_view_figure(env, pdata.paths, fleet), _slug(exp, prob, "paths_top"),
+                  f"{prob}: best run's paths, top view with terrain contours and zones")
+        if pdata.distances:
+            self._fig(doc, F.distance_figure(pdata.distances, pdata.limits), _slug(exp, prob, "distance"),
+                      f"{prob}: inter-UAV distance over time of each algorithm's best run, with its limits")
+        if pdata.summaries:
+            self._tab(doc, T.path_table(pdata.summaries, _slug(exp, prob, "paths"),
+                                        f"{exp} / {prob}: path length and synchronized flight time of the best run"))
+
+    def _ablation(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, plan) -> None:
+        base, sets, names = plan
+        doc.heading(f"{exp}: {prob}: ablation", 4)
+        table = T.ablation_table(totals, sets, names, base, _slug(exp, prob, "ablation"),
+                                 f"{exp} / {prob}: ablation (strategies included per variant)")
+        self._tab(doc, table)
+        self._fig(doc, F.ablation_figure(totals, list(sets)), _slug(exp, prob, "ablation"),
+                  f"{prob}: ablation, total cost per variant (boxplot; mean +/- std)")
+        f = table.frame.set_index("Variant")
+        full = max(sets, key=lambda v: len(sets[v]))
+        imp = f.at[full, f"Improvement over {base} (%)"]
+        self.headlines.append(f"{exp} / {prob} (ablation): mean total cost {T.fmt(f.at[base, 'Mean'])} for {base}, "
+                              f"{T.fmt(f.at[full, 'Mean'])} for {full}: {T.fmt(imp)} % improvement over {base}.")
+
+    def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,
+                     hashes: dict[str, str]) -> None:
+        rows = sensitivity_rows(raw, totals, hashes)
+        if rows.empty:
+            return
+        doc.heading(f"{exp}: {prob}: parameter sensitivity", 4)
+        self._tab(doc, T.sensitivity_table(rows, _slug(exp, prob, "sensitivity"), f"{exp} / {prob}: parameter sensitivity"))
+        self._fig(doc, F.sensitivity_figure(rows), _slug(exp, prob, "sensitivity"),
+                  f"{prob}: mean +/- std of the total cost per setting (filled marker: base setting)")
+        for p, g in rows.groupby("parameter", sort=False):
+            g = g.assign(_m=g["mean"].fillna(np.inf)).sort_values(["infinite", "_m"], kind="stable")
+            b = g[g["base"]]
+            base_txt = f"; base setting {b.iloc[0]['setting']}" if len(b) else ""
+            self.headlines.append(f"{exp} / {prob} (sensitivity): {p} is best at {g.iloc[0]['setting']}{base_txt}.")

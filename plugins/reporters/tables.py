@@ -1,0 +1,192 @@
+"""Report tables (the paper's Tables 5-15) built from :mod:`framework.stats` output,
+written as CSV (raw numbers), Markdown and LaTeX (formatted numbers).
+
+LaTeX is written here by hand (booktabs style) rather than with pandas'
+``Styler.to_latex``, which needs jinja2, not a dependency of mtjo-bench.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+__all__ = [
+    "Table", "fmt", "to_markdown", "to_latex", "write_table", "agent_stats_table", "path_table",
+    "wilcoxon_pvalue_table", "wilcoxon_detail_table", "friedman_table", "ablation_table",
+    "sensitivity_table",
+]
+
+
+@dataclass(frozen=True)
+class Table:
+    """A report table: ``key`` is its file stem, ``frame`` holds raw values."""
+
+    key: str
+    title: str
+    frame: pd.DataFrame
+    note: str = ""
+
+
+def fmt(v: Any) -> str:
+    """Format one cell: 4 decimals, scientific for very large/small magnitudes, inf, n/a."""
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (int, np.integer)):
+        return str(int(v))
+    if isinstance(v, (float, np.floating)):
+        v = float(v)
+        if math.isnan(v):
+            return "n/a"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        if v != 0 and (abs(v) >= 1e6 or abs(v) < 1e-3):
+            return f"{v:.3e}"
+        return f"{v:.4f}"
+    return str(v)
+
+
+def to_markdown(df: pd.DataFrame) -> str:
+    cols = [str(c) for c in df.columns]
+    esc = lambda s: s.replace("|", "\\|")  # noqa: E731
+    lines = ["| " + " | ".join(esc(c) for c in cols) + " |", "|" + "---|" * len(cols)]
+    for rec in df.itertuples(index=False):
+        lines.append("| " + " | ".join(esc(fmt(v)) for v in rec) + " |")
+    return "\n".join(lines)
+
+
+_TEX = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+        "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}"}
+
+
+def _tex(s: str) -> str:
+    return "".join(_TEX.get(ch, ch) for ch in s)
+
+
+def to_latex(table: Table) -> str:
+    df = table.frame
+    num = [all(isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+               for v in df[c]) for c in df.columns]
+    spec = "".join("r" if n else "l" for n in num)
+    lines = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{_tex(table.title)}}}",
+             rf"\label{{tab:{_tex(table.key)}}}", rf"\begin{{tabular}}{{{spec}}}", r"\toprule",
+             " & ".join(_tex(str(c)) for c in df.columns) + r" \\", r"\midrule"]
+    for rec in df.itertuples(index=False):
+        lines.append(" & ".join(_tex(fmt(v)) for v in rec) + r" \\")
+    lines += [r"\bottomrule", r"\end{tabular}"]
+    if table.note:
+        lines.append(rf"\par\smallskip\footnotesize {_tex(table.note)}")
+    lines.append(r"\end{table}")
+    return "\n".join(lines) + "\n"
+
+
+def write_table(table: Table, folder: str | Path) -> list[Path]:
+    """Write ``key.csv`` (raw values), ``key.md`` and ``key.tex``; return the paths."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    csv, md, tex = (folder / f"{table.key}.{ext}" for ext in ("csv", "md", "tex"))
+    table.frame.to_csv(csv, index=False)
+    body = f"**{table.title}**\n\n{to_markdown(table.frame)}\n"
+    md.write_text(body + (f"\n{table.note}\n" if table.note else ""), encoding="utf-8")
+    tex.write_text(to_latex(table), encoding="utf-8")
+    return [csv, md, tex]
+
+
+# ------------------------------------------------------------------ builders
+def agent_stats_table(desc: pd.DataFrame, key: str, title: str) -> Table:
+    """Tables 5/7/9/11: per agent (and total) Mean and Std per algorithm, with feasible and
+    infinite run counts.  ``desc`` is :func:`framework.stats.describe_costs` for one case."""
+    labels = list(dict.fromkeys(desc.sort_values("position", kind="stable")["label"]))
+    agents = list(dict.fromkeys(desc.sort_values("agent", key=lambda s: s.where(s >= 0, 10**9))["agent_name"]))
+    if len(agents) == 2 and "total" in agents:  # single agent: its row is the total
+        agents = ["total"]
+    rows = []
+    for a in agents:
+        sub = desc[desc["agent_name"] == a].set_index("label")
+        for stat, col in (("Mean", "mean"), ("Std", "std"), ("Feasible runs", "feasible"), ("Infinite runs", "infinite")):
+            rows.append({"No": a, "Result": stat, **{lab: sub.at[lab, col] if lab in sub.index else np.nan for lab in labels}})
+    note = ("Mean and Std of the finite best costs over the runs; runs with an infinite cost are counted "
+            "in 'Infinite runs' and left out of Mean and Std.")
+    return Table(key, title, pd.DataFrame(rows, dtype=object), note)
+
+
+def path_table(summaries: Mapping[str, Mapping[str, Any]], key: str, title: str) -> Table:
+    """Tables 6/8/10/12: path length (km) and synchronized flight time (h) per UAV of each
+    algorithm's best run.  ``summaries[label]`` is that run's normalised path summary with
+    ``names``, ``lengths`` and ``arrival_time``."""
+    labels = list(summaries)
+    names = next(iter(summaries.values()))["names"] if summaries else []
+    rows = []
+    for i, name in enumerate(names):
+        rows.append({"No": name, "Result": "Path length (km)", **{lab: float(summaries[lab]["lengths"][i]) for lab in labels}})
+        rows.append({"No": name, "Result": "Flight time (h)", **{lab: float(summaries[lab]["arrival_time"]) for lab in labels}})
+    note = "Best run = the run with the lowest total cost (feasible runs first). Flight times are equal across UAVs by the synchronized-arrival rule."
+    return Table(key, title, pd.DataFrame(rows), note)
+
+
+def wilcoxon_pvalue_table(wtab: pd.DataFrame, key: str = "wilcoxon_p", column: str = "p") -> Table:
+    """Table 13: one row per case, one column per compared algorithm, the Wilcoxon p-value."""
+    if wtab.empty:
+        raise ValueError("no Wilcoxon comparisons to tabulate")
+    ref = ", ".join(dict.fromkeys(wtab["reference"]))
+    others = list(dict.fromkeys(wtab["other"]))
+    rows = []
+    for (exp, prob), g in wtab.groupby(["experiment", "problem"], sort=False):
+        gi = g.set_index("other")
+        rows.append({"experiment": exp, "problem": prob, **{o: gi.at[o, column] if o in gi.index else np.nan for o in others}})
+    kind = "Holm-adjusted p-values" if column == "p_holm" else "p-values"
+    note = (f"Two-sided Wilcoxon signed-rank {kind} of {ref} against each algorithm on the per-run total cost, "
+            "paired by run index (exact for up to 50 non-zero pairs).")
+    return Table(key, f"Wilcoxon signed-rank test {kind}: {ref} against the other algorithms", pd.DataFrame(rows), note)
+
+
+def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> Table:
+    cols = ["problem", "reference", "other", "n_pairs", "zeros", "dropped", "ref_median", "other_median",
+            "T_plus", "p", "p_holm", "a12", "magnitude", "outcome"]
+    note = ("n_pairs: non-zero differences used; zeros: tied pairs dropped; dropped: pairs missing a run. "
+            "a12 = probability that a run of the reference costs less than one of the other (0.5: no effect). "
+            "outcome uses p_holm < 0.05.")
+    return Table(key, "Wilcoxon signed-rank test, details with Holm correction and A12 effect size",
+                 wtab[cols].reset_index(drop=True), note)
+
+
+def friedman_table(result, key: str, title: str) -> Table:
+    """Average Friedman ranks with the Nemenyi p-value of each algorithm against the best-ranked."""
+    best = result.ranks.idxmin()
+    frame = pd.DataFrame({"algorithm": result.ranks.index, "average rank": result.ranks.to_numpy(),
+                          f"Nemenyi p vs {best}": [result.posthoc.at[lab, best] for lab in result.ranks.index]})
+    frame = frame.sort_values("average rank", kind="stable").reset_index(drop=True)
+    note = (f"Friedman chi-square = {result.statistic:.4f}, p = {fmt(result.pvalue)}, over {result.blocks} complete runs "
+            f"({result.dropped} incomplete dropped); Nemenyi critical difference {result.cd:.3f} at alpha = {result.alpha}.")
+    return Table(key, title, frame, note)
+
+
+def ablation_table(totals: pd.DataFrame, strategies: Mapping[str, Sequence[str]], all_strategies: Sequence[str],
+                   base: str, key: str, title: str) -> Table:
+    """Table 14: per variant, a yes/no column per strategy, mean, std and improvement of the
+    mean over the base variant (%), from finite totals; infinite runs are counted."""
+    rows = []
+    stats = {}
+    for lab in strategies:
+        v = totals.loc[totals["label"] == lab, "total"].to_numpy(float)
+        f = v[np.isfinite(v)]
+        stats[lab] = (f.mean() if f.size else np.nan, f.std(ddof=1) if f.size > 1 else np.nan, int(np.isinf(v).sum()))
+    base_mean = stats[base][0]
+    for lab, used in strategies.items():
+        mean, std, inf = stats[lab]
+        rows.append({"Variant": lab, **{s: ("yes" if s in used else "no") for s in all_strategies}, "Mean": mean,
+                     "Std": std, "Infinite runs": inf,
+                     f"Improvement over {base} (%)": 100.0 * (base_mean - mean) / base_mean if base_mean else np.nan})
+    note = "Mean and Std of finite per-run totals; improvement = (mean(base) - mean(variant)) / mean(base)."
+    return Table(key, title, pd.DataFrame(rows), note)
+
+
+def sensitivity_table(table: pd.DataFrame, key: str, title: str) -> Table:
+    """Table 15: parameter, setting, mean, std (and infinite-run count) of the total cost."""
+    cols = ["parameter", "setting", "label", "mean", "std", "infinite", "base"]
+    note = "The base configuration appears once per parameter at its own setting (base = yes)."
+    return Table(key, title, table[cols].reset_index(drop=True), note)

@@ -1,0 +1,132 @@
+"""Every figure function draws a non-empty figure from a small stored result set."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from framework import stats
+from framework.config import resolve_experiment
+from framework.experiment import run_experiment
+from framework.registry import get_host
+from framework.store import ResultStore
+from plugins.reporters import figures as F
+from plugins.reporters.paths import distance_series
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    raw = {"name": "figs", "runs": 4, "seed": 7, "population": 10, "budget": {"iterations": 8},
+           "problems": [{"name": "sphere", "params": {"dim": 4}}],
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"},
+                          {"label": "TJO text", "optimizer": "tjo", "params": {"schedule": "text"}},
+                          {"label": "RS", "optimizer": "random_search"}]}
+    out = tmp_path_factory.mktemp("figs")
+    run_experiment(resolve_experiment(raw), out)
+    with ResultStore(out, create=False) as s:
+        yield s.runs_frame(), s.history_frame()
+
+
+def _check(fig, tmp_path: Path, name: str) -> None:
+    drawn = [ax for ax in fig.axes if ax.get_visible() and (ax.lines or ax.collections or ax.patches or ax.texts)]
+    assert drawn, f"{name}: nothing drawn"
+    png, svg = F.save_figure(fig, tmp_path / name)
+    assert png.stat().st_size > 2000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "<svg" in svg.read_text(encoding="utf-8")[:2000]
+    assert not fig.axes  # released after saving
+
+
+def test_cost_boxplot(store, tmp_path):
+    runs, _ = store
+    _check(F.cost_boxplot(runs, "sphere"), tmp_path, "box")
+
+
+def test_cost_boxplot_marks_infinite_runs(store, tmp_path):
+    runs, _ = store
+    runs = runs.copy()
+    runs.loc[runs.index[0], "fitness"] = np.inf
+    fig = F.cost_boxplot(runs)
+    ticks = [t.get_text() for t in fig.axes[0].get_xticklabels()]
+    assert any("1 inf" in t for t in ticks)
+    _check(fig, tmp_path, "box_inf")
+
+
+@pytest.mark.parametrize("axis", ["iteration", "evaluations"])
+def test_convergence_figure(store, tmp_path, axis):
+    _, hist = store
+    fig = F.convergence_figure(stats.convergence_bands(hist, axis=axis), axis)
+    assert len(fig.axes[0].lines) == 3
+    _check(fig, tmp_path, f"conv_{axis}")
+
+
+def test_ablation_figure(store, tmp_path):
+    runs, _ = store
+    fig = F.ablation_figure(stats.run_totals(runs))
+    assert len(fig.axes) == 2 and len(fig.axes[1].patches) == 3
+    _check(fig, tmp_path, "ablation")
+
+
+def test_sensitivity_figure(tmp_path):
+    import pandas as pd
+
+    t = pd.DataFrame({"parameter": ["a", "a", "b", "b", "b"], "setting": ["0.1", "0.2", "x", "y", "z"],
+                      "mean": [1.0, 2.0, 3.0, 2.5, 2.0], "std": [0.1, 0.2, np.nan, 0.3, 0.1],
+                      "base": [True, False, False, True, False]})
+    fig = F.sensitivity_figure(t)
+    assert len(fig.axes) == 2
+    _check(fig, tmp_path, "sens")
+
+
+def test_rank_figure(store, tmp_path):
+    runs, _ = store
+    fr = stats.friedman_test(stats.run_totals(runs))
+    _check(F.rank_figure(fr), tmp_path, "ranks")
+
+
+@pytest.fixture(scope="module")
+def offshore():
+    host = get_host()
+    if "offshore_uav" not in host.problems:
+        pytest.skip("offshore_uav problem plugin not installed")
+    cls = host.problems.get("offshore_uav").obj
+    params = cls.resolve_params({"environment": "env/scenario1.toml", "fleet": "fleet/two_uav.toml"}, SCENARIOS)
+    problem = cls.from_params(params)
+    rng = np.random.default_rng(3)
+    paths = {}
+    for lab in ("A", "B"):
+        ps = []
+        for i in range(problem.n_agents):
+            lo, hi = problem.bounds(i)
+            ps.append(problem.decode((lo + rng.random(lo.shape) * (hi - lo))[None, :], i)[0])
+        paths[lab] = ps
+    return problem, paths
+
+
+def test_environment_figure(offshore, tmp_path):
+    problem, _ = offshore
+    fig = F.environment_figure(problem.environment, problem.fleet)
+    assert len(fig.axes) >= 2
+    _check(fig, tmp_path, "env")
+
+
+def test_paths_3d_and_top_view(offshore, tmp_path):
+    problem, paths = offshore
+    _check(F.paths_3d_figure(problem.environment, paths, problem.fleet), tmp_path, "p3d")
+    fig = F.top_view_figure(problem.environment, paths, problem.fleet)
+    assert len(fig.axes[0].lines) >= 2 * len(problem.fleet)  # paths, starts, goals
+    _check(fig, tmp_path, "top")
+
+
+def test_distance_figure(offshore, tmp_path):
+    problem, paths = offshore
+    names = problem.agent_names()
+    series = {lab: distance_series(ps, names, 1.7) for lab, ps in paths.items()}
+    (t, d), = series["A"].values()
+    assert t[-1] == pytest.approx(1.7) and d == pytest.approx(np.linalg.norm(paths["A"][0] - paths["A"][1], axis=-1))
+    fig = F.distance_figure(series, problem.fleet.pair_limits(0, 1))
+    assert [ln.get_ydata()[0] for ln in fig.axes[0].lines[1:3]] == pytest.approx(list(problem.fleet.pair_limits(0, 1)))
+    _check(fig, tmp_path, "dist")

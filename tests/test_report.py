@@ -1,0 +1,171 @@
+"""The ``full`` reporter on short real experiments, and its HTML in headless Chromium."""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from framework.cli import main
+from framework.config import resolve_experiment
+from framework.experiment import run_experiment
+from framework.report import build_reports
+from framework.store import ResultStore
+from plugins.reporters.full import FullReport, ablation_plan
+
+SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
+BASE = {"seed": 11, "population": 10, "budget": {"iterations": 6}}
+
+
+def _strats(*names: str) -> list[dict]:
+    return [{"name": n} for n in names]
+
+
+EXPERIMENTS = [
+    {**BASE, "name": "compare", "runs": 4,
+     "problems": [{"name": "sphere", "params": {"dim": 4}}, {"name": "rastrigin", "params": {"dim": 4}}],
+     "algorithms": [{"label": "MTJO", "optimizer": "tjo", "strategies": _strats("risk_guidance", "geometric_mutation", "gqi")},
+                    {"label": "TJO", "optimizer": "tjo"},
+                    {"label": "RS", "optimizer": "random_search"}]},
+    {**BASE, "name": "ablation_sphere", "runs": 3, "problems": [{"name": "sphere", "params": {"dim": 4}}],
+     "algorithms": [{"label": "TJO", "optimizer": "tjo"},
+                    {"label": "TJO+G", "optimizer": "tjo", "strategies": _strats("risk_guidance")},
+                    {"label": "TJO+G+M", "optimizer": "tjo", "strategies": _strats("risk_guidance", "geometric_mutation")},
+                    {"label": "MTJO", "optimizer": "tjo", "strategies": _strats("risk_guidance", "geometric_mutation", "gqi")}]},
+    {**BASE, "name": "sensitivity", "runs": 3, "problems": [{"name": "sphere", "params": {"dim": 4}}],
+     "algorithms": [{"label": "TJO", "optimizer": "tjo"}],
+     "sweeps": [{"base": "TJO", "parameters": {"params.adjust_threshold": [0.3, 0.5]}}]},
+]
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("report")
+    for raw in EXPERIMENTS:
+        run_experiment(resolve_experiment(raw), out)
+    build_reports(out, ["full", "markdown"])
+    return out
+
+
+def test_report_files_and_sections(folder):
+    root = folder / "report"
+    md = (root / "report.md").read_text(encoding="utf-8")
+    assert md.startswith("# Benchmark report\n\n## Headline findings")
+    for heading in ("## Experiment compare", "### compare: sphere", "### compare: rastrigin",
+                    "#### ablation_sphere: sphere: ablation", "#### sensitivity: sphere: parameter sensitivity"):
+        assert heading in md
+    assert "ablation" not in md.split("## Experiment compare")[1].split("## Experiment ablation_sphere")[0].lower().replace(
+        "ablation_sphere", "")  # the comparison experiment is not treated as an ablation
+    for link in re.findall(r"\]\((figures/[^)]+)\)", md):
+        assert (root / link).is_file(), link
+    pngs = sorted(p.stem for p in (root / "figures").glob("*.png"))
+    assert pngs == sorted(p.stem for p in (root / "figures").glob("*.svg"))
+    for kind in ("boxplot", "convergence_iteration", "convergence_evaluations", "ranks"):
+        assert f"compare_sphere_{kind}" in pngs
+    assert "ablation_sphere_sphere_ablation" in pngs and "sensitivity_sphere_sensitivity" in pngs
+    for stem in ("compare_wilcoxon_p", "compare_sphere_agent_stats", "ablation_sphere_sphere_ablation",
+                 "sensitivity_sphere_sensitivity", "compare_sphere_friedman"):
+        for ext in ("csv", "md", "tex"):
+            assert (root / "tables" / f"{stem}.{ext}").is_file()
+    assert (folder / "summary.md").is_file()  # the markdown reporter still works
+
+
+def test_headlines_come_from_the_statistics(folder):
+    md = (folder / "report" / "report.md").read_text(encoding="utf-8")
+    head = md.split("## Experiment")[0]
+    assert "compare: lowest mean total cost" in head
+    assert "MTJO against the others (Wilcoxon, Holm-corrected, 2 problem(s))" in head  # default reference
+    with ResultStore(folder, create=False) as s:
+        runs = s.runs_frame("compare")
+    sphere = runs[(runs["problem"] == "sphere") & (runs["status"] == "ok")]
+    means = sphere.groupby("label")["fitness"].mean()
+    assert re.search(rf"{re.escape(means.idxmin())} in \d of 2 \([^)]*sphere", head)
+
+
+def test_ablation_table_values(folder):
+    t = pd.read_csv(folder / "report" / "tables" / "ablation_sphere_sphere_ablation.csv")
+    assert list(t["Variant"]) == ["TJO", "TJO+G", "TJO+G+M", "MTJO"]
+    assert list(t["risk_guidance"]) == ["no", "yes", "yes", "yes"] and list(t["gqi"]) == ["no", "no", "no", "yes"]
+    with ResultStore(folder, create=False) as s:
+        runs = s.runs_frame("ablation_sphere")
+    m = runs.groupby("label")["fitness"].mean()
+    row = t.set_index("Variant")
+    assert row.at["TJO+G", "Mean"] == pytest.approx(m["TJO+G"])
+    assert row.at["MTJO", "Improvement over TJO (%)"] == pytest.approx(100 * (m["TJO"] - m["MTJO"]) / m["TJO"])
+
+
+def test_sensitivity_table_marks_the_base(folder):
+    t = pd.read_csv(folder / "report" / "tables" / "sensitivity_sphere_sensitivity.csv")
+    assert list(t["setting"].astype(str)) == ["0.3", "0.5"]
+    assert list(t["base"]) == [False, True]  # 0.5 is TJO's default adjust_threshold
+
+
+def test_ablation_plan_rules():
+    def cfg(opt, *names):
+        return {"algorithm": {"optimizer": opt, "strategies": [[n, {}] for n in names]}}
+    nested = {"A": cfg("tjo"), "B": cfg("tjo", "g"), "C": cfg("tjo", "g", "m")}
+    assert ablation_plan("exp", nested, False)[0] == "A"
+    assert ablation_plan("exp", {"A": cfg("tjo"), "C": cfg("tjo", "g")}, False) is None
+    assert ablation_plan("my_ablation", {"A": cfg("tjo"), "C": cfg("tjo", "g")}, False) is not None
+    assert ablation_plan("exp", {**nested, "W": cfg("woa")}, False) is None
+    assert ablation_plan("exp", nested, True) is None
+
+
+def test_reference_is_configurable(folder, tmp_path):
+    shutil.copytree(folder, tmp_path / "copy", ignore=shutil.ignore_patterns("report"))
+    with ResultStore(tmp_path / "copy", create=False) as s:
+        FullReport(reference="RS").build(s, tmp_path / "copy")
+    t = pd.read_csv(tmp_path / "copy" / "report" / "tables" / "compare_sphere_wilcoxon.csv")
+    assert set(t["reference"]) == {"RS"} and set(t["other"]) == {"MTJO", "TJO"}
+
+
+def test_cli_report_full(folder, capsys):
+    assert main(["report", str(folder), "--reporter", "full"]) == 0
+    assert "report.html" in capsys.readouterr().out
+
+
+def test_offshore_report_has_path_section(tmp_path):
+    raw = {**BASE, "name": "offshore", "runs": 2,
+           "problem": {"label": "2UAV-S1", "name": "offshore_uav",
+                       "params": {"environment": "env/scenario1.toml", "fleet": "fleet/two_uav.toml"}},
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"}, {"label": "RS", "optimizer": "random_search"}]}
+    summary = run_experiment(resolve_experiment(raw, base_dir=SCENARIOS), tmp_path)
+    assert summary.failed == 0
+    build_reports(tmp_path, ["full"])
+    figs = {p.stem for p in (tmp_path / "report" / "figures").glob("*.png")}
+    for kind in ("environment", "paths_3d", "paths_top", "distance"):
+        assert f"offshore_2uav_s1_{kind}" in figs
+    t = pd.read_csv(tmp_path / "report" / "tables" / "offshore_2uav_s1_paths.csv")
+    assert list(t["Result"]) == ["Path length (km)", "Flight time (h)"] * 2
+    with ResultStore(tmp_path, create=False) as s:
+        d = s.run_details()
+    lengths = {u["length"] for s_ in d["summary"] for u in s_["uavs"]}
+    assert set(t.loc[t["Result"] == "Path length (km)", "TJO"]) <= lengths
+
+
+def _chromium() -> str | None:
+    return shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
+
+
+@pytest.mark.chromium
+def test_html_renders_in_headless_chromium(folder, tmp_path):
+    exe = _chromium()
+    if exe is None:
+        pytest.skip("no chromium binary on PATH (install Debian's `chromium` package)")
+    page = folder / "report" / "report.html"
+    text = page.read_text(encoding="utf-8")
+    assert "http://" not in text and "https://" not in text  # self-contained
+    n_img = text.count("<img ")
+    assert n_img == len(list((folder / "report" / "figures").glob("*.png")))
+    cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+           "--disable-background-networking", "--disable-component-update", "--disable-sync",
+           f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()]
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=120, check=True).stdout
+    m = re.search(r'id="figure-check"[^>]*data-broken="(\d+)"[^>]*data-loaded="(\d+)"', dom)
+    assert m, "the page's image check did not run"
+    assert (int(m.group(1)), int(m.group(2))) == (0, n_img)
+    assert dom.count("<table>") >= 10 and 'id="table-compare_wilcoxon_p"' in dom

@@ -1,0 +1,172 @@
+"""framework.stats against hand-computed and textbook values."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy import stats as ss
+
+from framework import stats
+
+
+def _brute_force_p(d: list[float]) -> float:
+    """Two-sided exact signed-rank p by enumerating all 2**n sign patterns (zeros dropped)."""
+    d = [v for v in d if v != 0]
+    ranks = ss.rankdata(np.abs(d))
+    t_obs = sum(r for r, v in zip(ranks, d) if v > 0)
+    totals = [sum(r for r, s in zip(ranks, signs) if s) for signs in itertools.product([0, 1], repeat=len(d))]
+    lower = sum(t <= t_obs + 1e-12 for t in totals) / len(totals)
+    upper = sum(t >= t_obs - 1e-12 for t in totals) / len(totals)
+    return min(1.0, 2 * min(lower, upper))
+
+
+def test_wilcoxon_all_positive_ten_pairs_is_two_over_1024():
+    x = np.arange(10, dtype=float) + 1.0
+    res = stats.signed_rank_test(x + 1.5, x)
+    assert res.pvalue == pytest.approx(2 / 1024)  # the paper's 0.0020 for 10 runs
+    assert res.n == 10 and res.statistic == 55 and res.method == "exact"
+
+
+def test_wilcoxon_matches_enumeration_and_scipy_without_ties():
+    d = [1.2, -0.4, 2.5, 3.1, -0.9, 4.4, 0.7, -2.2]
+    y = np.linspace(10, 20, len(d))
+    res = stats.signed_rank_test(y + np.array(d), y)
+    assert res.pvalue == pytest.approx(_brute_force_p(d))
+    assert res.pvalue == pytest.approx(ss.wilcoxon(np.array(d), method="exact").pvalue)
+    assert res.statistic == pytest.approx(1 + 3 + 6 + 7 + 8 + 2)  # ranks of 1.2, 2.5, 3.1, 4.4, 0.7 ... positive
+
+
+def test_wilcoxon_ties_and_zeros_exact_by_enumeration():
+    d = [2.0, -2.0, 3.0, 3.0, 0.0, 5.0, -1.0, 0.0]
+    x = np.array(d) + 7.0
+    res = stats.signed_rank_test(x, np.full(len(d), 7.0))
+    assert res.zeros == 2 and res.n == 6
+    assert res.pvalue == pytest.approx(_brute_force_p(d))
+
+
+def test_wilcoxon_infinite_side_is_ranked_largest_and_inf_inf_is_a_tie():
+    x = np.array([np.inf, 1.0, 2.0, 3.0, 4.0, 5.0, np.inf])
+    y = np.array([0.0, 2.0, 1.0, 5.0, 3.0, 8.0, np.inf])
+    res = stats.signed_rank_test(x, y)
+    # inf - 0 is the largest |difference|; inf vs inf is a zero difference, dropped
+    same = stats.signed_rank_test(np.where(np.isinf(x), 1e9, x)[:6], y[:6])
+    assert res.zeros == 1 and res.n == 6
+    assert res.pvalue == pytest.approx(same.pvalue)
+    assert res.statistic == pytest.approx(6 + 2 + 2)  # d = [inf, -1, 1, -2, 1, -3]: ranks 6, 2, 2 positive
+
+
+def test_wilcoxon_rejects_nan():
+    with pytest.raises(ValueError, match="NaN"):
+        stats.signed_rank_test([1.0, np.nan], [0.0, 1.0])
+
+
+def test_holm_known_vector():
+    p = [0.01, 0.04, 0.03, 0.005]
+    # sorted 0.005*4 = 0.02, 0.01*3 = 0.03, 0.03*2 = 0.06, 0.04*1 -> max(0.06, 0.04)
+    assert stats.holm(p) == pytest.approx([0.03, 0.06, 0.06, 0.02])
+    out = stats.holm([0.5, np.nan, 0.01])
+    assert np.isnan(out[1]) and out == pytest.approx([0.5, np.nan, 0.02], nan_ok=True)
+    assert stats.holm([0.9, 0.8]) == pytest.approx([1.0, 1.0])  # 2 * 0.8 capped at 1
+
+
+def test_a12_tiny_samples_and_labels():
+    assert stats.vargha_delaney_a12([1, 2, 3], [2, 2]) == pytest.approx(0.5)
+    assert stats.vargha_delaney_a12([3, 4], [1, 2]) == 1.0
+    # (1, inf) <, (1, 0) >, (inf, inf) =, (inf, 0) > : (1 + 0.5 + 1) / 4
+    a = stats.vargha_delaney_a12([1.0, np.inf], [np.inf, 0.0])
+    assert a == pytest.approx(0.625)
+    assert [stats.a12_magnitude(v) for v in (0.5, 0.625, 0.3, 0.95)] == ["negligible", "small", "medium", "large"]
+
+
+def _totals(table: dict[str, list[float]]) -> pd.DataFrame:
+    rows = []
+    for pos, (lab, vals) in enumerate(table.items()):
+        for r, v in enumerate(vals):
+            rows.append({"experiment": "e", "problem": "p", "position": pos, "label": lab, "run": r,
+                         "total": v, "feasible": math.isfinite(v)})
+    return pd.DataFrame(rows)
+
+
+def test_friedman_average_ranks_tiny_table_with_inf():
+    t = _totals({"A": [1, 2, 1], "B": [2, 1, 1], "C": [3, 3, np.inf]})
+    res = stats.friedman_test(t)
+    assert res.ranks.to_dict() == pytest.approx({"A": 1.5, "B": 1.5, "C": 3.0})
+    ref = ss.friedmanchisquare([1, 2, 1], [2, 1, 1], [3, 3, 99])
+    assert res.statistic == pytest.approx(ref.statistic)
+    assert res.pvalue == pytest.approx(ref.pvalue)
+    assert res.blocks == 3 and res.dropped == 0
+    assert res.posthoc.loc["A", "B"] == pytest.approx(1.0)
+    assert res.cd == pytest.approx(2.343 * math.sqrt(3 * 4 / 18), rel=1e-3)  # Demsar's q_0.05 for k = 3
+
+
+def _runs(values: dict[str, list[float]], failed: dict[str, list[int]] | None = None) -> pd.DataFrame:
+    rows = []
+    for pos, (lab, vals) in enumerate(values.items()):
+        for r, v in enumerate(vals):
+            bad = r in (failed or {}).get(lab, [])
+            rows.append({"experiment": "e", "problem": "p", "position": pos, "label": lab, "run": r,
+                         "status": "failed" if bad else "ok", "agent": -1 if bad else 0,
+                         "agent_name": "" if bad else "UAV-1", "fitness": np.nan if bad else v,
+                         "feasible": (not bad) and math.isfinite(v), "total_evaluations": 10, "wall_time": 0.1})
+    return pd.DataFrame(rows)
+
+
+def test_describe_costs_counts_infinite_and_never_averages_it():
+    runs = _runs({"A": [1.0, 3.0, np.inf, 5.0]})
+    d = stats.describe_costs(runs)
+    tot = d[d["agent_name"] == "total"].iloc[0]
+    assert tot["mean"] == pytest.approx(3.0) and tot["infinite"] == 1 and tot["feasible"] == 3
+    assert tot["median"] == pytest.approx(3.0) and tot["std"] == pytest.approx(2.0)
+    s = stats.summary_table(runs)
+    assert s.iloc[0]["infinite"] == 1 and s.iloc[0]["mean"] == pytest.approx(3.0)
+
+
+def test_wilcoxon_table_pairs_by_run_drops_failed_and_applies_holm():
+    runs = _runs({"MTJO": [1, 2, 3, 4, 5, 6, 7], "B": [2, 3, 4, 5, 6, 7, 8], "C": [1.5, 1, 4, 3, 6, 5, 9]},
+                 failed={"C": [6]})
+    w = stats.wilcoxon_table(runs).set_index("other")
+    assert set(w["reference"]) == {"MTJO"}
+    assert w.at["B", "n_pairs"] == 7 and w.at["B", "p"] == pytest.approx(2 / 128)
+    assert w.at["C", "dropped"] == 1 and w.at["C", "n_pairs"] == 6
+    assert list(w["p_holm"]) == pytest.approx(list(stats.holm(w["p"])))
+    assert w.at["B", "a12"] > 0.5 and w.at["B", "outcome"] == "better"
+
+
+def test_pick_reference():
+    assert stats.pick_reference(["TJO", "MTJO"]) == "MTJO"
+    assert stats.pick_reference(["TJO", "WOA"]) == "TJO"
+    with pytest.raises(ValueError, match="not among"):
+        stats.pick_reference(["TJO"], "HHO")
+
+
+def _history(vals: list[list[float]], evals: list[list[int]]) -> pd.DataFrame:
+    rows = []
+    for r, (vs, es) in enumerate(zip(vals, evals)):
+        for it, (v, e) in enumerate(zip(vs, es)):
+            rows.append({"experiment": "e", "problem": "p", "position": 0, "label": "A", "run": r, "agent": 0,
+                         "iteration": it, "evaluations": e, "best_fitness": v, "best_violation": 0.0})
+    return pd.DataFrame(rows)
+
+
+def test_convergence_bands_per_iteration_with_inf():
+    h = _history([[np.inf, 4.0, 2.0], [5.0, 3.0, 3.0], [7.0, 6.0, 1.0]], [[10, 20, 30]] * 3)
+    b = stats.convergence_bands(h, quantiles=(0.25, 0.75))
+    assert list(b["x"]) == [0, 1, 2]
+    assert list(b["median"]) == pytest.approx([7.0, 4.0, 2.0])
+    assert b.iloc[0]["hi"] == np.inf and b.iloc[0]["lo"] == pytest.approx(6.0) and b.iloc[0]["infinite"] == 1
+    assert b.iloc[1]["lo"] == pytest.approx(3.5) and b.iloc[1]["hi"] == pytest.approx(5.0)
+
+
+def test_convergence_bands_on_an_evaluation_grid():
+    h = _history([[8.0, 4.0], [6.0, 2.0]], [[10, 30], [20, 30]])
+    b = stats.convergence_bands(h, axis="evaluations", grid_points=3)
+    assert list(b["x"]) == pytest.approx([10, 20, 30])
+    # at 10 evaluations run 1 has no record yet (inf): median of (8, inf) is inf
+    assert b.iloc[0]["median"] == np.inf
+    assert list(b["median"])[1:] == pytest.approx([7.0, 3.0])
+    with pytest.raises(ValueError, match="axis"):
+        stats.convergence_bands(h, axis="time")
