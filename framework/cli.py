@@ -168,6 +168,9 @@ def main(argv: list[str] | None = None) -> int:
     except MtjoError as e:
         print(f"mtjo-bench: error: {e}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
     except KeyboardInterrupt:
         print("mtjo-bench: interrupted; finished runs are stored, rerun the same command to resume",
               file=sys.stderr)

@@ -6,9 +6,11 @@ from framework.hookspec import hookimpl
 
 from .full import FullReport
 from .markdown import MarkdownSummary
+from .paper import PaperReport
 
 
 @hookimpl
 def mtjo_register_reporters(registry) -> None:
     registry.add(MarkdownSummary)
     registry.add(FullReport)
+    registry.add(PaperReport)

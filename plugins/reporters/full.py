@@ -126,17 +126,22 @@ class FullReport(Reporter):
                     self._experiment(body, exp, store.experiment_config(exp), runs[runs["experiment"] == exp],
                                      history[history["experiment"] == exp], details[details["experiment"] == exp],
                                      variants[variants["experiment"] == exp])
+        pre = Document("preamble")
+        self.preamble(pre, store)
         doc = Document("Benchmark report")
         doc.heading("Headline findings")
         doc.bullets(self.headlines)
         doc.text("Costs are the best fitness per run; a run's total is the sum over its agents. Runs with an infinite "
                  "cost (infeasible) are counted, never averaged; rank-based tests rank them worst. "
                  f"Significance: two-sided, alpha = {self.alpha}, Holm-corrected within each case.")
-        doc.blocks += body.blocks
+        doc.blocks += pre.blocks + body.blocks
         md, page = root / "report.md", root / "report.html"
         md.write_text(doc.markdown(root) + "\n", encoding="utf-8")
         page.write_text(doc.html(), encoding="utf-8")
         return [md, page, *self.written]
+
+    def preamble(self, doc: Document, store: ResultStore) -> None:
+        """Sections placed after the headline findings, before the experiments (subclasses)."""
 
     # ------------------------------------------------------------------ helpers
     def _fig(self, doc: Document, fig, stem: str, caption: str) -> None:
