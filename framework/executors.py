@@ -47,8 +47,9 @@ class ProcessExecutor(Executor):
     """A local process pool (``spawn`` start method: workers discover plugins afresh).
 
     A worker that dies (killed, segfault, out of memory) breaks the pool; the runs
-    that were in flight are then retried one at a time in a fresh one-worker pool,
-    so the run that kills its worker is recorded as failed and the others go on.
+    that were in flight are then retried one at a time in a one-worker pool (a
+    fresh one after each death), so the run that kills its worker is recorded as
+    failed and the others go on.
     """
 
     name = "process"
@@ -62,7 +63,8 @@ class ProcessExecutor(Executor):
         if not pending:
             return
         suspects: list[RunSpec] = []
-        with ProcessPoolExecutor(max_workers=min(self.jobs, len(pending)), mp_context=self._ctx) as pool:
+        pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(pending)), mp_context=self._ctx)
+        try:
             futures: dict[Future, RunSpec] = {pool.submit(execute_run, s): s for s in pending}
             while futures:
                 done, _ = wait(futures, return_when=FIRST_COMPLETED)
@@ -77,15 +79,28 @@ class ProcessExecutor(Executor):
                 if broken:
                     suspects.extend(futures.values())
                     futures.clear()
-        for spec in suspects:
-            yield self._isolated(spec)
+        finally:
+            # if the consumer stops early, runs not yet started are dropped
+            pool.shutdown(wait=True, cancel_futures=True)
+        yield from self._isolated(suspects)
 
-    def _isolated(self, spec: RunSpec) -> RunResult:
-        with ProcessPoolExecutor(max_workers=1, mp_context=self._ctx) as pool:
-            try:
-                return pool.submit(execute_run, spec).result()
-            except BrokenProcessPool as e:
-                return _died(spec, str(e) or type(e).__name__)
+    def _isolated(self, specs: list[RunSpec]) -> Iterator[RunResult]:
+        """One run at a time in a one-worker pool, so a break is the fault of that run."""
+        pool: ProcessPoolExecutor | None = None
+        try:
+            for spec in specs:
+                if pool is None:
+                    pool = ProcessPoolExecutor(max_workers=1, mp_context=self._ctx)
+                try:
+                    res = pool.submit(execute_run, spec).result()
+                except BrokenProcessPool as e:
+                    res = _died(spec, str(e) or type(e).__name__)
+                    pool.shutdown(wait=True)
+                    pool = None  # the next run gets a fresh worker
+                yield res
+        finally:
+            if pool is not None:
+                pool.shutdown(wait=True, cancel_futures=True)
 
 
 EXECUTORS = ("serial", "process", "dask")

@@ -33,7 +33,7 @@ def register_experiment(store: ResultStore, exp: ResolvedExperiment, specs: list
         rows.append((prob, label, pos, h, cfg))
     store.register_experiment(
         exp.name, exp.source,
-        {"raw": exp.raw, "runs": exp.runs, "seed": exp.seed, "budget": exp.budget,
+        {"raw": exp.raw, "reporters": list(exp.reporters), "runs": exp.runs, "seed": exp.seed, "budget": exp.budget,
          "problems": [dataclasses.asdict(p) for p in exp.problems],
          "variants": [dataclasses.asdict(v) for v in exp.variants]},
         rows,
@@ -64,8 +64,9 @@ def run_experiment(
         if on_start is not None:
             on_start(len(pending), skipped)
         ok = failed = 0
+        results = executor.map(pending)
         try:
-            for i, res in enumerate(executor.map(pending), start=1):
+            for i, res in enumerate(results, start=1):
                 store.write(res)
                 if res.status == "ok":
                     ok += 1
@@ -74,5 +75,8 @@ def run_experiment(
                 if on_result is not None:
                     on_result(res, i, len(pending))
         finally:
+            # stop the executor's work now, not when the generator is collected
+            # (a store error must not wait for every pending run to compute)
+            results.close()
             executor.close()
     return ExperimentSummary(total_unique, skipped, ok, failed, Path(out))

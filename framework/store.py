@@ -69,14 +69,25 @@ class ResultStore:
             raise StoreError(f"cannot create output folder {self.folder}: {e.strerror}. Choose a writable --out folder.") from None
         if create and not os.access(self.folder, os.W_OK):
             raise StoreError(f"output folder {self.folder} is not writable. Choose a writable --out folder or fix its permissions.")
+        if create and self.path.exists() and not os.access(self.path, os.W_OK):
+            raise StoreError(f"results database {self.path} is not writable. Fix its permissions or choose another --out folder.")
         try:
             self.conn = sqlite3.connect(self.path, timeout=30.0)
+        except sqlite3.Error as e:
+            raise StoreError(f"{self.path}: cannot open the results database ({e}). "
+                             "Choose a writable --out folder.") from None
+        try:
+            # identify the file before changing anything in it (WAL mode rewrites the header)
+            self._check_version(create)
             self.conn.execute("PRAGMA journal_mode=WAL")
             self.conn.execute("PRAGMA synchronous=NORMAL")
-            self._check_version(create)
         except sqlite3.DatabaseError as e:
+            self.conn.close()
             raise StoreError(f"{self.path}: cannot open the results database ({e}). "
                              "Point --out at an empty folder or at a folder written by mtjo-bench.") from None
+        except StoreError:
+            self.conn.close()
+            raise
 
     def _check_version(self, create: bool) -> None:
         tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
@@ -112,17 +123,21 @@ class ResultStore:
     def register_experiment(self, name: str, source: str, config: dict[str, Any],
                             variants: Iterable[tuple[str, str, int, str, dict[str, Any]]]) -> None:
         """Record the experiment and its (problem, label) -> config-hash table."""
-        with self.conn:
-            self.conn.execute(
-                "INSERT INTO experiments VALUES (?,?,?,?) ON CONFLICT(name) DO UPDATE SET "
-                "source=excluded.source, config_json=excluded.config_json, updated=excluded.updated",
-                (name, source, _dumps(config), time.time()),
-            )
-            self.conn.execute("DELETE FROM variants WHERE experiment=?", (name,))
-            self.conn.executemany(
-                "INSERT INTO variants VALUES (?,?,?,?,?,?)",
-                [(name, prob, label, pos, h, _dumps(cfg)) for prob, label, pos, h, cfg in variants],
-            )
+        try:
+            with self.conn:
+                self.conn.execute(
+                    "INSERT INTO experiments VALUES (?,?,?,?) ON CONFLICT(name) DO UPDATE SET "
+                    "source=excluded.source, config_json=excluded.config_json, updated=excluded.updated",
+                    (name, source, _dumps(config), time.time()),
+                )
+                self.conn.execute("DELETE FROM variants WHERE experiment=?", (name,))
+                self.conn.executemany(
+                    "INSERT INTO variants VALUES (?,?,?,?,?,?)",
+                    [(name, prob, label, pos, h, _dumps(cfg)) for prob, label, pos, h, cfg in variants],
+                )
+        except sqlite3.DatabaseError as e:
+            raise StoreError(f"{self.path}: cannot record experiment {name!r} ({e}); nothing was changed. "
+                             "Free space or fix the folder, then rerun the same command.") from None
 
     def finished_keys(self) -> set[str]:
         return {r[0] for r in self.conn.execute("SELECT key FROM runs WHERE status='ok'")}
@@ -139,17 +154,25 @@ class ResultStore:
             total, _dumps(res.agents), _dumps(res.summary), res.iterations, res.evaluations,
             res.wall_time, res.version, platform.node(), time.time(),
         )
-        with self.conn:
-            cur = self.conn.execute("SELECT status FROM runs WHERE key=?", (s.key,)).fetchone()
-            if cur is not None and cur[0] == "ok":
-                return  # never overwrite or duplicate a finished run
-            self.conn.execute("DELETE FROM runs WHERE key=?", (s.key,))
-            self.conn.execute("DELETE FROM histories WHERE key=?", (s.key,))
-            self.conn.execute(f"INSERT INTO runs VALUES ({','.join('?' * len(row))})", row)
-            self.conn.executemany(
-                "INSERT INTO histories VALUES (?,?,?)",
-                [(s.key, i, _dumps(h)) for i, h in enumerate(res.histories)],
-            )
+        try:
+            with self.conn:
+                cur = self.conn.execute("SELECT status FROM runs WHERE key=?", (s.key,)).fetchone()
+                if cur is not None and cur[0] == "ok":
+                    return  # never overwrite or duplicate a finished run
+                self.conn.execute("DELETE FROM runs WHERE key=?", (s.key,))
+                self.conn.execute("DELETE FROM histories WHERE key=?", (s.key,))
+                self.conn.execute(f"INSERT INTO runs VALUES ({','.join('?' * len(row))})", row)
+                self.conn.executemany(
+                    "INSERT INTO histories VALUES (?,?,?)",
+                    [(s.key, i, _dumps(h)) for i, h in enumerate(res.histories)],
+                )
+        except sqlite3.DatabaseError as e:  # disk full, file made read-only, I/O error
+            # the transaction was rolled back: runs stored before are intact
+            raise StoreError(
+                f"{self.path}: cannot store run {s.run_index} of {s.label!r} on {s.problem_label!r} ({e}). "
+                "Runs stored before it are kept; free space or fix the folder, then rerun the same "
+                "command to resume."
+            ) from None
 
     # ------------------------------------------------------------ reading
     def experiments(self) -> list[str]:

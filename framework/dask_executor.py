@@ -1,0 +1,157 @@
+"""Running experiments on Dask: a local cluster, or any ``dask.distributed`` scheduler.
+
+Each run is one Dask task calling :func:`framework.runs.execute_run` on a worker;
+results come back to the single parent process in completion order, and the
+parent writes the store.  Workers find plugins through entry points (each worker
+process builds its own registry on first use), so mtjo-bench and every plugin
+package must be installed in each worker's environment.
+
+A worker that dies while running a task (segfault, ``os._exit``, out of memory)
+makes the scheduler retry the task on another worker; a task that kills
+``allowed_failures + 1`` workers is given up with :class:`distributed.KilledWorker`
+and recorded as a failed run, while the other runs go on.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+from typing import Any, Iterable, Iterator
+
+from .errors import ConfigError
+from .executors import Executor, _died
+from .runs import RunResult, RunSpec, execute_run
+
+__all__ = ["DaskExecutor"]
+
+_MISSING = ("--executor dask needs dask.distributed, which is not installed: "
+            "pip install 'mtjo-bench[dask]' (or pip install 'dask[distributed]')")
+
+
+def _import_distributed() -> Any:
+    try:
+        import distributed
+    except ImportError as e:
+        raise ConfigError(f"{_MISSING} ({e})") from None
+    return distributed
+
+
+class DaskExecutor(Executor):
+    """Execute runs as Dask tasks.
+
+    Parameters
+    ----------
+    jobs : int, optional
+        Worker processes of the local cluster (default: the number of cores).
+        Ignored when ``scheduler`` is given: the remote cluster has its own workers.
+    scheduler : str, optional
+        Address of a running scheduler (``tcp://host:8786``).  Without it a
+        ``LocalCluster`` of single-threaded worker processes is started on
+        127.0.0.1, dashboard disabled, and shut down by :meth:`close`.
+    allowed_failures : int, optional
+        Local cluster only: how many workers a task may kill and still be
+        retried; it is given up as failed when it kills one more.  Default: Dask's
+        ``distributed.scheduler.allowed-failures`` setting (3 unless configured,
+        e.g. by ``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES``).
+    connect_timeout : float
+        Seconds to wait for the scheduler at ``scheduler``.
+    """
+
+    name = "dask"
+
+    def __init__(self, jobs: int | None = None, scheduler: str | None = None,
+                 allowed_failures: int | None = None, connect_timeout: float = 30.0) -> None:
+        self._distributed = _import_distributed()
+        if jobs is not None and jobs < 1:
+            raise ConfigError(f"--jobs must be at least 1, got {jobs}")
+        if allowed_failures is not None and allowed_failures < 0:
+            raise ConfigError(f"allowed_failures must be >= 0, got {allowed_failures}")
+        self.jobs = jobs or os.cpu_count() or 1
+        self.scheduler = scheduler
+        self.allowed_failures = allowed_failures
+        self.connect_timeout = connect_timeout
+        self._cluster: Any = None
+        self._client: Any = None
+        # keys are derived from run keys; the token keeps two clients of one
+        # shared scheduler from colliding on a stale task of the same key
+        self._token = secrets.token_hex(4)
+
+    # ------------------------------------------------------------ lifecycle
+    def _connect(self) -> Any:
+        if self._client is not None:
+            return self._client
+        import dask
+
+        d = self._distributed
+        if self.scheduler is None:
+            allowed = self.allowed_failures
+            if allowed is None:
+                allowed = dask.config.get("distributed.scheduler.allowed-failures")
+            # one task per single-threaded worker at a time: when a worker dies,
+            # only the run it was executing is counted as suspicious
+            with dask.config.set({"distributed.scheduler.allowed-failures": allowed,
+                                  "distributed.scheduler.worker-saturation": 1.0}):
+                self._cluster = self._local_cluster(d)
+            self._client = d.Client(self._cluster, set_as_default=False)
+        else:
+            try:
+                self._client = d.Client(self.scheduler, set_as_default=False, timeout=self.connect_timeout)
+            except OSError as e:
+                raise ConfigError(f"--scheduler {self.scheduler}: cannot connect to the Dask scheduler "
+                                  f"({e}). Start it with `dask scheduler` and check the address.") from None
+        return self._client
+
+    def _local_cluster(self, d: Any) -> Any:
+        try:
+            return d.LocalCluster(
+                n_workers=self.jobs, threads_per_worker=1, processes=True,
+                host="127.0.0.1", scheduler_port=0, dashboard_address=None,
+                worker_dashboard_address=None,
+                # no dashboard; the scheduler's small HTTP endpoint (health,
+                # metrics) on a random loopback port instead of the fixed 8787
+                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+            )
+        except (RuntimeError, OSError) as e:  # a worker process failed to start, no free port
+            raise ConfigError(f"--executor dask: cannot start a local Dask cluster of {self.jobs} "
+                              f"worker(s) on 127.0.0.1 ({e}). Try fewer --jobs or --executor process.") from None
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._client.close()
+            self._client = None
+        if self._cluster is not None:
+            self._cluster.close()
+            self._cluster = None
+
+    # ------------------------------------------------------------ running
+    def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
+        pending = list(specs)
+        if not pending:
+            return
+        d = self._distributed
+        client = self._connect()
+        futures = {
+            client.submit(execute_run, s, key=f"mtjo-run-{s.key}-{self._token}", pure=False): s
+            for s in pending
+        }
+        try:
+            for fut in d.as_completed(list(futures), loop=client.loop):
+                spec = futures.pop(fut)
+                yield self._result(fut, spec)
+                fut.release()
+        finally:
+            if futures:  # the consumer stopped early (interrupt, store error)
+                client.cancel(list(futures))
+
+    def _result(self, fut: Any, spec: RunSpec) -> RunResult:
+        # a result whose worker died before it was fetched is recomputed by the
+        # scheduler; result() waits for that instead of reporting it as lost
+        try:
+            return fut.result()
+        except self._distributed.KilledWorker as exc:
+            return _died(spec, f"Dask gave the task up after it killed {exc.allowed_failures + 1} "
+                               f"workers, last {exc.last_worker.address}")
+        except Exception as exc:  # noqa: BLE001 - recorded as the run's error
+            # execute_run turns every plugin exception into a failed result, so what
+            # arrives here is infrastructure (unpicklable result, cancelled task)
+            return RunResult(spec, "failed", error=f"Dask task failed: {type(exc).__name__}: {exc}")

@@ -1,0 +1,486 @@
+"""Crash safety of ``mtjo-bench run``, with real processes, signals and file systems.
+
+* the CLI killed with SIGKILL mid-experiment (serial; process executor with its
+  whole process group), then rerun: every run stored exactly once, db intact;
+* a worker process that dies (``os._exit`` inside a plugin found by entry points):
+  that run is stored as failed, every other run is ok;
+* a read-only output folder / database and a full disk: one clear message,
+  exit code 2, nothing already stored lost or changed;
+* a database of another schema version, a foreign SQLite file, a non-database
+  file: one clear message naming the file, the file unchanged byte for byte.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from framework.config import load_experiment, resolve_experiment
+from framework.errors import StoreError
+from framework.executors import SerialExecutor
+from framework.experiment import run_experiment
+from framework.runs import execute_run, expand_runs
+from framework.store import DB_NAME, ResultStore
+
+QUICK = os.environ.get("MTJO_QUICK", "") == "1"
+PY = sys.executable
+IS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
+
+
+# ---------------------------------------------------------------- helpers
+def write_config(path: Path, *, name: str = "crash", runs: int = 2, iterations: int = 20,
+                 problems: tuple[str, ...] = ("sphere",), algorithms: str | None = None,
+                 population: int = 20) -> Path:
+    algos = algorithms or textwrap.dedent("""
+        [[algorithms]]
+        label = "TJO"
+        optimizer = "tjo"
+
+        [[algorithms]]
+        label = "RS"
+        optimizer = "random_search"
+    """)
+    probs = "".join(f'\n[[problems]]\nname = "{p}"\nparams = {{ dim = 10 }}\n' for p in problems)
+    path.write_text(f'name = "{name}"\nruns = {runs}\nseed = 7\npopulation = {population}\n\n'
+                    f"[budget]\niterations = {iterations}\n{probs}\n{algos}")
+    return path
+
+
+def cli(*args: str, env: dict[str, str] | None = None, timeout: float = 180) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "framework.cli", *args], capture_output=True, text=True,
+                          env=env, timeout=timeout)
+
+
+def run_cmd(cfg: Path, out: Path, executor: str = "serial", *extra: str) -> list[str]:
+    return [PY, "-m", "framework.cli", "run", str(cfg), "--out", str(out), "--executor", executor,
+            "--quiet", "--no-report", *extra]
+
+
+def per_key_counts(db: Path) -> dict[tuple[str, str, int], int]:
+    with sqlite3.connect(db) as con:
+        rows = con.execute("SELECT label, problem, run_index, COUNT(*) FROM runs GROUP BY 1, 2, 3").fetchall()
+    con.close()
+    return {(a, b, int(c)): int(n) for a, b, c, n in rows}
+
+
+def integrity(db: Path) -> str:
+    con = sqlite3.connect(db)
+    try:
+        return con.execute("PRAGMA integrity_check").fetchone()[0]
+    finally:
+        con.close()
+
+
+def stored_ok(db: Path) -> int:
+    """Runs stored as ok so far, read while another process may be writing (0 before the db exists)."""
+    if not db.exists():
+        return 0
+    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+    try:
+        return con.execute("SELECT COUNT(*) FROM runs WHERE status='ok'").fetchone()[0]
+    except sqlite3.OperationalError:  # schema not created yet by the writer
+        return 0
+    finally:
+        con.close()
+
+
+def populate(cfg: Path, out: Path) -> None:
+    """Store a finished experiment in ``out`` (in-process: setup, not under test)."""
+    summary = run_experiment(load_experiment(cfg), out, SerialExecutor())
+    assert summary.failed == 0 and summary.ok == summary.total
+
+
+def sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def snapshot(db: Path) -> list[tuple]:
+    """Every stored run with its results and histories, for before/after comparison."""
+    con = sqlite3.connect(db)
+    try:
+        return con.execute(
+            "SELECT r.key, r.status, r.total_fitness, r.agents_json, h.agent, h.history_json FROM runs r "
+            "LEFT JOIN histories h ON h.key = r.key ORDER BY r.key, h.agent").fetchall()
+    finally:
+        con.close()
+
+
+def kill_midway(cmd: list[str], db: Path, *, at_least: int, group: bool) -> int:
+    """Start ``cmd``, SIGKILL it (or its process group) once ``at_least`` runs are stored.
+
+    Returns the pid of the killed CLI (with ``group``, also its process-group id).
+    """
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=group)
+    deadline = time.monotonic() + 120
+    try:
+        while stored_ok(db) < at_least:
+            assert proc.poll() is None, f"finished before it could be killed: {proc.stderr.read()}"
+            assert time.monotonic() < deadline, "no run was stored in time"
+            time.sleep(0.02)
+        if group:
+            os.killpg(proc.pid, signal.SIGKILL)
+        else:
+            os.kill(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+    return proc.pid
+
+
+def live_group_members(pgid: int) -> list[int]:
+    """Processes of process group ``pgid`` that are not zombies."""
+    alive = []
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:  # the process ended while we looked
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            alive.append(int(d.name))
+    return alive
+
+
+# ---------------------------------------------------------------- kill -9 of the CLI
+# big enough that the CLI is still running when a few runs are stored
+KILL_RUNS = 4 if QUICK else 12
+KILL_ITERS = 150 if QUICK else 300
+
+
+def _kill_and_resume(tmp_path: Path, executor: str, extra: tuple[str, ...], group: bool) -> None:
+    """Kill ``executor`` mid-experiment, then rerun the same command to finish it."""
+    cfg = write_config(tmp_path / "big.toml", runs=KILL_RUNS, iterations=KILL_ITERS,
+                       problems=("sphere", "rastrigin"))
+    out = tmp_path / "out"
+    db = out / DB_NAME
+    expected = 2 * 2 * KILL_RUNS
+    cmd = run_cmd(cfg, out, executor, *extra)
+    pid = kill_midway(cmd, db, at_least=3, group=group)
+    if group:  # the workers went down with the parent
+        deadline = time.monotonic() + 10
+        while survivors := live_group_members(pid):
+            assert time.monotonic() < deadline, f"workers survived the kill: {survivors}"
+            time.sleep(0.1)
+    before = sum(per_key_counts(db).values())
+    assert 3 <= before < expected, "the kill did not land mid-experiment"
+
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    assert res.returncode == 0, res.stderr
+    assert f"{before} already stored" in res.stdout
+    counts = per_key_counts(db)
+    assert len(counts) == expected and set(counts.values()) == {1}
+    assert integrity(db) == "ok"
+    with ResultStore(out, create=False) as store:
+        assert store.count_runs() == {"ok": expected}
+        hist = store.history_frame()
+    # every stored run has its complete history (run row and history commit together)
+    assert hist.groupby(["problem", "label", "run"]).size().eq(KILL_ITERS + 1).all()
+    assert len(hist.groupby(["problem", "label", "run"])) == expected
+
+
+@pytest.mark.slow
+def test_sigkill_of_serial_cli_then_resume_stores_every_run_once(tmp_path):
+    _kill_and_resume(tmp_path, "serial", (), group=False)
+
+
+@pytest.mark.slow
+def test_sigkill_of_process_group_then_resume_stores_every_run_once(tmp_path):
+    _kill_and_resume(tmp_path, "process", ("--jobs", "2"), group=True)
+
+
+# ---------------------------------------------------------------- a worker that dies
+CRASH_MODULE = '''
+"""Test plugin: random sampling that can end its own process."""
+from __future__ import annotations
+import os
+from pydantic import Field
+from framework.hookspec import hookimpl
+from framework.optimizer import Optimizer, OptimizerParams
+
+
+class CrashParams(OptimizerParams):
+    die: bool = Field(False, description="end the process with os._exit(1) at the first step")
+
+
+class Crash(Optimizer):
+    """Uniform random sampling; with die = true it kills the process running it."""
+
+    name = "crash_test"
+    Params = CrashParams
+
+    def step(self, state, ctx):
+        if self.params.die:
+            os._exit(1)
+        return state.lower + state.rng.random(state.X.shape) * state.span
+
+
+@hookimpl
+def mtjo_register_optimizers(registry):
+    registry.add(Crash)
+'''
+
+
+@pytest.fixture
+def crash_plugin_env(tmp_path) -> dict[str, str]:
+    """Environment in which a real distribution ``mtjo-crashtest`` provides entry point
+    ``crashtest`` in group ``mtjo_bench``.
+
+    The distribution is laid out as an installer lays it out (module plus
+    ``*.dist-info`` with METADATA, entry_points.txt, RECORD) in a throwaway site
+    folder under tmp_path that is put on PYTHONPATH: the CLI, its process-pool
+    workers and Dask workers discover it through importlib.metadata like any
+    installed plugin, and /work/venv is never modified, so there is nothing to
+    uninstall (pip cannot build it offline here: no ``wheel`` package).
+    """
+    site = tmp_path / "site"
+    info = site / "mtjo_crashtest-0.1.dist-info"
+    info.mkdir(parents=True)
+    (site / "mtjo_crashtest.py").write_text(CRASH_MODULE)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: mtjo-crashtest\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[mtjo_bench]\ncrashtest = mtjo_crashtest\n")
+    (info / "RECORD").write_text("mtjo_crashtest.py,,\nmtjo_crashtest-0.1.dist-info/METADATA,,\n"
+                                 "mtjo_crashtest-0.1.dist-info/entry_points.txt,,\n"
+                                 "mtjo_crashtest-0.1.dist-info/RECORD,,\n")
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(site), *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+CRASH_ALGOS = """
+[[algorithms]]
+label = "RS"
+optimizer = "random_search"
+
+[[algorithms]]
+label = "alive"
+optimizer = "crash_test"
+
+[[algorithms]]
+label = "dies"
+optimizer = "crash_test"
+params = { die = true }
+"""
+
+
+def _check_dying_worker(tmp_path: Path, env: dict[str, str], executor: str, runs: int, *extra: str) -> str:
+    cfg = write_config(tmp_path / "crash.toml", runs=runs, iterations=10, algorithms=CRASH_ALGOS)
+    out = tmp_path / f"out-{executor}"
+    res = subprocess.run(run_cmd(cfg, out, executor, *extra), capture_output=True, text=True,
+                         env=env, timeout=240)
+    assert res.returncode == 1, res.stderr  # 1 = some runs failed, not a crash of the CLI
+    assert "Traceback" not in res.stderr
+    with ResultStore(out, create=False) as store:
+        runs_frame = store.run_details()
+    status = runs_frame.groupby("label")["status"].agg(lambda s: sorted(set(s)))
+    assert status.to_dict() == {"RS": ["ok"], "alive": ["ok"], "dies": ["failed"]}
+    assert len(runs_frame) == 3 * runs
+    errors = runs_frame.loc[runs_frame.label == "dies", "error"]
+    assert errors.str.contains("worker process died while executing this run").all(), errors.tolist()
+    assert integrity(out / DB_NAME) == "ok"
+    return errors.iloc[0]
+
+
+def test_crash_plugin_is_found_through_its_entry_point(tmp_path, crash_plugin_env):
+    res = cli("list", "--width", "200", env=crash_plugin_env)
+    assert res.returncode == 0, res.stderr
+    line = next(x for x in res.stdout.splitlines() if "crash_test" in x)
+    assert "mtjo-crashtest 0.1" in line and "crashtest" in line
+
+
+@pytest.mark.slow
+def test_worker_process_dying_fails_only_its_run(tmp_path, crash_plugin_env):
+    _check_dying_worker(tmp_path, crash_plugin_env, "process", 1 if QUICK else 2, "--jobs", "2")
+
+
+@pytest.mark.slow
+def test_dask_worker_dying_fails_only_its_run(tmp_path, crash_plugin_env):
+    pytest.importorskip("distributed")
+    # Dask's default retries a task on 3 more workers; quick mode gives up at the first death
+    allowed = 0 if QUICK else 3
+    env = {**crash_plugin_env, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": str(allowed)}
+    err = _check_dying_worker(tmp_path, env, "dask", 1 if QUICK else 2, "--jobs", "2")
+    assert f"Dask gave the task up after it killed {allowed + 1} workers" in err
+
+
+# ---------------------------------------------------------------- read-only output
+def _make_read_only(path: Path) -> str:
+    """Make ``path`` unwritable for this process by a real mechanism; return its name."""
+    if not IS_ROOT:
+        path.chmod(0o555 if path.is_dir() else 0o444)
+        return "chmod"
+    if shutil.which("chattr") is None:
+        pytest.skip("running as root (chmod does not bind) and chattr is not available")
+    res = subprocess.run(["chattr", "+i", str(path)], capture_output=True, text=True)
+    if res.returncode != 0:
+        pytest.skip(f"running as root and the file system refuses chattr +i: {res.stderr.strip()}")
+    return "chattr"
+
+
+def _undo_read_only(path: Path, how: str) -> None:
+    if how == "chattr":
+        subprocess.run(["chattr", "-i", str(path)], check=True)
+    else:
+        path.chmod(0o755 if path.is_dir() else 0o644)
+
+
+@pytest.mark.parametrize("target", ["folder", "database"])
+def test_read_only_output_gives_clear_error_and_keeps_data(tmp_path, target):
+    out = tmp_path / "out"
+    db = out / DB_NAME
+    populate(write_config(tmp_path / "a.toml", runs=2), out)
+    before, digest = snapshot(db), sha(db)
+    bigger = write_config(tmp_path / "b.toml", runs=4)  # same runs 0-1, two more to store
+    victim = out if target == "folder" else db
+    how = _make_read_only(victim)
+    try:
+        res = subprocess.run(run_cmd(bigger, out), capture_output=True, text=True, timeout=120)
+        assert sha(db) == digest
+        assert sorted(p.name for p in out.iterdir()) == [DB_NAME]
+    finally:
+        _undo_read_only(victim, how)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert "Traceback" not in res.stderr
+    assert "not writable" in res.stderr and str(victim) in res.stderr
+    assert snapshot(db) == before and integrity(db) == "ok"
+
+
+def test_output_path_below_a_regular_file_gives_clear_error(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    res = cli(*run_cmd(write_config(tmp_path / "a.toml"), blocker / "out")[3:])
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    assert f"cannot create output folder {blocker / 'out'}" in res.stderr
+    assert blocker.read_text() == "not a folder"
+
+
+# ---------------------------------------------------------------- full disk
+def _mount_tmpfs(where: Path, size: str) -> bool:
+    if not IS_ROOT or shutil.which("mount") is None:
+        return False
+    where.mkdir()
+    res = subprocess.run(["mount", "-t", "tmpfs", "-o", f"size={size}", "tmpfs", str(where)],
+                         capture_output=True, text=True)
+    return res.returncode == 0
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    """A 512 KiB tmpfs (root only): a real 'No space left on device'."""
+    where = tmp_path / "disk"
+    if not _mount_tmpfs(where, "512k"):
+        pytest.skip("cannot mount a tmpfs here (needs root and mount permission); "
+                    "test_store_full_database_keeps_stored_runs covers SQLITE_FULL without it")
+    yield where
+    subprocess.run(["umount", str(where)], check=True)
+
+
+def test_full_disk_gives_clear_error_and_resumes_after_freeing_space(tmp_path, small_disk):
+    out = small_disk / "out"
+    db = out / DB_NAME
+    iters = 300  # ~10 KB of history per run: 2 x 2 runs fit, 2 x 30 do not
+    populate(write_config(tmp_path / "a.toml", runs=2, iterations=iters, population=5), out)
+    before = snapshot(db)
+    big = write_config(tmp_path / "b.toml", runs=30, iterations=iters, population=5)
+    res = subprocess.run(run_cmd(big, out), capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert "Traceback" not in res.stderr
+    msg = res.stderr.strip()
+    assert msg.startswith(f"mtjo-bench: error: {db}") and "full" in msg and "rerun the same command" in msg
+    assert len(msg.splitlines()) == 1
+    assert integrity(db) == "ok"
+    after = snapshot(db)
+    assert set(before) <= set(after)  # nothing stored before was lost or changed
+    stored = len({r[0] for r in after})
+    assert 4 < stored < 60  # it stopped in the middle of the experiment
+
+    subprocess.run(["mount", "-o", "remount,size=32m", str(small_disk)], check=True)
+    res = subprocess.run(run_cmd(big, out), capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert f"{stored} already stored" in res.stdout
+    counts = per_key_counts(db)
+    assert len(counts) == 60 and set(counts.values()) == {1}
+    assert integrity(db) == "ok"
+
+
+def test_store_full_database_keeps_stored_runs(tmp_path):
+    """SQLITE_FULL through PRAGMA max_page_count: works without root."""
+    exp = resolve_experiment({"name": "full", "runs": 8, "seed": 3, "population": 10,
+                              "budget": {"iterations": 200},
+                              "problem": {"name": "sphere", "params": {"dim": 5}},
+                              "algorithms": [{"label": "RS", "optimizer": "random_search"}]},
+                             source="<test>")
+    results = [execute_run(s) for s in expand_runs(exp)]
+    with ResultStore(tmp_path) as store:
+        for r in results[:2]:
+            store.write(r)
+        before = snapshot(store.path)
+        pages = store.conn.execute("PRAGMA page_count").fetchone()[0]
+        store.conn.execute(f"PRAGMA max_page_count = {pages + 2}")
+        with pytest.raises(StoreError, match=r"database or disk is full.*rerun the same command") as e:
+            for r in results[2:]:
+                store.write(r)
+        assert str(store.path) in str(e.value)
+    assert set(before) <= set(snapshot(tmp_path / DB_NAME))
+    assert integrity(tmp_path / DB_NAME) == "ok"
+    with ResultStore(tmp_path) as store:  # space again (the limit is per connection): resume
+        for r in results:
+            store.write(r)
+        assert store.count_runs() == {"ok": 8}
+
+
+# ---------------------------------------------------------------- foreign databases
+def _foreign(path: Path, kind: str) -> None:
+    path.parent.mkdir(parents=True)
+    if kind == "schema":
+        with ResultStore(path.parent):
+            pass
+        con = sqlite3.connect(path)
+        with con:
+            con.execute("UPDATE meta SET value='99' WHERE key='schema_version'")
+        con.close()
+    elif kind == "sqlite":
+        con = sqlite3.connect(path)
+        with con:
+            con.execute("CREATE TABLE customers (id INTEGER PRIMARY KEY, name TEXT)")
+            con.execute("INSERT INTO customers VALUES (1, 'ada')")
+        con.close()
+    else:
+        path.write_bytes(b"just some text, not a database\n" * 40)
+
+
+@pytest.mark.parametrize("kind, fix, command", [
+    ("schema", "schema version '99'", "run"),
+    ("sqlite", "not written by mtjo-bench", "run"),
+    ("text", "Point --out at an empty folder", "run"),
+    ("schema", "schema version '99'", "report"),
+    ("sqlite", "not written by mtjo-bench", "export"),
+])
+def test_foreign_database_is_refused_and_left_unchanged(tmp_path, kind, fix, command):
+    out = tmp_path / "out"
+    db = out / DB_NAME
+    _foreign(db, kind)
+    digest, files = sha(db), sorted(p.name for p in out.iterdir())
+    args = run_cmd(write_config(tmp_path / "a.toml"), out)[3:] if command == "run" else [command, str(out)]
+    res = cli(*args)
+    assert res.returncode == 2, (res.stdout, res.stderr)
+    assert "Traceback" not in res.stderr
+    assert str(db) in res.stderr and fix in res.stderr
+    assert ("new --out folder" in res.stderr) or ("empty folder" in res.stderr)
+    assert sha(db) == digest
+    assert sorted(p.name for p in out.iterdir()) == files

@@ -1,0 +1,87 @@
+"""The Dask executor, and bit-identical results across serial, process pool and Dask."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+
+import pandas as pd
+import pytest
+
+from framework.config import load_experiment
+from framework.errors import ConfigError
+from framework.executors import ProcessExecutor, SerialExecutor, make_executor
+from framework.experiment import run_experiment
+from framework.store import ResultStore
+
+QUICK = os.environ.get("MTJO_QUICK", "") == "1"
+KEY = ["label", "problem", "run"]
+
+
+def _stored(folder) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+    with ResultStore(folder, create=False) as store:
+        runs = store.runs_frame()[KEY + ["agent", "status", "fitness", "violation", "evaluations",
+                                         "total_evaluations", "iterations"]]
+        hist = store.history_frame()[KEY + ["agent", "iteration", "evaluations", "best_fitness",
+                                            "best_violation"]]
+        det = store.run_details()
+    det["best_x"] = det["agents"].map(lambda agents: [a["best_x"] for a in agents])
+    det["strategy_stats"] = det["agents"].map(lambda agents: [a["strategy_stats"] for a in agents])
+    det = det[KEY + ["best_x", "strategy_stats", "summary"]]
+    return (runs.sort_values(KEY + ["agent"]).reset_index(drop=True),
+            hist.sort_values(KEY + ["agent", "iteration"]).reset_index(drop=True),
+            det.sort_values(KEY).reset_index(drop=True))
+
+
+@pytest.mark.slow
+def test_serial_process_and_dask_store_bit_identical_results(root, tmp_path):
+    pytest.importorskip("distributed")
+    from framework.dask_executor import DaskExecutor
+
+    exp = load_experiment(root / "scenarios" / "quick.toml")
+    exp = dataclasses.replace(exp, runs=2 if QUICK else 3,
+                              problems=exp.problems[:1] if QUICK else exp.problems)
+    executors = {"serial": SerialExecutor(), "process": ProcessExecutor(jobs=2),
+                 "dask": DaskExecutor(jobs=2)}
+    frames = {}
+    for name, ex in executors.items():
+        summary = run_experiment(exp, tmp_path / name, ex)
+        assert summary.ok == summary.total == len(exp.problems) * len(exp.variants) * exp.runs
+        frames[name] = _stored(tmp_path / name)
+    ref_runs, ref_hist, ref_det = frames["serial"]
+    assert len(ref_hist) == summary.total * (exp.budget["iterations"] + 1)
+    for name in ("process", "dask"):
+        runs, hist, det = frames[name]
+        # exact equality: check_exact and no tolerance, NaN only where NaN
+        pd.testing.assert_frame_equal(runs, ref_runs, check_exact=True)
+        pd.testing.assert_frame_equal(hist, ref_hist, check_exact=True)
+        assert det[KEY].equals(ref_det[KEY])
+        assert det["best_x"].tolist() == ref_det["best_x"].tolist()
+        assert det["strategy_stats"].tolist() == ref_det["strategy_stats"].tolist()
+        assert det["summary"].tolist() == ref_det["summary"].tolist()
+
+    # executors closed their workers; a rerun under Dask skips everything and
+    # starts no cluster at all
+    assert executors["dask"]._client is None and executors["dask"]._cluster is None
+    again = DaskExecutor(jobs=2)
+    rerun = run_experiment(exp, tmp_path / "dask", again)
+    assert (rerun.ok, rerun.skipped) == (0, summary.total) and again._cluster is None
+    with ResultStore(tmp_path / "dask", create=False) as store:
+        assert store.count_runs() == {"ok": summary.total}
+
+
+def test_missing_dask_gives_clear_error(monkeypatch):
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
+    with pytest.raises(ConfigError, match=r"--executor dask needs dask.distributed.*pip install 'mtjo-bench\[dask\]'"):
+        make_executor("dask", jobs=2)
+
+
+def test_unreachable_scheduler_gives_clear_error():
+    pytest.importorskip("distributed")
+    from framework.dask_executor import DaskExecutor
+
+    ex = DaskExecutor(scheduler="tcp://127.0.0.1:9", connect_timeout=1.0)  # discard port: nothing listens
+    with pytest.raises(ConfigError, match=r"--scheduler tcp://127.0.0.1:9: cannot connect"):
+        ex._connect()
+    ex.close()
