@@ -118,9 +118,30 @@ def test_accepts_a_strictly_better_point_on_the_worst_row():
 def test_not_triggered_early_and_unstalled():
     strat = GQI(GQIParams())
     ctx, st = make_state(_sphere(), 10, strategies=[strat])
-    st.stall, st.progress = 5, 0.7
+    strat.setup(st, ctx)
+    st.stall, st.progress = 4, 0.7  # this iteration makes 5 stalled ones: not > 5
     strat.end_of_iteration(st, ctx)
     assert strat.stats == {} and ctx.evaluations == 10
+
+
+def test_stall_trigger_counts_the_iteration_now_ending():
+    """Algorithm 1 updates the stagnation counter before testing the GQI trigger."""
+    strat = GQI(GQIParams())
+    ctx, st = make_state(_sphere(), 10, strategies=[strat])
+    strat.setup(st, ctx)
+    st.progress = 0.3
+    st.stall = 5  # five stalled iterations before this one, and this one stalls too
+    strat.end_of_iteration(st, ctx)
+    assert strat.stats["triggers"] == 1
+    # the best improved during this iteration: the counter is 0, whatever state.stall says
+    strat2 = GQI(GQIParams())
+    ctx2, st2 = make_state(_sphere(), 10, strategies=[strat2])
+    strat2.setup(st2, ctx2)
+    st2.progress, st2.stall = 0.3, 8
+    st2.best_f -= 1.0
+    strat2.end_of_iteration(st2, ctx2)
+    assert strat2.stats == {} and ctx2.evaluations == 10
+    assert strat2.stall_count(st2, ctx2) == 9  # next iteration compares with the new best
 
 
 def test_best_never_gets_worse_over_a_run():

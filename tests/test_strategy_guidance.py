@@ -8,6 +8,7 @@ from pydantic import ValidationError
 
 from _strategy_util import make_state
 from framework.loop import Budget, run_search
+from framework.optimizer import Strategy, StrategyParams
 from framework.registry import get_host
 from plugins.optimizers.tjo import TJO, TJOParams
 from plugins.strategies.risk_guidance import RiskGuidance, RiskGuidanceParams
@@ -31,7 +32,8 @@ def test_opposition_points_away_from_the_high_risk_centre():
     x_h = g.high_risk_centre(st, "fitness")
     np.testing.assert_allclose(x_h, [51.0, 59.0])
     centre = g.guidance_centre(st, ctx, st.best_x.copy())
-    shift = centre - st.best_x
+    np.testing.assert_array_equal(centre, st.best_x)  # Eq. 21: B0_i keeps TJO's own centre
+    shift = g.x_g - st.best_x
     assert np.linalg.norm(shift) > 0
     assert np.dot(shift, x_h - st.best_x) < 0
     # exactly along -(x_h - x_best): Eqs. 18-20
@@ -44,7 +46,8 @@ def test_corrected_guidance_moves_each_point_by_chi_times_mean_span_towards_x_g(
     g = RiskGuidance(RiskGuidanceParams(w_dir=0.18))
     ctx, st = make_state(_sphere(), 8, X=_clustered(), strategies=[g])
     st.progress = 0.25
-    x_g = g.guidance_centre(st, ctx, st.best_x.copy())
+    g.guidance_centre(st, ctx, st.best_x.copy())
+    x_g = g.x_g
     B0 = np.zeros_like(st.X)
     B = g.guidance_points(st, ctx, B0)
     moved = B - B0
@@ -53,6 +56,31 @@ def test_corrected_guidance_moves_each_point_by_chi_times_mean_span_towards_x_g(
     towards = x_g - st.X
     cos = np.sum(moved * towards, axis=1) / np.linalg.norm(moved, axis=1) / np.linalg.norm(towards, axis=1)
     np.testing.assert_allclose(cos, 1.0)
+
+
+def test_tjo_guidance_is_the_original_one_plus_the_eq21_correction():
+    """B_i = B0_i + chi D_bar e_i with B0_i = (1 - eta) s_i + eta o, o the unmodified best."""
+    g = RiskGuidance(RiskGuidanceParams())
+    ctx, st = make_state(_sphere(), 8, X=_clustered(), strategies=[g])
+    st.progress = eta = 0.4
+    seen = {}
+
+    class Probe(Strategy):
+        name = "probe"
+
+        def guidance_points(self, state, ctx, guides):
+            seen["B0"] = guides.copy()
+            return guides
+
+    ctx.strategies = [g, Probe(StrategyParams())]
+    g.guidance_points = lambda state, ctx, guides: guides  # observe B0 behind g's centre
+    TJO(TJOParams()).step(st, ctx)
+    np.testing.assert_allclose(seen["B0"], (1 - eta) * st.pbest_X + eta * st.best_x[None, :])
+    # the replacing variant is kept as an explicit, non-default option
+    g2 = RiskGuidance(RiskGuidanceParams(replace_centre=True))
+    centre = g2.guidance_centre(st, ctx, st.best_x.copy())
+    np.testing.assert_array_equal(centre, g2.x_g)
+    assert not np.array_equal(centre, st.best_x)
 
 
 def test_fusion_never_exceeds_its_bound():

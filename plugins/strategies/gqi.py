@@ -1,8 +1,9 @@
 r"""Q: generalized-quadratic-interpolation (GQI) reconfiguration of the best (Eqs. 30-33).
 
 Triggered at the end of an iteration when the best has not improved for more than
-``stall_trigger`` iterations or when more than ``late_fraction`` of the budget is
-used.  The best ``x_i`` and two other high-quality individuals ``x_j, x_k`` form
+``stall_trigger`` iterations, the iteration now ending included (Algorithm 1 updates
+the stagnation counter before the test), or when more than ``late_fraction`` of the
+budget is used.  The best ``x_i`` and two other high-quality individuals ``x_j, x_k`` form
 the reference set (Eq. 30); they are ordered by fitness, ``f_i <= f_j <= f_k``, and
 every dimension is rebuilt with the QIO paper's generalized quadratic
 interpolation (Eq. 31 kernel, case analysis below, first match wins):
@@ -125,7 +126,7 @@ def gqi_point(xi, xj, xk, fi, fj, fk, lower, upper, rng: np.random.Generator,
 
 
 class GQIParams(StrategyParams):
-    stall_trigger: int = Field(5, ge=0, description="trigger when the best has not improved for more than this many iterations (Table 1: 5)")
+    stall_trigger: int = Field(5, ge=0, description="trigger when the best has not improved for more than this many iterations, the current one included (Table 1: stall-count > 5)")
     late_fraction: float = Field(0.7, ge=0.0, le=1.0, description="trigger when more than this fraction of the budget is used (Table 1: t > 0.7 T)")
     elite_fraction: float = Field(0.2, gt=0.0, le=1.0, description="the two other references are drawn without replacement from this top fraction of the population (at least 2 rows)")
     candidates: int = Field(1, ge=1, le=100, description="GQI points generated and evaluated per trigger (each from its own reference draw)")
@@ -140,9 +141,33 @@ class GQI(Strategy):
     Params = GQIParams
     requires = frozenset({"end_of_iteration"})
 
+    def __init__(self, params: GQIParams) -> None:
+        super().__init__(params)
+        self._ref: tuple[float, float] | None = None
+
+    def setup(self, state, ctx) -> None:
+        self._ref = (state.best_f, state.best_v)
+
+    def stall_count(self, state, ctx) -> int:
+        """The stagnation counter *including* the iteration now ending.
+
+        Algorithm 1 updates the counter before it tests the GQI trigger, while the
+        framework's ``state.stall`` is refreshed only after ``end_of_iteration``: it
+        still counts the iterations before this one.  The best recorded at the end of
+        the previous call (or at ``setup``) is the best at the start of this iteration.
+        """
+        if self._ref is not None and bool(ctx.better(state.best_f, state.best_v, *self._ref)):
+            return 0
+        return state.stall + 1
+
     def end_of_iteration(self, state, ctx) -> None:
+        self._refine(state, ctx)
+        self._ref = (state.best_f, state.best_v)
+
+    def _refine(self, state, ctx) -> None:
         p: GQIParams = self.params
-        if not (state.stall > p.stall_trigger or state.progress > p.late_fraction):
+        stall = self.stall_count(state, ctx)
+        if not (stall > p.stall_trigger or state.progress > p.late_fraction):
             return
         if ctx.remaining == 0:
             return

@@ -13,9 +13,12 @@ of the bounds:
 4. ``x_g = (1 - mu) x_best + mu x_o`` (Eq. 20) with
    ``mu = fusion_max (mu_floor + (1 - mu_floor) pressure)``,
    ``pressure = max(eta, min(stall / stall_window, 1))``, so ``mu <= fusion_max``;
-5. ``x_g`` replaces the optimizer's guidance centre (``replace_centre``), and every
-   guidance point is corrected, ``B_i = B0_i + chi D_bar e_i`` (Eq. 21), ``e_i`` the
-   unit vector from ``x_i`` to ``x_g`` and ``chi = w_dir (1 - eta)^chi_power``.
+5. every guidance point is corrected, ``B_i = B0_i + chi D_bar e_i`` (Eq. 21), ``B0_i``
+   the original TJO guidance ``(1 - eta) s_i + eta o`` (the paper: "the basic guidance
+   position of the i-th individual in the original TJO"), ``e_i`` the unit vector from
+   ``x_i`` to ``x_g`` and ``chi = w_dir (1 - eta)^chi_power``.  ``x_g`` acts only
+   through ``e_i``; ``replace_centre = true`` (not the paper) also makes it TJO's
+   centre ``o``.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ class RiskGuidanceParams(StrategyParams):
     step_stall: float = Field(0.10, ge=0.0, le=10.0, description="increase of L_o / D_bar at full stagnation (stall >= stall_window)")
     stall_window: int = Field(10, ge=1, le=100_000, description="stall count (iterations without improvement of the best) at which stagnation saturates")
     min_separation: float = Field(1e-6, ge=0.0, le=1.0, description="skip the correction when ||x_best - x_h|| < min_separation * D_bar")
-    replace_centre: bool = Field(True, description="also hand x_g to the optimizer as its guidance centre (otherwise only Eq. 21 uses it)")
+    replace_centre: bool = Field(False, description="also hand x_g to the optimizer as its guidance centre o; false follows Eq. 21, where B0_i is the original TJO guidance and x_g enters only through e_i")
 
 
 class RiskGuidance(Strategy):
@@ -54,6 +57,11 @@ class RiskGuidance(Strategy):
     def __init__(self, params: RiskGuidanceParams) -> None:
         super().__init__(params)
         self._xg: np.ndarray | None = None
+
+    @property
+    def x_g(self) -> np.ndarray | None:
+        """The risk-opposition guidance centre of the current iteration (Eq. 20), or None."""
+        return None if self._xg is None else self._xg.copy()
 
     # -- the pieces, public for tests -------------------------------------
     def high_risk_centre(self, state, comparison: str) -> np.ndarray:
