@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import ClassVar
+from typing import TYPE_CHECKING, ClassVar
 
-from .store import ResultStore
+if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built
+    from .store import ResultStore
 
 __all__ = ["Reporter", "build_reports", "DEFAULT_REPORTERS"]
 
@@ -20,12 +21,13 @@ class Reporter(ABC):
     name: ClassVar[str] = ""
 
     @abstractmethod
-    def build(self, store: ResultStore, out_dir: Path) -> list[Path]:
+    def build(self, store: "ResultStore", out_dir: Path) -> list[Path]:
         """Write report files for everything in ``store`` into ``out_dir``; return their paths."""
 
 
 def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None) -> list[Path]:
     from .registry import get_host
+    from .store import ResultStore
 
     host = get_host()
     with ResultStore(folder, create=False) as store:

@@ -23,7 +23,6 @@ from typing import Sequence
 
 import numpy as np
 import pandas as pd
-import scikit_posthocs as sp
 from scipy import stats
 
 __all__ = [
@@ -332,6 +331,8 @@ def friedman_test(totals: pd.DataFrame, alpha: float = 0.05) -> FriedmanResult:
     denom = 1.0 - ties / (n * k * (k * k - 1))
     stat = 12.0 * ssr / (k * (k + 1)) / denom if denom > 0 else 0.0
     p = float(stats.chi2.sf(stat, k - 1)) if denom > 0 else 1.0
+    import scikit_posthocs as sp  # loaded on first use: it pulls in matplotlib.pyplot
+
     post = sp.posthoc_nemenyi_friedman(ranks)
     post.index = post.columns = order
     return FriedmanResult(float(stat), p, pd.Series(rbar, index=order, name="average rank"), post,

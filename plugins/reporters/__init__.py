@@ -1,12 +1,40 @@
-"""Built-in reporters."""
+"""Built-in reporters.
+
+The report modules (statistics, matplotlib, scikit-posthocs) are imported when a
+report is built, not when plugins are discovered: every worker process discovers
+plugins, and none of them builds reports.
+"""
 
 from __future__ import annotations
 
-from framework.hookspec import hookimpl
+import importlib
+from pathlib import Path
+from typing import Any
 
-from .full import FullReport
-from .markdown import MarkdownSummary
-from .paper import PaperReport
+from framework.hookspec import hookimpl
+from framework.report import Reporter
+
+
+def _lazy(name: str, target: str, summary: str) -> type[Reporter]:
+    module, attr = target.split(":")
+
+    def __init__(self, **options: Any) -> None:
+        self.options = options
+
+    def build(self, store, out_dir: Path) -> list[Path]:
+        impl = getattr(importlib.import_module(module), attr)
+        return impl(**self.options).build(store, out_dir)
+
+    return type(attr, (Reporter,), {"name": name, "__doc__": summary, "__init__": __init__,
+                                    "build": build, "__module__": __name__, "target": target})
+
+
+MarkdownSummary = _lazy("markdown", "plugins.reporters.markdown:MarkdownSummary",
+                        "summary.md: per experiment and problem, the fitness statistics of every algorithm.")
+FullReport = _lazy("full", "plugins.reporters.full:FullReport",
+                   "report/report.md and a self-contained report.html with headline findings, all tables and figures.")
+PaperReport = _lazy("paper", "plugins.reporters.paper:PaperReport",
+                    "The full report plus the comparison with the published Tables 5-15, claim by claim.")
 
 
 @hookimpl
