@@ -256,8 +256,12 @@ def environment_figure(environment, fleet=None, altitude: float | None = None, t
     return fig
 
 
-def _sphere(ax, centre: np.ndarray, r: float) -> None:
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+def _sphere(ax, centre: np.ndarray, r: float, zmax: float | None = None) -> None:
+    """The zone sphere above sea level, cut at ``zmax`` (the plot's ceiling), so a 12 km
+    sphere does not dwarf a 6 km-high airspace."""
+    lo = 0.0 if zmax is None else float(np.arccos(np.clip((zmax - centre[2]) / r, -1.0, 1.0)))
+    hi = np.pi if centre[2] - r >= 0 else float(np.arccos(np.clip(-centre[2] / r, -1.0, 1.0)))
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(lo, hi, 12))
     ax.plot_surface(centre[0] + r * np.cos(u) * np.sin(v), centre[1] + r * np.sin(u) * np.sin(v),
                     centre[2] + r * np.cos(v), color="red", alpha=0.15, lw=0)
 
@@ -277,7 +281,7 @@ def paths_3d_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
         ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
         ax.plot_surface(X, Y, Z, cmap="terrain", alpha=0.55, lw=0, rstride=2, cstride=2)
         for zone in environment.zones:
-            _sphere(ax, np.asarray(zone.centre, float), zone.radius)
+            _sphere(ax, np.asarray(zone.centre, float), zone.radius, zmax=top * 1.1)
         for i, p in enumerate(ps):
             p = np.asarray(p, float)
             ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(i), lw=2, label=f"UAV-{i + 1}")
