@@ -89,11 +89,34 @@ class TJO(Optimizer):
         R = rng.random(n)
         partners = rng.integers(0, n, n)
         r56 = rng.uniform(0.0, np.pi, n)
-        X2 = X1
-        for i in range(n):
-            k = partners[i]
-            target = X2[k] if R[i] > p.adjust_threshold else guides[k]
-            X2[i] = X2[i] + gamma * np.sin(r56[i]) * (target - X2[i])
+        X2 = self_adjust(X1, guides, R > p.adjust_threshold, partners, gamma * np.sin(r56))
         # 4. enforcement
         r7 = rng.uniform(0.0, 2 * np.pi, n)
         return guides + alpha * np.sin(r7)[:, None] * (guides - X2)
+
+
+def self_adjust(X1: np.ndarray, guides: np.ndarray, follow: np.ndarray, partners: np.ndarray,
+                coef: np.ndarray) -> np.ndarray:
+    """Step 3 exactly as the in-place loop over drivers ``i = 0..n-1`` computes it.
+
+    Driver ``i`` moves ``x_i += coef_i (target - x_i)`` with target ``x[k]`` (``follow``)
+    or ``x*_k``.  In the sequential loop ``x[k]`` is already updated when ``k < i`` and
+    still the autonomous-driving position otherwise, so a driver depends on another
+    one's result only when it follows an earlier driver.  Drivers are updated in waves
+    of that dependency depth, each wave vectorized; every row gets the same operations
+    on the same operands as in the loop, so the result is bit-identical.
+    """
+    n = X1.shape[0]
+    dep = follow & (partners < np.arange(n))
+    depth = [0] * n
+    for i, (d, k) in enumerate(zip(dep.tolist(), partners.tolist())):
+        if d:
+            depth[i] = depth[k] + 1
+    depth = np.asarray(depth)
+    out = X1.copy()
+    target = np.where(follow[:, None], X1[partners], guides[partners])
+    for w in range(int(depth.max()) + 1 if n else 0):
+        rows = np.flatnonzero(depth == w)
+        t = out[partners[rows]] if w else target[rows]
+        out[rows] = X1[rows] + coef[rows, None] * (t - X1[rows])
+    return out

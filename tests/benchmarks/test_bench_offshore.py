@@ -56,3 +56,24 @@ def test_bench_reference_three_uav(benchmark):
     fits = benchmark.pedantic(lambda: [ref.cost(prob, x, 0, team)[1] for x in X], rounds=3, iterations=1)
     ev = prob.evaluate(X, 0, team)
     np.testing.assert_allclose(np.asarray(fits), ev.fitness, rtol=1e-9)
+
+
+@pytest.mark.parametrize("fleet", ["two_uav", "three_uav"])
+@pytest.mark.parametrize("n", [25, 100, 400])
+@pytest.mark.benchmark(group="offshore population evaluation against population size")
+def test_bench_population_size(benchmark, fleet, n):
+    prob = scenario("scenario1", fleet)
+    rng = np.random.default_rng(7)
+    lo, hi = prob.bounds(1)
+    X = lo + rng.random((n, lo.size)) * (hi - lo)
+    team = [lo_j + rng.random(lo_j.size) * (hi_j - lo_j) for lo_j, hi_j in (prob.bounds(j) for j in range(prob.n_agents))]
+    ev = benchmark(prob.evaluate, X, 1, team)
+    assert len(ev) == n
+    np.testing.assert_array_equal(ev.fitness, prob.evaluate(X, 1, team).fitness)
+
+
+@pytest.mark.benchmark(group="offshore block risks (geometric mutation), population 100")
+def test_bench_block_risks(benchmark):
+    prob, X, team = _setup("two_uav")
+    risks = benchmark(prob.block_risks, X, 0, team)
+    assert {k: v.shape for k, v in risks.items()} == {k: (N, prob.params.key_points) for k in risks}

@@ -111,22 +111,7 @@ def path_cost(
     Cr = np.zeros(n)
     v_zone = np.zeros(n)
     if len(env.zones):
-        f = fractions
-        dd = (dx * dx + dy * dy + dz * dz)[:, :, None] * (f * f)
-        x0, y0, z0 = x[:, :-1], y[:, :-1], z[:, :-1]
-        for zone in env.zones:
-            cx, cy, cz = zone.centre
-            ax, ay, az = x0 - cx, y0 - cy, z0 - cz
-            d2 = (ax * ax + ay * ay + az * az)[:, :, None] + (2.0 * (ax * dx + ay * dy + az * dz))[:, :, None] * f + dd
-            inside = d2 < zone.radius**2
-            if inside.any():
-                # mean over samples of the indicator (Cr) and of the depth 1 - d/R inside (violation);
-                # the square root is taken only where a sample is inside
-                S = d2.shape[1] * d2.shape[2]
-                count = np.count_nonzero(inside, axis=(1, 2))
-                dist = np.sqrt(d2, out=np.zeros_like(d2), where=inside).sum((1, 2))
-                Cr += zone.risk * count / S
-                v_zone += zone.risk * (count - dist / zone.radius) / S
+        _zone_terms(x, y, z, (dx, dy, dz), seg_len, fractions, env, Cr, v_zone)
 
     # Eq. 46: infinite at or below the terrain
     gap = env.terrain.height(x, y) - z
@@ -164,3 +149,62 @@ def path_cost(
         "violation_distance": v_dist, "violation_limits": v_limits,
     }
     return fitness, violation, comps
+
+
+def _zone_terms(x, y, z, d, seg_len, fractions, env, Cr, v_zone) -> None:
+    """Add every zone's Cr and violation share to ``Cr`` and ``v_zone`` (n,) in place.
+
+    Only segments that can reach a zone are expanded into their samples: every sample
+    of segment ``i`` lies within ``|d_i|`` of ``P_i``, so ``|a| - |d_i| >= R`` (with a
+    relative safety margin far above rounding) proves that none is inside.  All zones
+    are screened at once on (J, n, M - 1) arrays; the kept segments' samples are laid
+    out sample-major, (s, kept), so every array operation runs along a long axis.  The
+    squared distances use the same expression, element for element, as a full
+    (n, M - 1, s) evaluation, the per-candidate distance sums run over blocks of the
+    full per-candidate shape, and the zones are added in order, so the result is
+    bit-identical to the plain evaluation.
+    """
+    dx, dy, dz = d
+    zones = env.zones
+    n, s = x.shape[0], fractions.shape[0]
+    J, nseg = len(zones), seg_len.shape[1]
+    f = fractions[:, None]
+    ff = f * f
+    seg2 = dx * dx + dy * dy + dz * dz
+    cen = zones.centres[:, :, None, None]  # (J, 3, 1, 1)
+    R = zones.radii[:, None, None]
+    ax, ay, az = x[None, :, :-1] - cen[:, 0], y[None, :, :-1] - cen[:, 1], z[None, :, :-1] - cen[:, 2]
+    a2 = ax * ax + ay * ay + az * az
+    a = np.sqrt(a2)
+    near = (a - seg_len < R + 1e-7 * (R + a + seg_len)).ravel()
+    idx = np.flatnonzero(near)
+    if idx.size == 0:
+        return
+    adot = ax * dx + ay * dy + az * dz
+    seg_idx = idx % (n * nseg)  # (candidate, segment) of every kept (zone, candidate, segment)
+    b = 2.0 * adot.ravel()[idx]
+    d2 = a2.ravel()[idx] + b * f + seg2.ravel()[seg_idx] * ff  # (s, kept)
+    r2 = np.array([zone.radius**2 for zone in zones])
+    pair = idx // nseg  # zone * n + candidate
+    inside = d2 < r2[pair // n]
+    seg_in = inside.any(0)
+    if not seg_in.any():
+        return
+    count = np.bincount(pair, weights=inside.sum(0), minlength=J * n).reshape(J, n)
+    # distance sums over (M - 1, s) blocks shaped as in the plain evaluation; the
+    # square root is taken only where a sample is inside
+    hit = np.zeros(J * n, dtype=bool)
+    hit[pair[seg_in]] = True
+    slot = np.cumsum(hit) - 1
+    keep = hit[pair]
+    dk = d2[:, keep]
+    block = np.zeros((int(hit.sum()), nseg, s))
+    block[slot[pair[keep]], idx[keep] % nseg] = np.sqrt(dk, out=np.zeros_like(dk), where=inside[:, keep]).T
+    dist = np.zeros(J * n)
+    dist[hit] = block.sum((1, 2))
+    dist = dist.reshape(J, n)
+    S = nseg * s
+    for j, zone in enumerate(zones):
+        if count[j].any():
+            Cr += zone.risk * count[j] / S
+            v_zone += zone.risk * (count[j] - dist[j] / zone.radius) / S

@@ -200,6 +200,19 @@ class Zones:
         d2 = (p * p).sum(-1)[..., None] - 2.0 * (p @ self.centres.T) + (self.centres**2).sum(-1)
         return 1.0 - np.sqrt(np.maximum(d2, 0.0)) / self.radii
 
+    def max_depth(self, points: np.ndarray) -> np.ndarray:
+        """``depth(points).max(-1)``, bit for bit, computed zone-major (J, N).
+
+        The point-zone products are the same stacked matrix product as in
+        :meth:`depth`; the rest runs along the long point axis.
+        """
+        p = np.asarray(points, dtype=float)
+        sq = (p * p).sum(-1).reshape(-1)
+        pc = np.ascontiguousarray((p @ self.centres.T).reshape(-1, len(self)).T)  # (J, N)
+        d2 = sq - 2.0 * pc + (self.centres**2).sum(-1)[:, None]
+        depth = 1.0 - np.sqrt(np.maximum(d2, 0.0)) / self.radii[:, None]
+        return depth.max(0).reshape(p.shape[:-1])
+
 
 @dataclass(frozen=True)
 class Terrain:
@@ -212,9 +225,18 @@ class Terrain:
     def height(self, x: Any, y: Any) -> np.ndarray:
         """Terrain height (km) at ``(x, y)``; the arrays broadcast."""
         x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
-        u = (x[..., None] - self.centres[:, 0]) / self.spreads[:, 0]
-        v = (y[..., None] - self.centres[:, 1]) / self.spreads[:, 1]
-        return np.exp(-(u * u) - v * v) @ self.heights
+        if x.ndim == 0:
+            u = (x[..., None] - self.centres[:, 0]) / self.spreads[:, 0]
+            v = (y[..., None] - self.centres[:, 1]) / self.spreads[:, 1]
+            return np.exp(-(u * u) - v * v) @ self.heights
+        # peak-major (P, N) so that every operation runs along the long axis, then the
+        # very same stacked (..., P) @ (P,) product as the point-major form: the BLAS
+        # calls, hence the bits, are those of the plain expression
+        c, w = self.centres[:, :, None], self.spreads[:, :, None]
+        u = (x.reshape(1, -1) - c[:, 0]) / w[:, 0]
+        v = (y.reshape(1, -1) - c[:, 1]) / w[:, 1]
+        g = np.exp(-(u * u) - v * v)
+        return np.ascontiguousarray(g.T).reshape(x.shape + (-1,)) @ self.heights
 
 
 @dataclass(frozen=True)

@@ -195,23 +195,25 @@ class OffshoreUAV(Problem):
     def block_risks(self, X, agent=0, team=None) -> dict[str, np.ndarray]:
         X = np.atleast_2d(np.asarray(X, dtype=float))
         enc = self.encodings[agent]
-        P = enc.decode(X)
-        mask = enc.block_mask[None, :, :]  # (1, M, K)
-        clear = P[..., 2] - self.environment.terrain.height(P[..., 0], P[..., 1])
+        C = enc.decode_coords(X)
+        x, y, z = C[:, 0], C[:, 1], C[:, 2]
+        clear = z - self.environment.terrain.height(x, y)
         r = np.where(clear <= 0, 1.0, np.exp(-np.maximum(clear, 0.0) / self.params.clearance_scale))
         if len(self.environment.zones):
-            r = np.maximum(r, np.clip(self.environment.zones.depth(P).max(-1), 0.0, 1.0))
-        coop = np.zeros(P.shape[:2])
+            P = np.ascontiguousarray(C.transpose(0, 2, 1))  # (n, M, 3), as decode() gives
+            r = np.maximum(r, np.clip(self.environment.zones.max_depth(P), 0.0, 1.0))
+        coop = np.zeros(x.shape)
         for q in self._partners(agent, team):
-            d = np.sqrt(((P - q.coords.T) ** 2).sum(-1))
+            ex, ey, ez = x - q.coords[0], y - q.coords[1], z - q.coords[2]
+            d = np.sqrt(ex * ex + ey * ey + ez * ez)
             low = np.maximum(q.d_min - d, 0.0) / q.d_min if q.d_min > 0 else np.zeros_like(d)
             coop = np.maximum(coop, np.clip(low + np.maximum(d - q.d_max, 0.0) / q.d_max, 0.0, 1.0))
         knots = enc.key_points_local(X)[:, :, 1:]
         s = np.linalg.norm(knots[:, :-2] - 2 * knots[:, 1:-1] + knots[:, 2:], axis=-1)
         h = enc.length_xy / (enc.n_key + 1)
         return {
-            "obstacle": (r[:, :, None] * mask).max(1),
-            "cooperation": (coop[:, :, None] * mask).max(1),
+            "obstacle": enc.block_max(r),
+            "cooperation": enc.block_max(coop),
             "smoothness": s / (s + h),
         }
 

@@ -1,0 +1,165 @@
+"""Measure the offshore problem's speed: the figures of ``docs/performance.md``.
+
+Usage (from the repository root, one core)::
+
+    OPENBLAS_NUM_THREADS=1 python tools/perf_scaling.py            # everything
+    OPENBLAS_NUM_THREADS=1 python tools/perf_scaling.py --only runs --repeat 5
+
+Sections (``--only``): ``throughput`` (path evaluations per second, vectorized and
+loop-based reference), ``runs`` (wall time of one 100 x 100 two-UAV MTJO and TJO run of
+``scenarios/demo.toml``, and the share of it spent outside ``problem.evaluate``),
+``scaling`` (time of one population evaluation against population size, key points
+and fleet size, as ratios to the N = 100, K = 10, two-UAV case measured in the same
+process).  Every figure is the median of ``--repeat`` repetitions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from framework.config import load_experiment  # noqa: E402
+from framework.runs import build_run, expand_runs  # noqa: E402
+from framework.loop import Budget, run_search  # noqa: E402
+from plugins.problems.offshore import OffshoreUAV  # noqa: E402
+
+SCEN = ROOT / "scenarios"
+
+
+def median_time(fn: Callable[[], object], repeat: int, number: int = 1) -> float:
+    """Median over ``repeat`` rounds of the mean time (s) of ``number`` calls."""
+    out = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(number):
+            fn()
+        out.append((time.perf_counter() - t0) / number)
+    return statistics.median(out)
+
+
+def fleet(n_uav: int) -> dict:
+    """``n_uav`` UAVs, starts on x = 5 and goals on x = 92, spread over y in [10, 90].
+
+    The points avoid Scenario 1's zones and islands and are >= 3 km apart.
+    """
+    ys = np.linspace(10.0, 90.0, n_uav)
+    return {"uavs": [{"name": f"U{i + 1}", "start": [5.0, float(y), 2.0], "goal": [92.0, float(y), 5.0]}
+                     for i, y in enumerate(ys)]}
+
+
+def problem(n_uav: int = 2, key_points: int = 10) -> OffshoreUAV:
+    raw = {"environment": "env/scenario1.toml", "fleet": fleet(n_uav), "key_points": key_points}
+    return OffshoreUAV.from_params(OffshoreUAV.resolve_params(raw, SCEN))
+
+
+def population(prob: OffshoreUAV, n: int, seed: int = 2026):
+    rng = np.random.default_rng(seed)
+    lo, hi = prob.bounds(0)
+    X = lo + rng.random((n, lo.size)) * (hi - lo)
+    team = [l + rng.random(l.size) * (h - l) for l, h in (prob.bounds(j) for j in range(prob.n_agents))]
+    return X, team
+
+
+def throughput(repeat: int) -> None:
+    import offshore_reference as ref
+
+    print("## throughput (Scenario 1, agent 0 against the team, population 100)")
+    print("| fleet | vectorized evals/s | reference evals/s | ratio |")
+    print("|---|---|---|---|")
+    for name in ("two_uav", "three_uav"):
+        prob = OffshoreUAV.from_params(OffshoreUAV.resolve_params(
+            {"environment": "env/scenario1.toml", "fleet": f"fleet/{name}.toml"}, SCEN))
+        X, team = population(prob, 100)
+        tv = median_time(lambda: prob.evaluate(X, 0, team), repeat, number=20)
+        tr = median_time(lambda: [ref.cost(prob, x, 0, team) for x in X[:10]], max(3, repeat // 2)) * 10
+        print(f"| {name} | {100 / tv:,.0f} | {100 / tr:,.0f} | {tr / tv:,.0f}x |")
+
+
+def _timed(fn: Callable, spent: dict[str, float], key: str) -> Callable:
+    """``fn`` wrapped so that its wall time accumulates in ``spent[key]``."""
+
+    def wrapper(*a, **k):
+        t0 = time.perf_counter()
+        try:
+            return fn(*a, **k)
+        finally:
+            spent[key] += time.perf_counter() - t0
+
+    return wrapper
+
+
+def runs(repeat: int) -> None:
+    exp = load_experiment(SCEN / "demo.toml")
+    specs = {s.label: s for s in expand_runs(exp) if s.run_index == 0}
+    print("## one run (demo.toml, Scenario 1, 2 UAVs, N = 100, T = 100, run index 0)")
+    print("| algorithm | wall time (s) | in problem.evaluate | in problem.block_risks | rest | total fitness |")
+    print("|---|---|---|---|---|---|")
+    for label in ("MTJO", "TJO"):
+        walls, evals, risks = [], [], []
+        fitness = None
+        for _ in range(repeat):
+            prob, opts, strats, rngs = build_run(specs[label])
+            spent = {"evaluate": 0.0, "block_risks": 0.0}
+            for name in spent:
+                setattr(prob, name, _timed(getattr(prob, name), spent, name))
+            cfg = specs[label].config
+            b = cfg["budget"]
+            t0 = time.perf_counter()
+            out = run_search(prob, opts, strats, Budget(b.get("iterations"), b.get("evaluations")),
+                             cfg["algorithm"]["population"], rngs, comparison=cfg["comparison"],
+                             bound_handling=cfg["bound_handling"])
+            walls.append(time.perf_counter() - t0)
+            evals.append(spent["evaluate"])
+            risks.append(spent["block_risks"])
+            fitness = out.total_fitness
+        w, e, r = statistics.median(walls), statistics.median(evals), statistics.median(risks)
+        rest = w - e - r
+        print(f"| {label} | {w:.3f} | {e:.3f} s ({e / w:.0%}) | {r:.3f} s ({r / w:.0%}) | "
+              f"{rest:.3f} s ({rest / w:.0%}) | {fitness!r} |")
+
+
+def scaling(repeat: int) -> None:
+    def t_eval(prob: OffshoreUAV, n: int) -> float:
+        X, team = population(prob, n)
+        return median_time(lambda: prob.evaluate(X, 0, team), repeat, number=10)
+
+    base_prob = problem()
+    t_eval(base_prob, 100)  # warm-up
+    base = t_eval(base_prob, 100)
+    print(f"## scaling of one evaluate() call (spread fleet; baseline N = 100, K = 10, 2 UAVs: {base * 1e3:.2f} ms)")
+    print("| varied | value | time (ms) | ratio to baseline | time per path (us) |")
+    print("|---|---|---|---|---|")
+    for n in (25, 50, 100, 200, 400):
+        t = t_eval(base_prob, n)
+        print(f"| population | {n} | {t * 1e3:.2f} | {t / base:.2f} | {t / n * 1e6:.1f} |")
+    for k in (5, 10, 20):
+        t = t_eval(problem(key_points=k), 100)
+        print(f"| key points | {k} | {t * 1e3:.2f} | {t / base:.2f} | {t / 100 * 1e6:.1f} |")
+    for m in (2, 3, 5, 8):
+        t = t_eval(problem(n_uav=m), 100)
+        print(f"| UAVs | {m} | {t * 1e3:.2f} | {t / base:.2f} | {t / 100 * 1e6:.1f} |")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--only", choices=("throughput", "runs", "scaling"), action="append",
+                    help="run only these sections (repeatable); default: all")
+    ap.add_argument("--repeat", type=int, default=5, help="repetitions per figure (median reported)")
+    a = ap.parse_args(argv)
+    for name in a.only or ("throughput", "runs", "scaling"):
+        {"throughput": throughput, "runs": runs, "scaling": scaling}[name](a.repeat)
+        print()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
