@@ -161,7 +161,10 @@ def _format_validation(source: str, prefix: str, err: ValidationError, model: ty
         elif e["type"] == "missing":
             lines.append(f"{source}: {path}: required field is missing. Add it.")
         else:
-            lines.append(f"{source}: {path}: {e['msg']}; got {e.get('input')!r}")
+            got = repr(e.get("input"))
+            if len(got) > 120:  # a whole section (e.g. an inlined scenario): name it, do not dump it
+                got = got[:100] + f"... ({len(got)} characters)"
+            lines.append(f"{source}: {path}: {e['msg']}; got {got}")
     return "\n".join(lines)
 
 
@@ -343,6 +346,7 @@ def _fmt(v: Any) -> str:
 
 def _expand_sweep(source: str, si: int, sw: SweepEntry, base: AlgorithmEntry, population: int,
                   host: PluginHost) -> list[Variant]:
+    base_strategies = [n for n, _ in _resolve_algorithm(source, "sweeps base", base, population, host).strategies]
     items = list(sw.parameters.items())
     for pname, values in items:
         if not values:
@@ -361,6 +365,17 @@ def _expand_sweep(source: str, si: int, sw: SweepEntry, base: AlgorithmEntry, po
             except ValueError as e:
                 raise ConfigError(f"{source}: sweeps[{si}].parameters.{pname}: {e}") from None
         entry["label"] = f"{base.label}[" + ",".join(f"{k}={_fmt(v)}" for k, v in combo) + "]"
-        ae = AlgorithmEntry.model_validate(entry)
-        out.append(_resolve_algorithm(source, f"sweeps[{si}] ({entry['label']})", ae, population, host))
+        where = f"sweeps[{si}] ({entry['label']})"
+        try:
+            ae = AlgorithmEntry.model_validate(entry)
+        except ValidationError as e:
+            raise ConfigError(_format_validation(source, where, e, AlgorithmEntry)) from None
+        variant = _resolve_algorithm(source, where, ae, population, host)
+        if [n for n, _ in variant.strategies] != base_strategies:
+            added = sorted({n for n, _ in variant.strategies} - set(base_strategies))
+            raise ConfigError(
+                f"{source}: sweeps[{si}].parameters: a sweep varies parameters of {base.label!r} and must not "
+                f"add a strategy; {base.label!r} has strategies {base_strategies or '[]'}, the sweep adds {added}. "
+                f"Add the strategy to {base.label!r} itself or sweep one of its own strategies.")
+        out.append(variant)
     return out

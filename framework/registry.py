@@ -108,8 +108,9 @@ class Registry(Generic[T]):
     def unknown_message(self, name: Any) -> str:
         valid = sorted(self._entries)
         close = difflib.get_close_matches(str(name), valid, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        return f"unknown {self.kind} {name!r}{hint} Valid {self.kind}s: {', '.join(valid)}"
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        plural = "strategies" if self.kind == "strategy" else f"{self.kind}s"
+        return f"unknown {self.kind} {name!r}{hint}. Valid {plural}: {', '.join(valid)}"
 
     def __contains__(self, name: object) -> bool:
         return name in self._entries

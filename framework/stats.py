@@ -68,12 +68,15 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
     totals = run_totals(runs)
     failed = runs[runs["status"] != "ok"].groupby(["experiment", "problem", "label"]).size()
     rows = []
-    for (exp, prob, _pos, label), grp in totals.groupby(["experiment", "problem", "position", "label"], sort=True):
+    # every label, including one whose every run failed (it shows runs = 0 and its failures)
+    for (exp, prob, _pos, label), _ in runs.groupby(["experiment", "problem", "position", "label"], sort=True):
+        grp = totals[(totals["experiment"] == exp) & (totals["problem"] == prob) & (totals["label"] == label)]
         st = _finite_stats(grp["total"])
         rows.append({
             "experiment": exp, "problem": prob, "label": label, "runs": st.pop("n"),
             "failed": int(failed.get((exp, prob, label), 0)), "feasible": int(grp["feasible"].sum()),
-            **st, "evaluations": grp["evaluations"].mean(), "wall_time_s": grp["wall_time"].mean(),
+            **st, "evaluations": grp["evaluations"].mean() if len(grp) else np.nan,
+            "wall_time_s": grp["wall_time"].mean() if len(grp) else np.nan,
         })
     return pd.DataFrame(rows)
 
@@ -380,7 +383,11 @@ def convergence_bands(history: pd.DataFrame, axis: str = "iteration", quantiles:
             g = grp if agent == -1 else grp[grp["agent"] == agent]
             if axis == "iteration":
                 wide = g.pivot_table(index="iteration", columns=["run", "agent"], values="best_fitness", aggfunc="first")
-                wide = wide.T.groupby(level="run").sum(min_count=1).T.sort_index().ffill()
+                # an agent whose budget ran out earlier keeps its last best-so-far value: fill
+                # forward per (run, agent) first, then sum over agents (all present)
+                wide = wide.sort_index().ffill()
+                n_agents = wide.columns.get_level_values("agent").nunique()
+                wide = wide.T.groupby(level="run").sum(min_count=n_agents).T
                 x = wide.index.to_numpy(float)
                 vals = wide.to_numpy(float)
             else:

@@ -51,6 +51,12 @@ CREATE TABLE IF NOT EXISTS histories (
 """
 
 
+# a variant's runs are those its experiment asks for now: the same configuration may
+# have more runs stored (an earlier, larger `runs`, or another experiment sharing them)
+_WANTED = ("JOIN experiments e ON e.name = v.experiment "
+           "AND r.run_index < CAST(json_extract(e.config_json, '$.runs') AS INTEGER)")
+
+
 def _dumps(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"))
 
@@ -193,7 +199,7 @@ class ResultStore:
         q = ("SELECT v.experiment, v.problem, v.label, v.position, r.run_index, r.key, r.status, r.error, "
              "r.total_fitness, r.agents_json, r.summary_json, r.iterations, r.evaluations, r.wall_time, "
              "r.seed_entropy, r.spawn_key, r.version, v.config_json "
-             "FROM variants v JOIN runs r ON r.config_hash = v.config_hash")
+             "FROM variants v JOIN runs r ON r.config_hash = v.config_hash " + _WANTED)
         args: tuple = ()
         if experiment is not None:
             q += " WHERE v.experiment = ?"
@@ -246,7 +252,8 @@ class ResultStore:
     def history_frame(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per (run, agent, iteration): iteration, evaluations, best_fitness, best_violation."""
         q = ("SELECT v.experiment, v.problem, v.label, v.position, r.run_index, h.key, h.agent, h.history_json "
-             "FROM variants v JOIN runs r ON r.config_hash = v.config_hash JOIN histories h ON h.key = r.key")
+             "FROM variants v JOIN runs r ON r.config_hash = v.config_hash " + _WANTED +
+             " JOIN histories h ON h.key = r.key")
         args: tuple = ()
         if experiment is not None:
             q += " WHERE v.experiment = ?"

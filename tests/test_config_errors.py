@@ -149,3 +149,23 @@ def test_valid_file_resolves_defaults_and_sweeps():
     assert "TJO[params.schedule=text,population=20]" in labels and len(labels) == 6
     tjo = exp.variants[0]
     assert tjo.params["schedule"] == "table1" and tjo.params["adjust_threshold"] == 0.5
+
+
+def test_sweep_must_not_add_a_strategy():
+    raw = small_experiment(sweeps=[{"base": "TJO", "parameters": {"strategies.gqi.stall_trigger": [3]}}])
+    msg = _err(raw)
+    assert "must not add a strategy" in msg and "adds ['gqi']" in msg
+
+
+def test_bad_sweep_value_is_a_config_error_not_a_traceback():
+    raw = small_experiment(sweeps=[{"base": "TJO", "parameters": {"population": [1]}}])
+    msg = _err(raw)
+    assert "sweeps[0] (TJO[population=1]).population" in msg and "greater than or equal to 2" in msg
+
+
+def test_a_preset_sweep_on_its_own_strategy_is_allowed():
+    raw = small_experiment(algorithms=[{"label": "MTJO", "optimizer": "mtjo"}],
+                           sweeps=[{"base": "MTJO", "parameters": {"strategies.gqi.stall_trigger": [3, 7]}}])
+    exp = resolve_experiment(raw)
+    assert [v.label for v in exp.variants] == ["MTJO", "MTJO[strategies.gqi.stall_trigger=3]",
+                                               "MTJO[strategies.gqi.stall_trigger=7]"]

@@ -151,3 +151,37 @@ def test_process_pool_matches_serial(tmp_path):
     ha = ResultStore(tmp_path / "s").history_frame().sort_values(["label", "run", "iteration"])
     hb = ResultStore(tmp_path / "p").history_frame().sort_values(["label", "run", "iteration"])
     np.testing.assert_array_equal(ha["best_fitness"].to_numpy(), hb["best_fitness"].to_numpy())
+
+
+def test_report_frames_hold_only_the_runs_the_experiment_asks_for(tmp_path):
+    run_experiment(resolve_experiment(small_experiment(runs=3)), tmp_path)
+    run_experiment(resolve_experiment(small_experiment(runs=1)), tmp_path)  # same configs, fewer runs
+    with ResultStore(tmp_path) as store:
+        runs = store.runs_frame()
+        assert sorted(runs["run"].unique()) == [0] and len(runs) == 2
+        assert set(store.history_frame()["run"]) == {0}
+        assert store.count_runs() == {"ok": 6}  # nothing stored was lost
+
+
+def test_summary_keeps_a_label_whose_every_run_failed(tmp_path, host_with):
+    from framework.stats import summary_table
+
+    class AlwaysBoom(Boom):
+        name = "always_boom"
+
+        def step(self, state, ctx):
+            raise RuntimeError("always")
+
+    class P:
+        @hookimpl
+        def mtjo_register_optimizers(self, registry):
+            registry.add(AlwaysBoom)
+
+    host = host_with(P())
+    raw = small_experiment(runs=2)
+    raw["algorithms"].append({"label": "Dead", "optimizer": "always_boom"})
+    run_experiment(resolve_experiment(raw, host=host), tmp_path)
+    with ResultStore(tmp_path) as store:
+        table = summary_table(store.runs_frame())
+    dead = table[table["label"] == "Dead"].iloc[0]
+    assert dead["runs"] == 0 and dead["failed"] == 2 and np.isnan(dead["mean"])

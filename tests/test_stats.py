@@ -170,3 +170,19 @@ def test_convergence_bands_on_an_evaluation_grid():
     assert list(b["median"])[1:] == pytest.approx([7.0, 3.0])
     with pytest.raises(ValueError, match="axis"):
         stats.convergence_bands(h, axis="time")
+
+
+def test_iteration_bands_keep_agents_that_stopped_early():
+    import pandas as pd
+
+    from framework.stats import convergence_bands
+
+    rows = []
+    for it in range(4):
+        rows.append(("e", "p", 0, "A", 0, 0, it, it * 10, 100.0 - it, 0.0))
+    for it in range(3):  # agent 1 ran out of budget one iteration earlier
+        rows.append(("e", "p", 0, "A", 0, 1, it, it * 10, 200.0 - it, 0.0))
+    hist = pd.DataFrame(rows, columns=["experiment", "problem", "position", "label", "run", "agent",
+                                       "iteration", "evaluations", "best_fitness", "best_violation"])
+    bands = convergence_bands(hist, axis="iteration")
+    assert bands["median"].tolist() == [300.0, 298.0, 296.0, 295.0]
