@@ -58,3 +58,19 @@ def test_paper_report_checks_claims_on_a_real_store(tmp_path):
     assert "Ablation: the paper's Table 14 beside this replication" in md
     assert "Second one." in md and "claim checks of the paper reproduced" in md
     assert any(p.name == "report.html" for p in files)
+
+
+def test_labels_sharing_a_configuration_are_analysed_once(tmp_path):
+    from plugins.reporters.full import FullReport
+
+    raw = {"name": "sens", "runs": 3, "seed": 4, "population": 10, "budget": {"iterations": 5},
+           "problem": {"name": "sphere", "params": {"dim": 3}},
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"}, {"label": "RS", "optimizer": "random_search"}],
+           "sweeps": [{"base": "TJO", "parameters": {"params.schedule": ["table1", "text"]}}]}
+    run_experiment(resolve_experiment(raw), tmp_path)
+    with ResultStore(tmp_path) as store:
+        FullReport().build(store, tmp_path)
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "analysed once under the first label: TJO[params.schedule=table1] = TJO." in md
+    friedman = md.split("Friedman average ranks**")[1].split("*Friedman")[0]
+    assert "| TJO[params.schedule=text] |" in friedman and "table1]" not in friedman

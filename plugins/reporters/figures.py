@@ -172,7 +172,9 @@ def rank_figure(result: FriedmanResult, title: str = "") -> Figure:
     algorithms whose rank difference is below the Nemenyi critical difference."""
     ranks = result.ranks.sort_values()
     k = len(ranks)
-    fig = Figure(figsize=(7, 1.6 + 0.32 * k), layout="constrained")
+    longest = max(len(str(lab)) for lab in ranks.index) + 7
+    # labels stand left and right of the axis: leave them room (sweep labels are long)
+    fig = Figure(figsize=(max(7.0, 4.0 + 0.16 * longest), 1.6 + 0.32 * k), layout="constrained")
     ax = fig.subplots()
     ax.set_xlim(0.8, k + 0.2)
     ax.set_ylim(-(k + 1) * 0.5 - 0.5, 1.6)

@@ -173,12 +173,23 @@ class FullReport(Reporter):
         if len(inf):
             parts = ", ".join(f"{r.label} on {r.problem}: {r.infinite} of {r.runs}" for r in inf.itertuples())
             self.headlines.append(f"{exp}: runs with an infinite (infeasible) total cost: {parts}.")
-        self._best_mean_headline(exp, summary)
-        wtab = stats.wilcoxon_table(runs, self.reference, self.alpha)
+        # labels that name the same configuration (e.g. a sweep's default value) share their
+        # runs: the tests and figures count such runs once, under the first label
+        first: dict[str, str] = {}
+        aliases = {lab: first.setdefault(h, lab) for lab, h in hashes.items()}
+        aliases = {lab: orig for lab, orig in aliases.items() if lab != orig}
+        if aliases:
+            doc.text("Same configuration, same runs, analysed once under the first label: "
+                     + "; ".join(f"{lab} = {orig}" for lab, orig in aliases.items()) + ".")
+        uniq = runs[~runs["label"].isin(list(aliases))]
+        self._best_mean_headline(exp, stats.summary_table(uniq))
+        wtab = stats.wilcoxon_table(uniq, self.reference, self.alpha)
         plan = ablation_plan(exp, cfgs, bool(raw.get("sweeps")))
         for prob in dict.fromkeys(runs.sort_values("position")["problem"]):
-            self._case(doc, exp, prob, runs[runs["problem"] == prob], history[history["problem"] == prob],
-                       details[details["problem"] == prob], wtab[wtab["problem"] == prob])
+            self._case(doc, exp, prob, uniq[uniq["problem"] == prob], history[~history["label"].isin(list(aliases))
+                       & (history["problem"] == prob)],
+                       details[~details["label"].isin(list(aliases)) & (details["problem"] == prob)],
+                       wtab[wtab["problem"] == prob])
             totals = stats.run_totals(runs[runs["problem"] == prob])
             if plan is not None:
                 self._ablation(doc, exp, prob, totals, plan)
