@@ -78,6 +78,9 @@ def cost_boxplot(runs: pd.DataFrame, title: str = "") -> Figure:
     for ax, (name, frame, col) in zip(axes, panels):
         groups = [frame.loc[frame["label"] == lab, col].to_numpy(float) for lab in labels]
         _finite_box(ax, groups, labels, f"best cost ({name})")
+        fin = np.concatenate([g[np.isfinite(g)] for g in groups]) if groups else np.empty(0)
+        if fin.size and fin.min() > 0 and fin.max() / fin.min() > 4:
+            ax.set_yscale("log")  # a few penalised runs would otherwise flatten every good box
         ax.set_title(name)
     if title:
         fig.suptitle(title)
@@ -265,7 +268,14 @@ def _sphere(ax, centre: np.ndarray, r: float, zmax: float | None = None) -> None
     hi = np.pi if centre[2] - r >= 0 else float(np.arccos(np.clip(-centre[2] / r, -1.0, 1.0)))
     u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(lo, hi, 12))
     ax.plot_surface(centre[0] + r * np.cos(u) * np.sin(v), centre[1] + r * np.sin(u) * np.sin(v),
-                    centre[2] + r * np.cos(v), color="red", alpha=0.15, lw=0)
+                    centre[2] + r * np.cos(v), color="red", alpha=0.15, lw=0, rasterized=True)
+
+
+def _panel_grid(n: int, width: float, height: float) -> tuple[Figure, int, int]:
+    """A figure for ``n`` panels, at most three per row."""
+    cols = min(n, 3)
+    rows = -(-n // cols)
+    return Figure(figsize=(width * cols, height * rows), layout="constrained"), rows, cols
 
 
 def paths_3d_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], fleet=None, title: str = "") -> Figure:
@@ -274,14 +284,11 @@ def paths_3d_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
     if not paths:
         raise ValueError("paths_3d_figure: no paths")
     X, Y, Z = _grid(environment, 50)
-    n = len(paths)
-    cols = min(n, 3)
-    rows = -(-n // cols)
-    fig = Figure(figsize=(4.6 * cols, 4.2 * rows), layout="constrained")
+    fig, rows, cols = _panel_grid(len(paths), 4.6, 4.2)
     top = max(float(Z.max()), max(float(np.asarray(p)[:, 2].max()) for ps in paths.values() for p in ps))
     for k, (label, ps) in enumerate(paths.items()):
         ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
-        ax.plot_surface(X, Y, Z, cmap="terrain", alpha=0.55, lw=0, rstride=2, cstride=2)
+        ax.plot_surface(X, Y, Z, cmap="terrain", alpha=0.55, lw=0, rstride=2, cstride=2, rasterized=True)
         for zone in environment.zones:
             _sphere(ax, np.asarray(zone.centre, float), zone.radius, zmax=top * 1.1)
         for i, p in enumerate(ps):
@@ -309,10 +316,7 @@ def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
     if not paths:
         raise ValueError("top_view_figure: no paths")
     X, Y, Z = _grid(environment, 80)
-    n = len(paths)
-    cols = min(n, 3)
-    rows = -(-n // cols)
-    fig = Figure(figsize=(4.4 * cols, 4.0 * rows), layout="constrained")
+    fig, rows, cols = _panel_grid(len(paths), 4.4, 4.0)
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for ax, (label, ps) in zip(axes, paths.items()):
         ax.contour(X, Y, Z, levels=10, cmap="terrain", linewidths=0.7)
@@ -326,7 +330,7 @@ def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
         ax.set_xlabel("x (km)", fontsize=8)
         ax.set_ylabel("y (km)", fontsize=8)
     axes[0].legend(fontsize=7)
-    for ax in axes[n:]:
+    for ax in axes[len(paths):]:
         ax.set_visible(False)
     if title:
         fig.suptitle(title)
@@ -340,9 +344,7 @@ def distance_figure(series: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarr
     if not series:
         raise ValueError("distance_figure: no distance series")
     n = len(series)
-    cols = min(n, 3)
-    rows = -(-n // cols)
-    fig = Figure(figsize=(4.4 * cols, 3.2 * rows), layout="constrained")
+    fig, rows, cols = _panel_grid(n, 4.4, 3.2)
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for ax, (label, pairs) in zip(axes, series.items()):
         for i, (pair, (t, d)) in enumerate(pairs.items()):
