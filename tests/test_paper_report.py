@@ -74,3 +74,19 @@ def test_labels_sharing_a_configuration_are_analysed_once(tmp_path):
     assert "analysed once under the first label: TJO[params.schedule=table1] = TJO." in md
     friedman = md.split("Friedman average ranks**")[1].split("*Friedman")[0]
     assert "| TJO[params.schedule=text] |" in friedman and "table1]" not in friedman
+
+
+def test_strategy_activity_is_reported(tmp_path):
+    from plugins.reporters.full import FullReport, strategy_activity
+
+    raw = {"name": "act", "runs": 2, "seed": 4, "population": 10, "budget": {"iterations": 12},
+           "problem": {"name": "sphere", "params": {"dim": 4}},
+           "algorithms": [{"label": "MTJO", "optimizer": "mtjo"}, {"label": "TJO", "optimizer": "tjo"}]}
+    run_experiment(resolve_experiment(raw), tmp_path)
+    with ResultStore(tmp_path) as store:
+        act = strategy_activity(store.run_details())
+        FullReport().build(store, tmp_path)
+    assert set(act["label"]) == {"MTJO"} and set(act["strategy"]) == {"risk_guidance", "geometric_mutation", "gqi"}
+    evals = act[(act["strategy"] == "geometric_mutation") & (act["counter"] == "evaluations")]["mean"].iloc[0]
+    assert evals > 0
+    assert "act / sphere: what the strategies did" in (tmp_path / "report" / "report.md").read_text()

@@ -37,7 +37,7 @@ from . import tables as T
 from .document import Document, Figure
 from .paths import path_data
 
-__all__ = ["FullReport", "ablation_plan", "sensitivity_rows"]
+__all__ = ["FullReport", "ablation_plan", "sensitivity_rows", "strategy_activity"]
 
 #: environment variable naming the reference algorithm label (default: "MTJO" if present, else the first)
 REFERENCE_ENV = "MTJO_REFERENCE"
@@ -92,6 +92,21 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
                          "mean": f.mean() if f.size else np.nan, "std": f.std(ddof=1) if f.size > 1 else np.nan,
                          "infinite": int(np.isinf(v).sum()), "base": hashes.get(base) == hashes[lab]})
     return pd.DataFrame(rows, columns=["parameter", "setting", "label", "mean", "std", "infinite", "base"])
+
+
+def strategy_activity(details: pd.DataFrame) -> pd.DataFrame:
+    """Mean per run and agent of every strategy counter, per label (rows: label, strategy, counter)."""
+    rows = []
+    for rec in details[details["status"] == "ok"].itertuples(index=False):
+        for agent in rec.agents:
+            for strategy, counters in agent.get("strategy_stats", {}).items():
+                for counter, value in counters.items():
+                    rows.append((rec.position, rec.label, strategy, counter, float(value)))
+    if not rows:
+        return pd.DataFrame(columns=["label", "strategy", "counter", "mean"])
+    frame = pd.DataFrame(rows, columns=["position", "label", "strategy", "counter", "value"])
+    out = frame.groupby(["position", "label", "strategy", "counter"], sort=True)["value"].mean().reset_index()
+    return out.drop(columns="position").rename(columns={"value": "mean"})
 
 
 class FullReport(Reporter):
@@ -259,6 +274,12 @@ class FullReport(Reporter):
         pdata = path_data(details, totals)
         if pdata is not None:
             self._paths(doc, exp, prob, pdata)
+        activity = strategy_activity(details)
+        if not activity.empty:
+            self._tab(doc, T.Table(_slug(exp, prob, "strategies"), f"{exp} / {prob}: what the strategies did",
+                                   activity, "Mean per run and agent of each counter a strategy recorded "
+                                   "(evaluations: candidates it evaluated, charged to the budget; accepted: "
+                                   "candidates that replaced an individual or the best)."))
 
     def _paths(self, doc: Document, exp: str, prob: str, pdata) -> None:
         env, fleet = pdata.environment, pdata.fleet
