@@ -91,7 +91,7 @@ def convergence_figure(bands: pd.DataFrame, axis: str = "iteration", title: str 
     """Median best-so-far cost with its quantile band per algorithm (``convergence_bands`` of one case).
 
     ``log`` picks a logarithmic y axis; by default it is used when all finite values
-    are positive and span more than two decades.
+    are positive and span more than one decade.
     """
     if bands.empty:
         raise ValueError("convergence_figure: no convergence data")
@@ -109,7 +109,7 @@ def convergence_figure(bands: pd.DataFrame, axis: str = "iteration", title: str 
     vals = bands[["median", "lo", "hi"]].to_numpy(float)
     fin = vals[np.isfinite(vals)]
     if log is None:
-        log = bool(fin.size and fin.min() > 0 and fin.max() / fin.min() > 100)
+        log = bool(fin.size and fin.min() > 0 and fin.max() / fin.min() > 10)
     if log:
         ax.set_yscale("log")
     ax.set_xlabel("iteration" if axis == "iteration" else "function evaluations (per agent)")
