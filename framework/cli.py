@@ -102,16 +102,23 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not reporters:
             for exp in exps:
                 reporters += [r for r in exp.reporters if r not in reporters]
-        for p in build_reports(out, reporters):
-            print(f"report: {p}")
+        _print_reports(build_reports(out, reporters))
     return 1 if failed_total else 0
+
+
+def _print_reports(paths: list[Path]) -> None:
+    """The documents themselves, and a count of the figure and table files beside them."""
+    docs = [p for p in paths if p.suffix in (".md", ".html") and p.parent.name not in ("tables", "figures")]
+    for p in docs:
+        print(f"report: {p}")
+    if len(paths) > len(docs):
+        print(f"        (+{len(paths) - len(docs)} figure and table files beside them)")
 
 
 def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_reports
 
-    for p in build_reports(args.dir, args.reporter or None):
-        print(f"report: {p}")
+    _print_reports(build_reports(args.dir, args.reporter or None))
     return 0
 
 
