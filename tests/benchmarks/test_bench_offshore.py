@@ -28,31 +28,22 @@ def _setup(fleet: str):
     return prob, X, team
 
 
-@pytest.mark.benchmark(group="offshore two-UAV scenario 1, population 100")
-def test_bench_vectorized_two_uav(benchmark):
-    prob, X, team = _setup("two_uav")
+FLEETS = {"two_uav": "two", "three_uav": "three"}
+
+
+@pytest.mark.parametrize("fleet", list(FLEETS))
+def test_bench_vectorized(benchmark, fleet):
+    benchmark.group = f"offshore {FLEETS[fleet]}-UAV scenario 1, population 100"
+    prob, X, team = _setup(fleet)
     ev = benchmark(prob.evaluate, X, 0, team)
     assert len(ev) == N
 
 
-@pytest.mark.benchmark(group="offshore two-UAV scenario 1, population 100")
-def test_bench_reference_two_uav(benchmark):
-    prob, X, team = _setup("two_uav")
-    fits = benchmark.pedantic(lambda: [ref.cost(prob, x, 0, team)[1] for x in X], rounds=3, iterations=1)
-    ev = prob.evaluate(X, 0, team)
-    np.testing.assert_allclose(np.asarray(fits), ev.fitness, rtol=1e-9)
-
-
-@pytest.mark.benchmark(group="offshore three-UAV scenario 1, population 100")
-def test_bench_vectorized_three_uav(benchmark):
-    prob, X, team = _setup("three_uav")
-    ev = benchmark(prob.evaluate, X, 0, team)
-    assert len(ev) == N
-
-
-@pytest.mark.benchmark(group="offshore three-UAV scenario 1, population 100")
-def test_bench_reference_three_uav(benchmark):
-    prob, X, team = _setup("three_uav")
+@pytest.mark.parametrize("fleet", list(FLEETS))
+def test_bench_reference(benchmark, fleet):
+    """The loop-based reference on the same population: the speed-up is the ratio of the two."""
+    benchmark.group = f"offshore {FLEETS[fleet]}-UAV scenario 1, population 100"
+    prob, X, team = _setup(fleet)
     fits = benchmark.pedantic(lambda: [ref.cost(prob, x, 0, team)[1] for x in X], rounds=3, iterations=1)
     ev = prob.evaluate(X, 0, team)
     np.testing.assert_allclose(np.asarray(fits), ev.fitness, rtol=1e-9)
