@@ -69,7 +69,8 @@ def summary_table(runs: pd.DataFrame) -> pd.DataFrame:
     failed = runs[runs["status"] != "ok"].groupby(["experiment", "problem", "label"]).size()
     rows = []
     # every label, including one whose every run failed (it shows runs = 0 and its failures)
-    for (exp, prob, _pos, label), _ in runs.groupby(["experiment", "problem", "position", "label"], sort=True):
+    # in the experiment's own order (problems, then algorithms, as in the file)
+    for (exp, _pos, prob, label), _ in runs.groupby(["experiment", "position", "problem", "label"], sort=True):
         grp = totals[(totals["experiment"] == exp) & (totals["problem"] == prob) & (totals["label"] == label)]
         st = _finite_stats(grp["total"])
         rows.append({
