@@ -54,8 +54,8 @@ def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: 
     ax.set_xticks(range(1, len(names) + 1), ticks, rotation=30, ha="right", fontsize=8)
     ax.set_xlim(0.4, len(names) + 0.6)
     fin = np.concatenate(finite) if finite else np.empty(0)
-    if fin.size and fin.min() > 0 and fin.max() / fin.min() > 1e3:
-        ax.set_yscale("log")
+    if fin.size and fin.min() > 0 and fin.max() / fin.min() > 4:
+        ax.set_yscale("log")  # a few penalised runs would otherwise flatten every good box
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)
 
@@ -78,9 +78,6 @@ def cost_boxplot(runs: pd.DataFrame, title: str = "") -> Figure:
     for ax, (name, frame, col) in zip(axes, panels):
         groups = [frame.loc[frame["label"] == lab, col].to_numpy(float) for lab in labels]
         _finite_box(ax, groups, labels, f"best cost ({name})")
-        fin = np.concatenate([g[np.isfinite(g)] for g in groups]) if groups else np.empty(0)
-        if fin.size and fin.min() > 0 and fin.max() / fin.min() > 4:
-            ax.set_yscale("log")  # a few penalised runs would otherwise flatten every good box
         ax.set_title(name)
     if title:
         fig.suptitle(title)
