@@ -90,3 +90,21 @@ def test_strategy_activity_is_reported(tmp_path):
     evals = act[(act["strategy"] == "geometric_mutation") & (act["counter"] == "evaluations")]["mean"].iloc[0]
     assert evals > 0
     assert "act / sphere: what the strategies did" in (tmp_path / "report" / "report.md").read_text()
+
+
+def test_the_same_results_give_byte_identical_reports(tmp_path):
+    from plugins.reporters.full import FullReport
+
+    raw = {"name": "same", "runs": 2, "seed": 9, "population": 8, "budget": {"iterations": 5},
+           "problem": {"name": "sphere", "params": {"dim": 3}},
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"}, {"label": "RS", "optimizer": "random_search"}]}
+    run_experiment(resolve_experiment(raw), tmp_path)
+
+    def build() -> dict[str, bytes]:
+        with ResultStore(tmp_path) as store:
+            files = FullReport().build(store, tmp_path)
+        return {p.name: p.read_bytes() for p in files}
+
+    first, second = build(), build()
+    assert first.keys() == second.keys() and any(k.endswith(".svg") for k in first)
+    assert [k for k in first if first[k] != second[k]] == []

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Mapping, Sequence
 
+import matplotlib
 import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
@@ -36,8 +37,10 @@ def save_figure(fig: Figure, stem: str | Path, dpi: int = 110) -> list[Path]:
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     out = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
-    fig.savefig(out[0], dpi=dpi, bbox_inches="tight")
-    fig.savefig(out[1], bbox_inches="tight")
+    # byte-identical files for identical results: no dates, fixed SVG element ids
+    with matplotlib.rc_context({"svg.hashsalt": stem.name}):
+        fig.savefig(out[0], dpi=dpi, bbox_inches="tight", metadata={"Software": None})
+        fig.savefig(out[1], bbox_inches="tight", metadata={"Date": None})
     fig.clear()
     return out
 
