@@ -29,6 +29,7 @@ __all__ = [
     "ProblemSetup",
     "load_experiment",
     "resolve_experiment",
+    "format_validation_error",
 ]
 
 
@@ -150,7 +151,12 @@ def _loc(loc: Sequence[Any]) -> str:
     return out or "<top level>"
 
 
-def _format_validation(source: str, prefix: str, err: ValidationError, model: type[BaseModel] | None) -> str:
+def format_validation_error(source: str, prefix: str, err: ValidationError, model: type[BaseModel] | None) -> str:
+    """One line per pydantic error: ``source: field.path: what is wrong; got value``.
+
+    Plugins that validate files of their own (scenario files) use it so their errors
+    read like the experiment file's.
+    """
     lines = []
     for e in err.errors():
         path = _loc([*filter(None, [prefix]), *e["loc"]]) if prefix else _loc(e["loc"])
@@ -195,7 +201,7 @@ def _validate_params(source: str, path: str, model: type[BaseModel], params: Map
     try:
         return model.model_validate(dict(params)).model_dump(mode="json")
     except ValidationError as e:
-        raise ConfigError(_format_validation(source, path, e, model)) from None
+        raise ConfigError(format_validation_error(source, path, e, model)) from None
 
 
 # ---------------------------------------------------------------- loading
@@ -221,7 +227,7 @@ def resolve_experiment(
     try:
         exp = ExperimentFile.model_validate(dict(raw))
     except ValidationError as e:
-        raise ConfigError(_format_validation(source, "", e, ExperimentFile)) from None
+        raise ConfigError(format_validation_error(source, "", e, ExperimentFile)) from None
 
     for i, r in enumerate(exp.reporters):
         if r not in host.reporters:
@@ -267,7 +273,7 @@ def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: Pl
         try:
             params = cls.resolve_params(pe.params, base_dir)
         except ValidationError as e:
-            raise ConfigError(_format_validation(source, f"{prefix(i)}.params", e, cls.Params)) from None
+            raise ConfigError(format_validation_error(source, f"{prefix(i)}.params", e, cls.Params)) from None
         except MtjoError as e:
             raise ConfigError(f"{source}: {prefix(i)}.params: {e}") from None
         out.append(ProblemSetup(pe.label or pe.name, pe.name, params))
@@ -369,7 +375,7 @@ def _expand_sweep(source: str, si: int, sw: SweepEntry, base: AlgorithmEntry, po
         try:
             ae = AlgorithmEntry.model_validate(entry)
         except ValidationError as e:
-            raise ConfigError(_format_validation(source, where, e, AlgorithmEntry)) from None
+            raise ConfigError(format_validation_error(source, where, e, AlgorithmEntry)) from None
         variant = _resolve_algorithm(source, where, ae, population, host)
         if [n for n, _ in variant.strategies] != base_strategies:
             added = sorted({n for n, _ in variant.strategies} - set(base_strategies))

@@ -15,7 +15,7 @@ from typing import Any, ClassVar, Literal, Mapping, Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from framework.config import _format_validation
+from framework.config import format_validation_error
 from framework.errors import ConfigError
 from framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
@@ -117,7 +117,7 @@ def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) ->
     try:
         spec.model_validate(data)
     except ValidationError as e:
-        raise ConfigError(_format_validation(str(path), key, e, spec)) from None
+        raise ConfigError(format_validation_error(str(path), key, e, spec)) from None
     return data
 
 
