@@ -26,7 +26,7 @@ import numpy as np
 from .optimizer import Evaluated, Optimizer, SearchState, Strategy
 from .problem import Evaluation, Problem
 
-__all__ = ["Budget", "Context", "RunOutcome", "AgentOutcome", "run_search", "better"]
+__all__ = ["Budget", "Context", "RunOutcome", "AgentOutcome", "run_search", "better", "ranking"]
 
 Comparison = Literal["fitness", "feasibility_first"]
 BoundHandling = Literal["clip", "reflect", "random"]
@@ -57,6 +57,13 @@ def better(
         return f_new < f_old
     v_new, v_old = np.asarray(v_new, float), np.asarray(v_old, float)
     return (v_new < v_old) | ((v_new == v_old) & (f_new < f_old))
+
+
+def ranking(fitness: np.ndarray, violation: np.ndarray, rule: Comparison) -> np.ndarray:
+    """Row indices, best first, under the comparison rule (stable; ``inf`` sorts last)."""
+    if rule == "feasibility_first":
+        return np.lexsort((fitness, violation))
+    return np.argsort(fitness, kind="stable")
 
 
 class Context:
@@ -198,8 +205,7 @@ def _refresh_bests(st: SearchState, rows: np.ndarray, rule: Comparison) -> None:
     st.pbest_v[r] = st.violation[r]
     st.ind_stall[r] = -1  # reset; incremented to 0 at the end of the iteration
     if r.size:
-        order = np.lexsort((st.pbest_f[r], st.pbest_v[r])) if rule == "feasibility_first" else np.argsort(st.pbest_f[r], kind="stable")
-        j = r[order[0]]
+        j = r[ranking(st.pbest_f[r], st.pbest_v[r], rule)[0]]
         if better(st.pbest_f[j], st.pbest_v[j], st.best_f, st.best_v, rule):
             st.best_x = st.pbest_X[j].copy()
             st.best_f = float(st.pbest_f[j])

@@ -41,6 +41,7 @@ import numpy as np
 from pydantic import Field, model_validator
 from scipy.optimize._differentialevolution import DifferentialEvolutionSolver
 
+from framework.loop import ranking
 from framework.optimizer import Evaluated, Optimizer, OptimizerParams
 from framework.problem import Evaluation
 
@@ -66,12 +67,6 @@ class ScipyDEParams(OptimizerParams):
                 f"mutation_min ({self.mutation_min}) must not exceed mutation_max ({self.mutation_max})"
             )
         return self
-
-
-def _best_row(state, comparison: str) -> int:
-    if comparison == "feasibility_first":
-        return int(np.lexsort((state.fitness, state.violation))[0])
-    return int(np.argmin(state.fitness))
 
 
 class ScipyDE(Optimizer):
@@ -104,7 +99,7 @@ class ScipyDE(Optimizer):
         solver, link = state.memory["scipy_de"]
         n = state.n
         perm = np.arange(n)
-        j = _best_row(state, ctx.comparison)
+        j = int(ranking(state.fitness, state.violation, ctx.comparison)[0])
         perm[[0, j]] = perm[[j, 0]]  # a swap: its own inverse
         solver.population = np.clip(solver._unscale_parameters(state.X[perm]), 0.0, 1.0)
         energies = state.fitness[perm].astype(float)

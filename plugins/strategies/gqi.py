@@ -41,16 +41,10 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from framework.optimizer import Evaluated, SearchState, Strategy, StrategyParams
+from framework.loop import ranking
+from framework.optimizer import Evaluated, Strategy, StrategyParams
 
 __all__ = ["GQI", "GQIParams", "gqi_point", "interp"]
-
-
-def _ranking(state: SearchState, comparison: str) -> np.ndarray:
-    """Row indices, best first, under the run's comparison rule (inf sorts last)."""
-    if comparison == "feasibility_first":
-        return np.lexsort((state.fitness, state.violation))
-    return np.argsort(state.fitness, kind="stable")
 
 
 def interp(xi, xj, xk, fi, fj, fk, eps: float = 1e-12):
@@ -172,7 +166,7 @@ class GQI(Strategy):
         if ctx.remaining == 0:
             return
         self.count("triggers")
-        rank = _ranking(state, ctx.comparison)
+        rank = ranking(state.fitness, state.violation, ctx.comparison)
         rank = rank[np.isfinite(state.fitness[rank])]
         rank = rank[np.any(state.X[rank] != state.best_x, axis=1)]
         if rank.size < 2 or not math.isfinite(state.best_f):
@@ -201,7 +195,7 @@ class GQI(Strategy):
         order = (np.lexsort((cand.fitness[w], cand.violation[w])) if ctx.comparison == "feasibility_first"
                  else np.argsort(cand.fitness[w], kind="stable"))
         top = w[order[0]]
-        worst = int(_ranking(state, ctx.comparison)[-1])
+        worst = int(ranking(state.fitness, state.violation, ctx.comparison)[-1])
         chosen = Evaluated(cand.X[[top]], cand.ev.take([top]), cand.evaluated[[top]])
         taken = ctx.accept(np.array([worst]), chosen)
         self.count("accepted", int(taken.sum()))

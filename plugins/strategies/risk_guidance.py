@@ -28,6 +28,7 @@ import math
 import numpy as np
 from pydantic import Field
 
+from framework.loop import ranking
 from framework.optimizer import Strategy, StrategyParams
 
 __all__ = ["RiskGuidance", "RiskGuidanceParams"]
@@ -67,10 +68,7 @@ class RiskGuidance(Strategy):
     def high_risk_centre(self, state, comparison: str) -> np.ndarray:
         """Centre of the worst ``high_risk_ratio`` rows (Eq. 17), by rank."""
         n = state.n
-        if comparison == "feasibility_first":
-            order = np.lexsort((state.fitness, state.violation))
-        else:
-            order = np.argsort(state.fitness, kind="stable")
+        order = ranking(state.fitness, state.violation, comparison)
         n_h = min(n, max(1, math.ceil(self.params.high_risk_ratio * n)))
         return state.X[order[n - n_h:]].mean(axis=0)
 
