@@ -1,6 +1,6 @@
 """Running experiments on Dask: a local cluster, or any ``dask.distributed`` scheduler.
 
-Each run is one Dask task calling :func:`framework.runs.execute_run` on a worker;
+Each run is one Dask task calling :func:`mtjo_bench.framework.runs.execute_run` on a worker;
 results come back to the single parent process in completion order, and the
 parent writes the store.  Workers find plugins through entry points (each worker
 process builds its own registry on first use), so mtjo-bench and every plugin

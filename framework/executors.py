@@ -1,6 +1,6 @@
 """Executors: where runs execute.  The parent process alone writes the store.
 
-Every executor yields :class:`~framework.runs.RunResult` objects as runs finish,
+Every executor yields :class:`~mtjo_bench.framework.runs.RunResult` objects as runs finish,
 in completion order; results do not depend on the executor, since each run's
 random stream is fixed by its spec.
 """

@@ -4,7 +4,7 @@ An optimizer plugin supplies its update rule only: :meth:`Optimizer.step` turns 
 current :class:`SearchState` into new candidate positions.  Everything else, the
 iteration loop, the budget, evaluation counting, bound handling, selection,
 personal/global best bookkeeping, history and stall counters, belongs to the
-framework (:mod:`framework.loop`) and is reached through the :class:`Context`.
+framework (:mod:`mtjo_bench.framework.loop`) and is reached through the :class:`Context`.
 
 Strategies are switchable units attached to named *hook points*:
 

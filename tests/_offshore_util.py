@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from plugins.problems.offshore import OffshoreUAV
+from mtjo_bench.plugins.problems.offshore import OffshoreUAV
 
 ROOT = Path(__file__).resolve().parents[1]
 SCEN = ROOT / "scenarios"

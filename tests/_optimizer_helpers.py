@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from framework.loop import Budget, Context, run_search
-from framework.optimizer import SearchState
-from framework.registry import get_host
+from mtjo_bench.framework.loop import Budget, Context, run_search
+from mtjo_bench.framework.optimizer import SearchState
+from mtjo_bench.framework.registry import get_host
 
 ALL_OPTIMIZERS = ("tjo", "hho", "woa", "ssa", "issa", "fto", "scipy_de", "pso", "random_search")
 

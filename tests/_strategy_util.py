@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from framework.loop import Context, _initial_state, _refresh_bests
-from framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
+from mtjo_bench.framework.loop import Context, _initial_state, _refresh_bests
+from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
 
 def make_state(problem: Problem, n: int, seed: int = 0, strategies=(), X: np.ndarray | None = None,

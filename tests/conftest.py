@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from framework import registry as registry_mod
+from mtjo_bench.framework import registry as registry_mod
 
 ROOT = Path(__file__).resolve().parents[1]
 QUICK = os.environ.get("MTJO_QUICK", "") == "1"

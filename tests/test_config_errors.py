@@ -6,8 +6,8 @@ import copy
 
 import pytest
 
-from framework.config import load_experiment, resolve_experiment
-from framework.errors import ConfigError
+from mtjo_bench.framework.config import load_experiment, resolve_experiment
+from mtjo_bench.framework.errors import ConfigError
 
 from conftest import small_experiment
 
@@ -69,8 +69,8 @@ def test_bad_optimizer_parameter_value():
 
 
 def test_strategy_hook_point_mismatch(host_with):
-    from framework.hookspec import hookimpl
-    from framework.optimizer import Strategy
+    from mtjo_bench.framework.hookspec import hookimpl
+    from mtjo_bench.framework.optimizer import Strategy
 
     class NeedsGuidance(Strategy):
         name = "needs_guidance"

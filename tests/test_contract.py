@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from framework.config import resolve_experiment
-from framework.loop import Budget, run_search
-from framework.problem import Evaluation, Problem, ProblemParams
-from framework.registry import Preset, get_host
-from framework.runs import build_run, expand_runs, execute_run
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.loop import Budget, run_search
+from mtjo_bench.framework.problem import Evaluation, Problem, ProblemParams
+from mtjo_bench.framework.registry import Preset, get_host
+from mtjo_bench.framework.runs import build_run, expand_runs, execute_run
 
 HOST = get_host()
 OPTIMIZERS = HOST.optimizers.names()

@@ -25,12 +25,12 @@ from pathlib import Path
 
 import pytest
 
-from framework.config import load_experiment, resolve_experiment
-from framework.errors import StoreError
-from framework.executors import SerialExecutor
-from framework.experiment import run_experiment
-from framework.runs import execute_run, expand_runs
-from framework.store import DB_NAME, ResultStore
+from mtjo_bench.framework.config import load_experiment, resolve_experiment
+from mtjo_bench.framework.errors import StoreError
+from mtjo_bench.framework.executors import SerialExecutor
+from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.runs import execute_run, expand_runs
+from mtjo_bench.framework.store import DB_NAME, ResultStore
 
 QUICK = os.environ.get("MTJO_QUICK", "") == "1"
 PY = sys.executable
@@ -57,12 +57,12 @@ def write_config(path: Path, *, name: str = "crash", runs: int = 2, iterations: 
 
 
 def cli(*args: str, env: dict[str, str] | None = None, timeout: float = 180) -> subprocess.CompletedProcess:
-    return subprocess.run([PY, "-m", "framework.cli", *args], capture_output=True, text=True,
+    return subprocess.run([PY, "-m", "mtjo_bench.framework.cli", *args], capture_output=True, text=True,
                           env=env, timeout=timeout)
 
 
 def run_cmd(cfg: Path, out: Path, executor: str = "serial", *extra: str) -> list[str]:
-    return [PY, "-m", "framework.cli", "run", str(cfg), "--out", str(out), "--executor", executor,
+    return [PY, "-m", "mtjo_bench.framework.cli", "run", str(cfg), "--out", str(out), "--executor", executor,
             "--quiet", "--no-report", *extra]
 
 
@@ -210,8 +210,8 @@ CRASH_MODULE = '''
 from __future__ import annotations
 import os
 from pydantic import Field
-from framework.hookspec import hookimpl
-from framework.optimizer import Optimizer, OptimizerParams
+from mtjo_bench.framework.hookspec import hookimpl
+from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
 
 
 class CrashParams(OptimizerParams):

@@ -9,11 +9,11 @@ import sys
 import pandas as pd
 import pytest
 
-from framework.config import load_experiment
-from framework.errors import ConfigError
-from framework.executors import ProcessExecutor, SerialExecutor, make_executor
-from framework.experiment import run_experiment
-from framework.store import ResultStore
+from mtjo_bench.framework.config import load_experiment
+from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.framework.executors import ProcessExecutor, SerialExecutor, make_executor
+from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.store import ResultStore
 
 QUICK = os.environ.get("MTJO_QUICK", "") == "1"
 KEY = ["label", "problem", "run"]
@@ -37,7 +37,7 @@ def _stored(folder) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
 @pytest.mark.slow
 def test_serial_process_and_dask_store_bit_identical_results(root, tmp_path):
     pytest.importorskip("distributed")
-    from framework.dask_executor import DaskExecutor
+    from mtjo_bench.framework.dask_executor import DaskExecutor
 
     exp = load_experiment(root / "scenarios" / "quick.toml")
     exp = dataclasses.replace(exp, runs=2 if QUICK else 3,
@@ -79,7 +79,7 @@ def test_missing_dask_gives_clear_error(monkeypatch):
 
 def test_unreachable_scheduler_gives_clear_error():
     pytest.importorskip("distributed")
-    from framework.dask_executor import DaskExecutor
+    from mtjo_bench.framework.dask_executor import DaskExecutor
 
     ex = DaskExecutor(scheduler="tcp://127.0.0.1:9", connect_timeout=1.0)  # discard port: nothing listens
     with pytest.raises(ConfigError, match=r"--scheduler tcp://127.0.0.1:9: cannot connect"):

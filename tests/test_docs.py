@@ -5,9 +5,9 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from framework import hookspec
-from framework.docgen import parameters_markdown
-from framework.registry import Preset, get_host
+from mtjo_bench.framework import hookspec
+from mtjo_bench.framework.docgen import parameters_markdown
+from mtjo_bench.framework.registry import Preset, get_host
 
 ROOT = Path(__file__).resolve().parents[1]
 DOCS = ROOT / "docs"
@@ -24,7 +24,7 @@ def test_every_pluggy_hook_is_documented():
 def test_parameter_reference_is_current():
     committed = (DOCS / "parameters.md").read_text()
     assert committed == parameters_markdown(), (
-        "docs/parameters.md is stale: regenerate with `python -m framework.docgen > docs/parameters.md`")
+        "docs/parameters.md is stale: regenerate with `python -m mtjo_bench.framework.docgen > docs/parameters.md`")
 
 
 def test_every_builtin_plugin_has_its_doc_section():

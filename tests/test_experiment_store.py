@@ -8,13 +8,13 @@ import sqlite3
 import numpy as np
 import pytest
 
-from framework.config import resolve_experiment
-from framework.executors import Executor, ProcessExecutor, SerialExecutor
-from framework.experiment import run_experiment
-from framework.hookspec import hookimpl
-from framework.optimizer import Optimizer, OptimizerParams
-from framework.runs import expand_runs
-from framework.store import ResultStore
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.executors import Executor, ProcessExecutor, SerialExecutor
+from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.hookspec import hookimpl
+from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
+from mtjo_bench.framework.runs import expand_runs
+from mtjo_bench.framework.store import ResultStore
 
 from conftest import small_experiment
 
@@ -164,7 +164,7 @@ def test_report_frames_hold_only_the_runs_the_experiment_asks_for(tmp_path):
 
 
 def test_summary_keeps_a_label_whose_every_run_failed(tmp_path, host_with):
-    from framework.stats import summary_table
+    from mtjo_bench.framework.stats import summary_table
 
     class AlwaysBoom(Boom):
         name = "always_boom"

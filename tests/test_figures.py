@@ -7,13 +7,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from framework import stats
-from framework.config import resolve_experiment
-from framework.experiment import run_experiment
-from framework.registry import get_host
-from framework.store import ResultStore
-from plugins.reporters import figures as F
-from plugins.reporters.paths import distance_series
+from mtjo_bench.framework import stats
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.registry import get_host
+from mtjo_bench.framework.store import ResultStore
+from mtjo_bench.plugins.reporters import figures as F
+from mtjo_bench.plugins.reporters.paths import distance_series
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from framework.loop import Budget, Context, better, run_search
-from framework.optimizer import Optimizer, OptimizerParams
-from framework.problem import Evaluation, Problem, ProblemParams
-from plugins.optimizers.random_search import RandomSearch
-from plugins.optimizers.tjo import TJO, TJOParams
+from mtjo_bench.framework.loop import Budget, Context, better, run_search
+from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
+from mtjo_bench.framework.problem import Evaluation, Problem, ProblemParams
+from mtjo_bench.plugins.optimizers.random_search import RandomSearch
+from mtjo_bench.plugins.optimizers.tjo import TJO, TJOParams
 
 
 class _P(ProblemParams):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from _offshore_util import TWO, inline, scenario, straight
-from plugins.problems.offshore.encoding import LocalFrame, PathEncoding, spline_matrix
+from mtjo_bench.plugins.problems.offshore.encoding import LocalFrame, PathEncoding, spline_matrix
 
 EMPTY: dict = {}
 

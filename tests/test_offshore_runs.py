@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 
 from _offshore_util import SCEN
-from framework.config import resolve_experiment
-from framework.runs import execute_run, expand_runs
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.runs import execute_run, expand_runs
 
 
 def _experiment(fleet: str, runs: int) -> dict:

@@ -9,9 +9,9 @@ import pytest
 from pydantic import ValidationError
 
 from _offshore_util import SCEN
-from framework.config import load_experiment
-from framework.errors import ConfigError
-from plugins.problems.offshore import OffshoreUAV
+from mtjo_bench.framework.config import load_experiment
+from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.plugins.problems.offshore import OffshoreUAV
 
 EXPERIMENT = """
 name = "bad"

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from _optimizer_helpers import ALL_OPTIMIZERS, optimizer, problem
-from framework.loop import Budget, run_search
+from mtjo_bench.framework.loop import Budget, run_search
 
 
 class _Counting:

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 
 from _optimizer_helpers import hand_context, hand_state, optimizer, problem
-from plugins.optimizers._levy import levy_steps, mantegna_sigma
-from plugins.optimizers.fto import cutoff_mask
-from plugins.optimizers.ssa import c1_schedule
+from mtjo_bench.plugins.optimizers._levy import levy_steps, mantegna_sigma
+from mtjo_bench.plugins.optimizers.fto import cutoff_mask
+from mtjo_bench.plugins.optimizers.ssa import c1_schedule
 
 
 def _sphere(x):

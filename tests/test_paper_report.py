@@ -7,10 +7,10 @@ from pathlib import Path
 
 import numpy as np
 
-from framework.config import resolve_experiment
-from framework.experiment import run_experiment
-from framework.store import ResultStore
-from plugins.reporters.paper import PaperReport, claim_checks, load_published
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.store import ResultStore
+from mtjo_bench.plugins.reporters.paper import PaperReport, claim_checks, load_published
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -61,7 +61,7 @@ def test_paper_report_checks_claims_on_a_real_store(tmp_path):
 
 
 def test_labels_sharing_a_configuration_are_analysed_once(tmp_path):
-    from plugins.reporters.full import FullReport
+    from mtjo_bench.plugins.reporters.full import FullReport
 
     raw = {"name": "sens", "runs": 3, "seed": 4, "population": 10, "budget": {"iterations": 5},
            "problem": {"name": "sphere", "params": {"dim": 3}},
@@ -77,7 +77,7 @@ def test_labels_sharing_a_configuration_are_analysed_once(tmp_path):
 
 
 def test_strategy_activity_is_reported(tmp_path):
-    from plugins.reporters.full import FullReport, strategy_activity
+    from mtjo_bench.plugins.reporters.full import FullReport, strategy_activity
 
     raw = {"name": "act", "runs": 2, "seed": 4, "population": 10, "budget": {"iterations": 12},
            "problem": {"name": "sphere", "params": {"dim": 4}},
@@ -93,7 +93,7 @@ def test_strategy_activity_is_reported(tmp_path):
 
 
 def test_the_same_results_give_byte_identical_reports(tmp_path):
-    from plugins.reporters.full import FullReport
+    from mtjo_bench.plugins.reporters.full import FullReport
 
     raw = {"name": "same", "runs": 2, "seed": 9, "population": 8, "budget": {"iterations": 5},
            "problem": {"name": "sphere", "params": {"dim": 3}},

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import pytest
 
-from framework.errors import PluginError
-from framework.hookspec import hookimpl
-from framework.optimizer import Optimizer
-from framework.registry import Preset, build_host, get_host
+from mtjo_bench.framework.errors import PluginError
+from mtjo_bench.framework.hookspec import hookimpl
+from mtjo_bench.framework.optimizer import Optimizer
+from mtjo_bench.framework.registry import Preset, build_host, get_host
 
 
 class Twin(Optimizer):

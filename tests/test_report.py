@@ -10,12 +10,12 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from framework.cli import main
-from framework.config import resolve_experiment
-from framework.experiment import run_experiment
-from framework.report import build_reports
-from framework.store import ResultStore
-from plugins.reporters.full import FullReport, ablation_plan
+from mtjo_bench.framework.cli import main
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.report import build_reports
+from mtjo_bench.framework.store import ResultStore
+from mtjo_bench.plugins.reporters.full import FullReport, ablation_plan
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 BASE = {"seed": 11, "population": 10, "budget": {"iterations": 6}}

@@ -1,4 +1,4 @@
-"""framework.stats against hand-computed and textbook values."""
+"""mtjo_bench.framework.stats against hand-computed and textbook values."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 from scipy import stats as ss
 
-from framework import stats
+from mtjo_bench.framework import stats
 
 
 def _brute_force_p(d: list[float]) -> float:
@@ -175,7 +175,7 @@ def test_convergence_bands_on_an_evaluation_grid():
 def test_iteration_bands_keep_agents_that_stopped_early():
     import pandas as pd
 
-    from framework.stats import convergence_bands
+    from mtjo_bench.framework.stats import convergence_bands
 
     rows = []
     for it in range(4):

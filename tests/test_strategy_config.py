@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from framework.config import load_experiment, resolve_experiment
-from framework.errors import ConfigError
-from framework.runs import execute_run, expand_runs
+from mtjo_bench.framework.config import load_experiment, resolve_experiment
+from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.framework.runs import execute_run, expand_runs
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper"
 

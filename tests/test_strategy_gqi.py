@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from _strategy_util import make_state
-from framework.loop import Budget, run_search
-from framework.registry import get_host
-from plugins.optimizers.tjo import TJO, TJOParams
-from plugins.strategies.gqi import GQI, GQIParams, gqi_point, interp
+from mtjo_bench.framework.loop import Budget, run_search
+from mtjo_bench.framework.registry import get_host
+from mtjo_bench.plugins.optimizers.tjo import TJO, TJOParams
+from mtjo_bench.plugins.strategies.gqi import GQI, GQIParams, gqi_point, interp
 
 LO, HI = np.array([-10.0]), np.array([10.0])
 

@@ -7,11 +7,11 @@ import pytest
 from pydantic import ValidationError
 
 from _strategy_util import make_state
-from framework.loop import Budget, run_search
-from framework.optimizer import Strategy, StrategyParams
-from framework.registry import get_host
-from plugins.optimizers.tjo import TJO, TJOParams
-from plugins.strategies.risk_guidance import RiskGuidance, RiskGuidanceParams
+from mtjo_bench.framework.loop import Budget, run_search
+from mtjo_bench.framework.optimizer import Strategy, StrategyParams
+from mtjo_bench.framework.registry import get_host
+from mtjo_bench.plugins.optimizers.tjo import TJO, TJOParams
+from mtjo_bench.plugins.strategies.risk_guidance import RiskGuidance, RiskGuidanceParams
 
 
 def _sphere(dim=2):

@@ -9,10 +9,10 @@ import pytest
 from pydantic import ValidationError
 
 from _strategy_util import BlockSphere, make_state
-from framework.loop import Budget, run_search
-from framework.registry import get_host
-from plugins.optimizers.tjo import TJO, TJOParams
-from plugins.strategies.geometric_mutation import (
+from mtjo_bench.framework.loop import Budget, run_search
+from mtjo_bench.framework.registry import get_host
+from mtjo_bench.plugins.optimizers.tjo import TJO, TJOParams
+from mtjo_bench.plugins.strategies.geometric_mutation import (
     GeometricMutation, GeometricMutationParams, block_risk, pick_feasibility_first,
 )
 

@@ -27,10 +27,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from framework.config import load_experiment  # noqa: E402
-from framework.runs import build_run, expand_runs  # noqa: E402
-from framework.loop import Budget, run_search  # noqa: E402
-from plugins.problems.offshore import OffshoreUAV  # noqa: E402
+from mtjo_bench.framework.config import load_experiment  # noqa: E402
+from mtjo_bench.framework.runs import build_run, expand_runs  # noqa: E402
+from mtjo_bench.framework.loop import Budget, run_search  # noqa: E402
+from mtjo_bench.plugins.problems.offshore import OffshoreUAV  # noqa: E402
 
 SCEN = ROOT / "scenarios"
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from framework import Optimizer, OptimizerParams, hookimpl
+from mtjo_bench import Optimizer, OptimizerParams, hookimpl
 
 
 class GaussianESParams(OptimizerParams):

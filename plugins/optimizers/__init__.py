@@ -9,7 +9,7 @@ differential evolution engine) and ``pso`` (Shi & Eberhart's inertia-weight PSO)
 
 from __future__ import annotations
 
-from framework.hookspec import hookimpl
+from mtjo_bench.framework.hookspec import hookimpl
 
 from .fto import FTO
 from .hho import HHO

@@ -46,7 +46,7 @@ import math
 import numpy as np
 from pydantic import Field
 
-from framework.optimizer import Optimizer, OptimizerParams
+from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
 
 from ._levy import levy_steps
 

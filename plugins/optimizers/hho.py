@@ -45,8 +45,8 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from framework.optimizer import Evaluated, Optimizer, OptimizerParams
-from framework.problem import Evaluation
+from mtjo_bench.framework.optimizer import Evaluated, Optimizer, OptimizerParams
+from mtjo_bench.framework.problem import Evaluation
 
 from ._levy import levy_steps
 

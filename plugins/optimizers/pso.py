@@ -26,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
-from framework.optimizer import Optimizer, OptimizerParams
+from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
 
 __all__ = ["PSO", "PSOParams"]
 

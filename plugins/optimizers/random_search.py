@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from framework.optimizer import Optimizer, OptimizerParams
+from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
 
 
 class RandomSearchParams(OptimizerParams):

@@ -41,9 +41,9 @@ import numpy as np
 from pydantic import Field, model_validator
 from scipy.optimize._differentialevolution import DifferentialEvolutionSolver
 
-from framework.loop import ranking
-from framework.optimizer import Evaluated, Optimizer, OptimizerParams
-from framework.problem import Evaluation
+from mtjo_bench.framework.loop import ranking
+from mtjo_bench.framework.optimizer import Evaluated, Optimizer, OptimizerParams
+from mtjo_bench.framework.problem import Evaluation
 
 __all__ = ["ScipyDE", "ScipyDEParams"]
 

@@ -33,7 +33,7 @@ from typing import Literal
 import numpy as np
 from pydantic import Field, model_validator
 
-from framework.optimizer import Optimizer, OptimizerParams
+from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
 
 _SCHEDULES = {"table1": (2.0, 0.0, 2.0, 0.0), "text": (1.5, 0.5, 0.5, 1.5)}
 

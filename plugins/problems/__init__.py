@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from framework.hookspec import hookimpl
+from mtjo_bench.framework.hookspec import hookimpl
 
 from .offshore import OffshoreUAV
 from .test_functions import TEST_FUNCTIONS

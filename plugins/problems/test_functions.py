@@ -11,7 +11,7 @@ from typing import Callable, ClassVar
 import numpy as np
 from pydantic import Field, model_validator
 
-from framework.problem import Evaluation, Problem, ProblemParams
+from mtjo_bench.framework.problem import Evaluation, Problem, ProblemParams
 
 __all__ = ["TEST_FUNCTIONS", "TestFunction"]
 

@@ -11,8 +11,8 @@ import importlib
 from pathlib import Path
 from typing import Any
 
-from framework.hookspec import hookimpl
-from framework.report import Reporter
+from mtjo_bench.framework.hookspec import hookimpl
+from mtjo_bench.framework.report import Reporter
 
 
 def _lazy(name: str, target: str, summary: str) -> type[Reporter]:
@@ -29,11 +29,11 @@ def _lazy(name: str, target: str, summary: str) -> type[Reporter]:
                                     "build": build, "__module__": __name__, "target": target})
 
 
-MarkdownSummary = _lazy("markdown", "plugins.reporters.markdown:MarkdownSummary",
+MarkdownSummary = _lazy("markdown", "mtjo_bench.plugins.reporters.markdown:MarkdownSummary",
                         "summary.md: per experiment and problem, the fitness statistics of every algorithm.")
-FullReport = _lazy("full", "plugins.reporters.full:FullReport",
+FullReport = _lazy("full", "mtjo_bench.plugins.reporters.full:FullReport",
                    "report/report.md and a self-contained report.html with headline findings, all tables and figures.")
-PaperReport = _lazy("paper", "plugins.reporters.paper:PaperReport",
+PaperReport = _lazy("paper", "mtjo_bench.plugins.reporters.paper:PaperReport",
                     "The full report plus the comparison with the published Tables 5-15, claim by claim.")
 
 

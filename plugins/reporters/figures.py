@@ -17,7 +17,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from framework.stats import FriedmanResult, run_totals
+from mtjo_bench.framework.stats import FriedmanResult, run_totals
 
 __all__ = [
     "save_figure", "cost_boxplot", "convergence_figure", "ablation_figure", "sensitivity_figure",

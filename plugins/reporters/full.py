@@ -28,9 +28,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from framework import stats
-from framework.report import Reporter
-from framework.store import ResultStore
+from mtjo_bench.framework import stats
+from mtjo_bench.framework.report import Reporter
+from mtjo_bench.framework.store import ResultStore
 
 from . import figures as F
 from . import tables as T

@@ -7,11 +7,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from framework.report import Reporter
-from framework.stats import run_totals, summary_table
-from framework.store import ResultStore
+from mtjo_bench.framework.report import Reporter
+from mtjo_bench.framework.stats import run_totals, summary_table
+from mtjo_bench.framework.store import ResultStore
 
-__all__ = ["MarkdownSummary", "run_totals", "summary_table"]  # the helpers live in framework.stats
+__all__ = ["MarkdownSummary", "run_totals", "summary_table"]  # the helpers live in mtjo_bench.framework.stats
 
 
 def _md(df: pd.DataFrame) -> str:

@@ -19,8 +19,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from framework import stats
-from framework.store import ResultStore
+from mtjo_bench.framework import stats
+from mtjo_bench.framework.store import ResultStore
 
 from . import tables as T
 from .document import Document

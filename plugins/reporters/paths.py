@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from framework.registry import get_host
-from framework.stats import best_runs
+from mtjo_bench.framework.registry import get_host
+from mtjo_bench.framework.stats import best_runs
 
 __all__ = ["PathData", "path_data", "distance_series"]
 

@@ -1,4 +1,4 @@
-"""Report tables (the paper's Tables 5-15) built from :mod:`framework.stats` output,
+"""Report tables (the paper's Tables 5-15) built from :mod:`mtjo_bench.framework.stats` output,
 written as CSV (raw numbers), Markdown and LaTeX (formatted numbers).
 
 LaTeX is written here by hand (booktabs style) rather than with pandas'
@@ -99,7 +99,7 @@ def write_table(table: Table, folder: str | Path) -> list[Path]:
 # ------------------------------------------------------------------ builders
 def agent_stats_table(desc: pd.DataFrame, key: str, title: str) -> Table:
     """Tables 5/7/9/11: per agent (and total) Mean and Std per algorithm, with feasible and
-    infinite run counts.  ``desc`` is :func:`framework.stats.describe_costs` for one case."""
+    infinite run counts.  ``desc`` is :func:`mtjo_bench.framework.stats.describe_costs` for one case."""
     labels = list(dict.fromkeys(desc.sort_values("position", kind="stable")["label"]))
     agents = list(dict.fromkeys(desc.sort_values("agent", key=lambda s: s.where(s >= 0, 10**9))["agent_name"]))
     if len(agents) == 2 and "total" in agents:  # single agent: its row is the total

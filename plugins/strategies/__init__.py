@@ -7,7 +7,7 @@ an optimizer offering their hook points.  ``mtjo`` is TJO with all three.
 
 from __future__ import annotations
 
-from framework.hookspec import hookimpl
+from mtjo_bench.framework.hookspec import hookimpl
 
 from .geometric_mutation import GeometricMutation
 from .gqi import GQI

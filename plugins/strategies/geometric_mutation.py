@@ -37,7 +37,7 @@ import math
 import numpy as np
 from pydantic import Field, model_validator
 
-from framework.optimizer import Evaluated, Strategy, StrategyParams
+from mtjo_bench.framework.optimizer import Evaluated, Strategy, StrategyParams
 
 __all__ = ["GeometricMutation", "GeometricMutationParams", "block_matrix", "block_risk", "pick_feasibility_first"]
 

@@ -41,8 +41,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from framework.loop import ranking
-from framework.optimizer import Evaluated, Strategy, StrategyParams
+from mtjo_bench.framework.loop import ranking
+from mtjo_bench.framework.optimizer import Evaluated, Strategy, StrategyParams
 
 __all__ = ["GQI", "GQIParams", "gqi_point", "interp"]
 

@@ -28,8 +28,8 @@ import math
 import numpy as np
 from pydantic import Field
 
-from framework.loop import ranking
-from framework.optimizer import Strategy, StrategyParams
+from mtjo_bench.framework.loop import ranking
+from mtjo_bench.framework.optimizer import Strategy, StrategyParams
 
 __all__ = ["RiskGuidance", "RiskGuidanceParams"]
 

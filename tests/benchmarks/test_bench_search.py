@@ -16,9 +16,9 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _offshore_util import scenario  # noqa: E402
-from framework.loop import Budget, Context, _initial_state, _refresh_bests, run_search  # noqa: E402
-from framework.optimizer import Evaluated  # noqa: E402
-from framework.registry import Preset, get_host  # noqa: E402
+from mtjo_bench.framework.loop import Budget, Context, _initial_state, _refresh_bests, run_search  # noqa: E402
+from mtjo_bench.framework.optimizer import Evaluated  # noqa: E402
+from mtjo_bench.framework.registry import Preset, get_host  # noqa: E402
 
 N = 100
 OPTIMIZERS = get_host().optimizers.names()

@@ -15,9 +15,9 @@ from typing import Any, ClassVar, Literal, Mapping, Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from framework.config import format_validation_error
-from framework.errors import ConfigError
-from framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
+from mtjo_bench.framework.config import format_validation_error
+from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
 from .cost import CostSettings, Partner, path_cost
 from .encoding import PathEncoding

@@ -1,0 +1,47 @@
+"""mtjo-bench: plugin-based, reproducible benchmarking of metaheuristics.
+
+The public API for plugin authors is re-exported here::
+
+    from mtjo_bench import Optimizer, OptimizerParams, Strategy, Problem, hookimpl
+
+The core lives in :mod:`mtjo_bench.framework` (contracts, plugin host, config, run loop,
+executors, store, statistics); everything concrete in :mod:`mtjo_bench.plugins`.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .framework import (
+    BlockInfo,
+    Budget,
+    ConfigError,
+    Context,
+    Evaluated,
+    Evaluation,
+    MtjoError,
+    Optimizer,
+    OptimizerParams,
+    PluginError,
+    Problem,
+    ProblemParams,
+    Reporter,
+    SearchState,
+    StoreError,
+    Strategy,
+    StrategyParams,
+    hookimpl,
+    run_search,
+)
+
+try:
+    __version__ = version("mtjo-bench")
+except PackageNotFoundError:  # a checkout that is not installed
+    __version__ = "0+unknown"
+
+__all__ = [
+    "BlockInfo", "Budget", "ConfigError", "Context", "Evaluated", "Evaluation", "MtjoError",
+    "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
+    "SearchState", "StoreError", "Strategy", "StrategyParams", "__version__", "hookimpl",
+    "run_search",
+]
