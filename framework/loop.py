@@ -248,6 +248,7 @@ def _initial_state(ctx: Context, population: int, rng: np.random.Generator) -> S
         X=X, fitness=nan.copy(), violation=nan.copy(), pbest_X=X.copy(), pbest_f=nan.copy(),
         pbest_v=nan.copy(), best_x=X[0].copy(), best_f=np.inf, best_v=np.inf,
         lower=lo, upper=hi, rng=rng, ind_stall=np.zeros(population, dtype=int),
+        comparison=ctx.comparison,
     )
     ctx.state = st
     return st

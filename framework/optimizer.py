@@ -135,6 +135,7 @@ class SearchState:
     ind_stall: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     evaluations: int = 0
     memory: dict[str, Any] = field(default_factory=dict)
+    comparison: str = "fitness"
 
     @property
     def n(self) -> int:
@@ -150,7 +151,10 @@ class SearchState:
 
     @property
     def best_index(self) -> int:
-        return int(np.argmin(self.fitness))
+        """Row of the best current member under :attr:`comparison` (the first on ties)."""
+        from .loop import ranking  # loop imports this module; the rule lives there
+
+        return int(ranking(self.fitness, self.violation, self.comparison)[0])
 
 
 class Optimizer(ABC):

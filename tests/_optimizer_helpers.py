@@ -6,9 +6,22 @@ import numpy as np
 
 from mtjo_bench.framework.loop import Budget, Context, run_search
 from mtjo_bench.framework.optimizer import SearchState
-from mtjo_bench.framework.registry import get_host
+from mtjo_bench.framework.registry import Preset, get_host
 
-ALL_OPTIMIZERS = ("tjo", "hho", "woa", "ssa", "issa", "fto", "scipy_de", "pso", "random_search")
+BUILTIN_PACKAGE = "mtjo_bench.plugins."
+
+
+def builtin(kind: str) -> list[str]:
+    """Names of the registered ``kind`` plugins this project ships (classes, no presets).
+
+    Asked of the registry, so a new built-in is tested as soon as it is registered; a
+    third-party plugin installed next to the project is not (it has no golden file).
+    """
+    return [e.name for e in get_host().registry(kind).entries()
+            if not isinstance(e.obj, Preset) and e.obj.__module__.startswith(BUILTIN_PACKAGE)]
+
+
+ALL_OPTIMIZERS = tuple(builtin("optimizer"))
 
 
 def problem(name: str, dim: int = 10, **params):
@@ -43,7 +56,7 @@ def hand_state(X, fitness, lower, upper, seed, progress=0.0, t=1, pbest_X=None):
     )
 
 
-def hand_context(prob, state, max_evaluations=None):
-    ctx = Context(prob, 0, [], max_evaluations, "fitness", "clip", [], state.rng)
+def hand_context(prob, state, max_evaluations=None, comparison="fitness"):
+    ctx = Context(prob, 0, [], max_evaluations, comparison, "clip", [], state.rng)
     ctx.state = state
     return ctx

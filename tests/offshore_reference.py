@@ -1,6 +1,6 @@
 """Plain, loop-based reference of the offshore cost (one path, one point at a time).
 
-Written as directly from PAPER_SPEC sections 1-5 and docs/offshore.md as possible,
+Written as directly from the MTJO paper (Sections 2 and 4) and docs/offshore.md as possible,
 sharing no code with ``mtjo_bench.plugins.problems.offshore`` except reading its parameters: the
 spline is scipy's CubicSpline through the knots of each path, the frame transform is
 written out, every sum is a Python loop.  Used to check the vectorized code.

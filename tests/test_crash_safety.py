@@ -245,7 +245,7 @@ def crash_plugin_env(tmp_path) -> dict[str, str]:
     ``*.dist-info`` with METADATA, entry_points.txt, RECORD) in a throwaway site
     folder under tmp_path that is put on PYTHONPATH: the CLI, its process-pool
     workers and Dask workers discover it through importlib.metadata like any
-    installed plugin, and /work/venv is never modified, so there is nothing to
+    installed plugin, and the Python environment is never modified, so there is nothing to
     uninstall (pip cannot build it offline here: no ``wheel`` package).
     """
     site = tmp_path / "site"

@@ -51,7 +51,7 @@ def test_tjo_runs_give_feasible_paths(fleet, n):
         assert s["failures"] == [] and s["windows_intersect"]
         for a, u in zip(res.agents, s["uavs"]):
             assert a["violation"] == 0 and np.isfinite(a["fitness"])
-            # a good path costs about twice its length (PAPER_SPEC's sanity anchor)
+            # a good path costs about twice its length
             assert 2 * u["length"] - 5 <= a["fitness"] < 2 * u["length"] + 60
             assert a["name"] == u["name"]
     assert feasible >= 2

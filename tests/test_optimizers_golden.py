@@ -4,7 +4,7 @@ Setting: sphere 10-D, population 20, 30 iterations, ``default_rng(20260628)``, d
 parameters.  A silent behaviour change of an update rule (draw order included) fails
 these tests.  To regenerate on purpose, after a deliberate change::
 
-    MTJO_REGEN_GOLDEN=1 /work/venv/bin/pytest tests/test_optimizers_golden.py
+    MTJO_REGEN_GOLDEN=1 python -m pytest tests/test_optimizers_golden.py
 
 which rewrites ``tests/data/golden/<name>.json`` and skips the comparison; review the
 diff of those files before committing them.

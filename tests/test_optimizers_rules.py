@@ -187,14 +187,16 @@ def test_issa_reduces_to_ssa_on_a_ranked_chain():
     order = np.argsort(f)
     X, f = X[order], f[order]
     ssa = optimizer("ssa").step(hand_state(X, f, -5, 5, seed=3, progress=0.4), None)
-    issa = optimizer("issa", p_pion=0.5, p_foll=0.0).step(hand_state(X, f, -5, 5, seed=3, progress=0.4), None)
+    st = hand_state(X, f, -5, 5, seed=3, progress=0.4)
+    issa = optimizer("issa", p_pion=0.5, p_foll=0.0).step(st, hand_context(problem("sphere", d), st))
     np.testing.assert_allclose(issa, ssa, rtol=1e-12)
 
 
 def test_issa_food_followers():
     n, d = 10, 2
     X, f = _population(2, n, d, -5, 5)
-    got = optimizer("issa", p_pion=0.3, p_foll=1.0).step(hand_state(X, f, -5, 5, seed=6, progress=0.1), None)
+    st = hand_state(X, f, -5, 5, seed=6, progress=0.1)
+    got = optimizer("issa", p_pion=0.3, p_foll=1.0).step(st, hand_context(problem("sphere", d), st))
     order = np.argsort(f, kind="stable")
     rng = np.random.default_rng(6)
     rng.random((3, d)), rng.random((3, d))
@@ -212,13 +214,19 @@ def test_fto_cutoff_mask():
     assert cutoff_mask(10, 0.1).tolist() == [1, 0, 0, 0, 0, 0]
 
 
-def test_fto_unfiltered_mixing_is_the_solution_domain_move():
+@pytest.mark.parametrize("comparison", ["fitness", "feasibility_first"])
+def test_fto_unfiltered_mixing_is_the_solution_domain_move(comparison):
     n, d = 8, 5
     X, f = _population(3, n, d, -5, 5)
     state = hand_state(X, f, -5, 5, seed=12, progress=0.0)
-    got = optimizer("fto", kappa_start=1.0, kappa_end=1.0, alpha0=0.0, elite_ratio=0.25).step(state, None)
+    # the two fittest rows are infeasible: under feasibility first they are no elite
+    fittest = np.argsort(f, kind="stable")[:2]
+    state.violation[fittest] = 1.0
+    ctx = hand_context(problem("sphere", d), state, comparison=comparison)
+    got = optimizer("fto", kappa_start=1.0, kappa_end=1.0, alpha0=0.0, elite_ratio=0.25).step(state, ctx)
     rng = np.random.default_rng(12)
-    elite = np.argsort(f, kind="stable")[:2]
+    elite = np.lexsort((f, state.violation))[:2] if comparison == "feasibility_first" else fittest
+    assert (comparison == "fitness") == bool(set(elite) & set(fittest))
     e = elite[rng.integers(0, 2, n)]
     a = rng.integers(0, n, n)
     b = (a + 1 + rng.integers(0, n - 1, n)) % n

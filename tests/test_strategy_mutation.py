@@ -75,7 +75,7 @@ def test_neighbours_move_with_attenuation():
     gm.setup(st, ctx)
     G, _, hazard = gm.trigger_scores(st, ctx)
     idx, core = gm.select(G)
-    m = gm.directions(st, idx, hazard)
+    m = gm.directions(st, idx, hazard, ctx.comparison)
     C = gm.candidates(st, idx, core, m)
     K = 6
     blocks = np.array([(k, K + k) for k in range(K)])

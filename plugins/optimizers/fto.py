@@ -16,7 +16,8 @@ position found so far:
 1. cutoff ``kappa = kappa_start + (kappa_end - kappa_start) eta`` (0.9 -> 0.1) and the
    low-pass mask ``M_k = 1`` for the lowest ``ceil(kappa K)`` bins (at least the DC
    bin), 0 above;
-2. the elite set ``E`` is the best ``max(1, ceil(elite_ratio n))`` members by fitness;
+2. the elite set ``E`` is the best ``max(1, ceil(elite_ratio n))`` members under the
+   run's comparison rule (by fitness with the default rule);
 3. every member ``i`` draws an elite ``e`` uniformly from ``E`` and two distinct
    members ``a != b`` uniformly from the population (in that order) and mixes in the
    frequency domain (differential frequency mixing, factor ``phi = 0.5``)::
@@ -46,6 +47,7 @@ import math
 import numpy as np
 from pydantic import Field
 
+from mtjo_bench.framework.loop import ranking
 from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
 
 from ._levy import levy_steps
@@ -86,7 +88,7 @@ class FTO(Optimizer):
         kappa = p.kappa_start + (p.kappa_end - p.kappa_start) * state.progress
         mask = cutoff_mask(d, kappa)
         n_elite = min(n, max(1, math.ceil(p.elite_ratio * n - 1e-12)))
-        elite = np.argsort(state.fitness, kind="stable")[:n_elite]
+        elite = ranking(state.fitness, state.violation, ctx.comparison)[:n_elite]
         e = elite[rng.integers(0, n_elite, n)]
         a = rng.integers(0, n, n)
         b = (a + 1 + rng.integers(0, max(n - 1, 1), n)) % n if n > 1 else a

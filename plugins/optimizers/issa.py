@@ -10,8 +10,9 @@ ISSA must be read as "SSA with pioneer/follower ratios", not as the published me
 Per iteration, with ``F`` the food source (best found so far) and ``c1`` the canonical
 schedule ``2 exp(-(4 l / L)^2)``:
 
-1. **ranked chain** - the salps are ordered by current fitness, best first (ties by
-   index), so the chain runs from good to poor salps;
+1. **ranked chain** - the salps are ordered best first under the run's comparison rule
+   (by current fitness with the default rule; ties by index), so the chain runs from
+   good to poor salps;
 2. **pioneers** (ratio ``p_pion``) - the first ``m = max(1, round(p_pion n))`` salps of
    the ranked chain are leaders and move by canonical Eq. 3.1 around ``F`` (``c2`` and
    ``c3`` per dimension, ``c3 >= 0.5`` adds);
@@ -34,6 +35,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field
 
+from mtjo_bench.framework.loop import ranking
 from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
 
 from .ssa import c1_schedule, leader_moves
@@ -59,7 +61,7 @@ class ISSA(Optimizer):
         n, d = state.X.shape
         m = min(n, max(1, int(round(p.p_pion * n))))
         c1 = c1_schedule(state.progress)
-        order = np.argsort(state.fitness, kind="stable")
+        order = ranking(state.fitness, state.violation, ctx.comparison)
         chain = state.X[order].copy()
         food = state.best_x
         chain[:m] = leader_moves(rng, food, state.lower, state.upper, c1, m)

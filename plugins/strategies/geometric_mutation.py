@@ -19,7 +19,8 @@ fractions of the span.  Per iteration, for the population after selection:
 4. direction (Eq. 25) ``m_k = a_e d_elite + a_s d_smooth + a_o d_avoid``, each a unit
    vector: towards the best's block, towards the mean of the neighbour blocks, and
    towards the same block of the lowest-hazard individual (hazard = obstacle and
-   cooperation risk; zero without them);
+   cooperation risk, ties to the better individual under the run's comparison rule;
+   zero without them);
 5. one candidate per scale (Eq. 26), the core block moved by ``delta_q m_k`` and
    the neighbours ``k +- 1`` by ``neighbour_attenuation * delta_q m_k`` (Eq. 28);
    evaluated (counted), the best per individual chosen feasibility-first
@@ -37,6 +38,7 @@ import math
 import numpy as np
 from pydantic import Field, model_validator
 
+from mtjo_bench.framework.loop import ranking
 from mtjo_bench.framework.optimizer import Evaluated, Strategy, StrategyParams
 
 __all__ = ["GeometricMutation", "GeometricMutationParams", "block_matrix", "block_risk", "pick_feasibility_first"]
@@ -207,8 +209,13 @@ class GeometricMutation(Strategy):
         idx = cand[np.argsort(-score[cand], kind="stable")[:limit]]
         return idx, chosen[idx]
 
-    def directions(self, state, idx: np.ndarray, hazard: np.ndarray | None) -> np.ndarray:
-        """Mutation directions m (m, K, s) in normalised coordinates (Eq. 25)."""
+    def directions(self, state, idx: np.ndarray, hazard: np.ndarray | None,
+                   comparison: str) -> np.ndarray:
+        """Mutation directions m (m, K, s) in normalised coordinates (Eq. 25).
+
+        The avoidance donor of block ``k`` is the individual with the lowest hazard
+        there; ties go to the better individual under ``comparison`` (the run's rule).
+        """
         p: GeometricMutationParams = self.params
         B = self._B
         Ub = (state.X[:, B] - state.lower[B]) / state.span[B]
@@ -218,7 +225,7 @@ class GeometricMutation(Strategy):
         d_smooth = _unit(_neighbour_mean(Ub)[idx] - mine)
         if hazard is not None:
             rank = np.empty(state.n)
-            rank[np.argsort(state.fitness, kind="stable")] = np.arange(state.n)
+            rank[ranking(state.fitness, state.violation, comparison)] = np.arange(state.n)
             donor = np.lexsort((np.broadcast_to(rank[:, None], hazard.shape), hazard), axis=0)[0]
             d_avoid = _unit(Ub[donor, np.arange(B.shape[0])][None] - mine)
         else:
@@ -250,7 +257,7 @@ class GeometricMutation(Strategy):
         G, _R, hazard = self.trigger_scores(state, ctx)
         idx, core = self.select(G)
         if idx.size:
-            m = self.directions(state, idx, hazard)
+            m = self.directions(state, idx, hazard, ctx.comparison)
             core = core & (np.linalg.norm(m, axis=-1) > 1e-12)  # no direction, no move
             live = core.any(axis=1)
             idx, core, m = idx[live], core[live], m[live]

@@ -192,9 +192,7 @@ class GQI(Strategy):
         if not wins.any():
             return
         w = np.flatnonzero(wins)
-        order = (np.lexsort((cand.fitness[w], cand.violation[w])) if ctx.comparison == "feasibility_first"
-                 else np.argsort(cand.fitness[w], kind="stable"))
-        top = w[order[0]]
+        top = w[ranking(cand.fitness[w], cand.violation[w], ctx.comparison)[0]]
         worst = int(ranking(state.fitness, state.violation, ctx.comparison)[-1])
         chosen = Evaluated(cand.X[[top]], cand.ev.take([top]), cand.evaluated[[top]])
         taken = ctx.accept(np.array([worst]), chosen)

@@ -1,4 +1,4 @@
-"""Offshore multi-UAV cooperative path planning (PAPER_SPEC sections 1-5)."""
+"""Offshore multi-UAV cooperative path planning (the MTJO paper, Sections 2 and 4; model and choices in docs/offshore.md)."""
 
 from __future__ import annotations
 

@@ -111,7 +111,7 @@ class EnvironmentSpec(_Spec):
 
 @dataclass(frozen=True)
 class LambOseenVortex:
-    """Vertical-axis Lamb-Oseen vortex with an updraft (PAPER_SPEC Eq. 1).
+    """Vertical-axis Lamb-Oseen vortex with an updraft (Eq. 1 of the MTJO paper).
 
     ``u_theta(r) = lambda / (2 pi r) (1 - exp(-(r / (r_bar zeta))^2))`` (0 at the
     axis), ``Vz = lambda / (pi zeta^2) exp(-(r / (r_bar zeta))^2)``: the core radius is
