@@ -26,10 +26,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _strategy_util import BlockSphere
 
 from mtjo_bench.framework.loop import Budget, run_search
 from mtjo_bench.framework.optimizer import FRAMEWORK_HOOKS, Strategy
-from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
+from mtjo_bench.framework.problem import Evaluation
 from mtjo_bench.framework.registry import Preset, get_host
 
 HOST = get_host()
@@ -38,11 +39,7 @@ SHIFT = 1e4
 VALUE_BASED = {"gqi": "the GQI kernel interpolates fitness values (Eq. 31)"}
 
 
-class _TrapParams(ProblemParams):
-    blocks: int = 4
-
-
-class Trap(Problem):
+class Trap(BlockSphere):
     """Shifted sphere over ``y'_1..y'_K, z'_1..z'_K``; infeasible where ``y'_1 > 0``.
 
     The unconstrained optimum (all 2) is infeasible.  Infeasible rows get
@@ -51,10 +48,9 @@ class Trap(Problem):
     """
 
     name = "trap"
-    Params = _TrapParams
 
-    def __init__(self, params=_TrapParams(), shift: float = 0.0) -> None:
-        super().__init__(params)
+    def __init__(self, shift: float = 0.0) -> None:
+        super().__init__(BlockSphere.Params(blocks=4))
         self.shift = shift
         self.seen: list[np.ndarray] = []
 
@@ -68,10 +64,6 @@ class Trap(Problem):
         v = np.maximum(X[:, 0], 0.0)
         f = np.sum((X - 2.0) ** 2, axis=1) + np.where(v > 0, self.shift, 0.0)
         return Evaluation(f, v, {})
-
-    def block_info(self, agent=0):
-        K = self.params.blocks
-        return BlockInfo(tuple((k, K + k) for k in range(K)))
 
     def block_risks(self, X, agent=0, team=None):
         X = np.atleast_2d(X)
