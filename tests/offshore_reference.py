@@ -144,3 +144,100 @@ def cost(problem, x, agent, team):
     if Ct == math.inf and w.w5 > 0:
         fitness = math.inf
     return {"length": Cl, "smoothness": Cs, "wind": Cv, "zone": Cr, "terrain": Ct, "distance": Cd}, fitness
+
+
+def _angles(P):
+    """Turn angles (M - 2) and climb angles (M - 1) of the path ``P``, one at a time."""
+    turns, climbs = [], []
+    M = len(P)
+    for j in range(M - 1):
+        h = math.hypot(P[j + 1][0] - P[j][0], P[j + 1][1] - P[j][1])
+        climbs.append(math.atan2(P[j + 1][2] - P[j][2], h))
+    for j in range(M - 2):
+        a = (P[j + 1][0] - P[j][0], P[j + 1][1] - P[j][1])
+        b = (P[j + 2][0] - P[j + 1][0], P[j + 2][1] - P[j + 1][1])
+        turns.append(math.atan2(abs(a[0] * b[1] - a[1] * b[0]), a[0] * b[0] + a[1] * b[1]))
+    return turns, climbs
+
+
+def violations(problem, x, agent, team):
+    """The constraint families of one candidate (docs/offshore.md, "Violation degree")."""
+    p = problem.params
+    env = p.environment
+    u = problem.fleet[agent]
+    P = decode(problem, x, agent)
+    M = len(P)
+    out = {}
+    v = 0.0
+    for q in P:
+        h = terrain_height(env, q[0], q[1])
+        if q[2] <= h:
+            v += h - q[2] + 1e-6
+    out["violation_terrain"] = v
+    s = p.zone_samples
+    v = 0.0
+    for zone in env.zones:
+        depth_sum = 0.0
+        for j in range(M - 1):
+            for i in range(s):
+                f = i / s
+                q = [P[j][c] + f * (P[j + 1][c] - P[j][c]) for c in range(3)]
+                depth_sum += max(0.0, 1 - math.dist(q, zone.centre) / zone.radius)
+        v += zone.risk * depth_sum / ((M - 1) * s)
+    out["violation_zone"] = v
+    turns, climbs = _angles(P)
+    turn_lim = math.radians(p.fleet.uavs[agent].max_turn_deg)
+    climb_lim = math.radians(p.fleet.uavs[agent].max_climb_deg)
+    out["violation_limits"] = sum(max(t - turn_lim, 0.0) for t in turns) + sum(max(abs(c) - climb_lim, 0.0) for c in climbs)
+    safe = comm = 0.0
+    length = sum(math.dist(P[j], P[j + 1]) for j in range(M - 1))
+    t_lo, t_hi = length / u.v_max, length / u.v_min
+    for j, xj in enumerate(team or []):
+        if j == agent:
+            continue
+        Q = decode(problem, xj, j)
+        dmin = max(u.d_safe, problem.fleet[j].d_safe)
+        dmax = min(u.d_comm, problem.fleet[j].d_comm)
+        for k in range(M):
+            d = math.dist(P[k], Q[k])
+            safe += max(dmin - d, 0.0)
+            comm += max(d - dmax, 0.0)
+        lq = sum(math.dist(Q[i], Q[i + 1]) for i in range(M - 1))
+        t_lo = max(t_lo, lq / problem.fleet[j].v_max)
+        t_hi = min(t_hi, lq / problem.fleet[j].v_min)
+    out["violation_safety"] = safe
+    out["violation_communication"] = comm
+    out["time_gap"] = max(t_lo - t_hi, 0.0)
+    return out
+
+
+def block_risks(problem, x, agent, team):
+    """Obstacle and cooperation risk of every key-point block (docs/offshore.md)."""
+    p = problem.params
+    env = p.environment
+    K, M = p.key_points, p.samples
+    u = problem.fleet[agent]
+    P = decode(problem, x, agent)
+    partners = []
+    for j, xj in enumerate(team or []):
+        if j != agent:
+            partners.append((decode(problem, xj, j), max(u.d_safe, problem.fleet[j].d_safe),
+                             min(u.d_comm, problem.fleet[j].d_comm)))
+    obstacle, coop = [0.0] * K, [0.0] * K
+    for m in range(M):
+        frac = m / (M - 1)
+        knot = min(range(K + 2), key=lambda k: abs(frac - k / (K + 1)))  # first nearest on ties
+        if not 1 <= knot <= K:
+            continue
+        b = knot - 1
+        q = P[m]
+        clear = q[2] - terrain_height(env, q[0], q[1])
+        r = 1.0 if clear <= 0 else math.exp(-clear / p.clearance_scale)
+        for zone in env.zones:
+            r = max(r, min(1.0, 1 - math.dist(q, zone.centre) / zone.radius))
+        obstacle[b] = max(obstacle[b], r)
+        for Q, dmin, dmax in partners:
+            d = math.dist(q, Q[m])
+            low = max(dmin - d, 0.0) / dmin if dmin > 0 else 0.0
+            coop[b] = max(coop[b], min(1.0, low + max(d - dmax, 0.0) / dmax))
+    return obstacle, coop

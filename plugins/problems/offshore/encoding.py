@@ -79,26 +79,14 @@ class PathEncoding:
         self.goal_local = self.frame.to_local(uav.goal)
         self.knot_fractions = np.linspace(0.0, 1.0, K + 2)
         self.sample_fractions = np.linspace(0.0, 1.0, n_samples)
-        B = spline_matrix(K, self.sample_fractions)
+        self.B = B = spline_matrix(K, self.sample_fractions)  # (M, K + 2)
         self.A, self.c = self._affine(B, self.sample_fractions)
         self.zone_fractions = np.arange(zone_samples) / zone_samples
         # each path sample belongs to the nearest knot; blocks are the key knots 1..K
         nearest = np.abs(self.sample_fractions[:, None] - self.knot_fractions[None, :]).argmin(1)
         self.block_mask = (nearest[:, None] == np.arange(1, K + 1)[None, :])  # (M, K)
-        # nearest knots never decrease along the path, so each block is a run of samples
-        starts = np.searchsorted(nearest, np.arange(1, K + 2))
-        self._block_runs = starts if bool(np.all(np.diff(starts) > 0)) else None
-
-    def block_max(self, values: np.ndarray) -> np.ndarray:
-        """``(values[:, :, None] * block_mask).max(1)`` for ``values`` (n, M) >= 0: (n, K).
-
-        Each block is a contiguous run of samples, so this is one segmented maximum;
-        the zeros the mask puts outside a block are kept by the final ``maximum``.
-        """
-        if self._block_runs is None or values.shape[1] == self._block_runs[-1]:
-            return (values[:, :, None] * self.block_mask[None]).max(1)
-        runs = self._block_runs
-        return np.maximum(np.maximum.reduceat(values[:, :runs[-1]], runs[:-1], axis=1), 0.0)
+        #: block (0..K-1) of every sample, -1 for the samples nearest the start or goal
+        self.block_of = np.where((nearest >= 1) & (nearest <= K), nearest - 1, -1)
 
     def _affine(self, B: np.ndarray, frac: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Fold spline weights ``B`` (Q, K+2) and the frame into ``X @ A + c`` -> (n, 3Q).

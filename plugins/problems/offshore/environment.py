@@ -200,19 +200,6 @@ class Zones:
         d2 = (p * p).sum(-1)[..., None] - 2.0 * (p @ self.centres.T) + (self.centres**2).sum(-1)
         return 1.0 - np.sqrt(np.maximum(d2, 0.0)) / self.radii
 
-    def max_depth(self, points: np.ndarray) -> np.ndarray:
-        """``depth(points).max(-1)``, bit for bit, computed zone-major (J, N).
-
-        The point-zone products are the same stacked matrix product as in
-        :meth:`depth`; the rest runs along the long point axis.
-        """
-        p = np.asarray(points, dtype=float)
-        sq = (p * p).sum(-1).reshape(-1)
-        pc = np.ascontiguousarray((p @ self.centres.T).reshape(-1, len(self)).T)  # (J, N)
-        d2 = sq - 2.0 * pc + (self.centres**2).sum(-1)[:, None]
-        depth = 1.0 - np.sqrt(np.maximum(d2, 0.0)) / self.radii[:, None]
-        return depth.max(0).reshape(p.shape[:-1])
-
 
 @dataclass(frozen=True)
 class Terrain:

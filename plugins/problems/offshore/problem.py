@@ -19,7 +19,7 @@ from mtjo_bench.framework.config import format_validation_error
 from mtjo_bench.framework.errors import ConfigError
 from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
-from .cost import CostSettings, Partner, path_cost
+from .cost import COMPONENTS, CostSettings
 from .encoding import PathEncoding
 from .environment import Environment, EnvironmentSpec
 from .fleet import Fleet, FleetSpec
@@ -144,6 +144,18 @@ class OffshoreUAV(Problem):
             hi = np.concatenate([np.full(K, p.lateral_bound), np.full(K, zh)])
             self._bounds.append((lo, hi))
         self._blocks = BlockInfo(tuple((k, K + k) for k in range(K)))
+        # numba is imported here, when a problem is built, never at plugin discovery
+        from .kernel import AgentKernel, pack_environment
+
+        arrays = pack_environment(self.environment)
+        self.kernels = [AgentKernel(enc, arrays, self.settings, p.clearance_scale) for enc in self.encodings]
+        M = p.samples
+        self._alone = (np.zeros((0, 3, M)), np.zeros((0, 2)), np.array([-np.inf, np.inf]))
+        #: per agent, once block_risks was asked: row bytes -> obstacle block risks (K,)
+        self._obstacle_memo: list[dict[bytes, np.ndarray] | None] = [None] * self.n_agents
+        #: obstacle block-risk rows taken from evaluations / scored in block_risks
+        self.risk_stats = [0, 0]
+        self._partner_cache: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     @classmethod
     def resolve_params(cls, raw: Mapping[str, Any], base_dir: Any = None) -> dict[str, Any]:
@@ -165,60 +177,119 @@ class OffshoreUAV(Problem):
         """World path samples of UAV ``agent``'s decision vectors: (n, samples, 3)."""
         return self.encodings[agent].decode(np.asarray(X, dtype=float))
 
-    def _partners(self, agent: int, team: Sequence[np.ndarray] | None) -> list[Partner]:
-        if team is None:
-            return []
-        out = []
+    def _partners(self, agent: int, team: Sequence[np.ndarray] | None):
+        """Kernel inputs of the other UAVs: paths (Q, 3, M), limits (Q, 2), window (2,).
+
+        Cached on the team's bytes: the team changes far less often than it is read.
+        """
+        if team is None or len(team) <= 1:
+            return self._alone
+        key = (agent, b"".join(np.asarray(x, dtype=float).tobytes() for x in team))
+        hit = self._partner_cache.get(key)
+        if hit is not None:
+            return hit
+        paths, limits = [], []
+        window = np.array([-np.inf, np.inf])
         for j, xj in enumerate(team):
             if j == agent:
                 continue
-            coords = self.encodings[j].decode_coords(np.asarray(xj, dtype=float)[None, :])[0]
-            seg = np.diff(coords, axis=1)
-            dmin, dmax = self.fleet.pair_limits(agent, j)
-            u = self.fleet[j]
-            out.append(Partner(coords, float(np.sqrt((seg * seg).sum(0)).sum()), u.v_min, u.v_max, dmin, dmax))
-        return out
+            kern, u = self.kernels[j], self.fleet[j]
+            P = kern.decode(np.asarray(xj, dtype=float)[None, :])[0]
+            length = kern.length(P)
+            paths.append(P)
+            limits.append(self.fleet.pair_limits(agent, j))
+            window[0] = max(window[0], length / u.v_max)
+            window[1] = min(window[1], length / u.v_min)
+        hit = (np.ascontiguousarray(paths), np.asarray(limits, dtype=float), window)
+        if len(self._partner_cache) >= 4 * self.n_agents:
+            self._partner_cache.clear()
+        self._partner_cache[key] = hit
+        return hit
+
+    def _check(self, X, agent: int) -> np.ndarray:
+        X = np.asarray(X, dtype=float)
+        K = self.encodings[agent].n_key
+        if X.ndim != 2 or X.shape[1] != 2 * K:
+            raise ValueError(f"offshore_uav: expected X of shape (n, {2 * K}), got {X.shape}")
+        return X
 
     # -- evaluation ----------------------------------------------------------
     def evaluate(self, X, agent=0, team=None) -> Evaluation:
-        X = np.asarray(X, dtype=float)
-        enc = self.encodings[agent]
-        if X.ndim != 2 or X.shape[1] != 2 * enc.n_key:
-            raise ValueError(f"offshore_uav: expected X of shape (n, {2 * enc.n_key}), got {X.shape}")
-        f, v, comps = path_cost(enc.decode_coords(X), enc.zone_fractions, self.fleet[agent],
-                                self.environment, self._partners(agent, team), self.settings)
-        return Evaluation(f, v, comps)
+        X = self._check(X, agent)
+        memo = self._obstacle_memo[agent]
+        out, risks = self.kernels[agent].run(X, *self._partners(agent, team), want_risks=memo is not None,
+                                             threads=kernel_threads())
+        if memo is not None:
+            _remember(memo, X, risks[:, 0])
+        return Evaluation(out[:, 0], out[:, 1], dict(zip(COMPONENTS, out[:, 2:].T)))
 
     def block_info(self, agent: int = 0) -> BlockInfo:
         return self._blocks
 
     def block_risks(self, X, agent=0, team=None) -> dict[str, np.ndarray]:
-        X = np.atleast_2d(np.asarray(X, dtype=float))
+        """Per-block risks; the obstacle risk of an evaluated row is the evaluation's.
+
+        The first call for an agent makes its later evaluations keep the obstacle
+        block risk they compute on the way (terrain clearance and zone depth are the
+        cost's own intermediates; the risk does not depend on the team), keyed by the
+        row's bytes; only rows not seen yet are scored for it here.  The cooperation
+        risk depends on the team and is always computed (partner distances only).  The
+        numbers are the same either way, bit for bit.
+        """
+        X = self._check(np.atleast_2d(X), agent)
         enc = self.encodings[agent]
-        C = enc.decode_coords(X)
-        x, y, z = C[:, 0], C[:, 1], C[:, 2]
-        clear = z - self.environment.terrain.height(x, y)
-        r = np.where(clear <= 0, 1.0, np.exp(-np.maximum(clear, 0.0) / self.params.clearance_scale))
-        if len(self.environment.zones):
-            P = np.ascontiguousarray(C.transpose(0, 2, 1))  # (n, M, 3), as decode() gives
-            r = np.maximum(r, np.clip(self.environment.zones.max_depth(P), 0.0, 1.0))
-        coop = np.zeros(x.shape)
-        for q in self._partners(agent, team):
-            ex, ey, ez = x - q.coords[0], y - q.coords[1], z - q.coords[2]
-            d = np.sqrt(ex * ex + ey * ey + ez * ez)
-            low = np.maximum(q.d_min - d, 0.0) / q.d_min if q.d_min > 0 else np.zeros_like(d)
-            coop = np.maximum(coop, np.clip(low + np.maximum(d - q.d_max, 0.0) / q.d_max, 0.0, 1.0))
+        paths, limits, _ = self._partners(agent, team)
+        memo = self._obstacle_memo[agent]
+        if memo is None:
+            memo = self._obstacle_memo[agent] = {}
+        known = np.full((X.shape[0], enc.n_key), np.nan)
+        seen = 0
+        for i, row in enumerate(X):
+            hit = memo.get(row.tobytes())
+            if hit is not None:
+                known[i] = hit
+                seen += 1
+        risks = self.kernels[agent].risks(X, paths, limits, known)
+        if seen < X.shape[0]:
+            if len(memo) > _MEMO_ROWS:
+                memo.clear()
+            _remember(memo, X, risks[:, 0])
+        self.risk_stats[0] += seen
+        self.risk_stats[1] += X.shape[0] - seen
         knots = enc.key_points_local(X)[:, :, 1:]
         s = np.linalg.norm(knots[:, :-2] - 2 * knots[:, 1:-1] + knots[:, 2:], axis=-1)
         h = enc.length_xy / (enc.n_key + 1)
-        return {
-            "obstacle": enc.block_max(r),
-            "cooperation": enc.block_max(coop),
-            "smoothness": s / (s + h),
-        }
+        return {"obstacle": risks[:, 0], "cooperation": risks[:, 1], "smoothness": s / (s + h)}
 
     # -- reporting ---------------------------------------------------------------
     def describe(self, team: Sequence[np.ndarray]) -> dict[str, Any]:
         from .report import describe_team
 
         return describe_team(self, team)
+
+
+#: a memo holding more rows than this is dropped (it only loses reuse)
+_MEMO_ROWS = 4096
+
+
+def _remember(memo: dict[bytes, np.ndarray], X: np.ndarray, obstacle: np.ndarray) -> None:
+    if len(memo) > _MEMO_ROWS:
+        memo.clear()
+    for row, r in zip(X, obstacle):
+        memo[row.tobytes()] = r
+
+
+def kernel_threads() -> int:
+    """numba threads the kernel may use in this process (1 unless raised)."""
+    return _THREADS
+
+
+#: set by :func:`set_kernel_threads`; 1 keeps each run on one core (the executors
+#: already run one run per core)
+_THREADS = 1
+
+
+def set_kernel_threads(n: int) -> None:
+    """Let the kernel run populations of at least ``PARALLEL_MIN_ROWS`` rows on ``n`` threads."""
+    global _THREADS
+    _THREADS = max(1, int(n))
