@@ -146,7 +146,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("config", nargs="+", help="experiment file(s); all are validated before any run starts")
     s.add_argument("--out", help="output folder (default: results/<experiment name>)")
     s.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
-    s.add_argument("--executor", default="process", choices=["serial", "process", "dask"])
+    s.add_argument("--executor", default=None, choices=["serial", "process", "dask"],
+                   help="where runs execute (default: process pool; serial in this process with --jobs 1)")
     s.add_argument("--scheduler", default=None, help="Dask scheduler address (with --executor dask)")
     s.add_argument("--reporter", action="append", help="reporter to build afterwards (repeatable)")
     s.add_argument("--no-report", action="store_true", help="do not build the report afterwards")

@@ -106,7 +106,12 @@ class ProcessExecutor(Executor):
 EXECUTORS = ("serial", "process", "dask")
 
 
-def make_executor(name: str, jobs: int | None = None, scheduler: str | None = None) -> Executor:
+def make_executor(name: str | None, jobs: int | None = None, scheduler: str | None = None) -> Executor:
+    """The executor ``name``; ``None`` (no ``--executor`` given) is a process pool, or
+    serial in this process when ``jobs == 1`` (a one-worker pool only adds a worker
+    start and pickling; ``--executor process --jobs 1`` still gives one)."""
+    if name is None:
+        name = "serial" if jobs == 1 else "process"
     if name == "serial":
         return SerialExecutor()
     if name == "process":

@@ -5,8 +5,10 @@ Usage (from the repository root, one core)::
     OPENBLAS_NUM_THREADS=1 python tools/perf_scaling.py            # everything
     OPENBLAS_NUM_THREADS=1 python tools/perf_scaling.py --only runs --repeat 5
 
-Sections (``--only``): ``throughput`` (path evaluations per second, vectorized and
-loop-based reference), ``runs`` (wall time of one 100 x 100 two-UAV MTJO and TJO run of
+Sections (``--only``): ``throughput`` (path evaluations per second of the compiled
+kernel at population 100 and one path at a time, and of the loop-based reference),
+``startup`` (``mtjo-bench list``, a fresh worker's time to its first evaluation with
+a warm JIT cache, and the JIT compile with an empty cache), ``runs`` (wall time of one 100 x 100 two-UAV MTJO and TJO run of
 ``scenarios/demo.toml``, and the share of it spent outside ``problem.evaluate``),
 ``scaling`` (time of one population evaluation against population size, key points
 and fleet size, as ratios to the N = 100, K = 10, two-UAV case measured in the same
@@ -73,15 +75,69 @@ def throughput(repeat: int) -> None:
     import offshore_reference as ref
 
     print("## throughput (Scenario 1, agent 0 against the team, population 100)")
-    print("| fleet | vectorized evals/s | reference evals/s | ratio |")
-    print("|---|---|---|---|")
+    print("| fleet | kernel evals/s | one path per call (us) | reference evals/s | ratio kernel / reference |")
+    print("|---|---|---|---|---|")
     for name in ("two_uav", "three_uav"):
         prob = OffshoreUAV.from_params(OffshoreUAV.resolve_params(
             {"environment": "env/scenario1.toml", "fleet": f"fleet/{name}.toml"}, SCEN))
         X, team = population(prob, 100)
+        prob.evaluate(X, 0, team)  # compile or load the kernel
         tv = median_time(lambda: prob.evaluate(X, 0, team), repeat, number=20)
+        t1 = median_time(lambda: prob.evaluate(X[:1], 0, team), repeat, number=200)
         tr = median_time(lambda: [ref.cost(prob, x, 0, team) for x in X[:10]], max(3, repeat // 2)) * 10
-        print(f"| {name} | {100 / tv:,.0f} | {100 / tr:,.0f} | {tr / tv:,.0f}x |")
+        print(f"| {name} | {100 / tv:,.0f} | {t1 * 1e6:.1f} | {100 / tr:,.0f} | {tr / tv:,.0f}x |")
+
+
+_WORKER = """
+import time
+t0 = time.perf_counter()
+from mtjo_bench.framework.registry import get_host
+from mtjo_bench.framework.config import load_experiment
+from mtjo_bench.framework.runs import build_run, expand_runs
+get_host()
+t1 = time.perf_counter()
+spec = next(s for s in expand_runs(load_experiment({demo!r})) if s.label == "TJO")
+prob, opts, strats, rngs = build_run(spec)
+t2 = time.perf_counter()
+lo, hi = prob.bounds(0)
+prob.evaluate(((lo + hi) / 2)[None, :], 0, [(l + h) / 2 for l, h in (prob.bounds(j) for j in range(prob.n_agents))])
+t3 = time.perf_counter()
+print(t1 - t0, t2 - t1, t3 - t2)
+"""
+
+
+def startup(repeat: int) -> None:
+    """Process start-up costs, each in a fresh interpreter (the way a worker starts)."""
+    import os
+    import subprocess
+    import tempfile
+
+    py = sys.executable
+    code = _WORKER.format(demo=str(SCEN / "demo.toml"))
+
+    def fresh(env=None) -> list[float]:
+        out = subprocess.run([py, "-c", code], capture_output=True, text=True, check=True, env=env)
+        return [float(v) for v in out.stdout.split()]
+
+    fresh()  # the JIT cache is warm from here on
+    warm = [fresh() for _ in range(repeat)]
+    lists = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run([py, "-m", "mtjo_bench", "list"], capture_output=True, check=True)
+        lists.append(time.perf_counter() - t0)
+    empty = tempfile.mkdtemp(prefix="numba-cold-")
+    cold = fresh({**os.environ, "NUMBA_CACHE_DIR": empty})  # an empty cache: full compile
+    med = [statistics.median(w[i] for w in warm) for i in range(3)]
+    print("## start-up (fresh interpreters, medians)")
+    print("| what | seconds |")
+    print("|---|---|")
+    print(f"| `python -m mtjo_bench list` (whole process) | {statistics.median(lists):.3f} |")
+    print(f"| worker: import + plugin discovery | {med[0]:.3f} |")
+    print(f"| worker: build the first offshore run (numba import included) | {med[1]:.3f} |")
+    print(f"| worker: first evaluation, warm JIT cache | {med[2]:.3f} |")
+    print(f"| worker ready after discovery (build + first evaluation, warm cache) | {med[1] + med[2]:.3f} |")
+    print(f"| first evaluation with an empty JIT cache (compile, once per machine) | {cold[2]:.3f} |")
 
 
 def _timed(fn: Callable, spent: dict[str, float], key: str) -> Callable:
@@ -108,6 +164,8 @@ def runs(repeat: int) -> None:
         fitness = None
         for _ in range(repeat):
             prob, opts, strats, rngs = build_run(specs[label])
+            lo, hi = prob.bounds(0)
+            prob.evaluate(lo[None, :], 0, [l for l, _ in (prob.bounds(j) for j in range(prob.n_agents))])  # JIT load
             spent = {"evaluate": 0.0, "block_risks": 0.0}
             for name in spent:
                 setattr(prob, name, _timed(getattr(prob, name), spent, name))
@@ -151,12 +209,12 @@ def scaling(repeat: int) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--only", choices=("throughput", "runs", "scaling"), action="append",
+    ap.add_argument("--only", choices=("throughput", "startup", "runs", "scaling"), action="append",
                     help="run only these sections (repeatable); default: all")
     ap.add_argument("--repeat", type=int, default=5, help="repetitions per figure (median reported)")
     a = ap.parse_args(argv)
-    for name in a.only or ("throughput", "runs", "scaling"):
-        {"throughput": throughput, "runs": runs, "scaling": scaling}[name](a.repeat)
+    for name in a.only or ("throughput", "startup", "runs", "scaling"):
+        {"throughput": throughput, "startup": startup, "runs": runs, "scaling": scaling}[name](a.repeat)
         print()
     return 0
 

@@ -39,7 +39,6 @@ from typing import Literal
 
 import numpy as np
 from pydantic import Field, model_validator
-from scipy.optimize._differentialevolution import DifferentialEvolutionSolver
 
 from mtjo_bench.framework.loop import ranking
 from mtjo_bench.framework.optimizer import Evaluated, Optimizer, OptimizerParams
@@ -80,6 +79,10 @@ class ScipyDE(Optimizer):
         p: ScipyDEParams = self.params
         if state.n < 5:
             raise ValueError(f"scipy_de needs a population of at least 5 (SciPy's limit); got {state.n}")
+        # imported here, not at plugin discovery: scipy.optimize takes ~0.3 s to import and
+        # every worker process discovers every plugin
+        from scipy.optimize._differentialevolution import DifferentialEvolutionSolver
+
         link: dict = {}
 
         def objective(x: np.ndarray) -> np.ndarray:  # x: (D, S), SciPy's vectorized layout

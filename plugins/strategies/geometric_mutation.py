@@ -173,21 +173,29 @@ class GeometricMutation(Strategy):
             )
         self._prev = state.X.copy()
         self._block_stall = np.zeros((state.n, self._B.shape[0]))
+        # the bounds are fixed for the run: gather them per block once
+        self._lower_b = state.lower[self._B]
+        self._span_b = state.span[self._B]
         self.stats["scale_mean"] = float(self.delta.mean())
 
     # -- per iteration --------------------------------------------------------
     def _update_block_stall(self, state) -> None:
         B = self._B
-        moved = np.any(np.abs(state.X[:, B] - self._prev[:, B]) > 1e-12 * state.span[B], axis=-1)
+        moved = np.any(np.abs(state.X[:, B] - self._prev[:, B]) > 1e-12 * self._span_b, axis=-1)
         self._block_stall = np.where(moved, 0.0, self._block_stall + 1.0)
 
-    def trigger_scores(self, state, ctx) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """Trigger score G (n, K), block risk R (n, K) and hazard (n, K) or None."""
-        p: GeometricMutationParams = self.params
+    def normalised(self, state) -> tuple[np.ndarray, np.ndarray]:
+        """Normalised blocks ``Ub`` (n, K, s) of the population and ``ub_best`` (K, s) of the best."""
         B = self._B
-        span_b = state.span[B]
-        Ub = (state.X[:, B] - state.lower[B]) / span_b
-        ub_best = (state.best_x[B] - state.lower[B]) / span_b
+        return (state.X[:, B] - self._lower_b) / self._span_b, (state.best_x[B] - self._lower_b) / self._span_b
+
+    def trigger_scores(self, state, ctx, norm=None) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Trigger score G (n, K), block risk R (n, K) and hazard (n, K) or None.
+
+        ``norm``: :meth:`normalised` of ``state`` if already computed.
+        """
+        p: GeometricMutationParams = self.params
+        Ub, ub_best = self.normalised(state) if norm is None else norm
         risks = None if self._fallback else ctx.block_risks(state.X)
         R, hazard = block_risk(p, Ub, ub_best, risks)
         Q = np.minimum(self._block_stall / p.block_stall_window, 1.0)
@@ -210,16 +218,16 @@ class GeometricMutation(Strategy):
         return idx, chosen[idx]
 
     def directions(self, state, idx: np.ndarray, hazard: np.ndarray | None,
-                   comparison: str) -> np.ndarray:
+                   comparison: str, norm=None) -> np.ndarray:
         """Mutation directions m (m, K, s) in normalised coordinates (Eq. 25).
 
         The avoidance donor of block ``k`` is the individual with the lowest hazard
         there; ties go to the better individual under ``comparison`` (the run's rule).
+        ``norm``: :meth:`normalised` of ``state`` if already computed.
         """
         p: GeometricMutationParams = self.params
         B = self._B
-        Ub = (state.X[:, B] - state.lower[B]) / state.span[B]
-        ub_best = (state.best_x[B] - state.lower[B]) / state.span[B]
+        Ub, ub_best = self.normalised(state) if norm is None else norm
         mine = Ub[idx]
         d_elite = _unit(ub_best[None] - mine)
         d_smooth = _unit(_neighbour_mean(Ub)[idx] - mine)
@@ -241,7 +249,7 @@ class GeometricMutation(Strategy):
         spread = step.copy()
         spread[:, 1:] += p.neighbour_attenuation * step[:, :-1]
         spread[:, :-1] += p.neighbour_attenuation * step[:, 1:]
-        moves = spread * state.span[B][None]  # raw units, (m, K, s)
+        moves = spread * self._span_b[None]  # raw units, (m, K, s)
         S = self.delta.shape[0]
         C = np.repeat(state.X[idx][:, None, :], S, axis=1)
         flat = np.zeros((idx.shape[0], state.d))
@@ -254,10 +262,11 @@ class GeometricMutation(Strategy):
         if ctx.remaining == 0:
             self._prev = state.X.copy()
             return
-        G, _R, hazard = self.trigger_scores(state, ctx)
+        norm = self.normalised(state)
+        G, _R, hazard = self.trigger_scores(state, ctx, norm)
         idx, core = self.select(G)
         if idx.size:
-            m = self.directions(state, idx, hazard, ctx.comparison)
+            m = self.directions(state, idx, hazard, ctx.comparison, norm)
             core = core & (np.linalg.norm(m, axis=-1) > 1e-12)  # no direction, no move
             live = core.any(axis=1)
             idx, core, m = idx[live], core[live], m[live]

@@ -1,4 +1,4 @@
-"""Speed of the offshore cost: vectorized population evaluation against the loop reference.
+"""Speed of the offshore cost: the compiled kernel against the loop reference.
 
 Run with ``pytest tests/benchmarks/test_bench_offshore.py --benchmark-enable -p no:cacheprovider``.
 """
@@ -32,7 +32,7 @@ FLEETS = {"two_uav": "two", "three_uav": "three"}
 
 
 @pytest.mark.parametrize("fleet", list(FLEETS))
-def test_bench_vectorized(benchmark, fleet):
+def test_bench_kernel(benchmark, fleet):
     benchmark.group = f"offshore {FLEETS[fleet]}-UAV scenario 1, population 100"
     prob, X, team = _setup(fleet)
     ev = benchmark(prob.evaluate, X, 0, team)
@@ -46,7 +46,7 @@ def test_bench_reference(benchmark, fleet):
     prob, X, team = _setup(fleet)
     fits = benchmark.pedantic(lambda: [ref.cost(prob, x, 0, team)[1] for x in X], rounds=3, iterations=1)
     ev = prob.evaluate(X, 0, team)
-    np.testing.assert_allclose(np.asarray(fits), ev.fitness, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(fits), ev.fitness, rtol=1e-12)
 
 
 @pytest.mark.parametrize("fleet", ["two_uav", "three_uav"])
@@ -63,8 +63,45 @@ def test_bench_population_size(benchmark, fleet, n):
     np.testing.assert_array_equal(ev.fitness, prob.evaluate(X, 1, team).fitness)
 
 
-@pytest.mark.benchmark(group="offshore block risks (geometric mutation), population 100")
-def test_bench_block_risks(benchmark):
+@pytest.mark.benchmark(group="offshore one path at a time, two UAVs")
+def test_bench_single_path(benchmark):
+    """One row per call: the per-call overhead (team lookup, dispatch, Evaluation)."""
     prob, X, team = _setup("two_uav")
-    risks = benchmark(prob.block_risks, X, 0, team)
+    x = X[:1]
+    ev = benchmark(prob.evaluate, x, 0, team)
+    assert len(ev) == 1
+
+
+@pytest.mark.parametrize("reuse", ["fresh", "after_evaluate"])
+@pytest.mark.benchmark(group="offshore block risks (geometric mutation), population 100")
+def test_bench_block_risks(benchmark, reuse):
+    """``fresh``: rows never evaluated (the whole risk pass); ``after_evaluate``: the rows
+    were just evaluated, so the obstacle risk comes from the evaluation."""
+    prob, X, team = _setup("two_uav")
+    if reuse == "after_evaluate":
+        prob.block_risks(X[:1], 0, team)
+        prob.evaluate(X, 0, team)
+        risks = benchmark(prob.block_risks, X, 0, team)
+    else:
+        prob.block_risks(X[:1], 0, team)
+
+        def fresh():
+            prob._obstacle_memo[0].clear()
+            return prob.block_risks(X, 0, team)
+
+        risks = benchmark(fresh)
     assert {k: v.shape for k, v in risks.items()} == {k: (N, prob.params.key_points) for k in risks}
+
+
+@pytest.mark.parametrize("threads", [1, 2])
+@pytest.mark.benchmark(group="offshore kernel, population 400, serial and parallel rows")
+def test_bench_parallel_rows(benchmark, threads):
+    """The kernel's rows on one thread and on two (numba prange; the same numbers)."""
+    prob = scenario("scenario1", "two_uav")
+    rng = np.random.default_rng(11)
+    lo, hi = prob.bounds(0)
+    X = lo + rng.random((400, lo.size)) * (hi - lo)
+    team = [lj + rng.random(lj.size) * (hj - lj) for lj, hj in (prob.bounds(j) for j in range(2))]
+    partners = prob._partners(0, team)
+    out, _ = benchmark(prob.kernels[0].run, X, *partners, False, threads)
+    np.testing.assert_array_equal(out, prob.kernels[0].run(X, *partners, False, 1)[0])

@@ -15,7 +15,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
 
 from .fleet import UAV
 
@@ -28,6 +27,8 @@ def spline_matrix(n_key: int, at: np.ndarray) -> np.ndarray:
     Knots sit at fractions ``0, 1/(K+1), ..., 1``; ``at`` are fractions in [0, 1].
     Row ``m`` holds the weights of the knot values in the spline's value at ``at[m]``.
     """
+    from scipy.interpolate import CubicSpline  # not at plugin discovery: only a built problem needs it
+
     knots = np.linspace(0.0, 1.0, n_key + 2)
     return CubicSpline(knots, np.eye(n_key + 2), axis=0, bc_type="not-a-knot")(np.asarray(at, float))
 

@@ -147,6 +147,11 @@ class OffshoreUAV(Problem):
         # numba is imported here, when a problem is built, never at plugin discovery
         from .kernel import AgentKernel, pack_environment
 
+        # rows run on numba's threads (NUMBA_NUM_THREADS) from PARALLEL_MIN_ROWS rows on;
+        # any thread count gives the same numbers, each row being computed alone
+        import numba
+
+        self._threads = numba.get_num_threads()
         arrays = pack_environment(self.environment)
         self.kernels = [AgentKernel(enc, arrays, self.settings, p.clearance_scale) for enc in self.encodings]
         M = p.samples
@@ -218,7 +223,7 @@ class OffshoreUAV(Problem):
         X = self._check(X, agent)
         memo = self._obstacle_memo[agent]
         out, risks = self.kernels[agent].run(X, *self._partners(agent, team), want_risks=memo is not None,
-                                             threads=kernel_threads())
+                                             threads=self._threads)
         if memo is not None:
             _remember(memo, X, risks[:, 0])
         return Evaluation(out[:, 0], out[:, 1], dict(zip(COMPONENTS, out[:, 2:].T)))
@@ -251,8 +256,6 @@ class OffshoreUAV(Problem):
                 seen += 1
         risks = self.kernels[agent].risks(X, paths, limits, known)
         if seen < X.shape[0]:
-            if len(memo) > _MEMO_ROWS:
-                memo.clear()
             _remember(memo, X, risks[:, 0])
         self.risk_stats[0] += seen
         self.risk_stats[1] += X.shape[0] - seen
@@ -277,19 +280,3 @@ def _remember(memo: dict[bytes, np.ndarray], X: np.ndarray, obstacle: np.ndarray
         memo.clear()
     for row, r in zip(X, obstacle):
         memo[row.tobytes()] = r
-
-
-def kernel_threads() -> int:
-    """numba threads the kernel may use in this process (1 unless raised)."""
-    return _THREADS
-
-
-#: set by :func:`set_kernel_threads`; 1 keeps each run on one core (the executors
-#: already run one run per core)
-_THREADS = 1
-
-
-def set_kernel_threads(n: int) -> None:
-    """Let the kernel run populations of at least ``PARALLEL_MIN_ROWS`` rows on ``n`` threads."""
-    global _THREADS
-    _THREADS = max(1, int(n))
