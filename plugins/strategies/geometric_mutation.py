@@ -230,7 +230,7 @@ class GeometricMutation(Strategy):
         Ub, ub_best = self.normalised(state) if norm is None else norm
         mine = Ub[idx]
         d_elite = _unit(ub_best[None] - mine)
-        d_smooth = _unit(_neighbour_mean(Ub)[idx] - mine)
+        d_smooth = _unit(_neighbour_mean(mine) - mine)  # row-wise: only the chosen rows
         if hazard is not None:
             rank = np.empty(state.n)
             rank[ranking(state.fitness, state.violation, comparison)] = np.arange(state.n)
