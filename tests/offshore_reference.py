@@ -60,6 +60,17 @@ def wind(env_spec, x, y):
     return v
 
 
+def partners(problem, agent, team):
+    """``(j, path, d_min, d_max)`` of every other UAV: its decoded path and the pair limits."""
+    u = problem.fleet[agent]
+    out = []
+    for j, xj in enumerate(team or []):
+        if j != agent:
+            out.append((j, decode(problem, xj, j), max(u.d_safe, problem.fleet[j].d_safe),
+                        min(u.d_comm, problem.fleet[j].d_comm)))
+    return out
+
+
 def cost(problem, x, agent, team):
     """Components and fitness of one candidate ``x`` of UAV ``agent`` against ``team``."""
     p = problem.params
@@ -128,12 +139,7 @@ def cost(problem, x, agent, team):
             Ct = math.inf
 
     Cd = 0.0
-    for j, xj in enumerate(team):
-        if j == agent:
-            continue
-        Q = decode(problem, xj, j)
-        dmin = max(u.d_safe, problem.fleet[j].d_safe)
-        dmax = min(u.d_comm, problem.fleet[j].d_comm)
+    for j, Q, dmin, dmax in partners(problem, agent, team):
         for k in range(M):
             d = math.dist(P[k], Q[k])
             if d > dmax:
@@ -192,12 +198,7 @@ def violations(problem, x, agent, team):
     safe = comm = 0.0
     length = sum(math.dist(P[j], P[j + 1]) for j in range(M - 1))
     t_lo, t_hi = length / u.v_max, length / u.v_min
-    for j, xj in enumerate(team or []):
-        if j == agent:
-            continue
-        Q = decode(problem, xj, j)
-        dmin = max(u.d_safe, problem.fleet[j].d_safe)
-        dmax = min(u.d_comm, problem.fleet[j].d_comm)
+    for j, Q, dmin, dmax in partners(problem, agent, team):
         for k in range(M):
             d = math.dist(P[k], Q[k])
             safe += max(dmin - d, 0.0)
@@ -216,13 +217,8 @@ def block_risks(problem, x, agent, team):
     p = problem.params
     env = p.environment
     K, M = p.key_points, p.samples
-    u = problem.fleet[agent]
     P = decode(problem, x, agent)
-    partners = []
-    for j, xj in enumerate(team or []):
-        if j != agent:
-            partners.append((decode(problem, xj, j), max(u.d_safe, problem.fleet[j].d_safe),
-                             min(u.d_comm, problem.fleet[j].d_comm)))
+    others = [(Q, dmin, dmax) for _, Q, dmin, dmax in partners(problem, agent, team)]
     obstacle, coop = [0.0] * K, [0.0] * K
     for m in range(M):
         frac = m / (M - 1)
@@ -236,7 +232,7 @@ def block_risks(problem, x, agent, team):
         for zone in env.zones:
             r = max(r, min(1.0, 1 - math.dist(q, zone.centre) / zone.radius))
         obstacle[b] = max(obstacle[b], r)
-        for Q, dmin, dmax in partners:
+        for Q, dmin, dmax in others:
             d = math.dist(q, Q[m])
             low = max(dmin - d, 0.0) / dmin if dmin > 0 else 0.0
             coop[b] = max(coop[b], min(1.0, low + max(d - dmax, 0.0) / dmax))
