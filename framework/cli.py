@@ -11,6 +11,9 @@ from .errors import ConfigError, MtjoError
 __all__ = ["main"]
 
 
+_PLURAL = {"optimizer": "optimizers", "strategy": "strategies", "problem": "problems", "reporter": "reporters"}
+
+
 def _cmd_list(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
@@ -19,19 +22,54 @@ def _cmd_list(args: argparse.Namespace) -> int:
 
     host = get_host()
     console = Console(width=args.width)
+    narrow = console.width < 120  # a four-column table squeezes the descriptions into slivers
     for kind in ("optimizer", "strategy", "problem", "reporter"):
         reg = host.registry(kind)
-        table = Table(title=f"{kind}s", title_justify="left", show_lines=False)
-        table.add_column("name", no_wrap=True)
-        table.add_column("package")
-        table.add_column("plugin")
-        table.add_column("description")
+        rows = []
         for e in reg.entries():
             desc = e.summary
             if isinstance(e.obj, Preset):
                 desc = f"preset of {e.obj.optimizer} + {', '.join(s for s, _ in e.obj.strategies)}. {desc}"
-            table.add_row(e.name, e.package, e.plugin, desc)
+            rows.append((e.name, e.package, e.plugin, desc))
+        if narrow:
+            table = Table(title=_PLURAL[kind], title_justify="left", show_header=False, box=None,
+                          padding=(0, 2, 0, 0))
+            table.add_column("name", no_wrap=True, style="bold")
+            table.add_column("description", overflow="fold")
+            for name, package, plugin, desc in rows:
+                table.add_row(name, f"{desc}\n[dim]{package} · {plugin}[/dim]")
+        else:
+            table = Table(title=_PLURAL[kind], title_justify="left", show_lines=False)
+            table.add_column("name", no_wrap=True)
+            table.add_column("package", no_wrap=True)
+            table.add_column("plugin", no_wrap=True)
+            table.add_column("description")
+            for row in rows:
+                table.add_row(*row)
         console.print(table)
+        console.print()
+    return 0
+
+
+def _cmd_scenarios(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from .library import builtin_root, builtins
+
+    console = Console(width=args.width)
+    titles = {"experiment": "experiments (mtjo-bench run NAME)",
+              "environment": 'environments (environment = "NAME")', "fleet": 'fleets (fleet = "NAME")'}
+    for kind, title in titles.items():
+        table = Table(title=title, title_justify="left", show_header=False, box=None, padding=(0, 2, 0, 0))
+        table.add_column("name", no_wrap=True, style="bold")
+        table.add_column("description", overflow="fold")
+        for b in builtins(kind):
+            table.add_row(b.name, b.description)
+        console.print(table)
+        console.print()
+    console.print(f"built-in files in {builtin_root()}; a path to your own file works everywhere a name does",
+                  style="dim")
     return 0
 
 
@@ -51,14 +89,23 @@ def _cmd_validate(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from .config import load_experiment
     from .executors import make_executor
     from .experiment import run_experiment
     from .report import build_reports
+    from .show import show_folder
+
+    console = Console(quiet=False)
+    steps = 2 if args.no_report else 3
+
+    def step(i: int, text: str) -> None:
+        console.print(f"[bold]step {i}/{steps}[/bold]: {text}", highlight=False)
 
     # validate every file before any run starts
+    step(1, f"validating {len(args.config)} experiment file(s)")
     exps = [load_experiment(c) for c in args.config]
     if len(exps) > 1 and not args.out:
         raise ConfigError("--out: several experiment files go into one results folder; give --out DIR")
@@ -70,9 +117,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
     progress = Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("runs"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
-        disable=args.quiet,
+        console=console, disable=args.quiet,
     )
     failed_total = 0
+    step(2, f"running {', '.join(names)} into {out}")
     with progress:
         for exp in exps:
             task = None
@@ -94,7 +142,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             failed_total += summary.failed
             progress.console.print(
                 f"{exp.name}: {summary.ok} run(s) done, {summary.failed} failed, {summary.skipped} already stored; "
-                f"results in {out / 'results.sqlite'}")
+                f"results in {out / 'results.sqlite'}", highlight=False)
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
     if not args.no_report:
@@ -102,7 +150,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not reporters:
             for exp in exps:
                 reporters += [r for r in exp.reporters if r not in reporters]
-        _print_reports(build_reports(out, reporters))
+        step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
+        _print_reports(build_reports(out, reporters, on_reporter=lambda n: console.print(
+            f"  reporter {n} ...", highlight=False)))
+    if not args.quiet:
+        console.print()
+        show_folder(out, console)
     return 1 if failed_total else 0
 
 
@@ -133,17 +186,33 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_show(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from .show import show_folder
+
+    show_folder(args.dir, Console(width=args.width), args.experiment)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from mtjo_bench import __version__
+
     p = argparse.ArgumentParser(prog="mtjo-bench", description="Reproducible metaheuristic benchmarking.")
+    p.add_argument("--version", action="version", version=f"mtjo-bench {__version__}")
     sub = p.add_subparsers(dest="command", required=True)
     s = sub.add_parser("list", help="list registered optimizers, strategies, problems and reporters")
     s.add_argument("--width", type=int, default=None, help="table width (default: terminal)")
     s.set_defaults(func=_cmd_list)
+    s = sub.add_parser("scenarios", help="list the built-in experiments, environments and fleets (usable by name)")
+    s.add_argument("--width", type=int, default=None, help="table width (default: terminal)")
+    s.set_defaults(func=_cmd_scenarios)
     s = sub.add_parser("validate", help="validate an experiment file without running it")
     s.add_argument("config")
     s.set_defaults(func=_cmd_validate)
     s = sub.add_parser("run", help="run (or resume) one or more experiments into one results folder")
-    s.add_argument("config", nargs="+", help="experiment file(s); all are validated before any run starts")
+    s.add_argument("config", nargs="+", help="experiment file(s) or built-in name(s) such as demo; all are "
+                   "validated before any run starts")
     s.add_argument("--out", help="output folder (default: results/<experiment name>)")
     s.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     s.add_argument("--executor", default=None, choices=["serial", "process", "dask"],
@@ -151,7 +220,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scheduler", default=None, help="Dask scheduler address (with --executor dask)")
     s.add_argument("--reporter", action="append", help="reporter to build afterwards (repeatable)")
     s.add_argument("--no-report", action="store_true", help="do not build the report afterwards")
-    s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--quiet", action="store_true", help="no progress bar and no results table")
     s.set_defaults(func=_cmd_run)
     s = sub.add_parser("report", help="build the report of a results folder")
     s.add_argument("dir")
@@ -163,6 +232,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--experiment", default=None)
     s.add_argument("--csv", default=None, help="target file (default: DIR/<table>.csv)")
     s.set_defaults(func=_cmd_export)
+    s = sub.add_parser("show", help="print a results folder as one table per problem (who won)")
+    s.add_argument("dir")
+    s.add_argument("--experiment", default=None, help="only this experiment of the folder")
+    s.add_argument("--width", type=int, default=None, help="table width (default: terminal)")
+    s.set_defaults(func=_cmd_show)
     return p
 
 

@@ -207,9 +207,9 @@ def _validate_params(source: str, path: str, model: type[BaseModel], params: Map
 # ---------------------------------------------------------------- loading
 def load_experiment(path: str | Path, host: PluginHost | None = None) -> ResolvedExperiment:
     """Read, validate and resolve an experiment file; raise :class:`ConfigError`."""
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"{p}: no such experiment file (give the path of a .toml file)")
+    from .library import experiment_path
+
+    p = experiment_path(path)  # a file, else a built-in name such as "demo"
     try:
         raw = tomllib.loads(p.read_text(encoding="utf-8"))
     except tomllib.TOMLDecodeError as e:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import TYPE_CHECKING, ClassVar
+from typing import TYPE_CHECKING, Callable, ClassVar
 
 if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built
     from .store import ResultStore
@@ -25,7 +25,12 @@ class Reporter(ABC):
         """Write report files for everything in ``store`` into ``out_dir``; return their paths."""
 
 
-def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None) -> list[Path]:
+def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None,
+                  on_reporter: Callable[[str], None] | None = None) -> list[Path]:
+    """Run the reporters ``names`` (default: those the stored experiments name) on ``folder``.
+
+    ``on_reporter(name)`` is called as each reporter starts.
+    """
     from .registry import get_host
     from .store import ResultStore
 
@@ -39,8 +44,10 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
                     if n not in wanted:
                         wanted.append(n)
             names = wanted or list(DEFAULT_REPORTERS)
-        classes = [host.reporters.get(n).obj for n in names]  # unknown names fail before any work
+        classes = [(n, host.reporters.get(n).obj) for n in names]  # unknown names fail before any work
         written: list[Path] = []
-        for cls in classes:
+        for n, cls in classes:
+            if on_reporter is not None:
+                on_reporter(n)
             written.extend(cls().build(store, Path(folder)))
     return written

@@ -28,7 +28,7 @@ from scipy import stats
 __all__ = [
     "CASE", "run_totals", "summary_table", "describe_costs", "signed_rank_test", "WilcoxonResult",
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
-    "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs",
+    "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
 ]
 
 #: columns that identify one comparison case (a problem inside an experiment)
@@ -314,6 +314,21 @@ def critical_difference(k: int, n: int, alpha: float = 0.05) -> float:
     return float(q * math.sqrt(k * (k + 1) / (6.0 * n)))
 
 
+def block_ranks(totals: pd.DataFrame) -> tuple[list[str], np.ndarray, int]:
+    """Within-run ranks of one case's per-run totals (``run_totals`` rows of one problem).
+
+    Returns the labels in the experiment's order, the ``(blocks, labels)`` rank matrix
+    of the run indices present for every label (1 = lowest cost, average ranks for
+    ties, inf worst) and the number of incomplete runs left out.
+    """
+    wide = totals.pivot_table(index="run", columns="label", values="total", aggfunc="first")
+    order = list(dict.fromkeys(totals.sort_values("position")["label"]))
+    complete = wide[order].dropna()
+    ranks = stats.rankdata(complete.to_numpy(float), axis=1, method="average") if len(complete) else \
+        np.empty((0, len(order)))
+    return order, ranks, int(len(wide) - len(complete))
+
+
 def friedman_test(totals: pd.DataFrame, alpha: float = 0.05) -> FriedmanResult:
     """Friedman test of one case's per-run totals (``run_totals`` rows of one problem).
 
@@ -321,14 +336,10 @@ def friedman_test(totals: pd.DataFrame, alpha: float = 0.05) -> FriedmanResult:
     block (average ranks for ties, inf worst).  The statistic is the tie-corrected
     chi-square form; p from chi-square with k - 1 degrees of freedom.
     """
-    wide = totals.pivot_table(index="run", columns="label", values="total", aggfunc="first")
-    order = list(dict.fromkeys(totals.sort_values("position")["label"]))
-    wide = wide[order]
-    complete = wide.dropna()
-    n, k = complete.shape
+    order, ranks, dropped = block_ranks(totals)
+    n, k = ranks.shape
     if k < 2 or n < 2:
         raise ValueError(f"Friedman needs at least 2 labels and 2 complete runs; got {k} labels, {n} runs")
-    ranks = stats.rankdata(complete.to_numpy(float), axis=1, method="average")
     rbar = ranks.mean(axis=0)
     ssr = n * ((rbar - (k + 1) / 2.0) ** 2).sum()
     ties = sum(((c**3 - c).sum()) for c in (np.unique(row, return_counts=True)[1] for row in ranks))
@@ -340,7 +351,7 @@ def friedman_test(totals: pd.DataFrame, alpha: float = 0.05) -> FriedmanResult:
     post = sp.posthoc_nemenyi_friedman(ranks)
     post.index = post.columns = order
     return FriedmanResult(float(stat), p, pd.Series(rbar, index=order, name="average rank"), post,
-                          critical_difference(k, n, alpha), n, int(len(wide) - n), alpha)
+                          critical_difference(k, n, alpha), n, dropped, alpha)
 
 
 # ------------------------------------------------------------------ convergence

@@ -12,6 +12,8 @@ from pathlib import Path
 
 import pytest
 
+from _venv import TempVenv
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -67,22 +69,25 @@ def test_user_errors_are_one_message_without_traceback(tmp_path):
 
 @pytest.fixture
 def example_plugin(tmp_path):
-    """The README's plugin example, copied to its own folder and pip-installed."""
-    src = ROOT / "examples" / "plugin-example"
+    """The README's plugin example in its own folder, beside a results/ folder (the default
+    output folder when you run from there), installed into a throw-away venv."""
     dst = tmp_path / "plugin-example"
-    shutil.copytree(src, dst)
-    pip = [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", str(dst)]
-    subprocess.run(pip, check=True, capture_output=True, timeout=300)
-    yield dst
-    subprocess.run([sys.executable, "-m", "pip", "uninstall", "--yes", "--quiet", "mtjo-example-plugin"],
-                   check=True, capture_output=True, timeout=300)
+    shutil.copytree(ROOT / "examples" / "plugin-example", dst)
+    (dst / "results" / "example-plugin").mkdir(parents=True)
+    (dst / "results" / "example-plugin" / "summary.md").write_text("# an earlier run\n")
+    env = TempVenv(tmp_path / "venv")
+    env.pip_install("--no-deps", "--no-build-isolation", dst)
+    return dst, env
 
 
 def test_readme_plugin_example_installs_lists_and_runs(example_plugin, tmp_path):
-    listed = cli("list", "--width", "220").stdout
+    folder, env = example_plugin
+    listed = env.run("list", "--width", "220").stdout
     assert re.search(r"gaussian_es\s+│\s+mtjo-example-plugin 0\.1\.0", listed), listed
-    out = cli("run", example_plugin / "experiment.toml", "--out", tmp_path / "r", "--jobs", "2", "--quiet")
+    out = env.run("run", folder / "experiment.toml", "--out", tmp_path / "r", "--jobs", "2", "--quiet")
     assert "6 run(s) done, 0 failed" in out.stdout  # worker processes discovered the plugin too
+    # the running environment was not touched
+    assert "gaussian_es" not in cli("list", "--width", "220").stdout
 
 
 def test_readme_shows_the_example_plugin_verbatim():

@@ -49,9 +49,11 @@ def test_readme_quick_start_is_two_commands_that_exist():
     readme = (ROOT / "README.md").read_text()
     block = re.search(r"## Quick start\s+```bash\n(.*?)```", readme, re.S).group(1).strip().splitlines()
     assert len(block) == 2
-    assert block[0].startswith("pip install -e . && mtjo-bench run ")
+    assert block[0].startswith("pip install . && mtjo-bench run ")
     scenario = block[0].split("mtjo-bench run ")[1].split()[0]
-    assert (ROOT / scenario).is_file()
+    from mtjo_bench.framework.library import experiment_path
+
+    assert experiment_path(scenario).is_file()  # a built-in name (package data) or a path
     assert block[1] == 'pip install -e ".[test]" && pytest'
     ci = (ROOT / ".ci" / "run").read_text()
     assert 'pip install --quiet -e ".[test]"' in ci and "python -m pytest -q" in ci

@@ -17,7 +17,7 @@ def _listed_packages() -> set[str]:
 
 def test_every_package_folder_is_listed_in_pyproject():
     found = {"mtjo_bench"}
-    for top in ("framework", "plugins"):
+    for top in ("framework", "plugins", "scenarios"):
         for init in (ROOT / top).rglob("__init__.py"):
             rel = init.parent.relative_to(ROOT).parts
             found.add(".".join(("mtjo_bench", *rel)))

@@ -9,7 +9,6 @@ against point k.  The reference of every parameter and CHOOSE decision is
 from __future__ import annotations
 
 import tomllib
-from pathlib import Path
 from typing import Any, ClassVar, Literal, Mapping, Sequence
 
 import numpy as np
@@ -17,6 +16,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from mtjo_bench.framework.config import format_validation_error
 from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.framework.library import data_file
 from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
 from .cost import COMPONENTS, CostSettings
@@ -41,8 +41,8 @@ class Weights(BaseModel):
 class OffshoreParams(ProblemParams):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    environment: EnvironmentSpec = Field(description="scenario: a TOML file path (relative to the experiment file) or an inline table")
-    fleet: FleetSpec = Field(description="fleet: a TOML file path (relative to the experiment file) or an inline table")
+    environment: EnvironmentSpec = Field(description="scenario: a built-in name (e.g. \"scenario1\"), a TOML file path (relative to the experiment file) or an inline table")
+    fleet: FleetSpec = Field(description="fleet: a built-in name (e.g. \"two_uav\"), a TOML file path (relative to the experiment file) or an inline table")
     key_points: int = Field(10, ge=1, le=200, description="key points K per UAV; dimension D = 2K")
     samples: int = Field(50, ge=3, le=100_000, description="path samples M on the spline, start and goal included")
     zone_samples: int = Field(10, ge=1, le=1000, description="zone-test samples per segment (fractions 0, 1/s, ...)")
@@ -106,10 +106,7 @@ def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) ->
         return dict(value)
     if not isinstance(value, str):
         raise ConfigError(f"{key}: give a TOML file path (string) or an inline table, got {value!r}")
-    path = Path(base_dir or ".") / value
-    if not path.is_file():
-        raise ConfigError(
-            f"{key} = {value!r}: no such file {path} (paths are relative to the experiment file's folder)")
+    path = data_file(key, value, base_dir)  # a path, else a built-in name such as "scenario1"
     try:
         data = tomllib.loads(path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:

@@ -1,0 +1,106 @@
+"""The built-in scenario library: experiment, environment and fleet files shipped as package data.
+
+The repository's top-level ``scenarios/`` folder installs as the data package
+``mtjo_bench.scenarios`` (a package-dir mapping in ``pyproject.toml``), so a wheel
+installed anywhere carries the same files a checkout has.  A built-in file is
+addressed by its name relative to that folder, without ``.toml``::
+
+    mtjo-bench run demo                # scenarios/demo.toml
+    mtjo-bench run paper/comparison    # scenarios/paper/comparison.toml
+    environment = "scenario1"          # scenarios/env/scenario1.toml
+    fleet = "two_uav"                  # scenarios/fleet/two_uav.toml
+
+A path that exists always wins over a built-in name.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+from .errors import ConfigError
+
+__all__ = ["BuiltinFile", "builtin_root", "builtins", "experiment_path", "data_file", "KIND_FOLDERS"]
+
+#: folder of each kind of data file inside the library ("" = top level and any other folder)
+KIND_FOLDERS: dict[str, str] = {"environment": "env", "fleet": "fleet"}
+
+
+@dataclass(frozen=True)
+class BuiltinFile:
+    """One file of the library: its kind, its name and the first line that describes it."""
+
+    kind: str  # "experiment", "environment" or "fleet"
+    name: str  # what a user types
+    path: Path
+    description: str
+
+
+def builtin_root() -> Path:
+    """The folder holding the built-in files (the checkout's ``scenarios/`` in an editable install)."""
+    return Path(str(resources.files("mtjo_bench.scenarios")))
+
+
+def _describe(path: Path, kind: str) -> str:
+    text = path.read_text(encoding="utf-8")
+    if kind == "experiment":
+        try:
+            desc = tomllib.loads(text).get("description")
+        except tomllib.TOMLDecodeError:  # a broken built-in is reported when it is used
+            desc = None
+        if isinstance(desc, str) and desc:
+            return desc
+    for line in text.splitlines():
+        if line.startswith("#"):
+            return line.lstrip("#").strip()
+    return ""
+
+
+def builtins(kind: str | None = None) -> list[BuiltinFile]:
+    """Every built-in file (of ``kind`` if given), sorted by kind and name."""
+    root = builtin_root()
+    out: list[BuiltinFile] = []
+    data_dirs = {v: k for k, v in KIND_FOLDERS.items()}
+    for path in sorted(root.rglob("*.toml")):
+        rel = path.relative_to(root)
+        k = data_dirs.get(rel.parts[0], "experiment") if len(rel.parts) > 1 else "experiment"
+        if kind is not None and k != kind:
+            continue
+        name = rel.stem if k != "experiment" else rel.with_suffix("").as_posix()
+        out.append(BuiltinFile(k, name, path, _describe(path, k)))
+    order = {"experiment": 0, "environment": 1, "fleet": 2}
+    return sorted(out, key=lambda b: (order[b.kind], b.name))
+
+
+def _names(kind: str) -> str:
+    return ", ".join(b.name for b in builtins(kind))
+
+
+def experiment_path(arg: str | Path) -> Path:
+    """``arg`` itself if it is a file, else the built-in experiment of that name."""
+    p = Path(arg)
+    if p.is_file():
+        return p
+    name = str(arg).removesuffix(".toml")
+    for b in builtins("experiment"):
+        if b.name == name:
+            return b.path
+    raise ConfigError(f"{arg}: no such experiment file and no built-in experiment of that name; give the "
+                      f"path of a .toml file or one of the built-ins: {_names('experiment')} "
+                      "(`mtjo-bench scenarios` lists them)")
+
+
+def data_file(kind: str, value: str, base_dir: str | Path | None) -> Path:
+    """Resolve a ``kind`` ("environment" or "fleet") file: a path relative to ``base_dir``, else a built-in name."""
+    path = Path(base_dir or ".") / value
+    if path.is_file():
+        return path
+    name = value.removesuffix(".toml")
+    for b in builtins(kind):
+        if b.name == name:
+            return b.path
+    raise ConfigError(
+        f"{kind} = {value!r}: no such file {path} (paths are relative to the experiment file's folder) and no "
+        f"built-in {kind} of that name; give a path or one of: {_names(kind)}")

@@ -1,0 +1,100 @@
+"""Who won: the results of a folder as one terminal table per problem (``mtjo-bench show``).
+
+:func:`results_table` is a pure function of the store's tidy runs frame;
+:func:`print_results` renders it with rich.  Costs are the per-run totals of
+:func:`~mtjo_bench.framework.stats.run_totals` (the sum over agents, inf when a run is
+unscorable); mean and median are over the finite totals only, the feasible-run rate
+counts the runs whose every agent is feasible, and the Friedman rank is the average
+within-run rank over the runs every algorithm of the problem completed (1 = best).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from .stats import CASE, block_ranks, run_totals, summary_table
+
+if TYPE_CHECKING:  # pragma: no cover
+    import pandas as pd
+    from rich.console import Console
+
+__all__ = ["results_table", "print_results", "show_folder"]
+
+
+def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
+    """One row per (experiment, problem, label), in the experiment file's order.
+
+    Columns: experiment, problem, label, runs, failed, mean, median, best,
+    feasible_rate (0..1, NaN without a finished run), rank (average Friedman rank;
+    NaN with fewer than two complete runs).
+    """
+    import pandas as pd
+
+    summary = summary_table(runs)
+    totals = run_totals(runs)
+    ranks: dict[tuple[str, str, str], float] = {}
+    for (exp, prob), grp in totals.groupby(CASE, sort=False):
+        order, r, _dropped = block_ranks(grp)
+        if len(r) >= 2 or (len(order) == 1 and len(r)):
+            ranks.update({(exp, prob, lab): float(v) for lab, v in zip(order, r.mean(axis=0))})
+    rows = []
+    for rec in summary.itertuples(index=False):
+        key = (rec.experiment, rec.problem, rec.label)
+        rows.append({
+            "experiment": rec.experiment, "problem": rec.problem, "label": rec.label, "runs": rec.runs,
+            "failed": rec.failed, "mean": rec.mean, "median": rec.median, "best": rec.min,
+            "infinite": rec.infinite,
+            "feasible_rate": rec.feasible / rec.runs if rec.runs else float("nan"),
+            "rank": ranks.get(key, float("nan")),
+        })
+    return pd.DataFrame(rows, columns=["experiment", "problem", "label", "runs", "failed", "mean", "median",
+                                       "best", "infinite", "feasible_rate", "rank"])
+
+
+def _num(v: float) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return f"{v:.6g}" if abs(v) < 1e6 else f"{v:.4e}"
+
+
+def print_results(table: "pd.DataFrame", console: "Console") -> None:
+    """One rich table per problem; the best mean and the best rank in bold."""
+    from rich.table import Table
+
+    for (exp, prob), grp in table.groupby(["experiment", "problem"], sort=False):
+        t = Table(title=f"{exp}: {prob}", title_justify="left")
+        for col, justify in (("algorithm", "left"), ("runs", "right"), ("mean", "right"), ("median", "right"),
+                             ("best", "right"), ("feasible", "right"), ("rank", "right")):
+            t.add_column(col, justify=justify, no_wrap=col != "algorithm")
+        best_mean = np.nanmin(grp["mean"].to_numpy(float)) if grp["mean"].notna().any() else None
+        best_rank = np.nanmin(grp["rank"].to_numpy(float)) if grp["rank"].notna().any() else None
+        for r in grp.itertuples(index=False):
+            runs = f"{r.runs}" + (f" (+{r.failed} failed)" if r.failed else "")
+            mean = _num(r.mean) + (f" ({r.infinite} inf)" if r.infinite else "")
+            mean = f"[bold]{mean}[/bold]" if best_mean is not None and r.mean == best_mean else mean
+            rank = "-" if math.isnan(r.rank) else f"{r.rank:.2f}"
+            rank = f"[bold]{rank}[/bold]" if best_rank is not None and r.rank == best_rank else rank
+            feas = "-" if math.isnan(r.feasible_rate) else f"{100 * r.feasible_rate:.0f} %"
+            t.add_row(r.label, runs, mean, _num(r.median), _num(r.best), feas, rank)
+        console.print(t)
+    console.print("mean and median over the finite run totals (inf counted apart); best = lowest total; "
+                  "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best)",
+                  style="dim")
+
+
+def show_folder(folder: str | Path, console: "Console", experiment: str | None = None) -> int:
+    """Print the tables of a results folder; return the number of algorithm rows shown."""
+    from .store import ResultStore
+
+    with ResultStore(folder, create=False) as store:
+        runs = store.runs_frame(experiment)
+    if runs.empty:
+        console.print(f"{folder}: no stored runs" + (f" for experiment {experiment!r}" if experiment else ""))
+        return 0
+    table = results_table(runs)
+    print_results(table, console)
+    return len(table)

@@ -1,0 +1,59 @@
+"""Throw-away virtual environments for tests that install packages.
+
+A test never installs into (or removes from) the environment running it.  It
+creates a venv under ``tmp_path`` instead; ``inherit=True`` makes that venv see the
+running environment's packages read-only (mtjo-bench itself included, editable or
+not), so installing a plugin needs no network and no copy of the dependencies.
+"""
+
+from __future__ import annotations
+
+import os
+import site
+import subprocess
+import sys
+import sysconfig
+import venv
+from pathlib import Path
+
+__all__ = ["TempVenv"]
+
+
+class TempVenv:
+    """A venv in ``root`` with ``python``, ``pip_install`` and ``run``."""
+
+    def __init__(self, root: Path, *, inherit: bool = True) -> None:
+        self.root = Path(root)
+        venv.EnvBuilder(system_site_packages=True, with_pip=False, symlinks=os.name != "nt").create(self.root)
+        bindir = "Scripts" if os.name == "nt" else "bin"
+        self.bin = self.root / bindir
+        self.python = self.bin / ("python.exe" if os.name == "nt" else "python")
+        if inherit:
+            # process the running environment's site folders (and their .pth files, which
+            # is how an editable install is found) after the venv's own
+            purelib = Path(subprocess.run(
+                [self.python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                check=True, capture_output=True, text=True).stdout.strip())
+            dirs = list(dict.fromkeys([sysconfig.get_paths()["purelib"], *site.getsitepackages()]))
+            lines = "".join(f"import site; site.addsitedir({d!r})\n" for d in dirs if Path(d) != purelib)
+            (purelib / "_mtjo_test_inherit.pth").write_text(lines, encoding="utf-8")
+
+    def pip_install(self, *args: str | Path, timeout: float = 1800) -> subprocess.CompletedProcess:
+        """``pip install ARGS`` into this venv, run by the current pip (the venv has none of its own)."""
+        cmd = [sys.executable, "-m", "pip", "--python", str(self.python), "install", "--quiet",
+               "--disable-pip-version-check", *map(str, args)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+        if proc.returncode != 0:
+            raise AssertionError(f"pip install failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
+        return proc
+
+    def run(self, *args: str | Path, cwd: Path | None = None, check: bool = True,
+            timeout: float = 1800) -> subprocess.CompletedProcess:
+        """``python -m mtjo_bench ARGS`` in this venv (COLUMNS=200, MPLBACKEND=Agg)."""
+        env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+        env.update(COLUMNS="200", MPLBACKEND="Agg")
+        proc = subprocess.run([self.python, "-m", "mtjo_bench", *map(str, args)], capture_output=True,
+                              text=True, cwd=cwd, env=env, timeout=timeout)
+        if check and proc.returncode != 0:
+            raise AssertionError(f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}")
+        return proc
