@@ -153,9 +153,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
         _print_reports(build_reports(out, reporters, on_reporter=lambda n: console.print(
             f"  reporter {n} ...", highlight=False)))
-    if not args.quiet:
-        console.print()
-        show_folder(out, console)
+    console.print()
+    show_folder(out, console)
     return 1 if failed_total else 0
 
 
@@ -195,6 +194,48 @@ def _cmd_show(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_describe(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from .describe import describe
+
+    describe(args.name, Console(width=args.width))
+    return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    import json
+
+    from rich.console import Console
+    from rich.table import Table
+
+    from mtjo_bench.testing import check_plugin
+
+    params = None
+    if args.params is not None:
+        try:
+            params = json.loads(args.params)
+        except json.JSONDecodeError as e:
+            raise ConfigError(f"--params {args.params!r}: not JSON ({e.msg}); give an object, e.g. "
+                              "--params '{\"dim\": 5}'") from None
+        if not isinstance(params, dict):
+            raise ConfigError(f"--params {args.params!r}: give a JSON object, e.g. --params '{{\"dim\": 5}}'")
+    console = Console(width=args.width)
+    results = check_plugin(args.name, params=params)
+    if not results:
+        console.print(f"{args.name}: a reporter; reporters have no contract checks")
+        return 0
+    table = Table(title=f"contract checks of {args.name}", title_justify="left")
+    for col in ("kind", "check", "verdict", "detail"):
+        table.add_column(col, overflow="fold", no_wrap=col in ("kind", "check", "verdict"))
+    for r in results:
+        table.add_row(r.kind, r.check, "[green]pass[/green]" if r.passed else "[red]FAIL[/red]", r.detail)
+    console.print(table)
+    failed = sum(not r.passed for r in results)
+    console.print(f"{args.name}: {len(results) - failed} of {len(results)} checks passed", highlight=False)
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     from mtjo_bench import __version__
 
@@ -220,7 +261,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--scheduler", default=None, help="Dask scheduler address (with --executor dask)")
     s.add_argument("--reporter", action="append", help="reporter to build afterwards (repeatable)")
     s.add_argument("--no-report", action="store_true", help="do not build the report afterwards")
-    s.add_argument("--quiet", action="store_true", help="no progress bar and no results table")
+    s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_run)
     s = sub.add_parser("report", help="build the report of a results folder")
     s.add_argument("dir")
@@ -237,6 +278,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--experiment", default=None, help="only this experiment of the folder")
     s.add_argument("--width", type=int, default=None, help="table width (default: terminal)")
     s.set_defaults(func=_cmd_show)
+    s = sub.add_parser("describe", help="an optimizer's, strategy's, problem's or reporter's parameters, "
+                       "package and references")
+    s.add_argument("name")
+    s.add_argument("--width", type=int, default=None, help="table width (default: terminal)")
+    s.set_defaults(func=_cmd_describe)
+    s = sub.add_parser("check", help="run the framework's contract checks on an installed optimizer, strategy "
+                       "or problem (exit 1 if one fails)")
+    s.add_argument("name")
+    s.add_argument("--params", default=None, help="a problem's params as a JSON object (default: its example)")
+    s.add_argument("--width", type=int, default=None, help="table width (default: terminal)")
+    s.set_defaults(func=_cmd_check)
     return p
 
 

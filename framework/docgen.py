@@ -14,10 +14,11 @@ from pydantic_core import PydanticUndefined
 
 from .registry import PluginHost, Preset, get_host
 
-__all__ = ["parameters_markdown"]
+__all__ = ["parameters_markdown", "field_constraints", "field_default", "type_name"]
 
 
-def _constraints(field: Any) -> str:
+def field_constraints(field: Any) -> str:
+    """The range of a pydantic field as text, e.g. ``>= 1, <= 200`` (empty when unconstrained)."""
     parts = []
     for m in field.metadata:
         for attr, sym in (("ge", ">="), ("gt", ">"), ("le", "<="), ("lt", "<"),
@@ -28,10 +29,20 @@ def _constraints(field: Any) -> str:
     return ", ".join(parts)
 
 
-def _type(ann: Any) -> str:
+def type_name(ann: Any) -> str:
+    """A readable name of a field's type annotation."""
     s = getattr(ann, "__name__", None) if isinstance(ann, type) else None
     s = s or str(ann).replace("typing.", "")
     return s.replace("|", "or").replace("NoneType", "None")
+
+
+def field_default(field: Any) -> str:
+    """The default of a pydantic field as ``repr`` text, or ``required``."""
+    if field.default is PydanticUndefined and field.default_factory is None:
+        return "required"
+    if field.default_factory is not None:
+        return repr(field.default_factory())
+    return repr(field.default)
 
 
 def _model_table(model: type[BaseModel]) -> list[str]:
@@ -39,15 +50,11 @@ def _model_table(model: type[BaseModel]) -> list[str]:
         return ["No parameters.", ""]
     lines = ["| parameter | type | default | allowed | meaning |", "|---|---|---|---|---|"]
     for name, f in model.model_fields.items():
-        if f.default is PydanticUndefined and f.default_factory is None:
-            default = "required"
-        elif f.default_factory is not None:
-            default = f"`{f.default_factory()!r}`"
-        else:
-            default = f"`{f.default!r}`"
+        default = field_default(f)
+        default = default if default == "required" else f"`{default}`"
         desc = (f.description or "").replace("|", "\\|").replace("\n", " ")
-        lines.append(f"| `{name}` | {_type(f.annotation).replace('|', 'or')} | {default} | "
-                     f"{_constraints(f)} | {desc} |")
+        lines.append(f"| `{name}` | {type_name(f.annotation).replace('|', 'or')} | {default} | "
+                     f"{field_constraints(f)} | {desc} |")
     return lines + [""]
 
 

@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def cli(*args, cwd=None, check=True):
     exe = shutil.which("mtjo-bench", path=os.path.dirname(sys.executable)) or "mtjo-bench"
     proc = subprocess.run([exe, *map(str, args)], capture_output=True, text=True, cwd=cwd,
-                          env={**os.environ, "COLUMNS": "200"}, timeout=300)
+                          env={**os.environ, "COLUMNS": "200"}, timeout=1800)  # hang guard only
     if check and proc.returncode != 0:
         raise AssertionError(f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}")
     return proc
@@ -38,6 +38,9 @@ def test_run_quick_writes_store_and_report_then_resumes(tmp_path):
     out = tmp_path / "q"
     first = cli("run", ROOT / "scenarios" / "quick.toml", "--out", out, "--jobs", "2", "--quiet")
     assert "45 run(s) done, 0 failed" in first.stdout
+    steps = [line for line in first.stdout.splitlines() if line.startswith("step ")]
+    assert [s[:8] for s in steps] == ["step 1/3", "step 2/3", "step 3/3"], first.stdout
+    assert "building the report (markdown)" in steps[2]
     assert (out / "results.sqlite").exists() and (out / "summary.md").exists()
     summary = (out / "summary.md").read_text()
     assert "## quick: sphere" in summary and "| TJO |" in summary
@@ -49,6 +52,66 @@ def test_run_quick_writes_store_and_report_then_resumes(tmp_path):
     assert "wrote 45 rows" in csv and (out / "runs.csv").exists()
     rep = cli("report", out).stdout
     assert "summary.md" in rep
+    # who won, in the terminal: the same table `run` printed at its end
+    shown = cli("show", out).stdout
+    assert shown.strip() in first.stdout
+    for prob in ("sphere", "rastrigin", "rosenbrock"):
+        assert f"quick: {prob}" in shown
+    header = next(line for line in shown.splitlines() if "algorithm" in line)
+    assert re.findall(r"\w+", header) == ["algorithm", "runs", "mean", "median", "best", "feasible", "rank"]
+    row = next(line for line in shown.splitlines() if "│ TJO" in line)
+    cells = [c.strip() for c in row.strip("│ ").split("│")]
+    assert cells[1] == "5" and cells[5] == "100 %" and 1.0 <= float(cells[6]) <= 3.0, row
+
+
+def test_results_table_statistics_match_the_summary():
+    import pandas as pd
+
+    from mtjo_bench.framework.show import results_table
+
+    runs = pd.DataFrame({
+        "experiment": "e", "problem": "p", "position": [0] * 6 + [1] * 6,
+        "label": ["A"] * 6 + ["B"] * 6, "run": [0, 0, 1, 1, 2, 2] * 2, "status": "ok",
+        "agent": [0, 1] * 6, "fitness": [1, 1, 2, 2, float("inf"), 1, 3, 3, 1, 1, 5, 5],
+        "feasible": [True, True, True, True, False, True, True, True, True, True, True, True],
+        "total_evaluations": 10, "wall_time": 0.1})
+    t = results_table(runs).set_index("label")
+    # A: totals 2, 4, inf -> mean/median of the finite ones, 1 of 3 infinite; B: 6, 2, 10
+    assert t.loc["A", "mean"] == 3.0 and t.loc["A", "median"] == 3.0 and t.loc["A", "best"] == 2.0
+    assert t.loc["A", "infinite"] == 1 and t.loc["A", "feasible_rate"] == pytest.approx(2 / 3)
+    assert t.loc["B", "mean"] == 6.0 and t.loc["B", "feasible_rate"] == 1.0
+    # ranks per run: run 0 A wins, run 1 B wins, run 2 B wins (inf is worst)
+    assert t.loc["A", "rank"] == pytest.approx(5 / 3) and t.loc["B", "rank"] == pytest.approx(4 / 3)
+
+
+def test_version_scenarios_describe_and_check():
+    import mtjo_bench
+
+    assert cli("--version").stdout.strip() == f"mtjo-bench {mtjo_bench.__version__}"
+    sc = cli("scenarios", "--width", "120").stdout
+    for name in ("demo", "quick", "paper/comparison", "scenario1", "scenario2", "two_uav", "three_uav"):
+        assert re.search(rf"^{re.escape(name)}\s", sc, re.M), name
+    desc = cli("describe", "tjo", "--width", "160").stdout
+    assert "tjo (optimizer) from mtjo-bench" in desc
+    row = next(line for line in desc.splitlines() if "adjust_threshold" in line)
+    assert re.search(r"│ float\s+│ >= 0, <= 1\s+│ 0\.5\s+│ R above", row), row
+    assert "references:" in desc and "Section 3.1" in desc
+    chk = cli("check", "tjo", "--width", "160")
+    assert "tjo: 6 of 6 checks passed" in chk.stdout
+    for check in ("shape", "bounds", "counting", "determinism", "comparison"):
+        assert re.search(rf"│ {check}\s+│ pass", chk.stdout), check
+
+
+def test_list_reads_well_at_80_columns_when_piped():
+    out = cli("list", "--width", "80").stdout
+    assert "strategys" not in out and re.search(r"^strategies", out, re.M)
+    lines = out.splitlines()
+    assert all(len(line.rstrip()) <= 80 for line in lines)
+    # a description gets the width of the line, not a sliver: the mtjo preset's 200-character
+    # description takes at most four lines
+    start = next(i for i, line in enumerate(lines) if line.startswith("mtjo "))
+    end = next(i for i, line in enumerate(lines) if "builtin-strategies" in line and i > start)
+    assert end - start <= 4, "\n".join(lines[start:end + 1])
 
 
 def test_validate_prints_plan():

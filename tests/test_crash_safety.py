@@ -33,6 +33,8 @@ from mtjo_bench.framework.runs import execute_run, expand_runs
 from mtjo_bench.framework.store import DB_NAME, ResultStore
 
 QUICK = os.environ.get("MTJO_QUICK", "") == "1"
+# a guard against a hung subprocess, never a speed check: far above any run time on a loaded machine
+HANG_GUARD = 1800.0
 PY = sys.executable
 IS_ROOT = hasattr(os, "geteuid") and os.geteuid() == 0
 
@@ -56,7 +58,7 @@ def write_config(path: Path, *, name: str = "crash", runs: int = 2, iterations: 
     return path
 
 
-def cli(*args: str, env: dict[str, str] | None = None, timeout: float = 180) -> subprocess.CompletedProcess:
+def cli(*args: str, env: dict[str, str] | None = None, timeout: float = HANG_GUARD) -> subprocess.CompletedProcess:
     return subprocess.run([PY, "-m", "mtjo_bench.framework.cli", *args], capture_output=True, text=True,
                           env=env, timeout=timeout)
 
@@ -85,7 +87,7 @@ def stored_ok(db: Path) -> int:
     """Runs stored as ok so far, read while another process may be writing (0 before the db exists)."""
     if not db.exists():
         return 0
-    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=5)
+    con = sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=60)
     try:
         return con.execute("SELECT COUNT(*) FROM runs WHERE status='ok'").fetchone()[0]
     except sqlite3.OperationalError:  # schema not created yet by the writer
@@ -121,7 +123,7 @@ def kill_midway(cmd: list[str], db: Path, *, at_least: int, group: bool) -> int:
     Returns the pid of the killed CLI (with ``group``, also its process-group id).
     """
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=group)
-    deadline = time.monotonic() + 120
+    deadline = time.monotonic() + HANG_GUARD
     try:
         while stored_ok(db) < at_least:
             assert proc.poll() is None, f"finished before it could be killed: {proc.stderr.read()}"
@@ -131,7 +133,7 @@ def kill_midway(cmd: list[str], db: Path, *, at_least: int, group: bool) -> int:
             os.killpg(proc.pid, signal.SIGKILL)
         else:
             os.kill(proc.pid, signal.SIGKILL)
-        proc.wait(timeout=30)
+        proc.wait(timeout=HANG_GUARD)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -180,7 +182,7 @@ def _kill_and_resume(tmp_path: Path, executor: str, extra: tuple[str, ...], grou
     before = sum(per_key_counts(db).values())
     assert 3 <= before < expected, "the kill did not land mid-experiment"
 
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=180)
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=HANG_GUARD)
     assert res.returncode == 0, res.stderr
     assert f"{before} already stored" in res.stdout
     counts = per_key_counts(db)
@@ -282,7 +284,7 @@ def _check_dying_worker(tmp_path: Path, env: dict[str, str], executor: str, runs
     cfg = write_config(tmp_path / "crash.toml", runs=runs, iterations=10, algorithms=CRASH_ALGOS)
     out = tmp_path / f"out-{executor}"
     res = subprocess.run(run_cmd(cfg, out, executor, *extra), capture_output=True, text=True,
-                         env=env, timeout=240)
+                         env=env, timeout=HANG_GUARD)
     assert res.returncode == 1, res.stderr  # 1 = some runs failed, not a crash of the CLI
     assert "Traceback" not in res.stderr
     with ResultStore(out, create=False) as store:
@@ -349,7 +351,7 @@ def test_read_only_output_gives_clear_error_and_keeps_data(tmp_path, target):
     victim = out if target == "folder" else db
     how = _make_read_only(victim)
     try:
-        res = subprocess.run(run_cmd(bigger, out), capture_output=True, text=True, timeout=120)
+        res = subprocess.run(run_cmd(bigger, out), capture_output=True, text=True, timeout=HANG_GUARD)
         assert sha(db) == digest
         assert sorted(p.name for p in out.iterdir()) == [DB_NAME]
     finally:
@@ -397,7 +399,7 @@ def test_full_disk_gives_clear_error_and_resumes_after_freeing_space(tmp_path, s
     populate(write_config(tmp_path / "a.toml", runs=2, iterations=iters, population=5), out)
     before = snapshot(db)
     big = write_config(tmp_path / "b.toml", runs=30, iterations=iters, population=5)
-    res = subprocess.run(run_cmd(big, out), capture_output=True, text=True, timeout=120)
+    res = subprocess.run(run_cmd(big, out), capture_output=True, text=True, timeout=HANG_GUARD)
     assert res.returncode == 2, (res.stdout, res.stderr)
     assert "Traceback" not in res.stderr
     msg = res.stderr.strip()
@@ -410,7 +412,7 @@ def test_full_disk_gives_clear_error_and_resumes_after_freeing_space(tmp_path, s
     assert 4 < stored < 60  # it stopped in the middle of the experiment
 
     subprocess.run(["mount", "-o", "remount,size=32m", str(small_disk)], check=True)
-    res = subprocess.run(run_cmd(big, out), capture_output=True, text=True, timeout=120)
+    res = subprocess.run(run_cmd(big, out), capture_output=True, text=True, timeout=HANG_GUARD)
     assert res.returncode == 0, res.stderr
     assert f"{stored} already stored" in res.stdout
     counts = per_key_counts(db)

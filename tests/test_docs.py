@@ -56,4 +56,5 @@ def test_readme_quick_start_is_two_commands_that_exist():
     assert experiment_path(scenario).is_file()  # a built-in name (package data) or a path
     assert block[1] == 'pip install -e ".[test]" && pytest'
     ci = (ROOT / ".ci" / "run").read_text()
-    assert 'pip install --quiet -e ".[test]"' in ci and "python -m pytest -q" in ci
+    assert 'pip install --quiet -e ".[test]"' in ci and "pytest_must_collect -q\n" in ci
+    assert "pytest_must_collect -q -m slow" in ci and "mtjo_bench-*.whl" in ci

@@ -5,6 +5,8 @@ from __future__ import annotations
 import tomllib
 from pathlib import Path
 
+import pytest
+
 import mtjo_bench
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -36,3 +38,74 @@ def test_the_installed_namespace_is_mtjo_bench():
     assert mtjo_bench.framework.__name__ == "mtjo_bench.framework"
     from mtjo_bench.plugins import optimizers
     assert optimizers.__name__ == "mtjo_bench.plugins.optimizers"
+
+
+# ------------------------------------------------------------------ the built wheel
+WHEEL_SOURCES = ("pyproject.toml", "README.md", "framework", "plugins", "scenarios", "mtjo_bench")
+
+
+@pytest.fixture(scope="module")
+def wheel_env(tmp_path_factory):
+    """The project built as a wheel (from a copy: the build writes build/ and egg-info) and
+    installed, without its dependencies, into a venv that sees the base Python's packages but
+    not the editable install running these tests."""
+    import shutil
+    import subprocess
+    import sys
+
+    from _venv import TempVenv
+
+    tmp = tmp_path_factory.mktemp("wheel")
+    src = tmp / "src"
+    src.mkdir()
+    for name in WHEEL_SOURCES:
+        p = ROOT / name
+        if p.is_dir():
+            shutil.copytree(p, src / name, ignore=shutil.ignore_patterns("__pycache__", "*.egg-info"))
+        else:
+            shutil.copy2(p, src / name)
+    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--no-build-isolation",
+                           "--wheel-dir", str(tmp / "dist"), str(src)], capture_output=True, text=True,
+                          timeout=1800)
+    assert proc.returncode == 0, proc.stderr
+    wheel = next((tmp / "dist").glob("mtjo_bench-*.whl"))
+    env = TempVenv(tmp / "venv", inherit=False)
+    env.pip_install("--no-deps", wheel)
+    work = tmp / "work"  # outside the checkout: nothing resolves through the repository
+    work.mkdir()
+    return wheel, env, work
+
+
+def test_wheel_carries_the_builtin_scenarios(wheel_env):
+    import zipfile
+
+    wheel, _, _ = wheel_env
+    names = set(zipfile.ZipFile(wheel).namelist())
+    for toml in (ROOT / "scenarios").rglob("*.toml"):
+        rel = toml.relative_to(ROOT / "scenarios").as_posix()
+        assert f"mtjo_bench/scenarios/{rel}" in names, rel
+    published = [p.name for p in (ROOT / "plugins" / "reporters" / "published").glob("*.toml")]
+    assert published and all(f"mtjo_bench/plugins/reporters/published/{n}" in names for n in published)
+
+
+def test_installed_wheel_resolves_builtins_by_name_outside_the_checkout(wheel_env):
+    _, env, work = wheel_env
+    import subprocess
+
+    loc = subprocess.run([env.python, "-c", "import mtjo_bench; print(mtjo_bench.__file__)"], cwd=work,
+                         capture_output=True, text=True, check=True).stdout
+    assert str(env.root) in loc, f"the wheel's package must be imported, not the checkout: {loc}"
+    assert env.run("--version", cwd=work).stdout.startswith("mtjo-bench ")
+    assert "experiment 'demo'" in env.run("validate", "demo", cwd=work).stdout
+    scen = env.run("scenarios", cwd=work).stdout
+    assert "scenario1" in scen and "two_uav" in scen and str(env.root) in scen.replace("\n", "")
+    assert "6 of 6 checks passed" in env.run("check", "tjo", cwd=work).stdout
+
+
+@pytest.mark.slow
+def test_installed_wheel_runs_the_demo(wheel_env):
+    _, env, work = wheel_env
+    out = env.run("run", "demo", "--out", work / "demo", "--jobs", "2", cwd=work).stdout
+    assert "demo: 9 run(s) done, 0 failed" in out and "demo: 2UAV-S1" in out
+    assert (work / "demo" / "report" / "report.md").is_file()
+    assert "MTJO" in env.run("show", work / "demo", cwd=work).stdout

@@ -123,6 +123,8 @@ class OffshoreUAV(Problem):
 
     name: ClassVar[str] = "offshore_uav"
     Params: ClassVar[type[ProblemParams]] = OffshoreParams
+    #: what `mtjo-bench check offshore_uav` builds when given no params (built-in names)
+    example_params: ClassVar[dict[str, Any]] = {"environment": "scenario1", "fleet": "two_uav"}
 
     def __init__(self, params: OffshoreParams) -> None:
         super().__init__(params)

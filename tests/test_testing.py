@@ -1,0 +1,144 @@
+"""mtjo_bench.testing catches the faults it names: each broken plugin fails its check only."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mtjo_bench import Evaluation, Optimizer, OptimizerParams, Problem, ProblemParams, hookimpl
+from mtjo_bench.framework.errors import PluginError
+from mtjo_bench.framework.registry import build_host
+from mtjo_bench.testing import assert_plugin, check_optimizer, check_plugin, check_problem
+
+
+class _Greedy(Optimizer):
+    """Samples around the best (a correct optimizer)."""
+
+    name = "ok_opt"
+    Params = OptimizerParams
+
+    def step(self, state, ctx):
+        return state.best_x + 0.1 * state.span * state.rng.normal(size=state.X.shape)
+
+
+class _Unseeded(_Greedy):
+    """Draws from a generator it makes itself: not reproducible under a seed."""
+
+    name = "unseeded_opt"
+
+    def step(self, state, ctx):
+        return state.best_x + 0.1 * state.span * np.random.default_rng().normal(size=state.X.shape)
+
+
+class _Frozen(_Greedy):
+    """Ignores the generator and the population: proposes one fixed point, so every seed ends alike."""
+
+    name = "frozen_opt"
+
+    def step(self, state, ctx):
+        return np.full(state.X.shape, 0.5)
+
+
+class _Crashing(_Greedy):
+    """Fails in its update rule."""
+
+    name = "crashing_opt"
+
+    def step(self, state, ctx):
+        raise RuntimeError("boom")
+
+
+class _P(ProblemParams):
+    dim: int = 4
+
+
+class _Unvectorized(Problem):
+    """Scores a batch by its first row only: wrong as soon as n > 1."""
+
+    name = "unvectorized"
+    Params = _P
+
+    def bounds(self, agent=0):
+        return np.full(self.params.dim, -1.0), np.full(self.params.dim, 1.0)
+
+    def evaluate(self, X, agent=0, team=None):
+        X = np.asarray(X)
+        f = np.full(len(X), float(np.sum(X[0] ** 2)))
+        return Evaluation(f, np.zeros(len(X)))
+
+
+class _NegativeViolation(_Unvectorized):
+    name = "negative_violation"
+
+    def evaluate(self, X, agent=0, team=None):
+        X = np.asarray(X)
+        f = np.sum(X ** 2, axis=1)
+        return Evaluation(f, -np.ones(len(X)))
+
+
+class _Plugin:
+    @hookimpl
+    def mtjo_register_optimizers(self, registry):
+        for cls in (_Greedy, _Unseeded, _Frozen, _Crashing):
+            registry.add(cls)
+
+    @hookimpl
+    def mtjo_register_problems(self, registry):
+        registry.add(_Unvectorized)
+        registry.add(_NegativeViolation)
+
+
+@pytest.fixture(scope="module")
+def host():
+    return build_host(plugins=[_Plugin()])
+
+
+def _verdicts(results):
+    return {r.check: r.passed for r in results}
+
+
+def test_a_correct_optimizer_passes_everything(host):
+    results = check_optimizer("ok_opt", host)
+    assert all(r.passed for r in results), [r for r in results if not r.passed]
+    assert_plugin("ok_opt", host)
+
+
+def test_unseeded_randomness_fails_determinism_only(host):
+    v = _verdicts(check_optimizer("unseeded_opt", host))
+    assert v.pop("determinism") is False
+    assert all(v.values()), v
+
+
+def test_an_ignored_generator_fails_determinism(host):
+    results = {r.check: r for r in check_optimizer("frozen_opt", host)}
+    assert not results["determinism"].passed
+    assert "seeds 99 and 100 gave the same best point" in results["determinism"].detail
+
+
+def test_a_crashing_rule_fails_with_its_cause(host):
+    results = check_optimizer("crashing_opt", host)
+    assert results and not any(r.passed for r in results)
+    assert all("RuntimeError: boom" in r.detail for r in results)
+    with pytest.raises(AssertionError, match="6 of 6 contract checks failed"):
+        assert_plugin("crashing_opt", host)
+
+
+def test_an_unvectorized_problem_fails_determinism(host):
+    v = _verdicts(check_problem("unvectorized", host=host))
+    assert v["determinism"] is False and v["shape"] is True and v["bounds"] is True
+
+
+def test_negative_violations_fail_the_comparison_check(host):
+    assert _verdicts(check_problem("negative_violation", host=host))["comparison"] is False
+
+
+def test_unknown_name_lists_the_registered_ones(host):
+    with pytest.raises(PluginError, match=r"no optimizer, strategy, problem or reporter is called 'tj0' "
+                                          r"\(did you mean 'tjo'\?\)"):
+        check_plugin("tj0", host)
+
+
+def test_a_reporter_has_no_checks(host):
+    assert check_plugin("markdown", host) == []
+    with pytest.raises(AssertionError, match="no contract checks"):
+        assert_plugin("markdown", host)
