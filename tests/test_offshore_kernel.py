@@ -162,32 +162,12 @@ def test_rows_do_not_depend_on_the_population(agent):
     team = [lj + rng.random(lj.size) * (hj - lj) for lj, hj in (prob.bounds(j) for j in range(3))]
     kern = prob.kernels[agent]
     partners = prob._partners(agent, team)
-    full, risks = kern.run(X, *partners, want_risks=True)
-    par, par_risks = kern.run(X, *partners, want_risks=True, threads=2)
-    np.testing.assert_array_equal(full, par)
-    np.testing.assert_array_equal(risks, par_risks)
-    rev, _ = kern.run(X[::-1], *partners, want_risks=False)
-    np.testing.assert_array_equal(full, rev[::-1])
-    one, _ = kern.run(X[5:6], *partners, want_risks=False)
-    np.testing.assert_array_equal(full[5:6], one)
-    # the risk-only pass gives the fused pass's bits, so reusing either changes nothing
-    np.testing.assert_array_equal(kern.risks(X, partners[0], partners[1]), risks)
-
-
-def test_block_risks_reuse_the_evaluation():
-    """block_risks after evaluate takes the evaluation's obstacle risks: same numbers, fewer passes."""
-    fresh, reuse = scenario("scenario1", "two_uav"), scenario("scenario1", "two_uav")
-    rng = np.random.default_rng(8)
-    lo, hi = fresh.bounds(0)
-    X = lo + rng.random((30, lo.size)) * (hi - lo)
-    team = [lj + rng.random(lj.size) * (hj - lj) for lj, hj in (fresh.bounds(j) for j in range(2))]
-    reuse.block_risks(X[:1], 0, team)  # the first call switches the reuse on
-    reuse.evaluate(X[1:20], 0, team)
-    got = reuse.block_risks(X, 0, team)
-    want = fresh.block_risks(X, 0, team)
-    for key in want:
-        np.testing.assert_array_equal(got[key], want[key])
-    assert reuse.risk_stats == [20, 11]  # X[0] from the first call, X[1:20] from evaluate
+    full = kern.run(X, *partners)
+    np.testing.assert_array_equal(full, kern.run(X, *partners, threads=2))
+    np.testing.assert_array_equal(full, kern.run(X[::-1], *partners)[::-1])
+    np.testing.assert_array_equal(full[5:6], kern.run(X[5:6], *partners))
+    risks = kern.risks(X, partners[0], partners[1])
+    np.testing.assert_array_equal(risks[7:9], kern.risks(X[7:9], partners[0], partners[1]))
 
 
 def test_component_columns_are_the_documented_families():

@@ -287,7 +287,11 @@ class GeometricMutation(Strategy):
         chosen = Evaluated(ev.X[rows], ev.ev.take(rows), ev.evaluated[rows])
         taken = ctx.accept(idx, chosen)
         self.count("accepted", int(taken.sum()))
-        self.last_selection = {int(i): tuple(np.flatnonzero(c).tolist()) for i, c in zip(idx, core)}
+        rows, cols = np.nonzero(core)
+        chosen_blocks: dict[int, list[int]] = {int(i): [] for i in idx.tolist()}
+        for r, c in zip(idx[rows].tolist(), cols.tolist()):
+            chosen_blocks[r].append(c)
+        self.last_selection = {i: tuple(c) for i, c in chosen_blocks.items()}
         self._adapt(order, pick, taken, ev.evaluated.reshape(-1, S).all(axis=1))
         self._prev = state.X.copy()
 

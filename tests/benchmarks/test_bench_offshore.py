@@ -72,24 +72,10 @@ def test_bench_single_path(benchmark):
     assert len(ev) == 1
 
 
-@pytest.mark.parametrize("reuse", ["fresh", "after_evaluate"])
 @pytest.mark.benchmark(group="offshore block risks (geometric mutation), population 100")
-def test_bench_block_risks(benchmark, reuse):
-    """``fresh``: rows never evaluated (the whole risk pass); ``after_evaluate``: the rows
-    were just evaluated, so the obstacle risk comes from the evaluation."""
+def test_bench_block_risks(benchmark):
     prob, X, team = _setup("two_uav")
-    if reuse == "after_evaluate":
-        prob.block_risks(X[:1], 0, team)
-        prob.evaluate(X, 0, team)
-        risks = benchmark(prob.block_risks, X, 0, team)
-    else:
-        prob.block_risks(X[:1], 0, team)
-
-        def fresh():
-            prob._obstacle_memo[0].clear()
-            return prob.block_risks(X, 0, team)
-
-        risks = benchmark(fresh)
+    risks = benchmark(prob.block_risks, X, 0, team)
     assert {k: v.shape for k, v in risks.items()} == {k: (N, prob.params.key_points) for k in risks}
 
 
@@ -103,5 +89,5 @@ def test_bench_parallel_rows(benchmark, threads):
     X = lo + rng.random((400, lo.size)) * (hi - lo)
     team = [lj + rng.random(lj.size) * (hj - lj) for lj, hj in (prob.bounds(j) for j in range(2))]
     partners = prob._partners(0, team)
-    out, _ = benchmark(prob.kernels[0].run, X, *partners, False, threads)
-    np.testing.assert_array_equal(out, prob.kernels[0].run(X, *partners, False, 1)[0])
+    out = benchmark(prob.kernels[0].run, X, *partners, threads)
+    np.testing.assert_array_equal(out, prob.kernels[0].run(X, *partners))

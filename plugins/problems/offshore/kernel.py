@@ -1,8 +1,9 @@
 """The fused, compiled cost kernel of the offshore problem (numba).
 
 One pass per path does everything ``evaluate`` needs: decoding the decision vector
-into world samples, the six terms of Eq. 37, the constraint violation per constraint
-family and, on request, the per-block risks of the geometric mutation.  Nothing is
+into world samples, the six terms of Eq. 37 and the constraint violation per
+constraint family.  A second, lighter pass gives the per-block risks of the geometric
+mutation (decoding, terrain clearance, zone depth, partner distances).  Nothing is
 materialised for the population but the outputs; every row is independent of every
 other, so the result of a row does not depend on the population it is evaluated in,
 on the row order or on the number of threads.
@@ -107,52 +108,53 @@ def _max_depth(zones, px, py, pz):
 
 
 @njit(cache=True, nogil=True)
-def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par,
-         block_of, P, comp, obstacle, coop):
-    """Score one path: fill ``comp`` (12,) and, if ``obstacle`` is not empty, the block risks.
+def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par, P, comp):
+    """Score one path: fill ``comp`` (12,) and return the fitness.
 
-    ``par`` holds the constants of :data:`_PARAMS`; ``window`` the partners' combined
-    arrival window ``(max len / v_max, min len / v_min)``.  Returns the fitness.
+    ``par`` holds the UAV's constants (slots ``_SIN`` ...); ``window`` the partners'
+    combined arrival window ``(max len / v_max, min len / v_min)``.  ``P`` (8, M) is
+    scratch: rows 0-2 the decoded samples, 3-7 per segment dx, dy, dz, |d|^2, |d|.
     """
     decode_path(x, Bk, base, par[_SIN], par[_COS], P)
     M = P.shape[1]
     max_turn, max_climb, v_min, v_max = par[_TURN], par[_CLIMB], par[_VMIN], par[_VMAX]
     climb_change = par[_CHANGE] != 0.0
     climb_angle = par[_ANGLE] != 0.0
-    n_blocks = obstacle.shape[0]
-    want_risks = n_blocks > 0
-    for c in range(comp.shape[0]):
-        comp[c] = 0.0
 
-    # length (Eq. 38), turn and climb angles (Eqs. 39-41)
+    # length (Eq. 38), turn and climb angles (Eqs. 39-41); the segments are kept
     Cl = 0.0
     Cs = 0.0
     v_lim = 0.0
-    prev_hx = 0.0
-    prev_hy = 0.0
     prev_phi = 0.0
     for m in range(M - 1):
         dx = P[0, m + 1] - P[0, m]
         dy = P[1, m + 1] - P[1, m]
         dz = P[2, m + 1] - P[2, m]
         h2 = dx * dx + dy * dy
-        Cl += math.sqrt(h2 + dz * dz)
+        seg2 = h2 + dz * dz
+        seg = math.sqrt(seg2)
+        P[3, m] = dx
+        P[4, m] = dy
+        P[5, m] = dz
+        P[6, m] = seg2
+        P[7, m] = seg
+        Cl += seg
         phi = math.atan2(dz, math.sqrt(h2))
         aphi = abs(phi)
-        if climb_angle and aphi > max_climb:
-            Cs += aphi
         if aphi > max_climb:
             v_lim += aphi - max_climb
+            if climb_angle:
+                Cs += aphi
         if m > 0:
-            turn = math.atan2(abs(prev_hx * dy - prev_hy * dx), prev_hx * dx + prev_hy * dy)
+            px = P[3, m - 1]
+            py = P[4, m - 1]
+            turn = math.atan2(abs(px * dy - py * dx), px * dx + py * dy)
             if turn > max_turn:
                 Cs += turn
                 v_lim += turn - max_turn
             dphi = abs(phi - prev_phi)
             if climb_change and dphi > max_climb:
                 Cs += dphi
-        prev_hx = dx
-        prev_hy = dy
         prev_phi = phi
 
     # wind (Eqs. 42-44): along and across the flight direction; the direction at point
@@ -160,10 +162,6 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
     acc = 0.0
     for m in range(M):
         s = m if m < M - 1 else M - 2
-        dx = P[0, s + 1] - P[0, s]
-        dy = P[1, s + 1] - P[1, s]
-        dz = P[2, s + 1] - P[2, s]
-        seg = math.sqrt(dx * dx + dy * dy + dz * dz)
         vx = 0.0
         vy = 0.0
         vz = 0.0
@@ -177,23 +175,19 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
                 vx -= k * ey
                 vy += k * ex
             vz += vortices[v, 4] * g
-        tang = (vx * dx + vy * dy + vz * dz) / max(seg, 1e-12)
+        tang = (vx * P[3, s] + vy * P[4, s] + vz * P[5, s]) / max(P[7, s], 1e-12)
         normal = math.sqrt(max(vx * vx + vy * vy + vz * vz - tang * tang, 0.0))
         acc += normal - tang
     Cv = par[_WA] / (1.0 + math.exp(-(acc / M) / v_max)) - par[_WB]
 
     # restricted zones (Eq. 45): per zone, risk times the fraction of the samples
-    # inserted along the segments that lie strictly inside; a segment whose every
-    # sample is provably outside (|a| - |d| >= R, with a margin far above rounding)
-    # is skipped
+    # inserted along the segments that lie strictly inside.  Every sample of segment m
+    # lies within |d| of P_m, so |a|^2 >= ((R + |d|)(1 + 1e-6))^2 proves all of them
+    # outside (a margin far above rounding); only the other segments are sampled
     S = fractions.shape[0]
     total = (M - 1) * S
     Cr = 0.0
     v_zone = 0.0
-    depth = P[3]  # deepest zone penetration 1 - |P_m - c| / R of every sample (block risk)
-    if want_risks:
-        for m in range(M):
-            depth[m] = -math.inf
     for j in range(zones.shape[0]):
         R = zones[j, 3]
         r2 = R * R
@@ -203,20 +197,12 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
             ax = P[0, m] - zones[j, 0]
             ay = P[1, m] - zones[j, 1]
             az = P[2, m] - zones[j, 2]
-            dx = P[0, m + 1] - P[0, m]
-            dy = P[1, m + 1] - P[1, m]
-            dz = P[2, m + 1] - P[2, m]
             a2 = ax * ax + ay * ay + az * az
-            seg2 = dx * dx + dy * dy + dz * dz
-            a = math.sqrt(a2)
-            if want_risks:
-                dep = 1.0 - a / R
-                if dep > depth[m]:
-                    depth[m] = dep
-            seg = math.sqrt(seg2)
-            if a - seg >= R + 1e-7 * (R + a + seg):
+            reach = (R + P[7, m]) * (1.0 + 1e-6)
+            if a2 >= reach * reach:
                 continue
-            b = 2.0 * (ax * dx + ay * dy + az * dz)
+            b = 2.0 * (ax * P[3, m] + ay * P[4, m] + az * P[5, m])
+            seg2 = P[6, m]
             for i in range(S):
                 f = fractions[i]
                 d2 = a2 + b * f + seg2 * (f * f)
@@ -227,29 +213,14 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
             Cr += zones[j, 4] * count / total
             v_zone += zones[j, 4] * (count - dist / R) / total
 
-    # terrain (Eq. 46): infinite at or below the surface; the obstacle block risk
-    # (terrain clearance, zone depth) is taken at the same samples
+    # terrain (Eq. 46): infinite at or below the surface
     collide = False
     v_terr = 0.0
-    scale = par[_SCALE]
-    if want_risks:
-        for k in range(n_blocks):
-            obstacle[k] = 0.0
-            coop[k] = 0.0
     for m in range(M):
         gap = _terrain(peaks, P[0, m], P[1, m]) - P[2, m]
         if gap >= 0.0:
             collide = True
             v_terr += gap + TOUCH
-        if want_risks:
-            blk = block_of[m]
-            if blk >= 0:
-                r = 1.0 if gap >= 0.0 else math.exp(gap / scale)
-                dep = depth[m] if m < M - 1 else _max_depth(zones, P[0, m], P[1, m], P[2, m])
-                if dep > r:
-                    r = min(dep, 1.0)
-                if r > obstacle[blk]:
-                    obstacle[blk] = r
 
     # inter-UAV distances (Eq. 47), point k against point k, and the arrival window
     Cd = 0.0
@@ -269,13 +240,6 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
             if d < d_min:
                 Cd += 1e4 / max(d, 1e-12)
                 v_safe += d_min - d
-            if want_risks:
-                blk = block_of[m]
-                if blk >= 0:
-                    low = (max(d_min - d, 0.0) / d_min) if d_min > 0.0 else 0.0
-                    c = min(max(low + max(d - d_max, 0.0) / d_max, 0.0), 1.0)
-                    if c > coop[blk]:
-                        coop[blk] = c
     t_lo = max(Cl / v_max, window[0])
     t_hi = min(Cl / v_min, window[1])
 
@@ -299,11 +263,9 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
 
 
 @njit(cache=True, nogil=True)
-def _score_row(i, X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par,
-               block_of, out, risks, P):
+def _score_row(i, X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par, out, P):
     comp = out[i, 2:]
-    out[i, 0] = _one(X[i], Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par,
-                     block_of, P, comp, risks[i, 0], risks[i, 1])
+    out[i, 0] = _one(X[i], Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par, P, comp)
     v = 0.0
     for c in range(6, comp.shape[0]):
         v += comp[c]
@@ -311,27 +273,23 @@ def _score_row(i, X, Bk, base, vortices, peaks, zones, fractions, partners, limi
 
 
 @njit(cache=True, nogil=True)
-def _rows_serial(X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par,
-                 block_of, out, risks):
-    P = np.empty((4, Bk.shape[0]))
+def _rows_serial(X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par, out):
+    P = np.empty((8, Bk.shape[0]))
     for i in range(X.shape[0]):
-        _score_row(i, X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par,
-                   block_of, out, risks, P)
+        _score_row(i, X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par, out, P)
 
 
 @njit(cache=True, nogil=True, parallel=True)
-def _rows_parallel(X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par,
-                   block_of, out, risks):
+def _rows_parallel(X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par, out):
     for i in prange(X.shape[0]):
-        P = np.empty((4, Bk.shape[0]))
-        _score_row(i, X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par,
-                   block_of, out, risks, P)
+        P = np.empty((8, Bk.shape[0]))
+        _score_row(i, X, Bk, base, vortices, peaks, zones, fractions, partners, limits, window, par, out, P)
 
 
 @njit(cache=True, nogil=True)
-def _risk_rows(X, Bk, base, peaks, zones, partners, limits, par, block_of, obstacle_too, risks):
-    """Block risks (n, 2, K) as in :func:`_one`: cooperation for every row, obstacle
-    only for the rows flagged in ``obstacle_too`` (the others are left as they are)."""
+def _risk_rows(X, Bk, base, peaks, zones, partners, limits, par, block_of, risks):
+    """Block risks ``risks`` (n, 2, K): obstacle (terrain clearance, zone depth) and
+    cooperation (relative distance violation) maxima over each block's samples."""
     M = Bk.shape[0]
     P = np.empty((3, M))
     scale = par[_SCALE]
@@ -343,14 +301,13 @@ def _risk_rows(X, Bk, base, peaks, zones, partners, limits, par, block_of, obsta
             blk = block_of[m]
             if blk < 0:
                 continue
-            if obstacle_too[i]:
-                gap = _terrain(peaks, P[0, m], P[1, m]) - P[2, m]
-                r = 1.0 if gap >= 0.0 else math.exp(gap / scale)
-                dep = _max_depth(zones, P[0, m], P[1, m], P[2, m])
-                if dep > r:
-                    r = min(dep, 1.0)
-                if r > obstacle[blk]:
-                    obstacle[blk] = r
+            gap = _terrain(peaks, P[0, m], P[1, m]) - P[2, m]
+            r = 1.0 if gap >= 0.0 else math.exp(gap / scale)
+            dep = _max_depth(zones, P[0, m], P[1, m], P[2, m])
+            if dep > r:
+                r = min(dep, 1.0)
+            if r > obstacle[blk]:
+                obstacle[blk] = r
             for q in range(partners.shape[0]):
                 d_min = limits[q, 0]
                 d_max = limits[q, 1]
@@ -421,38 +378,23 @@ class AgentKernel:
         return float(_path_length(P))
 
     def run(self, X: np.ndarray, partners: np.ndarray, limits: np.ndarray, window: np.ndarray,
-            want_risks: bool, threads: int = 1):
-        """``out`` (n, 14) and the block risks of ``X`` (n, 2K).
+            threads: int = 1) -> np.ndarray:
+        """``out`` (n, 14): fitness, violation degree, then the :data:`COMPONENTS`.
 
-        ``out[:, 0]`` is the fitness, ``out[:, 1]`` the violation degree, ``out[:, 2:]``
-        the :data:`COMPONENTS`.  The block risks are ``(n, 2, K)`` (obstacle,
-        cooperation) when ``want_risks``, otherwise ``None``.  ``threads > 1`` with at
-        least :data:`PARALLEL_MIN_ROWS` rows runs the rows in parallel (same numbers).
+        ``threads > 1`` with at least :data:`PARALLEL_MIN_ROWS` rows runs the rows in
+        parallel on numba's threads (the same numbers: each row is computed alone).
         """
         X = np.ascontiguousarray(X, dtype=float)
-        n = X.shape[0]
-        out = np.empty((n, 2 + _NC))
-        risks = np.zeros((n, 2, self.n_key)) if want_risks else np.zeros((n, 2, 0))
-        rows = _rows_parallel if threads > 1 and n >= PARALLEL_MIN_ROWS else _rows_serial
+        out = np.empty((X.shape[0], 2 + _NC))
+        rows = _rows_parallel if threads > 1 and X.shape[0] >= PARALLEL_MIN_ROWS else _rows_serial
         rows(X, self.Bk, self.base, self.vortices, self.peaks, self.zones, self.fractions,
-             partners, limits, window, self.par, self.block_of, out, risks)
-        return out, risks if want_risks else None
+             partners, limits, window, self.par, out)
+        return out
 
-    def risks(self, X: np.ndarray, partners: np.ndarray, limits: np.ndarray,
-              obstacle: np.ndarray | None = None) -> np.ndarray:
-        """Block risks (n, 2, K) of ``X`` (obstacle, cooperation) without the cost.
-
-        ``obstacle`` (n, K) with NaN rows: the obstacle risks already known (rows
-        without NaN are kept, the others computed); ``None`` computes all.
-        """
+    def risks(self, X: np.ndarray, partners: np.ndarray, limits: np.ndarray) -> np.ndarray:
+        """Block risks (n, 2, K) of ``X``: obstacle, cooperation."""
         X = np.ascontiguousarray(X, dtype=float)
-        n = X.shape[0]
-        risks = np.zeros((n, 2, self.n_key))
-        if obstacle is None:
-            todo = np.ones(n, dtype=np.bool_)
-        else:
-            todo = np.isnan(obstacle[:, 0])
-            risks[~todo, 0] = obstacle[~todo]
+        risks = np.zeros((X.shape[0], 2, self.n_key))
         _risk_rows(X, self.Bk, self.base, self.peaks, self.zones, partners, limits, self.par,
-                   self.block_of, todo, risks)
+                   self.block_of, risks)
         return risks

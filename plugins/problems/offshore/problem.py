@@ -155,10 +155,6 @@ class OffshoreUAV(Problem):
         self.kernels = [AgentKernel(enc, arrays, self.settings, p.clearance_scale) for enc in self.encodings]
         M = p.samples
         self._alone = (np.zeros((0, 3, M)), np.zeros((0, 2)), np.array([-np.inf, np.inf]))
-        #: per agent, once block_risks was asked: row bytes -> obstacle block risks (K,)
-        self._obstacle_memo: list[dict[bytes, np.ndarray] | None] = [None] * self.n_agents
-        #: obstacle block-risk rows taken from evaluations / scored in block_risks
-        self.risk_stats = [0, 0]
         self._partner_cache: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     @classmethod
@@ -220,44 +216,17 @@ class OffshoreUAV(Problem):
     # -- evaluation ----------------------------------------------------------
     def evaluate(self, X, agent=0, team=None) -> Evaluation:
         X = self._check(X, agent)
-        memo = self._obstacle_memo[agent]
-        out, risks = self.kernels[agent].run(X, *self._partners(agent, team), want_risks=memo is not None,
-                                             threads=self._threads)
-        if memo is not None:
-            _remember(memo, X, risks[:, 0])
+        out = self.kernels[agent].run(X, *self._partners(agent, team), threads=self._threads)
         return Evaluation(out[:, 0], out[:, 1], dict(zip(COMPONENTS, out[:, 2:].T)))
 
     def block_info(self, agent: int = 0) -> BlockInfo:
         return self._blocks
 
     def block_risks(self, X, agent=0, team=None) -> dict[str, np.ndarray]:
-        """Per-block risks; the obstacle risk of an evaluated row is the evaluation's.
-
-        The first call for an agent makes its later evaluations keep the obstacle
-        block risk they compute on the way (terrain clearance and zone depth are the
-        cost's own intermediates; the risk does not depend on the team), keyed by the
-        row's bytes; only rows not seen yet are scored for it here.  The cooperation
-        risk depends on the team and is always computed (partner distances only).  The
-        numbers are the same either way, bit for bit.
-        """
         X = self._check(np.atleast_2d(X), agent)
         enc = self.encodings[agent]
         paths, limits, _ = self._partners(agent, team)
-        memo = self._obstacle_memo[agent]
-        if memo is None:
-            memo = self._obstacle_memo[agent] = {}
-        known = np.full((X.shape[0], enc.n_key), np.nan)
-        seen = 0
-        for i, row in enumerate(X):
-            hit = memo.get(row.tobytes())
-            if hit is not None:
-                known[i] = hit
-                seen += 1
-        risks = self.kernels[agent].risks(X, paths, limits, known)
-        if seen < X.shape[0]:
-            _remember(memo, X, risks[:, 0])
-        self.risk_stats[0] += seen
-        self.risk_stats[1] += X.shape[0] - seen
+        risks = self.kernels[agent].risks(X, paths, limits)
         knots = enc.key_points_local(X)[:, :, 1:]
         s = np.linalg.norm(knots[:, :-2] - 2 * knots[:, 1:-1] + knots[:, 2:], axis=-1)
         h = enc.length_xy / (enc.n_key + 1)
@@ -269,13 +238,3 @@ class OffshoreUAV(Problem):
 
         return describe_team(self, team)
 
-
-#: a memo holding more rows than this is dropped (it only loses reuse)
-_MEMO_ROWS = 4096
-
-
-def _remember(memo: dict[bytes, np.ndarray], X: np.ndarray, obstacle: np.ndarray) -> None:
-    if len(memo) > _MEMO_ROWS:
-        memo.clear()
-    for row, r in zip(X, obstacle):
-        memo[row.tobytes()] = r
