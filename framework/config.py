@@ -74,13 +74,21 @@ class SweepEntry(_Model):
     keep_base: bool = True
 
 
+class EpsilonModel(_Model):
+    theta: float = Field(0.2, ge=0.0, le=1.0, description="eps(0) is the violation at this fraction of the "
+                         "initial population sorted by violation (Takahama and Sakai: 0.2)")
+    control: float = Field(0.2, gt=0.0, le=1.0, description="fraction of the run after which eps = 0 (T_c / T)")
+    cp: float = Field(5.0, gt=0.0, le=1000.0, description="exponent of eps(p) = eps(0) (1 - p / control)^cp")
+
+
 class ExperimentFile(_Model):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
     description: str = ""
     runs: int = Field(ge=1, le=100_000)
     seed: int = Field(ge=0)
     population: int = Field(ge=2, le=1_000_000)
-    comparison: Literal["fitness", "feasibility_first"] = "fitness"
+    comparison: Literal["fitness", "feasibility_first", "epsilon"] = "fitness"
+    epsilon: EpsilonModel | None = Field(None, description="schedule of comparison = \"epsilon\" (defaults if omitted)")
     bound_handling: Literal["clip", "reflect", "random"] = "clip"
     budget: BudgetModel
     problem: ProblemEntry | None = None
@@ -94,6 +102,9 @@ class ExperimentFile(_Model):
     def _problems(self) -> "ExperimentFile":
         if (self.problem is None) == (self.problems is None):
             raise ValueError("give exactly one of [problem] (one table) or [[problems]] (a list)")
+        if self.epsilon is not None and self.comparison != "epsilon":
+            raise ValueError(f"[epsilon] is the schedule of comparison = \"epsilon\" but comparison = "
+                             f"{self.comparison!r}; remove [epsilon] or set comparison = \"epsilon\"")
         return self
 
 
@@ -138,6 +149,8 @@ class ResolvedExperiment:
     variants: tuple[Variant, ...]
     raw: dict[str, Any]
     reporters: tuple[str, ...] = ("markdown",)
+    #: schedule of ``comparison = "epsilon"`` (None for the other rules)
+    epsilon: dict[str, float] | None = None
 
 
 # ---------------------------------------------------------------- errors
@@ -259,6 +272,7 @@ def resolve_experiment(
         comparison=exp.comparison, bound_handling=exp.bound_handling,
         budget=exp.budget.model_dump(), problems=tuple(problems), variants=tuple(variants),
         raw=copy.deepcopy(dict(raw)), reporters=tuple(exp.reporters),
+        epsilon=((exp.epsilon or EpsilonModel()).model_dump() if exp.comparison == "epsilon" else None),
     )
 
 

@@ -26,10 +26,63 @@ import numpy as np
 from .optimizer import Evaluated, Optimizer, SearchState, Strategy
 from .problem import Evaluation, Problem
 
-__all__ = ["Budget", "Context", "RunOutcome", "AgentOutcome", "run_search", "better", "ranking"]
+__all__ = [
+    "Budget", "Context", "RunOutcome", "AgentOutcome", "run_search", "better", "ranking",
+    "EpsilonLevel", "EpsilonSchedule", "COMPARISON_RULES",
+]
 
-Comparison = Literal["fitness", "feasibility_first"]
+#: the comparison rules an experiment may name (``comparison = ...``)
+COMPARISON_RULES = ("fitness", "feasibility_first", "epsilon")
 BoundHandling = Literal["clip", "reflect", "random"]
+
+
+@dataclass(frozen=True)
+class EpsilonLevel:
+    """The epsilon-level comparison of Takahama and Sakai at one level ``epsilon``.
+
+    Two rows whose violations are both ``<= epsilon`` (or equal) compare by fitness;
+    otherwise the lower violation wins.  ``epsilon = 0`` is Deb's feasibility-first
+    rule.  During an ``"epsilon"`` run each agent's :class:`Context` holds the level
+    of the current iteration as its ``comparison``.
+    """
+
+    epsilon: float
+
+    def effective(self, violation: np.ndarray) -> np.ndarray:
+        """Violations with everything ``<= epsilon`` folded to 0 (same order otherwise)."""
+        v = np.asarray(violation, float)
+        return np.where(v <= self.epsilon, 0.0, v)
+
+
+@dataclass(frozen=True)
+class EpsilonSchedule:
+    """Epsilon-level control (Takahama and Sakai): ``eps(0) = v_theta``, then
+    ``eps(p) = eps(0) (1 - p / control)^cp`` for progress ``p < control``, 0 after.
+
+    ``v_theta`` is the violation of the row at fraction ``theta`` of the agent's
+    initial population sorted by violation; ``p`` is the run's progress in [0, 1]
+    (iterations or evaluations used, whichever is further).
+    """
+
+    theta: float = 0.2
+    control: float = 0.2
+    cp: float = 5.0
+
+    def initial(self, violation: np.ndarray) -> float:
+        v = np.sort(np.asarray(violation, float))
+        v = v[np.isfinite(v)]
+        if v.size == 0:
+            return 0.0
+        return float(v[min(int(self.theta * v.size), v.size - 1)])
+
+    def level(self, eps0: float, progress: float) -> EpsilonLevel:
+        if progress >= self.control:
+            return EpsilonLevel(0.0)
+        return EpsilonLevel(float(eps0 * (1.0 - progress / self.control) ** self.cp))
+
+
+#: a rule name or, inside an ``"epsilon"`` run, the current epsilon level
+Comparison = Literal["fitness", "feasibility_first"] | EpsilonLevel
 
 
 @dataclass(frozen=True)
@@ -50,12 +103,15 @@ def better(
     """Row-wise "new is strictly better than old".
 
     ``"fitness"`` compares the (penalised) fitness only, as the paper does;
-    ``"feasibility_first"`` is Deb's rule: lower violation wins, ties by fitness.
+    ``"feasibility_first"`` is Deb's rule: lower violation wins, ties by fitness;
+    an :class:`EpsilonLevel` is Deb's rule on the violations above its level.
     """
     f_new, f_old = np.asarray(f_new, float), np.asarray(f_old, float)
     if rule == "fitness":
         return f_new < f_old
     v_new, v_old = np.asarray(v_new, float), np.asarray(v_old, float)
+    if isinstance(rule, EpsilonLevel):
+        v_new, v_old = rule.effective(v_new), rule.effective(v_old)
     return (v_new < v_old) | ((v_new == v_old) & (f_new < f_old))
 
 
@@ -63,6 +119,8 @@ def ranking(fitness: np.ndarray, violation: np.ndarray, rule: Comparison) -> np.
     """Row indices, best first, under the comparison rule (stable; ``inf`` sorts last)."""
     if rule == "feasibility_first":
         return np.lexsort((fitness, violation))
+    if isinstance(rule, EpsilonLevel):
+        return np.lexsort((fitness, rule.effective(violation)))
     return np.argsort(fitness, kind="stable")
 
 
@@ -242,7 +300,15 @@ class RunOutcome:
 
 def _initial_state(ctx: Context, population: int, rng: np.random.Generator) -> SearchState:
     lo, hi = ctx.lower, ctx.upper
-    X = lo + rng.random((population, lo.shape[0])) * (hi - lo)
+    X = ctx.problem.initial_population(population, ctx.agent, rng)
+    if X is None:  # the default: uniform in the bounds
+        X = lo + rng.random((population, lo.shape[0])) * (hi - lo)
+    else:
+        X = np.asarray(X, dtype=float)
+        if X.shape != (population, lo.shape[0]):
+            raise ValueError(f"problem {ctx.problem.name!r}: initial_population returned shape {X.shape}, "
+                             f"expected {(population, lo.shape[0])}")
+        X = np.clip(X, lo, hi)
     nan = np.full(population, np.inf)
     st = SearchState(
         X=X, fitness=nan.copy(), violation=nan.copy(), pbest_X=X.copy(), pbest_f=nan.copy(),
@@ -261,9 +327,10 @@ def run_search(
     budget: Budget,
     population: int,
     rngs: Sequence[np.random.Generator],
-    comparison: Comparison = "fitness",
+    comparison: str = "fitness",
     bound_handling: BoundHandling = "clip",
     on_iteration: Callable[[int], None] | None = None,
+    epsilon: EpsilonSchedule | None = None,
 ) -> RunOutcome:
     """Run one independent search; one optimizer (and strategy list) per agent.
 
@@ -272,16 +339,25 @@ def run_search(
     populations are sampled uniformly for every agent first; the provisional team is
     each agent's first sampled row, and agent ``i``'s initial population is scored
     against the team as refreshed by agents ``0..i-1``.
+
+    ``comparison`` is ``"fitness"``, ``"feasibility_first"`` or ``"epsilon"``; the
+    latter follows ``epsilon`` (default :class:`EpsilonSchedule`), one level per agent
+    from its own initial population, updated before every iteration.
     """
     start = time.perf_counter()
     m = problem.n_agents
     if not (len(optimizers) == len(strategies) == len(rngs) == m):
         raise ValueError(f"need one optimizer, strategy list and rng per agent ({m})")
+    if comparison not in COMPARISON_RULES:
+        raise ValueError(f"comparison = {comparison!r}; use one of {', '.join(COMPARISON_RULES)}")
+    schedule = (epsilon or EpsilonSchedule()) if comparison == "epsilon" else None
+    eps0 = [0.0] * m
     team: list[np.ndarray] = []
     ctxs: list[Context] = []
     states: list[SearchState] = []
     for i in range(m):
-        ctx = Context(problem, i, team, budget.evaluations, comparison, bound_handling, strategies[i], rngs[i])
+        rule0: Comparison = EpsilonLevel(0.0) if schedule is not None else comparison  # type: ignore[assignment]
+        ctx = Context(problem, i, team, budget.evaluations, rule0, bound_handling, strategies[i], rngs[i])
         st = _initial_state(ctx, population, rngs[i])
         team.append(st.X[0].copy())
         ctxs.append(ctx)
@@ -298,7 +374,10 @@ def run_search(
         st.pbest_X = st.X.copy()
         st.pbest_f = np.full(st.n, np.inf)
         st.pbest_v = np.full(st.n, np.inf)
-        _refresh_bests(st, np.arange(st.n), comparison)
+        if schedule is not None:
+            eps0[i] = schedule.initial(st.violation)
+            ctx.comparison = schedule.level(eps0[i], 0.0)
+        _refresh_bests(st, np.arange(st.n), ctx.comparison)
         st.ind_stall[:] = 0
         team[i] = st.best_x.copy()
         optimizers[i].setup(st, ctx)
@@ -322,6 +401,8 @@ def run_search(
             frac_t = t / T if T is not None else 0.0
             frac_e = ctx.evaluations / E if E is not None else 0.0
             st.progress = float(min(1.0, max(frac_t, frac_e)))
+            if schedule is not None:
+                ctx.comparison = schedule.level(eps0[i], st.progress)
             best_before = (st.best_f, st.best_v)
             out = opt.step(st, ctx)
             cand = out if isinstance(out, Evaluated) else ctx.evaluate(out)
@@ -334,7 +415,7 @@ def run_search(
                 s.after_update(st, ctx)
             for s in strategies[i]:
                 s.end_of_iteration(st, ctx)
-            improved = better(st.best_f, st.best_v, best_before[0], best_before[1], comparison)
+            improved = better(st.best_f, st.best_v, best_before[0], best_before[1], ctx.comparison)
             st.stall = 0 if improved else st.stall + 1
             st.ind_stall += 1
             team[i] = st.best_x.copy()

@@ -139,6 +139,14 @@ class Problem(ABC):
     def agent_names(self) -> list[str]:
         return [f"agent{i + 1}" for i in range(self.n_agents)] if self.n_agents > 1 else ["agent1"]
 
+    def initial_population(self, n: int, agent: int, rng: np.random.Generator) -> np.ndarray | None:
+        """Initial population (n, d) of ``agent`` drawn from ``rng``, or ``None``.
+
+        ``None`` (the default) lets the framework sample uniformly in the bounds.
+        Rows outside the bounds are clipped.
+        """
+        return None
+
     # -- evaluation ---------------------------------------------------------
     @abstractmethod
     def evaluate(

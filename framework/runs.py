@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from .config import ResolvedExperiment
-from .loop import Budget, run_search
+from .loop import Budget, EpsilonSchedule, run_search
 from .registry import get_host
 
 __all__ = ["RunSpec", "RunResult", "expand_runs", "execute_run", "config_hash", "package_version"]
@@ -84,6 +84,8 @@ def expand_runs(exp: ResolvedExperiment) -> list[RunSpec]:
                 "bound_handling": exp.bound_handling,
                 "seed": exp.seed,
             }
+            if exp.epsilon is not None:  # only epsilon runs carry it: other keys stay as they were
+                cfg["epsilon"] = exp.epsilon
             h = config_hash(cfg)
             for r in range(exp.runs):
                 key = hashlib.sha256(f"{h}:{r}".encode()).hexdigest()[:24]
@@ -124,6 +126,7 @@ def execute_run(spec: RunSpec) -> RunResult:
             Budget(b.get("iterations"), b.get("evaluations")),
             spec.config["algorithm"]["population"], rngs,
             comparison=spec.config["comparison"], bound_handling=spec.config["bound_handling"],
+            epsilon=EpsilonSchedule(**spec.config["epsilon"]) if "epsilon" in spec.config else None,
         )
     except Exception:  # noqa: BLE001 - a plugin's failure is data: stored with its traceback
         return RunResult(spec, "failed", error=traceback.format_exc(), version=version)
