@@ -6,6 +6,9 @@ import argparse
 import sys
 from pathlib import Path
 
+from pydantic import ValidationError
+
+from .config import format_validation_error
 from .errors import ConfigError, MtjoError
 
 __all__ = ["main"]
@@ -78,6 +81,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from .runs import expand_runs
 
     exp = load_experiment(args.config)
+    _print_notes([exp])
     specs = expand_runs(exp)
     print(f"{args.config}: valid. experiment {exp.name!r}: {len(exp.problems)} problem(s) x "
           f"{len(exp.variants)} variant(s) x {exp.runs} runs = {len(specs)} runs "
@@ -107,6 +111,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # validate every file before any run starts
     step(1, f"validating {len(args.config)} experiment file(s)")
     exps = [load_experiment(c) for c in args.config]
+    _print_notes(exps)
     if len(exps) > 1 and not args.out:
         raise ConfigError("--out: several experiment files go into one results folder; give --out DIR")
     names = [e.name for e in exps]
@@ -156,6 +161,54 @@ def _cmd_run(args: argparse.Namespace) -> int:
     console.print()
     show_folder(out, console)
     return 1 if failed_total else 0
+
+
+def _print_notes(exps) -> None:
+    for exp in exps:
+        for note in exp.notes:
+            print(f"warning: {note}", file=sys.stderr)
+
+
+def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
+    from .registry import get_host
+
+    host = get_host()
+    able = [e.name for e in host.problems.entries() if getattr(e.obj, "generates", False)]
+    name = args.problem
+    if name is None:
+        if len(able) != 1:
+            raise ConfigError(f"--problem: give the problem to generate for; problems with a generator: "
+                              f"{', '.join(able) or 'none'}")
+        name = able[0]
+    if name not in host.problems:
+        raise ConfigError(f"--problem: {host.problems.unknown_message(name)}")
+    cls = host.problems.get(name).obj
+    if not getattr(cls, "generates", False):
+        raise ConfigError(f"--problem {name!r} has no instance generator; problems with one: {', '.join(able) or 'none'}")
+    options: dict[str, object] = {}
+    it = iter(extra)
+    for tok in it:
+        if not tok.startswith("--") or tok == "--":
+            raise ConfigError(f"generate: expected an option --NAME VALUE, got {tok!r}")
+        key, _, value = tok[2:].partition("=")
+        if not _:
+            value = next(it, None)
+            if value is None:
+                raise ConfigError(f"generate: option --{key} needs a value")
+        options[key.replace("-", "_")] = value.split(",") if "," in value else value
+    try:
+        files = cls.generate(options)
+    except ValidationError as e:
+        raise ConfigError(" ".join(format_validation_error("generate", "", e, None).split("\n"))) from None
+    out = Path(args.out)
+    existing = [n for n in files if (out / n).exists()]
+    if existing and not args.force:
+        raise ConfigError(f"--out {out}: {', '.join(existing)} already exist; choose another folder or add --force")
+    out.mkdir(parents=True, exist_ok=True)
+    for fname, text in files.items():
+        (out / fname).write_text(text, encoding="utf-8")
+        print(f"wrote {out / fname}")
+    return 0
 
 
 def _print_reports(paths: list[Path]) -> None:
@@ -267,6 +320,13 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("dir")
     s.add_argument("--reporter", action="append", help="reporter to use (repeatable)")
     s.set_defaults(func=_cmd_report)
+    s = sub.add_parser("generate", help="write a generated problem instance (scenario, fleet, certificate)",
+                       description="Options after the known ones go to the problem's generator, e.g. "
+                                   "mtjo-bench generate --uavs 8 --seed 3 --out inst/ (docs/offshore.md)")
+    s.add_argument("--out", required=True, help="folder for the instance files")
+    s.add_argument("--problem", default=None, help="problem to generate for (default: the only one with a generator)")
+    s.add_argument("--force", action="store_true", help="overwrite existing files")
+    s.set_defaults(func=_cmd_generate, takes_extra=True)
     s = sub.add_parser("export", help="export a results folder to CSV")
     s.add_argument("dir")
     s.add_argument("--table", choices=["runs", "history"], default="runs")
@@ -293,11 +353,16 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, "takes_extra", False):
+        parser.parse_args(argv)  # the usual argparse error (exit 2) for unknown arguments
     if getattr(args, "jobs", None) is not None and args.jobs < 1:
         print(f"mtjo-bench: error: --jobs must be at least 1, got {args.jobs}", file=sys.stderr)
         return 2
     try:
+        if getattr(args, "takes_extra", False):
+            return int(args.func(args, extra))
         return int(args.func(args))
     except MtjoError as e:
         print(f"mtjo-bench: error: {e}", file=sys.stderr)

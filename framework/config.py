@@ -151,6 +151,8 @@ class ResolvedExperiment:
     reporters: tuple[str, ...] = ("markdown",)
     #: schedule of ``comparison = "epsilon"`` (None for the other rules)
     epsilon: dict[str, float] | None = None
+    #: warnings of the problems about valid but doubtful parameters (``Problem.notes``)
+    notes: tuple[str, ...] = ()
 
 
 # ---------------------------------------------------------------- errors
@@ -273,6 +275,8 @@ def resolve_experiment(
         budget=exp.budget.model_dump(), problems=tuple(problems), variants=tuple(variants),
         raw=copy.deepcopy(dict(raw)), reporters=tuple(exp.reporters),
         epsilon=((exp.epsilon or EpsilonModel()).model_dump() if exp.comparison == "epsilon" else None),
+        notes=tuple(f"{source}: problem {p.label!r}: {n}" for p in problems
+                    for n in host.problems.get(p.name).obj.notes(p.params)),
     )
 
 

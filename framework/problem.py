@@ -125,6 +125,23 @@ class Problem(ABC):
         return cls.Params.model_validate(dict(raw)).model_dump(mode="json")
 
     @classmethod
+    def notes(cls, resolved: Mapping[str, Any]) -> list[str]:
+        """Warnings about valid but doubtful parameters, shown by ``validate`` and ``run``."""
+        return []
+
+    #: problems with an instance generator (``mtjo-bench generate``) override :meth:`generate`
+    generates: ClassVar[bool] = False
+
+    @classmethod
+    def generate(cls, options: Mapping[str, Any]) -> dict[str, str]:
+        """Files (name -> text) of one generated instance; ``options`` as given on the command line.
+
+        Raise :class:`~mtjo_bench.framework.errors.ConfigError` for a request that
+        cannot be met.
+        """
+        raise NotImplementedError(f"problem {cls.name!r} has no instance generator")
+
+    @classmethod
     def from_params(cls, resolved: Mapping[str, Any]) -> "Problem":
         return cls(cls.Params.model_validate(dict(resolved)))
 

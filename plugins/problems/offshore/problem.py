@@ -23,6 +23,7 @@ from .cost import COMPONENTS, CostSettings
 from .encoding import PathEncoding
 from .environment import Environment, EnvironmentSpec
 from .fleet import Fleet, FleetSpec
+from .generator import InstanceOptions, generate_instance
 
 __all__ = ["OffshoreUAV", "OffshoreParams", "Weights"]
 
@@ -55,6 +56,14 @@ class OffshoreParams(ProblemParams):
     wind_a: float = Field(1.0, gt=0, description="sigmoid scale a of Eq. 44: Cv = a / (1 + exp(-x)) - b")
     wind_b: float = Field(0.5, description="sigmoid offset b of Eq. 44 (a / 2 makes calm air cost 0)")
     clearance_scale: float = Field(1.0, gt=0, description="terrain clearance (km) at which the obstacle block risk falls to 1/e")
+    generate: InstanceOptions | None = Field(
+        None, description="a generated instance instead of environment and fleet files: the generator's options "
+        "(uavs, seed, ...; see docs/offshore.md); resolved into the inlined environment and fleet")
+    initialisation: Literal["uniform", "lines"] = Field(
+        "uniform", description="initial populations: 'uniform' in the bounds (the paper) or 'lines': around the "
+        "straight start-goal line (y' = 0, z' straight from start to goal height) with Gaussian noise")
+    init_noise: float = Field(0.1, gt=0, le=1, description="with initialisation = 'lines': noise sd as a fraction "
+                              "of the y' bound and of the z' range")
 
     @model_validator(mode="after")
     def _scenario(self) -> "OffshoreParams":
@@ -66,7 +75,60 @@ class OffshoreParams(ProblemParams):
                 f"samples = {self.samples} is below key_points + 2 = {self.key_points + 2}; "
                 "sample the spline at least once per knot (default samples = 50)")
         check_scenario(Environment.from_spec(self.environment), Fleet.from_spec(self.fleet))
+        check_windows(Fleet.from_spec(self.fleet), self)
         return self
+
+
+#: parameters added after the paper replication: left out of the resolved parameters while
+#: at their defaults, so the run keys of experiments that do not use them stay as they were
+_NEW_DEFAULTS: dict[str, Any] = {"generate": None, "initialisation": "uniform", "init_noise": 0.1}
+
+
+def longest_path_bound(length_xy: float, dz: float, p: "OffshoreParams") -> float:
+    """An upper bound (km) on the length of any decodable path of a UAV.
+
+    Every sample's y' and z' lie within ``lam`` times the knots' range, ``lam`` the
+    largest absolute row sum of the spline matrix; each of the ``M - 1`` segments is
+    then at most ``hypot(L / (M - 1), 2 lam b, lam dz_range)`` long.
+    """
+    from .encoding import spline_matrix
+
+    lam = float(np.abs(spline_matrix(p.key_points, np.linspace(0, 1, p.samples))).sum(1).max())
+    span_z = max(p.altitude[1] - p.altitude[0], abs(dz))
+    seg = float(np.hypot(np.hypot(length_xy / (p.samples - 1), 2 * lam * p.lateral_bound), lam * span_z))
+    return (p.samples - 1) * seg
+
+
+def window_notes(fleet: Fleet) -> list[str]:
+    """Warnings: UAVs whose straight flight cannot meet the fleet's latest earliest arrival."""
+    notes = []
+    d = [float(np.linalg.norm(u.goal - u.start)) for u in fleet]
+    early = [di / u.v_max for di, u in zip(d, fleet)]
+    j = int(np.argmax(early))
+    for i, u in enumerate(fleet):
+        need = early[j] * u.v_min / d[i]
+        if need > 1.0 + 1e-12:
+            notes.append(
+                f"fleet.uavs[{i}] ({u.name}): the arrival windows can only intersect if it flies at least "
+                f"{need:.2f} x its straight distance {d[i]:.1f} km ({fleet[j].name} cannot arrive before "
+                f"{early[j]:.3f} h, and {u.name} at v_min = {u.v_min} km/h covers {d[i]:.1f} km by "
+                f"{d[i] / u.v_min:.3f} h); check its speed range or goal")
+    return notes
+
+
+def check_windows(fleet: Fleet, p: "OffshoreParams") -> None:
+    """Raise :class:`ConfigError` when no decodable paths can make the arrival windows intersect."""
+    d = [float(np.linalg.norm(u.goal - u.start)) for u in fleet]
+    early = [di / u.v_max for di, u in zip(d, fleet)]
+    j = int(np.argmax(early))
+    for i, u in enumerate(fleet):
+        need = early[j] * u.v_min
+        bound = longest_path_bound(float(np.hypot(*(u.goal - u.start)[:2])), float(u.goal[2] - u.start[2]), p)
+        if need > bound:
+            raise ConfigError(
+                f"fleet.uavs[{i}] ({u.name}): impossible time windows: to arrive no earlier than {fleet[j].name} "
+                f"({early[j]:.3f} h) at v_min = {u.v_min} km/h it must fly {need:.1f} km, longer than any path the "
+                f"encoding can decode ({bound:.1f} km); lower its v_min or raise {fleet[j].name}'s v_max")
 
 
 def check_scenario(env: Environment, fleet: Fleet) -> None:
@@ -101,6 +163,25 @@ def check_scenario(env: Environment, fleet: Fleet) -> None:
                     f"safety distance {dmin} km; every start pair must be >= {dmin} km apart: move a start")
 
 
+def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
+    """Environment and fleet of ``raw["generate"]``; the options as resolved."""
+    for key in ("environment", "fleet"):
+        if key in raw:
+            raise ConfigError(f"generate and {key} are both given: a generated instance brings its own "
+                              f"environment and fleet; remove {key} or generate")
+    opts = dict(raw["generate"]) if isinstance(raw["generate"], Mapping) else raw["generate"]
+    if not isinstance(opts, dict):
+        raise ConfigError(f"generate: give a table of generator options (uavs, seed, ...), got {opts!r}")
+    opts.setdefault("lateral_bound", raw.get("lateral_bound", 30.0))
+    try:
+        o = InstanceOptions.model_validate(opts)
+    except ValidationError as e:
+        raise ConfigError(format_validation_error("generator options", "generate", e, InstanceOptions)) from None
+    sizes = {k: raw[k] for k in ("key_points", "samples", "zone_samples") if k in raw}
+    inst = generate_instance(o, **sizes)
+    return {"environment": inst.environment, "fleet": inst.fleet, "generate": o.model_dump(mode="json")}
+
+
 def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) -> dict[str, Any]:
     if isinstance(value, Mapping):
         return dict(value)
@@ -125,6 +206,7 @@ class OffshoreUAV(Problem):
     Params: ClassVar[type[ProblemParams]] = OffshoreParams
     #: what `mtjo-bench check offshore_uav` builds when given no params (built-in names)
     example_params: ClassVar[dict[str, Any]] = {"environment": "scenario1", "fleet": "two_uav"}
+    generates: ClassVar[bool] = True
 
     def __init__(self, params: OffshoreParams) -> None:
         super().__init__(params)
@@ -160,10 +242,41 @@ class OffshoreUAV(Problem):
     @classmethod
     def resolve_params(cls, raw: Mapping[str, Any], base_dir: Any = None) -> dict[str, Any]:
         raw = dict(raw)
+        if raw.get("generate") is not None:
+            raw.update(_generated(raw))
         for key, spec in (("environment", EnvironmentSpec), ("fleet", FleetSpec)):
             if key in raw:
                 raw[key] = _load_section(key, raw[key], base_dir, spec)
-        return cls.Params.model_validate(raw).model_dump(mode="json")
+        out = cls.Params.model_validate(raw).model_dump(mode="json")
+        return {k: v for k, v in out.items() if not (k in _NEW_DEFAULTS and v == _NEW_DEFAULTS[k])}
+
+    @classmethod
+    def notes(cls, resolved: Mapping[str, Any]) -> list[str]:
+        """Validation warnings: arrival windows that need detours to intersect."""
+        return window_notes(Fleet.from_spec(resolved["fleet"]))
+
+    @classmethod
+    def generate(cls, options: Mapping[str, Any]) -> dict[str, str]:
+        """``mtjo-bench generate``: scenario, fleet and certificate files of one instance."""
+        from .generator import write_instance
+
+        opts = dict(options)
+        sizes = {k: int(opts.pop(k)) for k in ("key_points", "samples", "zone_samples") if k in opts}
+        return write_instance(generate_instance(opts, **sizes))
+
+    def initial_population(self, n: int, agent: int, rng: np.random.Generator) -> np.ndarray | None:
+        """``initialisation = "lines"``: around the straight start-goal line; else ``None`` (uniform)."""
+        p = self.params
+        if p.initialisation == "uniform":
+            return None
+        K = p.key_points
+        lo, hi = self._bounds[agent]
+        u = self.fleet[agent]
+        z_line = (u.goal[2] - u.start[2]) * np.arange(1, K + 1) / (K + 1)
+        centre = np.concatenate([np.zeros(K), z_line])
+        sd = np.concatenate([np.full(K, p.init_noise * p.lateral_bound),
+                             np.full(K, p.init_noise * (hi[K] - lo[K]))])
+        return centre + rng.standard_normal((n, 2 * K)) * sd
 
     # -- geometry ----------------------------------------------------------
     def bounds(self, agent: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -236,5 +349,7 @@ class OffshoreUAV(Problem):
     def describe(self, team: Sequence[np.ndarray]) -> dict[str, Any]:
         from .report import describe_team
 
-        return describe_team(self, team)
+        out = describe_team(self, team)
+        out["initialisation"] = self.params.initialisation
+        return out
 

@@ -1,0 +1,146 @@
+"""Generated instances: certificates pass the final verdict, refusals, files, problem parameter, init."""
+
+from __future__ import annotations
+
+import tomllib
+
+import numpy as np
+import pytest
+
+from mtjo_bench.framework.cli import main
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.plugins.problems.offshore import OffshoreUAV
+from mtjo_bench.plugins.problems.offshore.environment import EnvironmentSpec
+from mtjo_bench.plugins.problems.offshore.fleet import FleetSpec
+from mtjo_bench.plugins.problems.offshore.generator import generate_instance, to_toml, verify_certificate
+
+
+@pytest.mark.parametrize("uavs", [1, 2, 3, 5, 8, 12])
+def test_every_certificate_passes_the_final_verdict(uavs):
+    for seed in range(8):
+        inst = generate_instance({"uavs": uavs, "seed": seed})
+        verdict = verify_certificate(inst)
+        assert verdict["feasible"], (uavs, seed, verdict["failures"])
+        assert len(verdict["uavs"]) == uavs
+        # obstacles were really drawn, around the plan and not only far away
+        assert len(inst.environment["zones"]) == 4 and len(inst.environment["terrain"]["peaks"]) == 6
+
+
+def test_same_options_same_instance_and_seeds_differ():
+    a = generate_instance({"uavs": 5, "seed": 3})
+    b = generate_instance({"uavs": 5, "seed": 3})
+    c = generate_instance({"uavs": 5, "seed": 4})
+    assert a.environment == b.environment and a.fleet == b.fleet and a.certificate == b.certificate
+    assert a.environment != c.environment and a.fleet != c.fleet
+
+
+def test_certificate_is_not_the_straight_line():
+    """Half of the obstacles sit on the straight start-goal lines: flying straight is not feasible."""
+    from mtjo_bench.plugins.problems.offshore.generator import Instance
+
+    straight = 0
+    for seed in range(6):
+        inst = generate_instance({"uavs": 5, "seed": seed})
+        K = inst.certificate["key_points"]
+        lines = {**inst.certificate, "paths": [
+            {"name": p["name"], "x": [0.0] * K + p["x"][K:]} for p in inst.certificate["paths"]]}
+        straight += verify_certificate(Instance(inst.options, inst.environment, inst.fleet, lines))["feasible"]
+    assert straight < 6
+
+
+@pytest.mark.parametrize("opts, match", [
+    ({"uavs": 14, "communication": 40}, r"uavs = 14: .* use at most 8 UAVs"),
+    ({"uavs": 3, "spacing": 3.0}, r"spacing = 3.0 km is below 1.05 x safety"),
+    ({"uavs": 3, "bend": 29.0}, r"bend = 29.0 km"),
+    ({"uavs": 3, "speed_low": [50, 61]}, r"arrival windows cannot be made to intersect"),
+    ({"uavs": 3, "stagger": 45.0}, r"stagger = 45.0 km"),
+])
+def test_impossible_requests_are_refused_in_one_line(opts, match):
+    with pytest.raises(ConfigError, match=match) as e:
+        generate_instance({"seed": 0, **opts})
+    assert "\n" not in str(e.value)
+
+
+def test_cli_writes_loadable_files_and_refuses_with_exit_2(tmp_path, capsys):
+    out = tmp_path / "inst"
+    assert main(["generate", "--uavs", "5", "--seed", "2", "--out", str(out)]) == 0
+    env = tomllib.loads((out / "scenario.toml").read_text())
+    fleet = tomllib.loads((out / "fleet.toml").read_text())
+    cert = tomllib.loads((out / "certificate.toml").read_text())
+    EnvironmentSpec.model_validate(env)
+    FleetSpec.model_validate(fleet)
+    inst = generate_instance({"uavs": 5, "seed": 2})
+    assert env == inst.environment and fleet == inst.fleet
+    assert cert["paths"] == inst.certificate["paths"] and cert["options"]["uavs"] == 5
+    # an experiment naming the written files gives the same problem as the parameter
+    exp = resolve_experiment({
+        "name": "e", "runs": 1, "seed": 0, "population": 4, "budget": {"iterations": 1},
+        "problems": [{"label": "files", "name": "offshore_uav",
+                      "params": {"environment": "inst/scenario.toml", "fleet": "inst/fleet.toml"}},
+                     {"label": "param", "name": "offshore_uav", "params": {"generate": {"uavs": 5, "seed": 2}}}],
+        "algorithms": [{"label": "tjo", "optimizer": "tjo"}]}, base_dir=tmp_path)
+    files, param = exp.problems
+    assert files.params["environment"] == param.params["environment"]
+    assert files.params["fleet"] == param.params["fleet"]
+    assert param.params["generate"]["uavs"] == 5
+    # existing files are not overwritten; impossible requests exit 2 with one line
+    assert main(["generate", "--uavs", "5", "--seed", "2", "--out", str(out)]) == 2
+    assert "already exist" in capsys.readouterr().err
+    assert main(["generate", "--uavs", "20", "--communication", "40", "--seed", "1", "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "use at most" in err
+    assert not (tmp_path / "x").exists()
+
+
+def test_generate_parameter_excludes_files():
+    with pytest.raises(ConfigError, match="generate and environment are both given"):
+        OffshoreUAV.resolve_params({"generate": {"uavs": 2, "seed": 0}, "environment": {}})
+
+
+def test_paper_parameters_keep_their_keys():
+    """New parameters at their defaults stay out of the resolved params (run keys unchanged)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "scenarios"
+    params = OffshoreUAV.resolve_params({"environment": "env/scenario1.toml", "fleet": "fleet/two_uav.toml"}, root)
+    assert sorted(params) == sorted([
+        "environment", "fleet", "key_points", "samples", "zone_samples", "weights", "lateral_bound",
+        "altitude", "climb_cost", "wind_a", "wind_b", "clearance_scale"])
+
+
+def test_lines_initialisation_is_centred_on_the_straight_line():
+    params = OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 0}, "initialisation": "lines",
+                                         "init_noise": 0.05})
+    p = OffshoreUAV.from_params(params)
+    assert OffshoreUAV.from_params({**params, "initialisation": "uniform"}).initial_population(
+        5, 0, np.random.default_rng(0)) is None
+    X = p.initial_population(4000, 1, np.random.default_rng(1))
+    K = p.params.key_points
+    u = p.fleet[1]
+    np.testing.assert_allclose(X[:, :K].mean(0), 0.0, atol=0.1)
+    np.testing.assert_allclose(X[:, :K].std(0), 0.05 * 30.0, rtol=0.05)
+    z_line = (u.goal[2] - u.start[2]) * np.arange(1, K + 1) / (K + 1)
+    np.testing.assert_allclose(X[:, K:].mean(0), z_line, atol=0.05)
+    assert p.describe([np.zeros(2 * K)] * 3)["initialisation"] == "lines"
+
+
+def _fleet(uavs):
+    return {"uavs": uavs}
+
+
+def test_windows_that_need_a_detour_warn_and_impossible_ones_are_refused():
+    env = {"extent": [[0, 100], [0, 100]]}
+    slow = {"start": [0, 0, 2], "goal": [80, 0, 2], "speed": [10, 12]}
+    fast = {"start": [0, 10, 2], "goal": [80, 10, 2], "speed": [50, 60]}
+    params = OffshoreUAV.resolve_params({"environment": env, "fleet": _fleet([slow, fast])})
+    notes = OffshoreUAV.notes(params)
+    assert len(notes) == 1 and "fleet.uavs[1]" in notes[0] and "4.17 x its straight distance" in notes[0]
+    hopeless = {"start": [0, 0, 2], "goal": [80, 0, 2], "speed": [0.2, 0.25]}
+    with pytest.raises(ConfigError, match=r"fleet.uavs\[1\] .*impossible time windows"):
+        OffshoreUAV.resolve_params({"environment": env, "fleet": _fleet([hopeless, fast])})
+
+
+def test_toml_writer_round_trips():
+    t = {"a": 1, "b": [1.5, 2.0], "s": 'x"y', "t": {"u": [{"v": 1}, {"v": 2}]}, "e": []}
+    assert tomllib.loads(to_toml(t, header="h\ni")) == t
