@@ -144,3 +144,39 @@ def test_windows_that_need_a_detour_warn_and_impossible_ones_are_refused():
 def test_toml_writer_round_trips():
     t = {"a": 1, "b": [1.5, 2.0], "s": 'x"y', "t": {"u": [{"v": 1}, {"v": 2}]}, "e": []}
     assert tomllib.loads(to_toml(t, header="h\ni")) == t
+
+
+def _problem(**over):
+    return OffshoreUAV.from_params(OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1}, **over}))
+
+
+def test_normalized_violation_is_the_scaled_sum_of_the_families_and_keeps_feasibility():
+    raw, norm = _problem(), _problem(violation="normalized")
+    rng = np.random.default_rng(0)
+    lo, hi = raw.bounds(1)
+    X = lo + rng.random((300, lo.size)) * (hi - lo)
+    team = [lo + rng.random(lo.size) * (hi - lo) for _ in range(3)]
+    a, b = raw.evaluate(X, 1, team), norm.evaluate(X, 1, team)
+    np.testing.assert_array_equal(a.fitness, b.fitness)
+    assert ((a.violation == 0) == (b.violation == 0)).all() and (a.violation > 0).any()
+    scales = norm._scales[1]
+    expect = sum(scales[k][0] * a.components[k] / (2 if scales[k][1] else 1) for k in scales if k in a.components)
+    np.testing.assert_allclose(b.violation, expect, rtol=1e-12)
+    u, M = norm.fleet[1], norm.params.samples
+    assert scales["violation_limits"][0] == pytest.approx(1 / (M * u.max_turn))
+    assert scales["time_gap"][0] == pytest.approx(u.v_max / np.linalg.norm(u.goal - u.start))
+    # the families are comparable: none is orders of magnitude above the others on random paths
+    fam = {k: float(np.median(scales[k][0] * a.components[k][a.components[k] > 0]))
+           for k in scales if k in a.components and (a.components[k] > 0).any()}
+    assert max(fam.values()) / min(fam.values()) < 1e3, fam
+
+
+def test_time_weight_adds_the_arrival_gap_to_the_cost_only_when_asked():
+    base, timed = _problem(), _problem(time_weight=500.0)
+    rng = np.random.default_rng(1)
+    lo, hi = base.bounds(0)
+    X = lo + rng.random((200, lo.size)) * (hi - lo)
+    team = [lo + rng.random(lo.size) * (hi - lo) for _ in range(3)]
+    a, b = base.evaluate(X, 0, team), timed.evaluate(X, 0, team)
+    np.testing.assert_array_equal(b.fitness, a.fitness + 500.0 * a.components["time_gap"])
+    np.testing.assert_array_equal(a.violation, b.violation)

@@ -24,8 +24,15 @@ __all__ = [
     "rank_figure", "environment_figure", "paths_3d_figure", "top_view_figure", "distance_figure",
 ]
 
+#: 14 qualitative colours, distinguishable side by side (fleets of 12 and more UAVs):
+#: the ten of matplotlib's tab10 and four dark ones that stand apart from them
 _COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
-            "#7f7f7f", "#bcbd22"]
+            "#7f7f7f", "#bcbd22", "#000075", "#469990", "#800000", "#f032e6"]
+#: panels per row of every panel grid
+MAX_COLUMNS = 4
+#: above this many UAV pairs the distance figure draws the closest and the farthest pair
+#: at every instant (with the binding pairs named) instead of one curve per pair
+MAX_PAIR_CURVES = 6
 
 
 def _colour(i: int) -> str:
@@ -49,15 +56,20 @@ def _labels_in_order(frame: pd.DataFrame) -> list[str]:
     return list(dict.fromkeys(frame.sort_values("position", kind="stable")["label"]))
 
 
-def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: str) -> None:
+def _log_rule(values: Sequence[np.ndarray]) -> bool:
+    """One axis rule per figure: log when all finite values are positive and span > 4x."""
+    fin = np.concatenate([np.asarray(v, float)[np.isfinite(v)] for v in values]) if len(values) else np.empty(0)
+    return bool(fin.size and fin.min() > 0 and fin.max() / fin.min() > 4)
+
+
+def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: str, log: bool | None = None) -> None:
     finite = [g[np.isfinite(g)] for g in groups]
     ticks = [f"{n}\n({int(np.isinf(g).sum())} inf)" if np.isinf(g).any() else n for n, g in zip(names, groups)]
     pos = [i + 1 for i, f in enumerate(finite) if f.size]
     ax.boxplot([f for f in finite if f.size], positions=pos, widths=0.6, showmeans=True)
     ax.set_xticks(range(1, len(names) + 1), ticks, rotation=30, ha="right", fontsize=8)
     ax.set_xlim(0.4, len(names) + 0.6)
-    fin = np.concatenate(finite) if finite else np.empty(0)
-    if fin.size and fin.min() > 0 and fin.max() / fin.min() > 4:
+    if _log_rule(finite) if log is None else log:
         ax.set_yscale("log")  # a few penalised runs would otherwise flatten every good box
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)
@@ -66,7 +78,8 @@ def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: 
 def cost_boxplot(runs: pd.DataFrame, title: str = "") -> Figure:
     """Boxplots of the best cost per algorithm: one panel per agent (if several) and one of the total.
 
-    ``runs`` is the runs frame of one case (experiment and problem).
+    ``runs`` is the runs frame of one case (experiment and problem).  Panels wrap into
+    rows of at most :data:`MAX_COLUMNS`; one y-axis rule (log or linear) holds for all.
     """
     ok = runs[runs["status"] == "ok"]
     if ok.empty:
@@ -76,12 +89,15 @@ def cost_boxplot(runs: pd.DataFrame, title: str = "") -> Figure:
     totals = run_totals(ok)
     panels = ([(a, ok[ok["agent_name"] == a], "fitness") for a in agents] if len(agents) > 1 else [])
     panels.append(("total" if len(agents) > 1 else "cost", totals, "total"))
-    fig = Figure(figsize=(3.6 * len(panels) + 1, 4.2), layout="constrained")
-    axes = fig.subplots(1, len(panels), squeeze=False)[0]
-    for ax, (name, frame, col) in zip(axes, panels):
-        groups = [frame.loc[frame["label"] == lab, col].to_numpy(float) for lab in labels]
-        _finite_box(ax, groups, labels, f"best cost ({name})")
+    fig, rows, cols = _panel_grid(len(panels), 3.6, 4.2)
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    groups = [[frame.loc[frame["label"] == lab, col].to_numpy(float) for lab in labels] for _, frame, col in panels]
+    log = _log_rule([g for gs in groups for g in gs])
+    for ax, (name, _, _), gs in zip(axes, panels, groups):
+        _finite_box(ax, gs, labels, f"best cost ({name})", log=log)
         ax.set_title(name)
+    for ax in axes[len(panels):]:
+        ax.set_visible(False)
     if title:
         fig.suptitle(title)
     return fig
@@ -223,6 +239,22 @@ def _zones_top(ax, environment) -> None:
         ax.text(c[0], c[1], f"R{j + 1}\nrisk {z.risk:g}", ha="center", va="center", fontsize=7, color="darkred")
 
 
+def _names(fleet, n: int) -> list[str]:
+    """The fleet's UAV names (``UAV-<i>`` where there is no fleet)."""
+    if fleet is not None and len(fleet) >= n:
+        return [u.name for u in fleet][:n]
+    return [f"UAV-{i + 1}" for i in range(n)]
+
+
+def _legend(fig: Figure, ax, n: int) -> None:
+    """The fleet legend: inside the first panel for a few UAVs, below the figure for many."""
+    if n <= 4:
+        ax.legend(fontsize=7)
+    else:
+        handles, labels = ax.get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncols=min(n, 6), fontsize=7)
+
+
 def _ends_top(ax, fleet) -> None:
     if fleet is None:
         return
@@ -272,8 +304,8 @@ def _sphere(ax, centre: np.ndarray, r: float, zmax: float | None = None) -> None
 
 
 def _panel_grid(n: int, width: float, height: float) -> tuple[Figure, int, int]:
-    """A figure for ``n`` panels, at most three per row."""
-    cols = min(n, 3)
+    """A figure for ``n`` panels, at most :data:`MAX_COLUMNS` per row."""
+    cols = min(n, MAX_COLUMNS)
     rows = -(-n // cols)
     return Figure(figsize=(width * cols, height * rows), layout="constrained"), rows, cols
 
@@ -286,6 +318,7 @@ def paths_3d_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
     X, Y, Z = _grid(environment, 50)
     fig, rows, cols = _panel_grid(len(paths), 4.6, 4.2)
     top = max(float(Z.max()), max(float(np.asarray(p)[:, 2].max()) for ps in paths.values() for p in ps))
+    names = _names(fleet, max(len(ps) for ps in paths.values()))
     for k, (label, ps) in enumerate(paths.items()):
         ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
         ax.plot_surface(X, Y, Z, cmap="terrain", alpha=0.55, lw=0, rstride=2, cstride=2, rasterized=True)
@@ -293,7 +326,7 @@ def paths_3d_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
             _sphere(ax, np.asarray(zone.centre, float), zone.radius, zmax=top * 1.1)
         for i, p in enumerate(ps):
             p = np.asarray(p, float)
-            ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(i), lw=2, label=f"UAV-{i + 1}")
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(i), lw=2, label=names[i])
             ax.scatter(*p[0], color=_colour(i), marker="^", s=30)
             ax.scatter(*p[-1], color=_colour(i), marker="*", s=60)
         (x0, x1), (y0, y1) = environment.extent
@@ -305,7 +338,7 @@ def paths_3d_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
         ax.set_zlabel("z (km)", fontsize=7)
         ax.set_title(label, fontsize=9)
         if k == 0:
-            ax.legend(fontsize=7)
+            _legend(fig, ax, len(ps))
     if title:
         fig.suptitle(title)
     return fig
@@ -318,18 +351,19 @@ def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
     X, Y, Z = _grid(environment, 80)
     fig, rows, cols = _panel_grid(len(paths), 4.4, 4.0)
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    names = _names(fleet, max(len(ps) for ps in paths.values()))
     for ax, (label, ps) in zip(axes, paths.items()):
         ax.contour(X, Y, Z, levels=10, cmap="terrain", linewidths=0.7)
         _zones_top(ax, environment)
         _ends_top(ax, fleet)
         for i, p in enumerate(ps):
             p = np.asarray(p, float)
-            ax.plot(p[:, 0], p[:, 1], color=_colour(i), lw=1.8, label=f"UAV-{i + 1}")
+            ax.plot(p[:, 0], p[:, 1], color=_colour(i), lw=1.8, label=names[i])
         ax.set_aspect("equal")
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("x (km)", fontsize=8)
         ax.set_ylabel("y (km)", fontsize=8)
-    axes[0].legend(fontsize=7)
+    _legend(fig, axes[0], len(next(iter(paths.values()))))
     for ax in axes[len(paths):]:
         ax.set_visible(False)
     if title:
@@ -338,26 +372,79 @@ def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
 
 
 def distance_figure(series: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarray]]],
-                    limits: tuple[float, float] = (3.0, 40.0), title: str = "") -> Figure:
+                    limits: tuple[float, float] | Mapping[str, tuple[float, float]] = (3.0, 40.0),
+                    title: str = "") -> Figure:
     """Inter-UAV distance over time: ``series[label][pair] = (times_h, distances_km)``,
-    one panel per algorithm, with the minimum and maximum separation limits."""
+    one panel per algorithm, with each pair's own limits (``limits[pair]``, or one
+    ``(safety, communication)`` for every pair).
+
+    Up to :data:`MAX_PAIR_CURVES` pairs get one curve each.  Beyond, each panel draws the
+    closest and the farthest pair at every instant and names the binding pairs (the
+    pair that comes closest and the one that drifts farthest); when the pairs' limits
+    differ, the curves are the margins to each pair's own limits instead (negative =
+    violated).
+    """
     if not series:
         raise ValueError("distance_figure: no distance series")
     n = len(series)
     fig, rows, cols = _panel_grid(n, 4.4, 3.2)
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for ax, (label, pairs) in zip(axes, series.items()):
-        for i, (pair, (t, d)) in enumerate(pairs.items()):
-            ax.plot(t, d, color=_colour(i), lw=1.5, label=pair)
-        ax.axhline(limits[0], color="red", ls="--", lw=1, label=f"min {limits[0]:g} km")
-        ax.axhline(limits[1], color="black", ls="--", lw=1, label=f"max {limits[1]:g} km")
+        lim = {p: (tuple(limits[p]) if isinstance(limits, Mapping) else tuple(limits)) for p in pairs}
+        if len(pairs) <= MAX_PAIR_CURVES:
+            _pair_curves(ax, pairs, lim)
+        else:
+            _pair_envelope(ax, pairs, lim)
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("time (h)", fontsize=8)
-        ax.set_ylabel("distance (km)", fontsize=8)
         ax.grid(alpha=0.3)
-    axes[0].legend(fontsize=7)
+        ax.legend(fontsize=7)
     for ax in axes[n:]:
         ax.set_visible(False)
     if title:
         fig.suptitle(title)
     return fig
+
+
+def _pair_curves(ax, pairs, lim) -> None:
+    for i, (pair, (t, d)) in enumerate(pairs.items()):
+        ax.plot(t, d, color=_colour(i), lw=1.5, label=pair)
+    shared = len(set(lim.values())) == 1
+    for i, pair in enumerate(list(pairs)[:1] if shared else pairs):
+        lo, hi = lim[pair]
+        for v, ls, what in ((lo, "--", "safety"), (hi, ":", "communication")):
+            if shared:
+                ax.axhline(v, color="red" if what == "safety" else "black", ls=ls, lw=1, label=f"{what} {v:g} km")
+            else:  # every pair its own limits, in its colour
+                ax.axhline(v, color=_colour(i), ls=ls, lw=1, label=f"{pair} {what} {v:g} km")
+    ax.set_ylabel("distance (km)", fontsize=8)
+
+
+def _pair_envelope(ax, pairs, lim) -> None:
+    names = list(pairs)
+    t = np.asarray(pairs[names[0]][0], float)
+    D = np.array([np.asarray(pairs[p][1], float) for p in names])  # (pairs, samples)
+    lo = np.array([lim[p][0] for p in names])[:, None]
+    hi = np.array([lim[p][1] for p in names])[:, None]
+    shared = len(set(lim.values())) == 1
+    if shared:
+        near, far = D, D
+        ylabel = "distance (km)"
+    else:
+        near, far = D - lo, hi - D  # margins to each pair's own limits
+        ylabel = "margin to the pair's limit (km)"
+    a = np.unravel_index(np.argmin(near), near.shape)[0]
+    b = np.unravel_index(np.argmax(far), far.shape)[0] if shared else np.unravel_index(np.argmin(far), far.shape)[0]
+    closest = near.min(0)
+    ax.plot(t, closest, color=_colour(0), lw=1.6,
+            label=f"closest of {len(names)} pairs (binding: {names[a]}, {near[a].min():.2f} km)")
+    if shared:
+        ax.plot(t, far.max(0), color=_colour(1), lw=1.6,
+                label=f"farthest pair (binding: {names[b]}, {far[b].max():.2f} km)")
+        ax.axhline(float(lo[0, 0]), color="red", ls="--", lw=1, label=f"safety {float(lo[0, 0]):g} km")
+        ax.axhline(float(hi[0, 0]), color="black", ls=":", lw=1, label=f"communication {float(hi[0, 0]):g} km")
+    else:
+        ax.plot(t, far.min(0), color=_colour(1), lw=1.6,
+                label=f"communication margin, smallest (binding: {names[b]}, {far[b].min():.2f} km)")
+        ax.axhline(0.0, color="red", ls="--", lw=1, label="limit")
+    ax.set_ylabel(ylabel, fontsize=8)

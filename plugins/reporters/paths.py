@@ -32,7 +32,8 @@ class PathData:
     distances: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
     #: label -> {"names", "lengths", "arrival_time"} of the best run
     summaries: dict[str, dict[str, Any]] = field(default_factory=dict)
-    limits: tuple[float, float] = (3.0, 40.0)
+    #: pair name -> (safety, communication) distance limits of that pair
+    limits: dict[str, tuple[float, float]] = field(default_factory=dict)
 
 
 def distance_series(paths: list[np.ndarray], names: list[str], arrival_time: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -64,8 +65,10 @@ def path_data(details: pd.DataFrame, totals: pd.DataFrame) -> PathData | None:
     if not all(hasattr(problem, a) for a in ("environment", "fleet", "decode")):
         return None
     data = PathData(problem.environment, problem.fleet)
-    if problem.n_agents > 1:
-        data.limits = tuple(float(v) for v in problem.fleet.pair_limits(0, 1))
+    names = problem.agent_names()
+    for i in range(problem.n_agents):
+        for j in range(i + 1, problem.n_agents):
+            data.limits[f"{names[i]}-{names[j]}"] = tuple(float(v) for v in problem.fleet.pair_limits(i, j))
     by_key = ok.set_index(["label", "run"])
     order = list(dict.fromkeys(totals.sort_values("position", kind="stable")["label"]))
     best = best_runs(totals).set_index("label").loc[order].reset_index()

@@ -64,6 +64,11 @@ class OffshoreParams(ProblemParams):
         "straight start-goal line (y' = 0, z' straight from start to goal height) with Gaussian noise")
     init_noise: float = Field(0.1, gt=0, le=1, description="with initialisation = 'lines': noise sd as a fraction "
                               "of the y' bound and of the z' range")
+    violation: Literal["sum", "normalized"] = Field(
+        "sum", description="violation degree: 'sum' of the families in their own units (as before) or "
+        "'normalized': every family made dimensionless by its documented scale (docs/offshore.md) before summing")
+    time_weight: float = Field(0.0, ge=0, description="weight of the arrival-time gap (hours) added to the cost; "
+                               "0 keeps Eq. 37 unchanged")
 
     @model_validator(mode="after")
     def _scenario(self) -> "OffshoreParams":
@@ -81,7 +86,8 @@ class OffshoreParams(ProblemParams):
 
 #: parameters added after the paper replication: left out of the resolved parameters while
 #: at their defaults, so the run keys of experiments that do not use them stay as they were
-_NEW_DEFAULTS: dict[str, Any] = {"generate": None, "initialisation": "uniform", "init_noise": 0.1}
+_NEW_DEFAULTS: dict[str, Any] = {"generate": None, "initialisation": "uniform", "init_noise": 0.1,
+                                 "violation": "sum", "time_weight": 0.0}
 
 
 def longest_path_bound(length_xy: float, dz: float, p: "OffshoreParams") -> float:
@@ -97,6 +103,37 @@ def longest_path_bound(length_xy: float, dz: float, p: "OffshoreParams") -> floa
     span_z = max(p.altitude[1] - p.altitude[0], abs(dz))
     seg = float(np.hypot(np.hypot(length_xy / (p.samples - 1), 2 * lam * p.lateral_bound), lam * span_z))
     return (p.samples - 1) * seg
+
+
+def violation_scales(problem: "OffshoreUAV", agent: int) -> dict[str, tuple[float, bool]]:
+    """Scale of every violation family of UAV ``agent`` for ``violation = "normalized"``.
+
+    Family -> (factor, divided by the number of partners).  Each family becomes a mean
+    relative excess over its checkpoints: terrain depth per path sample in units of
+    ``clearance_scale``; zone depth (``1 - d / R`` per inserted sample) per unit of the
+    zones' mean risk; heading/climb excess per sample in units of the UAV's limit;
+    safety and communication shortfall/excess per sample and partner in units of the
+    distance limit; the arrival-window gap in units of the UAV's fastest straight
+    flight time.
+    """
+    p = problem.params
+    u = problem.fleet[agent]
+    M = p.samples
+    env = problem.environment
+    risk = float(np.mean(env.zones.risks)) if len(env.zones) else 1.0
+    others = [j for j in range(len(problem.fleet)) if j != agent]
+    lims = [problem.fleet.pair_limits(agent, j) for j in others] or [(u.d_safe, u.d_comm)]
+    d_safe = max(float(np.mean([a for a, _ in lims])), 1e-9)
+    d_comm = float(np.mean([b for _, b in lims]))
+    straight = float(np.linalg.norm(u.goal - u.start)) / u.v_max
+    return {
+        "violation_terrain": (1.0 / (M * p.clearance_scale), False),
+        "violation_zone": (1.0 / risk, False),
+        "violation_limits": (1.0 / (M * min(u.max_turn, u.max_climb)), False),
+        "violation_safety": (1.0 / (M * d_safe), True),
+        "violation_communication": (1.0 / (M * d_comm), True),
+        "time_gap": (1.0 / straight, False),
+    }
 
 
 def window_notes(fleet: Fleet) -> list[str]:
@@ -238,6 +275,7 @@ class OffshoreUAV(Problem):
         M = p.samples
         self._alone = (np.zeros((0, 3, M)), np.zeros((0, 2)), np.array([-np.inf, np.inf]))
         self._partner_cache: dict[tuple[int, bytes], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._scales = [violation_scales(self, i) for i in range(self.n_agents)]
 
     @classmethod
     def resolve_params(cls, raw: Mapping[str, Any], base_dir: Any = None) -> dict[str, Any]:
@@ -330,7 +368,18 @@ class OffshoreUAV(Problem):
     def evaluate(self, X, agent=0, team=None) -> Evaluation:
         X = self._check(X, agent)
         out = self.kernels[agent].run(X, *self._partners(agent, team), threads=self._threads)
-        return Evaluation(out[:, 0], out[:, 1], dict(zip(COMPONENTS, out[:, 2:].T)))
+        return self._finish(out[:, 0], out[:, 1], dict(zip(COMPONENTS, out[:, 2:].T)), agent, team)
+
+    def _finish(self, f, v, comps, agent, team) -> Evaluation:
+        """The options on top of Eq. 37: normalized violation, time-gap cost term."""
+        p = self.params
+        if p.violation == "normalized":
+            partners = max(self.n_agents - 1, 1) if team is not None else 1
+            v = sum(scale * comps[name] / (partners if per_partner else 1)
+                    for name, (scale, per_partner) in self._scales[agent].items() if name in comps)
+        if p.time_weight > 0:
+            f = f + p.time_weight * comps["time_gap"]
+        return Evaluation(f, v, comps)
 
     def block_info(self, agent: int = 0) -> BlockInfo:
         return self._blocks

@@ -1,0 +1,101 @@
+"""Figures for big fleets: fleet names, each pair's own limits, readable distances, box grid, palette."""
+
+from __future__ import annotations
+
+import matplotlib.colors as mcolors
+import numpy as np
+import pandas as pd
+import pytest
+
+from mtjo_bench.plugins.problems.offshore import OffshoreUAV
+from mtjo_bench.plugins.problems.offshore.generator import generate_instance
+from mtjo_bench.plugins.reporters import figures as F
+from mtjo_bench.plugins.reporters.paths import distance_series
+
+
+def _fleet_problem(uavs: int, rename: bool = True, limits=None):
+    inst = generate_instance({"uavs": uavs, "seed": 5})
+    fleet = {"uavs": [dict(u) for u in inst.fleet["uavs"]]}
+    for i, u in enumerate(fleet["uavs"]):
+        if rename:
+            u["name"] = f"Kestrel {chr(65 + i)}"
+        if limits is not None:
+            u["distance"] = list(limits[i])
+    p = OffshoreUAV.from_params(OffshoreUAV.resolve_params({"environment": inst.environment, "fleet": fleet}))
+    team = [np.asarray(c["x"], float) for c in inst.certificate["paths"]]
+    paths = [p.decode(x[None], i)[0] for i, x in enumerate(team)]
+    return p, paths
+
+
+def test_palette_has_at_least_12_distinguishable_colours():
+    rgb = np.array([mcolors.to_rgb(c) for c in F._COLOURS])
+    assert len(set(F._COLOURS)) >= 12
+    d = np.linalg.norm(rgb[:, None] - rgb[None], axis=-1)
+    assert d[np.triu_indices(len(rgb), 1)].min() > 0.15
+
+
+@pytest.mark.parametrize("figure", [F.paths_3d_figure, F.top_view_figure])
+def test_path_legends_use_fleet_names(figure):
+    p, paths = _fleet_problem(3)
+    fig = figure(p.environment, {"A": paths}, p.fleet)
+    labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert labels == ["Kestrel A", "Kestrel B", "Kestrel C"]
+
+
+def test_twelve_uav_legend_goes_below_the_panels():
+    p, paths = _fleet_problem(12)
+    fig = F.top_view_figure(p.environment, {"A": paths, "B": paths}, p.fleet)
+    assert fig.axes[0].get_legend() is None
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert labels == [f"Kestrel {chr(65 + i)}" for i in range(12)]
+    assert len({ln.get_color() for ln in fig.axes[0].lines if ln.get_label().startswith("Kestrel")}) == 12
+
+
+def test_each_pair_is_drawn_with_its_own_limits():
+    p, paths = _fleet_problem(3, limits=[(3, 40), (3, 50), (4, 45)])
+    names = p.agent_names()
+    lim = {f"{names[i]}-{names[j]}": p.fleet.pair_limits(i, j) for i in range(3) for j in range(i + 1, 3)}
+    assert len(set(lim.values())) == 3
+    fig = F.distance_figure({"A": distance_series(paths, names, 1.5)}, lim)
+    hlines = {ln.get_label(): ln.get_ydata()[0] for ln in fig.axes[0].lines if ln.get_label().endswith(" km")}
+    for pair, (lo, hi) in lim.items():
+        assert hlines[f"{pair} safety {lo:g} km"] == lo
+        assert hlines[f"{pair} communication {hi:g} km"] == hi
+
+
+def test_distance_figure_at_twelve_uavs_names_the_binding_pairs():
+    p, paths = _fleet_problem(12)
+    names = p.agent_names()
+    series = distance_series(paths, names, 1.5)
+    assert len(series) == 66
+    lim = {f"{names[i]}-{names[j]}": p.fleet.pair_limits(i, j) for i in range(12) for j in range(i + 1, 12)}
+    fig = F.distance_figure({"A": series}, lim)
+    ax = fig.axes[0]
+    assert len(ax.lines) == 4  # closest, farthest, two limits: not 66 curves
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    D = np.array([d for _, d in series.values()])
+    closest = list(series)[int(np.unravel_index(D.argmin(), D.shape)[0])]
+    farthest = list(series)[int(np.unravel_index(D.argmax(), D.shape)[0])]
+    assert f"binding: {closest}, {D.min():.2f} km" in legend[0]
+    assert f"binding: {farthest}, {D.max():.2f} km" in legend[1]
+    np.testing.assert_allclose(ax.lines[0].get_ydata(), D.min(0))
+
+
+def test_boxplots_wrap_at_four_per_row_with_one_axis_rule():
+    rng = np.random.default_rng(0)
+    rows = []
+    for lab in ("MTJO", "TJO", "PSO"):
+        for r in range(5):
+            for a in range(12):
+                f = rng.uniform(100, 120) * (50 if (lab == "PSO" and a == 3) else 1)
+                rows.append({"label": lab, "position": ("MTJO", "TJO", "PSO").index(lab), "run": r, "agent": a,
+                             "agent_name": f"UAV-{a + 1}", "fitness": f, "status": "ok", "experiment": "e",
+                             "problem": "p", "feasible": True, "total_evaluations": 10, "wall_time": 1.0})
+    fig = F.cost_boxplot(pd.DataFrame(rows))
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == 13  # 12 UAVs and the total
+    xs = sorted({round(ax.get_position().x0, 3) for ax in shown})
+    assert len(xs) == 4  # at most four panels per row
+    assert {ax.get_yscale() for ax in shown} == {"log"}  # one rule: the outlier panel decides for all
+    w, h = fig.get_size_inches()
+    assert w / h < 2.0  # a grid, not one long row
