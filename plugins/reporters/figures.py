@@ -248,8 +248,8 @@ def _names(fleet, n: int) -> list[str]:
 
 def _legend(fig: Figure, ax, n: int) -> None:
     """The fleet legend: inside the first panel for a few UAVs, below the figure for many."""
-    if n <= 4:
-        ax.legend(fontsize=7)
+    if n <= 4:  # a fixed corner: loc="best" searches, slowly, and warns under load
+        ax.legend(fontsize=7, loc="upper left")
     else:
         handles, labels = ax.get_legend_handles_labels()
         fig.legend(handles, labels, loc="outside lower center", ncols=min(n, 6), fontsize=7)
@@ -398,7 +398,7 @@ def distance_figure(series: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarr
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("time (h)", fontsize=8)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
+        ax.legend(fontsize=7, loc="upper right")
     for ax in axes[n:]:
         ax.set_visible(False)
     if title:
