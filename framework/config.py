@@ -10,6 +10,7 @@ presets expanded, scenario files inlined), ready to expand into runs.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import tomllib
 from dataclasses import dataclass
@@ -30,7 +31,12 @@ __all__ = [
     "load_experiment",
     "resolve_experiment",
     "format_validation_error",
+    "AnalysisModel",
+    "ROLES",
 ]
+
+#: what an experiment is for; reporters choose their sections by it (``[analysis] role``)
+ROLES = ("comparison", "ablation", "sensitivity")
 
 
 class _Model(BaseModel):
@@ -59,6 +65,9 @@ class AlgorithmEntry(_Model):
     params: dict[str, Any] = Field(default_factory=dict)
     strategies: list[StrategyEntry] = Field(default_factory=list)
     population: int | None = Field(None, ge=2)
+    budget: BudgetModel | None = Field(
+        None, description="this algorithm's own budget, replacing the experiment's (e.g. plain TJO given "
+                          "the evaluations another variant spends)")
 
 
 class ProblemEntry(_Model):
@@ -81,6 +90,18 @@ class EpsilonModel(_Model):
     cp: float = Field(5.0, gt=0.0, le=1000.0, description="exponent of eps(p) = eps(0) (1 - p / control)^cp")
 
 
+class AnalysisModel(_Model):
+    """``[analysis]``: what the experiment is for and how its reports compare the algorithms."""
+
+    role: Literal["comparison", "ablation", "sensitivity"] | None = Field(
+        None, description="comparison, ablation or sensitivity (default: sensitivity with [[sweeps]], else comparison)")
+    reference: str | None = Field(
+        None, description="label every other algorithm is tested against (default: the first algorithm)")
+    base: str | None = Field(
+        None, description="ablation only: the variant the others add strategies to (default: the one with fewest)")
+    alpha: float = Field(0.05, gt=0.0, lt=0.5, description="significance level of the reports' tests")
+
+
 class ExperimentFile(_Model):
     name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
     description: str = ""
@@ -97,6 +118,9 @@ class ExperimentFile(_Model):
     sweeps: list[SweepEntry] = Field(default_factory=list)
     reporters: list[str] = Field(default_factory=lambda: ["markdown"],
                                  description="reporters `run` builds afterwards (and `report` by default)")
+    analysis: AnalysisModel = Field(default_factory=AnalysisModel)
+    report_options: dict[str, dict[str, Any]] = Field(
+        default_factory=dict, description="per reporter name, that reporter's options (its Options model)")
 
     @model_validator(mode="after")
     def _problems(self) -> "ExperimentFile":
@@ -125,6 +149,8 @@ class Variant:
     strategies: tuple[tuple[str, dict[str, Any]], ...]
     population: int
     preset: str | None = None
+    #: the algorithm's own budget (``[[algorithms]] budget``), else None: the experiment's
+    budget: dict[str, int | None] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -153,6 +179,10 @@ class ResolvedExperiment:
     epsilon: dict[str, float] | None = None
     #: warnings of the problems about valid but doubtful parameters (``Problem.notes``)
     notes: tuple[str, ...] = ()
+    #: resolved ``[analysis]``: role, reference, base (labels checked), alpha
+    analysis: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: per reporter, its validated options (defaults filled in)
+    report_options: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
 
 
 # ---------------------------------------------------------------- errors
@@ -247,6 +277,7 @@ def resolve_experiment(
     for i, r in enumerate(exp.reporters):
         if r not in host.reporters:
             raise ConfigError(f"{source}: reporters[{i}]: {host.reporters.unknown_message(r)}")
+    options = _resolve_report_options(exp, source, host)
     problems = _resolve_problems(exp, source, base_dir or Path("."), host)
     labels = [a.label for a in exp.algorithms]
     dup = sorted({x for x in labels if labels.count(x) > 1})
@@ -277,7 +308,52 @@ def resolve_experiment(
         epsilon=((exp.epsilon or EpsilonModel()).model_dump() if exp.comparison == "epsilon" else None),
         notes=tuple(f"{source}: problem {p.label!r}: {n}" for p in problems
                     for n in host.problems.get(p.name).obj.notes(p.params)),
+        analysis=_resolve_analysis(exp, source, variants), report_options=options,
     )
+
+
+def _resolve_report_options(exp: ExperimentFile, source: str, host: PluginHost) -> dict[str, dict[str, Any]]:
+    """Each ``[report_options.NAME]`` validated by reporter NAME's ``Options`` model (defaults filled)."""
+    out: dict[str, dict[str, Any]] = {}
+    for name, opts in exp.report_options.items():
+        if name not in host.reporters:
+            raise ConfigError(f"{source}: report_options.{name}: {host.reporters.unknown_message(name)}")
+        if name not in exp.reporters:
+            raise ConfigError(f"{source}: report_options.{name}: reporter {name!r} is not in reporters "
+                              f"{list(exp.reporters)}; add it there or remove its options")
+        model = host.reporters.get(name).obj.Options
+        out[name] = _validate_params(source, f"report_options.{name}", model, opts)
+    return out
+
+
+def _resolve_analysis(exp: ExperimentFile, source: str, variants: Sequence[Variant]) -> dict[str, Any]:
+    """``[analysis]`` with its defaults filled in and every label it names checked."""
+    a = exp.analysis
+    labels = [v.label for v in variants]
+    role = a.role or ("sensitivity" if exp.sweeps else "comparison")
+    for key in ("reference", "base"):
+        value = getattr(a, key)
+        if value is not None and value not in labels:
+            raise ConfigError(f"{source}: analysis.{key}: no algorithm labelled {value!r}; "
+                              f"labels: {', '.join(labels)}. Use one of them or remove the key.")
+    if role == "sensitivity" and not exp.sweeps:
+        raise ConfigError(f"{source}: analysis.role: 'sensitivity' needs at least one [[sweeps]] entry; "
+                          "add one or choose role = 'comparison'")
+    base = a.base
+    if role == "ablation":
+        if len(variants) < 2:
+            raise ConfigError(f"{source}: analysis.role: an ablation needs two or more algorithms; got {len(variants)}")
+        sets = {v.label: {n for n, _ in v.strategies} for v in variants}
+        largest = max(sets.values(), key=len)
+        loose = [lab for lab, s in sets.items() if not s <= largest]
+        if loose:
+            raise ConfigError(f"{source}: analysis.role: an ablation's strategy sets must be nested (each a subset "
+                              f"of the largest, {sorted(largest)}); not nested: {', '.join(loose)}")
+        base = base or min(sets, key=lambda lab: len(sets[lab]))  # first of the fewest, in file order
+    elif base is not None:
+        raise ConfigError(f"{source}: analysis.base: only an ablation has a base variant; "
+                          f"set role = 'ablation' or remove base")
+    return {"role": role, "reference": a.reference or labels[0], "base": base, "alpha": a.alpha}
 
 
 def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: PluginHost) -> list[ProblemSetup]:
@@ -342,7 +418,8 @@ def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: in
                 "Use an optimizer with that hook point (e.g. 'tjo') or drop the strategy."
             )
         resolved_s.append((sname, _validate_params(source, f"{spath}.params", scls.Params, sparams)))
-    return Variant(a.label, opt_name, params, tuple(resolved_s), a.population or population, preset)
+    return Variant(a.label, opt_name, params, tuple(resolved_s), a.population or population, preset,
+                   a.budget.model_dump() if a.budget is not None else None)
 
 
 def _set_path(entry: dict[str, Any], dotted: str, value: Any) -> None:

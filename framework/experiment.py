@@ -33,7 +33,8 @@ def register_experiment(store: ResultStore, exp: ResolvedExperiment, specs: list
         rows.append((prob, label, pos, h, cfg))
     store.register_experiment(
         exp.name, exp.source,
-        {"raw": exp.raw, "reporters": list(exp.reporters), "runs": exp.runs, "seed": exp.seed, "budget": exp.budget,
+        {"raw": exp.raw, "reporters": list(exp.reporters), "analysis": exp.analysis,
+         "report_options": exp.report_options, "runs": exp.runs, "seed": exp.seed, "budget": exp.budget,
          "problems": [dataclasses.asdict(p) for p in exp.problems],
          "variants": [dataclasses.asdict(v) for v in exp.variants]},
         rows,

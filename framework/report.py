@@ -4,21 +4,59 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, ClassVar
+from typing import TYPE_CHECKING, Any, Callable, ClassVar
+
+from pydantic import BaseModel, ConfigDict
 
 if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built
     from .store import ResultStore
 
-__all__ = ["Reporter", "build_reports", "DEFAULT_REPORTERS"]
+__all__ = ["Reporter", "ReporterOptions", "build_reports", "DEFAULT_REPORTERS"]
 
 #: reporters `mtjo-bench run` and `mtjo-bench report` use unless told otherwise
 DEFAULT_REPORTERS: tuple[str, ...] = ("markdown",)
 
 
+class ReporterOptions(BaseModel):
+    """A reporter's options: an experiment file's ``[report_options.NAME]`` table.
+
+    The base model has no field (a reporter without options rejects any key);
+    a reporter subclasses it and sets ``Options`` to the subclass.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
 class Reporter(ABC):
-    """Base class of every reporter plugin."""
+    """Base class of every reporter plugin.
+
+    Options are per experiment: each stored experiment carries its validated
+    ``[analysis]`` and ``[report_options.NAME]`` tables, read with :meth:`analysis`
+    and :meth:`options`.
+    """
 
     name: ClassVar[str] = ""
+    Options: ClassVar[type[ReporterOptions]] = ReporterOptions
+
+    @staticmethod
+    def analysis(config: dict[str, Any]) -> dict[str, Any]:
+        """The stored experiment's resolved ``[analysis]`` (role, reference, base, alpha).
+
+        ``config`` is :meth:`ResultStore.experiment_config`.  A store written before
+        ``[analysis]`` existed gets the defaults: role sensitivity with sweeps, else
+        comparison; reference the first algorithm; alpha 0.05.
+        """
+        found = config.get("analysis")
+        if found:
+            return dict(found)
+        variants = config.get("variants") or []
+        raw = config.get("raw", {})
+        return {"role": "sensitivity" if raw.get("sweeps") else "comparison",
+                "reference": variants[0]["label"] if variants else None, "base": None, "alpha": 0.05}
+
+    def options(self, config: dict[str, Any]) -> ReporterOptions:
+        """This reporter's validated options for one stored experiment (defaults if none are given)."""
+        return self.Options.model_validate(config.get("report_options", {}).get(self.name, {}))
 
     @abstractmethod
     def build(self, store: "ResultStore", out_dir: Path) -> list[Path]:

@@ -79,7 +79,7 @@ def expand_runs(exp: ResolvedExperiment) -> list[RunSpec]:
             cfg = {
                 "problem": {"name": prob.name, "params": prob.params},
                 "algorithm": v.as_dict(),
-                "budget": exp.budget,
+                "budget": v.budget or exp.budget,
                 "comparison": exp.comparison,
                 "bound_handling": exp.bound_handling,
                 "seed": exp.seed,

@@ -17,6 +17,7 @@ Infinite costs (an infeasible or unscorable run) are data, never noise:
 
 from __future__ import annotations
 
+import inspect
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -29,6 +30,8 @@ __all__ = [
     "CASE", "run_totals", "summary_table", "describe_costs", "signed_rank_test", "WilcoxonResult",
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
+    "rank_sum_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
+    "best_at_evaluations",
 ]
 
 #: columns that identify one comparison case (a problem inside an experiment)
@@ -105,7 +108,7 @@ def describe_costs(runs: pd.DataFrame) -> pd.DataFrame:
 
 
 def pick_reference(labels: Sequence[str], reference: str | None = None) -> str:
-    """The reference label: ``reference`` if given (must exist), else "MTJO" if present, else the first."""
+    """The reference label: ``reference`` if given (must exist), else the first label."""
     labels = list(labels)
     if not labels:
         raise ValueError("no algorithm labels to choose a reference from")
@@ -113,7 +116,7 @@ def pick_reference(labels: Sequence[str], reference: str | None = None) -> str:
         if reference not in labels:
             raise ValueError(f"reference algorithm {reference!r} is not among the labels {labels}")
         return reference
-    return "MTJO" if "MTJO" in labels else labels[0]
+    return labels[0]
 
 
 def best_runs(totals: pd.DataFrame) -> pd.DataFrame:
@@ -253,6 +256,11 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
     other_median, T_plus (ranks of ref - other > 0), p, p_holm (Holm over the others
     within the case), a12 (= A12(other, ref): probability that a reference run costs
     less; 0.5 is no effect), magnitude, outcome ("better"/"worse"/"no difference").
+
+    The signed-rank test is primary (runs are paired by common random numbers);
+    the rank-sum test on the same runs, unpaired, is a robustness column:
+    p_ranksum, p_ranksum_holm, ranksum_outcome, and ``disagree`` (True when the
+    two outcomes differ).
     """
     totals = run_totals(runs)
     rows = []
@@ -270,20 +278,26 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
             xa = grp.loc[grp["label"] == ref, "total"].to_numpy(float)
             ya = grp.loc[grp["label"] == other, "total"].to_numpy(float)
             a = vargha_delaney_a12(ya, xa)
+            rs = rank_sum_test(xa, ya)
             case_rows.append({
                 "experiment": exp, "problem": prob, "reference": ref, "other": other,
                 "n_pairs": res.n, "zeros": res.zeros, "dropped": dropped,
                 "ref_median": float(np.median(xa)), "other_median": float(np.median(ya)),
                 "T_plus": res.statistic, "p": res.pvalue, "method": res.method, "a12": a,
-                "magnitude": a12_magnitude(a),
+                "magnitude": a12_magnitude(a), "p_ranksum": rs,
             })
         adj = holm([r["p"] for r in case_rows])
-        for r, ph in zip(case_rows, adj):
+        adj_rs = holm([r["p_ranksum"] for r in case_rows])
+        for r, ph, phr in zip(case_rows, adj, adj_rs):
             r["p_holm"] = float(ph)
             r["outcome"] = ("no difference" if not ph < alpha else "better" if r["a12"] > 0.5 else "worse")
+            r["p_ranksum_holm"] = float(phr)
+            r["ranksum_outcome"] = ("no difference" if not phr < alpha else "better" if r["a12"] > 0.5 else "worse")
+            r["disagree"] = r["outcome"] != r["ranksum_outcome"]
         rows += case_rows
     cols = ["experiment", "problem", "reference", "other", "n_pairs", "zeros", "dropped", "ref_median",
-            "other_median", "T_plus", "p", "p_holm", "method", "a12", "magnitude", "outcome"]
+            "other_median", "T_plus", "p", "p_holm", "method", "a12", "magnitude", "outcome", "p_ranksum",
+            "p_ranksum_holm", "ranksum_outcome", "disagree"]
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -423,3 +437,157 @@ def convergence_bands(history: pd.DataFrame, axis: str = "iteration", quantiles:
             }))
     cols = keys + ["agent", "x", "median", "lo", "hi", "infinite", "runs"]
     return pd.concat(out, ignore_index=True) if out else pd.DataFrame(columns=cols)
+
+
+# ------------------------------------------------------------------ robust summaries and intervals
+def rank_sum_test(x: Sequence[float], y: Sequence[float]) -> float:
+    """Two-sided Wilcoxon rank-sum (Mann-Whitney U) p-value of two independent samples.
+
+    ``inf`` ranks above every finite value and ties another ``inf`` (average ranks);
+    SciPy chooses the exact distribution for small untied samples, else the normal
+    approximation with tie and continuity corrections.  Two samples of one repeated
+    value have p = 1.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.size == 0 or y.size == 0:
+        raise ValueError("the rank-sum test needs two non-empty samples")
+    if np.isnan(x).any() or np.isnan(y).any():
+        raise ValueError("rank-sum samples contain NaN (a failed run); drop them first")
+    both = np.concatenate([x, y])
+    if np.all(both == both[0]):
+        return 1.0
+    # ranks, not values: the test only sees the order, and finite stand-ins keep SciPy's arithmetic finite
+    r = stats.rankdata(both)
+    return float(stats.mannwhitneyu(r[: x.size], r[x.size:], alternative="two-sided").pvalue)
+
+
+#: SciPy 1.15 renamed bootstrap's random_state to rng
+_BOOT_RNG = "rng" if "rng" in inspect.signature(stats.bootstrap).parameters else "random_state"
+
+
+def bootstrap_ci(data: tuple[np.ndarray, ...], statistic, *, paired: bool = False, level: float = 0.95,
+                 resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of ``statistic`` (vectorized, ``axis=-1``) by ``scipy.stats.bootstrap``.
+
+    ``seed`` seeds a fresh ``numpy`` Generator, so the interval is reproducible.  A
+    sample with fewer than two values gives ``(nan, nan)``; a statistic that is the
+    same on every resample (e.g. a constant sample) gives that value twice.
+    """
+    data = tuple(np.asarray(d, dtype=float) for d in data)
+    if min(d.size for d in data) < 2:
+        return (math.nan, math.nan)
+    point = float(statistic(*data, axis=-1))
+    if all(np.all(d == d[0]) for d in data):
+        return (point, point)
+    res = stats.bootstrap(data, statistic, paired=paired, vectorized=True, confidence_level=level,
+                          n_resamples=resamples, method="percentile", **{_BOOT_RNG: np.random.default_rng(seed)})
+    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (point, point)
+
+
+def _a12_axis(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
+    """A12(x, y) along ``axis`` from the rank sum of ``x`` in the pooled sample (ties count half)."""
+    x = np.moveaxis(np.asarray(x, float), axis, -1)
+    y = np.moveaxis(np.asarray(y, float), axis, -1)
+    n1, n2 = x.shape[-1], y.shape[-1]
+    r = stats.rankdata(np.concatenate([x, y], axis=-1), axis=-1)[..., :n1].sum(axis=-1)
+    return (r / n1 - (n1 + 1) / 2.0) / n2
+
+
+def a12_ci(x: Sequence[float], y: Sequence[float], *, level: float = 0.90, resamples: int = 2000,
+           seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap interval of A12(x, y), each sample resampled on its own."""
+    return bootstrap_ci((np.asarray(x, float), np.asarray(y, float)), _a12_axis, level=level,
+                        resamples=resamples, seed=seed)
+
+
+def _mean_axis(x: np.ndarray, axis: int = -1) -> np.ndarray:
+    return np.mean(x, axis=axis)
+
+
+def _diff_mean_axis(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
+    return np.mean(y - x, axis=axis)
+
+
+def paired_samples(totals: pd.DataFrame, a: str, b: str) -> tuple[np.ndarray, np.ndarray, int]:
+    """Per-run totals of labels ``a`` and ``b`` of one case paired by run index, and the
+    number of runs present for only one of them."""
+    return _paired(totals, a, b)
+
+
+def robust_summary(runs: pd.DataFrame, reference: str | None = None, *, level: float = 0.95,
+                   resamples: int = 2000, seed: int = 0) -> pd.DataFrame:
+    """Per case and label, robust summaries of the per-run total cost beside the mean and std.
+
+    Columns: experiment, problem, label, runs, feasible_rate (share of runs feasible
+    for every agent), infinite, mean, std, median, q25, q75, iqr, mean_lo, mean_hi
+    (percentile bootstrap interval of the mean of the finite totals), and against the
+    case's reference label: pairs (runs where both totals are finite), diff_mean
+    (mean of label - reference over those pairs; > 0: the reference costs less),
+    diff_lo, diff_hi (paired bootstrap interval).  Quantiles use the finite totals.
+    Every bootstrap uses a Generator seeded with ``seed``.
+    """
+    totals = run_totals(runs)
+    rows = []
+    for (exp, prob), grp in totals.groupby(CASE, sort=False):
+        labels = list(dict.fromkeys(grp.sort_values("position", kind="stable")["label"]))
+        ref = pick_reference(labels, reference if reference in labels else None)
+        for lab in labels:
+            g = grp[grp["label"] == lab]
+            v = g["total"].to_numpy(float)
+            fin = v[np.isfinite(v)]
+            q25, q50, q75 = (np.quantile(fin, [0.25, 0.5, 0.75]) if fin.size else (np.nan,) * 3)
+            m_lo, m_hi = bootstrap_ci((fin,), _mean_axis, level=level, resamples=resamples, seed=seed)
+            row = {"experiment": exp, "problem": prob, "label": lab, "runs": int(v.size),
+                   "feasible_rate": float(g["feasible"].mean()) if len(g) else np.nan,
+                   "infinite": int(np.isinf(v).sum()), "mean": float(fin.mean()) if fin.size else np.nan,
+                   "std": float(fin.std(ddof=1)) if fin.size > 1 else np.nan, "median": float(q50),
+                   "q25": float(q25), "q75": float(q75), "iqr": float(q75 - q25), "mean_lo": m_lo, "mean_hi": m_hi,
+                   "reference": ref}
+            if lab == ref:
+                row.update(pairs=np.nan, diff_mean=np.nan, diff_lo=np.nan, diff_hi=np.nan)
+            else:
+                x, y, _ = _paired(grp, ref, lab)
+                ok = np.isfinite(x) & np.isfinite(y)
+                d_lo, d_hi = bootstrap_ci((x[ok], y[ok]), _diff_mean_axis, paired=True, level=level,
+                                          resamples=resamples, seed=seed)
+                row.update(pairs=int(ok.sum()), diff_mean=float(np.mean(y[ok] - x[ok])) if ok.any() else np.nan,
+                           diff_lo=d_lo, diff_hi=d_hi)
+            rows.append(row)
+    cols = ["experiment", "problem", "label", "runs", "feasible_rate", "infinite", "mean", "std", "median", "q25",
+            "q75", "iqr", "mean_lo", "mean_hi", "reference", "pairs", "diff_mean", "diff_lo", "diff_hi"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+# ------------------------------------------------------------------ equal evaluations
+def base_budget(history: pd.DataFrame, label: str) -> int:
+    """The evaluations per agent every run of ``label`` reached (the smallest final count) in one case."""
+    h = history[history["label"] == label]
+    if h.empty:
+        raise ValueError(f"no history of label {label!r}")
+    return int(h.groupby(["run", "agent"])["evaluations"].max().min())
+
+
+def best_at_evaluations(history: pd.DataFrame, evaluations: int) -> pd.DataFrame:
+    """Per case, label and run: the best-so-far total cost after ``evaluations`` per agent.
+
+    Each agent contributes its best at its last record not after ``evaluations`` (inf
+    before its first record); the total is their sum.  ``reached`` is False when a run
+    ended before that count (its value is then its final best).  Columns: experiment,
+    problem, position, label, run, total, reached.
+    """
+    rows = []
+    keys = ["experiment", "problem", "position", "label", "run"]
+    for k, g in history.groupby(keys, sort=True):
+        total, reached = 0.0, True
+        for _agent, ag in g.groupby("agent", sort=True):
+            ev = ag["evaluations"].to_numpy()
+            order = np.argsort(ev, kind="stable")
+            ev = ev[order]
+            bf = ag["best_fitness"].to_numpy(float)[order]
+            pos = int(np.searchsorted(ev, evaluations, side="right")) - 1
+            total += bf[pos] if pos >= 0 else np.inf
+            reached &= bool(ev[-1] >= evaluations)
+        rows.append({**dict(zip(keys, k)), "total": float(total), "reached": reached})
+    return pd.DataFrame(rows, columns=keys + ["total", "reached"])

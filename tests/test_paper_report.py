@@ -1,4 +1,4 @@
-"""The paper reporter: published numbers load, claims are checked against a real store."""
+"""The paper reporter: published numbers load; claims are judged by stated rules on real stores."""
 
 from __future__ import annotations
 
@@ -6,19 +6,26 @@ import tomllib
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
+import pytest
 
 from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.errors import ConfigError
 from mtjo_bench.framework.experiment import run_experiment
 from mtjo_bench.framework.store import ResultStore
-from mtjo_bench.plugins.reporters.paper import PaperReport, claim_checks, load_published
+from mtjo_bench.framework.verdicts import VERDICTS
+from mtjo_bench.plugins.reporters.claims import NOT_A_CLAIM
+from mtjo_bench.plugins.reporters.paper import PaperReport, load_published
 
 ROOT = Path(__file__).resolve().parents[1]
+PAPER = ROOT / "scenarios" / "paper"
 
 
 def test_published_tables_have_consistent_shapes():
     pub = load_published()
     algs = pub["algorithms"]
-    assert algs[-1] == "MTJO" and len(algs) == 6
+    assert algs[-1] == pub["proposed"] == "MTJO" and len(algs) == 6
+    assert set(pub["std_rivals"]) < set(algs)
     for case, t in pub["cases"].items():
         uavs = int(case[0])
         assert len(t["mean"]) == len(t["std"]) == len(t["length"]) == uavs
@@ -31,33 +38,123 @@ def test_published_tables_have_consistent_shapes():
     assert pub["ablation"]["mean"] == [686.75, 524.39, 426.92, 418.37]
 
 
-def _tiny(path: Path, name: str, runs=3, **changes):
+def _tiny(file: str, name: str, runs: int = 3, **changes):
+    path = PAPER / file
     raw = tomllib.loads(path.read_text())
-    raw.update(name=name, runs=runs, population=12, budget={"iterations": 4}, **changes)
+    raw.update(name=name, runs=runs, population=12, **changes)
+    raw["budget"] = {"evaluations": 60} if "evaluations" in raw["budget"] else {"iterations": 4}
+    for a in raw["algorithms"]:
+        if "budget" in a:
+            a["budget"] = {"evaluations": 90}
     return resolve_experiment(raw, base_dir=path.parent)
 
 
-def test_paper_report_checks_claims_on_a_real_store(tmp_path):
-    cmp_raw = tomllib.loads((ROOT / "scenarios/paper/comparison.toml").read_text())
-    cmp = _tiny(ROOT / "scenarios/paper/comparison.toml", "paper-comparison",
-                problems=cmp_raw["problems"][:1], algorithms=[a for a in cmp_raw["algorithms"] if a["label"] in ("MTJO", "TJO", "WOA")])
-    abl = _tiny(ROOT / "scenarios/paper/ablation.toml", "paper_ablation", runs=2)
-    for exp in (cmp, abl):
-        run_experiment(exp, tmp_path)
-    (tmp_path / "discussion.md").write_text("First paragraph of the discussion.\n\nSecond one.")
-    with ResultStore(tmp_path) as store:
-        claims = claim_checks(store.runs_frame(), store.run_details(), load_published())
-        files = PaperReport().build(store, tmp_path)
-    kinds = {c.claim for c in claims}
-    assert "MTJO has the lowest mean cost for every UAV" in kinds
-    assert any(c.claim.startswith("Each added strategy") for c in claims)
-    assert all(c.verdict in ("reproduced", "not reproduced", "no data") for c in claims)
-    md = (tmp_path / "report" / "report.md").read_text()
-    assert "## Comparison with the published results" in md
-    assert "2UAV-S1: the paper's Tables 5 and 6 beside this replication" in md
+@pytest.fixture(scope="module")
+def paper_store(tmp_path_factory):
+    """Tiny versions of the paper's experiment files under names of their own."""
+    out = tmp_path_factory.mktemp("paper")
+    cmp_raw = tomllib.loads((PAPER / "comparison.toml").read_text())
+    keep = [a for a in cmp_raw["algorithms"] if a["label"] in ("MTJO", "TJO", "WOA")]
+    abl_problems = tomllib.loads((PAPER / "ablation.toml").read_text())["problems"]
+    sens_sweep = tomllib.loads((PAPER / "sensitivity.toml").read_text())["sweeps"][0]
+    sens_sweep["parameters"] = {k: v for k, v in sens_sweep["parameters"].items() if k.endswith("w_dir")}
+    exps = [_tiny("comparison.toml", "cmp-iters", problems=cmp_raw["problems"][:1], algorithms=keep),
+            _tiny("comparison_fe.toml", "cmp-evals", problems=cmp_raw["problems"][:1], algorithms=keep),
+            _tiny("ablation.toml", "abl", runs=3, problems=abl_problems[:1]),
+            _tiny("sensitivity.toml", "sens", runs=3, sweeps=[sens_sweep])]
+    for exp in exps:
+        run_experiment(exp, out)
+    (out / "discussion.md").write_text("First paragraph of the discussion.\n\nSecond one.")
+    with ResultStore(out) as store:
+        files = PaperReport().build(store, out)
+    return out, files
+
+
+def test_rules_come_before_verdicts_and_counts_are_per_protocol(paper_store):
+    out, files = paper_store
+    md = (out / "report" / "report.md").read_text()
+    rules = md.index("### Decision rules (fixed before the results)")
+    counts = md.index("### Verdicts per protocol")
+    first_claims = md.index("The paper's claims under")
+    assert rules < counts < first_claims
+    assert md.index("Under the paper's protocol (equal iterations):") < md.index("Under equal evaluations:")
+    head = md.split("## Comparison with the published results")[0]
+    assert "Replication, under the paper's protocol" in head and "Replication, under equal evaluations" in head
+    assert "Second one." in md and any(p.name == "report.html" for p in files)
+    assert "2UAV-S1: the paper's Tables 5 and 6 beside this replication; the paper's protocol" in md
     assert "Ablation: the paper's Table 14 beside this replication" in md
-    assert "Second one." in md and "claim checks of the paper reproduced" in md
-    assert any(p.name == "report.html" for p in files)
+    assert "Sensitivity: the paper's Table 15 beside this replication" in md
+
+
+def test_claims_are_one_comparison_each_with_a_verdict_of_the_rule(paper_store):
+    out, _ = paper_store
+    paper = pd.read_csv(out / "report" / "tables" / "paper_claims.csv")
+    fe = pd.read_csv(out / "report" / "tables" / "paper_claims_equal_evaluations.csv")
+    assert set(paper["verdict"]) <= set(VERDICTS) | {NOT_A_CLAIM}
+    assert (paper.loc[~paper["counted"], "verdict"] == NOT_A_CLAIM).all()
+    wil = paper[paper["source"] == "Table 13"]
+    assert sorted(wil["claim"]) == ["MTJO costs less than TJO (Wilcoxon)", "MTJO costs less than WOA (Wilcoxon)"]
+    assert {"TJO+G costs less than TJO", "TJO+G+M costs less than TJO+G", "MTJO costs less than TJO+G+M",
+            "MTJO costs less than TJO"} <= set(paper["claim"])
+    assert set(paper.loc[paper["source"] == "Table 14", "case"]) == {"2UAV-S2"}
+    assert sorted(paper.loc[paper["source"] == "Table 15", "claim"]) == [
+        "w_dir: the default 0.18 costs less than 0.09", "w_dir: the default 0.18 costs less than 0.27"]
+    assert set(fe["source"]) == {"Table 13", "Tables 5 and 6", "Tables 5 and 6 (flight time)"}
+    # Holm over the family: the Wilcoxon claims of one case share m
+    assert wil["evidence"].str.contains(r"\(m = 2\)").all()
+
+
+def test_the_ablation_gain_is_set_against_the_same_evaluations(paper_store):
+    out, _ = paper_store
+    md = (out / "report" / "report.md").read_text()
+    assert "abl: where the gain comes from; the paper's protocol (equal iterations), individual_fraction = 0.1" in md
+    gain = pd.read_csv(out / "report" / "tables" / "abl_gain_at_equal_evaluations.csv")
+    assert set(gain["against"]) == {"TJO", "TJO (13,100 evaluations)"}
+    row = gain[gain["against"] == "TJO (13,100 evaluations)"].iloc[0]
+    assert row["evaluations per run (against)"] == 2 * 90  # the variant's own budget, per agent
+    assert "after 60 evaluations per agent (TJO's whole budget)" in md  # 12 + 4 iterations x 12
+    assert "MTJO spends" in md and "'MTJO costs less than TJO (13,100 evaluations)' is" in md
+
+
+@pytest.mark.parametrize("file", ["ablation.toml", "ablation_fe.toml", "ablation_if1.toml", "ablation_if1_fe.toml"])
+def test_the_ablation_files_cross_two_terrains_and_both_settings(file):
+    exp = resolve_experiment(tomllib.loads((PAPER / file).read_text()), base_dir=PAPER)
+    assert [p.label for p in exp.problems] == ["2UAV-S2", "2UAV-B"] and exp.runs == 100
+    assert exp.analysis["role"] == "ablation" and exp.analysis["base"] == "TJO"
+    fraction = 1.0 if "if1" in file else 0.1
+    mut = {v.label: dict(v.strategies).get("geometric_mutation") for v in exp.variants}
+    assert mut["TJO+G+M"]["individual_fraction"] == mut["MTJO"]["individual_fraction"] == fraction
+    opts = exp.report_options["paper"]
+    assert opts["protocol"] == ("equal-evaluations" if "_fe" in file else "paper")
+    assert opts["setting"] == f"individual_fraction = {fraction}"
+
+
+def test_experiments_are_found_by_their_options_not_their_names(tmp_path):
+    raw = tomllib.loads((PAPER / "ablation.toml").read_text())
+    raw.update(name="whatever-name", runs=2, population=8, budget={"iterations": 3},
+               problems=[{"label": "sphere", "name": "sphere", "params": {"dim": 3}}])
+    raw["algorithms"] = raw["algorithms"][:4]
+    run_experiment(resolve_experiment(raw, base_dir=PAPER), tmp_path)
+    plain = {**raw, "name": "not-for-the-paper", "reporters": ["markdown"], "report_options": {}, "seed": 5}
+    run_experiment(resolve_experiment(plain, base_dir=PAPER), tmp_path)
+    with ResultStore(tmp_path) as store:
+        PaperReport().build(store, tmp_path)
+    claims = pd.read_csv(tmp_path / "report" / "tables" / "paper_claims.csv")
+    assert set(claims["source"]) == {"Table 14"} and set(claims["case"]) == {"sphere"} and len(claims) >= 4
+    assert not (tmp_path / "report" / "tables" / "paper_claims_equal_evaluations.csv").exists()
+
+
+def test_bad_paper_options_are_refused_before_any_run(tmp_path):
+    raw = tomllib.loads((PAPER / "ablation.toml").read_text())
+    raw["report_options"]["paper"]["protocol"] = "equal-iterations"
+    with pytest.raises(ConfigError, match=r"report_options\.paper\.protocol"):
+        resolve_experiment(raw, base_dir=PAPER)
+    raw["report_options"]["paper"] = {"published": "no-such-paper"}
+    with pytest.raises(ConfigError, match="no published file 'no-such-paper'"):
+        resolve_experiment(raw, base_dir=PAPER)
+    raw["report_options"] = {"full": {}}
+    with pytest.raises(ConfigError, match="reporter 'full' is not in reporters"):
+        resolve_experiment(raw, base_dir=PAPER)
 
 
 def test_labels_sharing_a_configuration_are_analysed_once(tmp_path):

@@ -32,6 +32,7 @@ EXPERIMENTS = [
                     {"label": "TJO", "optimizer": "tjo"},
                     {"label": "RS", "optimizer": "random_search"}]},
     {**BASE, "name": "ablation_sphere", "runs": 3, "problems": [{"name": "sphere", "params": {"dim": 4}}],
+     "analysis": {"role": "ablation", "reference": "MTJO"},
      "algorithms": [{"label": "TJO", "optimizer": "tjo"},
                     {"label": "TJO+G", "optimizer": "tjo", "strategies": _strats("risk_guidance")},
                     {"label": "TJO+G+M", "optimizer": "tjo", "strategies": _strats("risk_guidance", "geometric_mutation")},
@@ -104,23 +105,33 @@ def test_sensitivity_table_marks_the_base(folder):
     assert list(t["base"]) == [False, True]  # 0.5 is TJO's default adjust_threshold
 
 
-def test_ablation_plan_rules():
+def test_ablation_plan_takes_the_declared_base_else_the_fewest_strategies():
     def cfg(opt, *names):
         return {"algorithm": {"optimizer": opt, "strategies": [[n, {}] for n in names]}}
     nested = {"A": cfg("tjo"), "B": cfg("tjo", "g"), "C": cfg("tjo", "g", "m")}
-    assert ablation_plan("exp", nested, False)[0] == "A"
-    assert ablation_plan("exp", {"A": cfg("tjo"), "C": cfg("tjo", "g")}, False) is None
-    assert ablation_plan("my_ablation", {"A": cfg("tjo"), "C": cfg("tjo", "g")}, False) is not None
-    assert ablation_plan("exp", {**nested, "W": cfg("woa")}, False) is None
-    assert ablation_plan("exp", nested, True) is None
+    assert ablation_plan(nested) == ("A", {"A": (), "B": ("g",), "C": ("g", "m")}, ["g", "m"])
+    assert ablation_plan(nested, "B")[0] == "B"
 
 
-def test_reference_is_configurable(folder, tmp_path):
-    shutil.copytree(folder, tmp_path / "copy", ignore=shutil.ignore_patterns("report"))
-    with ResultStore(tmp_path / "copy", create=False) as s:
-        FullReport(reference="RS").build(s, tmp_path / "copy")
-    t = pd.read_csv(tmp_path / "copy" / "report" / "tables" / "compare_sphere_wilcoxon.csv")
+def test_only_a_declared_ablation_gets_the_ablation_section(folder):
+    md = (folder / "report" / "report.md").read_text(encoding="utf-8")
+    # "compare" has nested strategy sets of one optimizer too, but its role is the default comparison
+    assert "compare: sphere: ablation" not in md
+    assert "ablation_sphere / sphere: every variant at TJO's evaluations" in md
+    eff = pd.read_csv(folder / "report" / "tables" / "ablation_sphere_sphere_strategy_efficiency.csv")
+    assert set(eff["strategy"]) == {"geometric_mutation", "gqi"}
+    assert (eff["evaluations per run"] > 0).all()
+
+
+def test_reference_comes_from_the_experiment_file(tmp_path):
+    raw = {**EXPERIMENTS[0], "runs": 2, "problems": EXPERIMENTS[0]["problems"][:1], "analysis": {"reference": "RS"}}
+    run_experiment(resolve_experiment(raw), tmp_path)
+    with ResultStore(tmp_path, create=False) as s:
+        FullReport().build(s, tmp_path)
+    t = pd.read_csv(tmp_path / "report" / "tables" / "compare_sphere_wilcoxon.csv")
     assert set(t["reference"]) == {"RS"} and set(t["other"]) == {"MTJO", "TJO"}
+    r = pd.read_csv(tmp_path / "report" / "tables" / "compare_sphere_robust.csv")
+    assert list(r["algorithm"]) == ["MTJO", "TJO", "RS"] and r["pairs"].isna().tolist() == [False, False, True]
 
 
 def test_cli_report_full(folder, capsys):

@@ -128,7 +128,7 @@ def test_describe_costs_counts_infinite_and_never_averages_it():
 def test_wilcoxon_table_pairs_by_run_drops_failed_and_applies_holm():
     runs = _runs({"MTJO": [1, 2, 3, 4, 5, 6, 7], "B": [2, 3, 4, 5, 6, 7, 8], "C": [1.5, 1, 4, 3, 6, 5, 9]},
                  failed={"C": [6]})
-    w = stats.wilcoxon_table(runs).set_index("other")
+    w = stats.wilcoxon_table(runs, "MTJO").set_index("other")
     assert set(w["reference"]) == {"MTJO"}
     assert w.at["B", "n_pairs"] == 7 and w.at["B", "p"] == pytest.approx(2 / 128)
     assert w.at["C", "dropped"] == 1 and w.at["C", "n_pairs"] == 6
@@ -136,9 +136,63 @@ def test_wilcoxon_table_pairs_by_run_drops_failed_and_applies_holm():
     assert w.at["B", "a12"] > 0.5 and w.at["B", "outcome"] == "better"
 
 
+def test_wilcoxon_table_flags_where_signed_rank_and_rank_sum_disagree():
+    # a constant shift of 0.05 on widely spread runs: every pair favours B (signed-rank p = 2/1024),
+    # yet the two samples overlap almost completely (rank-sum p far above alpha)
+    base = [float(v) for v in range(0, 100, 10)]
+    runs = _runs({"A": [v + 0.05 for v in base], "B": base})
+    w = stats.wilcoxon_table(runs, "A", alpha=0.05).iloc[0]
+    assert w["p"] == pytest.approx(2 / 1024) and w["outcome"] == "worse"
+    assert w["p_ranksum"] > 0.5 and w["ranksum_outcome"] == "no difference" and bool(w["disagree"])
+    ref = ss.mannwhitneyu(np.array(base) + 0.05, base, alternative="two-sided").pvalue
+    assert w["p_ranksum"] == pytest.approx(ref)
+
+
+def test_rank_sum_ranks_infinite_worst():
+    assert stats.rank_sum_test([1.0, 2.0, 3.0], [1.0, 2.0, 3.0]) == pytest.approx(1.0)
+    assert stats.rank_sum_test([5.0, 5.0], [5.0, 5.0]) == 1.0
+    p_inf = stats.rank_sum_test([np.inf] * 6, [1.0, 2, 3, 4, 5, 6])
+    p_big = stats.rank_sum_test([1e9] * 6, [1.0, 2, 3, 4, 5, 6])
+    assert p_inf == pytest.approx(p_big) and p_inf < 0.01
+
+
+def test_bootstrap_intervals_are_seeded_and_cover_the_truth():
+    rng = np.random.default_rng(3)
+    x = rng.normal(10.0, 1.0, 200)
+    lo, hi = stats.bootstrap_ci((x,), np.mean, seed=5)
+    assert lo < 10.0 < hi and hi - lo < 0.5
+    assert stats.bootstrap_ci((x,), np.mean, seed=5) == (lo, hi)
+    assert stats.bootstrap_ci((x,), np.mean, seed=6) != (lo, hi)
+    assert stats.bootstrap_ci((np.full(5, 2.0),), np.mean) == (2.0, 2.0)
+    assert all(math.isnan(v) for v in stats.bootstrap_ci((np.array([1.0]),), np.mean))
+    y = x + 1.0 + rng.normal(0, 0.1, 200)
+    a_lo, a_hi = stats.a12_ci(y, x)
+    assert a_lo <= stats.vargha_delaney_a12(y, x) <= a_hi
+
+
+def test_robust_summary_medians_iqr_rates_and_paired_differences():
+    runs = _runs({"R": [1.0, 2.0, 3.0, 4.0, np.inf], "B": [2.0, 3.0, 4.0, 5.0, 6.0]})
+    r = stats.robust_summary(runs, "R", resamples=500).set_index("label")
+    assert r.at["R", "median"] == pytest.approx(2.5) and r.at["R", "iqr"] == pytest.approx(1.5)
+    assert r.at["R", "feasible_rate"] == pytest.approx(0.8) and r.at["R", "infinite"] == 1
+    assert r.at["R", "mean_lo"] <= 2.5 <= r.at["R", "mean_hi"]
+    assert r.at["B", "pairs"] == 4 and r.at["B", "diff_mean"] == pytest.approx(1.0)
+    assert (r.at["B", "diff_lo"], r.at["B", "diff_hi"]) == (1.0, 1.0)  # every paired difference is 1
+    assert math.isnan(r.at["R", "diff_mean"])
+
+
+def test_best_at_evaluations_reads_each_run_at_a_common_count():
+    h = _history([[5.0, 3.0, 1.0], [4.0, 4.0, 2.0]], [[10, 20, 30], [10, 25, 40]])
+    at = stats.best_at_evaluations(h, 25).set_index("run")
+    assert list(at["total"]) == [3.0, 4.0] and list(at["reached"]) == [True, True]
+    assert stats.best_at_evaluations(h, 5)["total"].tolist() == [np.inf, np.inf]
+    assert stats.best_at_evaluations(h, 35).set_index("run").at[0, "reached"] == False  # noqa: E712
+    assert stats.base_budget(h, "A") == 30
+
+
 def test_pick_reference():
-    assert stats.pick_reference(["TJO", "MTJO"]) == "MTJO"
-    assert stats.pick_reference(["TJO", "WOA"]) == "TJO"
+    assert stats.pick_reference(["TJO", "MTJO"]) == "TJO"  # no algorithm name is special
+    assert stats.pick_reference(["TJO", "MTJO"], "MTJO") == "MTJO"
     with pytest.raises(ValueError, match="not among"):
         stats.pick_reference(["TJO"], "HHO")
 

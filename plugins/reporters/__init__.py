@@ -9,32 +9,33 @@ from __future__ import annotations
 
 import importlib
 from pathlib import Path
-from typing import Any
 
 from mtjo_bench.framework.hookspec import hookimpl
-from mtjo_bench.framework.report import Reporter
+from mtjo_bench.framework.report import Reporter, ReporterOptions
+
+from .options import FullOptions, PaperOptions
 
 
-def _lazy(name: str, target: str, summary: str) -> type[Reporter]:
+def _lazy(name: str, target: str, summary: str, options: type[ReporterOptions] = ReporterOptions) -> type[Reporter]:
+    """A reporter class that imports its implementation (``module:Class``) when it builds."""
     module, attr = target.split(":")
-
-    def __init__(self, **options: Any) -> None:
-        self.options = options
 
     def build(self, store, out_dir: Path) -> list[Path]:
         impl = getattr(importlib.import_module(module), attr)
-        return impl(**self.options).build(store, out_dir)
+        return impl().build(store, out_dir)
 
-    return type(attr, (Reporter,), {"name": name, "__doc__": summary, "__init__": __init__,
+    return type(attr, (Reporter,), {"name": name, "__doc__": summary, "Options": options,
                                     "build": build, "__module__": __name__, "target": target})
 
 
 MarkdownSummary = _lazy("markdown", "mtjo_bench.plugins.reporters.markdown:MarkdownSummary",
                         "summary.md: per experiment and problem, the fitness statistics of every algorithm.")
 FullReport = _lazy("full", "mtjo_bench.plugins.reporters.full:FullReport",
-                   "report/report.md and a self-contained report.html with headline findings, all tables and figures.")
+                   "report/report.md and a self-contained report.html with headline findings, all tables and figures.",
+                   FullOptions)
 PaperReport = _lazy("paper", "mtjo_bench.plugins.reporters.paper:PaperReport",
-                    "The full report plus the comparison with the published Tables 5-15, claim by claim.")
+                    "The full report plus the comparison with a published paper's tables, claim by claim.",
+                    PaperOptions)
 
 
 @hookimpl

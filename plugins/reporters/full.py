@@ -8,10 +8,13 @@ sections appear follows the store's content (rules in ``docs/reports.md``):
   statistics, boxplots and convergence curves; with two or more algorithms also the
   Wilcoxon tests of the reference algorithm (Holm, A12); with three or more the
   Friedman test with Nemenyi post-hoc and a rank plot;
-* an experiment is an ablation when its name contains "ablation" (two or more
-  strategy sets) or when all its variants use one optimizer and three or more
-  distinct strategy sets, each a subset of the largest;
-* an experiment with ``[[sweeps]]`` gets the sensitivity table and plot;
+* an experiment whose ``[analysis] role`` is ``ablation`` gets the ablation table,
+  its figure, the best cost at the base variant's evaluations and the strategies'
+  efficiency (improvements of the best per 1,000 evaluations);
+* an experiment whose role is ``sensitivity`` (the default with ``[[sweeps]]``) gets
+  the sensitivity table and plot;
+* every case gets robust summaries (median, IQR, feasible-run rate, bootstrap
+  intervals of the mean and of the paired difference to the reference);
 * a problem that offers ``environment`` and ``decode`` (``offshore_uav``) gets the
   environment figure, the best paths in 3-D and from the top, the inter-UAV
   distance over time and the path length / flight time table.
@@ -20,7 +23,6 @@ sections appear follows the store's content (rules in ``docs/reports.md``):
 from __future__ import annotations
 
 import json
-import os
 import re
 from pathlib import Path
 from typing import Any
@@ -35,12 +37,11 @@ from mtjo_bench.framework.store import ResultStore
 from . import figures as F
 from . import tables as T
 from .document import Document, Figure
+from .options import FullOptions
 from .paths import path_data
 
-__all__ = ["FullReport", "ablation_plan", "sensitivity_rows", "strategy_activity"]
-
-#: environment variable naming the reference algorithm label (default: "MTJO" if present, else the first)
-REFERENCE_ENV = "MTJO_REFERENCE"
+__all__ = ["FullReport", "FullOptions", "ablation_plan", "sensitivity_rows", "strategy_activity",
+           "strategy_efficiency"]
 
 
 def _slug(*parts: str) -> str:
@@ -51,19 +52,17 @@ def _strategy_names(cfg: dict[str, Any]) -> tuple[str, ...]:
     return tuple(n for n, _ in cfg["algorithm"]["strategies"])
 
 
-def ablation_plan(experiment: str, variant_cfgs: dict[str, dict[str, Any]], has_sweeps: bool) -> tuple[str, dict[str, tuple[str, ...]], list[str]] | None:
-    """``(base label, {label: strategy names}, all strategy names)`` if the experiment is an ablation, else None."""
-    if has_sweeps or len(variant_cfgs) < 2:
-        return None
-    optimizers = {c["algorithm"]["optimizer"] for c in variant_cfgs.values()}
+def ablation_plan(variant_cfgs: dict[str, dict[str, Any]], base: str | None = None) -> tuple[str, dict[str, tuple[str, ...]], list[str]]:
+    """``(base label, {label: strategy names}, all strategy names)`` of an ablation experiment.
+
+    ``base`` is the experiment's ``[analysis] base`` (validated when the file was
+    loaded); without it, the first variant with the fewest strategies.
+    """
+    if not variant_cfgs:
+        raise ValueError("an ablation needs at least one variant")
     sets = {lab: _strategy_names(c) for lab, c in variant_cfgs.items()}
-    distinct = {frozenset(s) for s in sets.values()}
-    largest = max(distinct, key=len)
-    nested = all(s <= largest for s in distinct)
-    named = "ablation" in experiment.lower()
-    if len(optimizers) != 1 or not nested or len(distinct) < (2 if named else 3):
-        return None
-    base = min(sets, key=lambda lab: len(sets[lab]))  # dicts keep position order: first of the fewest
+    if base is None or base not in sets:
+        base = min(sets, key=lambda lab: len(sets[lab]))  # dicts keep position order: first of the fewest
     order = [n for n in max(sets.values(), key=len)]
     return base, sets, order
 
@@ -109,14 +108,50 @@ def strategy_activity(details: pd.DataFrame) -> pd.DataFrame:
     return out.drop(columns="position").rename(columns={"value": "mean"})
 
 
+def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
+    """Per label and strategy, per run (summed over agents): evaluations spent, rows accepted,
+    improvements of an agent's best, and improvements of the best per 1,000 evaluations.
+
+    From the counters ``evaluations``, ``accepted`` and ``best_improved`` the strategies
+    record; a strategy without an ``evaluations`` counter spends none and is left out.
+    """
+    rows = []
+    for rec in details[details["status"] == "ok"].itertuples(index=False):
+        per: dict[str, dict[str, float]] = {}
+        for agent in rec.agents:
+            for strategy, counters in agent.get("strategy_stats", {}).items():
+                if "evaluations" not in counters:
+                    continue
+                acc = per.setdefault(strategy, {"evaluations": 0.0, "accepted": 0.0, "best_improved": 0.0})
+                for key in acc:
+                    acc[key] += float(counters.get(key, 0.0))
+        for strategy, acc in per.items():
+            rows.append({"position": rec.position, "label": rec.label, "strategy": strategy, **acc})
+    cols = ["label", "strategy", "runs", "evaluations per run", "accepted per run", "best improved per run",
+            "improvements per 1,000 evaluations"]
+    if not rows:
+        return pd.DataFrame(columns=cols)
+    frame = pd.DataFrame(rows)
+    g = frame.groupby(["position", "label", "strategy"], sort=True)
+    out = g.agg(runs=("evaluations", "size"), ev=("evaluations", "mean"), acc=("accepted", "mean"),
+                imp=("best_improved", "mean"), ev_sum=("evaluations", "sum"), imp_sum=("best_improved", "sum"))
+    out = out.reset_index()
+    per_k = np.where(out["ev_sum"] > 0, 1000.0 * out["imp_sum"] / out["ev_sum"].where(out["ev_sum"] > 0, 1.0), np.nan)
+    return pd.DataFrame({"label": out["label"], "strategy": out["strategy"], "runs": out["runs"],
+                         "evaluations per run": out["ev"], "accepted per run": out["acc"],
+                         "best improved per run": out["imp"], "improvements per 1,000 evaluations": per_k},
+                        columns=cols)
+
+
 class FullReport(Reporter):
-    """report/report.md and a self-contained report.html with headline findings, all tables and figures."""
+    """report/report.md and a self-contained report.html with headline findings, all tables and figures.
+
+    The reference algorithm, the significance level and the experiment's role come from
+    each stored experiment's ``[analysis]``; bootstrap settings from ``[report_options.full]``.
+    """
 
     name = "full"
-
-    def __init__(self, reference: str | None = None, alpha: float = 0.05) -> None:
-        self.reference = reference or os.environ.get(REFERENCE_ENV) or None
-        self.alpha = alpha
+    Options = FullOptions
 
     def build(self, store: ResultStore, out_dir: Path) -> list[Path]:
         root = Path(out_dir) / "report"
@@ -148,7 +183,9 @@ class FullReport(Reporter):
         doc.bullets(self.headlines)
         doc.text("Costs are the best fitness per run; a run's total is the sum over its agents. Runs with an infinite "
                  "cost (infeasible) are counted, never averaged; rank-based tests rank them worst. "
-                 f"Significance: two-sided, alpha = {self.alpha}, Holm-corrected within each case.")
+                 "Significance: two-sided, at each experiment's alpha ([analysis] alpha), Holm-corrected within "
+                 "each case. The signed-rank test (runs paired by common random numbers) is primary; the rank-sum "
+                 "test is a robustness column, and a disagreement between them is flagged.")
         doc.blocks += pre.blocks + body.blocks
         md, page = root / "report.md", root / "report.html"
         md.write_text(doc.markdown(root) + "\n", encoding="utf-8")
@@ -172,6 +209,10 @@ class FullReport(Reporter):
     def _experiment(self, doc: Document, exp: str, config: dict[str, Any], runs: pd.DataFrame, history: pd.DataFrame,
                     details: pd.DataFrame, variants: pd.DataFrame) -> None:
         raw = config.get("raw", {})
+        analysis = self.analysis(config)
+        opts = self.options(config)
+        self.alpha = float(analysis["alpha"])
+        self.boot = {"resamples": opts.bootstrap_resamples, "seed": opts.bootstrap_seed}
         doc.heading(f"Experiment {exp}", 2)
         if raw.get("description"):
             doc.text(raw["description"])
@@ -198,17 +239,18 @@ class FullReport(Reporter):
                      + "; ".join(f"{lab} = {orig}" for lab, orig in aliases.items()) + ".")
         uniq = runs[~runs["label"].isin(list(aliases))]
         self._best_mean_headline(exp, stats.summary_table(uniq))
+        self.reference = analysis["reference"]
         wtab = stats.wilcoxon_table(uniq, self.reference, self.alpha)
-        plan = ablation_plan(exp, cfgs, bool(raw.get("sweeps")))
+        plan = ablation_plan(cfgs, analysis.get("base")) if analysis["role"] == "ablation" else None
         for prob in dict.fromkeys(runs.sort_values("position")["problem"]):
-            self._case(doc, exp, prob, uniq[uniq["problem"] == prob], history[~history["label"].isin(list(aliases))
-                       & (history["problem"] == prob)],
-                       details[~details["label"].isin(list(aliases)) & (details["problem"] == prob)],
+            case_history = history[~history["label"].isin(list(aliases)) & (history["problem"] == prob)]
+            case_details = details[~details["label"].isin(list(aliases)) & (details["problem"] == prob)]
+            self._case(doc, exp, prob, uniq[uniq["problem"] == prob], case_history, case_details,
                        wtab[wtab["problem"] == prob])
             totals = stats.run_totals(runs[runs["problem"] == prob])
             if plan is not None:
-                self._ablation(doc, exp, prob, totals, plan)
-            if raw.get("sweeps"):
+                self._ablation(doc, exp, prob, totals, plan, case_history, case_details)
+            if analysis["role"] == "sensitivity" and raw.get("sweeps"):
                 self._sensitivity(doc, exp, prob, raw, totals, hashes)
         if len(wtab):
             self._wilcoxon_headline(exp, wtab)
@@ -256,8 +298,19 @@ class FullReport(Reporter):
                 bands = stats.convergence_bands(history, axis=axis)
                 self._fig(doc, F.convergence_figure(bands, axis, f"{exp} / {prob}"), _slug(exp, prob, "convergence", axis),
                           f"{prob}: median best-so-far total cost with 25-75 % band, against {axis}")
+        if (runs["status"] == "ok").any():
+            robust = stats.robust_summary(runs, self.reference, resamples=self.boot["resamples"],
+                                          seed=self.boot["seed"])
+            self._tab(doc, T.robust_table(robust, _slug(exp, prob, "robust"),
+                                          f"{exp} / {prob}: robust summaries of the total cost"))
         if len(wtab):
             self._tab(doc, T.wilcoxon_detail_table(wtab, _slug(exp, prob, "wilcoxon")))
+            flagged = wtab[wtab["disagree"]]
+            if len(flagged):
+                doc.text(f"Signed-rank and rank-sum tests disagree for {prob}: "
+                         + "; ".join(f"{r.reference} vs {r.other} (signed-rank {r.outcome}, Holm p = "
+                                     f"{T.fmt(r.p_holm)}; rank-sum {r.ranksum_outcome}, Holm p = "
+                                     f"{T.fmt(r.p_ranksum_holm)})" for r in flagged.itertuples()) + ".")
         totals = stats.run_totals(runs)
         if totals["label"].nunique() >= 3:
             try:
@@ -296,7 +349,8 @@ class FullReport(Reporter):
             self._tab(doc, T.path_table(pdata.summaries, _slug(exp, prob, "paths"),
                                         f"{exp} / {prob}: path length and synchronized flight time of the best run"))
 
-    def _ablation(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, plan) -> None:
+    def _ablation(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, plan, history: pd.DataFrame,
+                  details: pd.DataFrame) -> None:
         base, sets, names = plan
         doc.heading(f"{exp}: {prob}: ablation", 4)
         table = T.ablation_table(totals, sets, names, base, _slug(exp, prob, "ablation"),
@@ -309,6 +363,19 @@ class FullReport(Reporter):
         imp = f.at[full, f"Improvement over {base} (%)"]
         self.headlines.append(f"{exp} / {prob} (ablation): mean total cost {T.fmt(f.at[base, 'Mean'])} for {base}, "
                               f"{T.fmt(f.at[full, 'Mean'])} for {full}: {T.fmt(imp)} % improvement over {base}.")
+        if not history.empty:
+            budget = stats.base_budget(history, base)
+            at = stats.best_at_evaluations(history, budget)
+            table = T.equal_evaluations_table(totals, at, base, budget, _slug(exp, prob, "equal_evaluations"),
+                                              f"{exp} / {prob}: every variant at {base}'s evaluations")
+            self._tab(doc, table)
+        eff = strategy_efficiency(details)
+        if not eff.empty:
+            self._tab(doc, T.Table(_slug(exp, prob, "strategy_efficiency"),
+                                   f"{exp} / {prob}: where the evaluations go and what they buy", eff,
+                                   "Per run, summed over agents, from the strategies' counters: evaluations spent, "
+                                   "rows accepted, iterations in which the strategy improved an agent's best; "
+                                   "improvements per 1,000 evaluations = 1,000 x all improvements / all evaluations."))
 
     def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,
                      hashes: dict[str, str]) -> None:

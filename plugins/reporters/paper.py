@@ -1,161 +1,241 @@
 """The ``paper`` reporter: the full report plus a section that sets the replication's
-numbers beside the published Tables 5-15 and checks the paper's claims one by one.
+numbers beside a published paper's tables and judges the paper's claims one by one.
 
-The published numbers live in ``published/jmse_2026_14_1187.toml`` (copied from the
-paper's tables). Experiments are recognised by name: ``paper-comparison`` (the paper's
-iteration-matched protocol), ``paper-comparison-fe`` (equal evaluation budgets),
-``paper_ablation`` and ``paper_sensitivity``; cases by their problem labels
-(``2UAV-S1`` ...). A hand-written ``discussion.md`` in the results folder, if present,
-is included after the claim checks.
+What each stored experiment replicates comes from its experiment file, never from its
+name: ``[report_options.paper]`` (:class:`PaperOptions`) names the published file,
+the table (``comparison``, ``ablation`` or ``sensitivity``; default: the experiment's
+``[analysis] role``), the protocol (``paper``: the paper's iteration-matched one, or
+``equal-evaluations``), a setting label, and where labels or problem labels differ
+from the paper's names, the mapping.  The published file (``published/*.toml``) holds
+the paper's numbers, the algorithm it proposes and the rivals its claims name.
+
+The decision rules are printed before any verdict; verdicts are counted per protocol,
+the paper's first, never mixed.  A hand-written ``discussion.md`` in the results
+folder, if present, is included at the end of the section.
 """
 
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
-
 from mtjo_bench.framework import stats
 from mtjo_bench.framework.store import ResultStore
+from mtjo_bench.framework.verdicts import VERDICTS, DecisionRule, better_family
 
 from . import tables as T
+from .claims import NOT_A_CLAIM, ExperimentPlan, ablation_claims, comparison_claims, sensitivity_claims
 from .document import Document
 from .full import FullReport, _slug
+from .options import PUBLISHED_DIR, PaperOptions
 from .paths import path_data
 
-__all__ = ["PaperReport", "load_published", "claim_checks"]
+__all__ = ["PaperReport", "PaperOptions", "load_published", "experiment_plans", "PROTOCOL_TITLES"]
 
-PUBLISHED = Path(__file__).with_name("published") / "jmse_2026_14_1187.toml"
-PROTOCOLS = {"paper-comparison": "iteration-matched (the paper's)", "paper-comparison-fe": "evaluation-matched"}
-ABLATION, SENSITIVITY = "paper_ablation", "paper_sensitivity"
-
-
-def load_published() -> dict[str, Any]:
-    return tomllib.loads(PUBLISHED.read_text(encoding="utf-8"))
+#: the protocols in the order the report counts them: the paper's first
+PROTOCOL_TITLES = {"paper": "the paper's protocol (equal iterations)", "equal-evaluations": "equal evaluations"}
 
 
-@dataclass(frozen=True)
-class Claim:
-    claim: str
-    source: str
-    case: str
-    protocol: str
-    verdict: str  # "reproduced" | "not reproduced" | "no data"
-    evidence: str
+def load_published(name: str = "jmse_2026_14_1187") -> dict[str, Any]:
+    """The published numbers of ``published/NAME.toml``."""
+    return tomllib.loads((PUBLISHED_DIR / f"{name}.toml").read_text(encoding="utf-8"))
 
 
-def _verdict(ok: bool | None) -> str:
-    return "no data" if ok is None else ("reproduced" if ok else "not reproduced")
-
-
-def claim_checks(runs: pd.DataFrame, details: pd.DataFrame, published: dict[str, Any], alpha: float = 0.05) -> list[Claim]:
-    claims: list[Claim] = []
-    algs = published["algorithms"]
-    for exp, proto in PROTOCOLS.items():
-        er, ed = runs[runs["experiment"] == exp], details[details["experiment"] == exp]
-        if er.empty:
+def experiment_plans(reporter: "PaperReport", store: ResultStore) -> list[ExperimentPlan]:
+    """The stored experiments that name the paper reporter, as the reporter reads them."""
+    plans = []
+    for exp in store.experiments():
+        cfg = store.experiment_config(exp)
+        # experiments registered before [analysis] existed say nothing of what they replicate
+        if reporter.name not in cfg.get("reporters", []) or "analysis" not in cfg:
             continue
-        wt = stats.wilcoxon_table(er, "MTJO", alpha)
-        for case, pub in published["cases"].items():
-            cr = er[(er["problem"] == case) & (er["status"] == "ok")]
-            if cr.empty:
-                continue
-            src = pub["tables"]
-            g = cr.groupby(["label", "agent_name"])["fitness"]
-            means = g.apply(lambda s: s[np.isfinite(s)].mean() if np.isfinite(s).any() else np.inf).unstack()
-            stds = g.apply(lambda s: s[np.isfinite(s)].std(ddof=1) if np.isfinite(s).sum() > 1 else np.nan).unstack()
-            infs = g.apply(lambda s: int((~np.isfinite(s)).sum())).unstack()
-            present = [a for a in algs if a in means.index]
-            if "MTJO" not in present or len(present) < 2:
-                continue
-            # 1. lowest mean cost for every UAV (infinite runs count as worse than any finite mean)
-            lows = []
-            for uav in means.columns:
-                key = pd.DataFrame({"inf": infs[uav], "mean": means[uav]}).loc[present].sort_values(["inf", "mean"])
-                lows.append((uav, key.index[0]))
-            ok = all(b == "MTJO" for _, b in lows)
-            claims.append(Claim("MTJO has the lowest mean cost for every UAV", src, case, proto, _verdict(ok),
-                                "; ".join(f"{u}: lowest {b}" for u, b in lows)))
-            # 2. lower std than HHO, WOA, ISSA and TJO for every UAV
-            rivals = [a for a in ("HHO", "WOA", "ISSA", "TJO") if a in present]
-            worse = [f"{u} vs {a}" for u in stds.columns for a in rivals
-                     if not (stds.at["MTJO", u] < stds.at[a, u])]
-            claims.append(Claim("MTJO's standard deviation is lower than HHO's, WOA's, ISSA's and TJO's", src, case, proto,
-                                _verdict(not worse), "not lower: " + ", ".join(worse) if worse else "lower in every comparison"))
-            # 3. shortest synchronized flight time of the best run
-            totals = stats.run_totals(cr)
-            pdata = path_data(ed[ed["problem"] == case], totals)
-            if pdata is not None and pdata.summaries:
-                t = {lab: s["arrival_time"] for lab, s in pdata.summaries.items() if lab in present}
-                best = min(t, key=t.get)
-                claims.append(Claim("MTJO's best run has the shortest synchronized flight time", src, case, proto,
-                                    _verdict(best == "MTJO"),
-                                    ", ".join(f"{lab} {T.fmt(v)} h" for lab, v in sorted(t.items(), key=lambda kv: kv[1]))))
-            # 4. Wilcoxon (raw p, as the paper reports) against each algorithm, and the direction
-            w = wt[wt["problem"] == case].set_index("other")
-            expected = {a: p < alpha for a, p in zip(algs[:-1], pub["wilcoxon"])}
-            agree, notes = True, []
-            for a, sig in expected.items():
-                if a not in w.index:
-                    continue
-                ours_sig = bool(w.at[a, "p"] < alpha) and w.at[a, "a12"] > 0.5
-                agree &= ours_sig == sig
-                notes.append(f"{a}: p = {T.fmt(w.at[a, 'p'])} (paper {T.fmt(pub['wilcoxon'][algs.index(a)])}), "
-                             f"A12 = {T.fmt(w.at[a, 'a12'])}")
-            claims.append(Claim("Wilcoxon: MTJO significantly better exactly where the paper finds p < 0.05",
-                                "Table 13", case, proto, _verdict(agree if notes else None), "; ".join(notes)))
-    ab = runs[(runs["experiment"] == ABLATION) & (runs["status"] == "ok")]
-    if not ab.empty:
-        tot = stats.run_totals(ab)
-        order = published["ablation"]["variants"]
-        m = {v: tot.loc[tot["label"] == v, "total"] for v in order if (tot["label"] == v).any()}
-        fm = {v: float(s[np.isfinite(s)].mean()) for v, s in m.items()}
-        fs = {v: float(s[np.isfinite(s)].std(ddof=1)) for v, s in m.items()}
-        seq = [fm[v] for v in order if v in fm]
-        claims.append(Claim("Each added strategy lowers the mean total cost (TJO > TJO+G > TJO+G+M > MTJO)", "Table 14",
-                            "2UAV-S2", "iteration-matched", _verdict(len(seq) == 4 and all(a > b for a, b in zip(seq, seq[1:]))),
-                            ", ".join(f"{v} {T.fmt(fm[v])}" for v in order if v in fm)))
-        if "TJO+G" in fs and "TJO+G+M" in fs:
-            claims.append(Claim("Adding the mutation strategy cuts the standard deviation sharply (TJO+G -> TJO+G+M)",
-                                "Table 14", "2UAV-S2", "iteration-matched", _verdict(fs["TJO+G+M"] < 0.5 * fs["TJO+G"]),
-                                f"std {T.fmt(fs['TJO+G'])} -> {T.fmt(fs['TJO+G+M'])} (paper 143.42 -> 20.61)"))
-    se = runs[(runs["experiment"] == SENSITIVITY) & (runs["status"] == "ok")]
-    if not se.empty:
-        tot = stats.run_totals(se)
-        for row in published["sensitivity"]["rows"]:
-            vals = {}
-            for setting in row["settings"]:
-                lab = f"MTJO[{row['parameter']}={setting}]"
-                s = tot.loc[tot["label"] == lab, "total"]
-                if len(s):
-                    vals[setting] = float(s[np.isfinite(s)].mean())
-            if len(vals) == len(row["settings"]):
-                best = min(vals, key=vals.get)
-                claims.append(Claim(f"The default {row['parameter'].split('.')[-1]} = {row['default']} gives the lowest mean",
-                                    "Table 15", "2UAV-S2", "iteration-matched", _verdict(best == row["default"]),
-                                    ", ".join(f"{k}: {T.fmt(v)}" for k, v in vals.items())))
-    return claims
+        opts = reporter.options(cfg)
+        analysis = reporter.analysis(cfg)
+        rule = DecisionRule(alpha=float(analysis["alpha"]), margin=opts.equivalence_margin,
+                            resamples=opts.bootstrap_resamples, seed=opts.bootstrap_seed)
+        plans.append(ExperimentPlan(exp, opts.table or analysis["role"], opts.protocol, opts.setting,
+                                    dict(opts.labels), dict(opts.cases), rule))
+    return plans
 
 
-def side_by_side(runs: pd.DataFrame, details: pd.DataFrame, published: dict[str, Any], exp: str) -> list[T.Table]:
+def _aliases(store: ResultStore, exp: str) -> dict[str, str]:
+    """Label -> the first label with the same configuration (labels of one configuration share runs)."""
+    v = store.variants_frame()
+    v = v[v["experiment"] == exp].drop_duplicates("label").sort_values("position", kind="stable")
+    first: dict[str, str] = {}
+    return {r.label: first.setdefault(r.config_hash, r.label) for r in v.itertuples()}
+
+
+class PaperReport(FullReport):
+    """The full report plus the comparison with a published paper, claim by claim."""
+
+    name = "paper"
+    Options = PaperOptions
+
+    def preamble(self, doc: Document, store: ResultStore) -> None:
+        runs = store.runs_frame()
+        plans = experiment_plans(self, store)
+        if runs.empty or not plans:
+            return
+        details = store.run_details()
+        history = store.history_frame()
+        doc.heading("Comparison with the published results", 2)
+        doc.text("The paper's numbers are copied from its tables (plugins/reporters/published/). Absolute costs depend "
+                 "on the paper's unpublished terrain and code (this project's terrain is its own, see "
+                 "docs/offshore.md), so the comparison is about the shape of the findings: which algorithm wins, by "
+                 "how much, how stable it is. No scenario or parameter was tuned to make a number agree.")
+        rules = list(dict.fromkeys(p.rule for p in plans))
+        doc.heading("Decision rules (fixed before the results)", 3)
+        for rule in rules:
+            doc.bullets(rule.describe())
+        doc.text("Every claim is one comparison; a claim about several rivals is judged rival by rival. Verdicts are "
+                 "counted per protocol, the paper's protocol first; counts are never pooled across protocols.")
+        claims = []
+        for plan in plans:
+            er = runs[runs["experiment"] == plan.name]
+            published = load_published(self.options(store.experiment_config(plan.name)).published)
+            if plan.table == "comparison":
+                claims += comparison_claims(plan, er, details[details["experiment"] == plan.name], published)
+            elif plan.table == "ablation":
+                claims += ablation_claims(plan, er, published)
+            else:
+                claims += sensitivity_claims(plan, er, published, _aliases(store, plan.name))
+        frame = pd.DataFrame([c.__dict__ for c in claims])
+        if len(frame):
+            self._verdict_sections(doc, frame)
+        for plan in plans:
+            published = load_published(self.options(store.experiment_config(plan.name)).published)
+            er, ed = runs[runs["experiment"] == plan.name], details[details["experiment"] == plan.name]
+            eh = history[history["experiment"] == plan.name]
+            if plan.table == "comparison":
+                for table in side_by_side(plan, er, ed, published):
+                    self._tab(doc, table)
+            elif plan.table == "ablation":
+                self._tab(doc, ablation_beside_paper(plan, er, published))
+                self._gain_section(doc, plan, store, er, eh, published)
+            else:
+                self._tab(doc, sensitivity_beside_paper(plan, er, published, _aliases(store, plan.name)))
+        notes = Path(store.folder) / "discussion.md"
+        if notes.exists():
+            doc.heading("Discussion", 3)
+            for para in notes.read_text(encoding="utf-8").strip().split("\n\n"):
+                doc.text(para.strip())
+
+    # ------------------------------------------------------------------ verdicts
+    def _verdict_sections(self, doc: Document, frame: pd.DataFrame) -> None:
+        lines = []
+        for proto, title in PROTOCOL_TITLES.items():
+            f = frame[(frame["protocol"] == proto) & frame["counted"]]
+            if f.empty:
+                continue
+            counts = ", ".join(f"{int((f['verdict'] == v).sum())} {v}" for v in VERDICTS)
+            by_setting = ""
+            if f["setting"].nunique() > 1 or (f["setting"] != "").any():
+                by_setting = " (" + "; ".join(
+                    f"{s or 'default setting'}: " + ", ".join(f"{int((g['verdict'] == v).sum())} {v}" for v in VERDICTS)
+                    for s, g in f.groupby("setting", sort=False)) + ")"
+            lines.append(f"Under {title}: {counts} of {len(f)} claims{by_setting}.")
+        doc.heading("Verdicts per protocol", 3)
+        doc.bullets(lines)
+        for k, line in enumerate(lines):
+            self.headlines.insert(k, "Replication, " + line[0].lower() + line[1:])
+        for proto, title in PROTOCOL_TITLES.items():
+            f = frame[frame["protocol"] == proto]
+            if f.empty:
+                continue
+            key = "paper_claims" if proto == "paper" else f"paper_claims_{_slug(proto)}"
+            self._tab(doc, T.Table(key, f"The paper's claims under {title}, one comparison each",
+                                   f.drop(columns=["protocol"]).reset_index(drop=True),
+                                   f"verdict by the decision rules above; '{NOT_A_CLAIM}': the paper found no "
+                                   "significant difference there, which asserts nothing; it is not counted."))
+
+    # ------------------------------------------------------------------ where the gain comes from
+    def _gain_section(self, doc: Document, plan: ExperimentPlan, store: ResultStore, runs: pd.DataFrame,
+                      history: pd.DataFrame, published: dict[str, Any]) -> None:
+        """The proposed variant against the base at the same evaluations, in sentences with their numbers."""
+        cfg = store.experiment_config(plan.name)
+        variants = {v["label"]: v for v in cfg.get("variants", [])}
+        analysis = self.analysis(cfg)
+        variants_pub = published["ablation"]["variants"]
+        base, top = plan.label(variants_pub[0]), plan.label(variants_pub[-1])
+        if base not in variants or top not in variants:
+            return
+        # the base optimizer given another budget: same strategies as the base, its own budget
+        rivals = [lab for lab, v in variants.items() if lab != base and v.get("budget")
+                  and [s[0] for s in v["strategies"]] == [s[0] for s in variants[base]["strategies"]]]
+        doc.heading(f"{plan.name}: where the gain comes from; {_context(plan)}", 3)
+        rows = []
+        for case in dict.fromkeys(runs.sort_values("position")["problem"]):
+            totals = stats.run_totals(runs[(runs["problem"] == case) & (runs["status"] == "ok")])
+            h = history[history["problem"] == case]
+            if not (totals["label"] == top).any() or not (totals["label"] == base).any():
+                continue
+            against = [base] + [r for r in rivals if (totals["label"] == r).any()]
+            fam = better_family([stats.paired_samples(totals, top, b)[:2] for b in against], plan.rule)
+            ev = totals.groupby("label")["evaluations"].mean()
+            tt = totals[totals["label"] == top]["total"]
+            sentences = [f"{top} spends {ev[top]:,.0f} evaluations per run (median {T.fmt(tt.median())}, mean "
+                         f"{T.fmt(_fmean(tt))})"]
+            for b, r in zip(against, fam):
+                tb = totals[totals["label"] == b]["total"]
+                rows.append({"case": case, "variant": top, "against": b, "evaluations per run (variant)": ev[top],
+                             "evaluations per run (against)": ev[b], "median (variant)": tt.median(),
+                             "median (against)": tb.median(), "mean (variant)": _fmean(tt), "mean (against)": _fmean(tb),
+                             "p": r["p"], "p_holm": r["p_holm"], "A12": r["a12"],
+                             "A12 CI": f"[{T.fmt(r['a12_lo'])}, {T.fmt(r['a12_hi'])}]", "verdict": r["verdict"]})
+                sentences.append(f"against {b} ({ev[b]:,.0f} evaluations per run, median {T.fmt(tb.median())}, mean "
+                                 f"{T.fmt(_fmean(tb))}) Holm p = {T.fmt(r['p_holm'])}, A12 = {T.fmt(r['a12'])}: "
+                                 f"'{top} costs less than {b}' is {r['verdict']}")
+            if not h.empty and (h["label"] == base).any():
+                budget = stats.base_budget(h, base)
+                at = stats.best_at_evaluations(h, budget)
+                x = at[at["label"] == top].set_index("run")["total"]
+                y = totals[totals["label"] == base].set_index("run")["total"]
+                both = x.index.intersection(y.index)
+                if len(both):
+                    (r,) = better_family([(x.loc[both].to_numpy(float), y.loc[both].to_numpy(float))], plan.rule)
+                    sentences.append(f"after {budget} evaluations per agent ({base}'s whole budget) {top} has median "
+                                     f"{T.fmt(x.median())} against {base}'s final {T.fmt(y.median())}: p = "
+                                     f"{T.fmt(r['p'])}, A12 = {T.fmt(r['a12'])}; '{top} costs less at equal "
+                                     f"evaluations' is {r['verdict']}")
+            doc.text(f"{case}: " + "; ".join(sentences) + f" (alpha = {analysis['alpha']}).")
+        if rows:
+            self._tab(doc, T.Table(_slug(plan.name, "gain_at_equal_evaluations"),
+                                   f"{plan.name}: {top} against {base} and against {base} given other budgets",
+                                   pd.DataFrame(rows), "Per-run totals paired by run; Holm over the rows of one case; "
+                                   "verdict on 'the variant costs less' by the decision rules above."))
+
+
+def _context(plan: ExperimentPlan) -> str:
+    """"the paper's protocol (equal iterations)" or "equal evaluations", and the setting if any."""
+    return PROTOCOL_TITLES[plan.protocol] + (f", {plan.setting}" if plan.setting else "")
+
+
+def _fmean(s: pd.Series) -> float:
+    v = s.to_numpy(float)
+    v = v[np.isfinite(v)]
+    return float(v.mean()) if v.size else np.nan
+
+
+def side_by_side(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.DataFrame, published: dict[str, Any]) -> list[T.Table]:
     """Per case: paper mean/std and ours per UAV and algorithm; best-run length and flight time."""
     out = []
     algs = published["algorithms"]
-    er, ed = runs[runs["experiment"] == exp], details[details["experiment"] == exp]
-    for case, pub in published["cases"].items():
-        cr = er[(er["problem"] == case) & (er["status"] == "ok")]
+    for case_name, pub in published["cases"].items():
+        case = plan.case(case_name)
+        cr = runs[(runs["problem"] == case) & (runs["status"] == "ok")]
         if cr.empty:
             continue
         rows = []
         names = sorted(cr["agent_name"].unique())
         totals = stats.run_totals(cr)
-        pdata = path_data(ed[ed["problem"] == case], totals)
+        pdata = path_data(details[details["problem"] == case], totals)
         for a in algs:
-            ca = cr[cr["label"] == a]
+            lab = plan.label(a)
+            ca = cr[cr["label"] == lab]
             if ca.empty:
                 continue
             row: dict[str, Any] = {"algorithm": a}
@@ -164,80 +244,70 @@ def side_by_side(runs: pd.DataFrame, details: pd.DataFrame, published: dict[str,
                 fin = f[np.isfinite(f)]
                 row[f"{uav} mean (paper)"] = pub["mean"][k][algs.index(a)]
                 row[f"{uav} mean (ours)"] = fin.mean() if fin.size else np.inf
+                row[f"{uav} median (ours)"] = float(np.median(fin)) if fin.size else np.inf
                 row[f"{uav} std (paper)"] = pub["std"][k][algs.index(a)]
                 row[f"{uav} std (ours)"] = fin.std(ddof=1) if fin.size > 1 else np.nan
-            if pdata is not None and a in pdata.summaries:
-                s = pdata.summaries[a]
+            if pdata is not None and lab in pdata.summaries:
+                s = pdata.summaries[lab]
                 for k, uav in enumerate(names):
                     row[f"{uav} length (paper)"] = pub["length"][k][algs.index(a)]
                     row[f"{uav} length (ours)"] = s["lengths"][k]
                 row["time h (paper)"] = pub["time"][algs.index(a)]
                 row["time h (ours)"] = s["arrival_time"]
-            row["infinite runs (ours)"] = int((~np.isfinite(ca["fitness"])).sum())
+            row["feasible runs (ours)"] = int(totals.loc[totals["label"] == lab, "feasible"].sum())
+            row["runs (ours)"] = int((totals["label"] == lab).sum())
             rows.append(row)
-        out.append(T.Table(_slug(exp, case, "vs_paper"),
-                           f"{case}: the paper's {pub['tables']} beside this replication ({PROTOCOLS.get(exp, exp)} protocol)",
+        out.append(T.Table(_slug(plan.name, case, "vs_paper"),
+                           f"{case}: the paper's {pub['tables']} beside this replication; {_context(plan)}",
                            pd.DataFrame(rows),
-                           "Mean and std of the best cost per UAV over the runs (ours: finite runs only, infinite ones "
-                           "counted); path length per UAV and synchronized flight time of each algorithm's best run."))
+                           "Mean, median and std of the best cost per UAV over the runs (ours: finite runs only); path "
+                           "length per UAV and synchronized flight time of each algorithm's best run."))
     return out
 
 
-class PaperReport(FullReport):
-    """The full report plus the comparison with the published Tables 5-15, claim by claim."""
+def _robust_columns(x: np.ndarray, plan: ExperimentPlan) -> dict[str, Any]:
+    fin = x[np.isfinite(x)]
+    lo, hi = stats.bootstrap_ci((fin,), np.mean, resamples=plan.rule.resamples, seed=plan.rule.seed)
+    q25, q50, q75 = np.quantile(fin, [0.25, 0.5, 0.75]) if fin.size else (np.nan,) * 3
+    return {"mean (ours)": fin.mean() if fin.size else np.nan, "mean 95% CI": T.fmt_interval(lo, hi),
+            "std (ours)": fin.std(ddof=1) if fin.size > 1 else np.nan, "median (ours)": q50, "IQR (ours)": q75 - q25,
+            "runs": int(x.size), "infinite runs": int(np.isinf(x).sum())}
 
-    name = "paper"
 
-    def preamble(self, doc: Document, store: ResultStore) -> None:
-        runs = store.runs_frame()
-        if runs.empty:
-            return
-        published = load_published()
-        details = store.run_details()
-        doc.heading("Comparison with the published results", 2)
-        doc.text("The paper's numbers are copied from its Tables 5-15. Absolute costs depend on the paper's "
-                 "unpublished terrain and code (this project's terrain is its own, see docs/offshore.md), so the "
-                 "comparison is about the shape of the findings: which algorithm wins, by how much, how stable it is. "
-                 "No scenario or parameter was tuned to make a number agree.")
-        claims = claim_checks(runs, details, published, self.alpha)
-        if claims:
-            frame = pd.DataFrame([c.__dict__ for c in claims])
-            self._tab(doc, T.Table("paper_claims", "The paper's claims, checked one by one", frame,
-                                   "verdict: whether this replication shows the same finding under that protocol."))
-            n_rep = int((frame["verdict"] == "reproduced").sum())
-            self.headlines.insert(0, f"Replication: {n_rep} of {len(frame)} claim checks of the paper reproduced "
-                                     "(see 'Comparison with the published results').")
-        for exp in PROTOCOLS:
-            for table in side_by_side(runs, details, published, exp):
-                self._tab(doc, table)
-        ab = runs[(runs["experiment"] == ABLATION) & (runs["status"] == "ok")]
-        if not ab.empty:
-            tot = stats.run_totals(ab)
-            pub = published["ablation"]
-            rows = []
-            for v, m, s in zip(pub["variants"], pub["mean"], pub["std"]):
-                x = tot.loc[tot["label"] == v, "total"].to_numpy(float)
-                fin = x[np.isfinite(x)]
-                rows.append({"variant": v, "mean (paper)": m, "mean (ours)": fin.mean() if fin.size else np.inf,
-                             "std (paper)": s, "std (ours)": fin.std(ddof=1) if fin.size > 1 else np.nan,
-                             "infinite runs (ours)": int(np.isinf(x).sum())})
-            self._tab(doc, T.Table("paper_ablation_vs_paper", "Ablation: the paper's Table 14 beside this replication",
-                                   pd.DataFrame(rows)))
-        se = runs[(runs["experiment"] == SENSITIVITY) & (runs["status"] == "ok")]
-        if not se.empty:
-            tot = stats.run_totals(se)
-            rows = []
-            for row in published["sensitivity"]["rows"]:
-                for setting, m, s in zip(row["settings"], row["mean"], row["std"]):
-                    x = tot.loc[tot["label"] == f"MTJO[{row['parameter']}={setting}]", "total"].to_numpy(float)
-                    fin = x[np.isfinite(x)]
-                    rows.append({"parameter": row["parameter"], "setting": setting, "mean (paper)": m,
-                                 "mean (ours)": fin.mean() if fin.size else np.nan, "std (paper)": s,
-                                 "std (ours)": fin.std(ddof=1) if fin.size > 1 else np.nan})
-            self._tab(doc, T.Table("paper_sensitivity_vs_paper", "Sensitivity: the paper's Table 15 beside this replication",
-                                   pd.DataFrame(rows)))
-        notes = Path(store.folder) / "discussion.md"
-        if notes.exists():
-            doc.heading("Discussion", 3)
-            for para in notes.read_text(encoding="utf-8").strip().split("\n\n"):
-                doc.text(para.strip())
+def ablation_beside_paper(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[str, Any]) -> T.Table:
+    """Table 14 beside this replication, per case, with robust columns and feasible-run rates."""
+    pub = published["ablation"]
+    rows = []
+    for case in dict.fromkeys(runs.sort_values("position")["problem"]):
+        tot = stats.run_totals(runs[(runs["problem"] == case) & (runs["status"] == "ok")])
+        for v, m, s in zip(pub["variants"], pub["mean"], pub["std"]):
+            t = tot[tot["label"] == plan.label(v)]
+            if t.empty:
+                continue
+            rows.append({"case": case, "variant": v, "mean (paper)": m, "std (paper)": s,
+                         **_robust_columns(t["total"].to_numpy(float), plan),
+                         "feasible rate": float(t["feasible"].mean()), "evaluations per run": t["evaluations"].mean()})
+    title = f"Ablation: the paper's {pub['table']} beside this replication; {_context(plan)}"
+    return T.Table(_slug(plan.name, "vs_paper"), title, pd.DataFrame(rows),
+                   "Per-run total cost (sum over UAVs); ours: finite runs, bootstrap CI of the mean (seeded).")
+
+
+def sensitivity_beside_paper(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[str, Any],
+                             aliases: dict[str, str]) -> T.Table:
+    """Table 15 beside this replication, with robust columns."""
+    pub = published["sensitivity"]
+    base = plan.label(published["proposed"])
+    rows = []
+    for case in dict.fromkeys(runs.sort_values("position")["problem"]):
+        tot = stats.run_totals(runs[(runs["problem"] == case) & (runs["status"] == "ok")])
+        for row in pub["rows"]:
+            for setting, m, s in zip(row["settings"], row["mean"], row["std"]):
+                lab = f"{base}[{row['parameter']}={setting}]"
+                t = tot[tot["label"] == aliases.get(lab, lab)]
+                if t.empty:
+                    continue
+                rows.append({"case": case, "parameter": row["parameter"], "setting": setting, "mean (paper)": m,
+                             "std (paper)": s, **_robust_columns(t["total"].to_numpy(float), plan)})
+    return T.Table(_slug(plan.name, "vs_paper"),
+                   f"Sensitivity: the paper's {pub['table']} beside this replication; {_context(plan)}",
+                   pd.DataFrame(rows), "Per-run total cost; ours: finite runs, bootstrap CI of the mean (seeded).")

@@ -15,10 +15,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import pandas as pd
 
+from mtjo_bench.framework import stats as S
+
 __all__ = [
     "Table", "fmt", "to_markdown", "to_latex", "write_table", "agent_stats_table", "path_table",
     "wilcoxon_pvalue_table", "wilcoxon_detail_table", "friedman_table", "ablation_table",
-    "sensitivity_table",
+    "sensitivity_table", "robust_table", "equal_evaluations_table", "fmt_interval",
 ]
 
 
@@ -146,10 +148,12 @@ def wilcoxon_pvalue_table(wtab: pd.DataFrame, key: str = "wilcoxon_p", column: s
 
 def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> Table:
     cols = ["problem", "reference", "other", "n_pairs", "zeros", "dropped", "ref_median", "other_median",
-            "T_plus", "p", "p_holm", "a12", "magnitude", "outcome"]
-    note = ("n_pairs: non-zero differences used; zeros: tied pairs dropped; dropped: pairs missing a run. "
-            "a12 = probability that a run of the reference costs less than one of the other (0.5: no effect). "
-            "outcome uses p_holm < 0.05.")
+            "T_plus", "p", "p_holm", "a12", "magnitude", "outcome", "p_ranksum_holm", "ranksum_outcome", "disagree"]
+    note = ("Signed-rank test on runs paired by run index (common random numbers), primary. n_pairs: non-zero "
+            "differences used; zeros: tied pairs dropped; dropped: pairs missing a run. a12 = probability that a "
+            "run of the reference costs less than one of the other (0.5: no effect). outcome uses p_holm < alpha. "
+            "Robustness column: the unpaired rank-sum test on the same runs, Holm-corrected the same way; "
+            "disagree = the two outcomes differ.")
     return Table(key, "Wilcoxon signed-rank test, details with Holm correction and A12 effect size",
                  wtab[cols].reset_index(drop=True), note)
 
@@ -190,3 +194,54 @@ def sensitivity_table(table: pd.DataFrame, key: str, title: str) -> Table:
     cols = ["parameter", "setting", "label", "mean", "std", "infinite", "base"]
     note = "The base configuration appears once per parameter at its own setting (base = yes)."
     return Table(key, title, table[cols].reset_index(drop=True), note)
+
+
+def robust_table(robust: pd.DataFrame, key: str, title: str) -> Table:
+    """Median, IQR, feasible-run rate and bootstrap intervals beside mean and std (one case of
+    :func:`mtjo_bench.framework.stats.robust_summary`)."""
+    f = robust
+    ref = ", ".join(dict.fromkeys(f["reference"]))
+    frame = pd.DataFrame({
+        "algorithm": f["label"], "runs": f["runs"], "feasible rate": f["feasible_rate"], "infinite": f["infinite"],
+        "mean": f["mean"], "mean 95% CI": [fmt_interval(a, b) for a, b in zip(f["mean_lo"], f["mean_hi"])],
+        "std": f["std"], "median": f["median"], "IQR": f["iqr"], "q25": f["q25"], "q75": f["q75"],
+        f"paired mean diff. to {ref}": f["diff_mean"],
+        "diff. 95% CI": [fmt_interval(a, b) for a, b in zip(f["diff_lo"], f["diff_hi"])], "pairs": f["pairs"],
+    })
+    note = (f"Finite per-run totals. Intervals: percentile bootstrap (scipy.stats.bootstrap, seeded). Paired "
+            f"difference = algorithm minus {ref} over runs with the same index where both are finite (> 0: {ref} "
+            "costs less). Feasible rate: share of runs feasible for every agent.")
+    return Table(key, title, frame, note)
+
+
+def fmt_interval(lo: float, hi: float) -> str:
+    return "n/a" if not (np.isfinite(lo) and np.isfinite(hi)) else f"[{fmt(lo)}, {fmt(hi)}]"
+
+
+def equal_evaluations_table(totals: pd.DataFrame, at: pd.DataFrame, base: str, budget: int, key: str,
+                            title: str) -> Table:
+    """Each ablation variant's best total cost after the base variant's evaluations per agent,
+    beside its final cost, with the signed-rank test against the base at that count."""
+    labels = list(dict.fromkeys(totals.sort_values("position", kind="stable")["label"]))
+    b = at[at["label"] == base].set_index("run")["total"]
+    rows, ps = [], []
+    for lab in labels:
+        t = totals[totals["label"] == lab]
+        a = at[at["label"] == lab].set_index("run")
+        both = a.index.intersection(b.index)
+        x, y = a.loc[both, "total"].to_numpy(float), b.loc[both].to_numpy(float)
+        p = S.signed_rank_test(x, y).pvalue if lab != base and len(both) else np.nan
+        ps.append(p)
+        rows.append({"variant": lab, "evaluations per run": t["evaluations"].mean(),
+                     "final total (median)": t["total"].median(),
+                     f"total after {budget} evaluations per agent (median)": a["total"].median() if len(a) else np.nan,
+                     f"{base} at that point (median)": float(np.median(y)) if len(y) else np.nan,
+                     "runs reaching it": int(a["reached"].sum()) if len(a) else 0, "p vs base": p,
+                     "A12 vs base": S.vargha_delaney_a12(y, x) if lab != base and len(both) else np.nan})
+    frame = pd.DataFrame(rows)
+    frame["p vs base (Holm)"] = S.holm(ps)
+    note = (f"At {budget} evaluations per agent ({base}'s whole budget), the best-so-far total cost of each run, "
+            f"paired by run with {base}'s final cost; A12 > 0.5: the variant costs less there. A variant that "
+            "spends more than the base has had no more evaluations than the base at this point: its gain here is "
+            "the gain per evaluation, its gain in the final total includes the extra evaluations.")
+    return Table(key, title, frame, note)

@@ -285,8 +285,10 @@ class GeometricMutation(Strategy):
         pick = pick_feasibility_first(f, v)
         rows = np.arange(idx.size) * S + pick
         chosen = Evaluated(ev.X[rows], ev.ev.take(rows), ev.evaluated[rows])
+        best_before = (state.best_f, state.best_v)
         taken = ctx.accept(idx, chosen)
         self.count("accepted", int(taken.sum()))
+        self.count("best_improved", float(bool(ctx.better(state.best_f, state.best_v, *best_before))))
         rows, cols = np.nonzero(core)
         chosen_blocks: dict[int, list[int]] = {int(i): [] for i in idx.tolist()}
         for r, c in zip(idx[rows].tolist(), cols.tolist()):

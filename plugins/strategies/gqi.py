@@ -195,5 +195,7 @@ class GQI(Strategy):
         top = w[ranking(cand.fitness[w], cand.violation[w], ctx.comparison)[0]]
         worst = int(ranking(state.fitness, state.violation, ctx.comparison)[-1])
         chosen = Evaluated(cand.X[[top]], cand.ev.take([top]), cand.evaluated[[top]])
+        best_before = (state.best_f, state.best_v)
         taken = ctx.accept(np.array([worst]), chosen)
         self.count("accepted", int(taken.sum()))
+        self.count("best_improved", float(bool(ctx.better(state.best_f, state.best_v, *best_before))))

@@ -1,0 +1,139 @@
+"""Decision rules: from paired per-run costs to *reproduced*, *contradicted* or *inconclusive*.
+
+A claim is judged by a rule fixed before the numbers are looked at
+(:class:`DecisionRule`, whose :meth:`~DecisionRule.describe` text a report prints
+ahead of its verdicts).  Three kinds of claim:
+
+* **"A costs less than B"** (:func:`judge_better`): *reproduced* when the two-sided
+  Wilcoxon signed-rank test on the runs paired by common random numbers, Holm-corrected
+  over the claim's family, has p < alpha and A12 favours A; *contradicted* when it is
+  significant the other way, or when the interval of A12 lies inside the equivalence
+  margin ``0.5 +/- margin`` (no practically relevant difference, so A is not better);
+  *inconclusive* otherwise.
+* **"A and B do not differ"** (:func:`judge_same`): *reproduced* when the A12 interval
+  lies inside the margin; *contradicted* when the test is significant and the A12
+  point estimate is outside the margin; *inconclusive* otherwise.  "No significant
+  difference" alone is never read as "no difference".
+* **"A's statistic is lower than B's"** for a statistic without a test, e.g. the
+  standard deviation or the mean (:func:`judge_interval`): *reproduced* when the
+  bootstrap interval of (B's - A's) lies above 0, *contradicted* when it lies below
+  0, *inconclusive* when it contains 0.
+
+The A12 interval is a percentile bootstrap interval at level ``1 - 2 alpha`` (the
+interval form of two one-sided tests at alpha); difference intervals are at
+``1 - alpha / m`` for a family of m claims (Bonferroni).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from . import stats
+
+__all__ = ["DecisionRule", "VERDICTS", "judge_better", "judge_same", "judge_interval", "better_family"]
+
+#: the three verdicts, in the order reports count them
+VERDICTS = ("reproduced", "contradicted", "inconclusive")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DecisionRule:
+    """The stated rule: significance level, equivalence margin on A12, bootstrap settings."""
+
+    alpha: float = 0.05
+    margin: float = 0.10
+    resamples: int = 2000
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.alpha < 0.5:
+            raise ValueError(f"alpha must be in (0, 0.5), got {self.alpha}")
+        if not 0.0 < self.margin < 0.5:
+            raise ValueError(f"margin must be in (0, 0.5), got {self.margin}")
+        if self.resamples < 100:
+            raise ValueError(f"resamples must be at least 100, got {self.resamples}")
+
+    @property
+    def equivalence_level(self) -> float:
+        return 1.0 - 2.0 * self.alpha
+
+    def describe(self) -> list[str]:
+        """The rule in words, one item per claim kind (printed before any verdict)."""
+        a, m = self.alpha, self.margin
+        lo, hi = 0.5 - m, 0.5 + m
+        lvl = f"{100 * self.equivalence_level:g} %"
+        return [
+            f"'A costs less than B': reproduced if the two-sided Wilcoxon signed-rank test of the per-run total "
+            f"costs, paired by run (common random numbers), Holm-corrected over the claim's family, gives "
+            f"p < {a:g} and A12 (the probability that a run of A costs less than one of B) is above 0.5; "
+            f"contradicted if it gives p < {a:g} with A12 below 0.5, or if the {lvl} bootstrap interval of A12 "
+            f"lies inside [{lo:g}, {hi:g}] (equivalent: no practically relevant difference); inconclusive otherwise.",
+            f"'A and B do not differ': reproduced if the {lvl} bootstrap interval of A12 lies inside "
+            f"[{lo:g}, {hi:g}]; contradicted if the Holm-corrected test gives p < {a:g} and A12 lies outside that "
+            "margin; inconclusive otherwise. A non-significant test alone never counts as 'no difference'.",
+            f"'A's standard deviation (or mean) is lower than B's': reproduced if the paired percentile bootstrap "
+            f"interval of B's minus A's, at level 1 - {a:g}/m for a family of m such claims, lies above 0; "
+            "contradicted if it lies below 0; inconclusive if it contains 0.",
+            f"Bootstrap: scipy.stats.bootstrap, percentile method, {self.resamples} resamples, numpy Generator "
+            f"seeded with {self.seed}.",
+            "A claim the paper does not make (a comparison it found not significant) is listed with our outcome "
+            "and not counted.",
+        ]
+
+
+def judge_better(p_holm: float, a12: float, a12_interval: tuple[float, float], rule: DecisionRule) -> str:
+    """Verdict on "A costs less than B"; ``a12`` = A12(B, A) (> 0.5 favours A)."""
+    if p_holm < rule.alpha:
+        return "reproduced" if a12 > 0.5 else "contradicted" if a12 < 0.5 else "inconclusive"
+    if _inside(a12_interval, rule.margin):
+        return "contradicted"
+    return "inconclusive"
+
+
+def judge_same(p_holm: float, a12: float, a12_interval: tuple[float, float], rule: DecisionRule) -> str:
+    """Verdict on "A and B do not differ"."""
+    if _inside(a12_interval, rule.margin):
+        return "reproduced"
+    if p_holm < rule.alpha and abs(a12 - 0.5) > rule.margin:
+        return "contradicted"
+    return "inconclusive"
+
+
+def judge_interval(interval: tuple[float, float]) -> str:
+    """Verdict on "A's statistic is lower than B's" from the interval of (B's - A's)."""
+    lo, hi = interval
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return "inconclusive"
+    return "reproduced" if lo > 0 else "contradicted" if hi < 0 else "inconclusive"
+
+
+def _inside(interval: tuple[float, float], margin: float) -> bool:
+    lo, hi = interval
+    return bool(np.isfinite(lo) and np.isfinite(hi) and 0.5 - margin <= lo and hi <= 0.5 + margin)
+
+
+def better_family(pairs: Sequence[tuple[np.ndarray, np.ndarray]], rule: DecisionRule) -> list[dict[str, object]]:
+    """Judge a family of "x costs less than y" claims, one per ``(x, y)`` of paired per-run totals.
+
+    Holm runs over the family.  Each result holds n (pairs), p, p_holm, a12
+    (= A12(y, x)), a12_lo, a12_hi and verdict.
+    """
+    out: list[dict[str, object]] = []
+    for x, y in pairs:
+        x, y = np.asarray(x, float), np.asarray(y, float)
+        if x.size == 0:
+            out.append({"n": 0, "p": np.nan, "a12": np.nan, "a12_lo": np.nan, "a12_hi": np.nan})
+            continue
+        res = stats.signed_rank_test(x, y)
+        a = stats.vargha_delaney_a12(y, x)
+        lo, hi = stats.a12_ci(y, x, level=rule.equivalence_level, resamples=rule.resamples, seed=rule.seed)
+        out.append({"n": int(x.size), "p": res.pvalue, "a12": a, "a12_lo": lo, "a12_hi": hi})
+    adj = stats.holm([float(r["p"]) for r in out])
+    for r, ph in zip(out, adj):
+        r["p_holm"] = float(ph)
+        r["verdict"] = ("inconclusive" if r["n"] == 0 else
+                        judge_better(float(ph), float(r["a12"]), (float(r["a12_lo"]), float(r["a12_hi"])), rule))
+    return out
