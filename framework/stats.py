@@ -221,14 +221,20 @@ def holm(pvalues: Sequence[float]) -> np.ndarray:
     return out
 
 
-def vargha_delaney_a12(x: Sequence[float], y: Sequence[float]) -> float:
-    """Vargha-Delaney A12 = P[X > Y] + 0.5 P[X = Y] over all pairs (inf > finite, inf = inf)."""
+def _two_samples(x: Sequence[float], y: Sequence[float], what: str) -> tuple[np.ndarray, np.ndarray]:
+    """Two independent samples as float arrays; both non-empty and free of NaN (failed runs)."""
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if x.size == 0 or y.size == 0:
-        raise ValueError("A12 needs two non-empty samples")
+        raise ValueError(f"{what} needs two non-empty samples")
     if np.isnan(x).any() or np.isnan(y).any():
-        raise ValueError("A12 samples contain NaN (a failed run); drop them first")
+        raise ValueError(f"{what} samples contain NaN (a failed run); drop them first")
+    return x, y
+
+
+def vargha_delaney_a12(x: Sequence[float], y: Sequence[float]) -> float:
+    """Vargha-Delaney A12 = P[X > Y] + 0.5 P[X = Y] over all pairs (inf > finite, inf = inf)."""
+    x, y = _two_samples(x, y, "A12")
     gt = (x[:, None] > y[None, :]).sum()
     eq = (x[:, None] == y[None, :]).sum()
     return float((gt + 0.5 * eq) / (x.size * y.size))
@@ -448,12 +454,7 @@ def rank_sum_test(x: Sequence[float], y: Sequence[float]) -> float:
     approximation with tie and continuity corrections.  Two samples of one repeated
     value have p = 1.
     """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    if x.size == 0 or y.size == 0:
-        raise ValueError("the rank-sum test needs two non-empty samples")
-    if np.isnan(x).any() or np.isnan(y).any():
-        raise ValueError("rank-sum samples contain NaN (a failed run); drop them first")
+    x, y = _two_samples(x, y, "the rank-sum test")
     both = np.concatenate([x, y])
     if np.all(both == both[0]):
         return 1.0
