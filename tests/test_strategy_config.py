@@ -99,12 +99,14 @@ def _small(name: str, **over):
 
 def test_ablation_file_validates_and_runs_small():
     full = load_experiment(PAPER / "ablation.toml")
-    assert full.runs == 10 and full.budget["iterations"] == 100
-    assert [v.label for v in full.variants] == ["TJO", "TJO+G", "TJO+G+M", "MTJO"]
-    assert [len(v.strategies) for v in full.variants] == [0, 1, 2, 3]
+    assert full.runs == 100 and full.budget["iterations"] == 100
+    assert [v.label for v in full.variants] == ["TJO", "TJO+G", "TJO+G+M", "MTJO", "TJO (13,100 evaluations)"]
+    assert [len(v.strategies) for v in full.variants] == [0, 1, 2, 3, 0]
     assert all(v.population == 100 for v in full.variants)
-    assert full.problems[0].name == "offshore_uav"
-    res = _run_all(_small("ablation.toml"))
+    assert [p.label for p in full.problems] == ["2UAV-S2", "2UAV-B"] and full.problems[0].name == "offshore_uav"
+    assert full.variants[-1].budget == {"iterations": None, "evaluations": 13100}  # TJO given MTJO's evaluations
+    raw = tomllib.loads((PAPER / "ablation.toml").read_text(encoding="utf-8"))
+    res = _run_all(_small("ablation.toml", problems=raw["problems"][:1], algorithms=raw["algorithms"][:4]))
     assert len(res) == 4 and all(len(r.agents) == 2 for r in res)
 
 

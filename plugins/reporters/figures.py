@@ -131,7 +131,7 @@ def convergence_figure(bands: pd.DataFrame, axis: str = "iteration", title: str 
     ax.set_xlabel("iteration" if axis == "iteration" else "function evaluations (per agent)")
     ax.set_ylabel("best cost so far (median, band)")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=8, loc="upper right")
     if title:
         ax.set_title(title)
     return fig

@@ -1,0 +1,61 @@
+"""The committed replication (reports/paper/) rebuilds byte-identically from its committed results.
+
+Every figure and number of the committed report must come from the committed results
+through the current code: the reporters the stored experiments name are run on a copy
+of the results, and every tracked file of the report tree is compared byte by byte.
+A difference means the committed report is stale: regenerate it (README, "Reproducing
+the paper replication").
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import sqlite3
+import subprocess
+from pathlib import Path
+
+import pytest
+
+from mtjo_bench.framework.report import build_reports
+
+ROOT = Path(__file__).resolve().parents[1]
+REPLICATION = ROOT / "reports" / "paper"
+RESULTS = REPLICATION / "results.sqlite"
+
+
+def _tracked(folder: Path) -> list[Path]:
+    """Files under ``folder`` that git tracks (the committed report), relative to it."""
+    out = subprocess.run(["git", "ls-files", "-z", "--", str(folder)], cwd=ROOT, capture_output=True, check=True)
+    return sorted(Path(p).relative_to(folder.relative_to(ROOT)) for p in out.stdout.decode().split("\0") if p)
+
+
+def _stored_with_analysis() -> bool:
+    con = sqlite3.connect(f"file:{RESULTS}?mode=ro", uri=True)
+    try:
+        return all("analysis" in json.loads(cfg) for (cfg,) in con.execute("SELECT config_json FROM experiments"))
+    finally:
+        con.close()
+
+
+@pytest.mark.slow
+def test_committed_report_rebuilds_byte_identically(tmp_path):
+    if not RESULTS.is_file() or shutil.which("git") is None:
+        pytest.skip("no committed replication results, or no git to list the tracked report files")
+    if not _stored_with_analysis():
+        pytest.skip("the committed replication was stored before experiment files had [analysis]; "
+                    "it is regenerated with the current code at the end of the release")
+    copy = tmp_path / "paper"
+    copy.mkdir()
+    shutil.copy2(RESULTS, copy / RESULTS.name)
+    discussion = REPLICATION / "discussion.md"
+    if discussion.exists():
+        shutil.copy2(discussion, copy / discussion.name)
+    build_reports(copy)
+    tracked = [p for p in _tracked(REPLICATION) if p.parts[0] != RESULTS.name and p.name != "discussion.md"]
+    assert tracked, "nothing of the report is tracked"
+    missing = [str(p) for p in tracked if not (copy / p).is_file()]
+    differ = [str(p) for p in tracked if (copy / p).is_file() and (copy / p).read_bytes() != (REPLICATION / p).read_bytes()]
+    assert missing == [] and differ == [], (
+        f"the committed report is not what the committed results give: {len(missing)} missing, "
+        f"{len(differ)} different (first: {(missing + differ)[:5]}); regenerate reports/paper")
