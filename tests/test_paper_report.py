@@ -205,3 +205,18 @@ def test_the_same_results_give_byte_identical_reports(tmp_path):
     first, second = build(), build()
     assert first.keys() == second.keys() and any(k.endswith(".svg") for k in first)
     assert [k for k in first if first[k] != second[k]] == []
+
+
+def test_reporters_hold_no_name_of_the_paper():
+    """Algorithm, variant, case and experiment names of the paper live in the published file and
+    the experiment files only, never in a reporter or in the statistics."""
+    import re
+
+    pub = load_published()
+    names = set(pub["algorithms"]) | set(pub["ablation"]["variants"]) | set(pub["cases"])
+    names |= {tomllib.loads(f.read_text())["name"] for f in PAPER.glob("*.toml") if "name" in tomllib.loads(f.read_text())}
+    sources = sorted((ROOT / "plugins" / "reporters").glob("*.py")) + [
+        ROOT / "framework" / n for n in ("stats.py", "verdicts.py", "report.py")]
+    found = [f"{src.name}: {n}" for src in sources for n in sorted(names)
+             if re.search(rf"(?<![\w+-]){re.escape(n)}(?![\w+-])", src.read_text(encoding="utf-8"))]
+    assert found == []
