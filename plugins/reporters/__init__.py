@@ -36,6 +36,8 @@ FullReport = _lazy("full", "mtjo_bench.plugins.reporters.full:FullReport",
 PaperReport = _lazy("paper", "mtjo_bench.plugins.reporters.paper:PaperReport",
                     "The full report plus the comparison with a published paper's tables, claim by claim.",
                     PaperOptions)
+FleetReport = _lazy("fleets", "mtjo_bench.plugins.reporters.fleets:FleetReport",
+                    "fleets.md: feasible-run rates, costs of feasible runs and wall time by fleet size, algorithm and rule.")
 
 
 @hookimpl
@@ -43,3 +45,4 @@ def mtjo_register_reporters(registry) -> None:
     registry.add(MarkdownSummary)
     registry.add(FullReport)
     registry.add(PaperReport)
+    registry.add(FleetReport)
