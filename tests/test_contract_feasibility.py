@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 from _strategy_util import BlockSphere
 
-from mtjo_bench.framework.loop import Budget, run_search
+from mtjo_bench.framework.loop import Budget, EpsilonSchedule, run_search
 from mtjo_bench.framework.optimizer import FRAMEWORK_HOOKS, Strategy
 from mtjo_bench.framework.problem import Evaluation
 from mtjo_bench.framework.registry import Preset, get_host
@@ -149,14 +149,17 @@ def _value_based(case) -> bool:
 RANK_ONLY = [(c, i) for c, i in zip(CASES, IDS) if not _value_based(c)]
 
 
-def _run(opt_name: str, strategy: str | None, shift: float, seed: int = 11):
+def _run(opt_name: str, strategy: str | None, shift: float, seed: int = 11, comparison="feasibility_first"):
     problem = Trap(shift=shift)
     opt, strategies = _optimizer(opt_name)
     if strategy is not None:
         strategies.append(_strategy(strategy))
     observer = Observer(Observer.Params())
+    # theta = 0: eps(0) is the least initial violation, 0 here (half the box is feasible),
+    # so the epsilon rule is Deb's rule throughout, reached through EpsilonLevel objects
     out = run_search(problem, [opt], [strategies + [observer]], Budget(iterations=25), 16,
-                     [np.random.default_rng(seed)], comparison="feasibility_first")
+                     [np.random.default_rng(seed)], comparison=comparison,
+                     epsilon=EpsilonSchedule(theta=0.0) if comparison == "epsilon" else None)
     return problem, out, observer
 
 
@@ -176,6 +179,21 @@ def test_only_the_rule_ranks(opt_name, strategy):
     assert len(low.seen) == len(high.seen)
     for a, b in zip(low.seen, high.seen):
         np.testing.assert_array_equal(a, b, err_msg=f"{opt_name}: the fitness of infeasible rows changed the search")
+
+
+@pytest.mark.parametrize(("opt_name", "strategy"), [c for c, _ in RANK_ONLY], ids=[i for _, i in RANK_ONLY])
+def test_epsilon_rule_reaches_every_ranking(opt_name, strategy):
+    """At level 0 the epsilon rule is Deb's: a plugin that tests ``comparison ==
+    "feasibility_first"`` instead of ranking through ``ranking()``/``better()`` falls back
+    to fitness under the epsilon rule, and the shifted fitness of infeasible rows shows."""
+    low, out, _ = _run(opt_name, strategy, SHIFT, comparison="epsilon")
+    high, _, _ = _run(opt_name, strategy, -SHIFT, comparison="epsilon")
+    ff, _, _ = _run(opt_name, strategy, SHIFT)
+    assert out.agents[0].violation == 0
+    assert len(low.seen) == len(high.seen) == len(ff.seen)
+    for a, b, c in zip(low.seen, high.seen, ff.seen):
+        np.testing.assert_array_equal(a, b, err_msg=f"{opt_name}: the fitness of infeasible rows changed the search")
+        np.testing.assert_array_equal(a, c, err_msg=f"{opt_name}: epsilon at level 0 differs from feasibility first")
 
 
 def test_value_based_exemptions_are_registered():
