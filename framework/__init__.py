@@ -8,9 +8,11 @@ from .loop import Budget, Context, run_search
 from .optimizer import Evaluated, Optimizer, OptimizerParams, SearchState, Strategy, StrategyParams
 from .problem import BlockInfo, Evaluation, Problem, ProblemParams
 from .report import Reporter
+from .values import ExtendedFloat, FiniteFloat
 
 __all__ = [
-    "BlockInfo", "Budget", "ConfigError", "Context", "Evaluated", "Evaluation", "MtjoError",
+    "BlockInfo", "Budget", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
+    "FiniteFloat", "MtjoError",
     "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
     "SearchState", "StoreError", "Strategy", "StrategyParams", "hookimpl", "run_search",
 ]

@@ -40,7 +40,7 @@ ROLES = ("comparison", "ablation", "sensitivity")
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class BudgetModel(_Model):

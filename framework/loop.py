@@ -298,6 +298,28 @@ class RunOutcome:
         return int(sum(a.evaluations for a in self.agents))
 
 
+def _checked(opt: Optimizer, X: Any, st: SearchState, t: int) -> np.ndarray:
+    """``X`` if it is an (n, d) array of finite positions, else an error naming the optimizer."""
+    where = f"optimizer {opt.name!r} (iteration {t})"
+    if X is None:
+        raise TypeError(f"{where}: step() returned None; it must return the new positions, "
+                        f"an array of shape {st.X.shape}, or an Evaluated")
+    try:
+        A = np.asarray(X, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"{where}: step() returned {type(X).__name__}, not an array of shape {st.X.shape} ({e})") from None
+    if A.shape != st.X.shape:
+        raise ValueError(f"{where}: step() returned shape {A.shape}, expected {st.X.shape} "
+                         "(one row per individual, one column per decision variable)")
+    bad = ~np.isfinite(A)
+    if bad.any():
+        rows = np.flatnonzero(bad.any(axis=1))
+        kind = "NaN" if np.isnan(A).any() else "infinite"
+        raise ValueError(f"{where}: step() returned {kind} positions in {rows.size} of {A.shape[0]} rows "
+                         f"(first: row {int(rows[0])}); the run is failed rather than stored with them")
+    return A
+
+
 def _initial_state(ctx: Context, population: int, rng: np.random.Generator) -> SearchState:
     lo, hi = ctx.lower, ctx.upper
     X = ctx.problem.initial_population(population, ctx.agent, rng)
@@ -405,11 +427,8 @@ def run_search(
                 ctx.comparison = schedule.level(eps0[i], st.progress)
             best_before = (st.best_f, st.best_v)
             out = opt.step(st, ctx)
-            cand = out if isinstance(out, Evaluated) else ctx.evaluate(out)
-            if cand.X.shape != st.X.shape:
-                raise ValueError(
-                    f"optimizer {opt.name!r} returned shape {cand.X.shape}, expected {st.X.shape}"
-                )
+            cand = out if isinstance(out, Evaluated) else ctx.evaluate(_checked(opt, out, st, t))
+            _checked(opt, cand.X, st, t)
             ctx.accept(np.arange(st.n), cand, force=opt.selection == "replace")
             for s in strategies[i]:
                 s.after_update(st, ctx)

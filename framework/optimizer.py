@@ -49,13 +49,13 @@ FRAMEWORK_HOOKS: frozenset[str] = frozenset({"after_update", "end_of_iteration"}
 class OptimizerParams(BaseModel):
     """Base class of an optimizer's parameter model (unknown keys are errors)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class StrategyParams(BaseModel):
     """Base class of a strategy's parameter model (unknown keys are errors)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 @dataclass

@@ -24,7 +24,7 @@ __all__ = ["Evaluation", "Problem", "ProblemParams", "BlockInfo"]
 class ProblemParams(BaseModel):
     """Base class of a problem's parameter model (unknown keys are errors)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 @dataclass(frozen=True)

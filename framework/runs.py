@@ -23,6 +23,7 @@ import numpy as np
 from .config import ResolvedExperiment
 from .loop import Budget, EpsilonSchedule, run_search
 from .registry import get_host
+from .values import UnstorableValue, plain
 
 __all__ = ["RunSpec", "RunResult", "expand_runs", "execute_run", "config_hash", "package_version"]
 
@@ -130,22 +131,35 @@ def execute_run(spec: RunSpec) -> RunResult:
         )
     except Exception:  # noqa: BLE001 - a plugin's failure is data: stored with its traceback
         return RunResult(spec, "failed", error=traceback.format_exc(), version=version)
-    names = problem.agent_names()
-    agents = [
-        {
-            "agent": i,
-            "name": names[i],
-            "fitness": a.fitness,
-            "violation": a.violation,
-            "components": a.components,
-            "evaluations": a.evaluations,
-            "best_x": a.best_x.tolist(),
-            "strategy_stats": a.strategy_stats,
-        }
-        for i, a in enumerate(outcome.agents)
-    ]
+    try:
+        agents, summary = _storable(spec, problem, outcome)
+    except UnstorableValue as e:
+        return RunResult(spec, "failed", error=f"{e} (run not stored as ok)", version=version)
     return RunResult(
         spec, "ok", agents=agents, iterations=outcome.iterations, evaluations=outcome.evaluations,
-        wall_time=outcome.wall_time, summary=outcome.summary,
+        wall_time=outcome.wall_time, summary=summary,
         histories=[a.history.tolist() for a in outcome.agents], version=version,
     )
+
+
+def _storable(spec: RunSpec, problem, outcome) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """Plugin output as plain JSON-able values, or :class:`UnstorableValue` naming plugin and key."""
+    pname = spec.config["problem"]["name"]
+    names = problem.agent_names()
+    agents = []
+    for i, a in enumerate(outcome.agents):
+        stats = {s: plain(st, f"strategy {s!r} stats") for s, st in a.strategy_stats.items()}
+        agents.append({
+            "agent": i,
+            "name": plain(names[i], f"problem {pname!r} agent_names()[{i}]"),
+            "fitness": float(a.fitness),
+            "violation": float(a.violation),
+            "components": plain(a.components, f"problem {pname!r} components"),
+            "evaluations": int(a.evaluations),
+            "best_x": a.best_x.tolist(),
+            "strategy_stats": stats,
+        })
+    summary = plain(outcome.summary, f"problem {pname!r} describe()")
+    if not isinstance(summary, dict):
+        raise UnstorableValue(f"problem {pname!r} describe(): returned {type(summary).__name__}, expected a dict")
+    return agents, summary

@@ -9,7 +9,6 @@ intact when the process is killed mid-experiment.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import platform
@@ -22,6 +21,7 @@ import pandas as pd
 
 from .errors import StoreError
 from .runs import RunResult, RunSpec
+from .values import dumps_strict, loads_strict
 
 __all__ = ["ResultStore", "SCHEMA_VERSION", "DB_NAME"]
 
@@ -57,8 +57,7 @@ _WANTED = ("JOIN experiments e ON e.name = v.experiment "
            "AND r.run_index < CAST(json_extract(e.config_json, '$.runs') AS INTEGER)")
 
 
-def _dumps(obj: Any) -> str:
-    return json.dumps(obj, sort_keys=True, separators=(",", ":"))
+_dumps = dumps_strict
 
 
 class ResultStore:
@@ -151,15 +150,14 @@ class ResultStore:
     def write(self, res: RunResult) -> None:
         """Store one finished run (and its history) in one transaction."""
         s: RunSpec = res.spec
-        total = None
-        if res.status == "ok":
-            total = math.fsum(a["fitness"] for a in res.agents) if all(math.isfinite(a["fitness"]) for a in res.agents) else math.inf
-        row = (
-            s.key, s.config_hash, s.run_index, s.experiment, s.problem_label, s.label,
-            _dumps(s.config), str(s.seed_entropy), _dumps(list(s.spawn_key)), res.status, res.error,
-            total, _dumps(res.agents), _dumps(res.summary), res.iterations, res.evaluations,
-            res.wall_time, res.version, platform.node(), time.time(),
-        )
+        try:
+            row = self._row(res)
+            histories = [(s.key, i, _dumps(h)) for i, h in enumerate(res.histories)]
+        except (TypeError, ValueError) as e:
+            # execute_run makes plugin output plain; what still cannot be encoded fails
+            # this run only (stored with the reason), never the experiment
+            res = RunResult(s, "failed", error=f"result cannot be stored: {e}", version=res.version)
+            row, histories = self._row(res), []
         try:
             with self.conn:
                 cur = self.conn.execute("SELECT status FROM runs WHERE key=?", (s.key,)).fetchone()
@@ -168,10 +166,7 @@ class ResultStore:
                 self.conn.execute("DELETE FROM runs WHERE key=?", (s.key,))
                 self.conn.execute("DELETE FROM histories WHERE key=?", (s.key,))
                 self.conn.execute(f"INSERT INTO runs VALUES ({','.join('?' * len(row))})", row)
-                self.conn.executemany(
-                    "INSERT INTO histories VALUES (?,?,?)",
-                    [(s.key, i, _dumps(h)) for i, h in enumerate(res.histories)],
-                )
+                self.conn.executemany("INSERT INTO histories VALUES (?,?,?)", histories)
         except sqlite3.DatabaseError as e:  # disk full, file made read-only, I/O error
             # the transaction was rolled back: runs stored before are intact
             raise StoreError(
@@ -179,6 +174,20 @@ class ResultStore:
                 "Runs stored before it are kept; free space or fix the folder, then rerun the same "
                 "command to resume."
             ) from None
+
+    @staticmethod
+    def _row(res: RunResult) -> tuple:
+        s = res.spec
+        total = None
+        if res.status == "ok":
+            fits = [float(a["fitness"]) for a in res.agents]
+            total = math.fsum(fits) if all(math.isfinite(f) for f in fits) else math.inf
+        return (
+            s.key, s.config_hash, s.run_index, s.experiment, s.problem_label, s.label,
+            _dumps(s.config), str(s.seed_entropy), _dumps(list(s.spawn_key)), res.status, res.error,
+            total, _dumps(res.agents), _dumps(res.summary), res.iterations, res.evaluations,
+            res.wall_time, res.version, platform.node(), time.time(),
+        )
 
     # ------------------------------------------------------------ reading
     def experiments(self) -> list[str]:
@@ -188,7 +197,7 @@ class ResultStore:
         row = self.conn.execute("SELECT config_json FROM experiments WHERE name=?", (name,)).fetchone()
         if row is None:
             raise StoreError(f"{self.path}: no experiment {name!r}; stored: {', '.join(self.experiments())}")
-        return json.loads(row[0])
+        return loads_strict(row[0])
 
     def variants_frame(self) -> pd.DataFrame:
         return pd.read_sql_query(
@@ -225,7 +234,7 @@ class ResultStore:
                 "total_evaluations": rec.evaluations, "wall_time": rec.wall_time,
                 "seed": f"{rec.seed_entropy}/{rec.spawn_key}", "version": rec.version,
             }
-            agents = json.loads(rec.agents_json)
+            agents = loads_strict(rec.agents_json)
             if rec.status != "ok" or not agents:
                 rows.append({**common, "agent": -1, "agent_name": "", "fitness": float("nan"),
                              "violation": float("nan"), "feasible": False, "evaluations": float("nan")})
@@ -244,9 +253,9 @@ class ResultStore:
     def run_details(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per run with decoded ``agents`` (best_x, strategy stats) and ``summary``."""
         base = self._joined(experiment)
-        base["agents"] = base.pop("agents_json").map(json.loads)
-        base["summary"] = base.pop("summary_json").map(json.loads)
-        base["config"] = base.pop("config_json").map(json.loads)
+        base["agents"] = base.pop("agents_json").map(loads_strict)
+        base["summary"] = base.pop("summary_json").map(loads_strict)
+        base["config"] = base.pop("config_json").map(loads_strict)
         return base.rename(columns={"run_index": "run"})
 
     def history_frame(self, experiment: str | None = None) -> pd.DataFrame:
@@ -261,7 +270,7 @@ class ResultStore:
         raw = pd.read_sql_query(q, self.conn, params=args)
         parts = []
         for rec in raw.itertuples(index=False):
-            h = pd.DataFrame(json.loads(rec.history_json),
+            h = pd.DataFrame(loads_strict(rec.history_json),
                              columns=["iteration", "evaluations", "best_fitness", "best_violation"])
             h.insert(0, "agent", rec.agent)
             h.insert(0, "run", rec.run_index)

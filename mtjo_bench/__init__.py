@@ -19,6 +19,8 @@ from .framework import (
     Context,
     Evaluated,
     Evaluation,
+    ExtendedFloat,
+    FiniteFloat,
     MtjoError,
     Optimizer,
     OptimizerParams,
@@ -40,7 +42,8 @@ except PackageNotFoundError:  # a checkout that is not installed
     __version__ = "0+unknown"
 
 __all__ = [
-    "BlockInfo", "Budget", "ConfigError", "Context", "Evaluated", "Evaluation", "MtjoError",
+    "BlockInfo", "Budget", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
+    "FiniteFloat", "MtjoError",
     "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
     "SearchState", "StoreError", "Strategy", "StrategyParams", "__version__", "hookimpl",
     "run_search",
