@@ -51,6 +51,13 @@ def _cmd_list(args: argparse.Namespace) -> int:
                 table.add_row(*row)
         console.print(table)
         console.print()
+    if host.broken:
+        table = Table(title="broken plugins (skipped)", title_justify="left")
+        for col in ("plugin", "entry point", "package", "error"):
+            table.add_column(col)
+        for b in host.broken:
+            table.add_row(b.name, b.entry_point, b.package, b.error)
+        console.print(table)
     return 0
 
 
@@ -108,10 +115,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
     def step(i: int, text: str) -> None:
         console.print(f"[bold]step {i}/{steps}[/bold]: {text}", highlight=False)
 
-    # validate every file before any run starts
+    # validate every file and option before any run starts (and before the store is opened)
+    if args.scheduler is not None and args.executor != "dask":
+        raise ConfigError(f"--scheduler {args.scheduler}: a scheduler address is used only with --executor dask "
+                          f"(got --executor {args.executor}); add --executor dask or drop --scheduler")
     step(1, f"validating {len(args.config)} experiment file(s)")
     exps = [load_experiment(c) for c in args.config]
     _print_notes(exps)
+    if args.reporter:
+        from .registry import get_host
+
+        reporters = get_host().reporters
+        for r in args.reporter:
+            if r not in reporters:
+                raise ConfigError(f"--reporter: {reporters.unknown_message(r)}")
     if len(exps) > 1 and not args.out:
         raise ConfigError("--out: several experiment files go into one results folder; give --out DIR")
     names = [e.name for e in exps]
@@ -143,11 +160,18 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 progress.update(task, completed=i)
 
             executor = make_executor(args.executor, jobs=args.jobs, scheduler=args.scheduler)
-            summary = run_experiment(exp, out, executor, on_result=on_result, on_start=on_start)
+            summary = run_experiment(exp, out, executor, on_result=on_result, on_start=on_start,
+                                     new_version=args.new_version)
             failed_total += summary.failed
+            stored_as = f" (stored as {summary.name!r})" if summary.name and summary.name != exp.name else ""
+            busy = ""
+            if summary.busy:
+                who = ", ".join(f"{n} by {p}" for p, n in summary.busy.items())
+                busy = (f", {sum(summary.busy.values())} being computed by another mtjo-bench process ({who}); "
+                        "rerun when it has finished to check")
             progress.console.print(
-                f"{exp.name}: {summary.ok} run(s) done, {summary.failed} failed, {summary.skipped} already stored; "
-                f"results in {out / 'results.sqlite'}", highlight=False)
+                f"{exp.name}{stored_as}: {summary.ok} run(s) done, {summary.failed} failed, "
+                f"{summary.skipped} already stored{busy}; results in {out / 'results.sqlite'}", highlight=False)
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
     if not args.no_report:
@@ -230,11 +254,27 @@ def _cmd_report(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     from .store import ResultStore
 
-    with ResultStore(args.dir, create=False) as store:
-        frame = {"runs": store.runs_frame, "history": store.history_frame}[args.table](args.experiment)
     target = Path(args.csv) if args.csv else Path(args.dir) / f"{args.table}.csv"
-    frame.to_csv(target, index=False)
+    if not target.parent.is_dir():
+        raise ConfigError(f"--csv {target}: folder {target.parent} does not exist; create it or give another path")
+    # salvage: read past damaged rows (skipped and counted) so intact runs can be saved
+    with ResultStore(args.dir, create=False, salvage=True) as store:
+        if args.experiment is not None and args.experiment not in store.experiments():
+            raise ConfigError(f"--experiment: no experiment {args.experiment!r} in {store.path}; "
+                              f"stored: {', '.join(store.experiments()) or 'none'}")
+        frame = {"runs": store.runs_frame, "history": store.history_frame}[args.table](args.experiment)
+        damaged = {t: len(k) for t, k in store.damaged.items()}
+        problems = list(store.problems)
+    try:
+        frame.to_csv(target, index=False)
+    except OSError as e:
+        raise ConfigError(f"--csv {target}: cannot write ({e.strerror}); choose a writable path") from None
     print(f"wrote {len(frame)} rows to {target}")
+    if damaged or problems:
+        what = [f"skipped {n} damaged {t} row(s)" for t, n in damaged.items()] + problems
+        print(f"mtjo-bench: warning: {Path(args.dir) / 'results.sqlite'} is damaged ({'; '.join(what)}); "
+              "the CSV holds every run that could be read", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -289,6 +329,14 @@ def _cmd_check(args: argparse.Namespace) -> int:
     return 1 if failed else 0
 
 
+def _warn_broken_plugins() -> None:
+    """Name each plugin that failed to load, once, before the command runs."""
+    from .registry import get_host
+
+    for b in get_host().broken:
+        print(f"mtjo-bench: warning: {b.message}", file=sys.stderr)
+
+
 def build_parser() -> argparse.ArgumentParser:
     from mtjo_bench import __version__
 
@@ -315,6 +363,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--reporter", action="append", help="reporter to build afterwards (repeatable)")
     s.add_argument("--no-report", action="store_true", help="do not build the report afterwards")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
+    s.add_argument("--new-version", action="store_true",
+                   help="if the folder holds another configuration under the same name, store this one "
+                        "as NAME.v2 (.v3, ...) beside it instead of refusing; both are reported")
     s.set_defaults(func=_cmd_run)
     s = sub.add_parser("report", help="build the report of a results folder")
     s.add_argument("dir")
@@ -361,6 +412,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mtjo-bench: error: --jobs must be at least 1, got {args.jobs}", file=sys.stderr)
         return 2
     try:
+        if args.command != "export":  # export reads the store only; every other command needs plugins
+            _warn_broken_plugins()
         if getattr(args, "takes_extra", False):
             return int(args.func(args, extra))
         return int(args.func(args))

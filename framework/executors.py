@@ -8,7 +8,9 @@ random stream is fixed by its spec.
 from __future__ import annotations
 
 import multiprocessing as mp
+import multiprocessing.connection
 import os
+import threading
 from abc import ABC, abstractmethod
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -39,6 +41,28 @@ class SerialExecutor(Executor):
             yield execute_run(spec)
 
 
+def _exit_with_parent() -> None:
+    """Pool-worker initializer: end this worker when the process that started it dies.
+
+    Without it, a ``kill -9`` of the CLI leaves the workers (and through them the
+    multiprocessing resource tracker) running.  The parent's sentinel becomes ready
+    when it dies; a daemon thread waits on it and ends the worker at once.
+    """
+    parent = mp.parent_process()
+    if parent is None or parent.sentinel is None:
+        return
+
+    def watch() -> None:
+        mp.connection.wait([parent.sentinel])
+        os._exit(70)  # EX_SOFTWARE: nobody is left to read this worker's results
+
+    threading.Thread(target=watch, name="mtjo-exit-with-parent", daemon=True).start()
+
+
+def _pool(ctx, workers: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_exit_with_parent)
+
+
 def _died(spec: RunSpec, detail: str) -> RunResult:
     return RunResult(spec, "failed", error=f"worker process died while executing this run ({detail})")
 
@@ -63,7 +87,7 @@ class ProcessExecutor(Executor):
         if not pending:
             return
         suspects: list[RunSpec] = []
-        pool = ProcessPoolExecutor(max_workers=min(self.jobs, len(pending)), mp_context=self._ctx)
+        pool = _pool(self._ctx, min(self.jobs, len(pending)))
         try:
             futures: dict[Future, RunSpec] = {pool.submit(execute_run, s): s for s in pending}
             while futures:
@@ -72,10 +96,15 @@ class ProcessExecutor(Executor):
                 for f in done:
                     spec = futures.pop(f)
                     try:
-                        yield f.result()
+                        res = f.result()
                     except BrokenProcessPool:
                         suspects.append(spec)
                         broken = True
+                        continue
+                    except Exception as e:  # noqa: BLE001 - e.g. a result that cannot be pickled back
+                        res = RunResult(spec, "failed", error=f"worker could not return this run's result: "
+                                                              f"{type(e).__name__}: {e}")
+                    yield res
                 if broken:
                     suspects.extend(futures.values())
                     futures.clear()
@@ -90,13 +119,16 @@ class ProcessExecutor(Executor):
         try:
             for spec in specs:
                 if pool is None:
-                    pool = ProcessPoolExecutor(max_workers=1, mp_context=self._ctx)
+                    pool = _pool(self._ctx, 1)
                 try:
                     res = pool.submit(execute_run, spec).result()
                 except BrokenProcessPool as e:
                     res = _died(spec, str(e) or type(e).__name__)
                     pool.shutdown(wait=True)
                     pool = None  # the next run gets a fresh worker
+                except Exception as e:  # noqa: BLE001 - e.g. a result that cannot be pickled back
+                    res = RunResult(spec, "failed", error=f"worker could not return this run's result: "
+                                                          f"{type(e).__name__}: {e}")
                 yield res
         finally:
             if pool is not None:

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import sqlite3
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
 from .config import ResolvedExperiment
+from .errors import StoreError
 from .executors import Executor, SerialExecutor
 from .runs import RunResult, RunSpec, expand_runs
 from .store import ResultStore
@@ -22,23 +24,40 @@ class ExperimentSummary:
     ok: int
     failed: int
     out: Path
+    #: runs left to other live processes computing them in the same folder, by process
+    busy: dict[str, int] = dataclasses.field(default_factory=dict)
+    #: the name the experiment is stored under (``NAME.vK`` with ``new_version``)
+    name: str = ""
 
 
-def register_experiment(store: ResultStore, exp: ResolvedExperiment, specs: list[RunSpec]) -> None:
+def _variant_rows(specs: list[RunSpec]) -> list[tuple[str, str, int, str, dict]]:
     seen: dict[tuple[str, str], tuple[str, dict]] = {}
     for s in specs:
         seen.setdefault((s.problem_label, s.label), (s.config_hash, s.config))
-    rows = []
-    for pos, ((prob, label), (h, cfg)) in enumerate(seen.items()):
-        rows.append((prob, label, pos, h, cfg))
-    store.register_experiment(
-        exp.name, exp.source,
-        {"raw": exp.raw, "reporters": list(exp.reporters), "analysis": exp.analysis,
-         "report_options": exp.report_options, "runs": exp.runs, "seed": exp.seed, "budget": exp.budget,
-         "problems": [dataclasses.asdict(p) for p in exp.problems],
-         "variants": [dataclasses.asdict(v) for v in exp.variants]},
-        rows,
-    )
+    return [(prob, label, pos, h, cfg) for pos, ((prob, label), (h, cfg)) in enumerate(seen.items())]
+
+
+def _stored_config(exp: ResolvedExperiment) -> dict:
+    return {"raw": exp.raw, "reporters": list(exp.reporters), "analysis": exp.analysis,
+            "report_options": exp.report_options, "runs": exp.runs, "seed": exp.seed, "budget": exp.budget,
+            "problems": [dataclasses.asdict(p) for p in exp.problems],
+            "variants": [dataclasses.asdict(v) for v in exp.variants]}
+
+
+def register_experiment(store: ResultStore, exp: ResolvedExperiment, specs: list[RunSpec]) -> None:
+    """Record ``exp`` in ``store``; refused (nothing written) if it would hide stored runs."""
+    store.register_experiment(exp.name, exp.source, _stored_config(exp), _variant_rows(specs))
+
+
+def _new_version(store: ResultStore, exp: ResolvedExperiment) -> ResolvedExperiment:
+    """``exp`` itself if its name is free or compatible, else ``exp`` named ``NAME.vK`` (first such)."""
+    name, k = exp.name, 1
+    while True:
+        candidate = dataclasses.replace(exp, name=name)
+        if not store.conflicts(name, exp.runs, _variant_rows(expand_runs(candidate))):
+            return candidate
+        k += 1
+        name = f"{exp.name}.v{k}"
 
 
 def run_experiment(
@@ -47,21 +66,31 @@ def run_experiment(
     executor: Executor | None = None,
     on_result: Callable[[RunResult, int, int], None] | None = None,
     on_start: Callable[[int, int], None] | None = None,
+    new_version: bool = False,
 ) -> ExperimentSummary:
-    """Execute every run of ``exp`` not yet stored in ``out``; store each as it finishes."""
+    """Execute every run of ``exp`` not yet stored in ``out``; store each as it finishes.
+
+    Runs are claimed in the store first, so a second process on the same folder
+    computes only what nobody else is computing.  A changed definition under a stored
+    name is refused (:class:`StoreError`) unless ``new_version``, which stores it as
+    ``NAME.v2`` (``.v3``, ...) beside the old one.
+    """
     executor = executor or SerialExecutor()
-    specs = expand_runs(exp)
     with ResultStore(out) as store:
+        if new_version:
+            exp = _new_version(store, exp)
+        specs = expand_runs(exp)
         register_experiment(store, exp, specs)
-        done = store.finished_keys()
         # identical configurations (same key) under two labels run once
         unique: dict[str, RunSpec] = {}
         for s in specs:
-            if s.key not in done:
-                unique.setdefault(s.key, s)
-        pending = list(unique.values())
-        total_unique = len({s.key for s in specs})
-        skipped = total_unique - len(pending)
+            unique.setdefault(s.key, s)
+        try:
+            pending, skipped, busy = store.claim(unique.values())
+        except sqlite3.DatabaseError as e:
+            raise StoreError(f"{store.path}: cannot claim runs ({e}); nothing was computed. "
+                             "Free space or fix the folder, then rerun the same command.") from None
+        total_unique = len(unique)
         if on_start is not None:
             on_start(len(pending), skipped)
         ok = failed = 0
@@ -80,4 +109,5 @@ def run_experiment(
             # (a store error must not wait for every pending run to compute)
             results.close()
             executor.close()
-    return ExperimentSummary(total_unique, skipped, ok, failed, Path(out))
+            store.release()
+    return ExperimentSummary(total_unique, skipped, ok, failed, Path(out), busy, exp.name)

@@ -17,7 +17,7 @@ import pluggy
 from . import hookspec
 from .errors import PluginError
 
-__all__ = ["Entry", "Preset", "Registry", "PluginHost", "get_host", "build_host"]
+__all__ = ["BrokenPlugin", "Entry", "Preset", "Registry", "PluginHost", "get_host", "build_host"]
 
 T = TypeVar("T")
 
@@ -51,6 +51,27 @@ class Preset:
     doc: str = ""
 
 
+@dataclass(frozen=True)
+class BrokenPlugin:
+    """A plugin that could not be loaded or could not register; the others work."""
+
+    name: str
+    entry_point: str  # "name = module" as declared, or the plugin name for a failing hook
+    package: str
+    error: str  # "ExceptionType: message"
+
+    @property
+    def message(self) -> str:
+        return (f"plugin {self.name!r} (entry point {self.entry_point!r}, package {self.package}) is broken "
+                f"and was skipped: {self.error}. Fix or reinstall that package, or uninstall it; "
+                "every other plugin works")
+
+
+def _one_line(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return f"{type(e).__name__}: {text}" if text else type(e).__name__
+
+
 class Registry(Generic[T]):
     """Name -> plugin class for one kind of plugin.
 
@@ -62,6 +83,8 @@ class Registry(Generic[T]):
         self.kind = kind
         self._entries: dict[str, Entry] = {}
         self._current: tuple[str, str] = ("<direct>", "<unknown>")
+        #: plugins that failed to load; named when a name is unknown (one may provide it)
+        self.broken: list[BrokenPlugin] = []
 
     # set by the host while one plugin's hook runs, for attribution
     def _set_current(self, plugin: str, package: str) -> None:
@@ -110,7 +133,11 @@ class Registry(Generic[T]):
         close = difflib.get_close_matches(str(name), valid, n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         plural = "strategies" if self.kind == "strategy" else f"{self.kind}s"
-        return f"unknown {self.kind} {name!r}{hint}. Valid {plural}: {', '.join(valid)}"
+        msg = f"unknown {self.kind} {name!r}{hint}. Valid {plural}: {', '.join(valid)}"
+        if self.broken:
+            msg += (". Broken plugin(s) that may provide it: "
+                    + "; ".join(f"{b.name!r} (package {b.package}: {b.error})" for b in self.broken))
+        return msg
 
     def __contains__(self, name: object) -> bool:
         return name in self._entries
@@ -125,13 +152,18 @@ class Registry(Generic[T]):
 class PluginHost:
     """Holds the pluggy manager and the four registries."""
 
-    def __init__(self, pm: pluggy.PluginManager) -> None:
+    def __init__(self, pm: pluggy.PluginManager, packages: dict[int, str] | None = None,
+                 broken: Iterable[BrokenPlugin] = ()) -> None:
         self.pm = pm
         self.optimizers: Registry = Registry("optimizer")
         self.strategies: Registry = Registry("strategy")
         self.problems: Registry = Registry("problem")
         self.reporters: Registry = Registry("reporter")
-        dists = {id(p): d for p, d in pm.list_plugin_distinfo()}
+        #: plugins that failed to import or to register (reported once by the CLI, listed by `list`)
+        self.broken: list[BrokenPlugin] = list(broken)
+        packages = dict(packages or {})
+        for p, d in pm.list_plugin_distinfo():
+            packages.setdefault(id(p), f"{d.project_name} {d.version}")
         calls = [
             ("mtjo_register_optimizers", self.optimizers),
             ("mtjo_register_strategies", self.strategies),
@@ -142,11 +174,20 @@ class PluginHost:
             hook = getattr(pm.hook, hook_name)
             # call each implementation separately so every entry knows its plugin
             for impl in reversed(hook.get_hookimpls()):
-                dist = dists.get(id(impl.plugin))
-                package = f"{dist.project_name} {dist.version}" if dist is not None else "<not installed>"
+                package = packages.get(id(impl.plugin), "<not installed>")
+                if any(b.name == impl.plugin_name for b in self.broken):
+                    continue
                 registry._set_current(impl.plugin_name, package)
-                impl.function(registry=registry)
+                try:
+                    impl.function(registry=registry)
+                except PluginError:
+                    raise  # a name claimed twice: an error naming both plugins
+                except Exception as e:  # noqa: BLE001 - a faulty plugin must not break the others
+                    self.broken.append(BrokenPlugin(impl.plugin_name, impl.plugin_name, package,
+                                                    f"{hook_name} raised {_one_line(e)}"))
             registry._set_current("<direct>", "<unknown>")
+        for r in (self.optimizers, self.strategies, self.problems, self.reporters):
+            r.broken = self.broken
 
     def registry(self, kind: str) -> Registry:
         return {"optimizer": self.optimizers, "strategy": self.strategies,
@@ -157,11 +198,31 @@ def build_host(*, entry_points: bool = True, plugins: Iterable[Any] = ()) -> Plu
     """A fresh host: entry-point plugins (unless disabled) plus ``plugins`` objects."""
     pm = pluggy.PluginManager(hookspec.PROJECT)
     pm.add_hookspecs(hookspec)
+    packages: dict[int, str] = {}
+    broken: list[BrokenPlugin] = []
     if entry_points:
-        pm.load_setuptools_entrypoints(hookspec.ENTRY_POINT_GROUP)
+        _load_entry_points(pm, packages, broken)
     for p in plugins:
         pm.register(p)
-    return PluginHost(pm)
+    return PluginHost(pm, packages, broken)
+
+
+def _load_entry_points(pm: pluggy.PluginManager, packages: dict[int, str], broken: list[BrokenPlugin]) -> None:
+    """Register every module of the entry-point group; one that fails to import is noted, not fatal."""
+    from importlib import metadata
+
+    for dist in list(metadata.distributions()):
+        for ep in dist.entry_points:
+            if ep.group != hookspec.ENTRY_POINT_GROUP or pm.get_plugin(ep.name) or pm.is_blocked(ep.name):
+                continue
+            package = f"{dist.metadata['Name']} {dist.version}"
+            try:
+                plugin = ep.load()
+                pm.register(plugin, name=ep.name)
+            except Exception as e:  # noqa: BLE001 - ImportError, SyntaxError, a hook that does not validate ...
+                broken.append(BrokenPlugin(ep.name, f"{ep.name} = {ep.value}", package, _one_line(e)))
+                continue
+            packages[id(plugin)] = package
 
 
 _HOST: PluginHost | None = None

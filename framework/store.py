@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import platform
+import secrets
 import sqlite3
 import time
 from pathlib import Path
@@ -51,69 +52,209 @@ CREATE TABLE IF NOT EXISTS histories (
 """
 
 
-# a variant's runs are those its experiment asks for now: the same configuration may
-# have more runs stored (an earlier, larger `runs`, or another experiment sharing them)
-_WANTED = ("JOIN experiments e ON e.name = v.experiment "
-           "AND r.run_index < CAST(json_extract(e.config_json, '$.runs') AS INTEGER)")
-
-
 _dumps = dumps_strict
 
 
-class ResultStore:
-    """SQLite store in ``folder/results.sqlite``."""
+_TABLES = ("meta", "experiments", "variants", "runs", "histories")
 
-    def __init__(self, folder: str | Path, *, create: bool = True) -> None:
+# which process computes which run: a row per claimed run, deleted when the run is stored
+# or the process ends; a claim of a dead process on this host is stale and taken over
+_CLAIMS = """
+CREATE TABLE IF NOT EXISTS claims (
+    key TEXT PRIMARY KEY, config_hash TEXT NOT NULL, run_index INTEGER NOT NULL,
+    owner TEXT NOT NULL, host TEXT NOT NULL, pid INTEGER NOT NULL, claimed REAL NOT NULL);
+"""
+
+# (table, key column, JSON columns) checked for damage
+_JSON_COLUMNS = (
+    ("runs", "key", ("params_json", "spawn_key", "agents_json", "summary_json")),
+    ("histories", "key", ("history_json",)),
+    ("experiments", "name", ("config_json",)),
+    ("variants", "experiment", ("config_json",)),
+)
+
+
+def _changed_keys(old: Any, new: Any, prefix: str = "") -> list[str]:
+    """Dotted paths at which two plain JSON values differ (``description`` ignored)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        out = []
+        for k in sorted(set(old) | set(new), key=str):
+            if not prefix and k in ("description", "reporters"):
+                continue
+            path = f"{prefix}.{k}" if prefix else str(k)
+            if k not in old or k not in new:
+                out.append(path)
+            else:
+                out += _changed_keys(old[k], new[k], path)
+        return out
+    if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
+        return [p for i, (a, b) in enumerate(zip(old, new)) for p in _changed_keys(a, b, f"{prefix}[{i}]")]
+    same = old == new or (isinstance(old, float) and isinstance(new, float) and math.isnan(old) and math.isnan(new))
+    return [] if same else [prefix or "<top level>"]
+
+
+def _alive(host: str, pid: int) -> bool:
+    """Whether the claiming process may still run (a process on another host is assumed alive)."""
+    if host != platform.node():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class ResultStore:
+    """SQLite store in ``folder/results.sqlite``.
+
+    Opening checks the file before anything is written to it: a 0-byte file, a
+    foreign or newer schema, a missing table, a page that fails ``PRAGMA quick_check``
+    or a row of unreadable JSON is refused with one line saying what is wrong and how
+    to save the intact runs.  ``create=False`` only reads (report, export);
+    ``salvage=True`` (export) reads past damaged rows, skipping and counting them in
+    :attr:`damaged`.
+    """
+
+    def __init__(self, folder: str | Path, *, create: bool = True, salvage: bool = False) -> None:
         self.folder = Path(folder)
         self.path = self.folder / DB_NAME
-        if not create and not self.path.exists():
+        self.salvage = salvage
+        #: rows skipped as unreadable while reading (``salvage`` only), by table
+        self.damaged: dict[str, set[str]] = {}
+        #: damage found when opening (``salvage`` only): missing tables, integrity-check failures
+        self.problems: list[str] = []
+        self._owner = f"{platform.node()}:{os.getpid()}:{secrets.token_hex(4)}"
+        exists = self.path.exists()
+        if not create and not exists:
             raise StoreError(f"{self.path}: no results database here (run `mtjo-bench run CONFIG --out {self.folder}` first)")
+        if exists and self.path.is_file() and self.path.stat().st_size == 0:
+            raise StoreError(f"{self.path}: the file is empty (0 bytes): it holds no runs, perhaps a truncated copy. "
+                             "Restore it from a backup, or delete it to start afresh; it was not modified.")
+        if create:
+            try:
+                self.folder.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise StoreError(f"cannot create output folder {self.folder}: {e.strerror}. Choose a writable --out folder.") from None
+            if not os.access(self.folder, os.W_OK):
+                raise StoreError(f"output folder {self.folder} is not writable. Choose a writable --out folder or fix its permissions.")
+            if exists and not os.access(self.path, os.W_OK):
+                raise StoreError(f"results database {self.path} is not writable. Fix its permissions or choose another --out folder.")
+        # nothing below writes to an existing file before _inspect has passed: a refused file
+        # is left byte-identical (a read-write connection, unlike a read-only one, removes the
+        # -wal / -shm files it opened when it closes)
+        self.conn = self._connect()
+        if exists:
+            try:
+                self._inspect()
+            except BaseException:
+                self.conn.close()
+                raise
+            if not create:
+                return
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-        except OSError as e:
-            raise StoreError(f"cannot create output folder {self.folder}: {e.strerror}. Choose a writable --out folder.") from None
-        if create and not os.access(self.folder, os.W_OK):
-            raise StoreError(f"output folder {self.folder} is not writable. Choose a writable --out folder or fix its permissions.")
-        if create and self.path.exists() and not os.access(self.path, os.W_OK):
-            raise StoreError(f"results database {self.path} is not writable. Fix its permissions or choose another --out folder.")
-        try:
-            self.conn = sqlite3.connect(self.path, timeout=30.0)
-        except sqlite3.Error as e:
-            raise StoreError(f"{self.path}: cannot open the results database ({e}). "
-                             "Choose a writable --out folder.") from None
-        try:
-            # identify the file before changing anything in it (WAL mode rewrites the header)
-            self._check_version(create)
+            if not exists:
+                with self.conn:
+                    self.conn.executescript(_SCHEMA)
+                    self.conn.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
             self.conn.execute("PRAGMA journal_mode=WAL")
             self.conn.execute("PRAGMA synchronous=NORMAL")
+            self.conn.executescript(_CLAIMS)
         except sqlite3.DatabaseError as e:
             self.conn.close()
             raise StoreError(f"{self.path}: cannot open the results database ({e}). "
                              "Point --out at an empty folder or at a folder written by mtjo-bench.") from None
-        except StoreError:
-            self.conn.close()
-            raise
 
-    def _check_version(self, create: bool) -> None:
-        tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
-        if "meta" in tables:
+    def _connect(self) -> sqlite3.Connection:
+        try:
+            return sqlite3.connect(self.path, timeout=30.0)
+        except sqlite3.Error as e:
+            raise StoreError(f"{self.path}: cannot open the results database ({e}). "
+                             "Choose a readable, writable --out folder.") from None
+
+    def _recover_hint(self) -> str:
+        if self.salvage:
+            return (f"The damaged part cannot be read; `sqlite3 {self.path} .recover | sqlite3 recovered.sqlite` "
+                    "may save more of it. The file was not modified.")
+        return (f"`mtjo-bench export {self.folder}` writes the runs that can still be read to CSV (it skips "
+                "the damaged rows and says how many); rerun the experiment into a new --out folder. "
+                "The file was not modified.")
+
+    def _inspect(self) -> None:
+        """Refuse a file that is not an intact store of this schema (raises :class:`StoreError`)."""
+        try:
+            tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        except sqlite3.DatabaseError as e:
+            raise StoreError(f"{self.path}: not a readable SQLite database ({e}). Point --out at an empty folder "
+                             "or at a folder written by mtjo-bench; the file was not modified.") from None
+        if "meta" not in tables:
+            what = f"tables: {sorted(tables)}" if tables else "no tables"
+            raise StoreError(f"{self.path}: this SQLite file was not written by mtjo-bench ({what}); "
+                             "it was not modified. Use a new --out folder.")
+        try:
             row = self.conn.execute("SELECT value FROM meta WHERE key='schema_version'").fetchone()
-            found = row[0] if row else None
-            if found != str(SCHEMA_VERSION):
-                raise StoreError(
-                    f"{self.path}: results database has schema version {found!r}, this mtjo-bench "
-                    f"writes version {SCHEMA_VERSION}. Use a new --out folder (or the mtjo-bench "
-                    "version that wrote it); the existing file was not modified."
-                )
-        elif tables:
-            raise StoreError(f"{self.path}: this SQLite file was not written by mtjo-bench "
-                             f"(tables: {sorted(tables)}); it was not modified. Use a new --out folder.")
-        elif create:
-            with self.conn:
-                self.conn.executescript(_SCHEMA)
-                self.conn.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
-        else:
-            raise StoreError(f"{self.path}: empty database")
+        except sqlite3.DatabaseError as e:
+            raise StoreError(f"{self.path}: the results database is damaged ({e}). {self._recover_hint()}") from None
+        found = row[0] if row else None
+        if found != str(SCHEMA_VERSION):
+            raise StoreError(
+                f"{self.path}: results database has schema version {found!r}, this mtjo-bench "
+                f"writes version {SCHEMA_VERSION}. Use a new --out folder (or the mtjo-bench "
+                "version that wrote it); the existing file was not modified."
+            )
+        missing = [t for t in _TABLES if t not in tables]
+        if missing:
+            self._damage(f"table(s) {', '.join(missing)} missing")
+        try:
+            check = [r[0] for r in self.conn.execute("PRAGMA quick_check(3)")]
+        except sqlite3.DatabaseError as e:
+            check = [str(e)]
+        if check != ["ok"]:
+            first = " ".join(" ".join(check).replace("*** in database main ***", "").split())
+            self._damage(f"integrity check: {first}")
+        if not self.salvage:
+            bad = self._damaged_json()
+            if bad:
+                where = "; ".join(f"{t}: {len(k)} row(s), e.g. {sorted(k)[0]!r}" for t, k in bad.items())
+                raise StoreError(f"{self.path}: the results database is damaged: unreadable JSON in {where}. "
+                                 f"{self._recover_hint()}")
+
+    def _damage(self, what: str) -> None:
+        """Refuse a damaged store, or (salvaging) note the damage and read on."""
+        if not self.salvage:
+            raise StoreError(f"{self.path}: the results database is damaged ({what}). {self._recover_hint()}")
+        self.problems.append(what)
+
+    def _damaged_json(self) -> dict[str, set[str]]:
+        """Rows whose JSON cannot be decoded, by table (SQLite's check first, Python's for the rest)."""
+        out: dict[str, set[str]] = {}
+        for table, keycol, cols in _JSON_COLUMNS:
+            cond = " OR ".join(f"NOT json_valid({c})" for c in cols)
+            try:
+                rows = self.conn.execute(f"SELECT {keycol}, {', '.join(cols)} FROM {table} WHERE {cond}").fetchall()
+            except sqlite3.DatabaseError as e:
+                raise StoreError(f"{self.path}: the results database is damaged (reading {table}: {e}). "
+                                 f"{self._recover_hint()}") from None
+            for key, *texts in rows:
+                # stores written before strict JSON hold NaN / Infinity tokens, which Python reads
+                try:
+                    for t in texts:
+                        loads_strict(t)
+                except (TypeError, ValueError):
+                    out.setdefault(table, set()).add(str(key))
+        return out
+
+    def _decode(self, table: str, key: str, text: Any) -> Any:
+        """Decoded JSON, or ``None`` for a damaged value (counted; only when salvaging)."""
+        try:
+            return loads_strict(text)
+        except (TypeError, ValueError):
+            if not self.salvage:
+                raise StoreError(f"{self.path}: the results database is damaged: unreadable JSON in "
+                                 f"{table} row {key!r}. {self._recover_hint()}") from None
+            self.damaged.setdefault(table, set()).add(str(key))
+            return None
 
     def close(self) -> None:
         self.conn.close()
@@ -125,11 +266,68 @@ class ResultStore:
         self.close()
 
     # ------------------------------------------------------------ writing
+    def conflicts(self, name: str, runs: int,
+                  variants: Iterable[tuple[str, str, int, str, dict[str, Any]]],
+                  config: dict[str, Any] | None = None) -> str:
+        """What registering this definition of ``name`` would hide ("" when nothing).
+
+        A stored definition may be extended (more variants or problems) and its ``runs``
+        raised or lowered (a lower ``runs`` reports the first runs only; the others are
+        kept and come back when it is raised again); it may not drop or change a variant
+        that has stored (or in-flight) runs: those would vanish from reports for good.
+        """
+        row = self.conn.execute("SELECT config_json FROM experiments WHERE name=?", (name,)).fetchone()
+        if row is None:
+            return ""
+        old_cfg = loads_strict(row[0])
+        old_runs = int(old_cfg.get("runs", 0))
+        old = {(p, lab): h for p, lab, h in self.conn.execute(
+            "SELECT problem, label, config_hash FROM variants WHERE experiment=?", (name,))}
+        new = {(p, lab): h for p, lab, _, h, _ in variants}
+        claimed = self._live_claims()
+
+        def stored(h: str, lo: int, hi: int) -> int:
+            n = self.conn.execute("SELECT COUNT(*) FROM runs WHERE config_hash=? AND run_index>=? AND run_index<?",
+                                  (h, lo, hi)).fetchone()[0]
+            return int(n) + sum(1 for c in claimed.values() if c[0] == h and lo <= c[1] < hi)
+
+        hidden, what = 0, []
+        for (p, lab), h in old.items():
+            n = stored(h, 0, old_runs)
+            if (p, lab) not in new:
+                if n:
+                    hidden += n
+                    what.append(f"{lab!r} on {p!r} removed")
+            elif new[(p, lab)] != h:
+                if n:
+                    hidden += n
+                    what.append(f"{lab!r} on {p!r} changed")
+        if not hidden:
+            return ""
+        if config is not None:
+            keys = _changed_keys(old_cfg.get("raw", {}), config.get("raw", {}))
+            if keys:
+                what.insert(0, "fields " + ", ".join(keys[:6]) + (" ..." if len(keys) > 6 else ""))
+        shown = "; ".join(what[:4]) + (f"; and {len(what) - 4} more" if len(what) > 4 else "")
+        return (f"experiment {name!r} is already stored in {self.folder} with another configuration ({shown}); "
+                f"this one would hide {hidden} stored run(s) from report and export. Give the experiment a new "
+                f"`name`, use a new --out folder, or pass --new-version to keep both (each is reported)")
+
     def register_experiment(self, name: str, source: str, config: dict[str, Any],
                             variants: Iterable[tuple[str, str, int, str, dict[str, Any]]]) -> None:
-        """Record the experiment and its (problem, label) -> config-hash table."""
+        """Record the experiment and its (problem, label) -> config-hash table.
+
+        Refused with :class:`StoreError` (nothing written) when a stored definition of the
+        same name would lose runs (:meth:`conflicts`); checked and written in one
+        transaction, so two processes cannot register two definitions.
+        """
+        variants = list(variants)
         try:
             with self.conn:
+                self.conn.execute("BEGIN IMMEDIATE")
+                clash = self.conflicts(name, int(config["runs"]), variants, config)
+                if clash:
+                    raise StoreError(clash + "; the results folder was not modified.")
                 self.conn.execute(
                     "INSERT INTO experiments VALUES (?,?,?,?) ON CONFLICT(name) DO UPDATE SET "
                     "source=excluded.source, config_json=excluded.config_json, updated=excluded.updated",
@@ -147,6 +345,59 @@ class ResultStore:
     def finished_keys(self) -> set[str]:
         return {r[0] for r in self.conn.execute("SELECT key FROM runs WHERE status='ok'")}
 
+    def _live_claims(self) -> dict[str, tuple[str, int, str]]:
+        """key -> (config hash, run index, owner) of runs another live process is computing."""
+        out = {}
+        try:
+            rows = self.conn.execute("SELECT key, config_hash, run_index, owner, host, pid FROM claims").fetchall()
+        except sqlite3.OperationalError:  # read-only store written before claims existed
+            return out
+        for key, h, idx, owner, host, pid in rows:
+            if owner != self._owner and _alive(host, pid):
+                out[key] = (h, int(idx), f"pid {pid} on {host}")
+        return out
+
+    def claim(self, specs: Iterable[RunSpec]) -> tuple[list[RunSpec], int, dict[str, int]]:
+        """Claim the runs of ``specs`` this process should compute.
+
+        Returns ``(mine, done, busy)``: the specs claimed now (neither stored as ``ok``
+        nor claimed by another live process), how many are already stored as ``ok``,
+        and how many another process is computing, by process.  Claims of processes
+        that died on this host are taken over.  One transaction, so two processes
+        never claim the same run.
+        """
+        specs = list(specs)
+        mine: list[RunSpec] = []
+        busy: dict[str, int] = {}
+        done = 0
+        with self.conn:
+            self.conn.execute("BEGIN IMMEDIATE")
+            ok = self.finished_keys()
+            live = self._live_claims()
+            stale = [k for (k,) in self.conn.execute("SELECT key FROM claims") if k not in live]
+            self.conn.executemany("DELETE FROM claims WHERE key=?", [(k,) for k in stale])
+            now = time.time()
+            for s in specs:
+                if s.key in ok:
+                    done += 1
+                elif s.key in live:
+                    busy[live[s.key][2]] = busy.get(live[s.key][2], 0) + 1
+                else:
+                    mine.append(s)
+            host = platform.node()
+            self.conn.executemany("INSERT OR REPLACE INTO claims VALUES (?,?,?,?,?,?,?)",
+                                  [(s.key, s.config_hash, s.run_index, self._owner, host, os.getpid(), now)
+                                   for s in mine])
+        return mine, done, busy
+
+    def release(self) -> None:
+        """Drop this process's remaining claims (runs it did not finish)."""
+        try:
+            with self.conn:
+                self.conn.execute("DELETE FROM claims WHERE owner=?", (self._owner,))
+        except sqlite3.DatabaseError:  # noqa: S110 - a stale claim is taken over by the next run anyway
+            pass
+
     def write(self, res: RunResult) -> None:
         """Store one finished run (and its history) in one transaction."""
         s: RunSpec = res.spec
@@ -162,11 +413,13 @@ class ResultStore:
             with self.conn:
                 cur = self.conn.execute("SELECT status FROM runs WHERE key=?", (s.key,)).fetchone()
                 if cur is not None and cur[0] == "ok":
+                    self.conn.execute("DELETE FROM claims WHERE key=? AND owner=?", (s.key, self._owner))
                     return  # never overwrite or duplicate a finished run
                 self.conn.execute("DELETE FROM runs WHERE key=?", (s.key,))
                 self.conn.execute("DELETE FROM histories WHERE key=?", (s.key,))
                 self.conn.execute(f"INSERT INTO runs VALUES ({','.join('?' * len(row))})", row)
                 self.conn.executemany("INSERT INTO histories VALUES (?,?,?)", histories)
+                self.conn.execute("DELETE FROM claims WHERE key=? AND owner=?", (s.key, self._owner))
         except sqlite3.DatabaseError as e:  # disk full, file made read-only, I/O error
             # the transaction was rolled back: runs stored before are intact
             raise StoreError(
@@ -204,17 +457,40 @@ class ResultStore:
             "SELECT experiment, problem, label, position, config_hash, config_json FROM variants "
             "ORDER BY experiment, position", self.conn)
 
+    def _run_limits(self) -> dict[str, int]:
+        """experiment -> its number of runs.  A variant's runs are those its experiment asks
+        for now: the same configuration may have more runs stored (an earlier, larger
+        ``runs``, or another experiment sharing them).  Read in Python, not with SQLite's
+        JSON functions, so a store written before strict JSON stays readable."""
+        out = {}
+        for name, text in self.conn.execute("SELECT name, config_json FROM experiments"):
+            cfg = self._decode("experiments", name, text)
+            if cfg is not None:
+                out[name] = int(cfg["runs"])
+        return out
+
+    def _wanted(self, frame: pd.DataFrame) -> pd.DataFrame:
+        limits = self._run_limits()
+        keep = frame["run_index"] < frame["experiment"].map(limits)
+        return frame[keep.fillna(False).astype(bool)].reset_index(drop=True)
+
+    def _query(self, q: str, args: tuple) -> pd.DataFrame:
+        try:
+            return pd.read_sql_query(q, self.conn, params=args)
+        except sqlite3.DatabaseError as e:
+            raise StoreError(f"{self.path}: the results database cannot be read ({e}). {self._recover_hint()}") from None
+
     def _joined(self, experiment: str | None) -> pd.DataFrame:
         q = ("SELECT v.experiment, v.problem, v.label, v.position, r.run_index, r.key, r.status, r.error, "
              "r.total_fitness, r.agents_json, r.summary_json, r.iterations, r.evaluations, r.wall_time, "
              "r.seed_entropy, r.spawn_key, r.version, v.config_json "
-             "FROM variants v JOIN runs r ON r.config_hash = v.config_hash " + _WANTED)
+             "FROM variants v JOIN runs r ON r.config_hash = v.config_hash")
         args: tuple = ()
         if experiment is not None:
             q += " WHERE v.experiment = ?"
             args = (experiment,)
         q += " ORDER BY v.experiment, v.position, r.run_index"
-        return pd.read_sql_query(q, self.conn, params=args)
+        return self._wanted(self._query(q, args))
 
     def runs_frame(self, experiment: str | None = None) -> pd.DataFrame:
         """Tidy frame: one row per (experiment, problem, label, run, agent).
@@ -234,7 +510,9 @@ class ResultStore:
                 "total_evaluations": rec.evaluations, "wall_time": rec.wall_time,
                 "seed": f"{rec.seed_entropy}/{rec.spawn_key}", "version": rec.version,
             }
-            agents = loads_strict(rec.agents_json)
+            agents = self._decode("runs", rec.key, rec.agents_json)
+            if agents is None:
+                continue
             if rec.status != "ok" or not agents:
                 rows.append({**common, "agent": -1, "agent_name": "", "fitness": float("nan"),
                              "violation": float("nan"), "feasible": False, "evaluations": float("nan")})
@@ -253,24 +531,28 @@ class ResultStore:
     def run_details(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per run with decoded ``agents`` (best_x, strategy stats) and ``summary``."""
         base = self._joined(experiment)
-        base["agents"] = base.pop("agents_json").map(loads_strict)
-        base["summary"] = base.pop("summary_json").map(loads_strict)
-        base["config"] = base.pop("config_json").map(loads_strict)
-        return base.rename(columns={"run_index": "run"})
+        keys = base["key"]
+        base["agents"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("agents_json"))]
+        base["summary"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("summary_json"))]
+        base["config"] = [self._decode("variants", k, t) for k, t in zip(keys, base.pop("config_json"))]
+        intact = base["agents"].notna() & base["summary"].notna() & base["config"].notna()
+        return base[intact].reset_index(drop=True).rename(columns={"run_index": "run"})
 
     def history_frame(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per (run, agent, iteration): iteration, evaluations, best_fitness, best_violation."""
         q = ("SELECT v.experiment, v.problem, v.label, v.position, r.run_index, h.key, h.agent, h.history_json "
-             "FROM variants v JOIN runs r ON r.config_hash = v.config_hash " + _WANTED +
-             " JOIN histories h ON h.key = r.key")
+             "FROM variants v JOIN runs r ON r.config_hash = v.config_hash JOIN histories h ON h.key = r.key")
         args: tuple = ()
         if experiment is not None:
             q += " WHERE v.experiment = ?"
             args = (experiment,)
-        raw = pd.read_sql_query(q, self.conn, params=args)
+        raw = self._wanted(self._query(q, args))
         parts = []
         for rec in raw.itertuples(index=False):
-            h = pd.DataFrame(loads_strict(rec.history_json),
+            hist = self._decode("histories", rec.key, rec.history_json)
+            if hist is None:
+                continue
+            h = pd.DataFrame(hist,
                              columns=["iteration", "evaluations", "best_fitness", "best_violation"])
             h.insert(0, "agent", rec.agent)
             h.insert(0, "run", rec.run_index)

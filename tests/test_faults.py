@@ -8,16 +8,26 @@ processes on one folder, a broken plugin package, orphaned workers, CLI details.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import platform
+import re
+import shutil
 import sqlite3
+import subprocess
+import sys
+import textwrap
+import time
 import typing
+from pathlib import Path
 
 import numpy as np
 import pydantic
 import pytest
 
 from mtjo_bench.framework.config import resolve_experiment
-from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.framework.errors import ConfigError, StoreError
 from mtjo_bench.framework.executors import SerialExecutor
 from mtjo_bench.framework.experiment import run_experiment
 from mtjo_bench.framework.hookspec import hookimpl
@@ -250,5 +260,375 @@ def test_8_bad_optimizer_output_fails_the_run_naming_optimizer_and_iteration(tmp
     assert (runs[runs["label"] != "Bad"]["status"] == "ok").all()
     last_lines = [e.strip().splitlines()[-1] for e in bad["error"]]
     assert all("optimizer 'badstep'" in ln for ln in last_lines)
-    import re
     assert all(re.search(expect, ln) for ln in last_lines), last_lines
+
+
+# ---------------------------------------------------------------- CLI helpers (real processes)
+PY = sys.executable
+
+
+def cli(*args: str, env: dict[str, str] | None = None, timeout: float = 300) -> subprocess.CompletedProcess:
+    return subprocess.run([PY, "-m", "mtjo_bench.framework.cli", *args], capture_output=True, text=True,
+                          env=env, timeout=timeout)
+
+
+def one_line_error(res: subprocess.CompletedProcess, code: int = 2) -> str:
+    """The CLI refused with ``code`` and one line, no traceback; returns that line."""
+    assert res.returncode == code, (res.returncode, res.stdout, res.stderr)
+    assert "Traceback" not in res.stderr + res.stdout
+    lines = [ln for ln in res.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1, res.stderr
+    return lines[0]
+
+
+def write_toml(path: Path, *, name: str = "f", runs: int = 3, seed: int = 1, optimizer: str = "tjo",
+               extra: str = "") -> Path:
+    path.write_text(textwrap.dedent(f"""\
+        name = "{name}"
+        runs = {runs}
+        seed = {seed}
+        population = 10
+        {extra}
+        [budget]
+        iterations = 5
+
+        [problem]
+        name = "sphere"
+        params = {{ dim = 4 }}
+
+        [[algorithms]]
+        label = "A"
+        optimizer = "{optimizer}"
+
+        [[algorithms]]
+        label = "RS"
+        optimizer = "random_search"
+        """))
+    return path
+
+
+def sha(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def fake_plugin_env(tmp_path: Path, module: str, code: str, dist: str = "mtjo-faulttest") -> dict[str, str]:
+    """Environment where an installed-looking distribution ``dist`` provides entry point
+    ``module`` (a module in a throwaway site folder on PYTHONPATH): the CLI and its
+    workers discover it through importlib.metadata; nothing is installed."""
+    site = tmp_path / f"site-{module}"
+    info = site / f"{dist.replace('-', '_')}-0.1.dist-info"
+    info.mkdir(parents=True)
+    (site / f"{module}.py").write_text(code)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[mtjo_bench]\n{module} = {module}\n")
+    (info / "RECORD").write_text("")
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(site), *filter(None, [env.get("PYTHONPATH")])])
+    return env
+
+
+# ---------------------------------------------------------------- 5: same name, changed configuration
+def test_5_changed_configuration_under_the_same_name_is_refused_store_untouched(tmp_path):
+    out = tmp_path / "out"
+    assert cli("run", str(write_toml(tmp_path / "a.toml")), "--out", str(out), "--executor", "serial",
+               "--quiet", "--no-report").returncode == 0
+    db = out / "results.sqlite"
+    before = sha(db)
+    line = one_line_error(cli("run", str(write_toml(tmp_path / "b.toml", seed=2)), "--out", str(out),
+                              "--executor", "serial", "--quiet", "--no-report"))
+    assert "experiment 'f' is already stored" in line and "fields seed" in line
+    assert "would hide 6 stored run(s)" in line and "--new-version" in line and "new `name`" in line
+    assert sha(db) == before
+    # the report still shows the stored runs
+    with ResultStore(out, create=False) as store:
+        assert len(store.runs_frame()) == 6
+
+
+def test_5_extending_an_experiment_is_not_a_change(tmp_path):
+    run_experiment(resolve_experiment(small_experiment(runs=2)), tmp_path)
+    raw = small_experiment(runs=4)
+    raw["algorithms"].append({"label": "PSO", "optimizer": "pso"})
+    summary = run_experiment(resolve_experiment(raw), tmp_path)
+    assert (summary.skipped, summary.ok) == (4, 8)
+
+
+def test_5_new_version_keeps_both_and_reports_each(tmp_path):
+    run_experiment(resolve_experiment(small_experiment()), tmp_path)
+    changed = resolve_experiment(small_experiment(seed=99))
+    with pytest.raises(StoreError, match="already stored"):
+        run_experiment(changed, tmp_path)
+    summary = run_experiment(changed, tmp_path, new_version=True)
+    assert summary.name == "t.v2" and summary.ok == 6
+    with ResultStore(tmp_path, create=False) as store:
+        frame = store.runs_frame()
+    assert frame.groupby("experiment").size().to_dict() == {"t": 6, "t.v2": 6}
+    again = run_experiment(changed, tmp_path, new_version=True)  # the same new version: resumed
+    assert again.name == "t.v2" and again.skipped == 6 and again.ok == 0
+
+
+# ---------------------------------------------------------------- 6: damaged stores
+def _damage(db: Path, kind: str) -> None:
+    if kind == "zero-bytes":
+        db.write_bytes(b"")
+    elif kind == "garbage-page":
+        data = bytearray(db.read_bytes())
+        page = 4096
+        mid = len(data) // page // 2
+        data[mid * page:(mid + 1) * page] = b"\x5a" * page
+        db.write_bytes(bytes(data))
+    else:
+        con = sqlite3.connect(db)
+        if kind == "garbled-json":
+            con.execute("UPDATE runs SET agents_json='{\"agent\": [1, ' WHERE rowid = (SELECT MIN(rowid) FROM runs)")
+        elif kind == "dropped-table":
+            con.execute("DROP TABLE histories")
+        con.commit()
+        con.close()
+
+
+@pytest.fixture(scope="module")
+def stored_folder(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("stored") / "out"
+    raw = small_experiment(runs=20)
+    raw["problem"]["params"]["dim"] = 30  # enough pages for a garbage page in the middle
+    raw["budget"] = {"iterations": 30}
+    run_experiment(resolve_experiment(raw), out)
+    return out
+
+
+@pytest.mark.parametrize("kind,expect", [
+    ("zero-bytes", "the file is empty (0 bytes)"),
+    ("garbage-page", "the results database is damaged (integrity check:"),
+    ("garbled-json", "unreadable JSON in runs: 1 row(s)"),
+    ("dropped-table", "table(s) histories missing"),
+])
+def test_6_a_damaged_store_is_refused_in_one_line_and_left_unchanged(tmp_path, stored_folder, kind, expect):
+    out = tmp_path / "out"
+    shutil.copytree(stored_folder, out)
+    db = out / "results.sqlite"
+    _damage(db, kind)
+    before = sha(db)
+    cfg = write_toml(tmp_path / "t.toml", name="t")
+    for args in (("run", str(cfg), "--out", str(out), "--executor", "serial", "--quiet", "--no-report"),
+                 ("report", str(out))):
+        line = one_line_error(cli(*args))
+        assert expect in line, line
+        if kind != "zero-bytes":
+            assert f"mtjo-bench export {out}" in line  # how to save the intact runs
+        assert sha(db) == before
+
+
+@pytest.mark.parametrize("kind,rows", [("garbled-json", 39), ("dropped-table", 40)])
+def test_6_export_saves_the_intact_runs_and_counts_what_it_skipped(tmp_path, stored_folder, kind, rows):
+    out = tmp_path / "out"
+    shutil.copytree(stored_folder, out)
+    _damage(out / "results.sqlite", kind)
+    before = sha(out / "results.sqlite")
+    res = cli("export", str(out), "--csv", str(tmp_path / "runs.csv"))
+    line = one_line_error(res, code=1)
+    assert "is damaged" in line and ("skipped 1 damaged runs row(s)" in line if kind == "garbled-json"
+                                     else "histories missing" in line)
+    assert f"wrote {rows} rows" in res.stdout
+    assert sha(out / "results.sqlite") == before
+
+
+def test_6_a_store_with_old_nan_tokens_stays_readable(tmp_path):
+    """Stores written before strict JSON hold NaN tokens that SQLite 3.40 calls malformed."""
+    run_experiment(resolve_experiment(small_experiment()), tmp_path)
+    con = sqlite3.connect(tmp_path / "results.sqlite")
+    con.execute("""UPDATE experiments SET config_json = replace(config_json, '"description"', '"x":NaN,"description"')""")
+    con.execute("UPDATE runs SET summary_json = '{\"v\":Infinity}'")
+    con.commit()
+    con.close()
+    with ResultStore(tmp_path, create=False) as store:
+        assert len(store.runs_frame()) == 6
+        assert store.run_details()["summary"].iloc[0] == {"v": math.inf}
+
+
+# ---------------------------------------------------------------- 7: two processes on one folder
+GATE_MODULE = '''
+"""Test plugin: random sampling that waits for a file before its first step."""
+import os
+import time
+
+from mtjo_bench.framework.hookspec import hookimpl
+from mtjo_bench.framework.optimizer import Optimizer
+
+
+class Gate(Optimizer):
+    """Uniform random sampling; waits for $MTJO_GATE/go (after touching started-PID)."""
+
+    name = "gate"
+
+    def step(self, state, ctx):
+        gate = os.environ.get("MTJO_GATE")
+        if gate:
+            open(os.path.join(gate, f"started-{os.getpid()}"), "w").close()
+            deadline = time.monotonic() + 600
+            while not os.path.exists(os.path.join(gate, "go")) and time.monotonic() < deadline:
+                time.sleep(0.02)
+        return state.lower + state.rng.random(state.X.shape) * state.span
+
+
+@hookimpl
+def mtjo_register_optimizers(registry):
+    registry.add(Gate)
+'''
+
+
+def _wait_for(pred, what: str, limit: float = 240.0) -> None:
+    deadline = time.monotonic() + limit
+    while not pred():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        time.sleep(0.05)
+
+
+def test_7_two_processes_on_one_folder_compute_each_run_once(tmp_path):
+    gate = tmp_path / "gate"
+    gate.mkdir()
+    env = fake_plugin_env(tmp_path, "mtjo_gate", GATE_MODULE)
+    env["MTJO_GATE"] = str(gate)
+    cfg = write_toml(tmp_path / "g.toml", name="g", runs=4, optimizer="gate")
+    out = tmp_path / "out"
+    cmd = [PY, "-m", "mtjo_bench.framework.cli", "run", str(cfg), "--out", str(out), "--executor", "serial",
+           "--no-report", "--quiet"]
+    first = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        _wait_for(lambda: any(gate.glob("started-*")), "the first process to start a run")
+        second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+        (gate / "go").touch()
+        out1, err1 = first.communicate(timeout=300)
+    finally:
+        (gate / "go").touch()
+        if first.poll() is None:
+            first.kill()
+    assert first.returncode == 0 and second.returncode == 0, (err1, second.stderr)
+    done = [int(re.search(r"(\d+) run\(s\) done", o).group(1)) for o in (out1, second.stdout)]
+    assert sum(done) == 8 and done == [8, 0], (out1, second.stdout)
+    assert "8 being computed by another mtjo-bench process" in " ".join(second.stdout.split())
+    with sqlite3.connect(out / "results.sqlite") as con:
+        per_key = con.execute("SELECT COUNT(*), COUNT(DISTINCT key) FROM runs").fetchone()
+        claims = con.execute("SELECT COUNT(*) FROM claims").fetchone()[0]
+    con.close()
+    assert per_key == (8, 8) and claims == 0
+
+
+def test_7_a_changed_configuration_from_a_second_process_is_refused(tmp_path):
+    out = tmp_path / "out"
+    first = ResultStore(out)
+    exp = resolve_experiment(small_experiment())
+    from mtjo_bench.framework.experiment import register_experiment
+    from mtjo_bench.framework.runs import expand_runs
+    specs = expand_runs(exp)
+    register_experiment(first, exp, specs)
+    mine, done, busy = first.claim(specs)  # in flight, nothing stored yet
+    assert (len(mine), done, busy) == (6, 0, {})
+    with pytest.raises(StoreError, match="would hide 6 stored run"):
+        run_experiment(resolve_experiment(small_experiment(seed=5)), out)
+    # the same configuration from a second process computes nothing twice
+    summary = run_experiment(exp, out)
+    assert summary.ok == 0 and sum(summary.busy.values()) == 6
+    first.release()
+    first.close()
+    assert run_experiment(exp, out).ok == 6
+
+
+def test_7_claims_of_a_dead_process_are_taken_over(tmp_path):
+    exp = resolve_experiment(small_experiment())
+    run_experiment(exp, tmp_path)  # creates the store
+    dead = subprocess.run([PY, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    pid = int(dead.stdout)
+    con = sqlite3.connect(tmp_path / "results.sqlite")
+    con.execute("DELETE FROM runs")
+    con.execute("DELETE FROM histories")
+    con.execute("INSERT INTO claims SELECT key, config_hash, run_index, 'gone', ?, ?, 0 FROM "
+                "(SELECT DISTINCT v.config_hash AS config_hash, 'k' || v.position AS key, 0 AS run_index FROM variants v)",
+                (platform.node(), pid))
+    con.commit()
+    con.close()
+    summary = run_experiment(exp, tmp_path)
+    assert summary.ok == 6 and summary.busy == {}
+
+
+# ---------------------------------------------------------------- 4: a broken plugin package
+BROKEN_MODULE = '''
+import mtjo_no_such_module_xyz  # the package forgot a dependency
+'''
+
+
+def test_4_a_broken_plugin_is_named_once_and_the_others_keep_working(tmp_path):
+    env = fake_plugin_env(tmp_path, "mtjo_broken", BROKEN_MODULE, dist="mtjo-brokenpkg")
+    res = cli("list", "--width", "250", env=env)
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
+    warning = one_line_error(res, code=0)
+    assert all(s in warning for s in ("plugin 'mtjo_broken'", "entry point 'mtjo_broken = mtjo_broken'",
+                                      "package mtjo-brokenpkg 0.1", "ModuleNotFoundError",
+                                      "mtjo_no_such_module_xyz"))
+    assert "broken plugins" in res.stdout and "tjo" in res.stdout
+    cfg = write_toml(tmp_path / "ok.toml")
+    res = cli("run", str(cfg), "--out", str(tmp_path / "out"), "--executor", "process", "--jobs", "2",
+              "--quiet", "--no-report", env=env)
+    assert res.returncode == 0 and "6 run(s) done" in res.stdout
+    assert "mtjo_broken" in one_line_error(res, code=0)
+    bad = write_toml(tmp_path / "bad.toml", optimizer="from_the_broken_package")
+    res = cli("validate", str(bad), env=env)
+    assert res.returncode == 2 and "Traceback" not in res.stderr
+    err = [ln for ln in res.stderr.splitlines() if "error:" in ln]
+    assert len(err) == 1 and "unknown optimizer 'from_the_broken_package'" in err[0]
+    assert "Broken plugin(s) that may provide it: 'mtjo_broken'" in err[0]
+
+
+def test_4_a_plugin_whose_hook_raises_is_skipped(host_with):
+    class Faulty:
+        @hookimpl
+        def mtjo_register_optimizers(self, registry):
+            raise RuntimeError("cannot register")
+
+    host = build_host(plugins=[Faulty()])
+    assert "tjo" in host.optimizers
+    assert [b.error for b in host.broken] == ["mtjo_register_optimizers raised RuntimeError: cannot register"]
+
+
+# ---------------------------------------------------------------- 3: orphaned workers
+def _children(pid: int) -> list[int]:
+    out = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.append(int(stat.parent.name))
+    return out
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"  # a zombie has exited (the container's init may not reap it)
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+def test_3_workers_and_resource_tracker_exit_when_the_cli_is_killed(tmp_path):
+    gate = tmp_path / "gate"
+    gate.mkdir()
+    env = fake_plugin_env(tmp_path, "mtjo_gate", GATE_MODULE)
+    env["MTJO_GATE"] = str(gate)  # never opened: the workers wait until their parent dies
+    cfg = write_toml(tmp_path / "g.toml", name="g", runs=4, optimizer="gate")
+    cmd = [PY, "-m", "mtjo_bench.framework.cli", "run", str(cfg), "--out", str(tmp_path / "out"),
+           "--executor", "process", "--jobs", "2", "--no-report", "--quiet"]
+    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_for(lambda: len(list(gate.glob("started-*"))) >= 2, "two workers to start runs")
+        children = _children(proc.pid)
+        workers = [int(p.name.split("-")[1]) for p in gate.glob("started-*")]
+        assert set(workers) <= set(children) and len(children) >= 3, (workers, children)  # + resource tracker
+        proc.kill()
+        proc.wait(timeout=60)
+        _wait_for(lambda: not any(_running(p) for p in children), "the orphans to exit", limit=120)
+    finally:
+        (gate / "go").touch()
+        if proc.poll() is None:
+            proc.kill()
