@@ -590,24 +590,15 @@ def test_4_a_plugin_whose_hook_raises_is_skipped(host_with):
 
 
 # ---------------------------------------------------------------- 3: orphaned workers
-def _children(pid: int) -> list[int]:
-    out = []
-    for stat in Path("/proc").glob("[0-9]*/stat"):
-        try:
-            fields = stat.read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        if int(fields[1]) == pid:
-            out.append(int(stat.parent.name))
-    return out
+def _trials_tool():
+    """tools/crash_trials.py, whose /proc helpers (children, running) this test shares."""
+    import importlib.util
 
-
-def _running(pid: int) -> bool:
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except OSError:
-        return False
-    return state != "Z"  # a zombie has exited (the container's init may not reap it)
+    path = Path(__file__).resolve().parents[1] / "tools" / "crash_trials.py"
+    spec = importlib.util.spec_from_file_location("crash_trials", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
@@ -622,12 +613,14 @@ def test_3_workers_and_resource_tracker_exit_when_the_cli_is_killed(tmp_path):
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         _wait_for(lambda: len(list(gate.glob("started-*"))) >= 2, "two workers to start runs")
-        children = _children(proc.pid)
+        tool = _trials_tool()
+        children = tool.children(proc.pid)  # the workers and the resource tracker
         workers = [int(p.name.split("-")[1]) for p in gate.glob("started-*")]
         assert set(workers) <= set(children) and len(children) >= 3, (workers, children)  # + resource tracker
         proc.kill()
         proc.wait(timeout=60)
-        _wait_for(lambda: not any(_running(p) for p in children), "the orphans to exit", limit=120)
+        # a zombie counts as exited: the container's init may not reap it
+        _wait_for(lambda: not any(tool.running(p) for p in children), "the orphans to exit", limit=120)
     finally:
         (gate / "go").touch()
         if proc.poll() is None:
