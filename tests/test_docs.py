@@ -39,7 +39,7 @@ def test_every_builtin_plugin_has_its_doc_section():
 def test_choose_pages_exist_and_have_a_choose_section():
     index = (DOCS / "choices.md").read_text()
     pages = re.findall(r"\(([a-z_]+\.md)#choose-decisions\)", index)
-    assert sorted(pages) == ["offshore.md", "optimizers.md", "reports.md", "strategies.md"]
+    assert sorted(pages) == ["offshore.md", "optimizers.md", "performance.md", "reports.md", "strategies.md"]
     for page in pages:
         text = (DOCS / page).read_text()
         assert re.search(r"^#+ CHOOSE decisions", text, re.M), f"{page} lacks a 'CHOOSE decisions' heading"

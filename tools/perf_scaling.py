@@ -37,14 +37,17 @@ from mtjo_bench.plugins.problems.offshore import OffshoreUAV  # noqa: E402
 SCEN = ROOT / "scenarios"
 
 
+CLOCK = time.process_time
+
+
 def median_time(fn: Callable[[], object], repeat: int, number: int = 1) -> float:
     """Median over ``repeat`` rounds of the mean time (s) of ``number`` calls."""
     out = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         for _ in range(number):
             fn()
-        out.append((time.perf_counter() - t0) / number)
+        out.append((CLOCK() - t0) / number)
     return statistics.median(out)
 
 
@@ -90,18 +93,19 @@ def throughput(repeat: int) -> None:
 
 _WORKER = """
 import time
-t0 = time.perf_counter()
+clock = time.{clock}
+t0 = clock()
 from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.config import load_experiment
 from mtjo_bench.framework.runs import build_run, expand_runs
 get_host()
-t1 = time.perf_counter()
+t1 = clock()
 spec = next(s for s in expand_runs(load_experiment({demo!r})) if s.label == "TJO")
 prob, opts, strats, rngs = build_run(spec)
-t2 = time.perf_counter()
+t2 = clock()
 lo, hi = prob.bounds(0)
 prob.evaluate(((lo + hi) / 2)[None, :], 0, [(l + h) / 2 for l, h in (prob.bounds(j) for j in range(prob.n_agents))])
-t3 = time.perf_counter()
+t3 = clock()
 print(t1 - t0, t2 - t1, t3 - t2)
 """
 
@@ -113,7 +117,9 @@ def startup(repeat: int) -> None:
     import tempfile
 
     py = sys.executable
-    code = _WORKER.format(demo=str(SCEN / "demo.toml"))
+    import resource
+
+    code = _WORKER.format(demo=str(SCEN / "demo.toml"), clock=CLOCK.__name__)
 
     def fresh(env=None) -> list[float]:
         out = subprocess.run([py, "-c", code], capture_output=True, text=True, check=True, env=env)
@@ -123,9 +129,15 @@ def startup(repeat: int) -> None:
     warm = [fresh() for _ in range(repeat)]
     lists = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        subprocess.run([py, "-m", "mtjo_bench", "list"], capture_output=True, check=True)
-        lists.append(time.perf_counter() - t0)
+        if CLOCK is time.process_time:
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            subprocess.run([py, "-m", "mtjo_bench", "list"], capture_output=True, check=True)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            lists.append(r1.ru_utime + r1.ru_stime - r0.ru_utime - r0.ru_stime)
+        else:
+            t0 = time.perf_counter()
+            subprocess.run([py, "-m", "mtjo_bench", "list"], capture_output=True, check=True)
+            lists.append(time.perf_counter() - t0)
     empty = tempfile.mkdtemp(prefix="numba-cold-")
     cold = fresh({**os.environ, "NUMBA_CACHE_DIR": empty})  # an empty cache: full compile
     med = [statistics.median(w[i] for w in warm) for i in range(3)]
@@ -144,11 +156,11 @@ def _timed(fn: Callable, spent: dict[str, float], key: str) -> Callable:
     """``fn`` wrapped so that its wall time accumulates in ``spent[key]``."""
 
     def wrapper(*a, **k):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         try:
             return fn(*a, **k)
         finally:
-            spent[key] += time.perf_counter() - t0
+            spent[key] += CLOCK() - t0
 
     return wrapper
 
@@ -157,7 +169,7 @@ def runs(repeat: int) -> None:
     exp = load_experiment(SCEN / "demo.toml")
     specs = {s.label: s for s in expand_runs(exp) if s.run_index == 0}
     print("## one run (demo.toml, Scenario 1, 2 UAVs, N = 100, T = 100, run index 0)")
-    print("| algorithm | wall time (s) | in problem.evaluate | in problem.block_risks | rest | total fitness |")
+    print("| algorithm | time (s) | in problem.evaluate | in problem.block_risks | rest | total fitness |")
     print("|---|---|---|---|---|---|")
     for label in ("MTJO", "TJO"):
         walls, evals, risks = [], [], []
@@ -171,11 +183,11 @@ def runs(repeat: int) -> None:
                 setattr(prob, name, _timed(getattr(prob, name), spent, name))
             cfg = specs[label].config
             b = cfg["budget"]
-            t0 = time.perf_counter()
+            t0 = CLOCK()
             out = run_search(prob, opts, strats, Budget(b.get("iterations"), b.get("evaluations")),
                              cfg["algorithm"]["population"], rngs, comparison=cfg["comparison"],
                              bound_handling=cfg["bound_handling"])
-            walls.append(time.perf_counter() - t0)
+            walls.append(CLOCK() - t0)
             evals.append(spent["evaluate"])
             risks.append(spent["block_risks"])
             fitness = out.total_fitness
@@ -212,7 +224,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--only", choices=("throughput", "startup", "runs", "scaling"), action="append",
                     help="run only these sections (repeatable); default: all")
     ap.add_argument("--repeat", type=int, default=5, help="repetitions per figure (median reported)")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="cpu: this process's CPU time (default; robust to a shared machine); wall: wall time")
     a = ap.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if a.clock == "cpu" else time.perf_counter
     for name in a.only or ("throughput", "startup", "runs", "scaling"):
         {"throughput": throughput, "startup": startup, "runs": runs, "scaling": scaling}[name](a.repeat)
         print()
