@@ -106,10 +106,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .config import load_experiment
     from .executors import make_executor
     from .experiment import run_experiment
+    from .archive import has_archive, write_archive
     from .report import build_reports
     from .show import show_folder
 
-    console = Console(quiet=False)
+    console = Console()
     steps = 2 if args.no_report else 3
 
     def step(i: int, text: str) -> None:
@@ -135,6 +136,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if len(set(names)) != len(names):
         raise ConfigError(f"experiment names must differ within one results folder; got {names}")
     out = Path(args.out) if args.out else Path("results") / exps[0].name
+    _restore(out, console)
     failures: list[str] = []
     progress = Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -181,7 +183,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 reporters += [r for r in exp.reporters if r not in reporters]
         step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
         _print_reports(build_reports(out, reporters, on_reporter=lambda n: console.print(
-            f"  reporter {n} ...", highlight=False)))
+            f"  reporter {n} ...", highlight=False), html=args.html))
+    if args.archive or has_archive(out):
+        console.print(f"archive: {write_archive(out)} (the compact, committable form of the results)",
+                      highlight=False)
     console.print()
     show_folder(out, console)
     return 1 if failed_total else 0
@@ -244,16 +249,28 @@ def _print_reports(paths: list[Path]) -> None:
         print(f"        (+{len(paths) - len(docs)} figure and table files beside them)")
 
 
+def _restore(folder: str | Path, console=None) -> None:
+    """Rebuild a folder's results database from its committed archive when only the archive is there."""
+    from .archive import ARCHIVE_NAME, restore_if_needed
+
+    n = restore_if_needed(folder)
+    if n is not None:
+        msg = f"{folder}: rebuilt results.sqlite from {ARCHIVE_NAME} ({n} runs)"
+        console.print(msg, highlight=False) if console is not None else print(msg)
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_reports
 
-    _print_reports(build_reports(args.dir, args.reporter or None))
+    _restore(args.dir)
+    _print_reports(build_reports(args.dir, args.reporter or None, html=args.html))
     return 0
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
     from .store import ResultStore
 
+    _restore(args.dir)
     target = Path(args.csv) if args.csv else Path(args.dir) / f"{args.table}.csv"
     if not target.parent.is_dir():
         raise ConfigError(f"--csv {target}: folder {target.parent} does not exist; create it or give another path")
@@ -283,6 +300,7 @@ def _cmd_show(args: argparse.Namespace) -> int:
 
     from .show import show_folder
 
+    _restore(args.dir)
     show_folder(args.dir, Console(width=args.width), args.experiment)
     return 0
 
@@ -366,10 +384,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--new-version", action="store_true",
                    help="if the folder holds another configuration under the same name, store this one "
                         "as NAME.v2 (.v3, ...) beside it instead of refusing; both are reported")
+    s.add_argument("--html", action="store_true", help="also a self-contained report.html and SVG figures")
+    s.add_argument("--archive", action="store_true", help="also write results.jsonl.bz2, the compact form "
+                   "to commit (kept current without the flag in a folder that has one)")
     s.set_defaults(func=_cmd_run)
     s = sub.add_parser("report", help="build the report of a results folder")
     s.add_argument("dir")
     s.add_argument("--reporter", action="append", help="reporter to use (repeatable)")
+    s.add_argument("--html", action="store_true", help="also a self-contained report.html and SVG figures")
     s.set_defaults(func=_cmd_report)
     s = sub.add_parser("generate", help="write a generated problem instance (scenario, fleet, certificate)",
                        description="Options after the known ones go to the problem's generator, e.g. "

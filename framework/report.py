@@ -58,16 +58,22 @@ class Reporter(ABC):
         """This reporter's validated options for one stored experiment (defaults if none are given)."""
         return self.Options.model_validate(config.get("report_options", {}).get(self.name, {}))
 
+    #: optional outputs the reporter writes when asked (``"html"``: a self-contained HTML
+    #: page and SVG figures, `mtjo-bench report DIR --html`); its constructor takes
+    #: ``html=True`` then
+    formats: ClassVar[frozenset[str]] = frozenset()
+
     @abstractmethod
     def build(self, store: "ResultStore", out_dir: Path) -> list[Path]:
         """Write report files for everything in ``store`` into ``out_dir``; return their paths."""
 
 
 def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None,
-                  on_reporter: Callable[[str], None] | None = None) -> list[Path]:
+                  on_reporter: Callable[[str], None] | None = None, html: bool = False) -> list[Path]:
     """Run the reporters ``names`` (default: those the stored experiments name) on ``folder``.
 
-    ``on_reporter(name)`` is called as each reporter starts.
+    ``on_reporter(name)`` is called as each reporter starts; ``html`` asks the reporters
+    that can (``"html" in formats``) for their HTML page and SVG figures too.
     """
     from .registry import get_host
     from .store import ResultStore
@@ -87,5 +93,6 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
         for n, cls in classes:
             if on_reporter is not None:
                 on_reporter(n)
-            written.extend(cls().build(store, Path(folder)))
+            rep = cls(html=True) if html and "html" in cls.formats else cls()
+            written.extend(rep.build(store, Path(folder)))
     return written

@@ -149,12 +149,19 @@ def test_readme_plugin_example_installs_lists_and_runs(example_plugin, tmp_path)
     assert re.search(r"gaussian_es\s+│\s+mtjo-example-plugin 0\.1\.0", listed), listed
     out = env.run("run", folder / "experiment.toml", "--out", tmp_path / "r", "--jobs", "2", "--quiet")
     assert "6 run(s) done, 0 failed" in out.stdout  # worker processes discovered the plugin too
+    # the README's last step: the contract checks, from the CLI and from the plugin's own test
+    checked = env.run("check", "gaussian_es", "--width", "160")
+    assert "gaussian_es: 6 of 6 checks passed" in checked.stdout, checked.stdout
+    own = subprocess.run([env.python, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist",
+                          "test_mtjo_example_plugin.py"], cwd=folder, capture_output=True, text=True,
+                         timeout=1800)
+    assert own.returncode == 0 and "1 passed" in own.stdout, own.stdout + own.stderr
     # the running environment was not touched
     assert "gaussian_es" not in cli("list", "--width", "220").stdout
 
 
 def test_readme_shows_the_example_plugin_verbatim():
     readme = (ROOT / "README.md").read_text()
-    for name in ("mtjo_example_plugin.py", "pyproject.toml"):
+    for name in ("mtjo_example_plugin.py", "pyproject.toml", "test_mtjo_example_plugin.py"):
         body = (ROOT / "examples" / "plugin-example" / name).read_text().strip()
         assert body in readme, f"README's plugin example differs from examples/plugin-example/{name}"

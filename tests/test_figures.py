@@ -34,8 +34,9 @@ def store(tmp_path_factory):
 def _check(fig, tmp_path: Path, name: str) -> None:
     drawn = [ax for ax in fig.axes if ax.get_visible() and (ax.lines or ax.collections or ax.patches or ax.texts)]
     assert drawn, f"{name}: nothing drawn"
-    png, svg = F.save_figure(fig, tmp_path / name)
+    png, svg = F.save_figure(fig, tmp_path / name, svg=True)
     assert png.stat().st_size > 2000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert png.read_bytes()[25] == 3, "the PNG is stored with a palette (colour type 3)"
     assert "<svg" in svg.read_text(encoding="utf-8")[:2000]
     assert not fig.axes  # released after saving
 

@@ -80,7 +80,8 @@ def test_rules_come_before_verdicts_and_counts_are_per_protocol(paper_store):
     assert md.index("Under the paper's protocol (equal iterations):") < md.index("Under equal evaluations:")
     head = md.split("## Comparison with the published results")[0]
     assert "Replication, under the paper's protocol" in head and "Replication, under equal evaluations" in head
-    assert "Second one." in md and any(p.name == "report.html" for p in files)
+    assert "Second one." in md
+    assert not any(p.suffix in (".html", ".svg") for p in files)  # built on request only (html=True)
     assert "2UAV-S1: the paper's Tables 5 and 6 beside this replication; the paper's protocol" in md
     assert "Ablation: the paper's Table 14 beside this replication" in md
     assert "Sensitivity: the paper's Table 15 beside this replication" in md
@@ -199,7 +200,7 @@ def test_the_same_results_give_byte_identical_reports(tmp_path):
 
     def build() -> dict[str, bytes]:
         with ResultStore(tmp_path) as store:
-            files = FullReport().build(store, tmp_path)
+            files = FullReport(html=True).build(store, tmp_path)
         return {p.name: p.read_bytes() for p in files}
 
     first, second = build(), build()

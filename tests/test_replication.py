@@ -9,19 +9,19 @@ the paper replication").
 
 from __future__ import annotations
 
-import json
 import shutil
-import sqlite3
 import subprocess
 from pathlib import Path
 
 import pytest
 
+from mtjo_bench.framework.archive import ARCHIVE_NAME, load_archive
 from mtjo_bench.framework.report import build_reports
+from mtjo_bench.framework.store import ResultStore
 
 ROOT = Path(__file__).resolve().parents[1]
 REPLICATION = ROOT / "reports" / "paper"
-RESULTS = REPLICATION / "results.sqlite"
+RESULTS = REPLICATION / ARCHIVE_NAME  # the committed, compact form of the results
 
 
 def _tracked(folder: Path) -> list[Path]:
@@ -30,24 +30,22 @@ def _tracked(folder: Path) -> list[Path]:
     return sorted(Path(p).relative_to(folder.relative_to(ROOT)) for p in out.stdout.decode().split("\0") if p)
 
 
-def _stored_with_analysis() -> bool:
-    con = sqlite3.connect(f"file:{RESULTS}?mode=ro", uri=True)
-    try:
-        return all("analysis" in json.loads(cfg) for (cfg,) in con.execute("SELECT config_json FROM experiments"))
-    finally:
-        con.close()
+def _stored_with_analysis(folder: Path) -> bool:
+    with ResultStore(folder, create=False) as store:
+        return all("analysis" in store.experiment_config(e) for e in store.experiments())
 
 
 @pytest.mark.slow
 def test_committed_report_rebuilds_byte_identically(tmp_path):
     if not RESULTS.is_file() or shutil.which("git") is None:
         pytest.skip("no committed replication results, or no git to list the tracked report files")
-    if not _stored_with_analysis():
-        pytest.skip("the committed replication was stored before experiment files had [analysis]; "
-                    "it is regenerated with the current code at the end of the release")
     copy = tmp_path / "paper"
     copy.mkdir()
     shutil.copy2(RESULTS, copy / RESULTS.name)
+    load_archive(copy)  # results.sqlite, as every command rebuilds it from the archive
+    if not _stored_with_analysis(copy):
+        pytest.skip("the committed replication was stored before experiment files had [analysis]; "
+                    "it is regenerated with the current code at the end of the release")
     discussion = REPLICATION / "discussion.md"
     if discussion.exists():
         shutil.copy2(discussion, copy / discussion.name)

@@ -48,7 +48,7 @@ def folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("report")
     for raw in EXPERIMENTS:
         run_experiment(resolve_experiment(raw), out)
-    build_reports(out, ["full", "markdown"])
+    build_reports(out, ["full", "markdown"], html=True)
     return out
 
 
@@ -134,9 +134,20 @@ def test_reference_comes_from_the_experiment_file(tmp_path):
     assert list(r["algorithm"]) == ["MTJO", "TJO", "RS"] and r["pairs"].isna().tolist() == [False, False, True]
 
 
-def test_cli_report_full(folder, capsys):
-    assert main(["report", str(folder), "--reporter", "full"]) == 0
+def test_cli_report_full_writes_html_and_svg_only_when_asked(folder, tmp_path, capsys):
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    assert main(["report", str(copy), "--reporter", "full"]) == 0
+    assert "report.html" not in capsys.readouterr().out
+    root = copy / "report"
+    assert not (root / "report.html").exists(), "the HTML of an earlier build must not outlive it"
+    assert not list((root / "figures").glob("*.svg")) and list((root / "figures").glob("*.png"))
+    assert "[SVG]" not in (root / "report.md").read_text(encoding="utf-8")
+    assert main(["report", str(copy), "--reporter", "full", "--html"]) == 0
     assert "report.html" in capsys.readouterr().out
+    pngs = sorted(p.stem for p in (root / "figures").glob("*.png"))
+    assert pngs == sorted(p.stem for p in (root / "figures").glob("*.svg"))
+    assert "[SVG](figures/" in (root / "report.md").read_text(encoding="utf-8")
 
 
 def test_offshore_report_has_path_section(tmp_path):

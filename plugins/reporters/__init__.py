@@ -16,26 +16,31 @@ from mtjo_bench.framework.report import Reporter, ReporterOptions
 from .options import FullOptions, PaperOptions
 
 
-def _lazy(name: str, target: str, summary: str, options: type[ReporterOptions] = ReporterOptions) -> type[Reporter]:
+def _lazy(name: str, target: str, summary: str, options: type[ReporterOptions] = ReporterOptions,
+          formats: frozenset[str] = frozenset()) -> type[Reporter]:
     """A reporter class that imports its implementation (``module:Class``) when it builds."""
     module, attr = target.split(":")
 
+    def __init__(self, html: bool = False) -> None:
+        self.html = html
+
     def build(self, store, out_dir: Path) -> list[Path]:
         impl = getattr(importlib.import_module(module), attr)
-        return impl().build(store, out_dir)
+        return (impl(html=True) if self.html else impl()).build(store, out_dir)
 
-    return type(attr, (Reporter,), {"name": name, "__doc__": summary, "Options": options,
-                                    "build": build, "__module__": __name__, "target": target})
+    return type(attr, (Reporter,), {"name": name, "__doc__": summary, "Options": options, "__init__": __init__,
+                                    "build": build, "__module__": __name__, "target": target,
+                                    "formats": formats})
 
 
 MarkdownSummary = _lazy("markdown", "mtjo_bench.plugins.reporters.markdown:MarkdownSummary",
                         "summary.md: per experiment and problem, the fitness statistics of every algorithm.")
 FullReport = _lazy("full", "mtjo_bench.plugins.reporters.full:FullReport",
-                   "report/report.md and a self-contained report.html with headline findings, all tables and figures.",
-                   FullOptions)
+                   "report/report.md with headline findings, all tables and figures (--html: also a "
+                   "self-contained report.html and SVG figures).", FullOptions, frozenset({"html"}))
 PaperReport = _lazy("paper", "mtjo_bench.plugins.reporters.paper:PaperReport",
                     "The full report plus the comparison with a published paper's tables, claim by claim.",
-                    PaperOptions)
+                    PaperOptions, frozenset({"html"}))
 FleetReport = _lazy("fleets", "mtjo_bench.plugins.reporters.fleets:FleetReport",
                     "fleets.md: feasible-run rates, costs of feasible runs and wall time by fleet size, algorithm and rule.")
 

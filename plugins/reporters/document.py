@@ -20,11 +20,11 @@ __all__ = ["Document", "Figure"]
 
 @dataclass(frozen=True)
 class Figure:
-    """A saved figure: its caption and its PNG and SVG files."""
+    """A saved figure: its caption, its PNG file and its SVG file if one was written."""
 
     caption: str
     png: Path
-    svg: Path
+    svg: Path | None = None
 
 
 @dataclass
@@ -64,8 +64,9 @@ class Document:
                 if obj.note:
                     out += [f"*{obj.note}*", ""]
             elif kind == "fig":
+                svg = f" ([SVG]({obj.svg.relative_to(base).as_posix()}))" if obj.svg is not None else ""
                 out += [f"![{obj.caption}]({obj.png.relative_to(base).as_posix()})", "",
-                        f"*{obj.caption}* ([SVG]({obj.svg.relative_to(base).as_posix()}))", ""]
+                        f"*{obj.caption}*{svg}", ""]
         return "\n".join(out)
 
     # -------------------------------------------------------------- HTML

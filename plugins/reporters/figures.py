@@ -2,13 +2,14 @@
 
 Figures are built on :class:`matplotlib.figure.Figure` directly (no pyplot, so no
 global figure registry, no GUI backend and no "too many open figures" warning);
-:func:`save_figure` writes PNG and SVG with the Agg renderer and releases the
+:func:`save_figure` writes a palette PNG (and, on request, SVG) with the Agg renderer and releases the
 figure.  Infinite costs are never drawn as numbers: boxplots show the finite
 runs and name the count of infinite ones in the axis label.
 """
 
 from __future__ import annotations
 
+import io
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -39,15 +40,29 @@ def _colour(i: int) -> str:
     return _COLOURS[i % len(_COLOURS)]
 
 
-def save_figure(fig: Figure, stem: str | Path, dpi: int = 110) -> list[Path]:
-    """Write ``stem.png`` and ``stem.svg``; the figure is cleared afterwards.  Returns both paths."""
+def save_figure(fig: Figure, stem: str | Path, dpi: int = 110, svg: bool = False) -> list[Path]:
+    """Write ``stem.png`` (and ``stem.svg`` with ``svg``); the figure is cleared afterwards.
+
+    The PNG is stored with a 256-colour palette (median cut, no dithering): plots have
+    few colours, and this makes the file about three times smaller than 24-bit PNG
+    with no visible change.  Files are byte-identical for identical figures: no dates,
+    fixed SVG element ids.  Returns the paths written.
+    """
+    from PIL import Image
+
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
-    out = [stem.with_suffix(".png"), stem.with_suffix(".svg")]
-    # byte-identical files for identical results: no dates, fixed SVG element ids
-    with matplotlib.rc_context({"svg.hashsalt": stem.name}):
-        fig.savefig(out[0], dpi=dpi, bbox_inches="tight", metadata={"Software": None})
-        fig.savefig(out[1], bbox_inches="tight", metadata={"Date": None})
+    out = [stem.with_suffix(".png")]
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight", metadata={"Software": None})
+    buf.seek(0)
+    with Image.open(buf) as im:
+        pal = im.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+        pal.save(out[0], format="PNG", optimize=True)
+    if svg:
+        out.append(stem.with_suffix(".svg"))
+        with matplotlib.rc_context({"svg.hashsalt": stem.name}):
+            fig.savefig(out[1], bbox_inches="tight", metadata={"Date": None})
     fig.clear()
     return out
 

@@ -1,6 +1,6 @@
 """The ``full`` reporter: headline findings, every table and every figure of a results folder.
 
-Writes ``DIR/report/report.md``, a self-contained ``DIR/report/report.html``,
+Writes ``DIR/report/report.md`` (with ``html=True`` also a self-contained ``DIR/report/report.html``),
 ``DIR/report/figures/*.png|svg`` and ``DIR/report/tables/*.csv|md|tex``.  Which
 sections appear follows the store's content (rules in ``docs/reports.md``):
 
@@ -144,7 +144,8 @@ def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
 
 
 class FullReport(Reporter):
-    """report/report.md and a self-contained report.html with headline findings, all tables and figures.
+    """report/report.md (and on request a self-contained report.html) with headline findings, all tables
+    and figures.
 
     The reference algorithm, the significance level and the experiment's role come from
     each stored experiment's ``[analysis]``; bootstrap settings from ``[report_options.full]``.
@@ -152,6 +153,12 @@ class FullReport(Reporter):
 
     name = "full"
     Options = FullOptions
+
+    #: with ``html=True`` it also writes report.html and an SVG beside every PNG
+    formats = frozenset({"html"})
+
+    def __init__(self, html: bool = False) -> None:
+        self.html = html
 
     def build(self, store: ResultStore, out_dir: Path) -> list[Path]:
         root = Path(out_dir) / "report"
@@ -189,6 +196,9 @@ class FullReport(Reporter):
         doc.blocks += pre.blocks + body.blocks
         md, page = root / "report.md", root / "report.html"
         md.write_text(doc.markdown(root) + "\n", encoding="utf-8")
+        if not self.html:  # an HTML page from earlier results would contradict report.md
+            page.unlink(missing_ok=True)
+            return [md, *self.written]
         page.write_text(doc.html(), encoding="utf-8")
         return [md, page, *self.written]
 
@@ -197,9 +207,9 @@ class FullReport(Reporter):
 
     # ------------------------------------------------------------------ helpers
     def _fig(self, doc: Document, fig, stem: str, caption: str) -> None:
-        png, svg = F.save_figure(fig, self.fig_dir / stem)
-        self.written += [png, svg]
-        doc.figure(Figure(caption, png, svg))
+        files = F.save_figure(fig, self.fig_dir / stem, svg=self.html)
+        self.written += files
+        doc.figure(Figure(caption, files[0], files[1] if self.html else None))
 
     def _tab(self, doc: Document, table: T.Table) -> None:
         self.written += T.write_table(table, self.tab_dir)

@@ -1,0 +1,156 @@
+"""The compact, committable form of a results store: ``results.jsonl.bz2``.
+
+A results folder that goes into version control (``reports/paper``) holds this file
+instead of ``results.sqlite``: the same rows, as sorted JSON lines compressed with bzip2 (which, unlike gzip, stores no time stamp).
+The file depends only on the stored results, so rewriting it after a rerun that
+added nothing leaves it byte-identical (SQLite pages and the experiments' update
+times would not).  When a folder has the archive but no database, the commands that
+read or extend a folder rebuild the database from it first, and ``mtjo-bench run``
+rewrites the archive of a folder that has one (or is given ``--archive``).
+
+What it keeps: every run with its seed, configuration, agents, summary, version, host,
+wall time and finish time; every history; the experiments with their configuration
+and order; the variant tables.  What it leaves out: the experiments' last-update
+time stamps (their order is kept instead).
+"""
+
+from __future__ import annotations
+
+import json
+import bz2
+import sqlite3
+from pathlib import Path
+from typing import Any, Iterator
+
+from .errors import StoreError
+from .store import _SCHEMA, DB_NAME, SCHEMA_VERSION, ResultStore
+
+__all__ = ["ARCHIVE_NAME", "write_archive", "load_archive", "restore_if_needed", "has_archive"]
+
+ARCHIVE_NAME = "results.jsonl.bz2"
+_FORMAT = "mtjo-bench results archive"
+
+# table -> (columns in schema order, ORDER BY, columns holding JSON text)
+_TABLES: dict[str, tuple[tuple[str, ...], str, tuple[str, ...]]] = {
+    "experiments": (("name", "source", "config_json"), "updated, name", ("config_json",)),
+    "variants": (("experiment", "problem", "label", "position", "config_hash", "config_json"),
+                 "experiment, problem, label", ("config_json",)),
+    "runs": (("key", "config_hash", "run_index", "experiment", "problem", "label", "params_json", "seed_entropy",
+              "spawn_key", "status", "error", "total_fitness", "agents_json", "summary_json", "iterations",
+              "evaluations", "wall_time", "version", "host", "finished"), "key",
+             ("params_json", "spawn_key", "agents_json", "summary_json")),
+    "histories": (("key", "agent", "history_json"), "key, agent", ("history_json",)),
+}
+
+
+def _dumps(obj: Any) -> str:
+    return json.dumps(obj, sort_keys=True, separators=(",", ":"))
+
+
+def has_archive(folder: str | Path) -> bool:
+    return (Path(folder) / ARCHIVE_NAME).is_file()
+
+
+def _lines(conn: sqlite3.Connection) -> Iterator[str]:
+    yield _dumps({"format": _FORMAT, "schema_version": SCHEMA_VERSION})
+    for table, (cols, order, json_cols) in _TABLES.items():
+        for pos, row in enumerate(conn.execute(f"SELECT {', '.join(cols)} FROM {table} ORDER BY {order}")):
+            rec: dict[str, Any] = {"table": table}
+            for c, v in zip(cols, row):
+                rec[c] = json.loads(v) if c in json_cols else v
+            if table == "experiments":
+                rec["order"] = pos
+            yield _dumps(rec)
+
+
+def write_archive(folder: str | Path) -> Path:
+    """Write ``folder/results.jsonl.bz2`` from ``folder/results.sqlite``; return its path.
+
+    The file is written to a temporary name and renamed, so a failure leaves the old
+    archive in place.
+    """
+    folder = Path(folder)
+    target = folder / ARCHIVE_NAME
+    with ResultStore(folder, create=False) as store:
+        text = "\n".join(_lines(store.conn)) + "\n"
+    data = bz2.compress(text.encode("utf-8"), 9)
+    if target.is_file() and target.read_bytes() == data:
+        return target  # unchanged: not even the file's modification time moves
+    tmp = target.with_name(target.name + ".tmp")
+    try:
+        tmp.write_bytes(data)
+        tmp.replace(target)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise StoreError(f"{target}: cannot write the results archive ({e.strerror}); the results database "
+                         "is intact. Free space or fix the folder's permissions, then rerun.") from None
+    return target
+
+
+def load_archive(folder: str | Path) -> int:
+    """Build ``folder/results.sqlite`` from ``folder/results.jsonl.bz2``; return the number of runs.
+
+    Refuses to touch an existing database.
+    """
+    folder = Path(folder)
+    src, db = folder / ARCHIVE_NAME, folder / DB_NAME
+    if db.exists():
+        raise StoreError(f"{db}: a results database exists already; the archive {src.name} was not loaded "
+                         "(move the database away to rebuild it from the archive)")
+    try:
+        text = bz2.decompress(src.read_bytes()).decode("utf-8")
+    except (OSError, ValueError, UnicodeDecodeError) as e:
+        raise StoreError(f"{src}: not a readable results archive ({e}); restore it from version control") from None
+    lines = text.splitlines()
+    try:
+        head = json.loads(lines[0]) if lines else {}
+    except json.JSONDecodeError:
+        head = {}
+    if head.get("format") != _FORMAT or head.get("schema_version") != SCHEMA_VERSION:
+        raise StoreError(f"{src}: not a results archive of schema version {SCHEMA_VERSION} (header {lines[:1]}); "
+                         "use the mtjo-bench version that wrote it")
+    rows: dict[str, list[tuple]] = {t: [] for t in _TABLES}
+    for n, line in enumerate(lines[1:], start=2):
+        try:
+            rec = json.loads(line)
+            table = rec["table"]
+            cols, _, json_cols = _TABLES[table]
+            row = tuple(_dumps(rec[c]) if c in json_cols else rec[c] for c in cols)
+        except (json.JSONDecodeError, KeyError) as e:
+            raise StoreError(f"{src}: line {n} is damaged ({e!r}); restore the file from version control") from None
+        if table == "experiments":
+            row = (*row, float(rec["order"]))  # the order of the experiments, in place of their update times
+        rows[table].append(row)
+    tmp = folder / (DB_NAME + ".loading")
+    tmp.unlink(missing_ok=True)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        # build under a temporary name: an interrupted load never leaves a half-filled store behind
+        conn = sqlite3.connect(tmp)
+        try:
+            conn.executescript(_SCHEMA)
+            with conn:
+                conn.execute("INSERT INTO meta VALUES ('schema_version', ?)", (str(SCHEMA_VERSION),))
+                conn.executemany("INSERT INTO experiments VALUES (?,?,?,?)", rows["experiments"])
+                for table in ("variants", "runs", "histories"):
+                    width = len(_TABLES[table][0])
+                    conn.executemany(f"INSERT INTO {table} VALUES ({','.join('?' * width)})", rows[table])
+        finally:
+            conn.close()
+        tmp.replace(db)
+    except (OSError, sqlite3.Error) as e:
+        tmp.unlink(missing_ok=True)
+        raise StoreError(f"{db}: cannot rebuild the results database from {src.name} ({e}); "
+                         "free space or fix the folder's permissions, then rerun") from None
+    return len(rows["runs"])
+
+
+def restore_if_needed(folder: str | Path) -> int | None:
+    """Rebuild the database of ``folder`` from its archive when only the archive is there.
+
+    Returns the number of runs loaded, or ``None`` when nothing had to be done.
+    """
+    folder = Path(folder)
+    if has_archive(folder) and not (folder / DB_NAME).exists():
+        return load_archive(folder)
+    return None

@@ -1,0 +1,119 @@
+"""The committable results archive: a folder rebuilds byte-identically from it."""
+
+from __future__ import annotations
+
+import bz2
+import hashlib
+import shutil
+from pathlib import Path
+
+import pytest
+
+from mtjo_bench.framework.archive import ARCHIVE_NAME, load_archive, write_archive
+from mtjo_bench.framework.cli import main
+from mtjo_bench.framework.errors import StoreError
+from mtjo_bench.framework.store import ResultStore
+
+EXPERIMENT = """
+name = "arch"
+runs = 3
+seed = 11
+population = 8
+reporters = ["markdown", "full"]
+[budget]
+iterations = 6
+[[problems]]
+name = "sphere"
+params = { dim = 3 }
+[[problems]]
+name = "rastrigin"
+params = { dim = 3 }
+[[algorithms]]
+label = "TJO"
+optimizer = "tjo"
+[[algorithms]]
+label = "RS"
+optimizer = "random_search"
+"""
+
+SECOND = EXPERIMENT.replace('name = "arch"', 'name = "arch2"').replace("seed = 11", "seed = 12")
+
+
+def _tracked(folder: Path) -> dict[str, str]:
+    """What a repository would commit: everything but the SQLite files, HTML and SVG."""
+    skip = (".sqlite", ".sqlite-wal", ".sqlite-shm", ".html", ".svg")
+    return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file() and not p.name.endswith(skip)}
+
+
+@pytest.fixture(scope="module")
+def committed(tmp_path_factory):
+    base = tmp_path_factory.mktemp("archive")
+    cfgs = [base / "a.toml", base / "b.toml"]
+    cfgs[0].write_text(EXPERIMENT)
+    cfgs[1].write_text(SECOND)
+    out = base / "out"
+    assert main(["run", *map(str, cfgs), "--out", str(out), "--executor", "serial", "--quiet", "--archive"]) == 0
+    return cfgs, out
+
+
+def test_the_archive_holds_every_run_and_no_time_stamp_of_the_rerun(committed):
+    _, out = committed
+    text = bz2.decompress((out / ARCHIVE_NAME).read_bytes()).decode()
+    assert text.count('"table":"runs"') == 24 and text.count('"table":"experiments"') == 2
+    assert '"updated"' not in text
+
+
+def test_a_fresh_clone_rebuilds_the_same_tree_and_a_rerun_changes_nothing(committed, tmp_path, capsys):
+    cfgs, out = committed
+    clone = tmp_path / "clone"
+    shutil.copytree(out, clone, ignore=shutil.ignore_patterns("*.sqlite*", "*.html", "*.svg"))
+    before = _tracked(clone)
+    assert before == _tracked(out) and ARCHIVE_NAME in before and "report/report.md" in before
+    capsys.readouterr()
+    # the regeneration command, as on the folder a repository holds
+    assert main(["run", *map(str, cfgs), "--out", str(clone), "--executor", "serial", "--quiet"]) == 0
+    printed = capsys.readouterr().out
+    assert f"rebuilt results.sqlite from {ARCHIVE_NAME} (24 runs)" in printed
+    assert "0 run(s) done, 0 failed, 12 already stored" in printed
+    assert _tracked(clone) == before, "a rerun must leave every committed file byte-identical"
+    # and once more, now that the database exists
+    assert main(["run", *map(str, cfgs), "--out", str(clone), "--executor", "serial", "--quiet"]) == 0
+    assert _tracked(clone) == before
+    with ResultStore(out, create=False) as a, ResultStore(clone, create=False) as b:
+        assert a.experiments() == b.experiments() == ["arch", "arch2"]
+        ra, rb = a.runs_frame(), b.runs_frame()
+    assert ra.equals(rb)
+
+
+def test_show_and_report_read_a_folder_that_has_only_the_archive(committed, tmp_path, capsys):
+    _, out = committed
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    shutil.copy(out / ARCHIVE_NAME, clone)
+    assert main(["show", str(clone), "--width", "120"]) == 0
+    shown = capsys.readouterr().out
+    assert "rebuilt results.sqlite" in shown and "arch: sphere" in shown and "arch2: rastrigin" in shown
+    assert main(["report", str(clone), "--html"]) == 0
+    assert (clone / "report" / "report.html").is_file()
+
+
+def test_a_damaged_archive_is_one_error_and_changes_nothing(tmp_path, capsys):
+    (tmp_path / ARCHIVE_NAME).write_bytes(b"not bzip2")
+    assert main(["show", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mtjo-bench: error:") and "not a readable results archive" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [ARCHIVE_NAME]
+
+
+def test_loading_never_overwrites_a_database(committed, tmp_path):
+    _, out = committed
+    folder = tmp_path / "f"
+    shutil.copytree(out, folder)
+    db = (folder / "results.sqlite").read_bytes()
+    with pytest.raises(StoreError, match="a results database exists already"):
+        load_archive(folder)
+    assert (folder / "results.sqlite").read_bytes() == db
+    stamp = (folder / ARCHIVE_NAME).stat().st_mtime_ns
+    write_archive(folder)  # same results: the file is not even rewritten
+    assert (folder / ARCHIVE_NAME).stat().st_mtime_ns == stamp
