@@ -77,8 +77,9 @@ def test_a_fresh_clone_rebuilds_the_same_tree_and_a_rerun_changes_nothing(commit
     assert f"rebuilt results.sqlite from {ARCHIVE_NAME} (24 runs)" in printed
     assert "0 run(s) done, 0 failed, 12 already stored" in printed
     assert _tracked(clone) == before, "a rerun must leave every committed file byte-identical"
-    # and once more, now that the database exists
-    assert main(["run", *map(str, cfgs), "--out", str(clone), "--executor", "serial", "--quiet"]) == 0
+    # and once more, now that the database exists (the report was compared above)
+    assert main(["run", *map(str, cfgs), "--out", str(clone), "--executor", "serial", "--quiet",
+                 "--no-report"]) == 0
     assert _tracked(clone) == before
     with ResultStore(out, create=False) as a, ResultStore(clone, create=False) as b:
         assert a.experiments() == b.experiments() == ["arch", "arch2"]
