@@ -254,9 +254,32 @@ class Context:
             _refresh_bests(st, rows, self.comparison)
         return take
 
+    def restart(self, index: np.ndarray, cand: Evaluated) -> np.ndarray:
+        """Replace population rows ``index`` by ``cand`` and forget their personal bests.
 
-def _refresh_bests(st: SearchState, rows: np.ndarray, rule: Comparison) -> None:
-    imp = better(st.fitness[rows], st.violation[rows], st.pbest_f[rows], st.pbest_v[rows], rule)
+        Every evaluated row of ``cand`` replaces its row unconditionally and becomes
+        that row's personal best (``pbest_X, pbest_f, pbest_v``; ``ind_stall`` starts
+        over), so optimizers that move relative to personal bests (TJO's guidance,
+        PSO's cognitive term) continue from the new rows.  The global best is never
+        forgotten: it changes only if a new row beats it.  Rows the budget cut
+        (``evaluated`` False) are left as they were.  Returns the mask of replaced rows.
+        """
+        st = self.state
+        index = np.asarray(index, dtype=int)
+        take = np.asarray(cand.evaluated, dtype=bool).copy()
+        if take.any():
+            rows = index[take]
+            st.X[rows] = cand.X[take]
+            st.fitness[rows] = cand.fitness[take]
+            st.violation[rows] = cand.violation[take]
+            _refresh_bests(st, rows, self.comparison, force=True)
+        return take
+
+
+def _refresh_bests(st: SearchState, rows: np.ndarray, rule: Comparison, force: bool = False) -> None:
+    """Personal bests of ``rows`` (all of them with ``force``), then the global best."""
+    imp = (np.ones(rows.shape, dtype=bool) if force else
+           better(st.fitness[rows], st.violation[rows], st.pbest_f[rows], st.pbest_v[rows], rule))
     r = rows[imp]
     st.pbest_X[r] = st.X[r]
     st.pbest_f[r] = st.fitness[r]

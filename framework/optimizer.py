@@ -114,7 +114,13 @@ class SearchState:
         ``max(t / T, evaluations / max_evaluations)``: what ``t / T`` means in papers
     stall : consecutive completed iterations without strict improvement of ``best_f``
     ind_stall : per individual, consecutive iterations without personal-best improvement
+    evaluations : rows this agent has evaluated so far
+    memory : private mutable state of the optimizer
+    comparison : the run's comparison rule (rank with ``loop.ranking``)
     rng : this agent's generator; the only source of randomness
+
+    Plugins read every field and draw from ``rng``; only ``memory`` is theirs to write.
+    Rows change through ``Context.accept`` and ``Context.restart`` (``docs/hooks.md``).
     """
 
     X: np.ndarray
