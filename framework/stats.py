@@ -27,7 +27,7 @@ import pandas as pd
 from scipy import stats
 
 __all__ = [
-    "CASE", "run_totals", "summary_table", "describe_costs", "signed_rank_test", "WilcoxonResult",
+    "CASE", "finite_mean_std", "run_totals", "summary_table", "describe_costs", "signed_rank_test", "WilcoxonResult",
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
     "rank_sum_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
@@ -51,14 +51,30 @@ def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
                  evaluations=("total_evaluations", "first"), wall_time=("wall_time", "first")).reset_index()
 
 
+def finite_mean_std(values) -> tuple[float, float]:
+    """Mean and sample standard deviation (``ddof=1``) of the finite entries of ``values``.
+
+    The one rule of every table and figure: non-finite entries (``inf`` of penalised
+    runs, NaN) are left out, and counted where a table shows them; with no finite
+    entry the mean is NaN, with fewer than two the standard deviation is NaN (not
+    defined; never 0).  A caller that ranks means says itself how NaN ranks.
+    """
+    v = np.asarray(values, dtype=float).ravel()
+    fin = v[np.isfinite(v)]
+    mean = float(fin.mean()) if fin.size else float("nan")
+    std = float(fin.std(ddof=1)) if fin.size > 1 else float("nan")
+    return mean, std
+
+
 def _finite_stats(values: pd.Series) -> dict[str, float | int]:
     v = values.to_numpy(dtype=float)
     fin = v[np.isfinite(v)]
     nan = float("nan")
+    mean, std = finite_mean_std(v)
     return {
         "n": int(v.size), "infinite": int(np.isinf(v).sum()),
-        "mean": float(fin.mean()) if fin.size else nan,
-        "std": float(fin.std(ddof=1)) if fin.size > 1 else nan,
+        "mean": mean,
+        "std": std,
         "min": float(fin.min()) if fin.size else nan,
         "median": float(np.median(fin)) if fin.size else nan,
         "max": float(fin.max()) if fin.size else nan,

@@ -78,6 +78,13 @@ class _Shift(Optimizer):
         return state.X + 1000.0  # always far out of bounds
 
 
+def _fold(x: float, lo: float = -10.0, hi: float = 10.0) -> float:
+    """Reflection at the bounds, one bounce at a time (reference for "reflect")."""
+    while x < lo or x > hi:
+        x = 2 * hi - x if x > hi else 2 * lo - x
+    return x
+
+
 @pytest.mark.parametrize("handling", ["clip", "reflect", "random"])
 def test_bound_handling_keeps_rows_inside(handling):
     p = Rendezvous()
@@ -93,6 +100,21 @@ def test_bound_handling_keeps_rows_inside(handling):
                [np.random.default_rng(0), np.random.default_rng(1)], bound_handling=handling)
     allx = np.concatenate(seen)
     assert allx.min() >= -10.0 and allx.max() <= 10.0
+    # agent 0's batches (init, then iterations; the final re-scoring dropped): each is the
+    # repaired previous one shifted by +1000 (selection "replace")
+    own = seen[:-2][0::2]
+    assert len(own) == 4
+    for prev, new in zip(own, own[1:]):
+        shifted = prev + 1000.0
+        clipped = np.clip(shifted, -10.0, 10.0)
+        folded = np.vectorize(_fold)(shifted)
+        if handling == "clip":
+            np.testing.assert_array_equal(new, clipped)
+        elif handling == "reflect":
+            np.testing.assert_allclose(new, folded, rtol=0, atol=1e-9)
+            assert not np.allclose(new, clipped)
+        else:  # a fresh uniform draw for every coordinate that left the box
+            assert not np.any(np.isclose(new, clipped)) and not np.any(np.isclose(new, folded))
 
 
 def test_replace_selection_keeps_personal_and_global_best():

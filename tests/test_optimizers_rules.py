@@ -86,8 +86,9 @@ def test_hho_step_matches_equations_and_counts_dives():
                 Z = np.clip(rabbit - E * np.abs(J * rabbit - base) + S[i] * LF[i], lo, hi)
                 new = Z if _sphere(Z) < f[i] else None
         branches.add(b)
-        if new is None:
-            assert not out.evaluated[i], f"hawk {i}: failed dives must leave it in place"
+        if new is None:  # failed dives: handed back as it is, with its current evaluation
+            np.testing.assert_array_equal(out.X[i], X[i], err_msg=f"hawk {i}: failed dives must leave it in place")
+            assert out.evaluated[i] and out.fitness[i] == f[i] and out.violation[i] == 0.0
         else:
             assert out.evaluated[i]
             np.testing.assert_allclose(out.X[i], np.clip(new, lo, hi), rtol=1e-12, err_msg=f"hawk {i} ({b})")

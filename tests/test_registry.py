@@ -6,8 +6,9 @@ import pytest
 
 from mtjo_bench.framework.errors import PluginError
 from mtjo_bench.framework.hookspec import hookimpl
-from mtjo_bench.framework.optimizer import Optimizer
+from mtjo_bench.framework.optimizer import Optimizer, Strategy
 from mtjo_bench.framework.registry import Preset, build_host, get_host
+from mtjo_bench.plugins import strategies as builtin_strategies
 
 
 class Twin(Optimizer):
@@ -49,11 +50,34 @@ def test_plugins_without_entry_points_register_in_a_fresh_host():
 
 
 def test_unknown_name_lists_the_valid_ones():
+    # a host of the built-in strategy module alone: what else is installed does not matter
+    host = build_host(entry_points=False, plugins=[builtin_strategies])
     with pytest.raises(PluginError) as info:
-        get_host().strategies.get("gqj")
+        host.strategies.get("gqj")
     msg = str(info.value)
     assert "unknown strategy 'gqj' (did you mean 'gqi'?)" in msg
     assert "Valid strategies: geometric_mutation, gqi, risk_guidance" in msg
+
+
+def test_unknown_name_lists_a_third_party_strategy_too():
+    class Extra(Strategy):
+        name = "extra_restart"
+
+    class P:
+        @hookimpl
+        def mtjo_register_strategies(self, registry):
+            registry.add(Extra)
+
+    host = build_host(entry_points=False, plugins=[builtin_strategies, P()])
+    with pytest.raises(PluginError) as info:
+        host.strategies.get("gqj")
+    assert "Valid strategies: extra_restart, geometric_mutation, gqi, risk_guidance" in str(info.value)
+    # the process-wide host lists whatever is installed, built-ins included
+    with pytest.raises(PluginError) as info:
+        get_host().strategies.get("gqj")
+    listed = str(info.value).split("Valid strategies: ")[1].split(".")[0].split(", ")
+    assert {"geometric_mutation", "gqi", "risk_guidance"} <= set(listed)
+    assert listed == sorted(get_host().strategies.names())
 
 
 def test_builtins_come_from_the_projects_entry_points():

@@ -240,3 +240,15 @@ def test_iteration_bands_keep_agents_that_stopped_early():
                                        "iteration", "evaluations", "best_fitness", "best_violation"])
     bands = convergence_bands(hist, axis="iteration")
     assert bands["median"].tolist() == [300.0, 298.0, 296.0, 295.0]
+
+
+def test_finite_mean_std_one_rule_for_every_table():
+    from mtjo_bench.framework.stats import finite_mean_std
+
+    mean, std = finite_mean_std([1.0, np.inf, 3.0, np.nan, 5.0])
+    assert mean == 3.0 and std == 2.0  # inf and NaN left out; sample std (ddof=1)
+    m1, s1 = finite_mean_std(pd.Series([4.0, np.inf]))
+    assert m1 == 4.0 and np.isnan(s1)  # one finite value: no spread, not 0
+    for empty in ([], [np.inf, np.inf], [np.nan]):
+        m0, s0 = finite_mean_std(empty)
+        assert np.isnan(m0) and np.isnan(s0)

@@ -25,7 +25,9 @@ scalar, which is not the paper's rule), every hawk ``i`` draws the scalars
 
 with ``S ~ U[0, 1]^D`` and ``LF = levy_scale * u / |v|^(1 / beta)`` (Eq. 9, Mantegna,
 ``beta = 1.5``, ``sigma = 0.6966``; see :mod:`._levy`).  A diving hawk moves to ``Y``
-if ``F(Y) < F(X)``, otherwise to ``Z`` if ``F(Z) < F(X)``, otherwise stays; as in the
+if ``F(Y) < F(X)``, otherwise to ``Z`` if ``F(Z) < F(X)``, otherwise stays (an
+explicit ``stays`` mask: the hawk is handed back with its current row and evaluation,
+which the framework's replace selection leaves as it is); as in the
 authors' code, ``Z`` is only evaluated when ``Y`` failed.  ``Y`` and ``Z`` are
 evaluated through ``ctx.evaluate`` and count against the budget: one iteration
 costs ``n`` evaluations plus one per hawk whose ``Y`` failed.  The other hawks move
@@ -126,9 +128,15 @@ class HHO(Optimizer):
 
         took_y = dive & cand.evaluated & ctx.better(cand.fitness, cand.violation, state.fitness, state.violation)
         z_rows = np.flatnonzero(dive & ~took_y)
-        keep = Evaluated(X.copy(), Evaluation(np.full(n, np.inf), np.full(n, np.inf), {}), np.zeros(n, dtype=bool))
+        took_z = np.zeros(n, dtype=bool)
+        z = None
         if z_rows.size:
             z = _scatter(ctx.evaluate(Y[z_rows] + S[z_rows] * LF[z_rows]), z_rows, X)
             took_z = z.evaluated & ctx.better(z.fitness, z.violation, state.fitness, state.violation)
-            keep = z.where(took_z, keep)
-        return cand.where(~dive | took_y, keep)
+        stays = dive & ~took_y & ~took_z  # Y and Z both failed: the hawk keeps its position
+        moved = cand if z is None else cand.where(~dive | took_y, z)
+        # a staying hawk is handed back with its current row and evaluation, so that
+        # "evaluated" keeps its one meaning (False: cut by the budget)
+        current = Evaluated(X.copy(), Evaluation(state.fitness.copy(), state.violation.copy(), {}),
+                            np.ones(n, dtype=bool))
+        return moved.where(~stays, current)

@@ -18,7 +18,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from mtjo_bench.framework.stats import FriedmanResult, run_totals
+from mtjo_bench.framework.stats import FriedmanResult, finite_mean_std, run_totals
 
 __all__ = [
     "save_figure", "cost_boxplot", "convergence_figure", "ablation_figure", "sensitivity_figure",
@@ -162,8 +162,7 @@ def ablation_figure(totals: pd.DataFrame, order: Sequence[str] | None = None, ti
     ax1, ax2 = fig.subplots(1, 2)
     _finite_box(ax1, groups, labels, "total best cost")
     ax1.set_title("distribution")
-    means = [g[np.isfinite(g)].mean() if np.isfinite(g).any() else np.nan for g in groups]
-    stds = [g[np.isfinite(g)].std(ddof=1) if np.isfinite(g).sum() > 1 else 0.0 for g in groups]
+    means, stds = (list(c) for c in zip(*(finite_mean_std(g) for g in groups)))
     x = np.arange(len(labels))
     ax2.bar(x, means, yerr=stds, capsize=4, color=[_colour(i) for i in range(len(labels))], alpha=0.8)
     ax2.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)

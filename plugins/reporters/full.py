@@ -86,9 +86,8 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
                     continue
                 pname, setting = found[0], inner[len(found[0]) + 1:]
             v = totals.loc[totals["label"] == lab, "total"].to_numpy(float)
-            f = v[np.isfinite(v)]
-            rows.append({"parameter": pname, "setting": setting, "label": lab,
-                         "mean": f.mean() if f.size else np.nan, "std": f.std(ddof=1) if f.size > 1 else np.nan,
+            mean, std = stats.finite_mean_std(v)
+            rows.append({"parameter": pname, "setting": setting, "label": lab, "mean": mean, "std": std,
                          "infinite": int(np.isinf(v).sum()), "base": hashes.get(base) == hashes[lab]})
     return pd.DataFrame(rows, columns=["parameter", "setting", "label", "mean", "std", "infinite", "base"])
 

@@ -215,9 +215,7 @@ def _context(plan: ExperimentPlan) -> str:
 
 
 def _fmean(s: pd.Series) -> float:
-    v = s.to_numpy(float)
-    v = v[np.isfinite(v)]
-    return float(v.mean()) if v.size else np.nan
+    return stats.finite_mean_std(s)[0]
 
 
 def side_by_side(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.DataFrame, published: dict[str, Any]) -> list[T.Table]:
@@ -242,11 +240,12 @@ def side_by_side(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.DataFrame
             for k, uav in enumerate(names):
                 f = ca.loc[ca["agent_name"] == uav, "fitness"].to_numpy(float)
                 fin = f[np.isfinite(f)]
+                mean, std = stats.finite_mean_std(f)
                 row[f"{uav} mean (paper)"] = pub["mean"][k][algs.index(a)]
-                row[f"{uav} mean (ours)"] = fin.mean() if fin.size else np.inf
-                row[f"{uav} median (ours)"] = float(np.median(fin)) if fin.size else np.inf
+                row[f"{uav} mean (ours)"] = mean
+                row[f"{uav} median (ours)"] = float(np.median(fin)) if fin.size else np.nan
                 row[f"{uav} std (paper)"] = pub["std"][k][algs.index(a)]
-                row[f"{uav} std (ours)"] = fin.std(ddof=1) if fin.size > 1 else np.nan
+                row[f"{uav} std (ours)"] = std
             if pdata is not None and lab in pdata.summaries:
                 s = pdata.summaries[lab]
                 for k, uav in enumerate(names):
@@ -269,8 +268,9 @@ def _robust_columns(x: np.ndarray, plan: ExperimentPlan) -> dict[str, Any]:
     fin = x[np.isfinite(x)]
     lo, hi = stats.bootstrap_ci((fin,), np.mean, resamples=plan.rule.resamples, seed=plan.rule.seed)
     q25, q50, q75 = np.quantile(fin, [0.25, 0.5, 0.75]) if fin.size else (np.nan,) * 3
-    return {"mean (ours)": fin.mean() if fin.size else np.nan, "mean 95% CI": T.fmt_interval(lo, hi),
-            "std (ours)": fin.std(ddof=1) if fin.size > 1 else np.nan, "median (ours)": q50, "IQR (ours)": q75 - q25,
+    mean, std = stats.finite_mean_std(fin)
+    return {"mean (ours)": mean, "mean 95% CI": T.fmt_interval(lo, hi),
+            "std (ours)": std, "median (ours)": q50, "IQR (ours)": q75 - q25,
             "runs": int(x.size), "infinite runs": int(np.isinf(x).sum())}
 
 

@@ -177,8 +177,7 @@ def ablation_table(totals: pd.DataFrame, strategies: Mapping[str, Sequence[str]]
     stats = {}
     for lab in strategies:
         v = totals.loc[totals["label"] == lab, "total"].to_numpy(float)
-        f = v[np.isfinite(v)]
-        stats[lab] = (f.mean() if f.size else np.nan, f.std(ddof=1) if f.size > 1 else np.nan, int(np.isinf(v).sum()))
+        stats[lab] = (*S.finite_mean_std(v), int(np.isinf(v).sum()))
     base_mean = stats[base][0]
     for lab, used in strategies.items():
         mean, std, inf = stats[lab]
