@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import re
+
+import pytest
 from pathlib import Path
 
 from mtjo_bench.framework import hookspec
@@ -27,13 +29,63 @@ def test_parameter_reference_is_current():
         "docs/parameters.md is stale: regenerate with `python -m mtjo_bench.framework.docgen > docs/parameters.md`")
 
 
-def test_every_builtin_plugin_has_its_doc_section():
-    host = get_host()
-    pages = {"optimizer": (DOCS / "optimizers.md").read_text(), "strategy": (DOCS / "strategies.md").read_text()}
-    for kind, page in pages.items():
-        for e in host.registry(kind).entries():
-            if e.package.startswith("mtjo-bench") and not isinstance(e.obj, Preset):
-                assert re.search(rf"`{e.name}`", page), f"{kind} {e.name} has no section in its doc page"
+#: the page(s) on which each kind of built-in plugin has its section
+PAGES = {"optimizer": ("optimizers.md",), "strategy": ("strategies.md",),
+         "problem": ("problems.md", "offshore.md"), "reporter": ("reports.md",)}
+
+
+def _builtins(kind: str) -> list[str]:
+    """Every plugin of ``kind`` this project registers (presets included), asked of the registry."""
+    return [e.name for e in get_host().registry(kind).entries() if e.package.startswith("mtjo-bench")]
+
+
+def _headings(page: str) -> list[str]:
+    text = re.sub(r"^```.*?^```", "", (DOCS / page).read_text(), flags=re.S | re.M)  # no code blocks
+    return re.findall(r"^#{1,4} +(.+?) *$", text, re.M)
+
+
+def _names_the_plugin(heading: str, name: str) -> bool:
+    """A heading is a plugin's section when it names it in backticks or starts with ``name:``."""
+    return f"`{name}`" in heading or heading.startswith(f"{name}:")
+
+
+@pytest.mark.parametrize("kind", sorted(PAGES))
+def test_every_builtin_plugin_has_its_doc_section(kind):
+    names = _builtins(kind)
+    assert names, f"no built-in {kind} registered"
+    headings = [h for page in PAGES[kind] for h in _headings(page)]
+    missing = [n for n in names if not any(_names_the_plugin(h, n) for h in headings)]
+    assert not missing, f"{kind}s without a section heading in docs/{' or docs/'.join(PAGES[kind])}: {missing}"
+
+
+def test_a_mention_in_running_text_is_not_a_section():
+    assert _names_the_plugin("hho: Harris hawks optimization", "hho")
+    assert _names_the_plugin("G: `risk_guidance` (Eqs. 17-21)", "risk_guidance")
+    assert not _names_the_plugin("Comparison experiment", "hho")
+    assert not _names_the_plugin("ssa: canonical salp swarm", "issa")
+    headings = _headings("optimizers.md")
+    assert "Tests" in headings and not any("`tjo` | TJO" in h for h in headings)  # table rows are no headings
+
+
+def _tests() -> tuple[set[str], set[str]]:
+    """Test module names and test function names of the suite."""
+    files = list((ROOT / "tests").rglob("test_*.py"))
+    functions = {t for f in files for t in re.findall(r"^\s*def (test_\w+)", f.read_text(), re.M)}
+    return {f.stem for f in files}, functions
+
+
+@pytest.mark.parametrize("kind", sorted(PAGES))
+def test_every_builtin_plugin_has_a_test_of_its_own(kind):
+    """Beyond the registry-wide contract: a test function ``test_<name>[_...]`` or a test
+    module ``test_[..._]<name>.py`` (datasette's ``test_hook_<name>`` rule)."""
+    modules, functions = _tests()
+
+    def own(name: str) -> bool:
+        named = any(t == f"test_{name}" or t.startswith(f"test_{name}_") for t in modules | functions)
+        return named or any(re.fullmatch(rf"test_[a-z]+_{name}", m) for m in modules)
+
+    missing = [n for n in _builtins(kind) if not own(n)]
+    assert not missing, f"{kind}s without a test of their own (test_<name>_...): {missing}"
 
 
 def test_choose_pages_exist_and_have_a_choose_section():

@@ -72,3 +72,24 @@ def test_scipy_de_one_batch_per_generation_and_deterministic():
 def test_scipy_de_rejects_tiny_population():
     with pytest.raises(ValueError, match="at least 5"):
         _run("scipy_de", Budget(iterations=2), population=4)
+
+
+def test_scipy_de_refuses_an_untested_scipy_in_one_line(monkeypatch):
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.errors import ConfigError
+    from mtjo_bench.plugins.optimizers import scipy_de
+
+    scipy_de.check_scipy_version("1.17.1")
+    scipy_de.check_scipy_version("2.0.0rc1")
+    for old in ("1.11.4", "1.16.2", "nonsense"):
+        with pytest.raises(ValueError, match=rf"SciPy >= 1\.17; SciPy {old} is installed: pip install 'scipy>=1\.17'"):
+            scipy_de.check_scipy_version(old)
+    monkeypatch.setattr(scipy_de, "version", lambda name: "1.14.1")
+    raw = {"name": "v", "runs": 1, "seed": 1, "population": 8, "budget": {"iterations": 2},
+           "problem": {"name": "sphere", "params": {"dim": 3}},
+           "algorithms": [{"label": "DE", "optimizer": "scipy_de"}]}
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(raw)
+    msg = str(info.value)
+    assert "SciPy 1.14.1 is installed" in msg and "Traceback" not in msg
+    assert len(msg.strip().splitlines()) == 1, msg

@@ -260,3 +260,12 @@ def test_pso_velocity_update_by_hand():
     assert v[1, 1] == pytest.approx(w * 0.5, rel=1e-12)
     np.testing.assert_allclose(state.memory["velocity"], v, rtol=1e-12)
     np.testing.assert_allclose(got, X + v, rtol=1e-12)
+
+
+# -- random search -----------------------------------------------------------
+def test_random_search_redraws_every_row_uniformly():
+    n, d = 6, 3
+    X, f = _population(4, n, d, -5, 5)
+    got = optimizer("random_search").step(hand_state(X, f, -5, 5, seed=9), None)
+    want = [[-5.0 + u * 10.0 for u in row] for row in np.random.default_rng(9).random((n, d))]
+    np.testing.assert_allclose(got, want, rtol=1e-15)

@@ -52,7 +52,7 @@ def folder(tmp_path_factory) -> Path:
     return out
 
 
-def test_report_files_and_sections(folder):
+def test_full_report_files_and_sections(folder):
     root = folder / "report"
     md = (root / "report.md").read_text(encoding="utf-8")
     assert md.startswith("# Benchmark report\n\n## Headline findings")

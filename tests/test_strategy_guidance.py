@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from _strategy_util import make_state
+from _strategy_util import BlockSphere, make_state
 from mtjo_bench.framework.loop import Budget, run_search
 from mtjo_bench.framework.optimizer import Strategy, StrategyParams
 from mtjo_bench.framework.registry import get_host
@@ -151,3 +151,16 @@ def test_tiny_separation_keeps_the_original_guidance():
 def test_bad_parameters_name_the_field(field, value):
     with pytest.raises(ValidationError, match=field):
         RiskGuidanceParams(**{field: value})
+
+
+def test_risk_guidance_costs_no_evaluations_and_is_deterministic():
+    def run(seed):
+        opt = TJO(TJOParams())
+        g = RiskGuidance(RiskGuidanceParams())
+        return run_search(BlockSphere(BlockSphere.Params(blocks=4)), [opt], [[g]], Budget(iterations=15), 12,
+                          [np.random.default_rng(seed)])
+
+    a, b, c = run(4), run(4), run(5)
+    assert a.evaluations == 12 + 15 * 12  # guidance moves the centre, it evaluates nothing
+    np.testing.assert_array_equal(a.agents[0].history, b.agents[0].history)
+    assert a.agents[0].fitness != c.agents[0].fitness

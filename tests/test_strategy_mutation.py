@@ -161,3 +161,15 @@ def test_fallback_on_sphere_logs_once(caplog):
 def test_bad_parameters_are_rejected(kw, field):
     with pytest.raises(ValidationError, match=field):
         GeometricMutationParams(**kw)
+
+
+def test_geometric_mutation_never_worsens_a_row_and_counts_its_work():
+    gm = GeometricMutation(GeometricMutationParams(threshold=0.0, individual_fraction=1.0))
+    ctx, st = make_state(_block_problem(6), 16, seed=8, strategies=[gm])
+    gm.setup(st, ctx)
+    before_f, before_x, used = st.fitness.copy(), st.X.copy(), ctx.evaluations
+    gm.after_update(st, ctx)
+    changed = np.any(st.X != before_x, axis=1)
+    assert gm.stats["accepted"] == changed.sum() > 0
+    assert np.all(st.fitness[changed] < before_f[changed]) and np.all(st.fitness[~changed] == before_f[~changed])
+    assert ctx.evaluations - used == gm.stats["evaluations"] == 3 * gm.stats["triggered_individuals"]

@@ -29,13 +29,24 @@ How the adapter fits the framework's loop:
   budget decides.
 
 Parameters: ``strategy = "best1bin"``, ``mutation_min = 0.5``, ``mutation_max = 1.0``
-(dithered ``F``), ``recombination = 0.7`` (SciPy's defaults).  The solver class
-lives in a private SciPy module; the adapter is tested against SciPy 1.17.
+(dithered ``F``), ``recombination = 0.7`` (SciPy's defaults).
+
+SciPy versions (CHOOSE, ``docs/optimizers.md``): the solver class lives in a private
+SciPy module, because the public :func:`~scipy.optimize.differential_evolution` cannot
+be stepped: one call per generation would restart SciPy's own state (the index
+permutation its mutation shuffles in place), so seeded results would change.  The
+adapter therefore supports the SciPy it is tested against, 1.17 or newer (also the
+floor in ``pyproject.toml``): an older SciPy is a one-line configuration error when the
+parameters are validated, and a solver without the attributes the adapter sets is a
+one-line error at ``setup``.
 """
 
 from __future__ import annotations
 
 from typing import Literal
+
+import re
+from importlib.metadata import version
 
 import numpy as np
 from pydantic import Field, model_validator
@@ -44,13 +55,27 @@ from mtjo_bench.framework.loop import ranking
 from mtjo_bench.framework.optimizer import Evaluated, Optimizer, OptimizerParams
 from mtjo_bench.framework.problem import Evaluation
 
-__all__ = ["ScipyDE", "ScipyDEParams"]
+__all__ = ["MIN_SCIPY", "ScipyDE", "ScipyDEParams", "check_scipy_version"]
+
+#: the oldest SciPy the adapter is tested against (pyproject.toml has the same floor)
+MIN_SCIPY = (1, 17)
+#: solver attributes the adapter overwrites every generation
+_SOLVER_STATE = ("population", "population_energies", "feasible", "constraint_violation", "_unscale_parameters")
 
 Strategy = Literal[
     "best1bin", "best1exp", "rand1bin", "rand1exp", "rand2bin", "rand2exp",
     "randtobest1bin", "randtobest1exp", "currenttobest1bin", "currenttobest1exp",
     "best2bin", "best2exp",
 ]
+
+
+def check_scipy_version(installed: str) -> None:
+    """Raise a one-line ``ValueError`` when SciPy ``installed`` is older than :data:`MIN_SCIPY`."""
+    m = re.match(r"(\d+)\.(\d+)", installed)
+    if m is None or (int(m.group(1)), int(m.group(2))) < MIN_SCIPY:
+        need = ".".join(map(str, MIN_SCIPY))
+        raise ValueError(f"scipy_de is tested with SciPy >= {need}; SciPy {installed} is installed: "
+                         f"pip install 'scipy>={need}' (or choose another optimizer)")
 
 
 class ScipyDEParams(OptimizerParams):
@@ -65,6 +90,7 @@ class ScipyDEParams(OptimizerParams):
             raise ValueError(
                 f"mutation_min ({self.mutation_min}) must not exceed mutation_max ({self.mutation_max})"
             )
+        check_scipy_version(version("scipy"))  # metadata only: SciPy is not imported here
         return self
 
 
@@ -96,6 +122,10 @@ class ScipyDE(Optimizer):
             mutation=mutation, recombination=p.recombination, rng=state.rng, polish=False,
             init=state.X.copy(), updating="deferred", vectorized=True, tol=0.0,
         )
+        missing = [a for a in _SOLVER_STATE if not hasattr(solver, a)]
+        if missing:
+            raise RuntimeError(f"scipy_de: SciPy {version('scipy')}'s DifferentialEvolutionSolver has no "
+                               f"{', '.join(missing)}; this adapter supports the tested SciPy {MIN_SCIPY[0]}.{MIN_SCIPY[1]}")
         state.memory["scipy_de"] = (solver, link)
 
     def step(self, state, ctx) -> Evaluated:
