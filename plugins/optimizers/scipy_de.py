@@ -43,10 +43,9 @@ one-line error at ``setup``.
 
 from __future__ import annotations
 
-from typing import Literal
-
 import re
 from importlib.metadata import version
+from typing import Literal
 
 import numpy as np
 from pydantic import Field, model_validator
