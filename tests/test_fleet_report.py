@@ -21,7 +21,7 @@ def _exp(rule: str) -> dict:
     }
 
 
-def test_fleet_report_pools_runs_by_size_algorithm_and_rule(tmp_path):
+def test_fleets_report_pools_runs_by_size_algorithm_and_rule(tmp_path):
     for rule in ("feasibility_first", "epsilon"):
         run_experiment(resolve_experiment(_exp(rule)), tmp_path)
     with ResultStore(tmp_path, create=False) as store:
