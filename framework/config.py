@@ -10,6 +10,7 @@ presets expanded, scenario files inlined), ready to expand into runs.
 from __future__ import annotations
 
 import copy
+import os
 import dataclasses
 import itertools
 import tomllib
@@ -103,7 +104,8 @@ class AnalysisModel(_Model):
 
 
 class ExperimentFile(_Model):
-    name: str = Field(min_length=1, pattern=r"^[A-Za-z0-9_.\-]+$")
+    name: str = Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$",
+                      description="a plain folder name: letters, digits, _ . - (not starting with . or -)")
     description: str = ""
     runs: int = Field(ge=1, le=100_000)
     seed: int = Field(ge=0)
@@ -300,6 +302,7 @@ def resolve_experiment(
             if any(v.label == w.label for w in variants):
                 continue
             variants.append(v)
+    _check_sizes(source, problems, variants, host)
     return ResolvedExperiment(
         name=exp.name, description=exp.description, source=source, runs=exp.runs, seed=exp.seed,
         comparison=exp.comparison, bound_handling=exp.bound_handling,
@@ -418,7 +421,12 @@ def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: in
                 "Use an optimizer with that hook point (e.g. 'tjo') or drop the strategy."
             )
         resolved_s.append((sname, _validate_params(source, f"{spath}.params", scls.Params, sparams)))
-    return Variant(a.label, opt_name, params, tuple(resolved_s), a.population or population, preset,
+    pop = a.population or population
+    if pop < cls.min_population:
+        where = f"{path}.population" if a.population else "population"
+        raise ConfigError(f"{source}: {where}: optimizer {opt_name!r} needs a population of at least "
+                          f"{cls.min_population}, got {pop} (label {a.label!r}). Raise the population.")
+    return Variant(a.label, opt_name, params, tuple(resolved_s), pop, preset,
                    a.budget.model_dump() if a.budget is not None else None)
 
 
@@ -480,3 +488,44 @@ def _expand_sweep(source: str, si: int, sw: SweepEntry, base: AlgorithmEntry, po
                 f"Add the strategy to {base.label!r} itself or sweep one of its own strategies.")
         out.append(variant)
     return out
+
+
+def _physical_memory() -> int | None:
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE")) * int(os.sysconf("SC_PHYS_PAGES"))
+    except (AttributeError, ValueError, OSError):  # not POSIX
+        return None
+
+
+#: float arrays of population size the run loop holds at once at least (positions,
+#: personal bests, candidates, their repaired copy)
+_ARRAYS_PER_RUN = 4
+
+
+def _check_sizes(source: str, problems: Sequence[ProblemSetup], variants: Sequence[Variant],
+                 host: PluginHost) -> None:
+    """Refuse a population x dimension that cannot fit in this machine's memory.
+
+    Builds each problem once (as a worker will) to learn its dimension; a problem
+    that cannot be built from its validated parameters is refused here too.
+    """
+    memory = _physical_memory()
+    for i, p in enumerate(problems):
+        cls = host.problems.get(p.name).obj
+        try:
+            prob = cls.from_params(p.params)
+            dims = sum(prob.dimension(a) for a in range(prob.n_agents))
+        except MtjoError as e:
+            raise ConfigError(f"{source}: problem {p.label!r}: {e}") from None
+        except Exception as e:  # noqa: BLE001 - a plugin's fault, reported as where it happens
+            raise ConfigError(f"{source}: problem {p.label!r}: problem {p.name!r} cannot be built from its "
+                              f"parameters ({type(e).__name__}: {e})") from None
+        if memory is None:
+            continue
+        for v in variants:
+            need = v.population * dims * 8 * _ARRAYS_PER_RUN
+            if need > memory:
+                raise ConfigError(
+                    f"{source}: variant {v.label!r} on {p.label!r}: population {v.population} x dimension "
+                    f"{dims} needs at least {need / 2**30:.1f} GiB for its populations alone, more than this "
+                    f"machine's {memory / 2**30:.1f} GiB of memory. Lower the population or the dimension.")

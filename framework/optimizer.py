@@ -176,12 +176,15 @@ class Optimizer(ABC):
         ``"greedy"`` keeps the better of old and new per row (Eq. 16 of TJO);
         ``"replace"`` takes the new rows unconditionally (WOA, HHO, SSA move the
         swarm); personal and global bests are kept either way.
+    min_population : the smallest population the update rule works with (DE's
+        mutation needs distinct partners); a smaller one is refused at validation
     """
 
     name: ClassVar[str] = ""
     Params: ClassVar[type[OptimizerParams]] = OptimizerParams
     hook_points: ClassVar[frozenset[str]] = frozenset()
     selection: ClassVar[Literal["greedy", "replace"]] = "greedy"
+    min_population: ClassVar[int] = 2
 
     def __init__(self, params: OptimizerParams) -> None:
         self.params = params

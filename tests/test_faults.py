@@ -625,3 +625,61 @@ def test_3_workers_and_resource_tracker_exit_when_the_cli_is_killed(tmp_path):
         (gate / "go").touch()
         if proc.poll() is None:
             proc.kill()
+
+
+# ---------------------------------------------------------------- 10: report and CLI details
+@pytest.mark.parametrize("name", ["..", ".", ".hidden", "-x"])
+def test_10_a_name_that_is_not_a_plain_folder_name_is_refused(name):
+    with pytest.raises(ConfigError, match=r"name: String should match pattern"):
+        resolve_experiment(small_experiment(name=name))
+
+
+def test_10_cli_options_are_checked_before_any_run_and_store_untouched(tmp_path):
+    out = tmp_path / "out"
+    cfg = write_toml(tmp_path / "a.toml")
+    assert cli("run", str(cfg), "--out", str(out), "--executor", "serial", "--quiet", "--no-report").returncode == 0
+    db = out / "results.sqlite"
+    before = sha(db)
+    more = write_toml(tmp_path / "b.toml", runs=5)  # would compute 4 new runs if not refused first
+    line = one_line_error(cli("run", str(more), "--out", str(out), "--executor", "serial", "--quiet",
+                              "--reporter", "nope"))
+    assert "--reporter: unknown reporter 'nope'" in line and "markdown" in line
+    line = one_line_error(cli("run", str(more), "--out", str(out), "--quiet", "--scheduler", "tcp://127.0.0.1:1"))
+    assert "--scheduler" in line and "--executor dask" in line
+    line = one_line_error(cli("export", str(out), "--experiment", "nope"))
+    assert "no experiment 'nope'" in line and "stored: f" in line
+    line = one_line_error(cli("export", str(out), "--csv", str(tmp_path / "missing" / "x.csv")))
+    assert "does not exist" in line
+    assert sha(db) == before
+
+
+# ---------------------------------------------------------------- 11: sizes found by validation
+def test_11_a_population_too_small_for_the_optimizer_is_refused():
+    raw = small_experiment(population=3)
+    raw["algorithms"] = [{"label": "DE", "optimizer": "scipy_de"}]
+    with pytest.raises(ConfigError, match=r"population: optimizer 'scipy_de' needs a population of at least 5, got 3"):
+        resolve_experiment(raw)
+
+
+def test_11_an_impossible_size_is_refused_before_any_run():
+    raw = small_experiment(population=1_000_000, problem={"name": "sphere", "params": {"dim": 100_000}})
+    with pytest.raises(ConfigError, match=r"population 1000000 x dimension 100000 needs at least .* GiB"):
+        resolve_experiment(raw)
+
+
+def _optimizer_names() -> list[str]:
+    from mtjo_bench.framework.registry import Preset
+
+    return [e.name for e in build_host().optimizers.entries() if not isinstance(e.obj, Preset)]
+
+
+@pytest.mark.parametrize("name", _optimizer_names())
+def test_11_every_optimizer_runs_at_its_declared_minimum_population(name):
+    from mtjo_bench.framework.loop import Budget, run_search
+
+    host = build_host()
+    obj = host.optimizers.get(name).obj
+    problem = host.problems.get("sphere").obj.from_params({"dim": 3})
+    rng = np.random.default_rng(1)
+    out = run_search(problem, [obj(obj.Params())], [[]], Budget(iterations=4), obj.min_population, [rng])
+    assert out.iterations == 4 and math.isfinite(out.agents[0].fitness)

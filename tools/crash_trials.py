@@ -43,7 +43,7 @@ seed = 424242
 population = 30
 
 [budget]
-iterations = 150
+iterations = 300
 
 [[problems]]
 name = "rastrigin"
@@ -164,12 +164,15 @@ def main() -> int:
             db = out / "results.sqlite"
             proc = subprocess.Popen(cmd(cfg, out, executor), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
             # kill at a random point after the first run is stored and before the last
-            target = rnd.randint(1, total - 1)
+            target = rnd.randint(1, int(total * 0.8))
             start = time.perf_counter()
             while count_runs(db) < target and proc.poll() is None:
                 time.sleep(0.05)
-            time.sleep(rnd.uniform(0.0, 0.5))
+            time.sleep(rnd.uniform(0.0, 0.3))
             kids = children(proc.pid)
+            if proc.poll() is not None:
+                print(f"| {executor} | {trial} | - | finished before the kill: trial not counted | | | | | | |")
+                continue
             killed_after = time.perf_counter() - start
             before = count_runs(db)
             proc.send_signal(signal.SIGKILL)

@@ -99,6 +99,7 @@ class ScipyDE(Optimizer):
     name = "scipy_de"
     Params = ScipyDEParams
     selection = "greedy"
+    min_population = 5  # SciPy's limit
 
     def setup(self, state, ctx) -> None:
         p: ScipyDEParams = self.params
