@@ -118,6 +118,8 @@ class ExperimentFile(_Model):
     problems: list[ProblemEntry] | None = None
     algorithms: list[AlgorithmEntry] = Field(min_length=1)
     sweeps: list[SweepEntry] = Field(default_factory=list)
+    timeout_s: float | None = Field(None, gt=0, le=1e7,
+                                    description="per-run time limit in seconds; a run past it is stored as failed")
     reporters: list[str] = Field(default_factory=lambda: ["markdown"],
                                  description="reporters `run` builds afterwards (and `report` by default)")
     analysis: AnalysisModel = Field(default_factory=AnalysisModel)
@@ -185,6 +187,8 @@ class ResolvedExperiment:
     analysis: dict[str, Any] = dataclasses.field(default_factory=dict)
     #: per reporter, its validated options (defaults filled in)
     report_options: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
+    #: per-run time limit in seconds (not part of any run key)
+    timeout_s: float | None = None
 
 
 # ---------------------------------------------------------------- errors
@@ -307,7 +311,7 @@ def resolve_experiment(
         name=exp.name, description=exp.description, source=source, runs=exp.runs, seed=exp.seed,
         comparison=exp.comparison, bound_handling=exp.bound_handling,
         budget=exp.budget.model_dump(), problems=tuple(problems), variants=tuple(variants),
-        raw=copy.deepcopy(dict(raw)), reporters=tuple(exp.reporters),
+        raw=copy.deepcopy(dict(raw)), reporters=tuple(exp.reporters), timeout_s=exp.timeout_s,
         epsilon=((exp.epsilon or EpsilonModel()).model_dump() if exp.comparison == "epsilon" else None),
         notes=tuple(f"{source}: problem {p.label!r}: {n}" for p in problems
                     for n in host.problems.get(p.name).obj.notes(p.params)),

@@ -13,10 +13,14 @@ from __future__ import annotations
 
 import hashlib
 import json
+import signal
+import threading
+import time
 import traceback
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import metadata
-from typing import Any
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -56,6 +60,8 @@ class RunSpec:
     config: dict[str, Any]
     seed_entropy: int
     spawn_key: tuple[int, ...]
+    #: time limit of the run in seconds (``timeout_s``); not part of the key
+    timeout_s: float | None = None
 
 
 @dataclass
@@ -90,7 +96,7 @@ def expand_runs(exp: ResolvedExperiment) -> list[RunSpec]:
             h = config_hash(cfg)
             for r in range(exp.runs):
                 key = hashlib.sha256(f"{h}:{r}".encode()).hexdigest()[:24]
-                specs.append(RunSpec(key, h, exp.name, prob.label, v.label, r, cfg, exp.seed, (r,)))
+                specs.append(RunSpec(key, h, exp.name, prob.label, v.label, r, cfg, exp.seed, (r,), exp.timeout_s))
     return specs
 
 
@@ -116,19 +122,60 @@ def build_run(spec: RunSpec):
     return problem, optimizers, strategies, rngs
 
 
+class RunTimeout(Exception):
+    """A run went past its ``timeout_s``."""
+
+
+@contextmanager
+def _time_limit(seconds: float | None) -> Iterator[Callable[[int], None] | None]:
+    """Yield an ``on_iteration`` check that raises :class:`RunTimeout` past ``seconds``.
+
+    The check runs between iterations; in a main thread (serial CLI, pool workers) an
+    interval timer also interrupts a step that hangs in Python code.  Dask runs tasks
+    in worker threads, where only the check between iterations applies.
+    """
+    if seconds is None:
+        yield None
+        return
+    deadline = time.monotonic() + seconds
+    last = [0]
+
+    def check(t: int) -> None:
+        last[0] = t
+        if time.monotonic() > deadline:
+            raise RunTimeout(f"run exceeded its time limit timeout_s = {seconds:g} s (stopped after iteration {t})")
+
+    def alarm(signum, frame) -> None:
+        raise RunTimeout(f"run exceeded its time limit timeout_s = {seconds:g} s "
+                         f"(interrupted during iteration {last[0] + 1})")
+
+    timer = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
+    if timer:
+        previous = signal.signal(signal.SIGALRM, alarm)
+        signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield check
+    finally:
+        if timer:
+            signal.setitimer(signal.ITIMER_REAL, 0)
+            signal.signal(signal.SIGALRM, previous)
+
+
 def execute_run(spec: RunSpec) -> RunResult:
     """Execute one run; a plugin that raises gives a ``failed`` result, never an exception."""
     version = package_version()
     try:
         problem, optimizers, strategies, rngs = build_run(spec)
         b = spec.config["budget"]
-        outcome = run_search(
-            problem, optimizers, strategies,
-            Budget(b.get("iterations"), b.get("evaluations")),
-            spec.config["algorithm"]["population"], rngs,
-            comparison=spec.config["comparison"], bound_handling=spec.config["bound_handling"],
-            epsilon=EpsilonSchedule(**spec.config["epsilon"]) if "epsilon" in spec.config else None,
-        )
+        with _time_limit(spec.timeout_s) as on_iteration:
+            outcome = run_search(
+                problem, optimizers, strategies,
+                Budget(b.get("iterations"), b.get("evaluations")),
+                spec.config["algorithm"]["population"], rngs,
+                comparison=spec.config["comparison"], bound_handling=spec.config["bound_handling"],
+                epsilon=EpsilonSchedule(**spec.config["epsilon"]) if "epsilon" in spec.config else None,
+                on_iteration=on_iteration,
+            )
     except Exception:  # noqa: BLE001 - a plugin's failure is data: stored with its traceback
         return RunResult(spec, "failed", error=traceback.format_exc(), version=version)
     try:

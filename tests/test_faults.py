@@ -683,3 +683,47 @@ def test_11_every_optimizer_runs_at_its_declared_minimum_population(name):
     rng = np.random.default_rng(1)
     out = run_search(problem, [obj(obj.Params())], [[]], Budget(iterations=4), obj.min_population, [rng])
     assert out.iterations == 4 and math.isfinite(out.agents[0].fitness)
+
+
+# ---------------------------------------------------------------- 9: a hung plugin
+class SlowPlugin:
+    def __init__(self, seconds):
+        self.seconds = seconds
+
+    @hookimpl
+    def mtjo_register_optimizers(self, registry):
+        seconds = self.seconds
+
+        class Slow(Optimizer):
+            name = "slow"
+
+            def step(self, state, ctx):
+                time.sleep(seconds)  # a hang when seconds is large
+                return state.X.copy()
+
+        registry.add(Slow)
+
+
+@pytest.mark.parametrize("seconds,where", [(0.05, " iteration "), (600.0, "interrupted during iteration 1")],
+                         ids=["slow-iterations", "hung-step"])
+def test_9_a_run_past_timeout_s_is_failed_and_the_others_go_on(tmp_path, host_with, seconds, where):
+    host = host_with(SlowPlugin(seconds))
+    raw = small_experiment(timeout_s=0.5)
+    raw["algorithms"] = [{"label": "Slow", "optimizer": "slow"}, {"label": "RS", "optimizer": "random_search"}]
+    raw["budget"] = {"iterations": 200}
+    start = time.monotonic()
+    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, SerialExecutor())
+    assert time.monotonic() - start < 120  # three 0.5 s limits, not three hangs
+    runs = ResultStore(tmp_path, create=False).runs_frame()
+    slow = runs[runs["label"] == "Slow"]
+    assert summary.failed == 3 and (slow["status"] == "failed").all()
+    assert (runs[runs["label"] == "RS"]["status"] == "ok").all()
+    assert all("time limit timeout_s = 0.5 s" in e and where in e for e in slow["error"])
+
+
+def test_9_timeout_s_does_not_change_run_keys():
+    from mtjo_bench.framework.runs import expand_runs
+
+    plain_keys = [s.key for s in expand_runs(resolve_experiment(small_experiment()))]
+    limited = expand_runs(resolve_experiment(small_experiment(timeout_s=30)))
+    assert [s.key for s in limited] == plain_keys and {s.timeout_s for s in limited} == {30.0}
