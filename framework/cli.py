@@ -272,10 +272,10 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
     _restore(args.dir)
     target = Path(args.csv) if args.csv else Path(args.dir) / f"{args.table}.csv"
-    if not target.parent.is_dir():
-        raise ConfigError(f"--csv {target}: folder {target.parent} does not exist; create it or give another path")
     # salvage: read past damaged rows (skipped and counted) so intact runs can be saved
     with ResultStore(args.dir, create=False, salvage=True) as store:
+        if not target.parent.is_dir():
+            raise ConfigError(f"--csv {target}: folder {target.parent} does not exist; create it or give another path")
         if args.experiment is not None and args.experiment not in store.experiments():
             raise ConfigError(f"--experiment: no experiment {args.experiment!r} in {store.path}; "
                               f"stored: {', '.join(store.experiments()) or 'none'}")
