@@ -29,6 +29,7 @@ __all__ = ["ARCHIVE_NAME", "write_archive", "load_archive", "restore_if_needed",
 
 ARCHIVE_NAME = "results.jsonl.bz2"
 _FORMAT = "mtjo-bench results archive"
+_LAYOUT = 1  # configs once per hash; histories column-wise with run lengths
 
 # table -> (columns in schema order, ORDER BY, columns holding JSON text)
 _TABLES: dict[str, tuple[tuple[str, ...], str, tuple[str, ...]]] = {
@@ -51,8 +52,67 @@ def has_archive(folder: str | Path) -> bool:
     return (Path(folder) / ARCHIVE_NAME).is_file()
 
 
+def _rle(values: list[Any]) -> list[list[Any]]:
+    """Run-length pairs ``[value, count]`` (values compared with their type: 1 and 1.0 differ)."""
+    out: list[list[Any]] = []
+    for v in values:
+        if out and type(out[-1][0]) is type(v) and out[-1][0] == v:
+            out[-1][1] += 1
+        else:
+            out.append([v, 1])
+    return out
+
+
+def _unrle(pairs: list[list[Any]]) -> list[Any]:
+    return [v for v, n in pairs for _ in range(n)]
+
+
+def _encode_column(values: list[Any]) -> dict[str, Any]:
+    """A history column as run lengths of its steps when they rebuild it exactly, else of its values."""
+    if values and all(type(v) is float for v in values):
+        steps = [values[0]] + [b - a for a, b in zip(values, values[1:])]
+        rebuilt = [steps[0]]
+        for d in steps[1:]:
+            rebuilt.append(rebuilt[-1] + d)
+        if rebuilt == values:
+            return {"steps": _rle(steps)}
+    return {"values": _rle(values)}
+
+
+def _decode_column(col: dict[str, Any]) -> list[Any]:
+    if "steps" in col:
+        steps = _unrle(col["steps"])
+        out = [steps[0]]
+        for d in steps[1:]:
+            out.append(out[-1] + d)
+        return out
+    return _unrle(col["values"])
+
+
+def _encode_history(rows: list[list[Any]]) -> dict[str, Any]:
+    """A convergence history (rows of equal length) column by column: the best cost repeats
+    while a search stalls, the iteration and evaluation counts rise in equal steps."""
+    width = {len(r) for r in rows}
+    if len(width) != 1:
+        return {"rows": rows}
+    return {"n": len(rows), "columns": [_encode_column(list(c)) for c in zip(*rows)]}
+
+
+def _decode_history(enc: dict[str, Any]) -> list[list[Any]]:
+    if "rows" in enc:
+        return enc["rows"]
+    cols = [_decode_column(c) for c in enc["columns"]]
+    return [list(r) for r in zip(*cols)] if cols else [[] for _ in range(enc["n"])]
+
+
 def _lines(conn: sqlite3.Connection) -> Iterator[str]:
-    yield _dumps({"format": _FORMAT, "schema_version": SCHEMA_VERSION})
+    yield _dumps({"format": _FORMAT, "schema_version": SCHEMA_VERSION, "layout": _LAYOUT})
+    # a configuration's parameters once, not once per run (every run of a hash has the same)
+    configs: dict[str, str] = {}
+    for h, params in conn.execute("SELECT config_hash, MIN(params_json) FROM runs GROUP BY config_hash "
+                                  "ORDER BY config_hash"):
+        configs[h] = params
+        yield _dumps({"table": "configs", "config_hash": h, "params_json": json.loads(params)})
     for table, (cols, order, json_cols) in _TABLES.items():
         for pos, row in enumerate(conn.execute(f"SELECT {', '.join(cols)} FROM {table} ORDER BY {order}")):
             rec: dict[str, Any] = {"table": table}
@@ -60,6 +120,10 @@ def _lines(conn: sqlite3.Connection) -> Iterator[str]:
                 rec[c] = json.loads(v) if c in json_cols else v
             if table == "experiments":
                 rec["order"] = pos
+            elif table == "runs" and configs.get(rec["config_hash"]) == _dumps(rec["params_json"]):
+                del rec["params_json"]  # the configuration's, above
+            elif table == "histories":
+                rec["history_json"] = _encode_history(rec["history_json"])
             yield _dumps(rec)
 
 
@@ -106,17 +170,25 @@ def load_archive(folder: str | Path) -> int:
         head = json.loads(lines[0]) if lines else {}
     except json.JSONDecodeError:
         head = {}
-    if head.get("format") != _FORMAT or head.get("schema_version") != SCHEMA_VERSION:
+    if head.get("format") != _FORMAT or head.get("schema_version") != SCHEMA_VERSION or head.get("layout") != _LAYOUT:
         raise StoreError(f"{src}: not a results archive of schema version {SCHEMA_VERSION} (header {lines[:1]}); "
                          "use the mtjo-bench version that wrote it")
     rows: dict[str, list[tuple]] = {t: [] for t in _TABLES}
+    configs: dict[str, Any] = {}
     for n, line in enumerate(lines[1:], start=2):
         try:
             rec = json.loads(line)
             table = rec["table"]
+            if table == "configs":
+                configs[rec["config_hash"]] = rec["params_json"]
+                continue
+            if table == "runs" and "params_json" not in rec:
+                rec["params_json"] = configs[rec["config_hash"]]
+            if table == "histories":
+                rec["history_json"] = _decode_history(rec["history_json"])
             cols, _, json_cols = _TABLES[table]
             row = tuple(_dumps(rec[c]) if c in json_cols else rec[c] for c in cols)
-        except (json.JSONDecodeError, KeyError) as e:
+        except (json.JSONDecodeError, KeyError, TypeError, IndexError) as e:
             raise StoreError(f"{src}: line {n} is damaged ({e!r}); restore the file from version control") from None
         if table == "experiments":
             row = (*row, float(rec["order"]))  # the order of the experiments, in place of their update times

@@ -118,3 +118,16 @@ def test_loading_never_overwrites_a_database(committed, tmp_path):
     stamp = (folder / ARCHIVE_NAME).stat().st_mtime_ns
     write_archive(folder)  # same results: the file is not even rewritten
     assert (folder / ARCHIVE_NAME).stat().st_mtime_ns == stamp
+
+
+def test_history_encoding_rebuilds_every_value_exactly():
+    from mtjo_bench.framework.archive import _decode_history, _encode_history
+
+    rows = [[0.0, 100.0, 5.5, 0.0], [1.0, 200.0, 5.5, 0.0], [2.0, 300.0, 0.1 + 0.2, float("inf")],
+            [3.0, 417.0, 0.3, 1e-300], [4.0, 517.0, 0.3, 0.0]]
+    for case in (rows, [], [[1, 2.0], [2, 3.0]], [[0.1], [0.2], [0.30000000000000004], [0.7]], [[1.0, 2.0], [3.0]]):
+        enc = _encode_history(case)
+        back = _decode_history(enc)
+        assert back == case and [list(map(type, r)) for r in back] == [list(map(type, r)) for r in case]
+    enc = _encode_history([[float(i), 100.0 * (i + 1), 7.25, 0.0] for i in range(101)])
+    assert enc["columns"][0] == {"steps": [[0.0, 1], [1.0, 100]]} and enc["columns"][2] == {"steps": [[7.25, 1], [0.0, 100]]}

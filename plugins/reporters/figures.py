@@ -40,7 +40,7 @@ def _colour(i: int) -> str:
     return _COLOURS[i % len(_COLOURS)]
 
 
-def save_figure(fig: Figure, stem: str | Path, dpi: int = 110, svg: bool = False) -> list[Path]:
+def save_figure(fig: Figure, stem: str | Path, dpi: int = 90, svg: bool = False) -> list[Path]:
     """Write ``stem.png`` (and ``stem.svg`` with ``svg``); the figure is cleared afterwards.
 
     The PNG is stored with a 256-colour palette (median cut, no dithering): plots have

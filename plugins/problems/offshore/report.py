@@ -15,7 +15,8 @@ __all__ = ["describe_team"]
 
 
 def describe_team(problem: "OffshoreUAV", team: Sequence[np.ndarray]) -> dict[str, Any]:
-    """JSON-able report: paths, lengths, time windows, pair distances, feasibility.
+    """JSON-able report: lengths, time windows, pair distances, feasibility (the path samples
+    themselves are not stored: they decode from the best decision vectors).
 
     Checks per UAV: ``terrain`` (every sample strictly above the terrain), ``zones``
     (no inserted sample strictly inside a zone), ``turn`` and ``climb`` (limits).
@@ -55,7 +56,7 @@ def describe_team(problem: "OffshoreUAV", team: Sequence[np.ndarray]) -> dict[st
         lengths.append(length)
         windows.append((float(lo), float(hi)))
         uavs.append({
-            "name": u.name, "path": P[0].tolist(), "length": length, "time_window": [float(lo), float(hi)],
+            "name": u.name, "length": length, "time_window": [float(lo), float(hi)],
             "min_clearance": float(clear.min()), "zones_entered": entered,
             "max_turn_deg": float(np.rad2deg(max_turn)), "max_climb_deg": float(np.rad2deg(max_climb)),
             "checks": checks, "feasible": bool(all(checks.values())),
