@@ -122,6 +122,32 @@ def rate_figure(runs: pd.DataFrame) -> Figure:
     return fig
 
 
+def best_fleet_figures(details: pd.DataFrame, runs: pd.DataFrame) -> tuple[Figure, Figure, str] | None:
+    """Top view and distance figure of the cheapest feasible run of the largest fleet."""
+    from mtjo_bench.framework.registry import get_host
+
+    from .paths import distance_series
+
+    ok = runs[runs["feasible"]]
+    if ok.empty:
+        return None
+    best = ok[ok["uavs"] == ok["uavs"].max()].sort_values("total", kind="stable").iloc[0]
+    rec = details[details["key"] == best["key"]].iloc[0]
+    cfg = rec["config"]["problem"]
+    problem = get_host().problems.get(cfg["name"]).obj.from_params(cfg["params"])
+    if not all(hasattr(problem, a) for a in ("environment", "fleet", "decode")):
+        return None
+    agents = sorted(rec["agents"], key=lambda a: a["agent"])
+    paths = [problem.decode(np.asarray(a["best_x"], float)[None, :], a["agent"])[0] for a in agents]
+    names = [a["name"] for a in agents]
+    what = f"{best['instance']}, {best['label']} / {best['rule']}"
+    top = F.top_view_figure(problem.environment, {what: paths}, problem.fleet)
+    limits = {f"{names[i]}-{names[j]}": problem.fleet.pair_limits(i, j)
+              for i in range(len(names)) for j in range(i + 1, len(names))}
+    dist = F.distance_figure({what: distance_series(paths, names, float(rec["summary"]["arrival_time"]))}, limits)
+    return top, dist, what
+
+
 def _md(df: pd.DataFrame) -> str:
     def cell(v) -> str:
         if isinstance(v, float):
@@ -169,6 +195,15 @@ class FleetReport(Reporter):
                       "## What the infeasible runs failed", "",
                       "Runs failing each check of the final verdict (a run may fail several).", "",
                       _md(failure_table(runs)), ""]
+            shown = best_fleet_figures(details, runs)
+            if shown is not None:
+                top, dist, what = shown
+                parts += ["## The cheapest feasible plan of the largest fleet", "", f"{what}.", ""]
+                for fig, stem in ((top, "best_largest_top"), (dist, "best_largest_distance")):
+                    target = fig_dir / f"{stem}.png"
+                    fig.savefig(target, dpi=90, bbox_inches="tight", metadata={"Software": None})
+                    written.append(target)
+                    parts += [f"![{stem}](fleets/{target.name})", ""]
         target = out_dir / "fleets.md"
         target.write_text("\n".join(parts) + "\n", encoding="utf-8")
         return [target, *written]
