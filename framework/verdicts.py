@@ -47,6 +47,9 @@ class DecisionRule:
     margin: float = 0.10
     resamples: int = 2000
     seed: int = 0
+    #: fewer paired runs than this make a claim inconclusive whatever the numbers (a percentile
+    #: bootstrap of a handful of runs is far too narrow)
+    min_pairs: int = 10
 
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha < 0.5:
@@ -55,6 +58,8 @@ class DecisionRule:
             raise ValueError(f"margin must be in (0, 0.5), got {self.margin}")
         if self.resamples < 100:
             raise ValueError(f"resamples must be at least 100, got {self.resamples}")
+        if self.min_pairs < 2:
+            raise ValueError(f"min_pairs must be at least 2, got {self.min_pairs}")
 
     @property
     def equivalence_level(self) -> float:
@@ -79,6 +84,7 @@ class DecisionRule:
             "contradicted if it lies below 0; inconclusive if it contains 0.",
             f"Bootstrap: scipy.stats.bootstrap, percentile method, {self.resamples} resamples, numpy Generator "
             f"seeded with {self.seed}.",
+            f"A claim with fewer than {self.min_pairs} paired runs is inconclusive whatever its numbers.",
             "A claim the paper does not make (a comparison it found not significant) is listed with our outcome "
             "and not counted.",
         ]
@@ -102,9 +108,12 @@ def judge_same(p_holm: float, a12: float, a12_interval: tuple[float, float], rul
     return "inconclusive"
 
 
-def judge_interval(interval: tuple[float, float]) -> str:
-    """Verdict on "A's statistic is lower than B's" from the interval of (B's - A's)."""
+def judge_interval(interval: tuple[float, float], n: int | None = None, rule: DecisionRule | None = None) -> str:
+    """Verdict on "A's statistic is lower than B's" from the interval of (B's - A's) over ``n`` pairs
+    (inconclusive below ``rule.min_pairs``)."""
     lo, hi = interval
+    if n is not None and rule is not None and n < rule.min_pairs:
+        return "inconclusive"
     if not (np.isfinite(lo) and np.isfinite(hi)):
         return "inconclusive"
     return "reproduced" if lo > 0 else "contradicted" if hi < 0 else "inconclusive"
@@ -134,6 +143,6 @@ def better_family(pairs: Sequence[tuple[np.ndarray, np.ndarray]], rule: Decision
     adj = stats.holm([float(r["p"]) for r in out])
     for r, ph in zip(out, adj):
         r["p_holm"] = float(ph)
-        r["verdict"] = ("inconclusive" if r["n"] == 0 else
+        r["verdict"] = ("inconclusive" if r["n"] < rule.min_pairs else
                         judge_better(float(ph), float(r["a12"]), (float(r["a12_lo"]), float(r["a12_hi"])), rule))
     return out

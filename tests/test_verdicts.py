@@ -40,7 +40,7 @@ def test_equivalent_samples_contradict_a_claimed_gain():
 
 def test_too_few_runs_are_inconclusive():
     rng = np.random.default_rng(4)
-    x, y = rng.normal(0, 1, 8), rng.normal(0.2, 1, 8)
+    x, y = rng.normal(0, 1, 20), rng.normal(0.2, 1, 20)  # enough pairs, too little signal
     (r,) = V.better_family([(x, y)], RULE)
     assert r["p_holm"] >= 0.05 and r["a12_hi"] - r["a12_lo"] > 0.2 and r["verdict"] == "inconclusive"
     assert V.judge_same(r["p_holm"], r["a12"], (r["a12_lo"], r["a12_hi"]), RULE) == "inconclusive"
@@ -58,6 +58,14 @@ def test_judge_same_contradicted_by_a_large_significant_difference():
     assert V.judge_same(0.001, 0.55, (0.52, 0.58), RULE) == "reproduced"  # significant but negligible
 
 
+def test_too_few_pairs_are_inconclusive_whatever_the_numbers():
+    x, y = _pairs(+1.0, n=9)  # every pair favours x: signed-rank p = 2/512 < 0.05
+    (r,) = V.better_family([(x, y)], RULE)
+    assert r["p_holm"] < 0.05 and r["verdict"] == "inconclusive"
+    assert V.judge_interval((0.5, 2.0), 9, RULE) == "inconclusive"
+    assert V.judge_interval((0.5, 2.0), 10, RULE) == "reproduced"
+
+
 def test_interval_verdicts():
     assert V.judge_interval((0.5, 2.0)) == "reproduced"
     assert V.judge_interval((-2.0, -0.1)) == "contradicted"
@@ -68,10 +76,11 @@ def test_interval_verdicts():
 def test_the_rule_is_stated_with_its_numbers():
     text = " ".join(RULE.describe())
     assert "p < 0.05" in text and "[0.4, 0.6]" in text and "90 %" in text and "500 resamples" in text
+    assert "fewer than 10 paired runs" in text
 
 
 @pytest.mark.parametrize("kw, match", [({"alpha": 0.0}, "alpha"), ({"margin": 0.5}, "margin"),
-                                       ({"resamples": 10}, "resamples")])
+                                       ({"resamples": 10}, "resamples"), ({"min_pairs": 1}, "min_pairs")])
 def test_bad_rules_are_refused(kw, match):
     with pytest.raises(ValueError, match=match):
         V.DecisionRule(**kw)

@@ -82,7 +82,7 @@ def _interval_claim(x: np.ndarray, y: np.ndarray, statistic: Callable, level: fl
     if xs.size < 3:
         return "inconclusive", np.nan, (np.nan, np.nan), int(xs.size)
     ci = stats.bootstrap_ci((xs, ys), diff, paired=True, level=level, resamples=rule.resamples, seed=rule.seed)
-    return judge_interval(ci), float(diff(xs, ys)), ci, int(xs.size)
+    return judge_interval(ci, int(xs.size), rule), float(diff(xs, ys)), ci, int(xs.size)
 
 
 def _std(a, axis=-1):
