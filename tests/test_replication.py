@@ -1,8 +1,9 @@
 """The committed replication (reports/paper/) rebuilds byte-identically from its committed results.
 
 Every figure and number of the committed report must come from the committed results
-through the current code: the reporters the stored experiments name are run on a copy
-of the results, and every tracked file of the report tree is compared byte by byte.
+(``results.jsonl.bz2``, the archive form of the store) through the current code: the
+database is rebuilt from a copy of the archive, the reporters the stored experiments name
+are run on it, and every tracked file of the report tree is compared byte by byte.
 A difference means the committed report is stale: regenerate it (README, "Reproducing
 the paper replication").
 """
@@ -50,7 +51,7 @@ def test_committed_report_rebuilds_byte_identically(tmp_path):
     if discussion.exists():
         shutil.copy2(discussion, copy / discussion.name)
     build_reports(copy)
-    tracked = [p for p in _tracked(REPLICATION) if p.parts[0] != RESULTS.name and p.name != "discussion.md"]
+    tracked = [p for p in _tracked(REPLICATION) if p.name not in (RESULTS.name, "discussion.md")]
     assert tracked, "nothing of the report is tracked"
     missing = [str(p) for p in tracked if not (copy / p).is_file()]
     differ = [str(p) for p in tracked if (copy / p).is_file() and (copy / p).read_bytes() != (REPLICATION / p).read_bytes()]
