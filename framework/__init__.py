@@ -4,15 +4,16 @@ from __future__ import annotations
 
 from .errors import ConfigError, MtjoError, PluginError, StoreError
 from .hookspec import hookimpl
-from .loop import Budget, Context, run_search
+from .loop import Budget, Context, Search, run_search
+from .runconfig import ComparisonRule
 from .optimizer import Evaluated, Optimizer, OptimizerParams, SearchState, Strategy, StrategyParams
 from .problem import BlockInfo, Evaluation, Problem, ProblemParams
 from .report import Reporter
 from .values import ExtendedFloat, FiniteFloat
 
 __all__ = [
-    "BlockInfo", "Budget", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
+    "BlockInfo", "Budget", "ComparisonRule", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
     "FiniteFloat", "MtjoError",
     "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
-    "SearchState", "StoreError", "Strategy", "StrategyParams", "hookimpl", "run_search",
+    "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "hookimpl", "run_search",
 ]

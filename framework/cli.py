@@ -17,13 +17,20 @@ __all__ = ["main"]
 _PLURAL = {"optimizer": "optimizers", "strategy": "strategies", "problem": "problems", "reporter": "reporters"}
 
 
+def _host():
+    """The plugin host of this command: every installed plugin, found through entry points."""
+    from .registry import get_host
+
+    return get_host()
+
+
 def _cmd_list(args: argparse.Namespace) -> int:
     from rich.console import Console
     from rich.table import Table
 
-    from .registry import Preset, get_host
+    from .registry import Preset
 
-    host = get_host()
+    host = _host()
     console = Console(width=args.width)
     narrow = console.width < 120  # a four-column table squeezes the descriptions into slivers
     for kind in ("optimizer", "strategy", "problem", "reporter"):
@@ -87,7 +94,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from .config import load_experiment
     from .runs import expand_runs
 
-    exp = load_experiment(args.config)
+    exp = load_experiment(args.config, host=_host())
     _print_notes([exp])
     specs = expand_runs(exp)
     print(f"{args.config}: valid. experiment {exp.name!r}: {len(exp.problems)} problem(s) x "
@@ -121,12 +128,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         raise ConfigError(f"--scheduler {args.scheduler}: a scheduler address is used only with --executor dask "
                           f"(got --executor {args.executor}); add --executor dask or drop --scheduler")
     step(1, f"validating {len(args.config)} experiment file(s)")
-    exps = [load_experiment(c) for c in args.config]
+    host = _host()
+    exps = [load_experiment(c, host=host) for c in args.config]
     _print_notes(exps)
     if args.reporter:
-        from .registry import get_host
-
-        reporters = get_host().reporters
+        reporters = host.reporters
         for r in args.reporter:
             if r not in reporters:
                 raise ConfigError(f"--reporter: {reporters.unknown_message(r)}")
@@ -161,8 +167,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                     failures.append(f"{res.spec.experiment}: {res.spec.label} run {res.spec.run_index}: {last}")
                 progress.update(task, completed=i)
 
-            executor = make_executor(args.executor, jobs=args.jobs, scheduler=args.scheduler)
-            summary = run_experiment(exp, out, executor, on_result=on_result, on_start=on_start,
+            executor = make_executor(args.executor, host=host, jobs=args.jobs, scheduler=args.scheduler)
+            summary = run_experiment(exp, out, executor=executor, on_result=on_result, on_start=on_start,
                                      new_version=args.new_version)
             failed_total += summary.failed
             stored_as = f" (stored as {summary.name!r})" if summary.name and summary.name != exp.name else ""
@@ -182,7 +188,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             for exp in exps:
                 reporters += [r for r in exp.reporters if r not in reporters]
         step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
-        _print_reports(build_reports(out, reporters, on_reporter=lambda n: console.print(
+        _print_reports(build_reports(out, reporters, host=host, on_reporter=lambda n: console.print(
             f"  reporter {n} ...", highlight=False), html=args.html))
     if args.archive or has_archive(out):
         console.print(f"archive: {write_archive(out)} (the compact, committable form of the results)",
@@ -199,9 +205,7 @@ def _print_notes(exps) -> None:
 
 
 def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
-    from .registry import get_host
-
-    host = get_host()
+    host = _host()
     able = [e.name for e in host.problems.entries() if getattr(e.obj, "generates", False)]
     name = args.problem
     if name is None:
@@ -263,7 +267,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_reports
 
     _restore(args.dir)
-    _print_reports(build_reports(args.dir, args.reporter or None, html=args.html))
+    _print_reports(build_reports(args.dir, args.reporter or None, host=_host(), html=args.html))
     return 0
 
 
@@ -310,7 +314,7 @@ def _cmd_describe(args: argparse.Namespace) -> int:
 
     from .describe import describe
 
-    describe(args.name, Console(width=args.width))
+    describe(args.name, Console(width=args.width), _host())
     return 0
 
 
@@ -332,7 +336,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
         if not isinstance(params, dict):
             raise ConfigError(f"--params {args.params!r}: give a JSON object, e.g. --params '{{\"dim\": 5}}'")
     console = Console(width=args.width)
-    results = check_plugin(args.name, params=params)
+    results = check_plugin(args.name, host=_host(), params=params)
     if not results:
         console.print(f"{args.name}: a reporter; reporters have no contract checks")
         return 0
@@ -349,9 +353,7 @@ def _cmd_check(args: argparse.Namespace) -> int:
 
 def _warn_broken_plugins() -> None:
     """Name each plugin that failed to load, once, before the command runs."""
-    from .registry import get_host
-
-    for b in get_host().broken:
+    for b in _host().broken:
         print(f"mtjo-bench: warning: {b.message}", file=sys.stderr)
 
 

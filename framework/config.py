@@ -22,7 +22,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from .errors import ConfigError, MtjoError
 from .optimizer import FRAMEWORK_HOOKS
-from .registry import PluginHost, Preset, get_host
+from .registry import PluginHost, Preset
+from .runconfig import (
+    AlgorithmConfig, BoundHandling, Budget, ComparisonName, ComparisonRule, EpsilonSchedule, ProblemConfig, RunConfig,
+)
 
 __all__ = [
     "ExperimentFile",
@@ -110,9 +113,9 @@ class ExperimentFile(_Model):
     runs: int = Field(ge=1, le=100_000)
     seed: int = Field(ge=0)
     population: int = Field(ge=2, le=1_000_000)
-    comparison: Literal["fitness", "feasibility_first", "epsilon"] = "fitness"
+    comparison: ComparisonName = "fitness"
     epsilon: EpsilonModel | None = Field(None, description="schedule of comparison = \"epsilon\" (defaults if omitted)")
-    bound_handling: Literal["clip", "reflect", "random"] = "clip"
+    bound_handling: BoundHandling = "clip"
     budget: BudgetModel
     problem: ProblemEntry | None = None
     problems: list[ProblemEntry] | None = None
@@ -136,16 +139,22 @@ class ExperimentFile(_Model):
         return self
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ProblemSetup:
+    """One problem of an experiment: its label in reports and its resolved configuration."""
+
     label: str
     name: str
     params: dict[str, Any]  # resolved, self-contained
 
+    @property
+    def config(self) -> ProblemConfig:
+        return ProblemConfig(name=self.name, params=self.params)
 
-@dataclass(frozen=True)
+
+@dataclass(frozen=True, kw_only=True)
 class Variant:
-    """One algorithm configuration, fully resolved."""
+    """One algorithm configuration, fully resolved, with its label."""
 
     label: str
     optimizer: str
@@ -154,33 +163,33 @@ class Variant:
     population: int
     preset: str | None = None
     #: the algorithm's own budget (``[[algorithms]] budget``), else None: the experiment's
-    budget: dict[str, int | None] | None = None
+    budget: Budget | None = None
+
+    @property
+    def algorithm(self) -> AlgorithmConfig:
+        return AlgorithmConfig(optimizer=self.optimizer, params=self.params, strategies=self.strategies,
+                               population=self.population)
 
     def as_dict(self) -> dict[str, Any]:
-        return {
-            "optimizer": self.optimizer,
-            "params": self.params,
-            "strategies": [[n, p] for n, p in self.strategies],
-            "population": self.population,
-        }
+        return self.algorithm.as_dict()
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ResolvedExperiment:
+    """A validated experiment file: the typed values every run of it is built from."""
+
     name: str
     description: str
     source: str
     runs: int
     seed: int
-    comparison: str
-    bound_handling: str
-    budget: dict[str, int | None]
+    comparison: ComparisonRule
+    bound_handling: BoundHandling
+    budget: Budget
     problems: tuple[ProblemSetup, ...]
     variants: tuple[Variant, ...]
     raw: dict[str, Any]
     reporters: tuple[str, ...] = ("markdown",)
-    #: schedule of ``comparison = "epsilon"`` (None for the other rules)
-    epsilon: dict[str, float] | None = None
     #: warnings of the problems about valid but doubtful parameters (``Problem.notes``)
     notes: tuple[str, ...] = ()
     #: resolved ``[analysis]``: role, reference, base (labels checked), alpha
@@ -189,6 +198,11 @@ class ResolvedExperiment:
     report_options: dict[str, dict[str, Any]] = dataclasses.field(default_factory=dict)
     #: per-run time limit in seconds (not part of any run key)
     timeout_s: float | None = None
+
+    def run_config(self, problem: ProblemSetup, variant: Variant) -> RunConfig:
+        """The configuration of every run of ``variant`` on ``problem``."""
+        return RunConfig(problem=problem.config, algorithm=variant.algorithm, budget=variant.budget or self.budget,
+                         comparison=self.comparison, bound_handling=self.bound_handling, seed=self.seed)
 
 
 # ---------------------------------------------------------------- errors
@@ -256,8 +270,12 @@ def _validate_params(source: str, path: str, model: type[BaseModel], params: Map
 
 
 # ---------------------------------------------------------------- loading
-def load_experiment(path: str | Path, host: PluginHost | None = None) -> ResolvedExperiment:
-    """Read, validate and resolve an experiment file; raise :class:`ConfigError`."""
+def load_experiment(path: str | Path, *, host: PluginHost) -> ResolvedExperiment:
+    """Read, validate and resolve an experiment file; raise :class:`ConfigError`.
+
+    ``path`` is a file, else a built-in name such as ``"demo"``; ``host`` holds the
+    plugins the file may name (``registry.build_host()``).
+    """
     from .library import experiment_path
 
     p = experiment_path(path)  # a file, else a built-in name such as "demo"
@@ -271,10 +289,9 @@ def load_experiment(path: str | Path, host: PluginHost | None = None) -> Resolve
 
 
 def resolve_experiment(
-    raw: Mapping[str, Any], source: str = "<config>", base_dir: Path | None = None,
-    host: PluginHost | None = None,
+    raw: Mapping[str, Any], *, host: PluginHost, source: str = "<config>", base_dir: Path | None = None,
 ) -> ResolvedExperiment:
-    host = host or get_host()
+    """Validate and resolve an experiment's TOML table against the plugins of ``host``."""
     try:
         exp = ExperimentFile.model_validate(dict(raw))
     except ValidationError as e:
@@ -309,10 +326,11 @@ def resolve_experiment(
     _check_sizes(source, problems, variants, host)
     return ResolvedExperiment(
         name=exp.name, description=exp.description, source=source, runs=exp.runs, seed=exp.seed,
-        comparison=exp.comparison, bound_handling=exp.bound_handling,
-        budget=exp.budget.model_dump(), problems=tuple(problems), variants=tuple(variants),
+        comparison=ComparisonRule(exp.comparison, epsilon=(
+            EpsilonSchedule(**(exp.epsilon or EpsilonModel()).model_dump()) if exp.comparison == "epsilon" else None)),
+        bound_handling=exp.bound_handling,
+        budget=Budget(**exp.budget.model_dump()), problems=tuple(problems), variants=tuple(variants),
         raw=copy.deepcopy(dict(raw)), reporters=tuple(exp.reporters), timeout_s=exp.timeout_s,
-        epsilon=((exp.epsilon or EpsilonModel()).model_dump() if exp.comparison == "epsilon" else None),
         notes=tuple(f"{source}: problem {p.label!r}: {n}" for p in problems
                     for n in host.problems.get(p.name).obj.notes(p.params)),
         analysis=_resolve_analysis(exp, source, variants), report_options=options,
@@ -377,7 +395,7 @@ def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: Pl
             raise ConfigError(format_validation_error(source, f"{prefix(i)}.params", e, cls.Params)) from None
         except MtjoError as e:
             raise ConfigError(f"{source}: {prefix(i)}.params: {e}") from None
-        out.append(ProblemSetup(pe.label or pe.name, pe.name, params))
+        out.append(ProblemSetup(label=pe.label or pe.name, name=pe.name, params=params))
     plabels = [p.label for p in out]
     if len(set(plabels)) != len(plabels):
         raise ConfigError(f"{source}: problems: give each problem a unique label (labels: {plabels})")
@@ -430,8 +448,9 @@ def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: in
         where = f"{path}.population" if a.population else "population"
         raise ConfigError(f"{source}: {where}: optimizer {opt_name!r} needs a population of at least "
                           f"{cls.min_population}, got {pop} (label {a.label!r}). Raise the population.")
-    return Variant(a.label, opt_name, params, tuple(resolved_s), pop, preset,
-                   a.budget.model_dump() if a.budget is not None else None)
+    return Variant(label=a.label, optimizer=opt_name, params=params, strategies=tuple(resolved_s),
+                   population=pop, preset=preset,
+                   budget=Budget(**a.budget.model_dump()) if a.budget is not None else None)
 
 
 def _set_path(entry: dict[str, Any], dotted: str, value: Any) -> None:

@@ -1,9 +1,9 @@
 """Running experiments on Dask: a local cluster, or any ``dask.distributed`` scheduler.
 
-Each run is one Dask task calling :func:`mtjo_bench.framework.runs.execute_run` on a worker;
-results come back to the single parent process in completion order, and the
-parent writes the store.  Workers find plugins through entry points (each worker
-process builds its own registry on first use), so mtjo-bench and every plugin
+Each run is one Dask task calling :func:`mtjo_bench.framework.executors.execute_in_worker`
+on a worker; results come back to the single parent process in completion order, and
+the parent writes the store.  Workers find plugins through entry points (each worker
+process builds its own host on first use), so mtjo-bench and every plugin
 package must be installed in each worker's environment.
 
 A worker that dies while running a task (segfault, ``os._exit``, out of memory)
@@ -19,8 +19,8 @@ import secrets
 from typing import Any, Iterable, Iterator
 
 from .errors import ConfigError
-from .executors import Executor, _died
-from .runs import RunResult, RunSpec, execute_run
+from .executors import Executor, _died, execute_in_worker
+from .runs import RunResult, RunSpec
 
 __all__ = ["DaskExecutor"]
 
@@ -59,7 +59,7 @@ class DaskExecutor(Executor):
 
     name = "dask"
 
-    def __init__(self, jobs: int | None = None, scheduler: str | None = None,
+    def __init__(self, *, jobs: int | None = None, scheduler: str | None = None,
                  allowed_failures: int | None = None, connect_timeout: float = 30.0) -> None:
         self._distributed = _import_distributed()
         if jobs is not None and jobs < 1:
@@ -131,7 +131,7 @@ class DaskExecutor(Executor):
         d = self._distributed
         client = self._connect()
         futures = {
-            client.submit(execute_run, s, key=f"mtjo-run-{s.key}-{self._token}", pure=False): s
+            client.submit(execute_in_worker, s, key=f"mtjo-run-{s.key}-{self._token}", pure=False): s
             for s in pending
         }
         try:
@@ -154,4 +154,4 @@ class DaskExecutor(Executor):
         except Exception as exc:  # noqa: BLE001 - recorded as the run's error
             # execute_run turns every plugin exception into a failed result, so what
             # arrives here is infrastructure (unpicklable result, cancelled task)
-            return RunResult(spec, "failed", error=f"Dask task failed: {type(exc).__name__}: {exc}")
+            return RunResult(spec=spec, status="failed", error=f"Dask task failed: {type(exc).__name__}: {exc}")

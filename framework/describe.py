@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from .docgen import field_constraints, field_default, type_name
 from .errors import PluginError
-from .registry import KINDS, Entry, PluginHost, Preset, get_host
+from .registry import KINDS, Entry, PluginHost, Preset
 
 if TYPE_CHECKING:  # pragma: no cover
     from rich.console import Console
@@ -24,9 +24,8 @@ if TYPE_CHECKING:  # pragma: no cover
 __all__ = ["find_entries", "describe", "parameter_rows"]
 
 
-def find_entries(name: str, host: PluginHost | None = None) -> list[Entry]:
+def find_entries(name: str, host: PluginHost) -> list[Entry]:
     """Every registered plugin called ``name``; an unknown name is a :class:`PluginError` listing the valid ones."""
-    host = host or get_host()
     found = [host.registry(k).get(name) for k in KINDS if name in host.registry(k)]
     if not found:
         valid = sorted({n for k in KINDS for n in host.registry(k).names()})
@@ -69,9 +68,8 @@ def _params_table(title: str, model: Any, overrides: dict[str, Any] | None = Non
     return t
 
 
-def describe(name: str, console: "Console", host: PluginHost | None = None) -> None:
+def describe(name: str, console: "Console", host: PluginHost) -> None:
     """Print every plugin called ``name``: kind, package, plugin, summary, parameters, references."""
-    host = host or get_host()
     for e in find_entries(name, host):
         console.print(f"[bold]{e.name}[/bold] ({e.kind}) from {e.package}, plugin {e.plugin}", highlight=False)
         if e.summary:

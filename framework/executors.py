@@ -3,6 +3,10 @@
 Every executor yields :class:`~mtjo_bench.framework.runs.RunResult` objects as runs finish,
 in completion order; results do not depend on the executor, since each run's
 random stream is fixed by its spec.
+
+The serial executor runs with the plugin host it is handed.  A host cannot cross a
+process boundary: worker processes (process pool, Dask) build their own at their
+entry point, :func:`execute_in_worker`, from the installed entry points.
 """
 
 from __future__ import annotations
@@ -17,9 +21,19 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Iterable, Iterator
 
 from .errors import ConfigError
+from .registry import PluginHost, get_host
 from .runs import RunResult, RunSpec, execute_run
 
-__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "make_executor", "EXECUTORS"]
+__all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "make_executor", "execute_in_worker", "EXECUTORS"]
+
+
+def execute_in_worker(spec: RunSpec) -> RunResult:
+    """Entry point of a worker process: execute ``spec`` with the worker's own plugin host.
+
+    The host is discovered through entry points once per process, so every plugin
+    package must be installed where the worker runs.
+    """
+    return execute_run(spec, get_host())
 
 
 class Executor(ABC):
@@ -34,11 +48,16 @@ class Executor(ABC):
 
 
 class SerialExecutor(Executor):
+    """Every run in this process, one after the other, with the plugins of ``host``."""
+
     name = "serial"
+
+    def __init__(self, *, host: PluginHost) -> None:
+        self.host = host
 
     def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
         for spec in specs:
-            yield execute_run(spec)
+            yield execute_run(spec, self.host)
 
 
 def _exit_with_parent() -> None:
@@ -64,12 +83,13 @@ def _pool(ctx, workers: int) -> ProcessPoolExecutor:
 
 
 def _died(spec: RunSpec, detail: str) -> RunResult:
-    return RunResult(spec, "failed", error=f"worker process died while executing this run ({detail})")
+    return RunResult(spec=spec, status="failed", error=f"worker process died while executing this run ({detail})")
 
 
 class ProcessExecutor(Executor):
     """A local process pool (``spawn`` start method: workers discover plugins afresh).
 
+    Each worker discovers its plugins through entry points (:func:`execute_in_worker`).
     A worker that dies (killed, segfault, out of memory) breaks the pool; the runs
     that were in flight are then retried one at a time in a one-worker pool (a
     fresh one after each death), so the run that kills its worker is recorded as
@@ -78,7 +98,7 @@ class ProcessExecutor(Executor):
 
     name = "process"
 
-    def __init__(self, jobs: int | None = None) -> None:
+    def __init__(self, *, jobs: int | None = None) -> None:
         self.jobs = jobs or os.cpu_count() or 1
         self._ctx = mp.get_context("spawn")
 
@@ -89,7 +109,7 @@ class ProcessExecutor(Executor):
         suspects: list[RunSpec] = []
         pool = _pool(self._ctx, min(self.jobs, len(pending)))
         try:
-            futures: dict[Future, RunSpec] = {pool.submit(execute_run, s): s for s in pending}
+            futures: dict[Future, RunSpec] = {pool.submit(execute_in_worker, s): s for s in pending}
             while futures:
                 done, _ = wait(futures, return_when=FIRST_COMPLETED)
                 broken = False
@@ -121,7 +141,7 @@ class ProcessExecutor(Executor):
                 if pool is None:
                     pool = _pool(self._ctx, 1)
                 try:
-                    res = pool.submit(execute_run, spec).result()
+                    res = pool.submit(execute_in_worker, spec).result()
                 except BrokenProcessPool as e:
                     res = _died(spec, str(e) or type(e).__name__)
                     pool.shutdown(wait=True)
@@ -138,16 +158,18 @@ class ProcessExecutor(Executor):
 EXECUTORS = ("serial", "process", "dask")
 
 
-def make_executor(name: str | None, jobs: int | None = None, scheduler: str | None = None) -> Executor:
+def make_executor(name: str | None, *, host: PluginHost, jobs: int | None = None,
+                  scheduler: str | None = None) -> Executor:
     """The executor ``name``; ``None`` (no ``--executor`` given) is a process pool, or
     serial in this process when ``jobs == 1`` (a one-worker pool only adds a worker
-    start and pickling; ``--executor process --jobs 1`` still gives one)."""
+    start and pickling; ``--executor process --jobs 1`` still gives one).  ``host``
+    serves the serial executor; workers build their own."""
     if name is None:
         name = "serial" if jobs == 1 else "process"
     if name == "serial":
-        return SerialExecutor()
+        return SerialExecutor(host=host)
     if name == "process":
-        return ProcessExecutor(jobs)
+        return ProcessExecutor(jobs=jobs)
     if name == "dask":
         from .dask_executor import DaskExecutor
 

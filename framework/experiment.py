@@ -10,15 +10,17 @@ from typing import Callable
 
 from .config import ResolvedExperiment
 from .errors import StoreError
-from .executors import Executor, SerialExecutor
+from .executors import Executor
 from .runs import RunResult, RunSpec, expand_runs
-from .store import ResultStore
+from .store import ResultStore, VariantRecord
 
 __all__ = ["ExperimentSummary", "run_experiment", "register_experiment"]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ExperimentSummary:
+    """Counts of one :func:`run_experiment` call (distinct runs: identical configurations run once)."""
+
     total: int
     skipped: int
     ok: int
@@ -30,16 +32,17 @@ class ExperimentSummary:
     name: str = ""
 
 
-def _variant_rows(specs: list[RunSpec]) -> list[tuple[str, str, int, str, dict]]:
-    seen: dict[tuple[str, str], tuple[str, dict]] = {}
+def _variant_rows(specs: list[RunSpec]) -> list[VariantRecord]:
+    seen: dict[tuple[str, str], RunSpec] = {}
     for s in specs:
-        seen.setdefault((s.problem_label, s.label), (s.config_hash, s.config))
-    return [(prob, label, pos, h, cfg) for pos, ((prob, label), (h, cfg)) in enumerate(seen.items())]
+        seen.setdefault((s.problem_label, s.label), s)
+    return [VariantRecord(problem=prob, label=label, position=pos, config_hash=s.config_hash, config=s.config)
+            for pos, ((prob, label), s) in enumerate(seen.items())]
 
 
 def _stored_config(exp: ResolvedExperiment) -> dict:
     return {"raw": exp.raw, "reporters": list(exp.reporters), "analysis": exp.analysis,
-            "report_options": exp.report_options, "runs": exp.runs, "seed": exp.seed, "budget": exp.budget,
+            "report_options": exp.report_options, "runs": exp.runs, "seed": exp.seed, "budget": exp.budget.as_dict(),
             "problems": [dataclasses.asdict(p) for p in exp.problems],
             "variants": [dataclasses.asdict(v) for v in exp.variants]}
 
@@ -63,7 +66,8 @@ def _new_version(store: ResultStore, exp: ResolvedExperiment) -> ResolvedExperim
 def run_experiment(
     exp: ResolvedExperiment,
     out: str | Path,
-    executor: Executor | None = None,
+    *,
+    executor: Executor,
     on_result: Callable[[RunResult, int, int], None] | None = None,
     on_start: Callable[[int, int], None] | None = None,
     new_version: bool = False,
@@ -73,9 +77,9 @@ def run_experiment(
     Runs are claimed in the store first, so a second process on the same folder
     computes only what nobody else is computing.  A changed definition under a stored
     name is refused (:class:`StoreError`) unless ``new_version``, which stores it as
-    ``NAME.v2`` (``.v3``, ...) beside the old one.
+    ``NAME.v2`` (``.v3``, ...) beside the old one.  ``executor``: e.g.
+    ``SerialExecutor(host=host)`` or ``make_executor("process", host=host)``.
     """
-    executor = executor or SerialExecutor()
     with ResultStore(out) as store:
         if new_version:
             exp = _new_version(store, exp)
@@ -110,4 +114,5 @@ def run_experiment(
             results.close()
             executor.close()
             store.release()
-    return ExperimentSummary(total_unique, skipped, ok, failed, Path(out), busy, exp.name)
+    return ExperimentSummary(total=total_unique, skipped=skipped, ok=ok, failed=failed, out=Path(out), busy=busy,
+                             name=exp.name)

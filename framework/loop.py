@@ -1,8 +1,10 @@
 """The one run loop.
 
-:func:`run_search` drives one independent run: every agent's population, in turn,
-every iteration, until the budget is spent.  Optimizers and strategies reach the
-framework only through their agent's :class:`Context`.
+:class:`Search` is one independent run: :meth:`Search.setup` samples and evaluates
+every agent's population, each :meth:`Search.step` is one iteration of every agent in
+turn, :meth:`Search.result` re-scores the bests.  :func:`run_search` drives it until
+the budget is spent.  Optimizers and strategies reach the framework only through
+their agent's :class:`Context`.
 
 Budget semantics (documented in ``docs/config.md``):
 
@@ -19,137 +21,90 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any, Callable, Literal, Sequence
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from .optimizer import Evaluated, Optimizer, SearchState, Strategy
 from .problem import Evaluation, Problem
+from .runconfig import (
+    COMPARISONS, BoundHandling, Budget, Comparator, ComparisonRule, EpsilonLevel, EpsilonSchedule, comparator_of,
+)
 
 __all__ = [
-    "Budget", "Context", "RunOutcome", "AgentOutcome", "run_search", "better", "ranking",
+    "Budget", "Context", "RunOutcome", "AgentOutcome", "Search", "run_search", "better", "ranking",
     "EpsilonLevel", "EpsilonSchedule", "COMPARISON_RULES",
 ]
 
 #: the comparison rules an experiment may name (``comparison = ...``)
-COMPARISON_RULES = ("fitness", "feasibility_first", "epsilon")
-BoundHandling = Literal["clip", "reflect", "random"]
-
-
-@dataclass(frozen=True)
-class EpsilonLevel:
-    """The epsilon-level comparison of Takahama and Sakai at one level ``epsilon``.
-
-    Two rows whose violations are both ``<= epsilon`` (or equal) compare by fitness;
-    otherwise the lower violation wins.  ``epsilon = 0`` is Deb's feasibility-first
-    rule.  During an ``"epsilon"`` run each agent's :class:`Context` holds the level
-    of the current iteration as its ``comparison``.
-    """
-
-    epsilon: float
-
-    def effective(self, violation: np.ndarray) -> np.ndarray:
-        """Violations with everything ``<= epsilon`` folded to 0 (same order otherwise)."""
-        v = np.asarray(violation, float)
-        return np.where(v <= self.epsilon, 0.0, v)
-
-
-@dataclass(frozen=True)
-class EpsilonSchedule:
-    """Epsilon-level control (Takahama and Sakai): ``eps(0) = v_theta``, then
-    ``eps(p) = eps(0) (1 - p / control)^cp`` for progress ``p < control``, 0 after.
-
-    ``v_theta`` is the violation of the row at fraction ``theta`` of the agent's
-    initial population sorted by violation; ``p`` is the run's progress in [0, 1]
-    (iterations or evaluations used, whichever is further).
-    """
-
-    theta: float = 0.2
-    control: float = 0.2
-    cp: float = 5.0
-
-    def initial(self, violation: np.ndarray) -> float:
-        v = np.sort(np.asarray(violation, float))
-        v = v[np.isfinite(v)]
-        if v.size == 0:
-            return 0.0
-        return float(v[min(int(self.theta * v.size), v.size - 1)])
-
-    def level(self, eps0: float, progress: float) -> EpsilonLevel:
-        if progress >= self.control:
-            return EpsilonLevel(0.0)
-        return EpsilonLevel(float(eps0 * (1.0 - progress / self.control) ** self.cp))
-
-
-#: a rule name or, inside an ``"epsilon"`` run, the current epsilon level
-Comparison = Literal["fitness", "feasibility_first"] | EpsilonLevel
-
-
-@dataclass(frozen=True)
-class Budget:
-    """Stopping rule of a run; at least one of the two limits is set."""
-
-    iterations: int | None = None
-    evaluations: int | None = None
-
-    def __post_init__(self) -> None:
-        if self.iterations is None and self.evaluations is None:
-            raise ValueError("budget: set iterations, evaluations, or both")
+COMPARISON_RULES = COMPARISONS
 
 
 def better(
-    f_new: np.ndarray, v_new: np.ndarray, f_old: np.ndarray, v_old: np.ndarray, rule: Comparison
+    f_new: np.ndarray, v_new: np.ndarray, f_old: np.ndarray, v_old: np.ndarray, rule: Comparator | str
 ) -> np.ndarray:
-    """Row-wise "new is strictly better than old".
-
-    ``"fitness"`` compares the (penalised) fitness only, as the paper does;
-    ``"feasibility_first"`` is Deb's rule: lower violation wins, ties by fitness;
-    an :class:`EpsilonLevel` is Deb's rule on the violations above its level.
-    """
-    f_new, f_old = np.asarray(f_new, float), np.asarray(f_old, float)
-    if rule == "fitness":
-        return f_new < f_old
-    v_new, v_old = np.asarray(v_new, float), np.asarray(v_old, float)
-    if isinstance(rule, EpsilonLevel):
-        v_new, v_old = rule.effective(v_new), rule.effective(v_old)
-    return (v_new < v_old) | ((v_new == v_old) & (f_new < f_old))
+    """Row-wise "new is strictly better than old" under ``rule``: a :class:`ComparisonRule`
+    (or its name) or an :class:`EpsilonLevel`."""
+    return comparator_of(rule).better(f_new, v_new, f_old, v_old)
 
 
-def ranking(fitness: np.ndarray, violation: np.ndarray, rule: Comparison) -> np.ndarray:
-    """Row indices, best first, under the comparison rule (stable; ``inf`` sorts last)."""
-    if rule == "feasibility_first":
-        return np.lexsort((fitness, violation))
-    if isinstance(rule, EpsilonLevel):
-        return np.lexsort((fitness, rule.effective(violation)))
-    return np.argsort(fitness, kind="stable")
+def ranking(fitness: np.ndarray, violation: np.ndarray, rule: Comparator | str) -> np.ndarray:
+    """Row indices, best first, under ``rule`` (stable; ``inf`` sorts last)."""
+    return comparator_of(rule).ranking(fitness, violation)
 
 
 class Context:
-    """The framework as one agent's optimizer and strategies see it."""
+    """The framework as one agent's optimizer and strategies see it.
+
+    Parameters (keywords only)
+    --------------------------
+    problem : the problem being solved
+    agent : index of this agent (population) in the team
+    state : this agent's :class:`SearchState`; the context reads its bounds and its
+        comparison in force, and keeps its ``evaluations`` counter current
+    team : the current best position of every agent (shared with the other contexts;
+        a candidate is scored against it on multi-agent problems)
+    max_evaluations : this agent's evaluation budget (None: unlimited)
+    bound_handling : ``"clip"``, ``"reflect"`` or ``"random"``
+    strategies : the agent's strategies, in the order their hooks are called
+    rng : the agent's generator (default: ``state.rng``)
+
+    Attributes a plugin may read: ``problem``, ``agent``, ``state``, ``team``,
+    ``comparison`` (the comparison in force, ``state.comparison``: the run's
+    :class:`ComparisonRule`, or under ``"epsilon"`` the current :class:`EpsilonLevel`),
+    ``bound_handling``, ``lower``, ``upper``, ``rng``,
+    ``evaluations`` (rows evaluated so far), ``remaining`` (None when unlimited),
+    ``exhausted`` (a batch was cut by the budget).
+    """
 
     def __init__(
         self,
+        *,
         problem: Problem,
         agent: int,
+        state: SearchState,
         team: list[np.ndarray],
-        max_evaluations: int | None,
-        comparison: Comparison,
-        bound_handling: BoundHandling,
-        strategies: Sequence[Strategy],
-        rng: np.random.Generator,
+        max_evaluations: int | None = None,
+        bound_handling: BoundHandling = "clip",
+        strategies: Sequence[Strategy] = (),
+        rng: np.random.Generator | None = None,
     ) -> None:
         self.problem = problem
         self.agent = agent
+        self.state = state
         self.team = team
         self.max_evaluations = max_evaluations
-        self.comparison: Comparison = comparison
         self.bound_handling: BoundHandling = bound_handling
         self.strategies = list(strategies)
-        self.rng = rng
+        self.rng = state.rng if rng is None else rng
         self.evaluations = 0
         self.exhausted = False
-        self.lower, self.upper = (np.asarray(b, dtype=float) for b in problem.bounds(agent))
-        self.state: SearchState | None = None
+        self.lower, self.upper = state.lower, state.upper
+
+    @property
+    def comparison(self) -> Comparator:
+        """The comparison in force (``state.comparison``)."""
+        return self.state.comparison
 
     # -- budget and evaluation ----------------------------------------
     @property
@@ -204,12 +159,16 @@ class Context:
                 np.concatenate([ev.violation, np.full(pad, np.inf)]),
                 {k: np.concatenate([c, np.full(pad, np.nan)]) for k, c in ev.components.items()},
             )
-        if self.state is not None:
-            self.state.evaluations = self.evaluations
+        self.state.evaluations = self.evaluations
         return Evaluated(X, ev, evaluated)
 
     def better(self, f_new, v_new, f_old, v_old) -> np.ndarray:
-        return better(f_new, v_new, f_old, v_old, self.comparison)
+        """Row-wise "new is strictly better than old" under the comparison in force."""
+        return self.comparison.better(f_new, v_new, f_old, v_old)
+
+    def ranking(self, fitness: np.ndarray, violation: np.ndarray) -> np.ndarray:
+        """Row indices, best first, under the comparison in force."""
+        return self.comparison.ranking(fitness, violation)
 
     # -- problem structure for strategies ------------------------------
     def block_info(self):
@@ -276,25 +235,28 @@ class Context:
         return take
 
 
-def _refresh_bests(st: SearchState, rows: np.ndarray, rule: Comparison, force: bool = False) -> None:
+def _refresh_bests(st: SearchState, rows: np.ndarray, rule: Comparator | str, force: bool = False) -> None:
     """Personal bests of ``rows`` (all of them with ``force``), then the global best."""
+    rule = comparator_of(rule)
     imp = (np.ones(rows.shape, dtype=bool) if force else
-           better(st.fitness[rows], st.violation[rows], st.pbest_f[rows], st.pbest_v[rows], rule))
+           rule.better(st.fitness[rows], st.violation[rows], st.pbest_f[rows], st.pbest_v[rows]))
     r = rows[imp]
     st.pbest_X[r] = st.X[r]
     st.pbest_f[r] = st.fitness[r]
     st.pbest_v[r] = st.violation[r]
     st.ind_stall[r] = -1  # reset; incremented to 0 at the end of the iteration
     if r.size:
-        j = r[ranking(st.pbest_f[r], st.pbest_v[r], rule)[0]]
-        if better(st.pbest_f[j], st.pbest_v[j], st.best_f, st.best_v, rule):
+        j = r[rule.ranking(st.pbest_f[r], st.pbest_v[r])[0]]
+        if rule.better(st.pbest_f[j], st.pbest_v[j], st.best_f, st.best_v):
             st.best_x = st.pbest_X[j].copy()
             st.best_f = float(st.pbest_f[j])
             st.best_v = float(st.pbest_v[j])
 
 
-@dataclass
+@dataclass(kw_only=True)
 class AgentOutcome:
+    """One agent's result: its best, re-scored against the final team."""
+
     best_x: np.ndarray
     fitness: float
     violation: float
@@ -305,8 +267,10 @@ class AgentOutcome:
     strategy_stats: dict[str, dict[str, float]] = field(default_factory=dict)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class RunOutcome:
+    """What one run found, per agent, and how long it took."""
+
     agents: list[AgentOutcome]
     iterations: int
     wall_time: float
@@ -343,26 +307,222 @@ def _checked(opt: Optimizer, X: Any, st: SearchState, t: int) -> np.ndarray:
     return A
 
 
-def _initial_state(ctx: Context, population: int, rng: np.random.Generator) -> SearchState:
-    lo, hi = ctx.lower, ctx.upper
-    X = ctx.problem.initial_population(population, ctx.agent, rng)
+def _initial_state(problem: Problem, agent: int, population: int, rng: np.random.Generator,
+                   comparison: Comparator | str = "fitness") -> SearchState:
+    """A not yet evaluated population of ``agent`` (every value "unset": ``+inf``).
+
+    ``problem.initial_population`` draws it, or, when that gives None, the framework
+    samples uniformly in the bounds.
+    """
+    lo, hi = (np.asarray(b, dtype=float) for b in problem.bounds(agent))
+    X = problem.initial_population(population, agent, rng)
     if X is None:  # the default: uniform in the bounds
         X = lo + rng.random((population, lo.shape[0])) * (hi - lo)
     else:
         X = np.asarray(X, dtype=float)
         if X.shape != (population, lo.shape[0]):
-            raise ValueError(f"problem {ctx.problem.name!r}: initial_population returned shape {X.shape}, "
+            raise ValueError(f"problem {problem.name!r}: initial_population returned shape {X.shape}, "
                              f"expected {(population, lo.shape[0])}")
         X = np.clip(X, lo, hi)
-    nan = np.full(population, np.inf)
-    st = SearchState(
-        X=X, fitness=nan.copy(), violation=nan.copy(), pbest_X=X.copy(), pbest_f=nan.copy(),
-        pbest_v=nan.copy(), best_x=X[0].copy(), best_f=np.inf, best_v=np.inf,
+    unset = np.full(population, np.inf)
+    return SearchState(
+        X=X, fitness=unset.copy(), violation=unset.copy(), pbest_X=X.copy(), pbest_f=unset.copy(),
+        pbest_v=unset.copy(), best_x=X[0].copy(), best_f=np.inf, best_v=np.inf,
         lower=lo, upper=hi, rng=rng, ind_stall=np.zeros(population, dtype=int),
-        comparison=ctx.comparison,
+        comparison=comparator_of(comparison),
     )
-    ctx.state = st
-    return st
+
+
+def _evaluate_initial(ctx: Context, schedule: EpsilonSchedule | None = None) -> float:
+    """Evaluate the context's sampled population; set personal and global bests from it.
+
+    Under the epsilon rule (``schedule``) the initial level comes from the evaluated
+    population and is in force before the bests are set; it is returned (else 0).
+    """
+    st = ctx.state
+    init = ctx.evaluate(st.X)
+    st.X = init.X
+    st.fitness = init.fitness.copy()
+    st.violation = init.violation.copy()
+    # personal bests start "unset" so that _refresh_bests takes every evaluated row
+    # and sets the global best from the initial population
+    st.pbest_X = st.X.copy()
+    st.pbest_f = np.full(st.n, np.inf)
+    st.pbest_v = np.full(st.n, np.inf)
+    eps0 = 0.0
+    if schedule is not None:
+        eps0 = schedule.initial(st.violation)
+        st.comparison = schedule.level(eps0, 0.0)
+    _refresh_bests(st, np.arange(st.n), st.comparison)
+    st.ind_stall[:] = 0
+    return eps0
+
+
+class Search:
+    """One independent run, advanced one iteration at a time.
+
+    :func:`run_search` drives it to the end; a notebook can step it by hand and look
+    at every agent's :class:`SearchState` in between::
+
+        search = Search(problem=p, optimizers=[opt], strategies=[[]], budget=Budget(iterations=50),
+                        population=30, rngs=[np.random.default_rng(1)])
+        search.setup()                  # sample and evaluate the initial populations
+        while search.step():            # one iteration of every agent within budget
+            print(search.t, search.states[0].best_f)
+        outcome = search.result()
+
+    Stepping by hand gives exactly the numbers :func:`run_search` gives.
+
+    Parameters (keywords only)
+    --------------------------
+    problem : the problem; ``problem.n_agents`` populations are searched together
+    optimizers, strategies, rngs : one optimizer, one strategy list and one generator per agent
+    budget : the stopping rule (per agent)
+    population : rows per agent
+    comparison : the run's comparison rule (a :class:`ComparisonRule` or its name); under
+        ``"epsilon"`` each agent's level follows the rule's schedule, from its own initial
+        population, updated before every iteration
+    bound_handling : ``"clip"``, ``"reflect"`` or ``"random"``
+    epsilon : the schedule of ``comparison="epsilon"`` given by name (default
+        :class:`EpsilonSchedule`); a :class:`ComparisonRule` carries its own
+
+    Attributes
+    ----------
+    t : iterations completed (0 after :meth:`setup`)
+    states, contexts : per agent, available after :meth:`setup`
+    team : each agent's current best position (what a candidate is scored against)
+    """
+
+    def __init__(
+        self,
+        *,
+        problem: Problem,
+        optimizers: Sequence[Optimizer],
+        strategies: Sequence[Sequence[Strategy]],
+        budget: Budget,
+        population: int,
+        rngs: Sequence[np.random.Generator],
+        comparison: ComparisonRule | str = "fitness",
+        bound_handling: BoundHandling = "clip",
+        epsilon: EpsilonSchedule | None = None,
+    ) -> None:
+        m = problem.n_agents
+        if not (len(optimizers) == len(strategies) == len(rngs) == m):
+            raise ValueError(f"need one optimizer, strategy list and rng per agent ({m})")
+        self.problem = problem
+        self.optimizers = list(optimizers)
+        self.strategies = [list(s) for s in strategies]
+        self.budget = budget
+        self.population = population
+        self.rngs = list(rngs)
+        if isinstance(comparison, str):
+            if comparison not in COMPARISON_RULES:
+                raise ValueError(f"comparison = {comparison!r}; use one of {', '.join(COMPARISON_RULES)}")
+            comparison = ComparisonRule(comparison, epsilon=epsilon if comparison == "epsilon" else None)
+        self.comparison = comparison
+        self.bound_handling: BoundHandling = bound_handling
+        self._eps0 = [0.0] * m
+        self.t = 0
+        self.team: list[np.ndarray] = []
+        self.states: list[SearchState] = []
+        self.contexts: list[Context] = []
+        self._histories: list[list[tuple[int, int, float, float]]] = [[] for _ in range(m)]
+        self._start: float | None = None
+
+    def setup(self) -> None:
+        """Sample every agent's initial population, then evaluate them in turn.
+
+        The provisional team is each agent's first sampled row; agent ``i``'s initial
+        population is scored against the team as refreshed by agents ``0..i-1``.
+        """
+        if self._start is not None:
+            raise RuntimeError("Search.setup() was already called; build a new Search to start again")
+        self._start = time.perf_counter()
+        for i, rng in enumerate(self.rngs):
+            st = _initial_state(self.problem, i, self.population, rng, self.comparison.comparator())
+            self.team.append(st.X[0].copy())
+            self.states.append(st)
+            self.contexts.append(Context(
+                problem=self.problem, agent=i, state=st, team=self.team,
+                max_evaluations=self.budget.evaluations,
+                bound_handling=self.bound_handling, strategies=self.strategies[i], rng=rng,
+            ))
+        for i, (ctx, st) in enumerate(zip(self.contexts, self.states)):
+            self._eps0[i] = _evaluate_initial(ctx, self.comparison.epsilon)
+            self.team[i] = st.best_x.copy()
+            self.optimizers[i].setup(st, ctx)
+            for s in self.strategies[i]:
+                s.setup(st, ctx)
+            self._histories[i].append((0, ctx.evaluations, st.best_f, st.best_v))
+
+    def active_agents(self) -> list[int]:
+        """Agents that take part in the next iteration (none once the budget is spent)."""
+        self._require_setup()
+        T, E = self.budget.iterations, self.budget.evaluations
+        if T is not None and self.t >= T:
+            return []
+        return [i for i, c in enumerate(self.contexts) if not c.exhausted and (E is None or c.remaining > 0)]
+
+    @property
+    def done(self) -> bool:
+        """True once the budget is spent: :meth:`step` does nothing more."""
+        return not self.active_agents()
+
+    def step(self) -> bool:
+        """Run one iteration of every agent still within budget; False (and nothing done) if none is."""
+        active = self.active_agents()
+        if not active:
+            return False
+        self.t += 1
+        t, T, E = self.t, self.budget.iterations, self.budget.evaluations
+        for i in active:
+            ctx, st, opt = self.contexts[i], self.states[i], self.optimizers[i]
+            st.t = t
+            frac_t = t / T if T is not None else 0.0
+            frac_e = ctx.evaluations / E if E is not None else 0.0
+            st.progress = float(min(1.0, max(frac_t, frac_e)))
+            if self.comparison.epsilon is not None:
+                st.comparison = self.comparison.epsilon.level(self._eps0[i], st.progress)
+            best_before = (st.best_f, st.best_v)
+            out = opt.step(st, ctx)
+            cand = out if isinstance(out, Evaluated) else ctx.evaluate(_checked(opt, out, st, t))
+            _checked(opt, cand.X, st, t)
+            ctx.accept(np.arange(st.n), cand, force=opt.selection == "replace")
+            for s in self.strategies[i]:
+                s.after_update(st, ctx)
+            for s in self.strategies[i]:
+                s.end_of_iteration(st, ctx)
+            improved = st.comparison.better(st.best_f, st.best_v, best_before[0], best_before[1])
+            st.stall = 0 if improved else st.stall + 1
+            st.ind_stall += 1
+            self.team[i] = st.best_x.copy()
+            self._histories[i].append((t, ctx.evaluations, st.best_f, st.best_v))
+        return True
+
+    def result(self) -> RunOutcome:
+        """The outcome so far: each agent's best re-scored against the final team (not charged)."""
+        self._require_setup()
+        m, team = self.problem.n_agents, self.team
+        agents: list[AgentOutcome] = []
+        for i in range(m):
+            ev = self.problem.evaluate(team[i][None, :], agent=i, team=team if m > 1 else None)
+            agents.append(
+                AgentOutcome(
+                    best_x=team[i].copy(),
+                    fitness=float(ev.fitness[0]),
+                    violation=float(ev.violation[0]),
+                    components={k: float(c[0]) for k, c in ev.components.items()},
+                    evaluations=self.contexts[i].evaluations,
+                    history=np.asarray(self._histories[i], dtype=float),
+                    strategy_stats={s.name: dict(s.stats) for s in self.strategies[i]},
+                )
+            )
+        return RunOutcome(agents=agents, iterations=self.t, wall_time=time.perf_counter() - self._start,
+                          summary=self.problem.describe(team))
+
+    def _require_setup(self) -> None:
+        if self._start is None:
+            raise RuntimeError("call Search.setup() first: it samples and evaluates the initial populations")
 
 
 def run_search(
@@ -372,112 +532,22 @@ def run_search(
     budget: Budget,
     population: int,
     rngs: Sequence[np.random.Generator],
-    comparison: str = "fitness",
+    comparison: ComparisonRule | str = "fitness",
     bound_handling: BoundHandling = "clip",
     on_iteration: Callable[[int], None] | None = None,
     epsilon: EpsilonSchedule | None = None,
 ) -> RunOutcome:
-    """Run one independent search; one optimizer (and strategy list) per agent.
+    """Run one independent search to the end of its budget (a driver over :class:`Search`).
 
-    Agents are updated in turn within each iteration; a candidate of agent ``i`` is
-    scored against the current best of every other agent (``team``).  Initial
-    populations are sampled uniformly for every agent first; the provisional team is
-    each agent's first sampled row, and agent ``i``'s initial population is scored
-    against the team as refreshed by agents ``0..i-1``.
-
-    ``comparison`` is ``"fitness"``, ``"feasibility_first"`` or ``"epsilon"``; the
-    latter follows ``epsilon`` (default :class:`EpsilonSchedule`), one level per agent
-    from its own initial population, updated before every iteration.
+    One optimizer (and strategy list, and generator) per agent; agents are updated in
+    turn within each iteration, and a candidate of agent ``i`` is scored against the
+    current best of every other agent.  ``on_iteration(t)`` is called after each iteration.
     """
-    start = time.perf_counter()
-    m = problem.n_agents
-    if not (len(optimizers) == len(strategies) == len(rngs) == m):
-        raise ValueError(f"need one optimizer, strategy list and rng per agent ({m})")
-    if comparison not in COMPARISON_RULES:
-        raise ValueError(f"comparison = {comparison!r}; use one of {', '.join(COMPARISON_RULES)}")
-    schedule = (epsilon or EpsilonSchedule()) if comparison == "epsilon" else None
-    eps0 = [0.0] * m
-    team: list[np.ndarray] = []
-    ctxs: list[Context] = []
-    states: list[SearchState] = []
-    for i in range(m):
-        rule0: Comparison = EpsilonLevel(0.0) if schedule is not None else comparison  # type: ignore[assignment]
-        ctx = Context(problem, i, team, budget.evaluations, rule0, bound_handling, strategies[i], rngs[i])
-        st = _initial_state(ctx, population, rngs[i])
-        team.append(st.X[0].copy())
-        ctxs.append(ctx)
-        states.append(st)
-    histories: list[list[tuple[int, int, float, float]]] = [[] for _ in range(m)]
-    for i in range(m):
-        ctx, st = ctxs[i], states[i]
-        init = ctx.evaluate(st.X)
-        st.X = init.X
-        st.fitness = init.fitness.copy()
-        st.violation = init.violation.copy()
-        # personal bests start "unset" so that _refresh_bests takes every evaluated row
-        # and sets the global best from the initial population
-        st.pbest_X = st.X.copy()
-        st.pbest_f = np.full(st.n, np.inf)
-        st.pbest_v = np.full(st.n, np.inf)
-        if schedule is not None:
-            eps0[i] = schedule.initial(st.violation)
-            ctx.comparison = schedule.level(eps0[i], 0.0)
-        _refresh_bests(st, np.arange(st.n), ctx.comparison)
-        st.ind_stall[:] = 0
-        team[i] = st.best_x.copy()
-        optimizers[i].setup(st, ctx)
-        for s in strategies[i]:
-            s.setup(st, ctx)
-        histories[i].append((0, ctx.evaluations, st.best_f, st.best_v))
-
-    T = budget.iterations
-    E = budget.evaluations
-    t = 0
-    while True:
-        if T is not None and t >= T:
-            break
-        active = [i for i in range(m) if not ctxs[i].exhausted and (E is None or ctxs[i].remaining > 0)]
-        if not active:
-            break
-        t += 1
-        for i in active:
-            ctx, st, opt = ctxs[i], states[i], optimizers[i]
-            st.t = t
-            frac_t = t / T if T is not None else 0.0
-            frac_e = ctx.evaluations / E if E is not None else 0.0
-            st.progress = float(min(1.0, max(frac_t, frac_e)))
-            if schedule is not None:
-                ctx.comparison = schedule.level(eps0[i], st.progress)
-            best_before = (st.best_f, st.best_v)
-            out = opt.step(st, ctx)
-            cand = out if isinstance(out, Evaluated) else ctx.evaluate(_checked(opt, out, st, t))
-            _checked(opt, cand.X, st, t)
-            ctx.accept(np.arange(st.n), cand, force=opt.selection == "replace")
-            for s in strategies[i]:
-                s.after_update(st, ctx)
-            for s in strategies[i]:
-                s.end_of_iteration(st, ctx)
-            improved = better(st.best_f, st.best_v, best_before[0], best_before[1], ctx.comparison)
-            st.stall = 0 if improved else st.stall + 1
-            st.ind_stall += 1
-            team[i] = st.best_x.copy()
-            histories[i].append((t, ctx.evaluations, st.best_f, st.best_v))
+    search = Search(problem=problem, optimizers=optimizers, strategies=strategies, budget=budget,
+                    population=population, rngs=rngs, comparison=comparison, bound_handling=bound_handling,
+                    epsilon=epsilon)
+    search.setup()
+    while search.step():
         if on_iteration is not None:
-            on_iteration(t)
-
-    # final, consistent re-scoring of the best set against the final team
-    agents: list[AgentOutcome] = []
-    for i in range(m):
-        ev = problem.evaluate(team[i][None, :], agent=i, team=team if m > 1 else None)
-        agents.append(
-            AgentOutcome(
-                best_x=team[i].copy(),
-                fitness=float(ev.fitness[0]),
-                violation=float(ev.violation[0]),
-                components={k: float(c[0]) for k, c in ev.components.items()},
-                evaluations=ctxs[i].evaluations,
-                history=np.asarray(histories[i], dtype=float),
-                strategy_stats={s.name: dict(s.stats) for s in strategies[i]},
-            )
-        )
-    return RunOutcome(agents, t, time.perf_counter() - start, problem.describe(team))
+            on_iteration(search.t)
+    return search.result()

@@ -28,6 +28,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from .problem import Evaluation
+from .runconfig import Comparator, ComparisonRule, comparator_of
 
 if TYPE_CHECKING:  # pragma: no cover
     from .loop import Context
@@ -118,6 +119,8 @@ class SearchState:
     memory : private mutable state of the optimizer
     comparison : the run's comparison rule (rank with ``loop.ranking``)
     rng : this agent's generator; the only source of randomness
+    comparison : the comparison in force: the run's ``ComparisonRule``, or under
+        ``"epsilon"`` the current ``EpsilonLevel`` (set by the framework each iteration)
 
     Plugins read every field and draw from ``rng``; only ``memory`` is theirs to write.
     Rows change through ``Context.accept`` and ``Context.restart`` (``docs/hooks.md``).
@@ -141,7 +144,10 @@ class SearchState:
     ind_stall: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     evaluations: int = 0
     memory: dict[str, Any] = field(default_factory=dict)
-    comparison: str = "fitness"
+    comparison: Comparator = ComparisonRule()
+
+    def __post_init__(self) -> None:
+        self.comparison = comparator_of(self.comparison)  # a rule's name is accepted too
 
     @property
     def n(self) -> int:
@@ -158,9 +164,7 @@ class SearchState:
     @property
     def best_index(self) -> int:
         """Row of the best current member under :attr:`comparison` (the first on ties)."""
-        from .loop import ranking  # loop imports this module; the rule lives there
-
-        return int(ranking(self.fitness, self.violation, self.comparison)[0])
+        return int(self.comparison.ranking(self.fitness, self.violation)[0])
 
 
 class Optimizer(ABC):

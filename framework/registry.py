@@ -23,6 +23,9 @@ T = TypeVar("T")
 
 KINDS = ("optimizer", "strategy", "problem", "reporter")
 
+#: what an uninstalled checkout (no entry points, so no plugins) is told
+NO_PLUGINS_HINT = "install mtjo-bench (pip install -e .)"
+
 
 @dataclass(frozen=True)
 class Entry(Generic[T]):
@@ -130,9 +133,12 @@ class Registry(Generic[T]):
 
     def unknown_message(self, name: Any) -> str:
         valid = sorted(self._entries)
+        plural = "strategies" if self.kind == "strategy" else f"{self.kind}s"
+        if not valid:
+            return (f"unknown {self.kind} {name!r}: no {plural} registered; {NO_PLUGINS_HINT}, "
+                    f"or the package that provides {plural}")
         close = difflib.get_close_matches(str(name), valid, n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
-        plural = "strategies" if self.kind == "strategy" else f"{self.kind}s"
         msg = f"unknown {self.kind} {name!r}{hint}. Valid {plural}: {', '.join(valid)}"
         if self.broken:
             msg += (". Broken plugin(s) that may provide it: "
@@ -189,6 +195,11 @@ class PluginHost:
         for r in (self.optimizers, self.strategies, self.problems, self.reporters):
             r.broken = self.broken
 
+    @property
+    def empty(self) -> bool:
+        """True when no plugin of any kind is registered (e.g. a checkout that is not installed)."""
+        return not any(r.names() for r in (self.optimizers, self.strategies, self.problems, self.reporters))
+
     def registry(self, kind: str) -> Registry:
         return {"optimizer": self.optimizers, "strategy": self.strategies,
                 "problem": self.problems, "reporter": self.reporters}[kind]
@@ -229,8 +240,15 @@ _HOST: PluginHost | None = None
 
 
 def get_host() -> PluginHost:
-    """The process-wide host, discovered through entry points on first use."""
+    """The process-wide host, discovered through entry points on first use.
+
+    Only entry points call it (the command line, a worker process); everything
+    else is handed its host.  Raises :class:`PluginError` when no plugin is found.
+    """
     global _HOST
     if _HOST is None:
-        _HOST = build_host()
+        host = build_host()
+        if host.empty:
+            raise PluginError(f"no plugins registered: {NO_PLUGINS_HINT}")
+        _HOST = host
     return _HOST

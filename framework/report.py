@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING, Any, Callable, ClassVar
 from pydantic import BaseModel, ConfigDict
 
 if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built
+    from .registry import PluginHost
     from .store import ResultStore
 
 __all__ = ["Reporter", "ReporterOptions", "build_reports", "DEFAULT_REPORTERS"]
@@ -32,7 +33,9 @@ class Reporter(ABC):
 
     Options are per experiment: each stored experiment carries its validated
     ``[analysis]`` and ``[report_options.NAME]`` tables, read with :meth:`analysis`
-    and :meth:`options`.
+    and :meth:`options`.  A reporter is built with the keyword ``host``: the plugins
+    of the session (a reporter that rebuilds a problem from a stored configuration
+    looks it up there).
     """
 
     name: ClassVar[str] = ""
@@ -63,22 +66,24 @@ class Reporter(ABC):
     #: ``html=True`` then
     formats: ClassVar[frozenset[str]] = frozenset()
 
+    def __init__(self, *, host: "PluginHost") -> None:
+        self.host = host
+
     @abstractmethod
     def build(self, store: "ResultStore", out_dir: Path) -> list[Path]:
         """Write report files for everything in ``store`` into ``out_dir``; return their paths."""
 
 
-def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None,
-                  on_reporter: Callable[[str], None] | None = None, html: bool = False) -> list[Path]:
-    """Run the reporters ``names`` (default: those the stored experiments name) on ``folder``.
+def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None, *,
+                  host: "PluginHost", on_reporter: Callable[[str], None] | None = None,
+                  html: bool = False) -> list[Path]:
+    """Run the reporters ``names`` of ``host`` (default: those the stored experiments name) on ``folder``.
 
     ``on_reporter(name)`` is called as each reporter starts; ``html`` asks the reporters
     that can (``"html" in formats``) for their HTML page and SVG figures too.
     """
-    from .registry import get_host
     from .store import ResultStore
 
-    host = get_host()
     with ResultStore(folder, create=False) as store:
         if not names:
             # the reporters named by the stored experiments, in order, else the defaults
@@ -93,6 +98,6 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
         for n, cls in classes:
             if on_reporter is not None:
                 on_reporter(n)
-            rep = cls(html=True) if html and "html" in cls.formats else cls()
+            rep = cls(host=host, html=True) if html and "html" in cls.formats else cls(host=host)
             written.extend(rep.build(store, Path(folder)))
     return written

@@ -25,8 +25,9 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from .config import ResolvedExperiment
-from .loop import Budget, EpsilonSchedule, run_search
-from .registry import get_host
+from .loop import run_search
+from .registry import PluginHost
+from .runconfig import RunConfig
 from .values import UnstorableValue, plain
 
 __all__ = ["RunSpec", "RunResult", "expand_runs", "execute_run", "config_hash", "package_version"]
@@ -47,9 +48,19 @@ def config_hash(cfg: dict[str, Any]) -> str:
     return hashlib.sha256(_canonical(cfg).encode()).hexdigest()[:20]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class RunSpec:
-    """Everything a worker needs to execute one run (picklable, JSON-able)."""
+    """Everything a worker needs to execute one run (picklable; JSON-able through ``config.as_dict()``).
+
+    Attributes
+    ----------
+    key : unique key of the run: hash of ``config_hash`` and ``run_index``
+    config_hash : hash of ``config.as_dict()``, shared by every run of one configuration
+    experiment, problem_label, label : names the experiment file gives the run
+    run_index : index of the run within its configuration; picks its random stream
+    config : the typed configuration the run is built from
+    seed_entropy, spawn_key : the run's stream is ``SeedSequence(seed_entropy, spawn_key=spawn_key)``
+    """
 
     key: str
     config_hash: str
@@ -57,23 +68,27 @@ class RunSpec:
     problem_label: str
     label: str
     run_index: int
-    config: dict[str, Any]
+    config: RunConfig
     seed_entropy: int
     spawn_key: tuple[int, ...]
     #: time limit of the run in seconds (``timeout_s``); not part of the key
     timeout_s: float | None = None
 
 
-@dataclass
+@dataclass(frozen=True, kw_only=True)
 class RunResult:
+    """What executing a :class:`RunSpec` gave: ``status`` "ok" with the agents' results, or "failed"."""
+
     spec: RunSpec
     status: str  # "ok" | "failed"
     error: str = ""
+    #: per agent: agent, name, fitness, violation, components, evaluations, best_x, strategy_stats
     agents: list[dict[str, Any]] = field(default_factory=list)
     iterations: int = 0
     evaluations: int = 0
     wall_time: float = 0.0
     summary: dict[str, Any] = field(default_factory=dict)
+    #: per agent: rows of (iteration, evaluations used, best fitness, best violation)
     histories: list[list[list[float]]] = field(default_factory=list)
     version: str = ""
 
@@ -83,37 +98,29 @@ def expand_runs(exp: ResolvedExperiment) -> list[RunSpec]:
     specs: list[RunSpec] = []
     for prob in exp.problems:
         for v in exp.variants:
-            cfg = {
-                "problem": {"name": prob.name, "params": prob.params},
-                "algorithm": v.as_dict(),
-                "budget": v.budget or exp.budget,
-                "comparison": exp.comparison,
-                "bound_handling": exp.bound_handling,
-                "seed": exp.seed,
-            }
-            if exp.epsilon is not None:  # only epsilon runs carry it: other keys stay as they were
-                cfg["epsilon"] = exp.epsilon
-            h = config_hash(cfg)
+            cfg = exp.run_config(prob, v)
+            h = config_hash(cfg.as_dict())
             for r in range(exp.runs):
                 key = hashlib.sha256(f"{h}:{r}".encode()).hexdigest()[:24]
-                specs.append(RunSpec(key, h, exp.name, prob.label, v.label, r, cfg, exp.seed, (r,), exp.timeout_s))
+                specs.append(RunSpec(key=key, config_hash=h, experiment=exp.name, problem_label=prob.label,
+                                     label=v.label, run_index=r, config=cfg, seed_entropy=exp.seed, spawn_key=(r,),
+                                     timeout_s=exp.timeout_s))
     return specs
 
 
-def build_run(spec: RunSpec):
-    """Instantiate problem, optimizers and strategies of a run (one set per agent)."""
-    host = get_host()
+def build_run(spec: RunSpec, host: PluginHost):
+    """Instantiate problem, optimizers and strategies of a run (one set per agent) from ``host``'s plugins."""
     cfg = spec.config
-    pcls = host.problems.get(cfg["problem"]["name"]).obj
-    problem = pcls.from_params(cfg["problem"]["params"])
-    alg = cfg["algorithm"]
-    ocls = host.optimizers.get(alg["optimizer"]).obj
+    pcls = host.problems.get(cfg.problem.name).obj
+    problem = pcls.from_params(cfg.problem.params)
+    alg = cfg.algorithm
+    ocls = host.optimizers.get(alg.optimizer).obj
     m = problem.n_agents
-    optimizers = [ocls(ocls.Params.model_validate(alg["params"])) for _ in range(m)]
+    optimizers = [ocls(ocls.Params.model_validate(alg.params)) for _ in range(m)]
     strategies = []
     for _ in range(m):
         row = []
-        for sname, sparams in alg["strategies"]:
+        for sname, sparams in alg.strategies:
             scls = host.strategies.get(sname).obj
             row.append(scls(scls.Params.model_validate(sparams)))
         strategies.append(row)
@@ -161,29 +168,25 @@ def _time_limit(seconds: float | None) -> Iterator[Callable[[int], None] | None]
             signal.signal(signal.SIGALRM, previous)
 
 
-def execute_run(spec: RunSpec) -> RunResult:
-    """Execute one run; a plugin that raises gives a ``failed`` result, never an exception."""
+def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
+    """Execute one run with ``host``'s plugins; a plugin that raises gives a ``failed`` result, never an exception."""
     version = package_version()
     try:
-        problem, optimizers, strategies, rngs = build_run(spec)
-        b = spec.config["budget"]
+        problem, optimizers, strategies, rngs = build_run(spec, host)
+        cfg = spec.config
         with _time_limit(spec.timeout_s) as on_iteration:
             outcome = run_search(
-                problem, optimizers, strategies,
-                Budget(b.get("iterations"), b.get("evaluations")),
-                spec.config["algorithm"]["population"], rngs,
-                comparison=spec.config["comparison"], bound_handling=spec.config["bound_handling"],
-                epsilon=EpsilonSchedule(**spec.config["epsilon"]) if "epsilon" in spec.config else None,
-                on_iteration=on_iteration,
+                problem, optimizers, strategies, cfg.budget, cfg.algorithm.population, rngs,
+                comparison=cfg.comparison, bound_handling=cfg.bound_handling, on_iteration=on_iteration,
             )
     except Exception:  # noqa: BLE001 - a plugin's failure is data: stored with its traceback
-        return RunResult(spec, "failed", error=traceback.format_exc(), version=version)
+        return RunResult(spec=spec, status="failed", error=traceback.format_exc(), version=version)
     try:
         agents, summary = _storable(spec, problem, outcome)
     except UnstorableValue as e:
-        return RunResult(spec, "failed", error=f"{e} (run not stored as ok)", version=version)
+        return RunResult(spec=spec, status="failed", error=f"{e} (run not stored as ok)", version=version)
     return RunResult(
-        spec, "ok", agents=agents, iterations=outcome.iterations, evaluations=outcome.evaluations,
+        spec=spec, status="ok", agents=agents, iterations=outcome.iterations, evaluations=outcome.evaluations,
         wall_time=outcome.wall_time, summary=summary,
         histories=[a.history.tolist() for a in outcome.agents], version=version,
     )
@@ -191,7 +194,7 @@ def execute_run(spec: RunSpec) -> RunResult:
 
 def _storable(spec: RunSpec, problem, outcome) -> tuple[list[dict[str, Any]], dict[str, Any]]:
     """Plugin output as plain JSON-able values, or :class:`UnstorableValue` naming plugin and key."""
-    pname = spec.config["problem"]["name"]
+    pname = spec.config.problem.name
     names = problem.agent_names()
     agents = []
     for i, a in enumerate(outcome.agents):

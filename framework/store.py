@@ -9,22 +9,25 @@ intact when the process is killed mid-experiment.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import platform
 import secrets
 import sqlite3
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
 import pandas as pd
 
 from .errors import StoreError
+from .runconfig import RunConfig
 from .runs import RunResult, RunSpec
 from .values import dumps_strict, loads_strict
 
-__all__ = ["ResultStore", "SCHEMA_VERSION", "DB_NAME"]
+__all__ = ["ResultStore", "RunRecord", "VariantRecord", "SCHEMA_VERSION", "DB_NAME"]
 
 SCHEMA_VERSION = 1
 DB_NAME = "results.sqlite"
@@ -53,6 +56,68 @@ CREATE TABLE IF NOT EXISTS histories (
 
 
 _dumps = dumps_strict
+
+
+@dataclass(frozen=True, kw_only=True)
+class VariantRecord:
+    """One row of ``variants``: which configuration a (problem, label) of an experiment runs."""
+
+    problem: str
+    label: str
+    position: int  # order of the pair in the experiment file
+    config_hash: str
+    config: RunConfig
+
+
+@dataclass(frozen=True, kw_only=True)
+class RunRecord:
+    """One row of ``runs``, field for column (JSON columns already encoded)."""
+
+    key: str
+    config_hash: str
+    run_index: int
+    experiment: str
+    problem: str
+    label: str
+    params_json: str  # the run's RunConfig.as_dict()
+    seed_entropy: str
+    spawn_key: str  # JSON list
+    status: str  # "ok" | "failed"
+    error: str
+    total_fitness: float | None  # sum over agents; inf if any is not finite; None if failed
+    agents_json: str
+    summary_json: str
+    iterations: int
+    evaluations: int
+    wall_time: float
+    version: str
+    host: str  # machine name
+    finished: float  # Unix time
+
+    @classmethod
+    def from_result(cls, res: RunResult) -> "RunRecord":
+        s: RunSpec = res.spec
+        total = None
+        if res.status == "ok":
+            fits = [float(a["fitness"]) for a in res.agents]
+            total = math.fsum(fits) if all(math.isfinite(f) for f in fits) else math.inf
+        return cls(
+            key=s.key, config_hash=s.config_hash, run_index=s.run_index, experiment=s.experiment,
+            problem=s.problem_label, label=s.label, params_json=_dumps(s.config.as_dict()),
+            seed_entropy=str(s.seed_entropy), spawn_key=_dumps(list(s.spawn_key)), status=res.status,
+            error=res.error, total_fitness=total, agents_json=_dumps(res.agents), summary_json=_dumps(res.summary),
+            iterations=res.iterations, evaluations=res.evaluations, wall_time=res.wall_time, version=res.version,
+            host=platform.node(), finished=time.time(),
+        )
+
+
+def _insert(table: str, fields: Iterable[str]) -> str:
+    names = list(fields)
+    return f"INSERT INTO {table} ({', '.join(names)}) VALUES ({', '.join(':' + n for n in names)})"
+
+
+_INSERT_RUN = _insert("runs", [f.name for f in dataclasses.fields(RunRecord)])
+_INSERT_VARIANT = _insert("variants", ["experiment", "problem", "label", "position", "config_hash", "config_json"])
 
 
 _TABLES = ("meta", "experiments", "variants", "runs", "histories")
@@ -266,8 +331,7 @@ class ResultStore:
         self.close()
 
     # ------------------------------------------------------------ writing
-    def conflicts(self, name: str, runs: int,
-                  variants: Iterable[tuple[str, str, int, str, dict[str, Any]]],
+    def conflicts(self, name: str, runs: int, variants: Iterable[VariantRecord],
                   config: dict[str, Any] | None = None) -> str:
         """What registering this definition of ``name`` would hide ("" when nothing).
 
@@ -283,7 +347,7 @@ class ResultStore:
         old_runs = int(old_cfg.get("runs", 0))
         old = {(p, lab): h for p, lab, h in self.conn.execute(
             "SELECT problem, label, config_hash FROM variants WHERE experiment=?", (name,))}
-        new = {(p, lab): h for p, lab, _, h, _ in variants}
+        new = {(v.problem, v.label): v.config_hash for v in variants}
         claimed = self._live_claims()
 
         def stored(h: str, lo: int, hi: int) -> int:
@@ -314,8 +378,8 @@ class ResultStore:
                 f"`name`, use a new --out folder, or pass --new-version to keep both (each is reported)")
 
     def register_experiment(self, name: str, source: str, config: dict[str, Any],
-                            variants: Iterable[tuple[str, str, int, str, dict[str, Any]]]) -> None:
-        """Record the experiment and its (problem, label) -> config-hash table.
+                            variants: Iterable[VariantRecord]) -> None:
+        """Record the experiment and its (problem, label) -> configuration table.
 
         Refused with :class:`StoreError` (nothing written) when a stored definition of the
         same name would lose runs (:meth:`conflicts`); checked and written in one
@@ -334,10 +398,9 @@ class ResultStore:
                     (name, source, _dumps(config), time.time()),
                 )
                 self.conn.execute("DELETE FROM variants WHERE experiment=?", (name,))
-                self.conn.executemany(
-                    "INSERT INTO variants VALUES (?,?,?,?,?,?)",
-                    [(name, prob, label, pos, h, _dumps(cfg)) for prob, label, pos, h, cfg in variants],
-                )
+                self.conn.executemany(_INSERT_VARIANT, [
+                    {"experiment": name, "problem": v.problem, "label": v.label, "position": v.position,
+                     "config_hash": v.config_hash, "config_json": _dumps(v.config.as_dict())} for v in variants])
         except sqlite3.DatabaseError as e:
             raise StoreError(f"{self.path}: cannot record experiment {name!r} ({e}); nothing was changed. "
                              "Free space or fix the folder, then rerun the same command.") from None
@@ -402,13 +465,13 @@ class ResultStore:
         """Store one finished run (and its history) in one transaction."""
         s: RunSpec = res.spec
         try:
-            row = self._row(res)
+            row = RunRecord.from_result(res)
             histories = [(s.key, i, _dumps(h)) for i, h in enumerate(res.histories)]
         except (TypeError, ValueError) as e:
             # execute_run makes plugin output plain; what still cannot be encoded fails
             # this run only (stored with the reason), never the experiment
-            res = RunResult(s, "failed", error=f"result cannot be stored: {e}", version=res.version)
-            row, histories = self._row(res), []
+            res = RunResult(spec=s, status="failed", error=f"result cannot be stored: {e}", version=res.version)
+            row, histories = RunRecord.from_result(res), []
         try:
             with self.conn:
                 cur = self.conn.execute("SELECT status FROM runs WHERE key=?", (s.key,)).fetchone()
@@ -417,7 +480,7 @@ class ResultStore:
                     return  # never overwrite or duplicate a finished run
                 self.conn.execute("DELETE FROM runs WHERE key=?", (s.key,))
                 self.conn.execute("DELETE FROM histories WHERE key=?", (s.key,))
-                self.conn.execute(f"INSERT INTO runs VALUES ({','.join('?' * len(row))})", row)
+                self.conn.execute(_INSERT_RUN, dataclasses.asdict(row))
                 self.conn.executemany("INSERT INTO histories VALUES (?,?,?)", histories)
                 self.conn.execute("DELETE FROM claims WHERE key=? AND owner=?", (s.key, self._owner))
         except sqlite3.DatabaseError as e:  # disk full, file made read-only, I/O error
@@ -427,20 +490,6 @@ class ResultStore:
                 "Runs stored before it are kept; free space or fix the folder, then rerun the same "
                 "command to resume."
             ) from None
-
-    @staticmethod
-    def _row(res: RunResult) -> tuple:
-        s = res.spec
-        total = None
-        if res.status == "ok":
-            fits = [float(a["fitness"]) for a in res.agents]
-            total = math.fsum(fits) if all(math.isfinite(f) for f in fits) else math.inf
-        return (
-            s.key, s.config_hash, s.run_index, s.experiment, s.problem_label, s.label,
-            _dumps(s.config), str(s.seed_entropy), _dumps(list(s.spawn_key)), res.status, res.error,
-            total, _dumps(res.agents), _dumps(res.summary), res.iterations, res.evaluations,
-            res.wall_time, res.version, platform.node(), time.time(),
-        )
 
     # ------------------------------------------------------------ reading
     def experiments(self) -> list[str]:
@@ -453,9 +502,13 @@ class ResultStore:
         return loads_strict(row[0])
 
     def variants_frame(self) -> pd.DataFrame:
-        return pd.read_sql_query(
+        """One row per (experiment, problem, label): position, config_hash, ``config`` (a :class:`RunConfig`)."""
+        frame = pd.read_sql_query(
             "SELECT experiment, problem, label, position, config_hash, config_json FROM variants "
             "ORDER BY experiment, position", self.conn)
+        decoded = [self._decode("variants", e, c) for e, c in zip(frame["experiment"], frame.pop("config_json"))]
+        frame["config"] = [None if c is None else RunConfig.from_dict(c) for c in decoded]
+        return frame
 
     def _run_limits(self) -> dict[str, int]:
         """experiment -> its number of runs.  A variant's runs are those its experiment asks
@@ -529,14 +582,17 @@ class ResultStore:
         return pd.DataFrame(rows)
 
     def run_details(self, experiment: str | None = None) -> pd.DataFrame:
-        """One row per run with decoded ``agents`` (best_x, strategy stats) and ``summary``."""
+        """One row per run with decoded ``agents`` (best_x, strategy stats), ``summary`` and
+        ``config`` (the run's :class:`RunConfig`)."""
         base = self._joined(experiment)
         keys = base["key"]
         base["agents"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("agents_json"))]
         base["summary"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("summary_json"))]
         base["config"] = [self._decode("variants", k, t) for k, t in zip(keys, base.pop("config_json"))]
         intact = base["agents"].notna() & base["summary"].notna() & base["config"].notna()
-        return base[intact].reset_index(drop=True).rename(columns={"run_index": "run"})
+        base = base[intact].reset_index(drop=True).rename(columns={"run_index": "run"})
+        base["config"] = [RunConfig.from_dict(c) for c in base["config"]]
+        return base
 
     def history_frame(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per (run, agent, iteration): iteration, evaluations, best_fitness, best_violation."""

@@ -15,6 +15,7 @@ from importlib.metadata import PackageNotFoundError, version
 from .framework import (
     BlockInfo,
     Budget,
+    ComparisonRule,
     ConfigError,
     Context,
     Evaluated,
@@ -28,6 +29,7 @@ from .framework import (
     Problem,
     ProblemParams,
     Reporter,
+    Search,
     SearchState,
     StoreError,
     Strategy,
@@ -42,9 +44,9 @@ except PackageNotFoundError:  # a checkout that is not installed
     __version__ = "0+unknown"
 
 __all__ = [
-    "BlockInfo", "Budget", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
+    "BlockInfo", "Budget", "ComparisonRule", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
     "FiniteFloat", "MtjoError",
     "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
-    "SearchState", "StoreError", "Strategy", "StrategyParams", "__version__", "hookimpl",
+    "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "__version__", "hookimpl",
     "run_search",
 ]

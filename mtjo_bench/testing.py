@@ -141,11 +141,11 @@ def _instances(host: PluginHost, optimizer: str, strategies: list[str] | None = 
     raw = {"name": "contract", "runs": 1, "seed": 1, "population": 12, "budget": {"iterations": 3},
            "problem": {"name": "sphere", "params": {"dim": 6}}, "algorithms": [alg]}
     spec = expand_runs(resolve_experiment(raw, host=host))[0]
-    cfg = spec.config["algorithm"]
-    ocls = host.optimizers.get(cfg["optimizer"]).obj
+    alg = spec.config.algorithm
+    ocls = host.optimizers.get(alg.optimizer).obj
     strats = [host.strategies.get(s).obj(host.strategies.get(s).obj.Params.model_validate(p))
-              for s, p in cfg["strategies"]]
-    return ocls(ocls.Params.model_validate(cfg["params"])), strats
+              for s, p in alg.strategies]
+    return ocls(ocls.Params.model_validate(alg.params)), strats
 
 
 def _run(make: Callable[[], tuple[Any, list[Any]]], problem: Problem, budget: Budget, seed: int = 3,

@@ -36,12 +36,12 @@ def optimizer(name: str, **params):
 def run(opt_name: str, prob, iterations=None, evaluations=None, population=20, seed=0, **params):
     """One seeded single-agent run; returns the RunOutcome."""
     return run_search(
-        prob, [optimizer(opt_name, **params)], [[]], Budget(iterations, evaluations), population,
+        prob, [optimizer(opt_name, **params)], [[]], Budget(iterations=iterations, evaluations=evaluations), population,
         [np.random.default_rng(seed)],
     )
 
 
-def hand_state(X, fitness, lower, upper, seed, progress=0.0, t=1, pbest_X=None):
+def hand_state(X, fitness, lower, upper, seed, progress=0.0, t=1, pbest_X=None, comparison="fitness"):
     """A tiny SearchState built by hand (global best = best row of ``X``)."""
     X = np.asarray(X, dtype=float)
     f = np.asarray(fitness, dtype=float)
@@ -53,10 +53,10 @@ def hand_state(X, fitness, lower, upper, seed, progress=0.0, t=1, pbest_X=None):
         pbest_v=np.zeros(n), best_x=X[b].copy(), best_f=float(f[b]), best_v=0.0,
         lower=np.full(d, float(lower)), upper=np.full(d, float(upper)),
         rng=np.random.default_rng(seed), t=t, progress=progress, ind_stall=np.zeros(n, dtype=int),
+        comparison=comparison,
     )
 
 
-def hand_context(prob, state, max_evaluations=None, comparison="fitness"):
-    ctx = Context(prob, 0, [], max_evaluations, comparison, "clip", [], state.rng)
-    ctx.state = state
-    return ctx
+def hand_context(prob, state, max_evaluations=None):
+    """The context of ``state`` (its comparison rule included) on ``prob``."""
+    return Context(problem=prob, agent=0, state=state, team=[], max_evaluations=max_evaluations)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mtjo_bench.framework.loop import Context, _initial_state, _refresh_bests
+from mtjo_bench.framework.loop import Context, _evaluate_initial, _initial_state
 from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
 
@@ -12,15 +12,12 @@ def make_state(problem: Problem, n: int, seed: int = 0, strategies=(), X: np.nda
                comparison: str = "fitness", max_evaluations: int | None = None):
     """A Context and SearchState after initialisation, as run_search builds them."""
     rng = np.random.default_rng(seed)
-    ctx = Context(problem, 0, [], max_evaluations, comparison, "clip", list(strategies), rng)
-    st = _initial_state(ctx, n, rng)
+    st = _initial_state(problem, 0, n, rng, comparison)
+    ctx = Context(problem=problem, agent=0, state=st, team=[], max_evaluations=max_evaluations,
+                  strategies=strategies, rng=rng)
     if X is not None:
         st.X = np.asarray(X, dtype=float).copy()
-    init = ctx.evaluate(st.X)
-    st.X, st.fitness, st.violation = init.X, init.fitness.copy(), init.violation.copy()
-    st.pbest_X, st.pbest_f, st.pbest_v = st.X.copy(), np.full(n, np.inf), np.full(n, np.inf)
-    _refresh_bests(st, np.arange(st.n), comparison)
-    st.ind_stall[:] = 0
+    _evaluate_initial(ctx)
     return ctx, st
 
 

@@ -20,15 +20,13 @@ def root() -> Path:
 
 
 @pytest.fixture
-def host_with(monkeypatch):
-    """Install a process-wide host that also holds the given plugin objects."""
+def host_with():
+    """A fresh host: the installed plugins plus the given plugin objects (pass it on explicitly)."""
 
-    def install(*plugins):
-        host = registry_mod.build_host(plugins=plugins)
-        monkeypatch.setattr(registry_mod, "_HOST", host)
-        return host
+    def build(*plugins):
+        return registry_mod.build_host(plugins=plugins)
 
-    return install
+    return build
 
 
 def small_experiment(**overrides) -> dict:

@@ -11,8 +11,12 @@ from mtjo_bench.framework.loop import (
     Budget, EpsilonLevel, EpsilonSchedule, better, ranking, run_search,
 )
 from mtjo_bench.framework.problem import Evaluation, Problem, ProblemParams
+from mtjo_bench.framework.registry import get_host
+from mtjo_bench.framework.runconfig import ComparisonRule, RunConfig
 from mtjo_bench.framework.runs import expand_runs
 from mtjo_bench.plugins.optimizers.tjo import TJO, TJOParams
+
+HOST = get_host()
 
 
 def _random_rows(seed: int, n: int = 40):
@@ -115,13 +119,15 @@ def _exp(**over):
 
 
 def test_epsilon_schedule_in_the_experiment_and_the_run_config():
-    exp = resolve_experiment(_exp(comparison="epsilon", epsilon={"cp": 3.0}))
-    assert exp.epsilon == {"theta": 0.2, "control": 0.2, "cp": 3.0}
-    assert expand_runs(exp)[0].config["epsilon"] == exp.epsilon
+    exp = resolve_experiment(_exp(comparison="epsilon", epsilon={"cp": 3.0}), host=HOST)
+    assert exp.comparison == ComparisonRule("epsilon", epsilon=EpsilonSchedule(theta=0.2, control=0.2, cp=3.0))
+    cfg = expand_runs(exp)[0].config
+    assert cfg.as_dict()["epsilon"] == {"theta": 0.2, "control": 0.2, "cp": 3.0}
+    assert RunConfig.from_dict(cfg.as_dict()) == cfg
     # the other rules carry no epsilon key, so their run keys are as before
-    assert "epsilon" not in expand_runs(resolve_experiment(_exp()))[0].config
+    assert "epsilon" not in expand_runs(resolve_experiment(_exp(), host=HOST))[0].config.as_dict()
 
 
 def test_epsilon_table_without_the_epsilon_rule_is_refused():
     with pytest.raises(ConfigError, match=r"\[epsilon\] is the schedule"):
-        resolve_experiment(_exp(comparison="feasibility_first", epsilon={"cp": 3.0}))
+        resolve_experiment(_exp(comparison="feasibility_first", epsilon={"cp": 3.0}), host=HOST)

@@ -10,11 +10,14 @@ from mtjo_bench.framework.config import load_experiment, resolve_experiment
 from mtjo_bench.framework.errors import ConfigError
 
 from conftest import small_experiment
+from mtjo_bench.framework.registry import get_host
+
+HOST = get_host()
 
 
 def _err(raw, source="exp.toml") -> str:
     with pytest.raises(ConfigError) as info:
-        resolve_experiment(raw, source=source)
+        resolve_experiment(raw, source=source, host=HOST)
     return str(info.value)
 
 
@@ -131,19 +134,19 @@ def test_toml_syntax_error_names_file(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text("name = 'x\nruns = 3\n")
     with pytest.raises(ConfigError) as info:
-        load_experiment(f)
+        load_experiment(f, host=HOST)
     assert str(f) in str(info.value) and "not valid TOML" in str(info.value)
 
 
 def test_missing_file(tmp_path):
     with pytest.raises(ConfigError, match="no such experiment file"):
-        load_experiment(tmp_path / "none.toml")
+        load_experiment(tmp_path / "none.toml", host=HOST)
 
 
 def test_valid_file_resolves_defaults_and_sweeps():
     raw = small_experiment(sweeps=[{"base": "TJO", "mode": "grid",
                                     "parameters": {"params.schedule": ["table1", "text"], "population": [10, 20]}}])
-    exp = resolve_experiment(copy.deepcopy(raw))
+    exp = resolve_experiment(copy.deepcopy(raw), host=HOST)
     labels = [v.label for v in exp.variants]
     assert labels[:2] == ["TJO", "RS"]
     assert "TJO[params.schedule=text,population=20]" in labels and len(labels) == 6
@@ -166,6 +169,6 @@ def test_bad_sweep_value_is_a_config_error_not_a_traceback():
 def test_a_preset_sweep_on_its_own_strategy_is_allowed():
     raw = small_experiment(algorithms=[{"label": "MTJO", "optimizer": "mtjo"}],
                            sweeps=[{"base": "MTJO", "parameters": {"strategies.gqi.stall_trigger": [3, 7]}}])
-    exp = resolve_experiment(raw)
+    exp = resolve_experiment(raw, host=HOST)
     assert [v.label for v in exp.variants] == ["MTJO", "MTJO[strategies.gqi.stall_trigger=3]",
                                                "MTJO[strategies.gqi.stall_trigger=7]"]

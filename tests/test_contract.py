@@ -43,11 +43,11 @@ def test_execute_run_is_deterministic_through_specs():
     raw = {"name": "d", "runs": 2, "seed": 5, "population": 8, "budget": {"iterations": 4},
            "problem": {"name": "rastrigin", "params": {"dim": 3}},
            "algorithms": [{"label": n, "optimizer": n} for n in OPTIMIZERS]}
-    specs = expand_runs(resolve_experiment(raw))
-    first = [execute_run(s) for s in specs]
-    again = [execute_run(s) for s in specs]
+    specs = expand_runs(resolve_experiment(raw, host=HOST))
+    first = [execute_run(s, HOST) for s in specs]
+    again = [execute_run(s, HOST) for s in specs]
     assert all(r.status == "ok" for r in first), [r.error for r in first if r.status != "ok"]
     assert [r.agents[0]["fitness"] for r in first] == [r.agents[0]["fitness"] for r in again]
-    problem, *_ = build_run(specs[0])
+    problem, *_ = build_run(specs[0], HOST)
     assert problem.dimension() == 3
     assert np.isfinite([r.agents[0]["fitness"] for r in first]).all()

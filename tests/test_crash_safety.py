@@ -30,8 +30,10 @@ from mtjo_bench.framework.errors import StoreError
 from mtjo_bench.framework.executors import SerialExecutor
 from mtjo_bench.framework.experiment import run_experiment
 from mtjo_bench.framework.runs import execute_run, expand_runs
+from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.store import DB_NAME, ResultStore
 
+HOST = get_host()
 QUICK = os.environ.get("MTJO_QUICK", "") == "1"
 # a guard against a hung subprocess, never a speed check: far above any run time on a loaded machine
 HANG_GUARD = 1800.0
@@ -98,7 +100,7 @@ def stored_ok(db: Path) -> int:
 
 def populate(cfg: Path, out: Path) -> None:
     """Store a finished experiment in ``out`` (in-process: setup, not under test)."""
-    summary = run_experiment(load_experiment(cfg), out, SerialExecutor())
+    summary = run_experiment(load_experiment(cfg, host=HOST), out, executor=SerialExecutor(host=HOST))
     assert summary.failed == 0 and summary.ok == summary.total
 
 
@@ -426,8 +428,8 @@ def test_store_full_database_keeps_stored_runs(tmp_path):
                               "budget": {"iterations": 200},
                               "problem": {"name": "sphere", "params": {"dim": 5}},
                               "algorithms": [{"label": "RS", "optimizer": "random_search"}]},
-                             source="<test>")
-    results = [execute_run(s) for s in expand_runs(exp)]
+                             source="<test>", host=HOST)
+    results = [execute_run(s, HOST) for s in expand_runs(exp)]
     with ResultStore(tmp_path) as store:
         for r in results[:2]:
             store.write(r)

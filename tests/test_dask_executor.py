@@ -14,6 +14,9 @@ from mtjo_bench.framework.errors import ConfigError
 from mtjo_bench.framework.executors import ProcessExecutor, SerialExecutor, make_executor
 from mtjo_bench.framework.experiment import run_experiment
 from mtjo_bench.framework.store import ResultStore
+from mtjo_bench.framework.registry import get_host
+
+HOST = get_host()
 
 QUICK = os.environ.get("MTJO_QUICK", "") == "1"
 KEY = ["label", "problem", "run"]
@@ -39,18 +42,18 @@ def test_serial_process_and_dask_store_bit_identical_results(root, tmp_path):
     pytest.importorskip("distributed")
     from mtjo_bench.framework.dask_executor import DaskExecutor
 
-    exp = load_experiment(root / "scenarios" / "quick.toml")
+    exp = load_experiment(root / "scenarios" / "quick.toml", host=HOST)
     exp = dataclasses.replace(exp, runs=2 if QUICK else 3,
                               problems=exp.problems[:1] if QUICK else exp.problems)
-    executors = {"serial": SerialExecutor(), "process": ProcessExecutor(jobs=2),
+    executors = {"serial": SerialExecutor(host=HOST), "process": ProcessExecutor(jobs=2),
                  "dask": DaskExecutor(jobs=2)}
     frames = {}
     for name, ex in executors.items():
-        summary = run_experiment(exp, tmp_path / name, ex)
+        summary = run_experiment(exp, tmp_path / name, executor=ex)
         assert summary.ok == summary.total == len(exp.problems) * len(exp.variants) * exp.runs
         frames[name] = _stored(tmp_path / name)
     ref_runs, ref_hist, ref_det = frames["serial"]
-    assert len(ref_hist) == summary.total * (exp.budget["iterations"] + 1)
+    assert len(ref_hist) == summary.total * (exp.budget.iterations + 1)
     for name in ("process", "dask"):
         runs, hist, det = frames[name]
         # exact equality: check_exact and no tolerance, NaN only where NaN
@@ -65,7 +68,7 @@ def test_serial_process_and_dask_store_bit_identical_results(root, tmp_path):
     # starts no cluster at all
     assert executors["dask"]._client is None and executors["dask"]._cluster is None
     again = DaskExecutor(jobs=2)
-    rerun = run_experiment(exp, tmp_path / "dask", again)
+    rerun = run_experiment(exp, tmp_path / "dask", executor=again)
     assert (rerun.ok, rerun.skipped) == (0, summary.total) and again._cluster is None
     with ResultStore(tmp_path / "dask", create=False) as store:
         assert store.count_runs() == {"ok": summary.total}
@@ -74,7 +77,7 @@ def test_serial_process_and_dask_store_bit_identical_results(root, tmp_path):
 def test_missing_dask_gives_clear_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "distributed", None)  # import distributed -> ImportError
     with pytest.raises(ConfigError, match=r"--executor dask needs dask.distributed.*pip install 'mtjo-bench\[dask\]'"):
-        make_executor("dask", jobs=2)
+        make_executor("dask", host=HOST, jobs=2)
 
 
 def test_unreachable_scheduler_gives_clear_error():

@@ -25,7 +25,7 @@ def test_every_pluggy_hook_is_documented():
 
 def test_parameter_reference_is_current():
     committed = (DOCS / "parameters.md").read_text()
-    assert committed == parameters_markdown(), (
+    assert committed == parameters_markdown(get_host()), (
         "docs/parameters.md is stale: regenerate with `python -m mtjo_bench.framework.docgen > docs/parameters.md`")
 
 

@@ -17,6 +17,9 @@ from mtjo_bench.framework.runs import expand_runs
 from mtjo_bench.framework.store import ResultStore
 
 from conftest import small_experiment
+from mtjo_bench.framework.registry import get_host
+
+HOST = get_host()
 
 
 class Interrupting(Executor):
@@ -26,7 +29,7 @@ class Interrupting(Executor):
         self.after = after
 
     def map(self, specs):
-        for i, res in enumerate(SerialExecutor().map(specs)):
+        for i, res in enumerate(SerialExecutor(host=HOST).map(specs)):
             if i == self.after:
                 raise KeyboardInterrupt
             yield res
@@ -38,19 +41,19 @@ def _keys(folder):
 
 
 def test_resume_after_interruption_completes_without_duplicates(tmp_path):
-    exp = resolve_experiment(small_experiment(runs=4))
+    exp = resolve_experiment(small_experiment(runs=4), host=HOST)
     with pytest.raises(KeyboardInterrupt):
-        run_experiment(exp, tmp_path, Interrupting(after=3))
+        run_experiment(exp, tmp_path, executor=Interrupting(after=3))
     assert len(_keys(tmp_path)) == 3
-    summary = run_experiment(exp, tmp_path, SerialExecutor())
+    summary = run_experiment(exp, tmp_path, executor=SerialExecutor(host=HOST))
     assert (summary.skipped, summary.ok, summary.failed) == (3, 5, 0)
     keys = _keys(tmp_path)
     assert len(keys) == len(set(keys)) == 8
-    again = run_experiment(exp, tmp_path, SerialExecutor())
+    again = run_experiment(exp, tmp_path, executor=SerialExecutor(host=HOST))
     assert (again.skipped, again.ok) == (8, 0)
     # resumed results equal a clean run's
     clean = tmp_path / "clean"
-    run_experiment(exp, clean, SerialExecutor())
+    run_experiment(exp, clean, executor=SerialExecutor(host=HOST))
     a = ResultStore(tmp_path).runs_frame().sort_values(["label", "run"])["fitness"].to_numpy()
     b = ResultStore(clean).runs_frame().sort_values(["label", "run"])["fitness"].to_numpy()
     np.testing.assert_array_equal(a, b)
@@ -84,7 +87,7 @@ def test_failed_plugin_run_is_isolated_and_stored_with_traceback(tmp_path, host_
     raw = small_experiment(runs=6)
     raw["algorithms"].append({"label": "Boom", "optimizer": "boom"})
     exp = resolve_experiment(raw, host=host)
-    summary = run_experiment(exp, tmp_path, SerialExecutor())
+    summary = run_experiment(exp, tmp_path, executor=SerialExecutor(host=host))
     runs = ResultStore(tmp_path).runs_frame()
     failed = runs[runs["status"] == "failed"]
     assert summary.failed == len(failed) > 0
@@ -93,15 +96,15 @@ def test_failed_plugin_run_is_isolated_and_stored_with_traceback(tmp_path, host_
     assert (runs[runs["label"] != "Boom"]["status"] == "ok").all()
     assert summary.ok + summary.failed == 18
     # a rerun retries failed runs in place (still one row per key) and skips the finished ones
-    again = run_experiment(exp, tmp_path, SerialExecutor())
+    again = run_experiment(exp, tmp_path, executor=SerialExecutor(host=host))
     assert again.skipped == summary.ok and again.failed == summary.failed
     keys = _keys(tmp_path)
     assert len(keys) == len(set(keys)) == 18
 
 
 def test_store_rows_and_history(tmp_path):
-    exp = resolve_experiment(small_experiment(runs=2))
-    run_experiment(exp, tmp_path)
+    exp = resolve_experiment(small_experiment(runs=2), host=HOST)
+    run_experiment(exp, tmp_path, executor=SerialExecutor(host=HOST))
     store = ResultStore(tmp_path)
     runs = store.runs_frame()
     assert list(runs.columns[:6]) == ["experiment", "problem", "label", "position", "run", "key"]
@@ -110,7 +113,7 @@ def test_store_rows_and_history(tmp_path):
     assert set(hist["iteration"]) == set(range(6)) and len(hist) == 4 * 6
     det = store.run_details()
     cfg = det.iloc[0]["config"]
-    assert cfg["algorithm"]["optimizer"] == "tjo" and det.iloc[0]["version"]
+    assert cfg.algorithm.optimizer == "tjo" and det.iloc[0]["version"]
     with sqlite3.connect(tmp_path / "results.sqlite") as c:
         row = c.execute("SELECT seed_entropy, spawn_key, params_json, wall_time FROM runs LIMIT 1").fetchone()
     assert row[0] == "11" and json.loads(row[1]) in ([0], [1]) and json.loads(row[2])["seed"] == 11
@@ -120,8 +123,8 @@ def test_store_rows_and_history(tmp_path):
 def test_identical_configs_under_two_labels_run_once(tmp_path):
     raw = small_experiment(runs=2)
     raw["algorithms"].append({"label": "TJO again", "optimizer": "tjo", "params": {"schedule": "table1"}})
-    exp = resolve_experiment(raw)
-    summary = run_experiment(exp, tmp_path)
+    exp = resolve_experiment(raw, host=HOST)
+    summary = run_experiment(exp, tmp_path, executor=SerialExecutor(host=HOST))
     assert summary.ok == 4  # 3 labels, 2 distinct configs, 2 runs each
     runs = ResultStore(tmp_path).runs_frame()
     a = runs[runs["label"] == "TJO"]["fitness"].to_numpy()
@@ -130,9 +133,9 @@ def test_identical_configs_under_two_labels_run_once(tmp_path):
 
 
 def test_common_random_numbers_and_keys_are_stable():
-    exp = resolve_experiment(small_experiment(runs=2))
+    exp = resolve_experiment(small_experiment(runs=2), host=HOST)
     specs = expand_runs(exp)
-    again = expand_runs(resolve_experiment(small_experiment(runs=2)))
+    again = expand_runs(resolve_experiment(small_experiment(runs=2), host=HOST))
     assert [s.key for s in specs] == [s.key for s in again]
     assert len({s.key for s in specs}) == 4
     by_run = {}
@@ -142,9 +145,9 @@ def test_common_random_numbers_and_keys_are_stable():
 
 
 def test_process_pool_matches_serial(tmp_path):
-    exp = resolve_experiment(small_experiment(runs=3))
-    run_experiment(exp, tmp_path / "s", SerialExecutor())
-    run_experiment(exp, tmp_path / "p", ProcessExecutor(jobs=2))
+    exp = resolve_experiment(small_experiment(runs=3), host=HOST)
+    run_experiment(exp, tmp_path / "s", executor=SerialExecutor(host=HOST))
+    run_experiment(exp, tmp_path / "p", executor=ProcessExecutor(jobs=2))
     a = ResultStore(tmp_path / "s").runs_frame().sort_values("key").reset_index(drop=True)
     b = ResultStore(tmp_path / "p").runs_frame().sort_values("key").reset_index(drop=True)
     np.testing.assert_array_equal(a["fitness"].to_numpy(), b["fitness"].to_numpy())
@@ -154,8 +157,8 @@ def test_process_pool_matches_serial(tmp_path):
 
 
 def test_report_frames_hold_only_the_runs_the_experiment_asks_for(tmp_path):
-    run_experiment(resolve_experiment(small_experiment(runs=3)), tmp_path)
-    run_experiment(resolve_experiment(small_experiment(runs=1)), tmp_path)  # same configs, fewer runs
+    run_experiment(resolve_experiment(small_experiment(runs=3), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    run_experiment(resolve_experiment(small_experiment(runs=1), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))  # same configs, fewer runs
     with ResultStore(tmp_path) as store:
         runs = store.runs_frame()
         assert sorted(runs["run"].unique()) == [0] and len(runs) == 2
@@ -180,7 +183,7 @@ def test_summary_keeps_a_label_whose_every_run_failed(tmp_path, host_with):
     host = host_with(P())
     raw = small_experiment(runs=2)
     raw["algorithms"].append({"label": "Dead", "optimizer": "always_boom"})
-    run_experiment(resolve_experiment(raw, host=host), tmp_path)
+    run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
     with ResultStore(tmp_path) as store:
         table = summary_table(store.runs_frame())
     dead = table[table["label"] == "Dead"].iloc[0]

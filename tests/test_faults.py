@@ -33,11 +33,13 @@ from mtjo_bench.framework.experiment import run_experiment
 from mtjo_bench.framework.hookspec import hookimpl
 from mtjo_bench.framework.optimizer import Optimizer, Strategy
 from mtjo_bench.framework.problem import Evaluation
-from mtjo_bench.framework.registry import build_host
+from mtjo_bench.framework.registry import build_host, get_host
 from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.framework.values import dumps_strict, loads_strict, plain, UnstorableValue
 
 from conftest import small_experiment
+
+HOST = get_host()
 
 
 # ---------------------------------------------------------------- helpers
@@ -95,10 +97,10 @@ def test_1_nan_in_an_experiment_file_is_refused_naming_the_field():
     raw = small_experiment()
     raw["algorithms"][0]["params"] = {"adjust_threshold": math.nan}
     with pytest.raises(ConfigError, match=r"algorithms\[0\]\.params\.adjust_threshold: .*finite"):
-        resolve_experiment(raw)
+        resolve_experiment(raw, host=HOST)
     raw = small_experiment(problem={"name": "sphere", "params": {"dim": 4, "upper": math.inf}})
     with pytest.raises(ConfigError, match=r"problem\.params\.upper"):
-        resolve_experiment(raw)
+        resolve_experiment(raw, host=HOST)
 
 
 class InfProblemPlugin:
@@ -124,7 +126,7 @@ class InfProblemPlugin:
 def test_1_stored_json_is_strict_and_readable_by_sqlite(tmp_path, host_with):
     host = host_with(InfProblemPlugin())
     exp = resolve_experiment(small_experiment(problem={"name": "hopeless"}), host=host)
-    summary = run_experiment(exp, tmp_path, SerialExecutor())
+    summary = run_experiment(exp, tmp_path, executor=SerialExecutor(host=host))
     assert summary.failed == 0 and summary.ok == 6
     with sqlite3.connect(tmp_path / "results.sqlite") as con:
         for table, cols in {"runs": ("params_json", "agents_json", "summary_json", "spawn_key"),
@@ -197,7 +199,7 @@ def _np_experiment(host):
 
 def test_2_numpy_scalars_and_small_arrays_are_stored(tmp_path, host_with):
     host = host_with(NumpyStatsPlugin(lambda team: {"best": np.stack(team), "n": np.int32(len(team))}))
-    summary = run_experiment(_np_experiment(host), tmp_path, SerialExecutor())
+    summary = run_experiment(_np_experiment(host), tmp_path, executor=SerialExecutor(host=host))
     assert (summary.ok, summary.failed) == (6, 0)
     det = ResultStore(tmp_path, create=False).run_details()
     row = det[det["label"] == "TJO+N"].iloc[0]
@@ -207,13 +209,13 @@ def test_2_numpy_scalars_and_small_arrays_are_stored(tmp_path, host_with):
 
 def test_2_an_unstorable_value_fails_that_run_naming_plugin_and_key(tmp_path, host_with):
     host = host_with(NumpyStatsPlugin(lambda team: {"solver": object()}))
-    summary = run_experiment(_np_experiment(host), tmp_path, SerialExecutor())
+    summary = run_experiment(_np_experiment(host), tmp_path, executor=SerialExecutor(host=host))
     # every run of this problem describes with an object: each is failed, the experiment completes
     assert (summary.ok, summary.failed) == (0, 6)
     runs = ResultStore(tmp_path, create=False).runs_frame()
     assert all("problem 'described' describe()['solver']" in e for e in runs["error"])
     # and a rerun retries them without aborting either
-    again = run_experiment(_np_experiment(host), tmp_path, SerialExecutor())
+    again = run_experiment(_np_experiment(host), tmp_path, executor=SerialExecutor(host=host))
     assert (again.ok, again.failed) == (0, 6)
 
 
@@ -253,7 +255,7 @@ def test_8_bad_optimizer_output_fails_the_run_naming_optimizer_and_iteration(tmp
     host = host_with(BadStepPlugin(step))
     raw = small_experiment()
     raw["algorithms"].append({"label": "Bad", "optimizer": "badstep"})
-    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, SerialExecutor())
+    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
     runs = ResultStore(tmp_path, create=False).runs_frame()
     bad = runs[runs["label"] == "Bad"]
     assert summary.failed == 3 and (bad["status"] == "failed").all()
@@ -345,24 +347,24 @@ def test_5_changed_configuration_under_the_same_name_is_refused_store_untouched(
 
 
 def test_5_extending_an_experiment_is_not_a_change(tmp_path):
-    run_experiment(resolve_experiment(small_experiment(runs=2)), tmp_path)
+    run_experiment(resolve_experiment(small_experiment(runs=2), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     raw = small_experiment(runs=4)
     raw["algorithms"].append({"label": "PSO", "optimizer": "pso"})
-    summary = run_experiment(resolve_experiment(raw), tmp_path)
+    summary = run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     assert (summary.skipped, summary.ok) == (4, 8)
 
 
 def test_5_new_version_keeps_both_and_reports_each(tmp_path):
-    run_experiment(resolve_experiment(small_experiment()), tmp_path)
-    changed = resolve_experiment(small_experiment(seed=99))
+    run_experiment(resolve_experiment(small_experiment(), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    changed = resolve_experiment(small_experiment(seed=99), host=HOST)
     with pytest.raises(StoreError, match="already stored"):
-        run_experiment(changed, tmp_path)
-    summary = run_experiment(changed, tmp_path, new_version=True)
+        run_experiment(changed, tmp_path, executor=SerialExecutor(host=HOST))
+    summary = run_experiment(changed, tmp_path, executor=SerialExecutor(host=HOST), new_version=True)
     assert summary.name == "t.v2" and summary.ok == 6
     with ResultStore(tmp_path, create=False) as store:
         frame = store.runs_frame()
     assert frame.groupby("experiment").size().to_dict() == {"t": 6, "t.v2": 6}
-    again = run_experiment(changed, tmp_path, new_version=True)  # the same new version: resumed
+    again = run_experiment(changed, tmp_path, executor=SerialExecutor(host=HOST), new_version=True)  # the same new version: resumed
     assert again.name == "t.v2" and again.skipped == 6 and again.ok == 0
 
 
@@ -392,7 +394,7 @@ def stored_folder(tmp_path_factory) -> Path:
     raw = small_experiment(runs=20)
     raw["problem"]["params"]["dim"] = 30  # enough pages for a garbage page in the middle
     raw["budget"] = {"iterations": 30}
-    run_experiment(resolve_experiment(raw), out)
+    run_experiment(resolve_experiment(raw, host=HOST), out, executor=SerialExecutor(host=HOST))
     return out
 
 
@@ -434,7 +436,7 @@ def test_6_export_saves_the_intact_runs_and_counts_what_it_skipped(tmp_path, sto
 
 def test_6_a_store_with_old_nan_tokens_stays_readable(tmp_path):
     """Stores written before strict JSON hold NaN tokens that SQLite 3.40 calls malformed."""
-    run_experiment(resolve_experiment(small_experiment()), tmp_path)
+    run_experiment(resolve_experiment(small_experiment(), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     con = sqlite3.connect(tmp_path / "results.sqlite")
     con.execute("""UPDATE experiments SET config_json = replace(config_json, '"description"', '"x":NaN,"description"')""")
     con.execute("UPDATE runs SET summary_json = '{\"v\":Infinity}'")
@@ -516,7 +518,7 @@ def test_7_two_processes_on_one_folder_compute_each_run_once(tmp_path):
 def test_7_a_changed_configuration_from_a_second_process_is_refused(tmp_path):
     out = tmp_path / "out"
     first = ResultStore(out)
-    exp = resolve_experiment(small_experiment())
+    exp = resolve_experiment(small_experiment(), host=HOST)
     from mtjo_bench.framework.experiment import register_experiment
     from mtjo_bench.framework.runs import expand_runs
     specs = expand_runs(exp)
@@ -524,18 +526,18 @@ def test_7_a_changed_configuration_from_a_second_process_is_refused(tmp_path):
     mine, done, busy = first.claim(specs)  # in flight, nothing stored yet
     assert (len(mine), done, busy) == (6, 0, {})
     with pytest.raises(StoreError, match="would hide 6 stored run"):
-        run_experiment(resolve_experiment(small_experiment(seed=5)), out)
+        run_experiment(resolve_experiment(small_experiment(seed=5), host=HOST), out, executor=SerialExecutor(host=HOST))
     # the same configuration from a second process computes nothing twice
-    summary = run_experiment(exp, out)
+    summary = run_experiment(exp, out, executor=SerialExecutor(host=HOST))
     assert summary.ok == 0 and sum(summary.busy.values()) == 6
     first.release()
     first.close()
-    assert run_experiment(exp, out).ok == 6
+    assert run_experiment(exp, out, executor=SerialExecutor(host=HOST)).ok == 6
 
 
 def test_7_claims_of_a_dead_process_are_taken_over(tmp_path):
-    exp = resolve_experiment(small_experiment())
-    run_experiment(exp, tmp_path)  # creates the store
+    exp = resolve_experiment(small_experiment(), host=HOST)
+    run_experiment(exp, tmp_path, executor=SerialExecutor(host=HOST))  # creates the store
     dead = subprocess.run([PY, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
     pid = int(dead.stdout)
     con = sqlite3.connect(tmp_path / "results.sqlite")
@@ -546,7 +548,7 @@ def test_7_claims_of_a_dead_process_are_taken_over(tmp_path):
                 (platform.node(), pid))
     con.commit()
     con.close()
-    summary = run_experiment(exp, tmp_path)
+    summary = run_experiment(exp, tmp_path, executor=SerialExecutor(host=HOST))
     assert summary.ok == 6 and summary.busy == {}
 
 

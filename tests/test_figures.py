@@ -9,11 +9,14 @@ import pytest
 
 from mtjo_bench.framework import stats
 from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.executors import SerialExecutor
 from mtjo_bench.framework.experiment import run_experiment
 from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.plugins.reporters import figures as F
 from mtjo_bench.plugins.reporters.paths import distance_series
+
+HOST = get_host()
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 
@@ -26,7 +29,7 @@ def store(tmp_path_factory):
                           {"label": "TJO text", "optimizer": "tjo", "params": {"schedule": "text"}},
                           {"label": "RS", "optimizer": "random_search"}]}
     out = tmp_path_factory.mktemp("figs")
-    run_experiment(resolve_experiment(raw), out)
+    run_experiment(resolve_experiment(raw, host=HOST), out, executor=SerialExecutor(host=HOST))
     with ResultStore(out, create=False) as s:
         yield s.runs_frame(), s.history_frame()
 

@@ -5,9 +5,13 @@ from __future__ import annotations
 import pandas as pd
 
 from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.executors import SerialExecutor
 from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.plugins.reporters.fleets import FleetReport, fleet_runs, rate_table
+
+HOST = get_host()
 
 
 def _exp(rule: str) -> dict:
@@ -23,10 +27,10 @@ def _exp(rule: str) -> dict:
 
 def test_fleets_report_pools_runs_by_size_algorithm_and_rule(tmp_path):
     for rule in ("feasibility_first", "epsilon"):
-        run_experiment(resolve_experiment(_exp(rule)), tmp_path)
+        run_experiment(resolve_experiment(_exp(rule), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     with ResultStore(tmp_path, create=False) as store:
         details = store.run_details()
-        paths = FleetReport().build(store, tmp_path)
+        paths = FleetReport(host=HOST).build(store, tmp_path)
     runs = fleet_runs(details)
     assert len(runs) == 2 * 2 * 2 * 2  # rules x sizes x algorithms x runs
     assert set(runs["uavs"]) == {2, 3} and set(runs["initialisation"]) == {"lines"}

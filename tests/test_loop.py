@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mtjo_bench.framework.loop import Budget, Context, better, run_search
+from mtjo_bench.framework.loop import Budget, Context, _initial_state, better, run_search
 from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
 from mtjo_bench.framework.problem import Evaluation, Problem, ProblemParams
 from mtjo_bench.plugins.optimizers.random_search import RandomSearch
@@ -134,7 +134,8 @@ def test_feasibility_first_rule():
 
 def test_context_cuts_a_batch_at_the_budget():
     p = Rendezvous()
-    ctx = Context(p, 0, [np.zeros(2), np.ones(2)], 7, "fitness", "clip", [], np.random.default_rng(0))
+    st = _initial_state(p, 0, 4, np.random.default_rng(0))
+    ctx = Context(problem=p, agent=0, state=st, team=[np.zeros(2), np.ones(2)], max_evaluations=7)
     res = ctx.evaluate(np.zeros((10, 2)))
     assert res.evaluated.tolist() == [True] * 7 + [False] * 3
     assert np.isinf(res.fitness[7:]).all() and ctx.exhausted and ctx.remaining == 0

@@ -10,6 +10,7 @@ import pytest
 from mtjo_bench.framework.cli import main
 from mtjo_bench.framework.config import resolve_experiment
 from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.framework.registry import get_host
 from mtjo_bench.plugins.problems.offshore import OffshoreUAV
 from mtjo_bench.plugins.problems.offshore.environment import EnvironmentSpec
 from mtjo_bench.plugins.problems.offshore.fleet import FleetSpec
@@ -79,7 +80,7 @@ def test_cli_writes_loadable_files_and_refuses_with_exit_2(tmp_path, capsys):
         "problems": [{"label": "files", "name": "offshore_uav",
                       "params": {"environment": "inst/scenario.toml", "fleet": "inst/fleet.toml"}},
                      {"label": "param", "name": "offshore_uav", "params": {"generate": {"uavs": 5, "seed": 2}}}],
-        "algorithms": [{"label": "tjo", "optimizer": "tjo"}]}, base_dir=tmp_path)
+        "algorithms": [{"label": "tjo", "optimizer": "tjo"}]}, base_dir=tmp_path, host=get_host())
     files, param = exp.problems
     assert files.params["environment"] == param.params["environment"]
     assert files.params["fleet"] == param.params["fleet"]

@@ -16,6 +16,9 @@ import pytest
 from _offshore_util import SCEN
 from mtjo_bench.framework.config import resolve_experiment
 from mtjo_bench.framework.runs import execute_run, expand_runs
+from mtjo_bench.framework.registry import get_host
+
+HOST = get_host()
 
 
 def _experiment(fleet: str, runs: int) -> dict:
@@ -30,10 +33,10 @@ def _experiment(fleet: str, runs: int) -> dict:
 
 @pytest.mark.parametrize("fleet,n", [("two_uav", 2), ("three_uav", 3)])
 def test_tjo_runs_give_feasible_paths(fleet, n):
-    exp = resolve_experiment(_experiment(fleet, 3), base_dir=SCEN)
+    exp = resolve_experiment(_experiment(fleet, 3), base_dir=SCEN, host=HOST)
     feasible = 0
     for spec in expand_runs(exp):
-        res = execute_run(spec)
+        res = execute_run(spec, HOST)
         assert res.status == "ok", res.error
         s = res.summary
         json.dumps(s)  # JSON-able, as the store needs

@@ -12,6 +12,9 @@ from _offshore_util import SCEN
 from mtjo_bench.framework.config import load_experiment
 from mtjo_bench.framework.errors import ConfigError
 from mtjo_bench.plugins.problems.offshore import OffshoreUAV
+from mtjo_bench.framework.registry import get_host
+
+HOST = get_host()
 
 EXPERIMENT = """
 name = "bad"
@@ -68,7 +71,7 @@ def _load(tmp_path, env, fleet, extra=""):
     (tmp_path / "env.toml").write_text(_toml(env))
     (tmp_path / "fleet.toml").write_text(_toml(fleet))
     (tmp_path / "exp.toml").write_text(EXPERIMENT.format(extra=extra))
-    return load_experiment(tmp_path / "exp.toml")
+    return load_experiment(tmp_path / "exp.toml", host=HOST)
 
 
 def _error(tmp_path, env, fleet, extra="") -> str:
@@ -167,7 +170,7 @@ def test_unknown_keys_in_files_and_params(tmp_path):
 def test_missing_scenario_file(tmp_path):
     (tmp_path / "exp.toml").write_text(EXPERIMENT.format(extra=""))
     with pytest.raises(ConfigError, match="no such file .*env.toml .*relative to the experiment"):
-        load_experiment(tmp_path / "exp.toml")
+        load_experiment(tmp_path / "exp.toml", host=HOST)
 
 
 def test_inline_tables_and_direct_validation():

@@ -11,11 +11,15 @@ import pytest
 
 from mtjo_bench.framework.config import resolve_experiment
 from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.framework.executors import SerialExecutor
 from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.framework.verdicts import VERDICTS
 from mtjo_bench.plugins.reporters.claims import NOT_A_CLAIM
 from mtjo_bench.plugins.reporters.paper import PaperReport, load_published
+
+HOST = get_host()
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper"
@@ -46,7 +50,7 @@ def _tiny(file: str, name: str, runs: int = 3, **changes):
     for a in raw["algorithms"]:
         if "budget" in a:
             a["budget"] = {"evaluations": 90}
-    return resolve_experiment(raw, base_dir=path.parent)
+    return resolve_experiment(raw, base_dir=path.parent, host=HOST)
 
 
 @pytest.fixture(scope="module")
@@ -63,10 +67,10 @@ def paper_store(tmp_path_factory):
             _tiny("ablation.toml", "abl", runs=3, problems=abl_problems[:1]),
             _tiny("sensitivity.toml", "sens", runs=3, sweeps=[sens_sweep])]
     for exp in exps:
-        run_experiment(exp, out)
+        run_experiment(exp, out, executor=SerialExecutor(host=HOST))
     (out / "discussion.md").write_text("First paragraph of the discussion.\n\nSecond one.")
     with ResultStore(out) as store:
-        files = PaperReport().build(store, out)
+        files = PaperReport(host=HOST).build(store, out)
     return out, files
 
 
@@ -119,7 +123,7 @@ def test_the_ablation_gain_is_set_against_the_same_evaluations(paper_store):
 
 @pytest.mark.parametrize("file", ["ablation.toml", "ablation_fe.toml", "ablation_if1.toml", "ablation_if1_fe.toml"])
 def test_the_ablation_files_cross_two_terrains_and_both_settings(file):
-    exp = resolve_experiment(tomllib.loads((PAPER / file).read_text()), base_dir=PAPER)
+    exp = resolve_experiment(tomllib.loads((PAPER / file).read_text()), base_dir=PAPER, host=HOST)
     assert [p.label for p in exp.problems] == ["2UAV-S2", "2UAV-B"] and exp.runs == 100
     assert exp.analysis["role"] == "ablation" and exp.analysis["base"] == "TJO"
     fraction = 1.0 if "if1" in file else 0.1
@@ -135,11 +139,11 @@ def test_experiments_are_found_by_their_options_not_their_names(tmp_path):
     raw.update(name="whatever-name", runs=2, population=8, budget={"iterations": 3},
                problems=[{"label": "sphere", "name": "sphere", "params": {"dim": 3}}])
     raw["algorithms"] = raw["algorithms"][:4]
-    run_experiment(resolve_experiment(raw, base_dir=PAPER), tmp_path)
+    run_experiment(resolve_experiment(raw, base_dir=PAPER, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     plain = {**raw, "name": "not-for-the-paper", "reporters": ["markdown"], "report_options": {}, "seed": 5}
-    run_experiment(resolve_experiment(plain, base_dir=PAPER), tmp_path)
+    run_experiment(resolve_experiment(plain, base_dir=PAPER, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     with ResultStore(tmp_path) as store:
-        PaperReport().build(store, tmp_path)
+        PaperReport(host=HOST).build(store, tmp_path)
     claims = pd.read_csv(tmp_path / "report" / "tables" / "paper_claims.csv")
     assert set(claims["source"]) == {"Table 14"} and set(claims["case"]) == {"sphere"} and len(claims) >= 4
     assert not (tmp_path / "report" / "tables" / "paper_claims_equal_evaluations.csv").exists()
@@ -149,13 +153,13 @@ def test_bad_paper_options_are_refused_before_any_run(tmp_path):
     raw = tomllib.loads((PAPER / "ablation.toml").read_text())
     raw["report_options"]["paper"]["protocol"] = "equal-iterations"
     with pytest.raises(ConfigError, match=r"report_options\.paper\.protocol"):
-        resolve_experiment(raw, base_dir=PAPER)
+        resolve_experiment(raw, base_dir=PAPER, host=HOST)
     raw["report_options"]["paper"] = {"published": "no-such-paper"}
     with pytest.raises(ConfigError, match="no published file 'no-such-paper'"):
-        resolve_experiment(raw, base_dir=PAPER)
+        resolve_experiment(raw, base_dir=PAPER, host=HOST)
     raw["report_options"] = {"full": {}}
     with pytest.raises(ConfigError, match="reporter 'full' is not in reporters"):
-        resolve_experiment(raw, base_dir=PAPER)
+        resolve_experiment(raw, base_dir=PAPER, host=HOST)
 
 
 def test_labels_sharing_a_configuration_are_analysed_once(tmp_path):
@@ -165,9 +169,9 @@ def test_labels_sharing_a_configuration_are_analysed_once(tmp_path):
            "problem": {"name": "sphere", "params": {"dim": 3}},
            "algorithms": [{"label": "TJO", "optimizer": "tjo"}, {"label": "RS", "optimizer": "random_search"}],
            "sweeps": [{"base": "TJO", "parameters": {"params.schedule": ["table1", "text"]}}]}
-    run_experiment(resolve_experiment(raw), tmp_path)
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     with ResultStore(tmp_path) as store:
-        FullReport().build(store, tmp_path)
+        FullReport(host=HOST).build(store, tmp_path)
     md = (tmp_path / "report" / "report.md").read_text()
     assert "analysed once under the first label: TJO[params.schedule=table1] = TJO." in md
     friedman = md.split("Friedman average ranks**")[1].split("*Friedman")[0]
@@ -180,10 +184,10 @@ def test_strategy_activity_is_reported(tmp_path):
     raw = {"name": "act", "runs": 2, "seed": 4, "population": 10, "budget": {"iterations": 12},
            "problem": {"name": "sphere", "params": {"dim": 4}},
            "algorithms": [{"label": "MTJO", "optimizer": "mtjo"}, {"label": "TJO", "optimizer": "tjo"}]}
-    run_experiment(resolve_experiment(raw), tmp_path)
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     with ResultStore(tmp_path) as store:
         act = strategy_activity(store.run_details())
-        FullReport().build(store, tmp_path)
+        FullReport(host=HOST).build(store, tmp_path)
     assert set(act["label"]) == {"MTJO"} and set(act["strategy"]) == {"risk_guidance", "geometric_mutation", "gqi"}
     evals = act[(act["strategy"] == "geometric_mutation") & (act["counter"] == "evaluations")]["mean"].iloc[0]
     assert evals > 0
@@ -196,11 +200,11 @@ def test_the_same_results_give_byte_identical_reports(tmp_path):
     raw = {"name": "same", "runs": 2, "seed": 9, "population": 8, "budget": {"iterations": 5},
            "problem": {"name": "sphere", "params": {"dim": 3}},
            "algorithms": [{"label": "TJO", "optimizer": "tjo"}, {"label": "RS", "optimizer": "random_search"}]}
-    run_experiment(resolve_experiment(raw), tmp_path)
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
 
     def build() -> dict[str, bytes]:
         with ResultStore(tmp_path) as store:
-            files = FullReport(html=True).build(store, tmp_path)
+            files = FullReport(host=HOST, html=True).build(store, tmp_path)
         return {p.name: p.read_bytes() for p in files}
 
     first, second = build(), build()

@@ -108,3 +108,49 @@ def test_a_plugin_class_without_a_name_is_rejected():
 
     with pytest.raises(PluginError, match="has no name"):
         build_host(entry_points=False, plugins=[P()])
+
+
+# ---------------------------------------------------------------- an uninstalled checkout
+NO_PLUGINS = "no plugins registered: install mtjo-bench (pip install -e .)"
+
+
+@pytest.fixture
+def no_entry_points(monkeypatch):
+    """What a checkout that was never installed sees: no distribution declares the entry points."""
+    from importlib import metadata
+
+    from mtjo_bench.framework import registry as registry_mod
+
+    monkeypatch.setattr(metadata, "distributions", lambda: iter(()))
+    monkeypatch.setattr(registry_mod, "_HOST", None)
+
+
+def test_an_uninstalled_checkout_is_told_to_install(no_entry_points):
+    with pytest.raises(PluginError) as info:
+        get_host()
+    assert str(info.value) == NO_PLUGINS
+
+
+def test_the_command_line_of_an_uninstalled_checkout_says_install(no_entry_points, tmp_path, capsys):
+    from mtjo_bench.framework.cli import main
+
+    cfg = tmp_path / "exp.toml"
+    cfg.write_text('name = "x"\nruns = 1\nseed = 1\npopulation = 5\n[budget]\niterations = 1\n'
+                   '[problem]\nname = "sphere"\n[[algorithms]]\nlabel = "T"\noptimizer = "tjo"\n')
+    for argv in (["validate", str(cfg)], ["list"]):
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert NO_PLUGINS in err and "Valid" not in err and "Traceback" not in err
+
+
+def test_an_empty_registry_says_install_instead_of_an_empty_list():
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.errors import ConfigError
+
+    raw = {"name": "x", "runs": 1, "seed": 1, "population": 5, "budget": {"iterations": 1},
+           "reporters": [], "problem": {"name": "sphere"}, "algorithms": [{"label": "T", "optimizer": "tjo"}]}
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(raw, host=build_host(entry_points=False), source="exp.toml")
+    msg = str(info.value)
+    assert msg.startswith("exp.toml: problem.name: unknown problem 'sphere': no problems registered")
+    assert "install mtjo-bench (pip install -e .)" in msg and "Valid" not in msg

@@ -17,8 +17,11 @@ from pathlib import Path
 import pytest
 
 from mtjo_bench.framework.archive import ARCHIVE_NAME, load_archive
+from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.report import build_reports
 from mtjo_bench.framework.store import ResultStore
+
+HOST = get_host()
 
 ROOT = Path(__file__).resolve().parents[1]
 REPLICATION = ROOT / "reports" / "paper"
@@ -50,7 +53,7 @@ def test_committed_report_rebuilds_byte_identically(tmp_path):
     discussion = REPLICATION / "discussion.md"
     if discussion.exists():
         shutil.copy2(discussion, copy / discussion.name)
-    build_reports(copy)
+    build_reports(copy, host=HOST)
     tracked = [p for p in _tracked(REPLICATION) if p.name not in (RESULTS.name, "discussion.md")]
     assert tracked, "nothing of the report is tracked"
     missing = [str(p) for p in tracked if not (copy / p).is_file()]

@@ -12,10 +12,15 @@ import pytest
 
 from mtjo_bench.framework.cli import main
 from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.executors import SerialExecutor
 from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.report import build_reports
+from mtjo_bench.framework.runconfig import AlgorithmConfig
 from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.plugins.reporters.full import FullReport, ablation_plan
+
+HOST = get_host()
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
 BASE = {"seed": 11, "population": 10, "budget": {"iterations": 6}}
@@ -47,8 +52,8 @@ EXPERIMENTS = [
 def folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("report")
     for raw in EXPERIMENTS:
-        run_experiment(resolve_experiment(raw), out)
-    build_reports(out, ["full", "markdown"], html=True)
+        run_experiment(resolve_experiment(raw, host=HOST), out, executor=SerialExecutor(host=HOST))
+    build_reports(out, ["full", "markdown"], host=HOST, html=True)
     return out
 
 
@@ -107,7 +112,7 @@ def test_sensitivity_table_marks_the_base(folder):
 
 def test_ablation_plan_takes_the_declared_base_else_the_fewest_strategies():
     def cfg(opt, *names):
-        return {"algorithm": {"optimizer": opt, "strategies": [[n, {}] for n in names]}}
+        return AlgorithmConfig(optimizer=opt, params={}, strategies=tuple((n, {}) for n in names), population=10)
     nested = {"A": cfg("tjo"), "B": cfg("tjo", "g"), "C": cfg("tjo", "g", "m")}
     assert ablation_plan(nested) == ("A", {"A": (), "B": ("g",), "C": ("g", "m")}, ["g", "m"])
     assert ablation_plan(nested, "B")[0] == "B"
@@ -125,9 +130,9 @@ def test_only_a_declared_ablation_gets_the_ablation_section(folder):
 
 def test_reference_comes_from_the_experiment_file(tmp_path):
     raw = {**EXPERIMENTS[0], "runs": 2, "problems": EXPERIMENTS[0]["problems"][:1], "analysis": {"reference": "RS"}}
-    run_experiment(resolve_experiment(raw), tmp_path)
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     with ResultStore(tmp_path, create=False) as s:
-        FullReport().build(s, tmp_path)
+        FullReport(host=HOST).build(s, tmp_path)
     t = pd.read_csv(tmp_path / "report" / "tables" / "compare_sphere_wilcoxon.csv")
     assert set(t["reference"]) == {"RS"} and set(t["other"]) == {"MTJO", "TJO"}
     r = pd.read_csv(tmp_path / "report" / "tables" / "compare_sphere_robust.csv")
@@ -155,9 +160,9 @@ def test_offshore_report_has_path_section(tmp_path):
            "problem": {"label": "2UAV-S1", "name": "offshore_uav",
                        "params": {"environment": "env/scenario1.toml", "fleet": "fleet/two_uav.toml"}},
            "algorithms": [{"label": "TJO", "optimizer": "tjo"}, {"label": "RS", "optimizer": "random_search"}]}
-    summary = run_experiment(resolve_experiment(raw, base_dir=SCENARIOS), tmp_path)
+    summary = run_experiment(resolve_experiment(raw, base_dir=SCENARIOS, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     assert summary.failed == 0
-    build_reports(tmp_path, ["full"])
+    build_reports(tmp_path, ["full"], host=HOST)
     figs = {p.stem for p in (tmp_path / "report" / "figures").glob("*.png")}
     for kind in ("environment", "paths_3d", "paths_top", "distance"):
         assert f"offshore_2uav_s1_{kind}" in figs

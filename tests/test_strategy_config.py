@@ -10,7 +10,11 @@ import pytest
 
 from mtjo_bench.framework.config import load_experiment, resolve_experiment
 from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.framework.registry import get_host
+from mtjo_bench.framework.runconfig import Budget
 from mtjo_bench.framework.runs import execute_run, expand_runs
+
+HOST = get_host()
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper"
 
@@ -25,7 +29,7 @@ def _raw(algorithms, budget=None, population=12, dim=6):
 
 
 def _run_all(exp):
-    out = [execute_run(s) for s in expand_runs(exp)]
+    out = [execute_run(s, HOST) for s in expand_runs(exp)]
     for r in out:
         assert r.status == "ok", r.error
     return out
@@ -34,7 +38,7 @@ def _run_all(exp):
 @pytest.mark.parametrize("strategy", ["gqi", "geometric_mutation"])
 def test_woa_with_framework_hook_strategies_runs(strategy):
     exp = resolve_experiment(_raw([{"label": f"WOA+{strategy}", "optimizer": "woa",
-                                    "strategies": [{"name": strategy, "params": {}}]}]))
+                                    "strategies": [{"name": strategy, "params": {}}]}]), host=HOST)
     assert exp.variants[0].strategies[0][0] == strategy
     (res,) = _run_all(exp)
     assert strategy in res.agents[0]["strategy_stats"]
@@ -43,14 +47,14 @@ def test_woa_with_framework_hook_strategies_runs(strategy):
 def test_woa_with_risk_guidance_names_the_missing_hook_point():
     raw = _raw([{"label": "WOA+G", "optimizer": "woa", "strategies": [{"name": "risk_guidance"}]}])
     with pytest.raises(ConfigError) as e:
-        resolve_experiment(raw, source="x.toml")
+        resolve_experiment(raw, source="x.toml", host=HOST)
     msg = str(e.value)
     assert "'guidance'" in msg and "risk_guidance" in msg and "woa" in msg
     assert "algorithms[0].strategies[0]" in msg
 
 
 def test_mtjo_preset_expands_and_runs():
-    exp = resolve_experiment(_raw([{"label": "MTJO", "optimizer": "mtjo"}]))
+    exp = resolve_experiment(_raw([{"label": "MTJO", "optimizer": "mtjo"}]), host=HOST)
     v = exp.variants[0]
     assert v.optimizer == "tjo" and v.preset == "mtjo"
     assert [n for n, _ in v.strategies] == ["risk_guidance", "geometric_mutation", "gqi"]
@@ -61,7 +65,7 @@ def test_mtjo_preset_expands_and_runs():
 
 def test_user_parameters_merge_into_the_preset_by_name():
     exp = resolve_experiment(_raw([{"label": "MTJO", "optimizer": "mtjo",
-                                    "strategies": [{"name": "gqi", "params": {"stall_trigger": 2}}]}]))
+                                    "strategies": [{"name": "gqi", "params": {"stall_trigger": 2}}]}]), host=HOST)
     s = dict(exp.variants[0].strategies)
     assert s["gqi"]["stall_trigger"] == 2 and s["gqi"]["late_fraction"] == 0.7
     assert list(s) == ["risk_guidance", "geometric_mutation", "gqi"]
@@ -71,7 +75,7 @@ def test_bad_strategy_parameter_is_a_config_error_naming_the_field():
     raw = _raw([{"label": "MTJO", "optimizer": "mtjo",
                  "strategies": [{"name": "risk_guidance", "params": {"fusion_max": 2.0}}]}])
     with pytest.raises(ConfigError, match=r"fusion_max.*2\.0"):
-        resolve_experiment(raw)
+        resolve_experiment(raw, host=HOST)
 
 
 @pytest.mark.parametrize("algo", [
@@ -82,7 +86,7 @@ def test_bad_strategy_parameter_is_a_config_error_naming_the_field():
 ])
 @pytest.mark.parametrize("budget", [137, 250])
 def test_every_strategy_evaluation_is_counted_against_the_budget(algo, budget):
-    exp = resolve_experiment(_raw([algo], budget={"evaluations": budget}))
+    exp = resolve_experiment(_raw([algo], budget={"evaluations": budget}), host=HOST)
     (res,) = _run_all(exp)
     assert res.evaluations == budget
     stats = res.agents[0]["strategy_stats"]
@@ -94,24 +98,24 @@ def _small(name: str, **over):
     raw = tomllib.loads(path.read_text(encoding="utf-8"))
     raw = copy.deepcopy(raw)
     raw.update(runs=1, population=8, budget={"iterations": 3}, **over)
-    return resolve_experiment(raw, source=str(path), base_dir=path.parent)
+    return resolve_experiment(raw, source=str(path), base_dir=path.parent, host=HOST)
 
 
 def test_ablation_file_validates_and_runs_small():
-    full = load_experiment(PAPER / "ablation.toml")
-    assert full.runs == 100 and full.budget["iterations"] == 100
+    full = load_experiment(PAPER / "ablation.toml", host=HOST)
+    assert full.runs == 100 and full.budget.iterations == 100
     assert [v.label for v in full.variants] == ["TJO", "TJO+G", "TJO+G+M", "MTJO", "TJO (13,100 evaluations)"]
     assert [len(v.strategies) for v in full.variants] == [0, 1, 2, 3, 0]
     assert all(v.population == 100 for v in full.variants)
     assert [p.label for p in full.problems] == ["2UAV-S2", "2UAV-B"] and full.problems[0].name == "offshore_uav"
-    assert full.variants[-1].budget == {"iterations": None, "evaluations": 13100}  # TJO given MTJO's evaluations
+    assert full.variants[-1].budget == Budget(evaluations=13100)  # TJO given MTJO's evaluations
     raw = tomllib.loads((PAPER / "ablation.toml").read_text(encoding="utf-8"))
     res = _run_all(_small("ablation.toml", problems=raw["problems"][:1], algorithms=raw["algorithms"][:4]))
     assert len(res) == 4 and all(len(r.agents) == 2 for r in res)
 
 
 def test_sensitivity_file_sweeps_table_15():
-    full = load_experiment(PAPER / "sensitivity.toml")
+    full = load_experiment(PAPER / "sensitivity.toml", host=HOST)
     labels = [v.label for v in full.variants]
     assert len(labels) == 13 and labels[0] == "MTJO"
     by = {v.label: dict(v.strategies) for v in full.variants}
@@ -127,15 +131,15 @@ def test_sensitivity_file_sweeps_table_15():
     assert len({s.key for s in specs}) == 9  # the three default settings equal the base
     chosen = [s for s in specs if s.label in ("MTJO", "MTJO[strategies.geometric_mutation.scales=[0.01,0.03,0.08]]")]
     for s in chosen:
-        r = execute_run(s)
+        r = execute_run(s, HOST)
         assert r.status == "ok", r.error
 
 
 def test_mtjo_is_deterministic_per_seed():
     exp = resolve_experiment(_raw([{"label": "MTJO", "optimizer": "mtjo",
                                     "strategies": [{"name": "gqi", "params": {"late_fraction": 0.0}}]}],
-                                  budget={"iterations": 12}))
+                                  budget={"iterations": 12}), host=HOST)
     (spec,) = expand_runs(exp)
-    a, b = execute_run(spec), execute_run(spec)
+    a, b = execute_run(spec, HOST), execute_run(spec, HOST)
     assert a.agents[0]["best_x"] == b.agents[0]["best_x"]
     assert a.agents[0]["strategy_stats"] == b.agents[0]["strategy_stats"]

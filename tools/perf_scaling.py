@@ -31,8 +31,11 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from mtjo_bench.framework.config import load_experiment  # noqa: E402
 from mtjo_bench.framework.runs import build_run, expand_runs  # noqa: E402
-from mtjo_bench.framework.loop import Budget, run_search  # noqa: E402
+from mtjo_bench.framework.loop import run_search  # noqa: E402
 from mtjo_bench.plugins.problems.offshore import OffshoreUAV  # noqa: E402
+from mtjo_bench.framework.registry import get_host  # noqa: E402
+
+HOST = get_host()
 
 SCEN = ROOT / "scenarios"
 
@@ -98,10 +101,10 @@ t0 = clock()
 from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.config import load_experiment
 from mtjo_bench.framework.runs import build_run, expand_runs
-get_host()
+host = get_host()
 t1 = clock()
-spec = next(s for s in expand_runs(load_experiment({demo!r})) if s.label == "TJO")
-prob, opts, strats, rngs = build_run(spec)
+spec = next(s for s in expand_runs(load_experiment({demo!r}, host=host)) if s.label == "TJO")
+prob, opts, strats, rngs = build_run(spec, host)
 t2 = clock()
 lo, hi = prob.bounds(0)
 prob.evaluate(((lo + hi) / 2)[None, :], 0, [(l + h) / 2 for l, h in (prob.bounds(j) for j in range(prob.n_agents))])
@@ -166,7 +169,7 @@ def _timed(fn: Callable, spent: dict[str, float], key: str) -> Callable:
 
 
 def runs(repeat: int) -> None:
-    exp = load_experiment(SCEN / "demo.toml")
+    exp = load_experiment(SCEN / "demo.toml", host=HOST)
     specs = {s.label: s for s in expand_runs(exp) if s.run_index == 0}
     print("## one run (demo.toml, Scenario 1, 2 UAVs, N = 100, T = 100, run index 0)")
     print("| algorithm | time (s) | in problem.evaluate | in problem.block_risks | rest | total fitness |")
@@ -175,18 +178,16 @@ def runs(repeat: int) -> None:
         walls, evals, risks = [], [], []
         fitness = None
         for _ in range(repeat):
-            prob, opts, strats, rngs = build_run(specs[label])
+            prob, opts, strats, rngs = build_run(specs[label], HOST)
             lo, hi = prob.bounds(0)
             prob.evaluate(lo[None, :], 0, [l for l, _ in (prob.bounds(j) for j in range(prob.n_agents))])  # JIT load
             spent = {"evaluate": 0.0, "block_risks": 0.0}
             for name in spent:
                 setattr(prob, name, _timed(getattr(prob, name), spent, name))
             cfg = specs[label].config
-            b = cfg["budget"]
             t0 = CLOCK()
-            out = run_search(prob, opts, strats, Budget(b.get("iterations"), b.get("evaluations")),
-                             cfg["algorithm"]["population"], rngs, comparison=cfg["comparison"],
-                             bound_handling=cfg["bound_handling"])
+            out = run_search(prob, opts, strats, cfg.budget, cfg.algorithm.population, rngs,
+                             comparison=cfg.comparison, bound_handling=cfg.bound_handling)
             walls.append(CLOCK() - t0)
             evals.append(spent["evaluate"])
             risks.append(spent["block_risks"])

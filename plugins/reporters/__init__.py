@@ -8,6 +8,7 @@ plugins, and none of them builds reports.
 from __future__ import annotations
 
 import importlib
+from typing import Any
 from pathlib import Path
 
 from mtjo_bench.framework.hookspec import hookimpl
@@ -21,12 +22,12 @@ def _lazy(name: str, target: str, summary: str, options: type[ReporterOptions] =
     """A reporter class that imports its implementation (``module:Class``) when it builds."""
     module, attr = target.split(":")
 
-    def __init__(self, html: bool = False) -> None:
-        self.html = html
+    def __init__(self, *, host: Any, html: bool = False) -> None:
+        self.host, self.html = host, html
 
     def build(self, store, out_dir: Path) -> list[Path]:
         impl = getattr(importlib.import_module(module), attr)
-        return (impl(html=True) if self.html else impl()).build(store, out_dir)
+        return (impl(host=self.host, html=True) if self.html else impl(host=self.host)).build(store, out_dir)
 
     return type(attr, (Reporter,), {"name": name, "__doc__": summary, "Options": options, "__init__": __init__,
                                     "build": build, "__module__": __name__, "target": target,

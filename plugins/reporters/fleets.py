@@ -43,7 +43,7 @@ def fleet_runs(details: pd.DataFrame) -> pd.DataFrame:
         summary = rec.summary
         rows.append({
             "key": rec.key, "experiment": rec.experiment, "instance": rec.problem, "label": rec.label,
-            "position": rec.position, "rule": rec.config["comparison"], "uavs": len(agents),
+            "position": rec.position, "rule": rec.config.comparison.name, "uavs": len(agents),
             "feasible": bool(summary.get("feasible", False)),
             "total": float(sum(a["fitness"] for a in agents)), "wall_time": float(rec.wall_time),
             "initialisation": summary.get("initialisation", "uniform"),

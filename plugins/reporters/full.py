@@ -22,7 +22,6 @@ sections appear follows the store's content (rules in ``docs/reports.md``):
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
 from typing import Any
@@ -31,7 +30,9 @@ import numpy as np
 import pandas as pd
 
 from mtjo_bench.framework import stats
+from mtjo_bench.framework.registry import PluginHost
 from mtjo_bench.framework.report import Reporter
+from mtjo_bench.framework.runconfig import AlgorithmConfig
 from mtjo_bench.framework.store import ResultStore
 
 from . import figures as F
@@ -48,11 +49,7 @@ def _slug(*parts: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", "_".join(parts)).strip("_").lower()[:90]
 
 
-def _strategy_names(cfg: dict[str, Any]) -> tuple[str, ...]:
-    return tuple(n for n, _ in cfg["algorithm"]["strategies"])
-
-
-def ablation_plan(variant_cfgs: dict[str, dict[str, Any]], base: str | None = None) -> tuple[str, dict[str, tuple[str, ...]], list[str]]:
+def ablation_plan(variant_cfgs: dict[str, AlgorithmConfig], base: str | None = None) -> tuple[str, dict[str, tuple[str, ...]], list[str]]:
     """``(base label, {label: strategy names}, all strategy names)`` of an ablation experiment.
 
     ``base`` is the experiment's ``[analysis] base`` (validated when the file was
@@ -60,7 +57,7 @@ def ablation_plan(variant_cfgs: dict[str, dict[str, Any]], base: str | None = No
     """
     if not variant_cfgs:
         raise ValueError("an ablation needs at least one variant")
-    sets = {lab: _strategy_names(c) for lab, c in variant_cfgs.items()}
+    sets = {lab: c.strategy_names for lab, c in variant_cfgs.items()}
     if base is None or base not in sets:
         base = min(sets, key=lambda lab: len(sets[lab]))  # dicts keep position order: first of the fewest
     order = [n for n in max(sets.values(), key=len)]
@@ -156,7 +153,8 @@ class FullReport(Reporter):
     #: with ``html=True`` it also writes report.html and an SVG beside every PNG
     formats = frozenset({"html"})
 
-    def __init__(self, html: bool = False) -> None:
+    def __init__(self, *, host: PluginHost, html: bool = False) -> None:
+        super().__init__(host=host)
         self.html = html
 
     def build(self, store: ResultStore, out_dir: Path) -> list[Path]:
@@ -225,7 +223,7 @@ class FullReport(Reporter):
         doc.heading(f"Experiment {exp}", 2)
         if raw.get("description"):
             doc.text(raw["description"])
-        cfgs = {r.label: json.loads(r.config_json) for r in variants.drop_duplicates("label").itertuples()}
+        cfgs = {r.label: r.config.algorithm for r in variants.drop_duplicates("label").itertuples()}
         hashes = {r.label: r.config_hash for r in variants.drop_duplicates("label").itertuples()}
         summary = stats.summary_table(runs)
         self._tab(doc, T.Table(_slug(exp, "overview"), f"{exp}: runs and total-cost statistics",
@@ -333,7 +331,7 @@ class FullReport(Reporter):
                 best = fr.ranks.idxmin()
                 self.headlines.append(f"{exp} / {prob}: best Friedman average rank {best} ({fr.ranks[best]:.2f}); "
                                       f"Friedman p = {T.fmt(fr.pvalue)} over {fr.blocks} runs.")
-        pdata = path_data(details, totals)
+        pdata = path_data(details, totals, self.host.problems)
         if pdata is not None:
             self._paths(doc, exp, prob, pdata)
         activity = strategy_activity(details)

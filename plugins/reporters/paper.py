@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 from mtjo_bench.framework import stats
+from mtjo_bench.framework.registry import Registry
 from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.framework.verdicts import VERDICTS, DecisionRule, better_family
 
@@ -111,7 +112,7 @@ class PaperReport(FullReport):
             er, ed = runs[runs["experiment"] == plan.name], details[details["experiment"] == plan.name]
             eh = history[history["experiment"] == plan.name]
             if plan.table == "comparison":
-                for table in side_by_side(plan, er, ed, published):
+                for table in side_by_side(plan, er, ed, published, self.host.problems):
                     self._tab(doc, table)
             elif plan.table == "ablation":
                 self._tab(doc, ablation_beside_paper(plan, er, published))
@@ -218,7 +219,8 @@ def _fmean(s: pd.Series) -> float:
     return stats.finite_mean_std(s)[0]
 
 
-def side_by_side(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.DataFrame, published: dict[str, Any]) -> list[T.Table]:
+def side_by_side(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.DataFrame, published: dict[str, Any],
+                 problems: Registry) -> list[T.Table]:
     """Per case: paper mean/std and ours per UAV and algorithm; best-run length and flight time."""
     out = []
     algs = published["algorithms"]
@@ -230,7 +232,7 @@ def side_by_side(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.DataFrame
         rows = []
         names = sorted(cr["agent_name"].unique())
         totals = stats.run_totals(cr)
-        pdata = path_data(details[details["problem"] == case], totals)
+        pdata = path_data(details[details["problem"] == case], totals, problems)
         for a in algs:
             lab = plan.label(a)
             ca = cr[cr["label"] == lab]

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mtjo_bench.framework.registry import get_host
+from mtjo_bench.framework.registry import Registry
 from mtjo_bench.framework.stats import best_runs
 
 __all__ = ["PathData", "path_data", "distance_series"]
@@ -51,17 +51,19 @@ def distance_series(paths: list[np.ndarray], names: list[str], arrival_time: flo
     return out
 
 
-def path_data(details: pd.DataFrame, totals: pd.DataFrame) -> PathData | None:
+def path_data(details: pd.DataFrame, totals: pd.DataFrame, problems: Registry) -> PathData | None:
     """Path data of one case (``run_details`` and ``run_totals`` rows of one experiment and
-    problem), or None when the problem has no environment or decoder, or nothing ran."""
+    problem), or None when the problem has no environment or decoder, or nothing ran.
+
+    ``problems`` is the problem registry the stored configuration's problem is rebuilt from.
+    """
     ok = details[details["status"] == "ok"]
     if ok.empty or totals.empty:
         return None
-    cfg = ok.iloc[0]["config"]["problem"]
-    host = get_host()
-    if cfg["name"] not in host.problems:
+    cfg = ok.iloc[0]["config"].problem
+    if cfg.name not in problems:
         return None
-    problem = host.problems.get(cfg["name"]).obj.from_params(cfg["params"])
+    problem = problems.get(cfg.name).obj.from_params(cfg.params)
     if not all(hasattr(problem, a) for a in ("environment", "fleet", "decode")):
         return None
     data = PathData(problem.environment, problem.fleet)

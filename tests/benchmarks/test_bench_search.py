@@ -16,7 +16,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _offshore_util import scenario  # noqa: E402
-from mtjo_bench.framework.loop import Budget, Context, _initial_state, _refresh_bests, run_search  # noqa: E402
+from mtjo_bench.framework.loop import Budget, Context, _evaluate_initial, _initial_state, run_search  # noqa: E402
 from mtjo_bench.framework.optimizer import Evaluated  # noqa: E402
 from mtjo_bench.framework.registry import Preset, get_host  # noqa: E402
 
@@ -46,13 +46,9 @@ def _iteration(name: str, extra: tuple[str, ...] = (), fleet: str = "two_uav"):
     opt, strats = _build(name, extra)
     rng = np.random.default_rng(2026)
     team = [lo + rng.random(lo.size) * (hi - lo) for lo, hi in (prob.bounds(j) for j in range(prob.n_agents))]
-    ctx = Context(prob, 0, team, None, "fitness", "clip", strats, rng)
-    st = _initial_state(ctx, N, rng)
-    init = ctx.evaluate(st.X)
-    st.X, st.fitness, st.violation = init.X, init.fitness.copy(), init.violation.copy()
-    st.pbest_f, st.pbest_v = np.full(N, np.inf), np.full(N, np.inf)
-    _refresh_bests(st, np.arange(N), "fitness")
-    st.ind_stall[:] = 0
+    st = _initial_state(prob, 0, N, rng)
+    ctx = Context(problem=prob, agent=0, state=st, team=team, strategies=strats, rng=rng)
+    _evaluate_initial(ctx)
     opt.setup(st, ctx)
     for s in strats:
         s.setup(st, ctx)
