@@ -633,7 +633,7 @@ def test_3_workers_and_resource_tracker_exit_when_the_cli_is_killed(tmp_path):
 @pytest.mark.parametrize("name", ["..", ".", ".hidden", "-x"])
 def test_10_a_name_that_is_not_a_plain_folder_name_is_refused(name):
     with pytest.raises(ConfigError, match=r"name: String should match pattern"):
-        resolve_experiment(small_experiment(name=name))
+        resolve_experiment(small_experiment(name=name), host=HOST)
 
 
 def test_10_cli_options_are_checked_before_any_run_and_store_untouched(tmp_path):
@@ -660,13 +660,13 @@ def test_11_a_population_too_small_for_the_optimizer_is_refused():
     raw = small_experiment(population=3)
     raw["algorithms"] = [{"label": "DE", "optimizer": "scipy_de"}]
     with pytest.raises(ConfigError, match=r"population: optimizer 'scipy_de' needs a population of at least 5, got 3"):
-        resolve_experiment(raw)
+        resolve_experiment(raw, host=HOST)
 
 
 def test_11_an_impossible_size_is_refused_before_any_run():
     raw = small_experiment(population=1_000_000, problem={"name": "sphere", "params": {"dim": 100_000}})
     with pytest.raises(ConfigError, match=r"population 1000000 x dimension 100000 needs at least .* GiB"):
-        resolve_experiment(raw)
+        resolve_experiment(raw, host=HOST)
 
 
 def _optimizer_names() -> list[str]:
@@ -714,7 +714,7 @@ def test_9_a_run_past_timeout_s_is_failed_and_the_others_go_on(tmp_path, host_wi
     raw["algorithms"] = [{"label": "Slow", "optimizer": "slow"}, {"label": "RS", "optimizer": "random_search"}]
     raw["budget"] = {"iterations": 200}
     start = time.monotonic()
-    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, SerialExecutor())
+    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
     assert time.monotonic() - start < 120  # three 0.5 s limits, not three hangs
     runs = ResultStore(tmp_path, create=False).runs_frame()
     slow = runs[runs["label"] == "Slow"]
@@ -726,6 +726,6 @@ def test_9_a_run_past_timeout_s_is_failed_and_the_others_go_on(tmp_path, host_wi
 def test_9_timeout_s_does_not_change_run_keys():
     from mtjo_bench.framework.runs import expand_runs
 
-    plain_keys = [s.key for s in expand_runs(resolve_experiment(small_experiment()))]
-    limited = expand_runs(resolve_experiment(small_experiment(timeout_s=30)))
+    plain_keys = [s.key for s in expand_runs(resolve_experiment(small_experiment(), host=HOST))]
+    limited = expand_runs(resolve_experiment(small_experiment(timeout_s=30), host=HOST))
     assert [s.key for s in limited] == plain_keys and {s.timeout_s for s in limited} == {30.0}

@@ -7,6 +7,9 @@ import pytest
 
 from _optimizer_helpers import ALL_OPTIMIZERS, optimizer, problem
 from mtjo_bench.framework.loop import Budget, run_search
+from mtjo_bench.framework.registry import get_host
+
+HOST = get_host()
 
 
 class _Counting:
@@ -89,7 +92,7 @@ def test_scipy_de_refuses_an_untested_scipy_in_one_line(monkeypatch):
            "problem": {"name": "sphere", "params": {"dim": 3}},
            "algorithms": [{"label": "DE", "optimizer": "scipy_de"}]}
     with pytest.raises(ConfigError) as info:
-        resolve_experiment(raw)
+        resolve_experiment(raw, host=HOST)
     msg = str(info.value)
     assert "SciPy 1.14.1 is installed" in msg and "Traceback" not in msg
     assert len(msg.strip().splitlines()) == 1, msg

@@ -5,10 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.executors import SerialExecutor
 from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.report import build_reports
 from mtjo_bench.framework.stats import run_totals
 from mtjo_bench.framework.store import ResultStore
+
+HOST = get_host()
 
 RAW = {"name": "md", "runs": 3, "seed": 4, "population": 8, "budget": {"iterations": 4},
        "problems": [{"name": "sphere", "params": {"dim": 3}}],
@@ -16,8 +20,8 @@ RAW = {"name": "md", "runs": 3, "seed": 4, "population": 8, "budget": {"iteratio
 
 
 def test_markdown_summary_has_one_row_per_algorithm_with_its_statistics(tmp_path):
-    run_experiment(resolve_experiment(RAW), tmp_path)
-    paths = build_reports(tmp_path, ["markdown"])
+    run_experiment(resolve_experiment(RAW, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    paths = build_reports(tmp_path, ["markdown"], host=HOST)
     text = (tmp_path / "summary.md").read_text()
     assert [p.name for p in paths] == ["summary.md"]
     assert "## md: sphere" in text
