@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from mtjo_bench.framework.registry import Registry
 from mtjo_bench.framework.report import Reporter
 from mtjo_bench.framework.store import ResultStore
 
@@ -122,10 +123,9 @@ def rate_figure(runs: pd.DataFrame) -> Figure:
     return fig
 
 
-def best_fleet_figures(details: pd.DataFrame, runs: pd.DataFrame) -> tuple[Figure, Figure, str] | None:
-    """Top view and distance figure of the cheapest feasible run of the largest fleet."""
-    from mtjo_bench.framework.registry import get_host
-
+def best_fleet_figures(details: pd.DataFrame, runs: pd.DataFrame, problems: Registry) -> tuple[Figure, Figure, str] | None:
+    """Top view and distance figure of the cheapest feasible run of the largest fleet
+    (its problem rebuilt from ``problems``, the session's problem registry)."""
     from .paths import distance_series
 
     ok = runs[runs["feasible"]]
@@ -133,8 +133,8 @@ def best_fleet_figures(details: pd.DataFrame, runs: pd.DataFrame) -> tuple[Figur
         return None
     best = ok[ok["uavs"] == ok["uavs"].max()].sort_values("total", kind="stable").iloc[0]
     rec = details[details["key"] == best["key"]].iloc[0]
-    cfg = rec["config"]["problem"]
-    problem = get_host().problems.get(cfg["name"]).obj.from_params(cfg["params"])
+    cfg = rec["config"].problem
+    problem = problems.get(cfg.name).obj.from_params(cfg.params)
     if not all(hasattr(problem, a) for a in ("environment", "fleet", "decode")):
         return None
     agents = sorted(rec["agents"], key=lambda a: a["agent"])
@@ -195,7 +195,7 @@ class FleetReport(Reporter):
                       "## What the infeasible runs failed", "",
                       "Runs failing each check of the final verdict (a run may fail several).", "",
                       _md(failure_table(runs)), ""]
-            shown = best_fleet_figures(details, runs)
+            shown = best_fleet_figures(details, runs, self.host.problems)
             if shown is not None:
                 top, dist, what = shown
                 parts += ["## The cheapest feasible plan of the largest fleet", "", f"{what}.", ""]
