@@ -122,7 +122,7 @@ class ProcessExecutor(Executor):
                         broken = True
                         continue
                     except Exception as e:  # noqa: BLE001 - e.g. a result that cannot be pickled back
-                        res = RunResult(spec, "failed", error=f"worker could not return this run's result: "
+                        res = RunResult(spec=spec, status="failed", error=f"worker could not return this run's result: "
                                                               f"{type(e).__name__}: {e}")
                     yield res
                 if broken:
@@ -147,7 +147,7 @@ class ProcessExecutor(Executor):
                     pool.shutdown(wait=True)
                     pool = None  # the next run gets a fresh worker
                 except Exception as e:  # noqa: BLE001 - e.g. a result that cannot be pickled back
-                    res = RunResult(spec, "failed", error=f"worker could not return this run's result: "
+                    res = RunResult(spec=spec, status="failed", error=f"worker could not return this run's result: "
                                                           f"{type(e).__name__}: {e}")
                 yield res
         finally:
