@@ -389,16 +389,36 @@ def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: Pl
         if pe.name not in host.problems:
             raise ConfigError(f"{source}: {prefix(i)}.name: {host.problems.unknown_message(pe.name)}")
         cls = host.problems.get(pe.name).obj
-        try:
-            params = cls.resolve_params(pe.params, base_dir)
-        except ValidationError as e:
-            raise ConfigError(format_validation_error(source, f"{prefix(i)}.params", e, cls.Params)) from None
-        except MtjoError as e:
-            raise ConfigError(f"{source}: {prefix(i)}.params: {e}") from None
-        out.append(ProblemSetup(label=pe.label or pe.name, name=pe.name, params=params))
+        for suffix, raw in _expand_problem(source, f"{prefix(i)}.params", cls, pe.params):
+            try:
+                params = cls.resolve_params(raw, base_dir)
+            except ValidationError as e:
+                raise ConfigError(format_validation_error(source, f"{prefix(i)}.params", e, cls.Params)) from None
+            except MtjoError as e:
+                raise ConfigError(f"{source}: {prefix(i)}.params: {e}") from None
+            out.append(ProblemSetup(label=(pe.label or pe.name) + suffix, name=pe.name, params=params))
     plabels = [p.label for p in out]
     if len(set(plabels)) != len(plabels):
         raise ConfigError(f"{source}: problems: give each problem a unique label (labels: {plabels})")
+    return out
+
+
+def _expand_problem(source: str, path: str, cls: Any, params: Mapping[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """One ``(label suffix, params)`` per combination of the listed expandable params.
+
+    A parameter named in ``cls.expandable`` whose value is a list is a grid axis; the
+    suffix names the combination (``[function=3,dim=5]``), empty when nothing is listed.
+    """
+    axes = [(k, params[k]) for k in cls.expandable if isinstance(params.get(k), list)]
+    for k, values in axes:
+        if not values:
+            raise ConfigError(f"{source}: {path}.{k}: an empty list expands into no problem; give at least one value")
+    if not axes:
+        return [("", dict(params))]
+    out = []
+    for combo in itertools.product(*[v for _, v in axes]):
+        raw = {**params, **{k: v for (k, _), v in zip(axes, combo)}}
+        out.append(("[" + ",".join(f"{k}={_fmt(v)}" for (k, _), v in zip(axes, combo)) + "]", raw))
     return out
 
 

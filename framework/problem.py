@@ -110,6 +110,9 @@ class Problem(ABC):
     Params: ClassVar[type[ProblemParams]] = ProblemParams
     #: number of coupled agents (populations); 1 for ordinary problems
     n_agents: int = 1
+    #: parameters an experiment file may give a list of values for: the framework
+    #: expands such lists into one problem per combination (a grid, in this order)
+    expandable: ClassVar[tuple[str, ...]] = ()
 
     def __init__(self, params: ProblemParams) -> None:
         self.params = params
@@ -175,6 +178,16 @@ class Problem(ABC):
         is ignored (the candidates replace it).  Single-agent problems get
         ``team=None``.
         """
+
+    def optimum(self, agent: int = 0) -> float | None:
+        """The known optimal objective value ``f_opt`` of ``agent``, or ``None``.
+
+        Problems that know it (benchmark suites, test functions) return it; every run
+        then stores it with its result, so the error ``f - f_opt`` of each recorded
+        best is known and fixed-target analyses (runtime to reach ``f - f_opt <=
+        target``) apply.
+        """
+        return None
 
     # -- optional structure for strategies ---------------------------------
     def block_info(self, agent: int = 0) -> BlockInfo | None:

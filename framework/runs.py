@@ -209,6 +209,10 @@ def _storable(spec: RunSpec, problem, outcome) -> tuple[list[dict[str, Any]], di
             "best_x": a.best_x.tolist(),
             "strategy_stats": stats,
         })
+        f_opt = problem.optimum(i)
+        if f_opt is not None:  # the trace's values minus this are f - f_opt over evaluations
+            agents[-1]["optimum"] = float(f_opt)
+            agents[-1]["trace"] = a.trace.tolist()  # recorded by the framework: finite floats
     summary = plain(outcome.summary, f"problem {pname!r} describe()")
     if not isinstance(summary, dict):
         raise UnstorableValue(f"problem {pname!r} describe(): returned {type(summary).__name__}, expected a dict")

@@ -25,7 +25,7 @@ SETTING = {"problem": "sphere", "dim": 10, "population": 20, "iterations": 30, "
 
 
 def _measure(name: str) -> dict:
-    out = run(name, problem(SETTING["problem"], SETTING["dim"]), iterations=SETTING["iterations"],
+    out = run(name, problem(SETTING["problem"], SETTING["dim"], shift=False), iterations=SETTING["iterations"],
               population=SETTING["population"], seed=SETTING["seed"])
     return {"optimizer": name, **SETTING, "best_fitness": out.agents[0].fitness, "evaluations": out.evaluations}
 

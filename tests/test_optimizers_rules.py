@@ -49,7 +49,7 @@ def test_hho_step_matches_equations_and_counts_dives():
     n, d, lo, hi, progress = 40, 3, -5.0, 5.0, 0.2
     X, f = _population(7, n, d, lo, hi)
     state = hand_state(X, f, lo, hi, seed=11, progress=progress)
-    ctx = hand_context(problem("sphere", d, lower=lo, upper=hi), state)
+    ctx = hand_context(problem("sphere", d, lower=lo, upper=hi, shift=False), state)
     out = optimizer("hho").step(state, ctx)
 
     rng = np.random.default_rng(11)
@@ -102,7 +102,7 @@ def test_hho_mean_is_per_dimension_vector():
     # q < 0.5 exploration: X' = (X_r - X_m) - r3 (lb + r4 (ub - lb)) with X_m = (5, 30)
     X = np.array([[1.0, 10.0], [3.0, 20.0], [5.0, 30.0], [7.0, 40.0], [9.0, 50.0]])
     state = hand_state(X, np.sum(X * X, axis=1), -100, 100, seed=2, progress=0.0)
-    out = optimizer("hho").step(state, hand_context(problem("sphere", 2), state))
+    out = optimizer("hho").step(state, hand_context(problem("sphere", 2, shift=False), state))
     rng = np.random.default_rng(2)
     E = 2 * rng.uniform(-1, 1, 5)
     q = rng.random(5)

@@ -83,7 +83,7 @@ def test_out_of_bounds_and_nonfinite_fall_back_to_uniform():
 
 
 def _sphere(dim=3):
-    return get_host().problems.get("sphere").obj.from_params({"dim": dim})
+    return get_host().problems.get("sphere").obj.from_params({"dim": dim, "shift": False})
 
 
 def test_rejects_a_worse_point_and_leaves_the_population_alone():

@@ -1,0 +1,109 @@
+"""The ``cmaes`` plugin against pycma run directly, and its counting and bounds."""
+
+from __future__ import annotations
+
+import math
+
+import cma
+import ioh
+import numpy as np
+import pytest
+from scipy import stats
+
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.loop import Budget, run_search
+from mtjo_bench.framework.runs import build_run, execute_run, expand_runs
+from mtjo_bench.plugins.optimizers.cmaes import CMAES
+
+FUNCTION, INSTANCE, DIM, POP, GENERATIONS, SIGMA0 = 10, 3, 5, 10, 60, 0.2
+BUDGET = POP * (1 + GENERATIONS)  # the initial sample plus 60 full generations
+SEED = 7
+
+
+def _experiment(runs: int, budget: int = BUDGET, **alg) -> dict:
+    return {
+        "name": "cmaes_vs_pycma", "runs": runs, "seed": SEED, "population": POP,
+        "budget": {"evaluations": budget},
+        "problem": {"name": "bbob", "params": {"function": FUNCTION, "instance": INSTANCE, "dim": DIM}},
+        "algorithms": [{"label": "CMA-ES", "optimizer": "cmaes", "params": {"sigma0": SIGMA0, **alg}}],
+    }
+
+
+def _pycma_directly(run_index: int) -> float:
+    """The same protocol written against pycma and ioh only: final f - f_opt."""
+    f = ioh.get_problem(FUNCTION, INSTANCE, DIM, ioh.ProblemClass.BBOB)
+    lo, hi = np.full(DIM, -5.0), np.full(DIM, 5.0)
+    ss = np.random.SeedSequence(SEED, spawn_key=(run_index,))
+    rng = np.random.default_rng(ss.spawn(1)[0])
+    X0 = lo + rng.random((POP, DIM)) * (hi - lo)
+    y0 = np.asarray(f(X0))
+    best = float(y0.min())
+    es = cma.CMAEvolutionStrategy(
+        X0[int(np.argmin(y0))].tolist(), SIGMA0,
+        {"popsize": POP, "bounds": [lo.tolist(), hi.tolist()], "CMA_stds": (hi - lo).tolist(),
+         "randn": lambda *shape: rng.standard_normal(shape), "seed": math.nan,
+         "maxfevals": math.inf, "maxiter": math.inf, "verbose": -9, "verb_log": 0, "verb_disp": 0},
+    )
+    evaluations = POP
+    while evaluations < BUDGET:
+        assert not es.stop(), "a restart would make the comparison unfair; shorten the budget"
+        X = es.ask()
+        y = np.asarray(f(np.asarray(X)))
+        evaluations += len(X)
+        es.tell(X, y.tolist())
+        best = min(best, float(y.min()))
+    return best - f.optimum.y
+
+
+def test_cmaes_plugin_matches_pycma_run_directly():
+    """10 seeds, same budget and population: equal streams give equal results.
+
+    Decision rule (fixed before the numbers): the per-seed final errors must be equal
+    to 1e-9 relative, and a two-sided Mann-Whitney U test of the two samples must not
+    be significant at 0.01.
+    """
+    exp = resolve_experiment(_experiment(10))
+    results = [execute_run(spec) for spec in expand_runs(exp)]
+    assert all(r.status == "ok" for r in results), [r.error for r in results]
+    assert all(r.evaluations == BUDGET for r in results)
+    plugin = np.array([r.agents[0]["fitness"] - r.agents[0]["optimum"] for r in results])
+    direct = np.array([_pycma_directly(r.spec.run_index) for r in results])
+    np.testing.assert_allclose(plugin, direct, rtol=1e-9, atol=1e-12)
+    assert stats.mannwhitneyu(plugin, direct, alternative="two-sided").pvalue > 0.01
+    # the seeds differ, so the runs must too (no stream shared by accident)
+    assert len(set(np.round(plugin, 12))) == len(plugin)
+
+
+def test_cmaes_counts_every_evaluation_and_stays_in_bounds():
+    # a budget that cuts the last generation: 10 + 7 * 10 + 3
+    budget = 83
+    raw = _experiment(2, budget=budget)
+    raw["problem"] = {"name": "sphere", "params": {"dim": 3, "lower": 1.0, "upper": 2.0}}
+    results = [execute_run(s) for s in expand_runs(resolve_experiment(raw))]
+    for r in results:
+        assert r.status == "ok", r.error
+        assert r.evaluations == budget
+        x = np.asarray(r.agents[0]["best_x"])
+        assert np.all((x >= 1.0) & (x <= 2.0))
+        evals = [row[1] for row in r.histories[0]]
+        assert evals[-1] == budget and evals[0] == POP
+
+
+@pytest.mark.parametrize("restarts", [True, False])
+def test_cmaes_restarts_only_when_asked(restarts):
+    # sphere 2-D reaches pycma's tolerances well within this budget, so a stop fires
+    raw = _experiment(1, budget=6000, restarts=restarts)
+    raw["problem"] = {"name": "bbob", "params": {"function": 1, "instance": 1, "dim": 2}}
+    (spec,) = expand_runs(resolve_experiment(raw))
+    seen = {}
+
+    class Recording(CMAES):
+        def step(self, state, ctx):
+            out = super().step(state, ctx)
+            seen["restarts"] = state.memory["cmaes_restarts"]
+            return out
+
+    problem, optimizers, strategies, rngs = build_run(spec)
+    out = run_search(problem, [Recording(optimizers[0].params)], strategies, Budget(evaluations=6000), POP, rngs)
+    assert out.evaluations == 6000
+    assert (seen["restarts"] > 0) == restarts
