@@ -100,6 +100,10 @@ class Context:
         self.evaluations = 0
         self.exhausted = False
         self.lower, self.upper = state.lower, state.upper
+        #: (evaluation number, value) at every strict improvement of the best feasible
+        #: value evaluated so far; kept for problems with a known optimum (``None`` else)
+        self.trace: list[tuple[int, float]] | None = [] if problem.optimum(agent) is not None else None
+        self._trace_best = np.inf
 
     @property
     def comparison(self) -> Comparator:
@@ -148,6 +152,8 @@ class Context:
                 raise ValueError(
                     f"problem {self.problem.name!r} returned {len(ev)} rows for {allowed} candidates"
                 )
+            if self.trace is not None:
+                self._record(ev)
             self.evaluations += allowed
         else:
             ev = Evaluation(np.empty(0), np.empty(0), {})
@@ -161,6 +167,15 @@ class Context:
             )
         self.state.evaluations = self.evaluations
         return Evaluated(X, ev, evaluated)
+
+    def _record(self, ev: Evaluation) -> None:
+        """Append the batch's improvements of the best feasible value to :attr:`trace`."""
+        f = np.where(ev.violation == 0, ev.fitness, np.inf)
+        running = np.minimum.accumulate(np.minimum(f, self._trace_best))
+        before = np.concatenate([[self._trace_best], running[:-1]])
+        for i in np.flatnonzero(running < before):
+            self.trace.append((self.evaluations + int(i) + 1, float(running[i])))
+        self._trace_best = float(running[-1])
 
     def better(self, f_new, v_new, f_old, v_old) -> np.ndarray:
         """Row-wise "new is strictly better than old" under the comparison in force."""
@@ -265,6 +280,9 @@ class AgentOutcome:
     #: rows of (iteration, evaluations used, best fitness, best violation)
     history: np.ndarray
     strategy_stats: dict[str, dict[str, float]] = field(default_factory=dict)
+    #: rows of (evaluation number, best feasible value so far) at every improvement, for
+    #: problems with a known optimum (``None`` else); see :attr:`Context.trace`
+    trace: np.ndarray | None = None
 
 
 @dataclass(kw_only=True)
@@ -515,6 +533,8 @@ class Search:
                     evaluations=self.contexts[i].evaluations,
                     history=np.asarray(self._histories[i], dtype=float),
                     strategy_stats={s.name: dict(s.stats) for s in self.strategies[i]},
+                    trace=(None if self.contexts[i].trace is None
+                           else np.asarray(self.contexts[i].trace, dtype=float).reshape(-1, 2)),
                 )
             )
         return RunOutcome(agents=agents, iterations=self.t, wall_time=time.perf_counter() - self._start,
