@@ -275,6 +275,14 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from .store import ResultStore
 
     _restore(args.dir)
+    if args.format == "ioh":
+        from .ioh_export import export_ioh
+
+        with ResultStore(args.dir, create=False) as store:
+            done = export_ioh(store, args.to or Path(args.dir) / "ioh", args.experiment)
+        print(f"wrote {done.runs} runs in IOHprofiler format ({done.files} files) to {done.folder}"
+              + (f"; left out {done.skipped} runs without a known optimum or not finished" if done.skipped else ""))
+        return 0
     target = Path(args.csv) if args.csv else Path(args.dir) / f"{args.table}.csv"
     # salvage: read past damaged rows (skipped and counted) so intact runs can be saved
     with ResultStore(args.dir, create=False, salvage=True) as store:
@@ -402,8 +410,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--problem", default=None, help="problem to generate for (default: the only one with a generator)")
     s.add_argument("--force", action="store_true", help="overwrite existing files")
     s.set_defaults(func=_cmd_generate, takes_extra=True)
-    s = sub.add_parser("export", help="export a results folder to CSV")
+    s = sub.add_parser("export", help="export a results folder to CSV or to IOHprofiler files")
     s.add_argument("dir")
+    s.add_argument("--format", choices=["csv", "ioh"], default="csv",
+                   help="csv: one table; ioh: IOHprofiler files (IOHanalyzer, iohinspector)")
+    s.add_argument("--to", default=None, help="with --format ioh: target folder (default: DIR/ioh)")
     s.add_argument("--table", choices=["runs", "history"], default="runs")
     s.add_argument("--experiment", default=None)
     s.add_argument("--csv", default=None, help="target file (default: DIR/<table>.csv)")

@@ -1,7 +1,8 @@
 r"""Any nevergrad optimizer, by name, in ask/tell form (optional extra ``[nevergrad]``).
 
-``optimizer = "nevergrad"`` with ``params.name = "NGOpt"`` (or ``"DE"``, ``"PSO"``,
-``"CMA"``, ... any key of ``nevergrad.optimizers.registry``).  Install the extra
+``optimizer = "nevergrad"`` with ``params.name = "DE"`` (the default) or ``"NGOpt"``,
+``"PSO"``, ``"CMA"``, ... any key of ``nevergrad.optimizers.registry``.  (``NGOpt`` fails
+inside nevergrad 1.0.12's meta-model with numpy 2.4, hence the default.)  Install the extra
 with ``pip install -e ".[nevergrad]"``; without it, the name check at validation
 time says so in one line.
 
@@ -17,6 +18,8 @@ How the adapter fits the framework's loop:
 * every iteration asks ``population`` candidates, evaluates them in one batch through
   ``ctx.evaluate`` (counted, cut at the budget) and tells nevergrad each evaluated
   one; ``selection = "replace"``: the framework's population is the last batch;
+* nevergrad is told the fitness capped at ``1e20``; under ``comparison =
+  "feasibility_first"`` an infeasible row is told ``1e20 + violation`` (see :func:`losses`);
 * nevergrad's randomness comes from the parametrization's ``RandomState``, seeded from
   this run's Generator.
 """
@@ -31,8 +34,10 @@ from pydantic import Field, field_validator
 
 from mtjo_bench.framework.optimizer import Evaluated, Optimizer, OptimizerParams
 
-__all__ = ["Nevergrad", "NevergradParams", "nevergrad_registry"]
+__all__ = ["LOSS_CAP", "Nevergrad", "NevergradParams", "losses", "nevergrad_registry"]
 
+#: largest value told to nevergrad (it clips above 5e20 with a warning)
+LOSS_CAP = 1e20
 INSTALL_HINT = 'the nevergrad extra is not installed; install it with pip install -e ".[nevergrad]" (or pip install nevergrad)'
 
 
@@ -46,7 +51,7 @@ def nevergrad_registry():
 
 
 class NevergradParams(OptimizerParams):
-    name: str = Field("NGOpt", description="nevergrad optimizer name (a key of nevergrad.optimizers.registry)")
+    name: str = Field("DE", description="nevergrad optimizer name (a key of nevergrad.optimizers.registry), e.g. DE, PSO, CMA, NGOpt")
 
     @field_validator("name")
     @classmethod
@@ -86,7 +91,23 @@ class Nevergrad(Optimizer):
         asked = [opt.ask() for _ in range(state.n)]
         X = np.array([np.asarray(c.value, dtype=float) for c in asked])
         out = ctx.evaluate(X)
-        for cand, f, ok in zip(asked, out.fitness, out.evaluated):
+        for cand, f, ok in zip(asked, losses(out.fitness, out.violation, ctx.comparison), out.evaluated):
             if ok:
                 opt.tell(cand, float(f))
         return out
+
+
+def losses(fitness: np.ndarray, violation: np.ndarray, comparison: str) -> np.ndarray:
+    """The values nevergrad is told: the fitness, capped at :data:`LOSS_CAP`.
+
+    nevergrad compares values across batches, so ranks will not do.  Under
+    ``comparison = "feasibility_first"`` an infeasible row is told ``LOSS_CAP`` plus
+    its violation (capped at another ``LOSS_CAP``): worse than every feasible value
+    below the cap, ordered by violation, and independent of its own fitness.  ``+inf``
+    becomes ``2 LOSS_CAP`` (nevergrad clips and warns above 5e20).
+    """
+    f = np.where(np.isfinite(fitness), np.minimum(fitness, LOSS_CAP), 2 * LOSS_CAP)
+    if comparison == "feasibility_first":
+        infeasible = violation > 0
+        f = np.where(infeasible, LOSS_CAP + np.minimum(np.nan_to_num(violation, posinf=LOSS_CAP), LOSS_CAP), f)
+    return f

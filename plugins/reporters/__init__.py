@@ -44,6 +44,9 @@ PaperReport = _lazy("paper", "mtjo_bench.plugins.reporters.paper:PaperReport",
                     PaperOptions, frozenset({"html"}))
 FleetReport = _lazy("fleets", "mtjo_bench.plugins.reporters.fleets:FleetReport",
                     "fleets.md: feasible-run rates, costs of feasible runs and wall time by fleet size, algorithm and rule.")
+FixedTargetReport = _lazy("fixed_target", "mtjo_bench.plugins.reporters.fixed_target:FixedTargetReport",
+                          "fixed_target/fixed_target.md: runtime ECDFs (per function, aggregated), ERT and "
+                          "fixed-budget errors for problems with a known optimum.")
 
 
 @hookimpl
@@ -52,3 +55,4 @@ def mtjo_register_reporters(registry) -> None:
     registry.add(FullReport)
     registry.add(PaperReport)
     registry.add(FleetReport)
+    registry.add(FixedTargetReport)

@@ -1,0 +1,105 @@
+"""Export runs to the IOHprofiler format (the files IOHanalyzer and iohinspector read).
+
+Layout, one folder per algorithm label under ``target``::
+
+    <label>/IOHprofiler_f<id>_<name>.json                 one per function
+    <label>/data_f<id>_<name>/IOHprofiler_f<id>_DIM<d>.dat  one per function and dimension
+
+The JSON file lists, per dimension (a "scenario"), every run with its instance, its
+evaluations and its best point; the ``.dat`` file holds the runs in the same order,
+each a header line ``evaluations raw_y`` followed by one line per improvement of the
+best value (IOHexperimenter's "improvement" trigger), from the run's stored trace.
+``raw_y`` is the objective value itself, not ``f - f_opt``.  Only finished
+single-agent runs of problems with a known optimum have a trace; other runs are
+left out and counted in the returned summary.  Runs with a BBOB problem keep
+BBOB's function ids and names; any other problem is numbered in order of appearance.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from .errors import MtjoError
+from .store import ResultStore
+
+__all__ = ["IOHExport", "export_ioh"]
+
+
+@dataclass(frozen=True)
+class IOHExport:
+    folder: Path
+    runs: int
+    skipped: int
+    files: int
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.+-]+", "_", text).strip("_") or "x"
+
+
+def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = None) -> IOHExport:
+    """Write the IOHprofiler files of ``store``'s runs (of ``experiment``) into ``target``."""
+    details = store.run_details(experiment)
+    target = Path(target)
+    # (label, function id, function name) -> dim -> list of runs
+    table: dict[tuple[str, int, str], dict[int, list[dict]]] = {}
+    other_ids: dict[str, int] = {}
+    skipped = 0
+    for rec in details.itertuples(index=False):
+        agents = rec.agents
+        if rec.status != "ok" or len(agents) != 1 or "trace" not in agents[0] or not agents[0]["trace"]:
+            skipped += 1
+            continue
+        a = agents[0]
+        problem = rec.config["problem"]
+        if "function_name" in rec.summary:
+            fid, fname = int(rec.summary["function"]), str(rec.summary["function_name"])
+            suite = "BBOB"
+        else:
+            key = f"{problem['name']}:{json.dumps({k: v for k, v in problem['params'].items() if k not in ('instance', 'dim')}, sort_keys=True)}"
+            fid = other_ids.setdefault(key, len(other_ids) + 1)
+            fname, suite = _slug(problem["name"]), "mtjo-bench"
+        dim = len(a["best_x"])
+        trace = a["trace"]
+        table.setdefault((rec.label, fid, fname), {}).setdefault(dim, []).append({
+            "suite": suite, "experiment": rec.experiment, "problem": rec.problem, "run": int(rec.run),
+            "instance": int(problem["params"].get("instance", 1)), "evals": int(a["evaluations"]),
+            "best": {"evals": int(trace[-1][0]), "x": [float(v) for v in a["best_x"]], "y": float(trace[-1][1])},
+            "trace": trace,
+        })
+    if not table:
+        raise MtjoError(f"{store.path}: no finished run of a problem with a known optimum to export "
+                        "(the IOHprofiler format needs f over evaluations); run a bbob or test-function experiment first")
+    files = 0
+    n_runs = 0
+    for (label, fid, fname), by_dim in table.items():
+        alg_dir = target / _slug(label)
+        data_dir = alg_dir / f"data_f{fid}_{fname}"
+        data_dir.mkdir(parents=True, exist_ok=True)
+        scenarios = []
+        suite = "BBOB"
+        for dim, runs in sorted(by_dim.items()):
+            dat = data_dir / f"IOHprofiler_f{fid}_DIM{dim}.dat"
+            lines = []
+            for r in runs:
+                lines.append("evaluations raw_y")
+                lines.extend(f"{int(e)} {y!r}" for e, y in r["trace"])
+            dat.write_text("\n".join(lines) + "\n", encoding="utf-8")
+            files += 1
+            n_runs += len(runs)
+            suite = runs[0]["suite"]
+            scenarios.append({
+                "dimension": dim, "path": f"{data_dir.name}/{dat.name}",
+                "runs": [{"instance": r["instance"], "evals": r["evals"], "best": r["best"]} for r in runs],
+            })
+        meta = {
+            "version": "0.3.18", "suite": suite, "function_id": fid, "function_name": fname,
+            "maximization": False, "algorithm": {"name": label, "info": "exported by mtjo-bench"},
+            "attributes": ["evaluations", "raw_y"], "scenarios": scenarios,
+        }
+        (alg_dir / f"IOHprofiler_f{fid}_{fname}.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
+        files += 1
+    return IOHExport(target, n_runs, skipped, files)

@@ -1,0 +1,373 @@
+r"""Fixed-target analysis (COCO style) for problems with a known optimum.
+
+Every run of a problem that knows its optimum stores ``f_opt`` and a trace of
+``(evaluation number, best value so far)`` at every improvement
+(:attr:`mtjo_bench.framework.loop.Context.trace`), so its error ``f - f_opt`` is known
+at every evaluation.  From it:
+
+* **targets**: 51 values log-spaced from ``1e2`` to ``1e-8`` of ``f - f_opt`` (five per
+  decade, COCO's set);
+* **runtime** of a (run, target) pair: the number of the first evaluation whose error
+  is ``<= target``; ``inf`` when the run never reached it;
+* **ECDF**: the fraction of (run, target) pairs whose runtime is ``<= x * dim`` over a
+  log grid of ``x`` (evaluations per variable), per function (over its instances) and
+  aggregated over every problem of an experiment (the suite view);
+* **ERT**: expected running time per target, ``sum of evaluations spent (the runtime
+  of successful runs, the whole budget of the others) / number of successful runs``
+  (``inf`` without a success), per function;
+* **fixed-budget view**: the median error at 10 %, 50 % and 100 % of the budget.
+
+Comparison rule of the headline (fixed before any numbers are looked at): per run, the
+area under its own ECDF (the mean over the log grid of the fraction of the 51 targets
+reached; 1 = every target at the first evaluation), paired by problem and run index
+between two algorithms; two-sided Wilcoxon signed-rank test, Holm-corrected over all
+pairs of algorithms of one experiment, ``alpha = 0.01``: "better" / "worse" when
+significant, "no significant difference" otherwise.
+
+Compute (pure functions of DataFrames), render (functions returning a ``Figure``) and
+the reporter that writes ``fixed_target/fixed_target.md`` with PNG figures and
+``ert.csv`` are kept apart below.
+"""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.figure import Figure
+
+from mtjo_bench.framework.report import Reporter
+from mtjo_bench.framework.stats import holm, signed_rank_test
+from mtjo_bench.framework.store import ResultStore
+
+__all__ = [
+    "TARGETS", "ALPHA", "FixedTargetReport", "error_traces", "runtimes", "ecdf", "run_auc", "ert_table",
+    "fixed_budget_table", "pairwise_verdicts", "ecdf_figure", "ecdf_grid_figure",
+]
+
+#: 1e2 ... 1e-8, five per decade
+TARGETS: np.ndarray = 10.0 ** np.linspace(2.0, -8.0, 51)
+ALPHA = 0.01
+#: points per decade of the ECDF's evaluation grid
+GRID_PER_DECADE = 20
+
+
+# ------------------------------------------------------------------ compute
+def _group_name(label: str, summary: dict[str, Any], dim: int) -> str:
+    """The function a run belongs to: its problem label without instance and dimension, plus ``d-D``."""
+    if "function_name" in summary:
+        return f"f{int(summary['function']):02d} {summary['function_name']} {dim}-D"
+    base = re.sub(r"(instance|dim)=[^,\]]*,?", "", label).replace(",]", "]").replace("[]", "")
+    return f"{base} {dim}-D"
+
+
+def error_traces(details: pd.DataFrame) -> pd.DataFrame:
+    """One row per finished single-agent run that has a known optimum.
+
+    ``details`` is :meth:`ResultStore.run_details`.  Columns: experiment, problem,
+    group (the function: the problem without its instance), label, position, run, dim,
+    budget (evaluations used), evals and error (the trace: arrays of the evaluation
+    numbers and ``f - f_opt`` at each improvement).
+    """
+    rows = []
+    for rec in details.itertuples(index=False):
+        if rec.status != "ok" or len(rec.agents) != 1:
+            continue
+        agent = rec.agents[0]
+        if "optimum" not in agent or "trace" not in agent:
+            continue
+        trace = np.asarray(agent["trace"], dtype=float).reshape(-1, 2)
+        dim = len(agent["best_x"])
+        rows.append({
+            "experiment": rec.experiment, "problem": rec.problem,
+            "group": _group_name(rec.problem, rec.summary, dim), "label": rec.label,
+            "position": int(rec.position), "run": int(rec.run), "dim": dim,
+            "budget": int(agent["evaluations"]), "evals": trace[:, 0],
+            "error": np.maximum(trace[:, 1] - float(agent["optimum"]), 0.0),
+        })
+    return pd.DataFrame(rows, columns=["experiment", "problem", "group", "label", "position", "run", "dim",
+                                       "budget", "evals", "error"])
+
+
+def _first_hits(evals: np.ndarray, error: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """Runtime to each target: first evaluation with error <= target (``inf`` if none)."""
+    if error.size == 0:
+        return np.full(targets.size, np.inf)
+    # the error is non-increasing along a trace, so the first hit is a binary search
+    idx = np.searchsorted(-error, -targets, side="left")
+    out = np.full(targets.size, np.inf)
+    ok = idx < error.size
+    out[ok] = evals[idx[ok]]
+    return out
+
+
+def runtimes(traces: pd.DataFrame, targets: np.ndarray = TARGETS) -> pd.DataFrame:
+    """One row per (run, target): runtime (evaluations, ``inf`` when not reached)."""
+    parts = []
+    for rec in traces.itertuples(index=False):
+        rt = _first_hits(rec.evals, rec.error, targets)
+        parts.append(pd.DataFrame({
+            "experiment": rec.experiment, "problem": rec.problem, "group": rec.group, "label": rec.label,
+            "position": rec.position, "run": rec.run, "dim": rec.dim, "budget": rec.budget,
+            "target": targets, "runtime": rt,
+        }))
+    if not parts:
+        return pd.DataFrame(columns=["experiment", "problem", "group", "label", "position", "run", "dim", "budget",
+                                     "target", "runtime"])
+    return pd.concat(parts, ignore_index=True)
+
+
+def _grid(rt: pd.DataFrame) -> np.ndarray:
+    top = float((rt["budget"] / rt["dim"]).max())
+    decades = max(np.log10(top), 0.1)
+    return np.logspace(0.0, np.log10(top), int(np.ceil(decades * GRID_PER_DECADE)) + 1)
+
+
+def ecdf(rt: pd.DataFrame, by: list[str], grid: np.ndarray | None = None) -> pd.DataFrame:
+    """Fraction of (run, target) pairs solved within ``x * dim`` evaluations, per ``by`` group.
+
+    Columns: the ``by`` keys, ``x`` (evaluations / dim) and ``fraction``.
+    """
+    grid = _grid(rt) if grid is None else grid
+    out = []
+    for key, g in rt.groupby(by, sort=False):
+        scaled = np.sort((g["runtime"] / g["dim"]).to_numpy())
+        frac = np.searchsorted(scaled, grid, side="right") / scaled.size
+        key = key if isinstance(key, tuple) else (key,)
+        out.append(pd.DataFrame({**dict(zip(by, key)), "x": grid, "fraction": frac}))
+    return pd.concat(out, ignore_index=True) if out else pd.DataFrame(columns=[*by, "x", "fraction"])
+
+
+def run_auc(rt: pd.DataFrame, grid: np.ndarray | None = None) -> pd.DataFrame:
+    """Per run, the area under its own ECDF on the log grid (mean fraction of targets reached).
+
+    Columns: experiment, problem, label, position, run, auc, final (fraction reached in the budget).
+    """
+    grid = _grid(rt) if grid is None else grid
+    rows = []
+    for key, g in rt.groupby(["experiment", "problem", "label", "position", "run"], sort=False):
+        scaled = np.sort((g["runtime"] / g["dim"]).to_numpy())
+        frac = np.searchsorted(scaled, grid, side="right") / scaled.size
+        rows.append({**dict(zip(["experiment", "problem", "label", "position", "run"], key)),
+                     "auc": float(frac.mean()), "final": float(np.isfinite(scaled).mean())})
+    return pd.DataFrame(rows)
+
+
+def ert_table(rt: pd.DataFrame) -> pd.DataFrame:
+    """ERT per (experiment, group, label, target), with successes and trials."""
+    g = rt.assign(success=np.isfinite(rt["runtime"]),
+                  spent=np.where(np.isfinite(rt["runtime"]), rt["runtime"], rt["budget"]))
+    agg = g.groupby(["experiment", "group", "label", "dim", "target"], sort=False).agg(
+        spent=("spent", "sum"), successes=("success", "sum"), trials=("success", "size")).reset_index()
+    agg["ert"] = np.where(agg["successes"] > 0, agg["spent"] / agg["successes"].clip(lower=1), np.inf)
+    return agg.drop(columns="spent")
+
+
+def fixed_budget_table(traces: pd.DataFrame, fractions: tuple[float, ...] = (0.1, 0.5, 1.0)) -> pd.DataFrame:
+    """Median error ``f - f_opt`` over the runs of each (experiment, group, label) at budget fractions."""
+    rows = []
+    for key, g in traces.groupby(["experiment", "group", "label"], sort=False):
+        row = dict(zip(["experiment", "group", "label"], key))
+        for q in fractions:
+            vals = []
+            for rec in g.itertuples(index=False):
+                k = np.searchsorted(rec.evals, q * rec.budget, side="right") - 1
+                vals.append(rec.error[k] if k >= 0 else np.inf)
+            row[f"{q:g}"] = float(np.median(vals))
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def pairwise_verdicts(auc: pd.DataFrame, alpha: float = ALPHA) -> pd.DataFrame:
+    """Every pair of algorithms of each experiment, by the rule in the module docstring.
+
+    Columns: experiment, a, b, n, median_a, median_b, p, p_holm, verdict (for ``a``
+    against ``b``).
+    """
+    rows = []
+    for exp, g in auc.groupby("experiment", sort=False):
+        labels = list(dict.fromkeys(g.sort_values("position", kind="stable")["label"]))
+        wide = g.pivot_table(index=["problem", "run"], columns="label", values="auc")
+        pairs = []
+        for i, a in enumerate(labels):
+            for b in labels[i + 1:]:
+                both = wide[[a, b]].dropna()
+                res = signed_rank_test(both[a].to_numpy(), both[b].to_numpy())
+                pairs.append({"experiment": exp, "a": a, "b": b, "n": len(both),
+                              "median_a": float(both[a].median()), "median_b": float(both[b].median()),
+                              "mean_a": float(both[a].mean()), "mean_b": float(both[b].mean()),
+                              "p": res.pvalue, "diff": float((both[a] - both[b]).median())})
+        adj = holm([p["p"] for p in pairs])
+        for p, q in zip(pairs, adj):
+            if q < alpha:
+                verdict = "better" if p["mean_a"] > p["mean_b"] else "worse"
+            else:
+                verdict = "no significant difference"
+            rows.append({**p, "p_holm": float(q), "verdict": verdict})
+    return pd.DataFrame(rows)
+
+
+# ------------------------------------------------------------------ render
+_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
+            "#7f7f7f", "#bcbd22"]
+
+
+def _style(i: int) -> dict[str, Any]:
+    return {"color": _COLOURS[i % len(_COLOURS)], "linestyle": ["-", "--", "-.", ":"][(i // len(_COLOURS)) % 4]}
+
+
+def ecdf_figure(curves: pd.DataFrame, labels: list[str], title: str = "") -> Figure:
+    """One panel: the ECDF of every algorithm (``curves`` from :func:`ecdf` by label)."""
+    fig = Figure(figsize=(6.4, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    for i, lab in enumerate(labels):
+        c = curves[curves["label"] == lab]
+        ax.step(c["x"], c["fraction"], where="post", label=lab, lw=1.6, **_style(i))
+    ax.set_xscale("log")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_xlabel("evaluations / dimension")
+    ax.set_ylabel("fraction of (run, target) pairs")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8, loc="upper left")
+    ax.set_title(title, fontsize=10)
+    return fig
+
+
+def ecdf_grid_figure(curves: pd.DataFrame, labels: list[str], title: str = "") -> Figure:
+    """One small ECDF panel per function (``curves`` from :func:`ecdf` by group and label)."""
+    groups = list(dict.fromkeys(curves["group"]))
+    cols = min(len(groups), 4)
+    rows = -(-len(groups) // cols)
+    fig = Figure(figsize=(3.2 * cols, 2.4 * rows + 0.6), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False, sharex=True, sharey=True)
+    for k, grp in enumerate(groups):
+        ax = axes[k // cols][k % cols]
+        for i, lab in enumerate(labels):
+            c = curves[(curves["group"] == grp) & (curves["label"] == lab)]
+            ax.step(c["x"], c["fraction"], where="post", label=lab, lw=1.2, **_style(i))
+        ax.set_xscale("log")
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_title(grp, fontsize=8)
+        ax.grid(True, which="both", alpha=0.25)
+    for k in range(len(groups), rows * cols):
+        axes[k // cols][k % cols].set_visible(False)
+    handles, names = axes[0][0].get_legend_handles_labels()
+    fig.legend(handles, names, loc="outside lower center", ncols=min(len(labels), 8), fontsize=8)
+    fig.supxlabel("evaluations / dimension", fontsize=9)
+    fig.supylabel("fraction of (run, target) pairs", fontsize=9)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    return fig
+
+
+def _save_png(fig: Figure, path: Path) -> Path:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100, bbox_inches="tight", metadata={"Software": None})
+    fig.clear()
+    return path
+
+
+# ------------------------------------------------------------------ the reporter
+def _fmt(v: float) -> str:
+    if not np.isfinite(v):
+        return "inf"
+    return f"{v:.3g}"
+
+
+def _md(df: pd.DataFrame) -> str:
+    lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
+    for rec in df.itertuples(index=False):
+        lines.append("| " + " | ".join(_fmt(v) if isinstance(v, float) else str(v) for v in rec) + " |")
+    return "\n".join(lines)
+
+
+def _slug(name: str) -> str:
+    return "".join(c if c.isalnum() or c in "-_" else "_" for c in name)
+
+
+class FixedTargetReport(Reporter):
+    """fixed_target/fixed_target.md: ECDFs (per function and aggregated), ERT, fixed-budget errors."""
+
+    name = "fixed_target"
+    #: targets shown in the Markdown ERT tables (all 51 are in ert.csv)
+    SHOWN = (1e1, 1e-1, 1e-3, 1e-8)
+
+    def build(self, store: ResultStore, out_dir: Path) -> list[Path]:
+        folder = Path(out_dir) / "fixed_target"
+        folder.mkdir(parents=True, exist_ok=True)
+        traces = error_traces(store.run_details())
+        parts = ["# Fixed-target analysis", ""]
+        written: list[Path] = []
+        if traces.empty:
+            parts.append("No finished run of a problem with a known optimum: nothing to analyse.")
+            target = folder / "fixed_target.md"
+            target.write_text("\n".join(parts) + "\n", encoding="utf-8")
+            return [target]
+        parts += [
+            f"Targets: {TARGETS.size} values of `f - f_opt` log-spaced from 1e2 to 1e-8. Runtime: the first "
+            "evaluation reaching a target. ECDF: fraction of (run, target) pairs solved within "
+            "`x * dim` evaluations. ERT: evaluations spent by all runs (the whole budget for an unsuccessful "
+            "run) per successful run, divided by `dim` in the tables below.", "",
+            f"Rule for every verdict (fixed before the numbers): per run, the area under its ECDF; paired by "
+            f"problem and run; two-sided Wilcoxon signed-rank test, Holm-corrected over all pairs of one "
+            f"experiment, alpha = {ALPHA}.", ""]
+        rt = runtimes(traces)
+        auc = run_auc(rt)
+        verdicts = pairwise_verdicts(auc)
+        ert = ert_table(rt)
+        ert.to_csv(folder / "ert.csv", index=False, float_format="%.6g")
+        written.append(folder / "ert.csv")
+        for exp, t_exp in traces.groupby("experiment", sort=False):
+            r_exp = rt[rt["experiment"] == exp]
+            labels = list(dict.fromkeys(t_exp.sort_values("position", kind="stable")["label"]))
+            dims = sorted(set(t_exp["dim"]))
+            budget = int(t_exp["budget"].max())
+            parts += [f"## {exp}", "",
+                      f"{t_exp['problem'].nunique()} problems ({t_exp['group'].nunique()} functions), "
+                      f"dimension {', '.join(map(str, dims))}, {len(labels)} algorithms, "
+                      f"{len(t_exp)} runs, budget up to {budget} evaluations.", ""]
+            agg = ecdf(r_exp, ["label"])
+            written.append(_save_png(ecdf_figure(agg, labels, f"{exp}: all problems"),
+                                     folder / f"{_slug(exp)}_ecdf.png"))
+            parts += [f"![aggregated ECDF]({_slug(exp)}_ecdf.png)", ""]
+            a_exp = auc[auc["experiment"] == exp]
+            summary = a_exp.groupby("label", sort=False).agg(
+                runs=("auc", "size"), mean_auc=("auc", "mean"), targets_reached=("final", "mean")).reindex(labels)
+            summary = summary.sort_values("mean_auc", ascending=False).reset_index()
+            parts += ["### Aggregated ECDF, per algorithm", "",
+                      "`mean_auc`: mean area under the per-run ECDF (1 = every target at the first evaluation); "
+                      "`targets_reached`: fraction of (run, target) pairs reached within the budget.", "",
+                      _md(summary), ""]
+            v = verdicts[verdicts["experiment"] == exp]
+            parts += ["### Pairwise verdicts (area under the ECDF)", "",
+                      _md(v[["a", "b", "n", "mean_a", "mean_b", "p_holm", "verdict"]]), ""]
+            per = ecdf(r_exp, ["group", "label"])
+            written.append(_save_png(ecdf_grid_figure(per, labels, f"{exp}: ECDF per function"),
+                                     folder / f"{_slug(exp)}_ecdf_per_function.png"))
+            parts += ["### ECDF per function (over its instances and runs)", "",
+                      f"![ECDF per function]({_slug(exp)}_ecdf_per_function.png)", ""]
+            e_exp = ert[ert["experiment"] == exp]
+            for tgt in self.SHOWN:
+                sel = e_exp[np.isclose(e_exp["target"], tgt)]
+                wide = sel.assign(v=sel["ert"] / sel["dim"]).pivot_table(
+                    index="group", columns="label", values="v", sort=False)[labels].reset_index()
+                succ = sel.pivot_table(index="group", columns="label", values="successes", sort=False)[labels]
+                trials = int(sel["trials"].max())
+                cells = wide.copy()
+                for lab in labels:
+                    cells[lab] = [f"{_fmt(x)} ({int(s)}/{trials})" for x, s in zip(wide[lab], succ[lab])]
+                parts += [f"### ERT / dim to reach f - f_opt <= {tgt:g} (successes/trials)", "", _md(cells), ""]
+            fb = fixed_budget_table(t_exp)
+            fb = fb[fb["experiment"] == exp].drop(columns=["experiment"])
+            parts += ["### Fixed budget: median f - f_opt at 10 %, 50 % and 100 % of the budget", ""]
+            cols = [c for c in fb.columns if c not in ("group", "label")]
+            wide = fb.pivot_table(index="group", columns="label", values="1", sort=False)[labels].reset_index()
+            parts += ["At the full budget:", "", _md(wide), ""]
+            long = fb.rename(columns={c: f"at {float(c):.0%}" for c in cols})
+            parts += ["Every budget fraction:", "", _md(long), ""]
+        target = folder / "fixed_target.md"
+        target.write_text("\n".join(parts) + "\n", encoding="utf-8")
+        return [target, *written]

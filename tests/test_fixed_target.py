@@ -1,0 +1,93 @@
+"""Fixed-target analysis: runtimes, ECDF, ERT and verdicts on hand-made traces; the reporter end to end."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mtjo_bench.framework.cli import main
+from mtjo_bench.plugins.reporters.fixed_target import (
+    TARGETS, ecdf, ert_table, fixed_budget_table, pairwise_verdicts, run_auc, runtimes,
+)
+
+
+def _traces(rows):
+    """rows: (label, problem, run, budget, evals, errors) -> an error_traces-shaped frame."""
+    return pd.DataFrame([{
+        "experiment": "e", "problem": p, "group": p.split("#")[0], "label": lab, "position": i, "run": r,
+        "dim": 2, "budget": b, "evals": np.asarray(ev, float), "error": np.asarray(er, float)}
+        for i, (lab, p, r, b, ev, er) in enumerate(rows)])
+
+
+def test_targets_are_51_log_spaced_from_1e2_to_1e_minus_8():
+    assert TARGETS.size == 51 and TARGETS[0] == pytest.approx(1e2) and TARGETS[-1] == pytest.approx(1e-8)
+    np.testing.assert_allclose(np.diff(np.log10(TARGETS)), -0.2)
+
+
+def test_runtime_is_the_first_evaluation_reaching_each_target():
+    t = _traces([("A", "f#1", 0, 100, [1, 5, 40], [50.0, 0.5, 1e-9])])
+    rt = runtimes(t, np.array([100.0, 1.0, 0.5, 1e-3, 1e-9, 1e-10]))
+    assert rt["runtime"].tolist() == [1, 5, 5, 40, 40, np.inf]
+
+
+def test_ert_counts_the_budget_of_unsuccessful_runs():
+    # target 1: run 0 reaches it at 10, run 1 at 30, run 2 never (budget 100): ERT = (10 + 30 + 100) / 2
+    t = _traces([("A", "f#1", 0, 100, [1, 10], [5.0, 0.5]), ("A", "f#1", 1, 100, [1, 30], [5.0, 0.5]),
+                 ("A", "f#1", 2, 100, [1], [5.0])])
+    t["position"] = 0
+    e = ert_table(runtimes(t, np.array([1.0, 1e-3])))
+    one = e[e["target"] == 1.0].iloc[0]
+    assert one["ert"] == 70.0 and one["successes"] == 2 and one["trials"] == 3
+    assert np.isinf(e[e["target"] == 1e-3].iloc[0]["ert"])
+
+
+def test_ecdf_is_the_fraction_of_run_target_pairs_solved():
+    t = _traces([("A", "f#1", 0, 100, [1, 10], [5.0, 0.5])])
+    rt = runtimes(t, np.array([10.0, 1.0, 0.1]))
+    # x is evaluations / dim (dim 2): pair 1 at 1/2, pair 2 at 10/2, pair 3 never
+    c = ecdf(rt, ["label"], grid=np.array([0.5, 4.9, 5.0, 50.0]))
+    np.testing.assert_allclose(c["fraction"], [1 / 3, 1 / 3, 2 / 3, 2 / 3])
+
+
+def test_fixed_budget_reads_the_error_at_each_budget_fraction():
+    t = _traces([("A", "f#1", 0, 100, [1, 10, 60], [5.0, 0.5, 0.01])])
+    fb = fixed_budget_table(t)
+    assert fb[["0.1", "0.5", "1"]].iloc[0].tolist() == [0.5, 0.5, 0.01]
+
+
+def test_verdicts_follow_the_stated_rule():
+    rng = np.random.default_rng(0)
+    rows = []
+    for k in range(30):  # 30 problems: B always slower than A, C identical to A
+        ev = np.sort(rng.integers(2, 50, 4))
+        er = [10.0, 1.0, 1e-2, 1e-4]
+        rows += [("A", f"f#{k}", 0, 200, [1, *ev], [1e3, *er]), ("B", f"f#{k}", 0, 200, [1, *(ev * 3)], [1e3, *er]),
+                 ("C", f"f#{k}", 0, 200, [1, *ev], [1e3, *er])]
+    t = _traces(rows)
+    t["position"] = t["label"].map({"A": 0, "B": 1, "C": 2})
+    v = pairwise_verdicts(run_auc(runtimes(t))).set_index(["a", "b"])["verdict"]
+    assert v[("A", "B")] == "better" and v[("B", "C")] == "worse"
+    assert v[("A", "C")] == "no significant difference"
+
+
+def test_reporter_writes_markdown_and_png_only(tmp_path):
+    cfg = tmp_path / "e.toml"
+    cfg.write_text('name = "ft"\nruns = 2\nseed = 2\npopulation = 8\nbudget = { evaluations = 160 }\n'
+                   'reporters = ["fixed_target"]\n'
+                   '[[problems]]\nname = "bbob"\nparams = { function = [1, 2], instance = [1, 2], dim = 2 }\n'
+                   '[[problems]]\nname = "sphere"\nparams = { dim = 2 }\n'
+                   '[[algorithms]]\nlabel = "CMA-ES"\noptimizer = "cmaes"\n'
+                   '[[algorithms]]\nlabel = "RS"\noptimizer = "random_search"\n')
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
+    folder = out / "fixed_target"
+    files = sorted(p.name for p in folder.iterdir())
+    assert files == ["ert.csv", "fixed_target.md", "ft_ecdf.png", "ft_ecdf_per_function.png"]
+    md = (folder / "fixed_target.md").read_text()
+    for heading in ("### Aggregated ECDF, per algorithm", "### Pairwise verdicts", "### ECDF per function",
+                    "### ERT / dim to reach f - f_opt <= 0.1", "### Fixed budget"):
+        assert heading in md
+    assert "f01 Sphere 2-D" in md and "sphere 2-D" in md
+    ert = pd.read_csv(folder / "ert.csv")
+    assert len(ert) == 3 * 2 * 51  # 3 functions x 2 algorithms x 51 targets

@@ -1,0 +1,97 @@
+"""`mtjo-bench export DIR --format ioh`: iohinspector reads the same runs back."""
+
+from __future__ import annotations
+
+import numpy as np
+import polars as pl
+import pytest
+from iohinspector import DataManager
+
+from mtjo_bench.framework.cli import main
+from mtjo_bench.framework.store import ResultStore
+
+EXPERIMENT = """
+name = "ioh_export"
+runs = 2
+seed = 4
+population = 8
+budget = { evaluations = 200 }
+[[problems]]
+name = "bbob"
+params = { function = [1, 21], instance = [1, 3], dim = [2, 4] }
+[[problems]]
+name = "rastrigin"
+params = { dim = 3 }
+[[algorithms]]
+label = "CMA-ES"
+optimizer = "cmaes"
+[[algorithms]]
+label = "random search"
+optimizer = "random_search"
+"""
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("ioh")
+    cfg = tmp / "e.toml"
+    cfg.write_text(EXPERIMENT)
+    out = tmp / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--jobs", "1", "--quiet", "--no-report"]) == 0
+    assert main(["export", str(out), "--format", "ioh", "--to", str(tmp / "ioh")]) == 0
+    with ResultStore(out, create=False) as store:
+        details = store.run_details()
+    dm = DataManager()
+    dm.add_folder(str(tmp / "ioh"))
+    return details, dm
+
+
+def test_iohinspector_finds_the_same_runs_evaluations_and_final_values(exported):
+    details, dm = exported
+    ov = dm.overview
+    assert len(ov) == len(details) == 2 * (8 + 1) * 2
+    ours = sorted(
+        (r.label, len(r.agents[0]["best_x"]), r.config["problem"]["params"].get("instance", 1),
+         r.agents[0]["evaluations"], r.agents[0]["fitness"])
+        for r in details.itertuples())
+    theirs = sorted(zip(ov["algorithm_name"], ov["dimension"], ov["instance"], ov["evals"], ov["best_y"]))
+    assert [t[:4] for t in theirs] == [o[:4] for o in ours]
+    np.testing.assert_allclose([t[4] for t in theirs], [o[4] for o in ours], rtol=0, atol=0)
+    assert set(ov.filter(pl.col("suite") == "BBOB")["function_id"]) == {1, 21}
+
+
+def test_loaded_curves_end_at_the_stored_best_and_never_pass_the_budget(exported):
+    details, dm = exported
+    data = dm.load(monotonic=False)
+    last = data.group_by("data_id").agg(pl.col("raw_y").min(), pl.col("evaluations").max(),
+                                        pl.col("evaluations").min().alias("first"))
+    ov = dm.overview.join(last, on="data_id")
+    np.testing.assert_array_equal(ov["raw_y"].to_numpy(), ov["best_y"].to_numpy())
+    assert (ov["evaluations"] <= 200).all() and (ov["first"] == 1).all()
+
+
+NO_OPTIMUM = """
+name = "no_optimum"
+runs = 1
+seed = 4
+population = 8
+budget = { evaluations = 40 }
+[problem]
+name = "sphere"
+params = { dim = 2, lower = 1.0, upper = 2.0, shift = false }
+[[algorithms]]
+label = "random search"
+optimizer = "random_search"
+"""
+
+
+def test_export_without_a_known_optimum_is_a_one_line_error(tmp_path, capsys):
+    # the textbook sphere on [1, 2]^2 does not contain its optimum: no f_opt, no trace
+    cfg = tmp_path / "e.toml"
+    cfg.write_text(NO_OPTIMUM)
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--jobs", "1", "--quiet", "--no-report"]) == 0
+    assert main(["export", str(out), "--format", "ioh"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "known optimum" in err
+    assert not (out / "ioh").exists()
