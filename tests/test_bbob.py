@@ -115,3 +115,17 @@ def test_missing_nevergrad_extra_is_a_one_line_error(monkeypatch):
         resolve_experiment(_ng_experiment("DE"))
     msg = str(e.value)
     assert "\n" not in msg and "algorithms[0].params.name" in msg and 'pip install -e ".[nevergrad]"' in msg
+
+
+def test_nevergrad_losses_keep_the_comparison_rule():
+    from mtjo_bench.framework.loop import EpsilonLevel
+    from mtjo_bench.plugins.optimizers.nevergrad_adapter import LOSS_CAP, losses
+
+    f = np.array([3.0, np.inf, -1e30, 5.0, 7.0, 1.0])
+    v = np.array([0.0, 0.0, 0.0, 0.5, 2.0, np.inf])
+    assert losses(f, v, "fitness").tolist() == [3.0, LOSS_CAP, -1e30, 5.0, 7.0, 1.0]
+    ff = losses(f, v, "feasibility_first")
+    assert ff[:3].tolist() == [3.0, LOSS_CAP, -1e30]
+    assert LOSS_CAP < ff[3] < ff[4] < ff[5] == 2 * LOSS_CAP  # by violation, not by fitness
+    eps = losses(f, v, EpsilonLevel(1.0))
+    assert eps[3] == 5.0 and eps[4] > LOSS_CAP  # 0.5 <= epsilon counts as feasible

@@ -19,7 +19,8 @@ How the adapter fits the framework's loop:
   ``ctx.evaluate`` (counted, cut at the budget) and tells nevergrad each evaluated
   one; ``selection = "replace"``: the framework's population is the last batch;
 * nevergrad is told the fitness capped at ``1e20``; under ``comparison =
-  "feasibility_first"`` an infeasible row is told ``1e20 + violation`` (see :func:`losses`);
+  "feasibility_first"`` (or an epsilon level) an infeasible row is told a value above
+  ``1e20`` that grows with its violation (see :func:`losses`);
 * nevergrad's randomness comes from the parametrization's ``RandomState``, seeded from
   this run's Generator.
 """
@@ -97,17 +98,20 @@ class Nevergrad(Optimizer):
         return out
 
 
-def losses(fitness: np.ndarray, violation: np.ndarray, comparison: str) -> np.ndarray:
-    """The values nevergrad is told: the fitness, capped at :data:`LOSS_CAP`.
+def losses(fitness: np.ndarray, violation: np.ndarray, comparison) -> np.ndarray:
+    """The values nevergrad is told: the fitness, capped at :data:`LOSS_CAP` (``+inf`` too).
 
-    nevergrad compares values across batches, so ranks will not do.  Under
-    ``comparison = "feasibility_first"`` an infeasible row is told ``LOSS_CAP`` plus
-    its violation (capped at another ``LOSS_CAP``): worse than every feasible value
-    below the cap, ordered by violation, and independent of its own fitness.  ``+inf``
-    becomes ``2 LOSS_CAP`` (nevergrad clips and warns above 5e20).
+    nevergrad compares values across batches, so ranks will not do.  Under a
+    constraint rule (``"feasibility_first"``, or an epsilon level, whose violations at
+    or below epsilon count as 0) a row with violation ``v > 0`` is told
+    ``LOSS_CAP (1 + v / (1 + v))``, in ``(LOSS_CAP, 2 LOSS_CAP]``: worse than every
+    feasible row, ordered by violation, independent of its own fitness (nevergrad
+    clips and warns above 5e20).
     """
-    f = np.where(np.isfinite(fitness), np.minimum(fitness, LOSS_CAP), 2 * LOSS_CAP)
-    if comparison == "feasibility_first":
-        infeasible = violation > 0
-        f = np.where(infeasible, LOSS_CAP + np.minimum(np.nan_to_num(violation, posinf=LOSS_CAP), LOSS_CAP), f)
-    return f
+    f = np.where(np.isfinite(fitness), np.minimum(fitness, LOSS_CAP), LOSS_CAP)
+    if comparison == "fitness":
+        return f
+    v = comparison.effective(violation) if hasattr(comparison, "effective") else np.asarray(violation, float)
+    with np.errstate(invalid="ignore"):
+        share = np.where(np.isinf(v), 1.0, v / (1.0 + v))
+    return np.where(v > 0, LOSS_CAP * (1.0 + share), f)
