@@ -255,11 +255,11 @@ def ecdf_grid_figure(curves: pd.DataFrame, labels: list[str], title: str = "") -
     for k in range(len(groups), rows * cols):
         axes[k // cols][k % cols].set_visible(False)
     handles, names = axes[0][0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="outside lower center", ncols=min(len(labels), 8), fontsize=8)
+    # the title heads the legend: a separate suptitle and a legend collide in constrained layout
+    fig.legend(handles, names, loc="outside upper center", ncols=min(len(labels), 8), fontsize=8,
+               title=title or None, title_fontsize=10, frameon=False)
     fig.supxlabel("evaluations / dimension", fontsize=9)
     fig.supylabel("fraction of (run, target) pairs", fontsize=9)
-    if title:
-        fig.suptitle(title, fontsize=10)
     return fig
 
 
