@@ -20,7 +20,8 @@ POINT = [0.5, -1.25, 2.0]
 
 def _build(name: str, **params):
     cls = HOST.problems.get(name).obj
-    return cls.from_params(cls.resolve_params({"dim": 3, **params}, None))
+    # the textbook forms (values by hand below); the default instances are shifted
+    return cls.from_params(cls.resolve_params({"dim": 3, "shift": False, **params}, None))
 
 
 def _value(name: str, x) -> float:

@@ -35,7 +35,7 @@ def _cand(X, f, v=None, evaluated=None) -> Evaluated:
 
 
 def test_restart_replaces_rows_and_resets_their_personal_bests():
-    ctx, st = make_state(problem("sphere", 3), 6, seed=2)
+    ctx, st = make_state(problem("sphere", 3, shift=False), 6, seed=2)
     best = (st.best_x.copy(), st.best_f)
     worse = st.fitness.max() + 1.0
     rows = np.array([1, 4])
@@ -57,7 +57,7 @@ def test_restart_replaces_rows_and_resets_their_personal_bests():
 
 
 def test_restart_updates_the_global_best_and_skips_unevaluated_rows():
-    ctx, st = make_state(problem("sphere", 3), 6, seed=3)
+    ctx, st = make_state(problem("sphere", 3, shift=False), 6, seed=3)
     keep = st.X[5].copy()
     taken = ctx.restart(np.array([0, 5]), _cand(np.zeros((2, 3)), [0.0, np.inf], evaluated=[True, False]))
     assert taken.tolist() == [True, False]
@@ -90,7 +90,7 @@ class Scheduled(Strategy):
 
 
 def _recorded_tjo_run(strategy, seed: int = 5, iterations: int = 30):
-    prob = problem("sphere", 6)
+    prob = problem("sphere", 6, shift=False)
     seen: list[np.ndarray] = []
     plain = prob.evaluate
 
