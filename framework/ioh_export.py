@@ -54,7 +54,8 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
             skipped += 1
             continue
         a = agents[0]
-        problem = rec.config["problem"]
+        cfg = rec.config
+        problem = cfg["problem"] if isinstance(cfg, dict) else {"name": cfg.problem.name, "params": dict(cfg.problem.params)}
         if "function_name" in rec.summary:
             fid, fname = int(rec.summary["function"]), str(rec.summary["function_name"])
             suite = "BBOB"

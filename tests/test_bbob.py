@@ -41,10 +41,10 @@ def _with_problems(problems, **kw):
 def test_lists_of_functions_instances_and_dims_expand_and_runs_store_the_optimum():
     raw = _with_problems([{"name": "bbob", "params": {"function": [1, 3], "instance": [1, 2], "dim": [2, 3]}}],
                          runs=1, budget={"evaluations": 60})
-    exp = resolve_experiment(raw)
+    exp = resolve_experiment(raw, host=get_host())
     assert len(exp.problems) == 8
     assert exp.problems[0].label == "bbob[function=1,instance=1,dim=2]"
-    res = execute_run(expand_runs(exp)[-1])
+    res = execute_run(expand_runs(exp)[-1], get_host())
     assert res.status == "ok"
     f_opt = ioh.get_problem(3, 2, 3, ioh.ProblemClass.BBOB).optimum.y
     assert res.agents[0]["optimum"] == f_opt
@@ -60,7 +60,7 @@ def test_lists_of_functions_instances_and_dims_expand_and_runs_store_the_optimum
 ])
 def test_bad_input_is_one_line_naming_field_value_and_fix(params, field, words):
     with pytest.raises(ConfigError) as e:
-        resolve_experiment(small_experiment(problem={"name": "bbob", "params": params}))
+        resolve_experiment(small_experiment(problem={"name": "bbob", "params": params}), host=get_host())
     msg = str(e.value)
     assert "\n" not in msg and f"problem.params.{field}" in msg
     for w in words:
@@ -90,20 +90,20 @@ def _ng_experiment(name: str, **kw):
 
 @pytest.mark.parametrize("name", ["DE", "PSO", "CMA"])
 def test_nevergrad_optimizer_by_name_is_counted_exactly(name):
-    exp = resolve_experiment(_ng_experiment(name))
-    results = [execute_run(s) for s in expand_runs(exp)]
+    exp = resolve_experiment(_ng_experiment(name), host=get_host())
+    results = [execute_run(s, get_host()) for s in expand_runs(exp)]
     for r in results:
         assert r.status == "ok", r.error
         assert r.evaluations == 103
         assert r.histories[0][-1][1] == 103
-    again = execute_run(expand_runs(exp)[0])
+    again = execute_run(expand_runs(exp)[0], get_host())
     assert again.agents[0]["fitness"] == results[0].agents[0]["fitness"]  # seeded from the run's stream
     assert results[0].agents[0]["fitness"] != results[1].agents[0]["fitness"]
 
 
 def test_unknown_nevergrad_name_lists_the_nearest():
     with pytest.raises(ConfigError) as e:
-        resolve_experiment(_ng_experiment("NGOtp"))
+        resolve_experiment(_ng_experiment("NGOtp"), host=get_host())
     msg = str(e.value)
     assert "\n" not in msg and "algorithms[0].params.name" in msg and "'NGOtp'" in msg
     assert "nearest names:" in msg and "NGOpt" in msg
@@ -112,7 +112,7 @@ def test_unknown_nevergrad_name_lists_the_nearest():
 def test_missing_nevergrad_extra_is_a_one_line_error(monkeypatch):
     monkeypatch.setitem(sys.modules, "nevergrad", None)  # import nevergrad now raises ImportError
     with pytest.raises(ConfigError) as e:
-        resolve_experiment(_ng_experiment("DE"))
+        resolve_experiment(_ng_experiment("DE"), host=get_host())
     msg = str(e.value)
     assert "\n" not in msg and "algorithms[0].params.name" in msg and 'pip install -e ".[nevergrad]"' in msg
 

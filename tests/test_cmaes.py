@@ -11,6 +11,7 @@ import pytest
 from scipy import stats
 
 from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.loop import Budget, run_search
 from mtjo_bench.framework.runs import build_run, execute_run, expand_runs
 from mtjo_bench.plugins.optimizers.cmaes import CMAES
@@ -62,8 +63,8 @@ def test_cmaes_plugin_matches_pycma_run_directly():
     to 1e-9 relative, and a two-sided Mann-Whitney U test of the two samples must not
     be significant at 0.01.
     """
-    exp = resolve_experiment(_experiment(10))
-    results = [execute_run(spec) for spec in expand_runs(exp)]
+    exp = resolve_experiment(_experiment(10), host=get_host())
+    results = [execute_run(spec, get_host()) for spec in expand_runs(exp)]
     assert all(r.status == "ok" for r in results), [r.error for r in results]
     assert all(r.evaluations == BUDGET for r in results)
     plugin = np.array([r.agents[0]["fitness"] - r.agents[0]["optimum"] for r in results])
@@ -79,7 +80,7 @@ def test_cmaes_counts_every_evaluation_and_stays_in_bounds():
     budget = 83
     raw = _experiment(2, budget=budget)
     raw["problem"] = {"name": "sphere", "params": {"dim": 3, "lower": 1.0, "upper": 2.0}}
-    results = [execute_run(s) for s in expand_runs(resolve_experiment(raw))]
+    results = [execute_run(s, get_host()) for s in expand_runs(resolve_experiment(raw, host=get_host()))]
     for r in results:
         assert r.status == "ok", r.error
         assert r.evaluations == budget
@@ -94,7 +95,7 @@ def test_cmaes_restarts_only_when_asked(restarts):
     # sphere 2-D reaches pycma's tolerances well within this budget, so a stop fires
     raw = _experiment(1, budget=6000, restarts=restarts)
     raw["problem"] = {"name": "bbob", "params": {"function": 1, "instance": 1, "dim": 2}}
-    (spec,) = expand_runs(resolve_experiment(raw))
+    (spec,) = expand_runs(resolve_experiment(raw, host=get_host()))
     seen = {}
 
     class Recording(CMAES):
@@ -103,7 +104,7 @@ def test_cmaes_restarts_only_when_asked(restarts):
             seen["restarts"] = state.memory["cmaes_restarts"]
             return out
 
-    problem, optimizers, strategies, rngs = build_run(spec)
+    problem, optimizers, strategies, rngs = build_run(spec, get_host())
     out = run_search(problem, [Recording(optimizers[0].params)], strategies, Budget(evaluations=6000), POP, rngs)
     assert out.evaluations == 6000
     assert (seen["restarts"] > 0) == restarts

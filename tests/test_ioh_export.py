@@ -51,7 +51,7 @@ def test_iohinspector_finds_the_same_runs_evaluations_and_final_values(exported)
     ov = dm.overview
     assert len(ov) == len(details) == 2 * (8 + 1) * 2
     ours = sorted(
-        (r.label, len(r.agents[0]["best_x"]), r.config["problem"]["params"].get("instance", 1),
+        (r.label, len(r.agents[0]["best_x"]), (r.config["problem"]["params"] if isinstance(r.config, dict) else r.config.problem.params).get("instance", 1),
          r.agents[0]["evaluations"], r.agents[0]["fitness"])
         for r in details.itertuples())
     theirs = sorted(zip(ov["algorithm_name"], ov["dimension"], ov["instance"], ov["evals"], ov["best_y"]))

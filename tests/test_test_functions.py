@@ -95,7 +95,7 @@ def _with_problems(problems):
 
 def test_instances_and_dimensions_expand_into_problems():
     raw = _with_problems([{"name": "rastrigin", "params": {"instance": [1, 2, 3], "dim": [2, 5]}}])
-    exp = resolve_experiment(raw)
+    exp = resolve_experiment(raw, host=get_host())
     assert [p.label for p in exp.problems] == [
         f"rastrigin[instance={i},dim={d}]" for i in (1, 2, 3) for d in (2, 5)]
     assert exp.problems[-1].params["instance"] == 3 and exp.problems[-1].params["dim"] == 5
@@ -103,12 +103,12 @@ def test_instances_and_dimensions_expand_into_problems():
 
 def test_bad_instance_and_rotated_schwefel_are_one_line_errors():
     with pytest.raises(ConfigError) as e:
-        resolve_experiment(small_experiment(problem={"name": "sphere", "params": {"instance": 0}}))
+        resolve_experiment(small_experiment(problem={"name": "sphere", "params": {"instance": 0}}), host=get_host())
     assert "problem.params.instance" in str(e.value) and "got 0" in str(e.value)
     with pytest.raises(ConfigError) as e:
-        resolve_experiment(small_experiment(problem={"name": "schwefel", "params": {"rotate": True}}))
+        resolve_experiment(small_experiment(problem={"name": "schwefel", "params": {"rotate": True}}), host=get_host())
     msg = str(e.value)
     assert "\n" not in msg and "rotate" in msg and "Set rotate = false" in msg
     with pytest.raises(ConfigError) as e:
-        resolve_experiment(_with_problems([{"name": "sphere", "params": {"instance": []}}]))
+        resolve_experiment(_with_problems([{"name": "sphere", "params": {"instance": []}}]), host=get_host())
     assert "problems[0].params.instance: an empty list" in str(e.value)

@@ -49,8 +49,8 @@ def test_runs_store_optimum_and_trace_only_where_the_optimum_is_known():
            "problems": [{"name": "bbob", "params": {"function": 2, "dim": 2}},
                         {"name": "sphere", "params": {"dim": 2, "lower": 1.0, "upper": 2.0, "shift": False}}],
            "algorithms": [{"label": "RS", "optimizer": "random_search"}]}
-    exp = resolve_experiment(raw)
-    results = [execute_run(s) for s in expand_runs(exp)]
+    exp = resolve_experiment(raw, host=get_host())
+    results = [execute_run(s, get_host()) for s in expand_runs(exp)]
     bbob = results[0].agents[0]
     assert bbob["optimum"] == pytest.approx(get_host().problems.get("bbob").obj.from_params(
         {"function": 2, "dim": 2}).optimum())

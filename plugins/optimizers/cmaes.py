@@ -97,7 +97,7 @@ class CMAES(Optimizer):
         out = ctx.evaluate(X)
         if out.evaluated.all():
             f = out.fitness
-            if ctx.comparison != "fitness" or not np.all(np.isfinite(f)):
+            if getattr(ctx.comparison, "name", ctx.comparison) != "fitness" or not np.all(np.isfinite(f)):
                 f = np.empty(state.n)
                 f[ranking(out.fitness, out.violation, ctx.comparison)] = np.arange(state.n, dtype=float)
             es.tell(list(X), f.tolist())

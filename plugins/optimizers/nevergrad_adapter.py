@@ -109,7 +109,7 @@ def losses(fitness: np.ndarray, violation: np.ndarray, comparison) -> np.ndarray
     clips and warns above 5e20).
     """
     f = np.where(np.isfinite(fitness), np.minimum(fitness, LOSS_CAP), LOSS_CAP)
-    if comparison == "fitness":
+    if getattr(comparison, "name", comparison) == "fitness":
         return f
     v = comparison.effective(violation) if hasattr(comparison, "effective") else np.asarray(violation, float)
     with np.errstate(invalid="ignore"):
