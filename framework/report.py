@@ -12,10 +12,26 @@ if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a
     from .registry import PluginHost
     from .store import ResultStore
 
-__all__ = ["Reporter", "ReporterOptions", "build_reports", "DEFAULT_REPORTERS"]
+__all__ = ["Reporter", "ReporterOptions", "build_reports", "DEFAULT_REPORTERS", "markdown_cell", "markdown_table"]
 
 #: reporters `mtjo-bench run` and `mtjo-bench report` use unless told otherwise
 DEFAULT_REPORTERS: tuple[str, ...] = ("markdown",)
+
+
+def markdown_cell(text: object) -> str:
+    """One Markdown table cell: ``|`` escaped and line breaks folded, so a label such as
+    "A | B" cannot split a row into extra columns."""
+    return str(text).replace("\\", "\\\\").replace("|", "\\|").replace("\r", " ").replace("\n", " ")
+
+
+def markdown_table(df: Any, cell: Callable[[Any], str] = str) -> str:
+    """A pipe table of a DataFrame: header from its columns, ``cell(value)`` for every value,
+    every header and cell passed through :func:`markdown_cell`."""
+    cols = [markdown_cell(c) for c in df.columns]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for rec in df.itertuples(index=False):
+        lines.append("| " + " | ".join(markdown_cell(cell(v)) for v in rec) + " |")
+    return "\n".join(lines)
 
 
 class ReporterOptions(BaseModel):

@@ -655,6 +655,36 @@ def test_10_cli_options_are_checked_before_any_run_and_store_untouched(tmp_path)
     assert sha(db) == before
 
 
+def test_10_labels_that_slug_alike_get_their_own_figure_and_table_files(tmp_path):
+    from mtjo_bench.plugins.reporters.full import FullReport
+    raw = small_experiment(runs=2, problem=None, problems=[
+        {"label": "Sphere A", "name": "sphere", "params": {"dim": 3}},
+        {"label": "sphere-a", "name": "sphere", "params": {"dim": 5}}])
+    del raw["problem"]
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    with ResultStore(tmp_path) as store:
+        FullReport(host=HOST).build(store, tmp_path)
+    figures = tmp_path / "report" / "figures"
+    assert (figures / "t_sphere_a_boxplot.png").is_file() and (figures / "t_sphere_a_boxplot_2.png").is_file()
+    md = (tmp_path / "report" / "report.md").read_text()
+    image = {ln.split("](")[0]: ln for ln in md.splitlines() if ln.startswith("![") and "_boxplot" in ln}
+    assert len(image) == 2  # one boxplot per problem, each pointing at its own file
+    [a_line] = [ln for cap, ln in image.items() if cap.startswith("![Sphere A:")]
+    [b_line] = [ln for cap, ln in image.items() if cap.startswith("![sphere-a:")]
+    assert "t_sphere_a_boxplot.png" in a_line and "t_sphere_a_boxplot_2.png" in b_line
+
+
+def test_10_a_pipe_in_a_label_stays_inside_its_markdown_table_cell():
+    import pandas as pd
+    from mtjo_bench.framework.report import markdown_table
+    table = markdown_table(pd.DataFrame({"algorithm": ["A | B", "two\nlines"], "mean": [1.0, 2.0]}))
+    rows = table.splitlines()
+    assert len(rows) == 4  # header, rule, two rows: no line break leaked from a label
+    for row in rows:  # every row has exactly the two columns: unescaped pipes are the separators only
+        assert len(re.findall(r"(?<!\\)\|", row)) == 3, row
+    assert r"A \| B" in rows[2]
+
+
 # ---------------------------------------------------------------- 11: sizes found by validation
 def test_11_a_population_too_small_for_the_optimizer_is_refused():
     raw = small_experiment(population=3)

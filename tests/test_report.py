@@ -191,7 +191,7 @@ def test_html_renders_in_headless_chromium(folder, tmp_path):
     cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",
            f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()]
-    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, check=True)  # hang guard only.stdout
+    dom = subprocess.run(cmd, capture_output=True, text=True, timeout=1800, check=True).stdout  # timeout: hang guard only
     m = re.search(r'id="figure-check"[^>]*data-broken="(\d+)"[^>]*data-loaded="(\d+)"', dom)
     assert m, "the page's image check did not run"
     assert (int(m.group(1)), int(m.group(2))) == (0, n_img)

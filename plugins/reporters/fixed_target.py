@@ -39,7 +39,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from mtjo_bench.framework.report import Reporter
+from mtjo_bench.framework.report import Reporter, markdown_table
 from mtjo_bench.framework.stats import holm, signed_rank_test
 from mtjo_bench.framework.store import ResultStore
 
@@ -278,10 +278,7 @@ def _fmt(v: float) -> str:
 
 
 def _md(df: pd.DataFrame) -> str:
-    lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
-    for rec in df.itertuples(index=False):
-        lines.append("| " + " | ".join(_fmt(v) if isinstance(v, float) else str(v) for v in rec) + " |")
-    return "\n".join(lines)
+    return markdown_table(df, lambda v: _fmt(v) if isinstance(v, float) else str(v))
 
 
 def _slug(name: str) -> str:

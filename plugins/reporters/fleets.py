@@ -16,7 +16,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from mtjo_bench.framework.registry import Registry
-from mtjo_bench.framework.report import Reporter
+from mtjo_bench.framework.report import Reporter, markdown_table
 from mtjo_bench.framework.store import ResultStore
 
 from . import figures as F
@@ -154,9 +154,7 @@ def _md(df: pd.DataFrame) -> str:
             return "-" if np.isnan(v) else f"{v:.1f}"
         return str(v)
 
-    lines = ["| " + " | ".join(map(str, df.columns)) + " |", "|" + "---|" * len(df.columns)]
-    lines += ["| " + " | ".join(cell(v) for v in rec) + " |" for rec in df.itertuples(index=False)]
-    return "\n".join(lines)
+    return markdown_table(df, cell)
 
 
 class FleetReport(Reporter):

@@ -49,6 +49,26 @@ def _slug(*parts: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", "_".join(parts)).strip("_").lower()[:90]
 
 
+class FileStems:
+    """File stems unique within one report.
+
+    ``_slug`` folds case and punctuation, so two labels such as "Sphere A" and
+    "sphere-a" would share a figure or table file and one section would show the
+    other's figures.  The first owner of a stem keeps it; a different owner gets
+    ``_2``, ``_3``, ... in the order the report is built (deterministic for a store).
+    """
+
+    def __init__(self) -> None:
+        self._owner: dict[str, tuple[str, ...]] = {}
+
+    def __call__(self, *parts: str) -> str:
+        base = stem = _slug(*parts)
+        k = 2
+        while self._owner.setdefault(stem, parts) != parts:
+            stem, k = f"{base}_{k}", k + 1
+        return stem
+
+
 def ablation_plan(variant_cfgs: dict[str, AlgorithmConfig], base: str | None = None) -> tuple[str, dict[str, tuple[str, ...]], list[str]]:
     """``(base label, {label: strategy names}, all strategy names)`` of an ablation experiment.
 
@@ -167,6 +187,7 @@ class FullReport(Reporter):
                     old.unlink()
         self.written: list[Path] = []
         self.headlines: list[str] = []
+        self._stem = FileStems()
         body = Document("body")
         runs = store.runs_frame()
         if runs.empty:
@@ -226,7 +247,7 @@ class FullReport(Reporter):
         cfgs = {r.label: r.config.algorithm for r in variants.drop_duplicates("label").itertuples()}
         hashes = {r.label: r.config_hash for r in variants.drop_duplicates("label").itertuples()}
         summary = stats.summary_table(runs)
-        self._tab(doc, T.Table(_slug(exp, "overview"), f"{exp}: runs and total-cost statistics",
+        self._tab(doc, T.Table(self._stem(exp, "overview"), f"{exp}: runs and total-cost statistics",
                                summary.drop(columns=["experiment"]), "Statistics of finite per-run totals."))
         failed = int((runs["status"] != "ok").sum())
         if failed:
@@ -262,8 +283,8 @@ class FullReport(Reporter):
         if len(wtab):
             self._wilcoxon_headline(exp, wtab)
             doc.heading(f"{exp}: Wilcoxon signed-rank tests over all problems", 3)
-            self._tab(doc, T.wilcoxon_pvalue_table(wtab, _slug(exp, "wilcoxon_p")))
-            self._tab(doc, T.wilcoxon_pvalue_table(wtab, _slug(exp, "wilcoxon_p_holm"), column="p_holm"))
+            self._tab(doc, T.wilcoxon_pvalue_table(wtab, self._stem(exp, "wilcoxon_p")))
+            self._tab(doc, T.wilcoxon_pvalue_table(wtab, self._stem(exp, "wilcoxon_p_holm"), column="p_holm"))
 
     def _best_mean_headline(self, exp: str, summary: pd.DataFrame) -> None:
         cases = summary.groupby("problem", sort=False)
@@ -295,23 +316,23 @@ class FullReport(Reporter):
               details: pd.DataFrame, wtab: pd.DataFrame) -> None:
         doc.heading(f"{exp}: {prob}", 3)
         desc = stats.describe_costs(runs)
-        self._tab(doc, T.agent_stats_table(desc, _slug(exp, prob, "agent_stats"),
+        self._tab(doc, T.agent_stats_table(desc, self._stem(exp, prob, "agent_stats"),
                                            f"{exp} / {prob}: statistics of the best cost per agent and algorithm"))
         if (runs["status"] == "ok").any():
-            self._fig(doc, F.cost_boxplot(runs, f"{exp} / {prob}"), _slug(exp, prob, "boxplot"),
+            self._fig(doc, F.cost_boxplot(runs, f"{exp} / {prob}"), self._stem(exp, prob, "boxplot"),
                       f"{prob}: best cost per algorithm (boxes over finite runs, triangles = means)")
         if not history.empty:
             for axis in ("iteration", "evaluations"):
                 bands = stats.convergence_bands(history, axis=axis)
-                self._fig(doc, F.convergence_figure(bands, axis, f"{exp} / {prob}"), _slug(exp, prob, "convergence", axis),
+                self._fig(doc, F.convergence_figure(bands, axis, f"{exp} / {prob}"), self._stem(exp, prob, "convergence", axis),
                           f"{prob}: median best-so-far total cost with 25-75 % band, against {axis}")
         if (runs["status"] == "ok").any():
             robust = stats.robust_summary(runs, self.reference, resamples=self.boot["resamples"],
                                           seed=self.boot["seed"])
-            self._tab(doc, T.robust_table(robust, _slug(exp, prob, "robust"),
+            self._tab(doc, T.robust_table(robust, self._stem(exp, prob, "robust"),
                                           f"{exp} / {prob}: robust summaries of the total cost"))
         if len(wtab):
-            self._tab(doc, T.wilcoxon_detail_table(wtab, _slug(exp, prob, "wilcoxon")))
+            self._tab(doc, T.wilcoxon_detail_table(wtab, self._stem(exp, prob, "wilcoxon")))
             flagged = wtab[wtab["disagree"]]
             if len(flagged):
                 doc.text(f"Signed-rank and rank-sum tests disagree for {prob}: "
@@ -325,8 +346,8 @@ class FullReport(Reporter):
             except ValueError as e:
                 doc.text(f"Friedman test not computed: {e}.")
             else:
-                self._tab(doc, T.friedman_table(fr, _slug(exp, prob, "friedman"), f"{exp} / {prob}: Friedman average ranks"))
-                self._fig(doc, F.rank_figure(fr), _slug(exp, prob, "ranks"),
+                self._tab(doc, T.friedman_table(fr, self._stem(exp, prob, "friedman"), f"{exp} / {prob}: Friedman average ranks"))
+                self._fig(doc, F.rank_figure(fr), self._stem(exp, prob, "ranks"),
                           f"{prob}: average ranks; bars join algorithms closer than the Nemenyi critical difference")
                 best = fr.ranks.idxmin()
                 self.headlines.append(f"{exp} / {prob}: best Friedman average rank {best} ({fr.ranks[best]:.2f}); "
@@ -336,34 +357,34 @@ class FullReport(Reporter):
             self._paths(doc, exp, prob, pdata)
         activity = strategy_activity(details)
         if not activity.empty:
-            self._tab(doc, T.Table(_slug(exp, prob, "strategies"), f"{exp} / {prob}: what the strategies did",
+            self._tab(doc, T.Table(self._stem(exp, prob, "strategies"), f"{exp} / {prob}: what the strategies did",
                                    activity, "Mean per run and agent of each counter a strategy recorded "
                                    "(evaluations: candidates it evaluated, charged to the budget; accepted: "
                                    "candidates that replaced an individual or the best)."))
 
     def _paths(self, doc: Document, exp: str, prob: str, pdata) -> None:
         env, fleet = pdata.environment, pdata.fleet
-        self._fig(doc, F.environment_figure(env, fleet), _slug(exp, prob, "environment"),
+        self._fig(doc, F.environment_figure(env, fleet), self._stem(exp, prob, "environment"),
                   f"{prob}: terrain, restricted zones, wind field, starts (^) and goals (*)")
-        self._fig(doc, F.paths_3d_figure(env, pdata.paths, fleet), _slug(exp, prob, "paths_3d"),
+        self._fig(doc, F.paths_3d_figure(env, pdata.paths, fleet), self._stem(exp, prob, "paths_3d"),
                   f"{prob}: best run's paths of each algorithm over the terrain, with the restricted spheres")
-        self._fig(doc, F.top_view_figure(env, pdata.paths, fleet), _slug(exp, prob, "paths_top"),
+        self._fig(doc, F.top_view_figure(env, pdata.paths, fleet), self._stem(exp, prob, "paths_top"),
                   f"{prob}: best run's paths, top view with terrain contours and zones")
         if pdata.distances:
-            self._fig(doc, F.distance_figure(pdata.distances, pdata.limits), _slug(exp, prob, "distance"),
+            self._fig(doc, F.distance_figure(pdata.distances, pdata.limits), self._stem(exp, prob, "distance"),
                       f"{prob}: inter-UAV distance over time of each algorithm's best run, with its limits")
         if pdata.summaries:
-            self._tab(doc, T.path_table(pdata.summaries, _slug(exp, prob, "paths"),
+            self._tab(doc, T.path_table(pdata.summaries, self._stem(exp, prob, "paths"),
                                         f"{exp} / {prob}: path length and synchronized flight time of the best run"))
 
     def _ablation(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, plan, history: pd.DataFrame,
                   details: pd.DataFrame) -> None:
         base, sets, names = plan
         doc.heading(f"{exp}: {prob}: ablation", 4)
-        table = T.ablation_table(totals, sets, names, base, _slug(exp, prob, "ablation"),
+        table = T.ablation_table(totals, sets, names, base, self._stem(exp, prob, "ablation"),
                                  f"{exp} / {prob}: ablation (strategies included per variant)")
         self._tab(doc, table)
-        self._fig(doc, F.ablation_figure(totals, list(sets)), _slug(exp, prob, "ablation"),
+        self._fig(doc, F.ablation_figure(totals, list(sets)), self._stem(exp, prob, "ablation"),
                   f"{prob}: ablation, total cost per variant (boxplot; mean +/- std)")
         f = table.frame.set_index("Variant")
         full = max(sets, key=lambda v: len(sets[v]))
@@ -373,12 +394,12 @@ class FullReport(Reporter):
         if not history.empty:
             budget = stats.base_budget(history, base)
             at = stats.best_at_evaluations(history, budget)
-            table = T.equal_evaluations_table(totals, at, base, budget, _slug(exp, prob, "equal_evaluations"),
+            table = T.equal_evaluations_table(totals, at, base, budget, self._stem(exp, prob, "equal_evaluations"),
                                               f"{exp} / {prob}: every variant at {base}'s evaluations")
             self._tab(doc, table)
         eff = strategy_efficiency(details)
         if not eff.empty:
-            self._tab(doc, T.Table(_slug(exp, prob, "strategy_efficiency"),
+            self._tab(doc, T.Table(self._stem(exp, prob, "strategy_efficiency"),
                                    f"{exp} / {prob}: where the evaluations go and what they buy", eff,
                                    "Per run, summed over agents, from the strategies' counters: evaluations spent, "
                                    "rows accepted, iterations in which the strategy improved an agent's best; "
@@ -390,8 +411,8 @@ class FullReport(Reporter):
         if rows.empty:
             return
         doc.heading(f"{exp}: {prob}: parameter sensitivity", 4)
-        self._tab(doc, T.sensitivity_table(rows, _slug(exp, prob, "sensitivity"), f"{exp} / {prob}: parameter sensitivity"))
-        self._fig(doc, F.sensitivity_figure(rows), _slug(exp, prob, "sensitivity"),
+        self._tab(doc, T.sensitivity_table(rows, self._stem(exp, prob, "sensitivity"), f"{exp} / {prob}: parameter sensitivity"))
+        self._fig(doc, F.sensitivity_figure(rows), self._stem(exp, prob, "sensitivity"),
                   f"{prob}: mean +/- std of the total cost per setting (filled marker: base setting)")
         for p, g in rows.groupby("parameter", sort=False):
             g = g.assign(_m=g["mean"].fillna(np.inf)).sort_values(["infinite", "_m"], kind="stable")

@@ -7,25 +7,21 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mtjo_bench.framework.report import Reporter
+from mtjo_bench.framework.report import Reporter, markdown_table
 from mtjo_bench.framework.stats import run_totals, summary_table
 from mtjo_bench.framework.store import ResultStore
 
 __all__ = ["MarkdownSummary", "run_totals", "summary_table"]  # the helpers live in mtjo_bench.framework.stats
 
 
+def _cell(v) -> str:
+    if isinstance(v, float):
+        return "n/a" if np.isnan(v) else f"{v:.6g}"
+    return str(v)
+
+
 def _md(df: pd.DataFrame) -> str:
-    cols = list(df.columns)
-    lines = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    for rec in df.itertuples(index=False):
-        cells = []
-        for v in rec:
-            if isinstance(v, float):
-                cells.append("n/a" if np.isnan(v) else f"{v:.6g}")
-            else:
-                cells.append(str(v))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    return markdown_table(df, _cell)
 
 
 class MarkdownSummary(Reporter):

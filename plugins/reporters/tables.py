@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 
 from mtjo_bench.framework import stats as S
+from mtjo_bench.framework.report import markdown_table
 
 __all__ = [
     "Table", "fmt", "to_markdown", "to_latex", "write_table", "agent_stats_table", "path_table",
@@ -53,12 +54,7 @@ def fmt(v: Any) -> str:
 
 
 def to_markdown(df: pd.DataFrame) -> str:
-    cols = [str(c) for c in df.columns]
-    esc = lambda s: s.replace("|", "\\|")  # noqa: E731
-    lines = ["| " + " | ".join(esc(c) for c in cols) + " |", "|" + "---|" * len(cols)]
-    for rec in df.itertuples(index=False):
-        lines.append("| " + " | ".join(esc(fmt(v)) for v in rec) + " |")
-    return "\n".join(lines)
+    return markdown_table(df, fmt)
 
 
 _TEX = {"\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
