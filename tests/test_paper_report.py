@@ -58,7 +58,7 @@ def paper_store(tmp_path_factory):
     """Tiny versions of the paper's experiment files under names of their own."""
     out = tmp_path_factory.mktemp("paper")
     cmp_raw = tomllib.loads((PAPER / "comparison.toml").read_text())
-    keep = [a for a in cmp_raw["algorithms"] if a["label"] in ("MTJO", "TJO", "WOA")]
+    keep = [a for a in cmp_raw["algorithms"] if a["label"] in ("MTJO", "TJO", "WOA", "CMA-ES")]
     abl_problems = tomllib.loads((PAPER / "ablation.toml").read_text())["problems"]
     sens_sweep = tomllib.loads((PAPER / "sensitivity.toml").read_text())["sweeps"][0]
     sens_sweep["parameters"] = {k: v for k, v in sens_sweep["parameters"].items() if k.endswith("w_dir")}
