@@ -206,7 +206,7 @@ def _print_notes(exps) -> None:
 
 def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
     host = _host()
-    able = [e.name for e in host.problems.entries() if getattr(e.obj, "generates", False)]
+    able = [e.name for e in host.problems.entries() if e.obj.has_generator()]
     name = args.problem
     if name is None:
         if len(able) != 1:
@@ -216,7 +216,7 @@ def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
     if name not in host.problems:
         raise ConfigError(f"--problem: {host.problems.unknown_message(name)}")
     cls = host.problems.get(name).obj
-    if not getattr(cls, "generates", False):
+    if not cls.has_generator():
         raise ConfigError(f"--problem {name!r} has no instance generator; problems with one: {', '.join(able) or 'none'}")
     options: dict[str, object] = {}
     it = iter(extra)

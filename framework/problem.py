@@ -18,6 +18,8 @@ from typing import Any, ClassVar, Mapping, Sequence
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
+from .errors import ConfigError
+
 __all__ = ["Evaluation", "Problem", "ProblemParams", "BlockInfo"]
 
 
@@ -132,17 +134,20 @@ class Problem(ABC):
         """Warnings about valid but doubtful parameters, shown by ``validate`` and ``run``."""
         return []
 
-    #: problems with an instance generator (``mtjo-bench generate``) override :meth:`generate`
-    generates: ClassVar[bool] = False
-
     @classmethod
     def generate(cls, options: Mapping[str, Any]) -> dict[str, str]:
         """Files (name -> text) of one generated instance; ``options`` as given on the command line.
 
-        Raise :class:`~mtjo_bench.framework.errors.ConfigError` for a request that
+        Problems with an instance generator (``mtjo-bench generate``) override this;
+        raise :class:`~mtjo_bench.framework.errors.ConfigError` for a request that
         cannot be met.
         """
-        raise NotImplementedError(f"problem {cls.name!r} has no instance generator")
+        raise ConfigError(f"problem {cls.name!r} has no instance generator")
+
+    @classmethod
+    def has_generator(cls) -> bool:
+        """Whether this problem overrides :meth:`generate`."""
+        return cls.generate.__func__ is not Problem.generate.__func__
 
     @classmethod
     def from_params(cls, resolved: Mapping[str, Any]) -> "Problem":

@@ -181,3 +181,16 @@ def test_time_weight_adds_the_arrival_gap_to_the_cost_only_when_asked():
     a, b = base.evaluate(X, 0, team), timed.evaluate(X, 0, team)
     np.testing.assert_array_equal(b.fitness, a.fitness + 500.0 * a.components["time_gap"])
     np.testing.assert_array_equal(a.violation, b.violation)
+
+
+def test_only_problems_that_override_generate_have_a_generator(tmp_path, capsys):
+    host = get_host()
+    assert OffshoreUAV.has_generator()
+    sphere = host.problems.get("sphere").obj
+    assert not sphere.has_generator()
+    with pytest.raises(ConfigError, match="'sphere' has no instance generator"):
+        sphere.generate({})
+    assert main(["generate", "--problem", "sphere", "--uavs", "3", "--out", str(tmp_path / "g")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "problems with one: offshore_uav" in err[0]
+    assert not (tmp_path / "g").exists()

@@ -243,7 +243,6 @@ class OffshoreUAV(Problem):
     Params: ClassVar[type[ProblemParams]] = OffshoreParams
     #: what `mtjo-bench check offshore_uav` builds when given no params (built-in names)
     example_params: ClassVar[dict[str, Any]] = {"environment": "scenario1", "fleet": "two_uav"}
-    generates: ClassVar[bool] = True
 
     def __init__(self, params: OffshoreParams) -> None:
         super().__init__(params)
