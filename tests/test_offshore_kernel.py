@@ -175,3 +175,19 @@ def test_component_columns_are_the_documented_families():
     ev = prob.evaluate(straight(prob, 0)[None, :], 0, [straight(prob, j) for j in range(2)])
     assert tuple(ev.components) == COMPONENTS
     np.testing.assert_allclose(ev.violation, sum(ev.components[k] for k in VIOLATIONS), rtol=1e-15)
+
+
+def test_the_compiled_kernel_is_cached_outside_the_package_folder():
+    """numba's default cache sits beside kernel.py; for a non-editable install that is
+    site-packages, and the files left there by `pip uninstall` shadow a later editable
+    install.  Unless NUMBA_CACHE_DIR is set, the cache lives in a per-user folder."""
+    import os
+    from pathlib import Path
+
+    from mtjo_bench.plugins.problems.offshore import kernel
+
+    cache = Path(kernel._one._cache._cache_path).resolve()
+    package = Path(kernel.__file__).resolve().parent
+    assert package not in cache.parents and cache != package / "__pycache__"
+    if not os.environ.get("NUMBA_CACHE_DIR"):
+        assert Path(kernel._user_cache_dir()).resolve() in cache.parents

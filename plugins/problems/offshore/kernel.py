@@ -30,11 +30,36 @@ Layout of the packed inputs (built by :func:`pack_environment` and
 from __future__ import annotations
 
 import math
+import os
 
+import numba
 import numpy as np
 from numba import njit, prange
 
 from .cost import COMPONENTS, TOUCH, VIOLATIONS
+
+
+def _user_cache_dir() -> str | None:
+    """Where the compiled kernel is cached unless ``NUMBA_CACHE_DIR`` says otherwise.
+
+    numba's default is a ``__pycache__`` beside this file.  In an installed (non-editable)
+    package that is site-packages: ``pip uninstall`` leaves those files behind, and the
+    leftover ``mtjo_bench/`` folder then shadows a later editable install as an empty
+    namespace package.  A per-user folder avoids that; numba keys its files by the source
+    path, so several checkouts share it safely.  ``None`` (numba's own choice) when the
+    folder cannot be created.
+    """
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = os.path.join(base, "mtjo-bench", "numba")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return None
+    return folder
+
+
+if not numba.config.CACHE_DIR:  # must be set before the @njit(cache=True) functions below are made
+    numba.config.CACHE_DIR = _user_cache_dir() or ""
 
 __all__ = [
     "COMPONENTS", "VIOLATIONS", "TOUCH", "AgentKernel", "pack_environment", "decode_path",
