@@ -189,7 +189,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 reporters += [r for r in exp.reporters if r not in reporters]
         step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
         _print_reports(build_reports(out, reporters, host=host, on_reporter=lambda n: console.print(
-            f"  reporter {n} ...", highlight=False), html=args.html))
+            f"  reporter {n} ...", highlight=False), html=args.html, jobs=args.jobs))
     if args.archive or has_archive(out):
         console.print(f"archive: {write_archive(out)} (the compact, committable form of the results)",
                       highlight=False)
@@ -267,7 +267,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_reports
 
     _restore(args.dir)
-    _print_reports(build_reports(args.dir, args.reporter or None, host=_host(), html=args.html))
+    _print_reports(build_reports(args.dir, args.reporter or None, host=_host(), html=args.html, jobs=args.jobs))
     return 0
 
 
@@ -402,6 +402,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("dir")
     s.add_argument("--reporter", action="append", help="reporter to use (repeatable)")
     s.add_argument("--html", action="store_true", help="also a self-contained report.html and SVG figures")
+    s.add_argument("--jobs", type=int, default=None, help="processes to draw the figures in (default: all cores)")
     s.set_defaults(func=_cmd_report)
     s = sub.add_parser("generate", help="write a generated problem instance (scenario, fleet, certificate)",
                        description="Options after the known ones go to the problem's generator, e.g. "

@@ -56,6 +56,9 @@ class Reporter(ABC):
 
     name: ClassVar[str] = ""
     Options: ClassVar[type[ReporterOptions]] = ReporterOptions
+    #: processes the reporter may use to draw its figures (``None``: the cores this
+    #: process may use); :func:`build_reports` sets it, a reporter is free to ignore it
+    jobs: int | None = None
 
     @staticmethod
     def analysis(config: dict[str, Any]) -> dict[str, Any]:
@@ -92,11 +95,12 @@ class Reporter(ABC):
 
 def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None, *,
                   host: "PluginHost", on_reporter: Callable[[str], None] | None = None,
-                  html: bool = False) -> list[Path]:
+                  html: bool = False, jobs: int | None = None) -> list[Path]:
     """Run the reporters ``names`` of ``host`` (default: those the stored experiments name) on ``folder``.
 
     ``on_reporter(name)`` is called as each reporter starts; ``html`` asks the reporters
-    that can (``"html" in formats``) for their HTML page and SVG figures too.
+    that can (``"html" in formats``) for their HTML page and SVG figures too; ``jobs``
+    is the number of processes a reporter may draw figures in (default: all cores).
     """
     from .store import ResultStore
 
@@ -115,5 +119,6 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
             if on_reporter is not None:
                 on_reporter(n)
             rep = cls(host=host, html=True) if html and "html" in cls.formats else cls(host=host)
+            rep.jobs = jobs
             written.extend(rep.build(store, Path(folder)))
     return written

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable
 
+import numpy as np
 import pandas as pd
 
 from .errors import StoreError
@@ -603,26 +604,29 @@ class ResultStore:
             q += " WHERE v.experiment = ?"
             args = (experiment,)
         raw = self._wanted(self._query(q, args))
-        parts = []
-        for rec in raw.itertuples(index=False):
+        cols = ["experiment", "problem", "position", "label", "run", "agent",
+                "iteration", "evaluations", "best_fitness", "best_violation"]
+        blocks, owners = [], []
+        for i, rec in enumerate(raw.itertuples(index=False)):
             hist = self._decode("histories", rec.key, rec.history_json)
-            if hist is None:
+            if hist is None or not len(hist):
                 continue
-            h = pd.DataFrame(hist,
-                             columns=["iteration", "evaluations", "best_fitness", "best_violation"])
-            h.insert(0, "agent", rec.agent)
-            h.insert(0, "run", rec.run_index)
-            h.insert(0, "label", rec.label)
-            h.insert(0, "position", rec.position)
-            h.insert(0, "problem", rec.problem)
-            h.insert(0, "experiment", rec.experiment)
-            parts.append(h)
-        if not parts:
-            return pd.DataFrame(columns=["experiment", "problem", "position", "label", "run", "agent",
-                                         "iteration", "evaluations", "best_fitness", "best_violation"])
-        out = pd.concat(parts, ignore_index=True)
-        out[["iteration", "evaluations"]] = out[["iteration", "evaluations"]].astype(int)
-        return out
+            blocks.append(np.asarray(hist, dtype=float).reshape(-1, 4))
+            owners.append(i)
+        if not blocks:
+            return pd.DataFrame(columns=cols)
+        # one array for every (run, agent) history, the run's columns repeated alongside:
+        # a DataFrame per history would cost most of a big report's loading time
+        values = np.concatenate(blocks)
+        counts = np.array([len(b) for b in blocks])
+        meta = raw.iloc[owners].rename(columns={"run_index": "run"})
+        out = pd.DataFrame({c: np.repeat(meta[c].to_numpy(), counts)
+                            for c in ("experiment", "problem", "position", "label", "run", "agent")})
+        out["iteration"] = values[:, 0].astype(int)
+        out["evaluations"] = values[:, 1].astype(int)
+        out["best_fitness"] = values[:, 2]
+        out["best_violation"] = values[:, 3]
+        return out[cols]
 
     def count_runs(self) -> dict[str, int]:
         return dict(self.conn.execute("SELECT status, COUNT(*) FROM runs GROUP BY status").fetchall())

@@ -27,7 +27,9 @@ def _lazy(name: str, target: str, summary: str, options: type[ReporterOptions] =
 
     def build(self, store, out_dir: Path) -> list[Path]:
         impl = getattr(importlib.import_module(module), attr)
-        return (impl(host=self.host, html=True) if self.html else impl(host=self.host)).build(store, out_dir)
+        rep = impl(host=self.host, html=True) if self.html else impl(host=self.host)
+        rep.jobs = self.jobs
+        return rep.build(store, out_dir)
 
     return type(attr, (Reporter,), {"name": name, "__doc__": summary, "Options": options, "__init__": __init__,
                                     "build": build, "__module__": __name__, "target": target,

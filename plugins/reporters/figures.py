@@ -9,9 +9,14 @@ runs and name the count of infinite ones in the axis label.
 
 from __future__ import annotations
 
+import hashlib
 import io
+import multiprocessing
+import os
+import pickle
+import warnings
 from pathlib import Path
-from typing import Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import matplotlib
 import numpy as np
@@ -21,7 +26,7 @@ from matplotlib.figure import Figure
 from mtjo_bench.framework.stats import FriedmanResult, finite_mean_std, run_totals
 
 __all__ = [
-    "save_figure", "cost_boxplot", "convergence_figure", "ablation_figure", "sensitivity_figure",
+    "FigureQueue", "save_figure", "cost_boxplot", "convergence_figure", "ablation_figure", "sensitivity_figure",
     "rank_figure", "environment_figure", "paths_3d_figure", "top_view_figure", "distance_figure",
 ]
 
@@ -48,23 +53,120 @@ def save_figure(fig: Figure, stem: str | Path, dpi: int = 90, svg: bool = False)
     with no visible change.  Files are byte-identical for identical figures: no dates,
     fixed SVG element ids.  Returns the paths written.
     """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
 
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
     out = [stem.with_suffix(".png")]
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight", metadata={"Software": None})
-    buf.seek(0)
-    with Image.open(buf) as im:
-        pal = im.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-        pal.save(out[0], format="PNG", optimize=True)
+    tight = None if fig.get_layout_engine() is not None else "tight"  # a laid-out figure fills its canvas
+    if tight is None:
+        # the pixels straight from the renderer: no PNG written by matplotlib and read back
+        fig.set_dpi(dpi)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+        rgba = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
+        with Image.new("RGB", rgba.size, "white") as im:
+            im.paste(rgba, mask=rgba.getchannel("A"))
+            pal = im.quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    else:
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=dpi, bbox_inches=tight, metadata={"Software": None})
+        buf.seek(0)
+        with Image.open(buf) as im:
+            pal = im.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+    pal.save(out[0], format="PNG", optimize=True)
     if svg:
         out.append(stem.with_suffix(".svg"))
         with matplotlib.rc_context({"svg.hashsalt": stem.name}):
-            fig.savefig(out[1], bbox_inches="tight", metadata={"Date": None})
+            fig.savefig(out[1], bbox_inches=tight, metadata={"Date": None})
     fig.clear()
     return out
+
+
+class FigureQueue:
+    """The figures of one report: queued, drawn once each, then drawn all together.
+
+    :meth:`add` records a builder (a function of data returning a
+    :class:`~matplotlib.figure.Figure`) with its arguments and returns the files the
+    figure will have.  A figure whose builder and arguments equal an earlier one's (the
+    same environment shown in several experiments, say) is not drawn again: :meth:`add`
+    returns the earlier files.  :meth:`draw` builds and saves every queued figure; with
+    ``jobs > 1`` and a platform that can fork, in that many processes (each figure is
+    built and saved in one process, so the files are byte-identical to a serial
+    drawing; the processes inherit the queue, nothing is pickled to them).
+    """
+
+    #: fewer figures than this are drawn in this process: starting processes would cost more
+    MIN_PARALLEL = 8
+
+    def __init__(self, svg: bool = False) -> None:
+        self.svg = svg
+        self.tasks: list[tuple[Path, Callable[..., Figure], tuple, dict]] = []
+        self._seen: dict[str, list[Path]] = {}
+
+    def add(self, stem: str | Path, builder: Callable[..., Figure], *args: Any, **kwargs: Any) -> list[Path]:
+        stem = Path(stem)
+        try:
+            key = hashlib.sha256(pickle.dumps((builder.__module__, builder.__qualname__, args,
+                                               sorted(kwargs.items())), protocol=5)).hexdigest()
+        except (pickle.PicklingError, TypeError, AttributeError):
+            key = None  # arguments that cannot be pickled are never recognised as repeats
+        if key is not None and key in self._seen:
+            return self._seen[key]
+        files = [stem.with_suffix(".png")] + ([stem.with_suffix(".svg")] if self.svg else [])
+        self.tasks.append((stem, builder, args, kwargs))
+        if key is not None:
+            self._seen[key] = files
+        return files
+
+    def __len__(self) -> int:
+        return len(self.tasks)
+
+    def draw(self, jobs: int = 1) -> None:
+        """Build and save every queued figure (in ``jobs`` processes where that pays); empties the queue."""
+        global _QUEUE
+        tasks, self.tasks = self.tasks, []
+        workers = min(int(jobs), len(tasks))
+        if workers < 2 or len(tasks) < self.MIN_PARALLEL or "fork" not in multiprocessing.get_all_start_methods():
+            for i in range(len(tasks)):
+                _draw_task(tasks[i], self.svg)
+            return
+        _QUEUE = (tasks, self.svg)
+        try:
+            with warnings.catch_warnings():
+                # Python >= 3.12 warns on fork in a multi-threaded process (BLAS worker
+                # threads here); the children only draw with Agg and write their own files
+                warnings.simplefilter("ignore", DeprecationWarning)
+                with multiprocessing.get_context("fork").Pool(workers) as pool:
+                    # one figure per task: their drawing times differ by 10x
+                    pool.map(_draw_queued, range(len(tasks)), chunksize=1)
+        finally:
+            _QUEUE = None
+
+
+#: the queue being drawn, inherited by the forked drawing processes
+_QUEUE: tuple[list, bool] | None = None
+
+
+def _draw_task(task: tuple[Path, Callable[..., Figure], tuple, dict], svg: bool) -> None:
+    stem, builder, args, kwargs = task
+    save_figure(builder(*args, **kwargs), stem, svg=svg)
+
+
+def _draw_queued(i: int) -> None:
+    assert _QUEUE is not None, "a drawing process without a queue"
+    _draw_task(_QUEUE[0][i], _QUEUE[1])
+
+
+def report_jobs(jobs: int | None) -> int:
+    """Processes to draw a report's figures in: ``jobs``, or the cores this process may use."""
+    if jobs is not None:
+        return max(1, int(jobs))
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
 
 
 def _labels_in_order(frame: pd.DataFrame) -> list[str]:

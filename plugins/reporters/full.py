@@ -186,6 +186,7 @@ class FullReport(Reporter):
                 if old.suffix in exts:
                     old.unlink()
         self.written: list[Path] = []
+        self.figures = F.FigureQueue(svg=self.html)
         self.headlines: list[str] = []
         self._stem = FileStems()
         body = Document("body")
@@ -212,6 +213,7 @@ class FullReport(Reporter):
                  "each case. The signed-rank test (runs paired by common random numbers) is primary; the rank-sum "
                  "test is a robustness column, and a disagreement between them is flagged.")
         doc.blocks += pre.blocks + body.blocks
+        self.figures.draw(F.report_jobs(self.jobs))
         md, page = root / "report.md", root / "report.html"
         md.write_text(doc.markdown(root) + "\n", encoding="utf-8")
         if not self.html:  # an HTML page from earlier results would contradict report.md
@@ -224,9 +226,11 @@ class FullReport(Reporter):
         """Sections placed after the headline findings, before the experiments (subclasses)."""
 
     # ------------------------------------------------------------------ helpers
-    def _fig(self, doc: Document, fig, stem: str, caption: str) -> None:
-        files = F.save_figure(fig, self.fig_dir / stem, svg=self.html)
-        self.written += files
+    def _fig(self, doc: Document, stem: str, caption: str, builder, *args) -> None:
+        """Queue ``builder(*args)`` as figure ``stem`` (drawn once, at the end of :meth:`build`)."""
+        files = self.figures.add(self.fig_dir / stem, builder, *args)
+        if files[0].with_suffix("") == self.fig_dir / stem:  # a repeated figure is listed once
+            self.written += files
         doc.figure(Figure(caption, files[0], files[1] if self.html else None))
 
     def _tab(self, doc: Document, table: T.Table) -> None:
@@ -319,13 +323,15 @@ class FullReport(Reporter):
         self._tab(doc, T.agent_stats_table(desc, self._stem(exp, prob, "agent_stats"),
                                            f"{exp} / {prob}: statistics of the best cost per agent and algorithm"))
         if (runs["status"] == "ok").any():
-            self._fig(doc, F.cost_boxplot(runs, f"{exp} / {prob}"), self._stem(exp, prob, "boxplot"),
-                      f"{prob}: best cost per algorithm (boxes over finite runs, triangles = means)")
+            self._fig(doc, self._stem(exp, prob, "boxplot"),
+                      f"{prob}: best cost per algorithm (boxes over finite runs, triangles = means)",
+                      F.cost_boxplot, runs, f"{exp} / {prob}")
         if not history.empty:
             for axis in ("iteration", "evaluations"):
                 bands = stats.convergence_bands(history, axis=axis)
-                self._fig(doc, F.convergence_figure(bands, axis, f"{exp} / {prob}"), self._stem(exp, prob, "convergence", axis),
-                          f"{prob}: median best-so-far total cost with 25-75 % band, against {axis}")
+                self._fig(doc, self._stem(exp, prob, "convergence", axis),
+                          f"{prob}: median best-so-far total cost with 25-75 % band, against {axis}",
+                          F.convergence_figure, bands, axis, f"{exp} / {prob}")
         if (runs["status"] == "ok").any():
             robust = stats.robust_summary(runs, self.reference, resamples=self.boot["resamples"],
                                           seed=self.boot["seed"])
@@ -347,8 +353,9 @@ class FullReport(Reporter):
                 doc.text(f"Friedman test not computed: {e}.")
             else:
                 self._tab(doc, T.friedman_table(fr, self._stem(exp, prob, "friedman"), f"{exp} / {prob}: Friedman average ranks"))
-                self._fig(doc, F.rank_figure(fr), self._stem(exp, prob, "ranks"),
-                          f"{prob}: average ranks; bars join algorithms closer than the Nemenyi critical difference")
+                self._fig(doc, self._stem(exp, prob, "ranks"),
+                          f"{prob}: average ranks; bars join algorithms closer than the Nemenyi critical difference",
+                          F.rank_figure, fr)
                 best = fr.ranks.idxmin()
                 self.headlines.append(f"{exp} / {prob}: best Friedman average rank {best} ({fr.ranks[best]:.2f}); "
                                       f"Friedman p = {T.fmt(fr.pvalue)} over {fr.blocks} runs.")
@@ -364,15 +371,19 @@ class FullReport(Reporter):
 
     def _paths(self, doc: Document, exp: str, prob: str, pdata) -> None:
         env, fleet = pdata.environment, pdata.fleet
-        self._fig(doc, F.environment_figure(env, fleet), self._stem(exp, prob, "environment"),
-                  f"{prob}: terrain, restricted zones, wind field, starts (^) and goals (*)")
-        self._fig(doc, F.paths_3d_figure(env, pdata.paths, fleet), self._stem(exp, prob, "paths_3d"),
-                  f"{prob}: best run's paths of each algorithm over the terrain, with the restricted spheres")
-        self._fig(doc, F.top_view_figure(env, pdata.paths, fleet), self._stem(exp, prob, "paths_top"),
-                  f"{prob}: best run's paths, top view with terrain contours and zones")
+        self._fig(doc, self._stem(exp, prob, "environment"),
+                  f"{prob}: terrain, restricted zones, wind field, starts (^) and goals (*)",
+                  F.environment_figure, env, fleet)
+        self._fig(doc, self._stem(exp, prob, "paths_3d"),
+                  f"{prob}: best run's paths of each algorithm over the terrain, with the restricted spheres",
+                  F.paths_3d_figure, env, pdata.paths, fleet)
+        self._fig(doc, self._stem(exp, prob, "paths_top"),
+                  f"{prob}: best run's paths, top view with terrain contours and zones",
+                  F.top_view_figure, env, pdata.paths, fleet)
         if pdata.distances:
-            self._fig(doc, F.distance_figure(pdata.distances, pdata.limits), self._stem(exp, prob, "distance"),
-                      f"{prob}: inter-UAV distance over time of each algorithm's best run, with its limits")
+            self._fig(doc, self._stem(exp, prob, "distance"),
+                      f"{prob}: inter-UAV distance over time of each algorithm's best run, with its limits",
+                      F.distance_figure, pdata.distances, pdata.limits)
         if pdata.summaries:
             self._tab(doc, T.path_table(pdata.summaries, self._stem(exp, prob, "paths"),
                                         f"{exp} / {prob}: path length and synchronized flight time of the best run"))
@@ -384,8 +395,8 @@ class FullReport(Reporter):
         table = T.ablation_table(totals, sets, names, base, self._stem(exp, prob, "ablation"),
                                  f"{exp} / {prob}: ablation (strategies included per variant)")
         self._tab(doc, table)
-        self._fig(doc, F.ablation_figure(totals, list(sets)), self._stem(exp, prob, "ablation"),
-                  f"{prob}: ablation, total cost per variant (boxplot; mean +/- std)")
+        self._fig(doc, self._stem(exp, prob, "ablation"), f"{prob}: ablation, total cost per variant (boxplot; mean +/- std)",
+                  F.ablation_figure, totals, list(sets))
         f = table.frame.set_index("Variant")
         full = max(sets, key=lambda v: len(sets[v]))
         imp = f.at[full, f"Improvement over {base} (%)"]
@@ -412,8 +423,9 @@ class FullReport(Reporter):
             return
         doc.heading(f"{exp}: {prob}: parameter sensitivity", 4)
         self._tab(doc, T.sensitivity_table(rows, self._stem(exp, prob, "sensitivity"), f"{exp} / {prob}: parameter sensitivity"))
-        self._fig(doc, F.sensitivity_figure(rows), self._stem(exp, prob, "sensitivity"),
-                  f"{prob}: mean +/- std of the total cost per setting (filled marker: base setting)")
+        self._fig(doc, self._stem(exp, prob, "sensitivity"),
+                  f"{prob}: mean +/- std of the total cost per setting (filled marker: base setting)",
+                  F.sensitivity_figure, rows)
         for p, g in rows.groupby("parameter", sort=False):
             g = g.assign(_m=g["mean"].fillna(np.inf)).sort_values(["infinite", "_m"], kind="stable")
             b = g[g["base"]]

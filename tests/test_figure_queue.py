@@ -1,0 +1,98 @@
+"""The report's figure queue: each figure drawn once, the same bytes serial or in processes."""
+
+from __future__ import annotations
+
+import multiprocessing
+
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+
+from mtjo_bench.plugins.reporters import figures as F
+
+CALLS: list[tuple] = []
+
+
+def _line_figure(values: np.ndarray, title: str) -> Figure:
+    CALLS.append((title, len(values)))
+    fig = Figure(figsize=(3, 2), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(values, label=title)
+    ax.set_yscale("log")
+    ax.legend(loc="upper left")
+    ax.set_title(title)
+    return fig
+
+
+def _plain_figure(values: np.ndarray) -> Figure:
+    fig = Figure(figsize=(3, 2))  # no layout engine: saved with a tight bounding box
+    fig.add_subplot().bar(range(len(values)), values)
+    return fig
+
+
+def _queue(tmp_path, n: int) -> F.FigureQueue:
+    q = F.FigureQueue()
+    rng = np.random.default_rng(7)
+    for i in range(n):
+        q.add(tmp_path / f"line_{i}", _line_figure, np.exp(rng.normal(size=30)), f"figure {i}")
+    q.add(tmp_path / "plain", _plain_figure, np.arange(1.0, 6.0))
+    return q
+
+
+def test_a_repeated_figure_is_drawn_once_and_points_to_the_first_files(tmp_path):
+    q = F.FigureQueue()
+    data = np.linspace(1, 10, 20)
+    first = q.add(tmp_path / "a", _line_figure, data, "same")
+    again = q.add(tmp_path / "b", _line_figure, data.copy(), "same")
+    other = q.add(tmp_path / "c", _line_figure, data, "different title")
+    assert again == first == [tmp_path / "a.png"]
+    assert other == [tmp_path / "c.png"]
+    assert len(q) == 2
+    CALLS.clear()
+    q.draw(jobs=1)
+    assert [c[0] for c in CALLS] == ["same", "different title"]
+    assert (tmp_path / "a.png").is_file() and (tmp_path / "c.png").is_file()
+    assert not (tmp_path / "b.png").exists()
+    assert len(q) == 0  # drawing empties the queue
+
+
+def test_svg_twins_are_listed_and_written(tmp_path):
+    q = F.FigureQueue(svg=True)
+    files = q.add(tmp_path / "s", _line_figure, np.arange(1.0, 5.0), "svg")
+    assert files == [tmp_path / "s.png", tmp_path / "s.svg"]
+    q.draw(jobs=1)
+    assert all(f.stat().st_size > 0 for f in files)
+
+
+@pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="drawing in processes needs fork")
+def test_figures_drawn_in_processes_are_byte_identical_to_serial(tmp_path):
+    n = F.FigureQueue.MIN_PARALLEL + 2
+    serial, parallel = tmp_path / "serial", tmp_path / "parallel"
+    _queue(serial, n).draw(jobs=1)
+    CALLS.clear()
+    _queue(parallel, n).draw(jobs=2)
+    assert CALLS == []  # the parallel builds ran in the child processes
+    names = sorted(p.name for p in serial.iterdir())
+    assert names == sorted(p.name for p in parallel.iterdir()) and len(names) == n + 1
+    for name in names:
+        assert (serial / name).read_bytes() == (parallel / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_failing_figure_fails_the_drawing_with_its_own_error(tmp_path, jobs):
+    def broken(values):
+        raise ValueError("no data to draw")
+
+    q = _queue(tmp_path, F.FigureQueue.MIN_PARALLEL)
+    q.add(tmp_path / "broken", broken, np.ones(3))
+    with pytest.raises(ValueError, match="no data to draw"):
+        q.draw(jobs=jobs)
+
+
+def test_laid_out_figures_keep_their_size_in_pixels(tmp_path):
+    from PIL import Image
+
+    F.save_figure(_line_figure(np.arange(1.0, 9.0), "size"), tmp_path / "sized", dpi=90)
+    with Image.open(tmp_path / "sized.png") as im:
+        assert im.size == (270, 180)  # 3 x 2 inches at 90 dpi, nothing cropped
+        assert im.mode == "P"  # palette PNG
