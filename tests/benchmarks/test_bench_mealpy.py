@@ -42,7 +42,7 @@ def test_bench_project_woa(benchmark):
     cls = get_host().optimizers.get("woa").obj
 
     def run():
-        return run_search(prob, [cls(cls.Params())], [[]], Budget(T, None), N, [np.random.default_rng(1)])
+        return run_search(prob, [cls(cls.Params())], [[]], Budget(iterations=T), N, [np.random.default_rng(1)])
 
     out = benchmark.pedantic(run, rounds=5, iterations=1, warmup_rounds=1)
     assert out.evaluations == N * (T + 1)
