@@ -78,6 +78,21 @@ def _exit_with_parent() -> None:
     threading.Thread(target=watch, name="mtjo-exit-with-parent", daemon=True).start()
 
 
+def worker_context():
+    """The start method of local workers: ``forkserver`` with :mod:`mtjo_bench.framework.warm`
+    preloaded where the platform has it (workers fork from a process that has discovered
+    the plugins and run their warm-up hooks), else ``spawn``.
+
+    Both start a worker from a clean state: nothing of the parent process (open
+    stores, threads, the experiment) is inherited.
+    """
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(["mtjo_bench.framework.warm"])
+        return ctx
+    return mp.get_context("spawn")
+
+
 def _pool(ctx, workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_exit_with_parent)
 
@@ -87,7 +102,7 @@ def _died(spec: RunSpec, detail: str) -> RunResult:
 
 
 class ProcessExecutor(Executor):
-    """A local process pool (``spawn`` start method: workers discover plugins afresh).
+    """A local process pool (workers start clean: :func:`worker_context`).
 
     Each worker discovers its plugins through entry points (:func:`execute_in_worker`).
     A worker that dies (killed, segfault, out of memory) breaks the pool; the runs
@@ -100,7 +115,7 @@ class ProcessExecutor(Executor):
 
     def __init__(self, *, jobs: int | None = None) -> None:
         self.jobs = jobs or os.cpu_count() or 1
-        self._ctx = mp.get_context("spawn")
+        self._ctx = worker_context()
 
     def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
         pending = list(specs)

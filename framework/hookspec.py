@@ -22,6 +22,7 @@ __all__ = [
     "mtjo_register_strategies",
     "mtjo_register_problems",
     "mtjo_register_reporters",
+    "mtjo_warm_up",
 ]
 
 PROJECT = "mtjo_bench"
@@ -62,4 +63,16 @@ def mtjo_register_reporters(registry: "Registry") -> None:
     """Register reporter classes (they turn a results folder into report files).
 
     :param registry: call ``registry.add(ReporterClass)`` for each reporter.
+    """
+
+
+@hookspec
+def mtjo_warm_up() -> None:
+    """Prepare this process for running: import heavy modules, load compiled code.
+
+    Called once in the process from which the local pool's workers are forked (the
+    ``forkserver`` start method, where the platform has it), so that every worker
+    starts with the work done.  Optional; it must not change any result, and what it
+    loads must be safe to use after a fork (no threads started).  An exception is
+    reported as a warning and the workers start cold.
     """

@@ -616,9 +616,10 @@ def test_3_workers_and_resource_tracker_exit_when_the_cli_is_killed(tmp_path):
     try:
         _wait_for(lambda: len(list(gate.glob("started-*"))) >= 2, "two workers to start runs")
         tool = _trials_tool()
-        children = tool.children(proc.pid)  # the workers and the resource tracker
+        # the workers, the fork server they were forked from and the resource tracker
+        children = tool.descendants(proc.pid)
         workers = [int(p.name.split("-")[1]) for p in gate.glob("started-*")]
-        assert set(workers) <= set(children) and len(children) >= 3, (workers, children)  # + resource tracker
+        assert set(workers) <= set(children) and len(children) >= 3, (workers, children)
         proc.kill()
         proc.wait(timeout=60)
         # a zombie counts as exited: the container's init may not reap it

@@ -113,6 +113,16 @@ def children(pid: int) -> list[int]:
     return out
 
 
+def descendants(pid: int) -> list[int]:
+    """Children, their children, ... (pool workers are children of the fork server)."""
+    out, todo = [], [pid]
+    while todo:
+        kids = children(todo.pop())
+        out += kids
+        todo += kids
+    return out
+
+
 def running(pid: int) -> bool:
     try:
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
@@ -169,7 +179,7 @@ def main() -> int:
             while count_runs(db) < target and proc.poll() is None:
                 time.sleep(0.05)
             time.sleep(rnd.uniform(0.0, 0.3))
-            kids = children(proc.pid)
+            kids = descendants(proc.pid)  # workers are children of the fork server
             if proc.poll() is not None:
                 print(f"| {executor} | {trial} | - | finished before the kill: trial not counted | | | | | | |")
                 continue

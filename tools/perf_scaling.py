@@ -113,6 +113,35 @@ print(t1 - t0, t2 - t1, t3 - t2)
 """
 
 
+_FORKED = """
+import time
+from mtjo_bench.framework.executors import worker_context
+
+
+def ready():
+    # everything a worker needs before its first offshore evaluation, timed inside it
+    t = time.perf_counter()
+    from mtjo_bench.framework.registry import get_host
+    from mtjo_bench.plugins.problems.offshore.problem import OffshoreUAV
+    get_host()
+    p = OffshoreUAV.from_params(OffshoreUAV.resolve_params({"environment": "scenario1", "fleet": "two_uav"}))
+    team = [(lo + hi) / 2 for lo, hi in (p.bounds(j) for j in range(p.n_agents))]
+    p.evaluate(team[0][None, :], 0, team)
+    return time.perf_counter() - t
+
+
+if __name__ == "__main__":
+    ctx = worker_context()
+    spent = []
+    for _ in range(2):
+        t = time.perf_counter()
+        with ctx.Pool(1) as pool:
+            inside = pool.apply(ready)
+        spent.append(time.perf_counter() - t)
+    print(spent[0], inside, spent[1])
+"""
+
+
 def startup(repeat: int) -> None:
     """Process start-up costs, each in a fresh interpreter (the way a worker starts)."""
     import os
@@ -153,6 +182,12 @@ def startup(repeat: int) -> None:
     print(f"| worker: first evaluation, warm JIT cache | {med[2]:.3f} |")
     print(f"| worker ready after discovery (build + first evaluation, warm cache) | {med[1] + med[2]:.3f} |")
     print(f"| first evaluation with an empty JIT cache (compile, once per machine) | {cold[2]:.3f} |")
+    script = Path(tempfile.mkdtemp(prefix="mtjo-forked-")) / "forked.py"
+    script.write_text(_FORKED, encoding="utf-8")  # a file: forked workers import their function from it
+    forked = subprocess.run([py, str(script)], capture_output=True, text=True, check=True).stdout.split()
+    print(f"| pool worker forked from the warm fork server: fork to first evaluation | {float(forked[1]):.3f} |")
+    print(f"| the fork server's own start (once per CLI run; first pool start to first result) | {float(forked[0]):.3f} |")
+    print(f"| a second pool from the same server: start to first result | {float(forked[2]):.3f} |")
 
 
 def _timed(fn: Callable, spent: dict[str, float], key: str) -> Callable:

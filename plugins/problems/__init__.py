@@ -15,3 +15,11 @@ def mtjo_register_problems(registry) -> None:
         registry.add(cls)
     registry.add(BBOB)
     registry.add(OffshoreUAV)
+
+
+@hookimpl
+def mtjo_warm_up() -> None:
+    """Load the offshore kernel's compiled functions (from numba's cache) into this process."""
+    from .offshore.problem import warm_kernel
+
+    warm_kernel()

@@ -25,7 +25,7 @@ from .environment import Environment, EnvironmentSpec
 from .fleet import Fleet, FleetSpec
 from .generator import InstanceOptions, generate_instance
 
-__all__ = ["OffshoreUAV", "OffshoreParams", "Weights"]
+__all__ = ["OffshoreUAV", "OffshoreParams", "Weights", "warm_kernel"]
 
 
 class Weights(BaseModel):
@@ -401,3 +401,16 @@ class OffshoreUAV(Problem):
         out["initialisation"] = self.params.initialisation
         return out
 
+
+
+def warm_kernel() -> None:
+    """Import numba and load every compiled kernel function a run uses (a compile on a
+    machine whose cache is empty), by evaluating the built-in two-UAV case once.
+
+    The plugins' warm-up hook: a worker forked after it evaluates at once.  Runs the
+    serial kernel only, so numba starts no thread here.
+    """
+    problem = OffshoreUAV.from_params(OffshoreUAV.resolve_params({"environment": "scenario1", "fleet": "two_uav"}))
+    team = [(lo + hi) / 2 for lo, hi in (problem.bounds(j) for j in range(problem.n_agents))]
+    problem.evaluate(team[0][None, :], 0, team)
+    problem.block_risks(team[0][None, :], 0, team)

@@ -1,0 +1,47 @@
+"""Local pool workers start warm: forked from a process that discovered the plugins and loaded the kernel."""
+
+from __future__ import annotations
+
+import multiprocessing
+
+import pytest
+
+from mtjo_bench.framework.executors import ProcessExecutor, worker_context
+
+import _probe
+
+KERNEL = "mtjo_bench.plugins.problems.offshore.kernel"
+
+
+@pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(), reason="no forkserver here")
+def test_pool_workers_have_the_host_and_the_compiled_kernel_before_their_first_run():
+    ctx = worker_context()
+    assert ctx.get_start_method() == "forkserver"
+    assert ProcessExecutor(jobs=1)._ctx.get_start_method() == "forkserver"
+    with ctx.Pool(1) as pool:
+        state = pool.apply(_probe.loaded, ([KERNEL, "numba"],))
+    assert state == {KERNEL: True, "numba": True, "host": True}
+
+
+def test_a_spawned_worker_starts_cold_for_comparison():
+    # the same probe in a spawned process: nothing is loaded until a run asks for it,
+    # which shows that the probe can tell a warm worker from a cold one
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        state = pool.apply(_probe.loaded, ([KERNEL, "numba"],))
+    assert state == {KERNEL: False, "numba": False, "host": False}
+
+
+def test_a_failing_warm_up_hook_is_a_warning_not_a_stop(capsys, monkeypatch):
+    from mtjo_bench.framework import warm
+
+    class Broken:
+        class pm:
+            class hook:
+                @staticmethod
+                def mtjo_warm_up():
+                    raise RuntimeError("no compiler here")
+
+    monkeypatch.setattr(warm, "get_host", lambda: Broken)
+    warm.warm()
+    err = capsys.readouterr().err
+    assert "warning: warming the worker processes failed (RuntimeError: no compiler here)" in err
