@@ -108,3 +108,53 @@ def test_cmaes_restarts_only_when_asked(restarts):
     out = run_search(problem, [Recording(optimizers[0].params)], strategies, Budget(evaluations=6000), POP, rngs)
     assert out.evaluations == 6000
     assert (seen["restarts"] > 0) == restarts
+
+
+@pytest.mark.parametrize("comparison", ["feasibility_first", "epsilon"])
+def test_cmaes_told_ranks_is_not_stopped_by_function_value_criteria(comparison):
+    """Ranks put 0 at the top of every generation; pycma's tolfunhist would then stop
+    CMA-ES after 10 generations and the restart would throw the search away.  Under the
+    rules that tell ranks it must run as long as the search distribution has not collapsed,
+    and end as close to the optimum as under ``fitness``."""
+    raw = _experiment(1, budget=POP * 41)
+    raw["comparison"] = comparison
+    (spec,) = expand_runs(resolve_experiment(raw, host=get_host()))
+    seen = {"restarts": [], "stop": []}
+
+    class Recording(CMAES):
+        def step(self, state, ctx):
+            seen["stop"].append(dict(state.memory["cmaes"].stop()))
+            out = super().step(state, ctx)
+            seen["restarts"].append(state.memory["cmaes_restarts"])
+            return out
+
+    problem, optimizers, strategies, rngs = build_run(spec, get_host())
+    run_search(problem, [Recording(optimizers[0].params)], strategies, Budget(evaluations=POP * 41), POP, rngs)
+    assert len(seen["restarts"]) == 40
+    assert seen["restarts"][-1] == 0, [s for s in seen["stop"] if s]
+    assert not any(seen["stop"])
+    # on an unconstrained problem ranks and values order every generation alike, and
+    # with the criteria off neither search stops: both runs end at the same point
+    ranked = execute_run(spec, get_host())
+    raw["comparison"] = "fitness"
+    (spec_f,) = expand_runs(resolve_experiment(raw, host=get_host()))
+    by_fitness = execute_run(spec_f, get_host())
+    assert ranked.status == by_fitness.status == "ok"
+    assert ranked.agents[0]["best_x"] == by_fitness.agents[0]["best_x"]
+
+
+def test_told_values_keep_the_best_real_and_push_infinite_rows_above_the_worst():
+    from mtjo_bench.plugins.optimizers.cmaes import told_values
+
+    f = np.array([3.0, np.inf, 1.0, np.inf, 2.0])
+    v = np.array([0.0, 0.5, 0.0, 0.2, 0.0])
+    told = told_values(f, v, "fitness", ranks=False)
+    assert told[[0, 2, 4]].tolist() == [3.0, 1.0, 2.0]
+    assert np.all(np.isfinite(told)) and told[[1, 3]].min() > 3.0
+    assert np.argsort(told).tolist() == [2, 4, 0, 1, 3]  # infinite rows in the rule's (stable) order
+    ranks = told_values(f, v, "feasibility_first", ranks=True)
+    assert sorted(ranks.tolist()) == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert ranks[2] == 0.0 and ranks[0] == 2.0  # feasible rows first, by fitness; then by violation
+    assert ranks[3] < ranks[1]
+    none_finite = told_values(np.full(3, np.inf), np.array([0.3, 0.1, 0.2]), "fitness", ranks=False)
+    assert sorted(none_finite.tolist()) == [0.0, 1.0, 2.0]  # no finite value: ranks

@@ -27,9 +27,18 @@ The adapter only connects pycma's ``ask``/``tell`` to the framework's loop:
   stagnation, ...) and budget remains, CMA-ES restarts from a uniform random point
   with the same ``sigma0`` and lambda (``restarts = true``, the default); with
   ``restarts = false`` the stopped strategy keeps sampling its final distribution.
-* **comparison**: pycma ranks by the values it is told.  Under
-  ``comparison = "feasibility_first"``, or when a value is infinite, it is told the
-  rank of each offspring under the run's comparison rule instead of its fitness.
+* **comparison**: pycma ranks by the values it is told.  Under ``comparison =
+  "fitness"`` it is told the fitness; an infinite fitness is told as a finite value
+  above the generation's worst finite one (in the rule's order), so the best told
+  value stays the generation's real best (a generation with no finite value is told
+  its ranks).  Under the rules that rank feasibility first (``feasibility_first``,
+  ``epsilon``) it is told each offspring's rank under the rule, 0 = best.  Ranks carry
+  no scale from one generation to the next, so pycma's termination criteria on
+  function values (``tolfun``, ``tolfunhist``, ``tolstagnation``) are switched off
+  under those rules: with ranks the best told value is 0 in every generation and
+  ``tolfunhist`` would stop (and restart) CMA-ES every 10 generations.  The
+  criteria on the search distribution (``tolx``, ``noeffectaxis``,
+  ``conditioncov``, ...) stay on.
 """
 
 from __future__ import annotations
@@ -42,7 +51,7 @@ from pydantic import Field
 from mtjo_bench.framework.loop import ranking
 from mtjo_bench.framework.optimizer import Evaluated, Optimizer, OptimizerParams
 
-__all__ = ["CMAES", "CMAESParams", "cma_options"]
+__all__ = ["CMAES", "CMAESParams", "cma_options", "told_values"]
 
 
 class CMAESParams(OptimizerParams):
@@ -73,32 +82,51 @@ class CMAES(Optimizer):
     Params = CMAESParams
     selection = "replace"
 
-    def _start(self, state, x0: np.ndarray):
+    def _start(self, state, x0: np.ndarray, ranks: bool):
         import cma
 
         p: CMAESParams = self.params
         opts = cma_options(state.rng, state.lower, state.upper, state.n)
+        if ranks:  # told values are ranks: function-value criteria would fire on their flat best
+            opts.update(tolfun=0.0, tolfunhist=0.0, tolstagnation=math.inf)
         return cma.CMAEvolutionStrategy(x0.tolist(), p.sigma0, opts)
 
     def setup(self, state, ctx) -> None:
         if state.n < 2:
             raise ValueError(f"cmaes needs a population of at least 2; got {state.n}")
         x0 = state.X[int(ranking(state.fitness, state.violation, ctx.comparison)[0])]
-        state.memory["cmaes"] = self._start(state, x0)
+        state.memory["cmaes_ranks"] = _rule_name(ctx.comparison) != "fitness"
+        state.memory["cmaes"] = self._start(state, x0, state.memory["cmaes_ranks"])
         state.memory["cmaes_restarts"] = 0
 
     def step(self, state, ctx) -> Evaluated:
         es = state.memory["cmaes"]
         if self.params.restarts and es.stop():
             x0 = state.lower + state.rng.random(state.d) * state.span
-            es = state.memory["cmaes"] = self._start(state, x0)
+            es = state.memory["cmaes"] = self._start(state, x0, state.memory["cmaes_ranks"])
             state.memory["cmaes_restarts"] += 1
         X = np.asarray(es.ask(), dtype=float)
         out = ctx.evaluate(X)
         if out.evaluated.all():
-            f = out.fitness
-            if getattr(ctx.comparison, "name", ctx.comparison) != "fitness" or not np.all(np.isfinite(f)):
-                f = np.empty(state.n)
-                f[ranking(out.fitness, out.violation, ctx.comparison)] = np.arange(state.n, dtype=float)
-            es.tell(list(X), f.tolist())
+            es.tell(list(X), told_values(out.fitness, out.violation, ctx.comparison, state.memory["cmaes_ranks"]).tolist())
         return out
+
+
+def _rule_name(comparison) -> str:
+    return str(getattr(comparison, "name", comparison))
+
+
+def told_values(fitness: np.ndarray, violation: np.ndarray, comparison, ranks: bool) -> np.ndarray:
+    """What pycma is told for one generation (see the module docstring, **comparison**)."""
+    order = ranking(fitness, violation, comparison)
+    f = np.asarray(fitness, dtype=float).copy()
+    finite = np.isfinite(f)
+    if ranks or not finite.any():
+        out = np.empty(len(f))
+        out[order] = np.arange(len(f), dtype=float)
+        return out
+    if not finite.all():
+        worst = float(f[finite].max())
+        bad = order[~finite[order]]  # the infinite rows, in the rule's order
+        f[bad] = worst + 1.0 + np.arange(len(bad), dtype=float)
+    return f
