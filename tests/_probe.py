@@ -12,3 +12,17 @@ def loaded(modules: list[str]) -> dict[str, bool]:
     out = {m: m in sys.modules for m in modules}
     out["host"] = registry._HOST is not None
     return out
+
+
+def parallel_rows(rows: int) -> float:
+    """Score ``rows`` random two-UAV paths through the kernel's parallel loop (threads=2)."""
+    import numpy as np
+
+    from mtjo_bench.plugins.problems.offshore.problem import OffshoreUAV
+
+    p = OffshoreUAV.from_params(OffshoreUAV.resolve_params({"environment": "scenario1", "fleet": "two_uav"}))
+    lo, hi = p.bounds(0)
+    team = [(a + b) / 2 for a, b in (p.bounds(j) for j in range(p.n_agents))]
+    X = lo + np.random.default_rng(0).random((rows, len(lo))) * (hi - lo)
+    out = p.kernels[0].run(X, *p._partners(0, team), threads=2)
+    return float(np.nansum(np.where(np.isfinite(out[:, 0]), out[:, 0], 0.0)))

@@ -45,3 +45,18 @@ def test_a_failing_warm_up_hook_is_a_warning_not_a_stop(capsys, monkeypatch):
     warm.warm()
     err = capsys.readouterr().err
     assert "warning: warming the worker processes failed (RuntimeError: no compiler here)" in err
+
+
+@pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(), reason="no forkserver here")
+def test_a_warm_worker_runs_the_parallel_kernel_loop():
+    # the fork server builds a problem; had that started numba's (GNU OpenMP) thread pool,
+    # OpenMP would kill a forked worker at its first parallel loop ("fork() called from
+    # a process already using GNU OpenMP"), as it did to 799 runs of mutation-heavy MTJO
+    from mtjo_bench.plugins.problems.offshore.kernel import PARALLEL_MIN_ROWS
+
+    from concurrent.futures import ProcessPoolExecutor
+
+    rows = PARALLEL_MIN_ROWS + 44
+    with ProcessPoolExecutor(1, mp_context=worker_context()) as pool:  # a killed worker raises here
+        in_worker = pool.submit(_probe.parallel_rows, rows).result()
+    assert in_worker == _probe.parallel_rows(rows)

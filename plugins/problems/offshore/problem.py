@@ -265,10 +265,14 @@ class OffshoreUAV(Problem):
         from .kernel import AgentKernel, pack_environment
 
         # rows run on numba's threads (NUMBA_NUM_THREADS) from PARALLEL_MIN_ROWS rows on;
-        # any thread count gives the same numbers, each row being computed alone
+        # any thread count gives the same numbers, each row being computed alone.  The
+        # configured count, not numba.get_num_threads(): that call starts numba's thread
+        # pool, and a pool worker forked from a process whose (GNU OpenMP) pool is running
+        # is killed by OpenMP the first time it runs a parallel loop (the fork server
+        # builds a problem to warm up; see framework/warm.py)
         import numba
 
-        self._threads = numba.get_num_threads()
+        self._threads = int(numba.config.NUMBA_NUM_THREADS)
         arrays = pack_environment(self.environment)
         self.kernels = [AgentKernel(enc, arrays, self.settings, p.clearance_scale) for enc in self.encodings]
         M = p.samples
