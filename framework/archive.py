@@ -12,24 +12,41 @@ What it keeps: every run with its seed, configuration, agents, summary, version,
 wall time and finish time; every history; the experiments with their configuration
 and order; the variant tables.  What it leaves out: the experiments' last-update
 time stamps (their order is kept instead).
+
+**Histories are kept to** :data:`HISTORY_DIGITS` **significant digits.**  A run's
+final results (best fitness, violation, decision vector, cost components, summary)
+are kept exactly; the best-so-far values of its convergence history (one per agent
+and iteration) are rounded to 7 significant digits, which roughly halves a large
+archive (the paper replication: 4,600 runs, 10,040 histories).  Rounding is
+idempotent, so an archive rewritten from a database rebuilt from it is byte-identical,
+and a folder that has an archive is reported from the archive's content
+(:func:`archived_view`): its report is the one anyone rebuilds from the committed
+files.  The folder's own ``results.sqlite`` keeps full precision.
 """
 
 from __future__ import annotations
 
 import json
 import bz2
+import math
+import shutil
 import sqlite3
+import tempfile
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Iterator
 
 from .errors import StoreError
 from .store import _SCHEMA, DB_NAME, SCHEMA_VERSION, ResultStore
 
-__all__ = ["ARCHIVE_NAME", "write_archive", "load_archive", "restore_if_needed", "has_archive"]
+__all__ = ["ARCHIVE_NAME", "HISTORY_DIGITS", "write_archive", "load_archive", "restore_if_needed", "has_archive",
+           "archived_view"]
 
 ARCHIVE_NAME = "results.jsonl.bz2"
 _FORMAT = "mtjo-bench results archive"
 _LAYOUT = 1  # configs once per hash; histories column-wise with run lengths
+#: significant digits of the best-so-far values in an archived history
+HISTORY_DIGITS = 7
 
 # table -> (columns in schema order, ORDER BY, columns holding JSON text)
 _TABLES: dict[str, tuple[tuple[str, ...], str, tuple[str, ...]]] = {
@@ -89,9 +106,19 @@ def _decode_column(col: dict[str, Any]) -> list[Any]:
     return _unrle(col["values"])
 
 
+def _rounded(v: Any) -> Any:
+    """``v`` to :data:`HISTORY_DIGITS` significant digits (a finite non-integral float; else ``v``)."""
+    if type(v) is float and math.isfinite(v) and not v.is_integer():
+        return float(f"{v:.{HISTORY_DIGITS}g}")
+    return v
+
+
 def _encode_history(rows: list[list[Any]]) -> dict[str, Any]:
     """A convergence history (rows of equal length) column by column: the best cost repeats
-    while a search stalls, the iteration and evaluation counts rise in equal steps."""
+    while a search stalls, the iteration and evaluation counts rise in equal steps.  The
+    values after the first two columns (iteration, evaluations) are rounded to
+    :data:`HISTORY_DIGITS` significant digits."""
+    rows = [list(r[:2]) + [_rounded(v) for v in r[2:]] for r in rows]
     width = {len(r) for r in rows}
     if len(width) != 1:
         return {"rows": rows}
@@ -106,7 +133,8 @@ def _decode_history(enc: dict[str, Any]) -> list[list[Any]]:
 
 
 def _lines(conn: sqlite3.Connection) -> Iterator[str]:
-    yield _dumps({"format": _FORMAT, "schema_version": SCHEMA_VERSION, "layout": _LAYOUT})
+    yield _dumps({"format": _FORMAT, "schema_version": SCHEMA_VERSION, "layout": _LAYOUT,
+                  "history_digits": HISTORY_DIGITS})
     # a configuration's parameters once, not once per run (every run of a hash has the same)
     configs: dict[str, str] = {}
     for h, params in conn.execute("SELECT config_hash, MIN(params_json) FROM runs GROUP BY config_hash "
@@ -226,3 +254,23 @@ def restore_if_needed(folder: str | Path) -> int | None:
     if has_archive(folder) and not (folder / DB_NAME).exists():
         return load_archive(folder)
     return None
+
+
+@contextmanager
+def archived_view(folder: str | Path) -> Iterator[Path]:
+    """A folder holding the results as ``folder``'s archive has them: ``folder`` itself when
+    it has no archive (or only the archive), else a temporary folder with a database
+    rebuilt from the archive (removed afterwards).  Reports of an archived folder read
+    from it, so they equal what a fresh clone rebuilds from the committed archive.
+    """
+    folder = Path(folder)
+    if not has_archive(folder) or not (folder / DB_NAME).exists():
+        yield folder
+        return
+    tmp = Path(tempfile.mkdtemp(prefix="mtjo-archived-"))
+    try:
+        shutil.copy2(folder / ARCHIVE_NAME, tmp / ARCHIVE_NAME)
+        load_archive(tmp)
+        yield tmp
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -182,6 +182,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 f"{summary.skipped} already stored{busy}; results in {out / 'results.sqlite'}", highlight=False)
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
+    if args.archive or has_archive(out):  # before the report, which reads an archived folder's archive
+        console.print(f"archive: {write_archive(out)} (the compact, committable form of the results)",
+                      highlight=False)
     if not args.no_report:
         reporters: list[str] = list(args.reporter or [])
         if not reporters:
@@ -190,9 +193,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
         step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
         _print_reports(build_reports(out, reporters, host=host, on_reporter=lambda n: console.print(
             f"  reporter {n} ...", highlight=False), html=args.html, jobs=args.jobs))
-    if args.archive or has_archive(out):
-        console.print(f"archive: {write_archive(out)} (the compact, committable form of the results)",
-                      highlight=False)
     console.print()
     show_folder(out, console)
     return 1 if failed_total else 0

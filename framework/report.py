@@ -101,10 +101,13 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
     ``on_reporter(name)`` is called as each reporter starts; ``html`` asks the reporters
     that can (``"html" in formats``) for their HTML page and SVG figures too; ``jobs``
     is the number of processes a reporter may draw figures in (default: all cores).
+    A folder with a results archive is reported from the archive's content
+    (:func:`~mtjo_bench.framework.archive.archived_view`).
     """
+    from .archive import archived_view
     from .store import ResultStore
 
-    with ResultStore(folder, create=False) as store:
+    with archived_view(folder) as source, ResultStore(source, create=False) as store:
         if not names:
             # the reporters named by the stored experiments, in order, else the defaults
             wanted: list[str] = []

@@ -245,6 +245,8 @@ class FullReport(Reporter):
         opts = self.options(config)
         self.alpha = float(analysis["alpha"])
         self.boot = {"resamples": opts.bootstrap_resamples, "seed": opts.bootstrap_seed}
+        self.path_figures = opts.path_figures == "all" or (opts.path_figures == "comparison"
+                                                           and analysis["role"] == "comparison")
         doc.heading(f"Experiment {exp}", 2)
         if raw.get("description"):
             doc.text(raw["description"])
@@ -359,7 +361,7 @@ class FullReport(Reporter):
                 best = fr.ranks.idxmin()
                 self.headlines.append(f"{exp} / {prob}: best Friedman average rank {best} ({fr.ranks[best]:.2f}); "
                                       f"Friedman p = {T.fmt(fr.pvalue)} over {fr.blocks} runs.")
-        pdata = path_data(details, totals, self.host.problems)
+        pdata = path_data(details, totals, self.host.problems) if self.path_figures else None
         if pdata is not None:
             self._paths(doc, exp, prob, pdata)
         activity = strategy_activity(details)

@@ -24,6 +24,9 @@ class FullOptions(ReporterOptions):
 
     bootstrap_resamples: int = Field(2000, ge=100, le=100_000, description="resamples of every bootstrap interval")
     bootstrap_seed: int = Field(0, ge=0, description="seed of the Generator every bootstrap starts from")
+    path_figures: Literal["comparison", "all", "none"] = Field(
+        "comparison", description="which experiments get the environment, 3-D, top-view and distance figures of "
+                                  "their best paths: those whose [analysis] role is comparison, all, or none")
 
 
 class PaperOptions(FullOptions):
