@@ -13,15 +13,19 @@ wall time and finish time; every history; the experiments with their configurati
 and order; the variant tables.  What it leaves out: the experiments' last-update
 time stamps (their order is kept instead).
 
-**Histories are kept to** :data:`HISTORY_DIGITS` **significant digits.**  A run's
-final results (best fitness, violation, decision vector, cost components, summary)
-are kept exactly; the best-so-far values of its convergence history (one per agent
-and iteration) are rounded to 7 significant digits, which roughly halves a large
-archive (the paper replication: 4,600 runs, 10,040 histories).  Rounding is
-idempotent, so an archive rewritten from a database rebuilt from it is byte-identical,
-and a folder that has an archive is reported from the archive's content
-(:func:`archived_view`): its report is the one anyone rebuilds from the committed
-files.  The folder's own ``results.sqlite`` keeps full precision.
+**History precision, on request.**  By default the archive is lossless.  Written with
+``history_digits = N`` (``mtjo-bench run --archive-digits N``), the best-so-far values of
+the convergence histories (one per agent and iteration) are kept to N significant
+digits; a run's final results (best fitness, violation, decision vector, cost
+components, summary) always stay exact.  The paper replication uses 6, which roughly
+halves its archive (4,600 runs, 10,040 histories): its costs are in the hundreds and
+thousands, its tables show four significant digits.  Do not round where a history is
+read near an optimum (the BBOB fixed-target targets go down to 1e-8): keep those
+lossless.  The choice is written in the archive's header and kept by every later
+rewrite; rounding is idempotent, so an archive rewritten from a database rebuilt from
+it is byte-identical.  A folder that has an archive is reported from the archive's
+content (:func:`archived_view`), so its report is the one anyone rebuilds from the
+committed files; the folder's own ``results.sqlite`` keeps full precision.
 """
 
 from __future__ import annotations
@@ -39,14 +43,14 @@ from typing import Any, Iterator
 from .errors import StoreError
 from .store import _SCHEMA, DB_NAME, SCHEMA_VERSION, ResultStore
 
-__all__ = ["ARCHIVE_NAME", "HISTORY_DIGITS", "write_archive", "load_archive", "restore_if_needed", "has_archive",
+__all__ = ["ARCHIVE_NAME", "archive_digits", "write_archive", "load_archive", "restore_if_needed", "has_archive",
            "archived_view"]
 
 ARCHIVE_NAME = "results.jsonl.bz2"
 _FORMAT = "mtjo-bench results archive"
 _LAYOUT = 1  # configs once per hash; histories column-wise with run lengths
-#: significant digits of the best-so-far values in an archived history
-HISTORY_DIGITS = 7
+#: the range of ``history_digits`` (None: lossless)
+DIGITS_RANGE = (3, 17)
 
 # table -> (columns in schema order, ORDER BY, columns holding JSON text)
 _TABLES: dict[str, tuple[tuple[str, ...], str, tuple[str, ...]]] = {
@@ -106,19 +110,20 @@ def _decode_column(col: dict[str, Any]) -> list[Any]:
     return _unrle(col["values"])
 
 
-def _rounded(v: Any) -> Any:
-    """``v`` to :data:`HISTORY_DIGITS` significant digits (a finite non-integral float; else ``v``)."""
-    if type(v) is float and math.isfinite(v) and not v.is_integer():
-        return float(f"{v:.{HISTORY_DIGITS}g}")
+def _rounded(v: Any, digits: int | None) -> Any:
+    """``v`` to ``digits`` significant digits (a finite non-integral float; else ``v``)."""
+    if digits is not None and type(v) is float and math.isfinite(v) and not v.is_integer():
+        return float(f"{v:.{digits}g}")
     return v
 
 
-def _encode_history(rows: list[list[Any]]) -> dict[str, Any]:
+def _encode_history(rows: list[list[Any]], digits: int | None = None) -> dict[str, Any]:
     """A convergence history (rows of equal length) column by column: the best cost repeats
-    while a search stalls, the iteration and evaluation counts rise in equal steps.  The
-    values after the first two columns (iteration, evaluations) are rounded to
-    :data:`HISTORY_DIGITS` significant digits."""
-    rows = [list(r[:2]) + [_rounded(v) for v in r[2:]] for r in rows]
+    while a search stalls, the iteration and evaluation counts rise in equal steps.  With
+    ``digits``, the values after the first two columns (iteration, evaluations) are
+    rounded to that many significant digits."""
+    if digits is not None:
+        rows = [list(r[:2]) + [_rounded(v, digits) for v in r[2:]] for r in rows]
     width = {len(r) for r in rows}
     if len(width) != 1:
         return {"rows": rows}
@@ -132,9 +137,11 @@ def _decode_history(enc: dict[str, Any]) -> list[list[Any]]:
     return [list(r) for r in zip(*cols)] if cols else [[] for _ in range(enc["n"])]
 
 
-def _lines(conn: sqlite3.Connection) -> Iterator[str]:
-    yield _dumps({"format": _FORMAT, "schema_version": SCHEMA_VERSION, "layout": _LAYOUT,
-                  "history_digits": HISTORY_DIGITS})
+def _lines(conn: sqlite3.Connection, digits: int | None) -> Iterator[str]:
+    head = {"format": _FORMAT, "schema_version": SCHEMA_VERSION, "layout": _LAYOUT}
+    if digits is not None:
+        head["history_digits"] = digits
+    yield _dumps(head)
     # a configuration's parameters once, not once per run (every run of a hash has the same)
     configs: dict[str, str] = {}
     for h, params in conn.execute("SELECT config_hash, MIN(params_json) FROM runs GROUP BY config_hash "
@@ -151,20 +158,42 @@ def _lines(conn: sqlite3.Connection) -> Iterator[str]:
             elif table == "runs" and configs.get(rec["config_hash"]) == _dumps(rec["params_json"]):
                 del rec["params_json"]  # the configuration's, above
             elif table == "histories":
-                rec["history_json"] = _encode_history(rec["history_json"])
+                rec["history_json"] = _encode_history(rec["history_json"], digits)
             yield _dumps(rec)
 
 
-def write_archive(folder: str | Path) -> Path:
+def archive_digits(folder: str | Path) -> int | None:
+    """The ``history_digits`` of ``folder``'s archive (None: lossless, or no archive)."""
+    src = Path(folder) / ARCHIVE_NAME
+    if not src.is_file():
+        return None
+    try:
+        with bz2.open(src, "rt", encoding="utf-8") as f:
+            head = json.loads(f.readline())
+    except (OSError, ValueError, EOFError) as e:
+        raise StoreError(f"{src}: not a readable results archive ({e}); restore it from version control") from None
+    return head.get("history_digits")
+
+
+_KEEP = object()
+
+
+def write_archive(folder: str | Path, history_digits: Any = _KEEP) -> Path:
     """Write ``folder/results.jsonl.bz2`` from ``folder/results.sqlite``; return its path.
 
-    The file is written to a temporary name and renamed, so a failure leaves the old
-    archive in place.
+    ``history_digits``: significant digits of the histories' best-so-far values (None:
+    lossless); by default the existing archive's choice, lossless for a new one.  The
+    file is written to a temporary name and renamed, so a failure leaves the old archive
+    in place.
     """
     folder = Path(folder)
     target = folder / ARCHIVE_NAME
+    digits = archive_digits(folder) if history_digits is _KEEP else history_digits
+    if digits is not None and not (DIGITS_RANGE[0] <= int(digits) <= DIGITS_RANGE[1]):
+        raise StoreError(f"history_digits = {digits} is out of range: use {DIGITS_RANGE[0]}-{DIGITS_RANGE[1]} "
+                         "significant digits, or none for a lossless archive")
     with ResultStore(folder, create=False) as store:
-        text = "\n".join(_lines(store.conn)) + "\n"
+        text = "\n".join(_lines(store.conn, None if digits is None else int(digits))) + "\n"
     data = bz2.compress(text.encode("utf-8"), 9)
     if target.is_file() and target.read_bytes() == data:
         return target  # unchanged: not even the file's modification time moves

@@ -182,8 +182,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 f"{summary.skipped} already stored{busy}; results in {out / 'results.sqlite'}", highlight=False)
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
-    if args.archive or has_archive(out):  # before the report, which reads an archived folder's archive
-        console.print(f"archive: {write_archive(out)} (the compact, committable form of the results)",
+    if args.archive or has_archive(out) or args.archive_digits is not None:
+        # before the report, which reads an archived folder's archive
+        digits = {} if args.archive_digits is None else {"history_digits": args.archive_digits}
+        console.print(f"archive: {write_archive(out, **digits)} (the compact, committable form of the results)",
                       highlight=False)
     if not args.no_report:
         reporters: list[str] = list(args.reporter or [])
@@ -397,6 +399,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--html", action="store_true", help="also a self-contained report.html and SVG figures")
     s.add_argument("--archive", action="store_true", help="also write results.jsonl.bz2, the compact form "
                    "to commit (kept current without the flag in a folder that has one)")
+    s.add_argument("--archive-digits", type=int, default=None, metavar="N",
+                   help="keep the histories' best-so-far values to N significant digits (3-17) in the archive "
+                        "(implies --archive; kept by later rewrites; default: lossless)")
     s.set_defaults(func=_cmd_run)
     s = sub.add_parser("report", help="build the report of a results folder")
     s.add_argument("dir")
@@ -446,6 +451,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.parse_args(argv)  # the usual argparse error (exit 2) for unknown arguments
     if getattr(args, "jobs", None) is not None and args.jobs < 1:
         print(f"mtjo-bench: error: --jobs must be at least 1, got {args.jobs}", file=sys.stderr)
+        return 2
+    digits = getattr(args, "archive_digits", None)
+    if digits is not None and not 3 <= digits <= 17:
+        print(f"mtjo-bench: error: --archive-digits must be 3-17 significant digits, got {digits}; "
+              "leave it out for a lossless archive", file=sys.stderr)
         return 2
     try:
         if args.command != "export":  # export reads the store only; every other command needs plugins

@@ -120,25 +120,50 @@ def test_loading_never_overwrites_a_database(committed, tmp_path):
     assert (folder / ARCHIVE_NAME).stat().st_mtime_ns == stamp
 
 
-def test_history_encoding_keeps_counts_exactly_and_values_to_seven_digits():
-    from mtjo_bench.framework.archive import HISTORY_DIGITS, _decode_history, _encode_history
+def test_history_encoding_keeps_counts_exactly_and_values_to_six_digits():
+    from mtjo_bench.framework.archive import _decode_history, _encode_history
 
     rows = [[0.0, 100.0, 5.5, 0.0], [1.0, 200.0, 5.5, 0.0], [2.0, 300.0, 0.1 + 0.2, float("inf")],
             [3.0, 417.0, 0.3, 1e-300], [4.0, 517.0, 231.81654813379288, 0.0]]
     expected = [[0.0, 100.0, 5.5, 0.0], [1.0, 200.0, 5.5, 0.0], [2.0, 300.0, 0.3, float("inf")],
-                [3.0, 417.0, 0.3, 1e-300], [4.0, 517.0, 231.8165, 0.0]]
-    assert HISTORY_DIGITS == 7
+                [3.0, 417.0, 0.3, 1e-300], [4.0, 517.0, 231.817, 0.0]]
     for case, want in ((rows, expected), ([], []), ([[1, 2.0], [2, 3.0]], [[1, 2.0], [2, 3.0]]),
                        ([[0.1], [0.2], [0.30000000000000004], [0.7]], [[0.1], [0.2], [0.30000000000000004], [0.7]]),
                        ([[1.0, 2.0], [3.0]], [[1.0, 2.0], [3.0]])):
-        back = _decode_history(_encode_history(case))
+        assert _decode_history(_encode_history(case)) == case  # lossless by default
+        back = _decode_history(_encode_history(case, 6))
         assert back == want and [list(map(type, r)) for r in back] == [list(map(type, r)) for r in want]
         # rounding is idempotent: an archive rewritten from its own rebuild is the same
-        assert _decode_history(_encode_history(back)) == back
+        assert _decode_history(_encode_history(back, 6)) == back
     # the iteration and evaluation columns are never rounded
     big = [[float(i), 123456789.0 + i, 1.0 / (i + 3), 0.0] for i in range(5)]
-    back = _decode_history(_encode_history(big))
+    back = _decode_history(_encode_history(big, 6))
     assert [r[:2] for r in back] == [r[:2] for r in big]
-    assert all(abs(b[2] - r[2]) <= 5e-7 * abs(r[2]) for b, r in zip(back, big))
+    assert all(abs(b[2] - r[2]) <= 5e-6 * abs(r[2]) for b, r in zip(back, big))
     enc = _encode_history([[float(i), 100.0 * (i + 1), 7.25, 0.0] for i in range(101)])
     assert enc["columns"][0] == {"steps": [[0.0, 1], [1.0, 100]]} and enc["columns"][2] == {"steps": [[7.25, 1], [0.0, 100]]}
+
+
+def test_history_digits_are_chosen_once_and_kept_by_every_rewrite(committed, tmp_path):
+    from mtjo_bench.framework.archive import archive_digits
+
+    _, out = committed
+    folder = tmp_path / "digits"
+    shutil.copytree(out, folder)
+    assert archive_digits(folder) is None  # lossless unless asked
+    lossless = (folder / ARCHIVE_NAME).read_bytes()
+    write_archive(folder, history_digits=4)
+    assert archive_digits(folder) == 4
+    rounded = (folder / ARCHIVE_NAME).read_bytes()
+    write_archive(folder)  # a later rewrite (run on the folder) keeps the choice
+    assert (folder / ARCHIVE_NAME).read_bytes() == rounded != lossless
+    with pytest.raises(StoreError, match="history_digits = 2 is out of range: use 3-17"):
+        write_archive(folder, history_digits=2)
+    assert (folder / ARCHIVE_NAME).read_bytes() == rounded  # nothing changed by the refused call
+    # the database rebuilt from the rounded archive writes the same archive again
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    shutil.copy(folder / ARCHIVE_NAME, clone)
+    load_archive(clone)
+    write_archive(clone)
+    assert (clone / ARCHIVE_NAME).read_bytes() == rounded

@@ -34,6 +34,8 @@ __all__ = [
 #: the ten of matplotlib's tab10 and four dark ones that stand apart from them
 _COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#e377c2", "#17becf",
             "#7f7f7f", "#bcbd22", "#000075", "#469990", "#800000", "#f032e6"]
+#: colours of a saved PNG's palette
+PALETTE = 64
 #: panels per row of every panel grid
 MAX_COLUMNS = 4
 #: above this many UAV pairs the distance figure draws the closest and the farthest pair
@@ -48,9 +50,9 @@ def _colour(i: int) -> str:
 def save_figure(fig: Figure, stem: str | Path, dpi: int = 90, svg: bool = False) -> list[Path]:
     """Write ``stem.png`` (and ``stem.svg`` with ``svg``); the figure is cleared afterwards.
 
-    The PNG is stored with a 256-colour palette (median cut, no dithering): plots have
-    few colours, and this makes the file about three times smaller than 24-bit PNG
-    with no visible change.  Files are byte-identical for identical figures: no dates,
+    The PNG is stored with a :data:`PALETTE`-colour palette (median cut, no dithering):
+    plots have few colours, and this makes the file three to four times smaller than
+    24-bit PNG; terrain colour maps show slight banding.  Files are byte-identical for identical figures: no dates,
     fixed SVG element ids.  Returns the paths written.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -68,13 +70,13 @@ def save_figure(fig: Figure, stem: str | Path, dpi: int = 90, svg: bool = False)
         rgba = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
         with Image.new("RGB", rgba.size, "white") as im:
             im.paste(rgba, mask=rgba.getchannel("A"))
-            pal = im.quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            pal = im.quantize(PALETTE, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     else:
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=dpi, bbox_inches=tight, metadata={"Software": None})
         buf.seek(0)
         with Image.open(buf) as im:
-            pal = im.convert("RGB").quantize(256, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            pal = im.convert("RGB").quantize(PALETTE, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
     pal.save(out[0], format="PNG", optimize=True)
     if svg:
         out.append(stem.with_suffix(".svg"))

@@ -264,10 +264,10 @@ def ecdf_grid_figure(curves: pd.DataFrame, labels: list[str], title: str = "") -
 
 
 def _save_png(fig: Figure, path: Path) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100, bbox_inches="tight", metadata={"Software": None})
-    fig.clear()
-    return path
+    """A palette PNG, as every report figure (:func:`figures.save_figure`)."""
+    from .figures import save_figure
+
+    return save_figure(fig, Path(path).with_suffix(""), dpi=100)[0]
 
 
 # ------------------------------------------------------------------ the reporter

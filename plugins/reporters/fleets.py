@@ -181,9 +181,7 @@ class FleetReport(Reporter):
                 f"Sum of the runs' wall times: {runs['wall_time'].sum() / 60:.1f} min.", "",
                 "## Feasible runs per fleet size, algorithm and comparison rule", "",
                 _md(rate_table(runs)), ""]
-            stem = fig_dir / "feasible_rate.png"
-            fig = rate_figure(runs)
-            fig.savefig(stem, dpi=100, bbox_inches="tight", metadata={"Software": None})
+            stem = F.save_figure(rate_figure(runs), fig_dir / "feasible_rate", dpi=100)[0]
             written.append(stem)
             parts += [f"![feasible-run rate](fleets/{stem.name})", "",
                       "## Cost of the feasible runs and wall time", "",
@@ -198,8 +196,7 @@ class FleetReport(Reporter):
                 top, dist, what = shown
                 parts += ["## The cheapest feasible plan of the largest fleet", "", f"{what}.", ""]
                 for fig, stem in ((top, "best_largest_top"), (dist, "best_largest_distance")):
-                    target = fig_dir / f"{stem}.png"
-                    fig.savefig(target, dpi=90, bbox_inches="tight", metadata={"Software": None})
+                    target = F.save_figure(fig, fig_dir / stem, dpi=90)[0]
                     written.append(target)
                     parts += [f"![{stem}](fleets/{target.name})", ""]
         target = out_dir / "fleets.md"

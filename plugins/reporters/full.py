@@ -187,6 +187,7 @@ class FullReport(Reporter):
                     old.unlink()
         self.written: list[Path] = []
         self.figures = F.FigureQueue(svg=self.html)
+        self._paths_shown: dict[str, str] = {}  # problem -> the experiment that shows its best paths
         self.headlines: list[str] = []
         self._stem = FileStems()
         body = Document("body")
@@ -245,8 +246,8 @@ class FullReport(Reporter):
         opts = self.options(config)
         self.alpha = float(analysis["alpha"])
         self.boot = {"resamples": opts.bootstrap_resamples, "seed": opts.bootstrap_seed}
-        self.path_figures = opts.path_figures == "all" or (opts.path_figures == "comparison"
-                                                           and analysis["role"] == "comparison")
+        self.path_figures = opts.path_figures if analysis["role"] == "comparison" or opts.path_figures != "comparison" \
+            else "none"
         doc.heading(f"Experiment {exp}", 2)
         if raw.get("description"):
             doc.text(raw["description"])
@@ -361,8 +362,14 @@ class FullReport(Reporter):
                 best = fr.ranks.idxmin()
                 self.headlines.append(f"{exp} / {prob}: best Friedman average rank {best} ({fr.ranks[best]:.2f}); "
                                       f"Friedman p = {T.fmt(fr.pvalue)} over {fr.blocks} runs.")
-        pdata = path_data(details, totals, self.host.problems) if self.path_figures else None
+        pdata = None
+        if self.path_figures == "all" or (self.path_figures == "comparison" and prob not in self._paths_shown):
+            pdata = path_data(details, totals, self.host.problems)
+        elif self.path_figures == "comparison":
+            doc.text(f"Best-path figures of {prob}: shown once, in experiment {self._paths_shown[prob]} "
+                     "([report_options.full] path_figures = \"all\" draws them for every experiment).")
         if pdata is not None:
+            self._paths_shown.setdefault(prob, exp)
             self._paths(doc, exp, prob, pdata)
         activity = strategy_activity(details)
         if not activity.empty:

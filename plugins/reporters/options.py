@@ -26,7 +26,8 @@ class FullOptions(ReporterOptions):
     bootstrap_seed: int = Field(0, ge=0, description="seed of the Generator every bootstrap starts from")
     path_figures: Literal["comparison", "all", "none"] = Field(
         "comparison", description="which experiments get the environment, 3-D, top-view and distance figures of "
-                                  "their best paths: those whose [analysis] role is comparison, all, or none")
+                                  "their best paths: comparison (the first experiment with [analysis] role "
+                                  "comparison that has the problem), all, or none")
 
 
 class PaperOptions(FullOptions):
