@@ -47,9 +47,8 @@ def test_committed_report_rebuilds_byte_identically(tmp_path):
     copy.mkdir()
     shutil.copy2(RESULTS, copy / RESULTS.name)
     load_archive(copy)  # results.sqlite, as every command rebuilds it from the archive
-    if not _stored_with_analysis(copy):
-        pytest.skip("the committed replication was stored before experiment files had [analysis]; "
-                    "it is regenerated with the current code at the end of the release")
+    assert _stored_with_analysis(copy), ("the committed replication was stored before experiment files had "
+                                         "[analysis]: regenerate reports/paper (README)")
     discussion = REPLICATION / "discussion.md"
     if discussion.exists():
         shutil.copy2(discussion, copy / discussion.name)

@@ -164,3 +164,25 @@ def test_risk_guidance_costs_no_evaluations_and_is_deterministic():
     assert a.evaluations == 12 + 15 * 12  # guidance moves the centre, it evaluates nothing
     np.testing.assert_array_equal(a.agents[0].history, b.agents[0].history)
     assert a.agents[0].fitness != c.agents[0].fitness
+
+
+def test_with_w_dir_zero_tjo_plus_guidance_is_tjo_exactly():
+    """G acts only through its correction term (replace_centre = false): at w_dir = 0 a
+    TJO+G run is bit-identical to a TJO run.  So switching the term off says nothing
+    about G's strength; its sensitivity sweep over w_dir does (docs/strategies.md)."""
+    from _offshore_util import scenario
+
+    problem = scenario()
+
+    def run(strategies):
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence(5).spawn(problem.n_agents)]
+        opts = [TJO(TJOParams()) for _ in range(problem.n_agents)]
+        return run_search(problem, opts, [list(strategies()) for _ in range(problem.n_agents)],
+                          Budget(iterations=8), 20, rngs)
+
+    plain = run(lambda: [])
+    off = run(lambda: [RiskGuidance(RiskGuidanceParams(w_dir=0.0))])
+    on = run(lambda: [RiskGuidance(RiskGuidanceParams())])
+    assert [a.best_x.tolist() for a in off.agents] == [a.best_x.tolist() for a in plain.agents]
+    assert [a.fitness for a in off.agents] == [a.fitness for a in plain.agents]
+    assert [a.best_x.tolist() for a in on.agents] != [a.best_x.tolist() for a in plain.agents]
