@@ -20,7 +20,8 @@ def test_every_pluggy_hook_is_documented():
     hooks = [n for n in hookspec.__all__ if n.startswith("mtjo_")]
     assert len(hooks) <= 10
     for name in hooks:
-        assert f"`{name}(registry)`" in text, f"{name} missing from docs/hooks.md"
+        args = ",".join(p for p in getattr(hookspec, name).__code__.co_varnames[:getattr(hookspec, name).__code__.co_argcount])
+        assert f"`{name}({args})`" in text, f"{name} missing from docs/hooks.md"
 
 
 def test_parameter_reference_is_current():
