@@ -1,9 +1,18 @@
 """Throw-away virtual environments for tests that install packages.
 
 A test never installs into (or removes from) the environment running it.  It
-creates a venv under ``tmp_path`` instead; ``inherit=True`` makes that venv see the
-running environment's packages read-only (mtjo-bench itself included, editable or
-not), so installing a plugin needs no network and no copy of the dependencies.
+creates a venv under ``tmp_path`` instead, which sees the running environment's
+packages read-only, so installing into it needs no network and no copy of the
+dependencies:
+
+* ``inherit="all"``: the running environment's site folders are processed as site
+  folders, ``.pth`` files included, so an editable mtjo-bench is importable too (a
+  plugin installed into the venv finds the framework it was written for);
+* ``inherit="packages"``: the same folders as plain path entries, after the venv's
+  own: their ``.pth`` files are not run, so an editable install's import hook stays
+  off and a wheel installed into the venv is the mtjo-bench that imports (its
+  dependencies, numba and the rest, still come from the running environment).  Its
+  own ``dist-info`` comes first on the path, so its entry points win.
 """
 
 from __future__ import annotations
@@ -22,21 +31,25 @@ __all__ = ["TempVenv"]
 class TempVenv:
     """A venv in ``root`` with ``python``, ``pip_install`` and ``run``."""
 
-    def __init__(self, root: Path, *, inherit: bool = True) -> None:
+    def __init__(self, root: Path, *, inherit: str = "all") -> None:
+        if inherit not in ("all", "packages"):
+            raise ValueError(f"inherit must be 'all' or 'packages', not {inherit!r}")
         self.root = Path(root)
         venv.EnvBuilder(system_site_packages=True, with_pip=False, symlinks=os.name != "nt").create(self.root)
         bindir = "Scripts" if os.name == "nt" else "bin"
         self.bin = self.root / bindir
         self.python = self.bin / ("python.exe" if os.name == "nt" else "python")
-        if inherit:
-            # process the running environment's site folders (and their .pth files, which
-            # is how an editable install is found) after the venv's own
-            purelib = Path(subprocess.run(
-                [self.python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                check=True, capture_output=True, text=True).stdout.strip())
-            dirs = list(dict.fromkeys([sysconfig.get_paths()["purelib"], *site.getsitepackages()]))
-            lines = "".join(f"import site; site.addsitedir({d!r})\n" for d in dirs if Path(d) != purelib)
-            (purelib / "_mtjo_test_inherit.pth").write_text(lines, encoding="utf-8")
+        # the running environment's site folders, after the venv's own
+        purelib = Path(subprocess.run(
+            [self.python, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+            check=True, capture_output=True, text=True).stdout.strip())
+        dirs = [d for d in dict.fromkeys([sysconfig.get_paths()["purelib"], *site.getsitepackages()])
+                if Path(d) != purelib]
+        if inherit == "all":  # processed as site folders: their .pth files (an editable install) run
+            lines = "".join(f"import site; site.addsitedir({d!r})\n" for d in dirs)
+        else:  # plain path entries: no .pth file of theirs runs
+            lines = "".join(f"{d}\n" for d in dirs)
+        (purelib / "_mtjo_test_inherit.pth").write_text(lines, encoding="utf-8")
 
     def pip_install(self, *args: str | Path, timeout: float = 1800) -> subprocess.CompletedProcess:
         """``pip install ARGS`` into this venv, run by the current pip (the venv has none of its own)."""

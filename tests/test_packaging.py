@@ -47,8 +47,8 @@ WHEEL_SOURCES = ("pyproject.toml", "README.md", "framework", "plugins", "scenari
 @pytest.fixture(scope="module")
 def wheel_env(tmp_path_factory):
     """The project built as a wheel (from a copy: the build writes build/ and egg-info) and
-    installed, without its dependencies, into a venv that sees the base Python's packages but
-    not the editable install running these tests."""
+    installed, without its dependencies, into a venv that takes those from the environment
+    running these tests but does not see that environment's (editable) mtjo-bench."""
     import shutil
     import subprocess
     import sys
@@ -69,7 +69,7 @@ def wheel_env(tmp_path_factory):
                           timeout=1800)
     assert proc.returncode == 0, proc.stderr
     wheel = next((tmp / "dist").glob("mtjo_bench-*.whl"))
-    env = TempVenv(tmp / "venv", inherit=False)
+    env = TempVenv(tmp / "venv", inherit="packages")
     env.pip_install("--no-deps", wheel)
     work = tmp / "work"  # outside the checkout: nothing resolves through the repository
     work.mkdir()
