@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import sys
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +13,18 @@ import pytest
 from mtjo_bench.framework import registry as registry_mod
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# Byte-code caches.  With PYTHONDONTWRITEBYTECODE set, pytest rewrites the asserts of
+# every test module from scratch in each xdist worker, and every CLI subprocess a test
+# starts compiles the package again: about 4 s of collection per worker on the 2-core
+# machine.  The tree still gets no .pyc file, as asked: the caches go to a folder under
+# the temporary directory (PYTHONPYCACHEPREFIX, which pytest's rewriting honours too).
+if sys.dont_write_bytecode:
+    _prefix = Path(tempfile.gettempdir()) / "mtjo-bench-test-pycache"
+    sys.pycache_prefix = str(_prefix)
+    sys.dont_write_bytecode = False
+    os.environ["PYTHONPYCACHEPREFIX"] = str(_prefix)
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 QUICK = os.environ.get("MTJO_QUICK", "") == "1"
 
 

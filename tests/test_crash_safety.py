@@ -394,6 +394,7 @@ def small_disk(tmp_path):
     subprocess.run(["umount", str(where)], check=True)
 
 
+@pytest.mark.slow  # two CLI runs against a real tmpfs; the SQLITE_FULL test below covers the same path
 def test_full_disk_gives_clear_error_and_resumes_after_freeing_space(tmp_path, small_disk):
     out = small_disk / "out"
     db = out / DB_NAME

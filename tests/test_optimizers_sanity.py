@@ -33,8 +33,15 @@ def random_floor() -> dict[str, float]:
                    for s in SEEDS) for p in MARGIN}
 
 
-@pytest.mark.parametrize("prob_name", sorted(MARGIN))
-@pytest.mark.parametrize("opt", [o for o in ALL_OPTIMIZERS if o != "random_search"])
+#: (optimizer, function) pairs run only with the slow tests (``pytest -m slow``, which CI runs):
+#: nevergrad's ask/tell loop costs about 4 s per run here, so the default selection keeps
+#: its sphere case and leaves the other two to the long suite
+SLOW_PAIRS = {("nevergrad", "rastrigin"), ("nevergrad", "rosenbrock")}
+
+
+@pytest.mark.parametrize(("opt", "prob_name"), [
+    pytest.param(o, p, marks=[pytest.mark.slow] if (o, p) in SLOW_PAIRS else [], id=f"{o}-{p}")
+    for o in ALL_OPTIMIZERS if o != "random_search" for p in sorted(MARGIN)])
 def test_beats_random_search(opt, prob_name, random_floor):
     med = _median(opt, prob_name, 150)
     assert np.isfinite(med)

@@ -139,6 +139,7 @@ def test_reference_comes_from_the_experiment_file(tmp_path):
     assert list(r["algorithm"]) == ["MTJO", "TJO", "RS"] and r["pairs"].isna().tolist() == [False, False, True]
 
 
+@pytest.mark.slow  # builds the full report three times, SVG twins included
 def test_cli_report_full_writes_html_and_svg_only_when_asked(folder, tmp_path, capsys):
     copy = tmp_path / "copy"
     shutil.copytree(folder, copy)
