@@ -406,6 +406,36 @@ def _quantile_inf(a: np.ndarray, q: float) -> np.ndarray:
     return np.where(np.isinf(a_hi), np.inf, out)
 
 
+def _best_on_grid(g: pd.DataFrame, grid: np.ndarray) -> np.ndarray:
+    """Per run (columns, ascending), the agents' summed best-so-far at each grid point.
+
+    Each (run, agent) contributes its ``best_fitness`` at its last record (by
+    evaluations, then iteration) whose evaluation count is not after the grid point,
+    ``inf`` before its first record.
+    One stable sort of the whole frame by (run, agent, evaluations), then a binary
+    search per (run, agent) slice: no pandas group or sort per slice.
+    """
+    run = g["run"].to_numpy()
+    agent = g["agent"].to_numpy()
+    ev = g["evaluations"].to_numpy()
+    # records that tie on evaluations (an iteration that spent none) are read in iteration order
+    order = np.lexsort((g["iteration"].to_numpy(), ev, agent, run))
+    run, agent, ev = run[order], agent[order], ev[order]
+    bf = g["best_fitness"].to_numpy(float)[order]
+    cut = np.flatnonzero((run[1:] != run[:-1]) | (agent[1:] != agent[:-1])) + 1
+    starts = np.r_[0, cut]
+    ends = np.r_[cut, run.size]
+    cols: list[np.ndarray] = []
+    per: list[np.ndarray] = []
+    for i, (a, b) in enumerate(zip(starts, ends)):
+        pos = np.searchsorted(ev[a:b], grid, side="right") - 1
+        per.append(np.where(pos >= 0, bf[a:b][np.clip(pos, 0, None)], np.inf))
+        if i + 1 == starts.size or run[ends[i]] != run[a]:  # the run's last agent: sum in agent order
+            cols.append(np.sum(per, axis=0))
+            per = []
+    return np.column_stack(cols)
+
+
 def convergence_bands(history: pd.DataFrame, axis: str = "iteration", quantiles: tuple[float, float] = (0.25, 0.75),
                       grid_points: int = 60, per_agent: bool = False) -> pd.DataFrame:
     """Median and quantile band of the best-so-far cost over runs.
@@ -439,18 +469,8 @@ def convergence_bands(history: pd.DataFrame, axis: str = "iteration", quantiles:
                 x = wide.index.to_numpy(float)
                 vals = wide.to_numpy(float)
             else:
-                grid = np.linspace(g["evaluations"].min(), g.groupby(["run", "agent"])["evaluations"].max().max(), grid_points)
-                cols = []
-                for _run, rg in g.groupby("run"):
-                    per = []
-                    for _a, ag in rg.groupby("agent"):
-                        ag = ag.sort_values("evaluations")
-                        pos = np.searchsorted(ag["evaluations"].to_numpy(), grid, side="right") - 1
-                        bf = ag["best_fitness"].to_numpy(float)
-                        per.append(np.where(pos >= 0, bf[np.clip(pos, 0, None)], np.inf))
-                    cols.append(np.sum(per, axis=0))
-                x = grid
-                vals = np.column_stack(cols)
+                x = np.linspace(g["evaluations"].min(), g["evaluations"].max(), grid_points)
+                vals = _best_on_grid(g, x)
             a = vals.T
             out.append(pd.DataFrame({
                 **dict(zip(keys, k)), "agent": agent, "x": x, "median": _quantile_inf(a, 0.5),
@@ -589,22 +609,35 @@ def base_budget(history: pd.DataFrame, label: str) -> int:
 def best_at_evaluations(history: pd.DataFrame, evaluations: int) -> pd.DataFrame:
     """Per case, label and run: the best-so-far total cost after ``evaluations`` per agent.
 
-    Each agent contributes its best at its last record not after ``evaluations`` (inf
-    before its first record); the total is their sum.  ``reached`` is False when a run
+    Each agent contributes its best at its last record (by evaluations, then
+    iteration) not after ``evaluations`` (inf before its first record); the total is
+    their sum, added in agent order.  ``reached`` is False when a run
     ended before that count (its value is then its final best).  Columns: experiment,
     problem, position, label, run, total, reached.
     """
-    rows = []
     keys = ["experiment", "problem", "position", "label", "run"]
-    for k, g in history.groupby(keys, sort=True):
-        total, reached = 0.0, True
-        for _agent, ag in g.groupby("agent", sort=True):
-            ev = ag["evaluations"].to_numpy()
-            order = np.argsort(ev, kind="stable")
-            ev = ev[order]
-            bf = ag["best_fitness"].to_numpy(float)[order]
-            pos = int(np.searchsorted(ev, evaluations, side="right")) - 1
-            total += bf[pos] if pos >= 0 else np.inf
-            reached &= bool(ev[-1] >= evaluations)
-        rows.append({**dict(zip(keys, k)), "total": float(total), "reached": reached})
-    return pd.DataFrame(rows, columns=keys + ["total", "reached"])
+    if history.empty:
+        return pd.DataFrame(columns=keys + ["total", "reached"])
+    gid = history.groupby(keys, sort=True).ngroup().to_numpy()
+    agent = history["agent"].to_numpy()
+    ev = history["evaluations"].to_numpy()
+    order = np.lexsort((history["iteration"].to_numpy(), ev, agent, gid))  # ties: in iteration order
+    gid, agent, ev = gid[order], agent[order], ev[order]
+    bf = history["best_fitness"].to_numpy(float)[order]
+    # one slice per (run, agent); its last record not after the count, found by binary search
+    starts = np.r_[0, np.flatnonzero((gid[1:] != gid[:-1]) | (agent[1:] != agent[:-1])) + 1]
+    ends = np.r_[starts[1:], gid.size]
+    value = np.empty(starts.size)
+    for i, (a, b) in enumerate(zip(starts, ends)):
+        pos = int(np.searchsorted(ev[a:b], evaluations, side="right")) - 1
+        value[i] = bf[a + pos] if pos >= 0 else np.inf
+    n = int(gid[-1]) + 1
+    total = np.zeros(n)
+    np.add.at(total, gid[starts], value)  # in agent order, one addition at a time, as a loop would
+    reached = np.ones(n, dtype=bool)
+    np.logical_and.at(reached, gid[starts], ev[ends - 1] >= evaluations)
+    first = history.iloc[order[starts]]  # one row per (run, agent), in run order
+    out = first.loc[~pd.Series(gid[starts]).duplicated().to_numpy(), keys].reset_index(drop=True)
+    out["total"] = total
+    out["reached"] = reached
+    return out

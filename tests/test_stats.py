@@ -252,3 +252,58 @@ def test_finite_mean_std_one_rule_for_every_table():
     for empty in ([], [np.inf, np.inf], [np.nan]):
         m0, s0 = finite_mean_std(empty)
         assert np.isnan(m0) and np.isnan(s0)
+
+
+# ---------------------------------------------------------------- evaluation-axis readings against a plain reference
+def _random_history(seed: int, n_agents: int) -> pd.DataFrame:
+    """Runs of unequal length per agent, evaluation counts that tie, rows shuffled."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for label in ("A", "B"):
+        for run in range(4):
+            for agent in range(n_agents):
+                n = int(rng.integers(1, 9))
+                ev = np.sort(rng.integers(1, 40, n))  # repeats: ties on evaluations
+                best = np.minimum.accumulate(rng.random(n) * 100)
+                rows += [{"experiment": "e", "problem": "p", "position": 0, "label": label, "run": run,
+                          "agent": agent, "iteration": i, "evaluations": int(ev[i]), "best_fitness": float(best[i])}
+                         for i in range(n)]
+    h = pd.DataFrame(rows)
+    return h.sample(frac=1.0, random_state=seed).reset_index(drop=True)
+
+
+def _reference_best(ag: pd.DataFrame, count: float) -> float:
+    """The last record (in evaluation, then original order) not after ``count``; inf before the first."""
+    ag = ag.sort_values(["evaluations", "iteration"], kind="stable")
+    before = ag[ag["evaluations"] <= count]
+    return float(before["best_fitness"].iloc[-1]) if len(before) else math.inf
+
+
+@pytest.mark.parametrize(("seed", "n_agents"), [(1, 1), (2, 2), (3, 12)])
+def test_best_at_evaluations_matches_a_per_run_loop(seed, n_agents):
+    h = _random_history(seed, n_agents).sort_values(["run", "agent", "iteration"]).sample(frac=1, random_state=0)
+    for count in (0, 7, 20, 39, 100):
+        got = stats.best_at_evaluations(h, count)
+        assert len(got) == 8 and list(got["label"]) == ["A"] * 4 + ["B"] * 4
+        for _, row in got.iterrows():
+            runs = h[(h["label"] == row["label"]) & (h["run"] == row["run"])]
+            want = 0.0
+            for _a, ag in sorted(runs.groupby("agent"), key=lambda t: t[0]):
+                want += _reference_best(ag, count)
+            assert row["total"] == want or (math.isinf(want) and math.isinf(row["total"]))
+            assert row["reached"] == bool(runs.groupby("agent")["evaluations"].max().min() >= count)
+
+
+@pytest.mark.parametrize(("seed", "n_agents"), [(4, 1), (5, 3), (6, 12)])
+def test_convergence_bands_on_evaluations_match_a_per_run_loop(seed, n_agents):
+    h = _random_history(seed, n_agents)
+    bands = stats.convergence_bands(h, axis="evaluations", grid_points=9)
+    for label, b in bands.groupby("label"):
+        g = h[h["label"] == label]
+        grid = np.linspace(g["evaluations"].min(), g["evaluations"].max(), 9)
+        np.testing.assert_array_equal(b["x"].to_numpy(), grid)
+        totals = np.array([[sum(_reference_best(ag, x) for _a, ag in sorted(rg.groupby("agent"), key=lambda t: t[0]))
+                            for x in grid] for _r, rg in sorted(g.groupby("run"), key=lambda t: t[0])])
+        np.testing.assert_array_equal(b["infinite"].to_numpy(), np.isinf(totals).sum(axis=0))
+        finite = np.isfinite(totals).all(axis=0)
+        np.testing.assert_allclose(b["median"].to_numpy()[finite], np.median(totals[:, finite], axis=0), rtol=1e-12)
