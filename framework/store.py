@@ -189,6 +189,8 @@ class ResultStore:
         self.salvage = salvage
         #: rows skipped as unreadable while reading (``salvage`` only), by table
         self.damaged: dict[str, set[str]] = {}
+        #: frames already read, by (method, experiment), with the database state they were read at
+        self._frames: dict[tuple[str, str | None], tuple[tuple[int, int], pd.DataFrame]] = {}
         #: damage found when opening (``salvage`` only): missing tables, integrity-check failures
         self.problems: list[str] = []
         self._owner = f"{platform.node()}:{os.getpid()}:{secrets.token_hex(4)}"
@@ -323,6 +325,7 @@ class ResultStore:
             return None
 
     def close(self) -> None:
+        self._frames.clear()
         self.conn.close()
 
     def __enter__(self) -> "ResultStore":
@@ -523,6 +526,20 @@ class ResultStore:
                 out[name] = int(cfg["runs"])
         return out
 
+    def _frame(self, name: str, experiment: str | None) -> pd.DataFrame:
+        """``name``'s frame, read once per database state: a report's reporters share the reads.
+
+        The state is this connection's change count and SQLite's ``data_version`` (which
+        moves when another connection commits), so a write by anyone reads afresh.  A copy
+        is returned: callers may add or drop columns.
+        """
+        state = (self.conn.total_changes, self.conn.execute("PRAGMA data_version").fetchone()[0])
+        hit = self._frames.get((name, experiment))
+        if hit is None or hit[0] != state:
+            hit = (state, getattr(self, f"_read_{name}")(experiment))
+            self._frames[(name, experiment)] = hit
+        return hit[1].copy()
+
     def _wanted(self, frame: pd.DataFrame) -> pd.DataFrame:
         limits = self._run_limits()
         keep = frame["run_index"] < frame["experiment"].map(limits)
@@ -554,6 +571,9 @@ class ResultStore:
         iterations, wall_time, seed, version, and one ``c_<component>`` column per
         cost component.  Failed runs appear once with ``agent = -1`` and NaN values.
         """
+        return self._frame("runs_frame", experiment)
+
+    def _read_runs_frame(self, experiment: str | None) -> pd.DataFrame:
         base = self._joined(experiment)
         rows: list[dict[str, Any]] = []
         for rec in base.itertuples(index=False):
@@ -585,6 +605,9 @@ class ResultStore:
     def run_details(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per run with decoded ``agents`` (best_x, strategy stats), ``summary`` and
         ``config`` (the run's :class:`RunConfig`)."""
+        return self._frame("run_details", experiment)
+
+    def _read_run_details(self, experiment: str | None) -> pd.DataFrame:
         base = self._joined(experiment)
         keys = base["key"]
         base["agents"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("agents_json"))]
@@ -597,6 +620,9 @@ class ResultStore:
 
     def history_frame(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per (run, agent, iteration): iteration, evaluations, best_fitness, best_violation."""
+        return self._frame("history_frame", experiment)
+
+    def _read_history_frame(self, experiment: str | None) -> pd.DataFrame:
         q = ("SELECT v.experiment, v.problem, v.label, v.position, r.run_index, h.key, h.agent, h.history_json "
              "FROM variants v JOIN runs r ON r.config_hash = v.config_hash JOIN histories h ON h.key = r.key")
         args: tuple = ()

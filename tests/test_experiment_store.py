@@ -120,6 +120,37 @@ def test_store_rows_and_history(tmp_path):
     assert row[3] > 0
 
 
+def test_frames_are_read_once_per_database_state_and_a_write_reads_afresh(tmp_path):
+    """A report's reporters share one read; a write (by this store or another process) is seen."""
+    from mtjo_bench.framework.runs import execute_run
+
+    from mtjo_bench.framework.experiment import _stored_config, _variant_rows
+
+    exp = resolve_experiment(small_experiment(runs=3), host=HOST)
+    specs = list(expand_runs(exp))
+    results = [execute_run(s, HOST) for s in specs]
+    with ResultStore(tmp_path) as store:
+        store.register_experiment(exp.name, exp.source, _stored_config(exp), _variant_rows(specs))
+        for r in results[:2]:
+            store.write(r)
+        first = store.runs_frame()
+        assert len(first) == 2
+        first["fitness"] = -1.0  # a caller changing its copy changes nothing stored
+        del first["status"]
+        again = store.runs_frame()
+        assert "status" in again.columns and (again["fitness"] != -1.0).all() and len(again) == 2
+        assert store._frames[("runs_frame", None)][1] is not again  # a copy, not the cached frame
+        n_hist = len(store.history_frame())
+        store.write(results[2])  # this connection writes
+        assert len(store.runs_frame()) == 3 and len(store.run_details()) == 3
+        assert len(store.history_frame()) == n_hist * 3 // 2
+        with ResultStore(tmp_path) as other:  # another connection writes
+            for r in results[3:]:
+                other.write(r)
+        assert len(store.runs_frame()) == len(results)
+        assert sorted(store.runs_frame()["key"]) == sorted(r.spec.key for r in results)
+
+
 def test_identical_configs_under_two_labels_run_once(tmp_path):
     raw = small_experiment(runs=2)
     raw["algorithms"].append({"label": "TJO again", "optimizer": "tjo", "params": {"schedule": "table1"}})
