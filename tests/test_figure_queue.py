@@ -96,3 +96,66 @@ def test_laid_out_figures_keep_their_size_in_pixels(tmp_path):
     with Image.open(tmp_path / "sized.png") as im:
         assert im.size == (270, 180)  # 3 x 2 inches at 90 dpi, nothing cropped
         assert im.mode == "P"  # palette PNG
+
+
+def _failing_figure(values: np.ndarray) -> Figure:
+    raise ValueError("this figure has no data")
+
+
+def _background_queue(tmp_path, n: int) -> F.FigureQueue:
+    q = F.FigureQueue(jobs=2, background=True)
+    rng = np.random.default_rng(7)
+    for i in range(n):
+        q.add(tmp_path / f"line_{i}", _line_figure, np.exp(rng.normal(size=30)), f"figure {i}")
+    q.add(tmp_path / "plain", _plain_figure, np.arange(1.0, 6.0))
+    return q
+
+
+FORK = pytest.mark.skipif("fork" not in multiprocessing.get_all_start_methods(), reason="drawing in processes needs fork")
+
+
+@FORK
+def test_background_drawing_starts_before_draw_and_gives_the_serial_bytes(tmp_path):
+    n = F.FigureQueue.MIN_PARALLEL + 2
+    serial, background = tmp_path / "serial", tmp_path / "background"
+    _queue(serial, n).draw(jobs=1)
+    CALLS.clear()
+    q = _background_queue(background, n)
+    assert q._pool is not None and len(q.tasks) == 0  # all n + 1 sent to the pool as they were queued
+
+    def local(values):  # cannot be pickled: left for draw(), drawn in processes that inherit it
+        return _plain_figure(values)
+
+    q.add(background / "local", local, np.arange(2.0, 7.0))
+    assert len(q.tasks) == 1
+    q.draw(jobs=2)
+    assert CALLS == [] and q._pool is None and not multiprocessing.active_children()
+    for name in sorted(p.name for p in serial.iterdir()):
+        assert (serial / name).read_bytes() == (background / name).read_bytes(), name
+    assert (background / "local.png").is_file()
+
+
+@FORK
+def test_a_failing_background_figure_raises_its_own_error_and_leaves_no_process(tmp_path):
+    q = _background_queue(tmp_path, F.FigureQueue.MIN_PARALLEL)
+    q.add(tmp_path / "broken", _failing_figure, np.ones(3))
+    with pytest.raises(ValueError, match="this figure has no data"):
+        q.draw(jobs=2)
+    assert q._pool is None and not multiprocessing.active_children()
+
+
+@FORK
+def test_closing_an_abandoned_background_queue_stops_its_processes(tmp_path):
+    q = _background_queue(tmp_path, F.FigureQueue.MIN_PARALLEL + 4)
+    assert multiprocessing.active_children()
+    q.close()
+    assert q._pool is None and not multiprocessing.active_children()
+
+
+def test_background_is_off_with_one_job(tmp_path):
+    q = F.FigureQueue(jobs=1, background=True)
+    for i in range(F.FigureQueue.MIN_PARALLEL + 1):
+        q.add(tmp_path / f"p{i}", _plain_figure, np.arange(1.0, 3.0 + i))
+    assert q._pool is None and len(q) == F.FigureQueue.MIN_PARALLEL + 1
+    q.draw(jobs=1)
+    assert len(list(tmp_path.glob("*.png"))) == F.FigureQueue.MIN_PARALLEL + 1

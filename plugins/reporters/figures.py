@@ -96,16 +96,29 @@ class FigureQueue:
     returns the earlier files.  :meth:`draw` builds and saves every queued figure; with
     ``jobs > 1`` and a platform that can fork, in that many processes (each figure is
     built and saved in one process, so the files are byte-identical to a serial
-    drawing; the processes inherit the queue, nothing is pickled to them).
+    drawing).
+
+    ``background=True`` (with ``jobs > 1``) starts drawing while the report is still
+    being computed: once :data:`MIN_PARALLEL` figures are queued, a pool of ``jobs``
+    forked processes is started and every figure whose builder and arguments can be
+    pickled is sent to it as it is queued, so the figures are drawn alongside the
+    statistics instead of after them.  :meth:`draw` then draws what is left (figures
+    that cannot be pickled: in processes that inherit them) and waits for the pool,
+    raising the first failing figure's own error.  Call :meth:`close` if the report is
+    abandoned before :meth:`draw`.
     """
 
     #: fewer figures than this are drawn in this process: starting processes would cost more
     MIN_PARALLEL = 8
 
-    def __init__(self, svg: bool = False) -> None:
+    def __init__(self, svg: bool = False, *, jobs: int = 1, background: bool = False) -> None:
         self.svg = svg
         self.tasks: list[tuple[Path, Callable[..., Figure], tuple, dict]] = []
         self._seen: dict[str, list[Path]] = {}
+        self._background = bool(background) and int(jobs) > 1 and "fork" in multiprocessing.get_all_start_methods()
+        self._jobs = int(jobs)
+        self._pool: Any = None
+        self._sent: list[Any] = []  # AsyncResults of the figures sent to the pool, in queue order
 
     def add(self, stem: str | Path, builder: Callable[..., Figure], *args: Any, **kwargs: Any) -> list[Path]:
         stem = Path(stem)
@@ -120,17 +133,56 @@ class FigureQueue:
         self.tasks.append((stem, builder, args, kwargs))
         if key is not None:
             self._seen[key] = files
+        if self._background and len(self.tasks) + len(self._sent) >= self.MIN_PARALLEL:
+            self._send()
         return files
+
+    def _send(self) -> None:
+        """Start the pool if it is not running and hand it every picklable queued figure."""
+        if self._pool is None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", DeprecationWarning)  # fork with BLAS threads: see draw
+                self._pool = multiprocessing.get_context("fork").Pool(self._jobs)
+        kept = []
+        for task in self.tasks:
+            try:
+                payload = pickle.dumps((task, self.svg), protocol=5)
+            except (pickle.PicklingError, TypeError, AttributeError):
+                kept.append(task)  # a local builder, say: drawn by draw() in processes that inherit it
+                continue
+            self._sent.append(self._pool.apply_async(_draw_pickled, (payload,)))
+        self.tasks = kept
+
+    def close(self) -> None:
+        """Stop the background pool without waiting for its figures (a report that failed)."""
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+        self._sent = []
 
     def __len__(self) -> int:
         return len(self.tasks)
 
     def draw(self, jobs: int = 1) -> None:
         """Build and save every queued figure (in ``jobs`` processes where that pays); empties the queue."""
+        try:
+            self._draw_left(jobs)
+            for res in self._sent:  # the background pool's figures: the first failure is raised
+                res.get()
+            if self._pool is not None:
+                self._pool.close()
+                self._pool.join()
+                self._pool = None
+        finally:
+            self.close()
+
+    def _draw_left(self, jobs: int) -> None:
         global _QUEUE
         tasks, self.tasks = self.tasks, []
         workers = min(int(jobs), len(tasks))
-        if workers < 2 or len(tasks) < self.MIN_PARALLEL or "fork" not in multiprocessing.get_all_start_methods():
+        if (workers < 2 or len(tasks) + len(self._sent) < self.MIN_PARALLEL
+                or "fork" not in multiprocessing.get_all_start_methods()):
             for i in range(len(tasks)):
                 _draw_task(tasks[i], self.svg)
             return
@@ -154,6 +206,11 @@ _QUEUE: tuple[list, bool] | None = None
 def _draw_task(task: tuple[Path, Callable[..., Figure], tuple, dict], svg: bool) -> None:
     stem, builder, args, kwargs = task
     save_figure(builder(*args, **kwargs), stem, svg=svg)
+
+
+def _draw_pickled(payload: bytes) -> None:
+    task, svg = pickle.loads(payload)
+    _draw_task(task, svg)
 
 
 def _draw_queued(i: int) -> None:

@@ -186,7 +186,14 @@ class FullReport(Reporter):
                 if old.suffix in exts:
                     old.unlink()
         self.written: list[Path] = []
-        self.figures = F.FigureQueue(svg=self.html)
+        # figures are drawn in the background, alongside the statistics, with this many processes
+        self.figures = F.FigureQueue(svg=self.html, jobs=F.report_jobs(self.jobs), background=True)
+        try:
+            return self._build(store, root)
+        finally:
+            self.figures.close()  # a report that failed leaves no drawing process behind
+
+    def _build(self, store: ResultStore, root: Path) -> list[Path]:
         self._paths_shown: dict[str, str] = {}  # problem -> the experiment that shows its best paths
         self.headlines: list[str] = []
         self._stem = FileStems()
