@@ -34,9 +34,9 @@ def random_floor() -> dict[str, float]:
 
 
 #: (optimizer, function) pairs run only with the slow tests (``pytest -m slow``, which CI runs):
-#: nevergrad's ask/tell loop costs about 4 s per run here, so the default selection keeps
-#: its sphere case and leaves the other two to the long suite
-SLOW_PAIRS = {("nevergrad", "rastrigin"), ("nevergrad", "rosenbrock")}
+#: nevergrad's ask/tell loop costs about 4 s per run here (11 s per function); its contract,
+#: golden-value and BBOB tests stay in the default selection
+SLOW_PAIRS = {("nevergrad", "sphere"), ("nevergrad", "rastrigin"), ("nevergrad", "rosenbrock")}
 
 
 @pytest.mark.parametrize(("opt", "prob_name"), [
