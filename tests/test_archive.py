@@ -73,7 +73,7 @@ def test_a_fresh_clone_rebuilds_the_same_tree_and_a_rerun_changes_nothing(commit
     capsys.readouterr()
     # the regeneration command, as on the folder a repository holds
     assert main(["run", *map(str, cfgs), "--out", str(clone), "--executor", "serial", "--quiet"]) == 0
-    printed = capsys.readouterr().out
+    printed = " ".join(capsys.readouterr().out.split())  # rich wraps long paths at the terminal's width
     assert f"rebuilt results.sqlite from {ARCHIVE_NAME} (24 runs)" in printed
     assert "0 run(s) done, 0 failed, 12 already stored" in printed
     assert _tracked(clone) == before, "a rerun must leave every committed file byte-identical"
