@@ -406,25 +406,33 @@ def _quantile_inf(a: np.ndarray, q: float) -> np.ndarray:
     return np.where(np.isinf(a_hi), np.inf, out)
 
 
+def _agent_slices(frame: pd.DataFrame, group: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``frame``'s records sorted by (group, agent, evaluations, iteration), and the
+    ``[start, end)`` of each (group, agent) slice in that order.
+
+    Records that tie on evaluations (an iteration that spent none) stay in iteration
+    order.  Returns ``order`` (the sort), the sorted ``group``, evaluations and
+    best_fitness, then ``starts`` and ``ends``.
+    """
+    agent = frame["agent"].to_numpy()
+    ev = frame["evaluations"].to_numpy()
+    order = np.lexsort((frame["iteration"].to_numpy(), ev, agent, group))
+    group, agent, ev = group[order], agent[order], ev[order]
+    bf = frame["best_fitness"].to_numpy(float)[order]
+    starts = np.r_[0, np.flatnonzero((group[1:] != group[:-1]) | (agent[1:] != agent[:-1])) + 1]
+    ends = np.r_[starts[1:], group.size]
+    return order, group, ev, bf, starts, ends
+
+
 def _best_on_grid(g: pd.DataFrame, grid: np.ndarray) -> np.ndarray:
     """Per run (columns, ascending), the agents' summed best-so-far at each grid point.
 
     Each (run, agent) contributes its ``best_fitness`` at its last record (by
     evaluations, then iteration) whose evaluation count is not after the grid point,
-    ``inf`` before its first record.
-    One stable sort of the whole frame by (run, agent, evaluations), then a binary
+    ``inf`` before its first record.  One sort of the whole frame, then a binary
     search per (run, agent) slice: no pandas group or sort per slice.
     """
-    run = g["run"].to_numpy()
-    agent = g["agent"].to_numpy()
-    ev = g["evaluations"].to_numpy()
-    # records that tie on evaluations (an iteration that spent none) are read in iteration order
-    order = np.lexsort((g["iteration"].to_numpy(), ev, agent, run))
-    run, agent, ev = run[order], agent[order], ev[order]
-    bf = g["best_fitness"].to_numpy(float)[order]
-    cut = np.flatnonzero((run[1:] != run[:-1]) | (agent[1:] != agent[:-1])) + 1
-    starts = np.r_[0, cut]
-    ends = np.r_[cut, run.size]
+    _, run, ev, bf, starts, ends = _agent_slices(g, g["run"].to_numpy())
     cols: list[np.ndarray] = []
     per: list[np.ndarray] = []
     for i, (a, b) in enumerate(zip(starts, ends)):
@@ -618,15 +626,8 @@ def best_at_evaluations(history: pd.DataFrame, evaluations: int) -> pd.DataFrame
     keys = ["experiment", "problem", "position", "label", "run"]
     if history.empty:
         return pd.DataFrame(columns=keys + ["total", "reached"])
-    gid = history.groupby(keys, sort=True).ngroup().to_numpy()
-    agent = history["agent"].to_numpy()
-    ev = history["evaluations"].to_numpy()
-    order = np.lexsort((history["iteration"].to_numpy(), ev, agent, gid))  # ties: in iteration order
-    gid, agent, ev = gid[order], agent[order], ev[order]
-    bf = history["best_fitness"].to_numpy(float)[order]
     # one slice per (run, agent); its last record not after the count, found by binary search
-    starts = np.r_[0, np.flatnonzero((gid[1:] != gid[:-1]) | (agent[1:] != agent[:-1])) + 1]
-    ends = np.r_[starts[1:], gid.size]
+    order, gid, ev, bf, starts, ends = _agent_slices(history, history.groupby(keys, sort=True).ngroup().to_numpy())
     value = np.empty(starts.size)
     for i, (a, b) in enumerate(zip(starts, ends)):
         pos = int(np.searchsorted(ev[a:b], evaluations, side="right")) - 1
