@@ -123,7 +123,7 @@ def test_background_drawing_starts_before_draw_and_gives_the_serial_bytes(tmp_pa
     q = _background_queue(background, n)
     assert q._pool is not None and len(q.tasks) == 0  # all n + 1 sent to the pool as they were queued
 
-    def local(values):  # cannot be pickled: left for draw(), drawn in processes that inherit it
+    def local(values):  # cannot be pickled: left for draw(), which draws it in this process
         return _plain_figure(values)
 
     q.add(background / "local", local, np.arange(2.0, 7.0))

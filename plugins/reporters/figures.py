@@ -103,7 +103,7 @@ class FigureQueue:
     forked processes is started and every figure whose builder and arguments can be
     pickled is sent to it as it is queued, so the figures are drawn alongside the
     statistics instead of after them.  :meth:`draw` then draws what is left (figures
-    that cannot be pickled: in processes that inherit them) and waits for the pool,
+    that cannot be pickled, in this process) and waits for the pool,
     raising the first failing figure's own error.  Call :meth:`close` if the report is
     abandoned before :meth:`draw`.
     """
@@ -148,7 +148,7 @@ class FigureQueue:
             try:
                 payload = pickle.dumps((task, self.svg), protocol=5)
             except (pickle.PicklingError, TypeError, AttributeError):
-                kept.append(task)  # a local builder, say: drawn by draw() in processes that inherit it
+                kept.append(task)  # a local builder, say: drawn by draw() in this process
                 continue
             self._sent.append(self._pool.apply_async(_draw_pickled, (payload,)))
         self.tasks = kept
@@ -167,7 +167,8 @@ class FigureQueue:
     def draw(self, jobs: int = 1) -> None:
         """Build and save every queued figure (in ``jobs`` processes where that pays); empties the queue."""
         try:
-            self._draw_left(jobs)
+            # with a background pool running, what is left could not be pickled (rare): drawn here
+            self._draw_left(1 if self._pool is not None else jobs)
             for res in self._sent:  # the background pool's figures: the first failure is raised
                 res.get()
             if self._pool is not None:
@@ -181,8 +182,7 @@ class FigureQueue:
         global _QUEUE
         tasks, self.tasks = self.tasks, []
         workers = min(int(jobs), len(tasks))
-        if (workers < 2 or len(tasks) + len(self._sent) < self.MIN_PARALLEL
-                or "fork" not in multiprocessing.get_all_start_methods()):
+        if workers < 2 or len(tasks) < self.MIN_PARALLEL or "fork" not in multiprocessing.get_all_start_methods():
             for i in range(len(tasks)):
                 _draw_task(tasks[i], self.svg)
             return
