@@ -33,14 +33,14 @@ def random_floor() -> dict[str, float]:
                    for s in SEEDS) for p in MARGIN}
 
 
-#: (optimizer, function) pairs run only with the slow tests (``pytest -m slow``, which CI runs):
-#: nevergrad's ask/tell loop costs about 4 s per run here (11 s per function); its contract,
+#: optimizers whose runs here go with the slow tests (``pytest -m slow``, which CI runs):
+#: nevergrad's ask/tell loop costs about 4 s per run (11 s per function); its contract,
 #: golden-value and BBOB tests stay in the default selection
-SLOW_PAIRS = {("nevergrad", "sphere"), ("nevergrad", "rastrigin"), ("nevergrad", "rosenbrock")}
+SLOW_OPTIMIZERS = {"nevergrad"}
 
 
 @pytest.mark.parametrize(("opt", "prob_name"), [
-    pytest.param(o, p, marks=[pytest.mark.slow] if (o, p) in SLOW_PAIRS else [], id=f"{o}-{p}")
+    pytest.param(o, p, marks=[pytest.mark.slow] if o in SLOW_OPTIMIZERS else [], id=f"{o}-{p}")
     for o in ALL_OPTIMIZERS if o != "random_search" for p in sorted(MARGIN)])
 def test_beats_random_search(opt, prob_name, random_floor):
     med = _median(opt, prob_name, 150)
