@@ -111,11 +111,6 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     from .config import load_experiment
-    from .executors import make_executor
-    from .experiment import run_experiment
-    from .archive import has_archive, write_archive
-    from .report import build_reports
-    from .show import show_folder
 
     console = Console()
     steps = 2 if args.no_report else 3
@@ -142,6 +137,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if len(set(names)) != len(names):
         raise ConfigError(f"experiment names must differ within one results folder; got {names}")
     out = Path(args.out) if args.out else Path("results") / exps[0].name
+    # the store, statistics and report modules (pandas, scipy.stats: about 2 s of imports on
+    # a 2-core machine) only once every input is valid, so a bad one is refused at once
+    from .archive import has_archive, write_archive
+    from .executors import make_executor
+    from .experiment import run_experiment
+    from .report import build_reports
+    from .show import show_folder
+
     _restore(out, console)
     failures: list[str] = []
     progress = Progress(
