@@ -33,6 +33,8 @@ from mtjo_bench.framework.runs import execute_run, expand_runs
 from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.store import DB_NAME, ResultStore
 
+from _inproc import cli_here
+
 HOST = get_host()
 QUICK = os.environ.get("MTJO_QUICK", "") == "1"
 # a guard against a hung subprocess, never a speed check: far above any run time on a loaded machine
@@ -353,7 +355,7 @@ def test_read_only_output_gives_clear_error_and_keeps_data(tmp_path, target):
     victim = out if target == "folder" else db
     how = _make_read_only(victim)
     try:
-        res = subprocess.run(run_cmd(bigger, out), capture_output=True, text=True, timeout=HANG_GUARD)
+        res = cli_here(*run_cmd(bigger, out)[3:])
         assert sha(db) == digest
         assert sorted(p.name for p in out.iterdir()) == [DB_NAME]
     finally:
@@ -367,7 +369,7 @@ def test_read_only_output_gives_clear_error_and_keeps_data(tmp_path, target):
 def test_output_path_below_a_regular_file_gives_clear_error(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("not a folder")
-    res = cli(*run_cmd(write_config(tmp_path / "a.toml"), blocker / "out")[3:])
+    res = cli_here(*run_cmd(write_config(tmp_path / "a.toml"), blocker / "out")[3:])
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert f"cannot create output folder {blocker / 'out'}" in res.stderr
     assert blocker.read_text() == "not a folder"
@@ -482,7 +484,7 @@ def test_foreign_database_is_refused_and_left_unchanged(tmp_path, kind, fix, com
     _foreign(db, kind)
     digest, files = sha(db), sorted(p.name for p in out.iterdir())
     args = run_cmd(write_config(tmp_path / "a.toml"), out)[3:] if command == "run" else [command, str(out)]
-    res = cli(*args)
+    res = cli_here(*args)
     assert res.returncode == 2, (res.stdout, res.stderr)
     assert "Traceback" not in res.stderr
     assert str(db) in res.stderr and fix in res.stderr

@@ -37,6 +37,7 @@ from mtjo_bench.framework.registry import build_host, get_host
 from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.framework.values import dumps_strict, loads_strict, plain, UnstorableValue
 
+from _inproc import cli_here
 from conftest import small_experiment
 
 HOST = get_host()
@@ -265,7 +266,8 @@ def test_8_bad_optimizer_output_fails_the_run_naming_optimizer_and_iteration(tmp
     assert all(re.search(expect, ln) for ln in last_lines), last_lines
 
 
-# ---------------------------------------------------------------- CLI helpers (real processes)
+# ---------------------------------------------------------------- CLI helpers
+# cli() is a real process (plugin environments); cli_here() the same command in this one (_inproc.py)
 PY = sys.executable
 
 
@@ -332,11 +334,11 @@ def fake_plugin_env(tmp_path: Path, module: str, code: str, dist: str = "mtjo-fa
 # ---------------------------------------------------------------- 5: same name, changed configuration
 def test_5_changed_configuration_under_the_same_name_is_refused_store_untouched(tmp_path):
     out = tmp_path / "out"
-    assert cli("run", str(write_toml(tmp_path / "a.toml")), "--out", str(out), "--executor", "serial",
+    assert cli_here("run", str(write_toml(tmp_path / "a.toml")), "--out", str(out), "--executor", "serial",
                "--quiet", "--no-report").returncode == 0
     db = out / "results.sqlite"
     before = sha(db)
-    line = one_line_error(cli("run", str(write_toml(tmp_path / "b.toml", seed=2)), "--out", str(out),
+    line = one_line_error(cli_here("run", str(write_toml(tmp_path / "b.toml", seed=2)), "--out", str(out),
                               "--executor", "serial", "--quiet", "--no-report"))
     assert "experiment 'f' is already stored" in line and "fields seed" in line
     assert "would hide 6 stored run(s)" in line and "--new-version" in line and "new `name`" in line
@@ -404,6 +406,7 @@ def stored_folder(tmp_path_factory) -> Path:
     ("garbled-json", "unreadable JSON in runs: 1 row(s)"),
     ("dropped-table", "table(s) histories missing"),
 ])
+@pytest.mark.xdist_group("stored_folder")  # one worker builds the fixture once
 def test_6_a_damaged_store_is_refused_in_one_line_and_left_unchanged(tmp_path, stored_folder, kind, expect):
     out = tmp_path / "out"
     shutil.copytree(stored_folder, out)
@@ -413,7 +416,7 @@ def test_6_a_damaged_store_is_refused_in_one_line_and_left_unchanged(tmp_path, s
     cfg = write_toml(tmp_path / "t.toml", name="t")
     for args in (("run", str(cfg), "--out", str(out), "--executor", "serial", "--quiet", "--no-report"),
                  ("report", str(out))):
-        line = one_line_error(cli(*args))
+        line = one_line_error(cli_here(*args))
         assert expect in line, line
         if kind != "zero-bytes":
             assert f"mtjo-bench export {out}" in line  # how to save the intact runs
@@ -421,12 +424,13 @@ def test_6_a_damaged_store_is_refused_in_one_line_and_left_unchanged(tmp_path, s
 
 
 @pytest.mark.parametrize("kind,rows", [("garbled-json", 39), ("dropped-table", 40)])
+@pytest.mark.xdist_group("stored_folder")  # one worker builds the fixture once
 def test_6_export_saves_the_intact_runs_and_counts_what_it_skipped(tmp_path, stored_folder, kind, rows):
     out = tmp_path / "out"
     shutil.copytree(stored_folder, out)
     _damage(out / "results.sqlite", kind)
     before = sha(out / "results.sqlite")
-    res = cli("export", str(out), "--csv", str(tmp_path / "runs.csv"))
+    res = cli_here("export", str(out), "--csv", str(tmp_path / "runs.csv"))
     line = one_line_error(res, code=1)
     assert "is damaged" in line and ("skipped 1 damaged runs row(s)" in line if kind == "garbled-json"
                                      else "histories missing" in line)
@@ -640,18 +644,18 @@ def test_10_a_name_that_is_not_a_plain_folder_name_is_refused(name):
 def test_10_cli_options_are_checked_before_any_run_and_store_untouched(tmp_path):
     out = tmp_path / "out"
     cfg = write_toml(tmp_path / "a.toml")
-    assert cli("run", str(cfg), "--out", str(out), "--executor", "serial", "--quiet", "--no-report").returncode == 0
+    assert cli_here("run", str(cfg), "--out", str(out), "--executor", "serial", "--quiet", "--no-report").returncode == 0
     db = out / "results.sqlite"
     before = sha(db)
     more = write_toml(tmp_path / "b.toml", runs=5)  # would compute 4 new runs if not refused first
-    line = one_line_error(cli("run", str(more), "--out", str(out), "--executor", "serial", "--quiet",
+    line = one_line_error(cli_here("run", str(more), "--out", str(out), "--executor", "serial", "--quiet",
                               "--reporter", "nope"))
     assert "--reporter: unknown reporter 'nope'" in line and "markdown" in line
-    line = one_line_error(cli("run", str(more), "--out", str(out), "--quiet", "--scheduler", "tcp://127.0.0.1:1"))
+    line = one_line_error(cli_here("run", str(more), "--out", str(out), "--quiet", "--scheduler", "tcp://127.0.0.1:1"))
     assert "--scheduler" in line and "--executor dask" in line
-    line = one_line_error(cli("export", str(out), "--experiment", "nope"))
+    line = one_line_error(cli_here("export", str(out), "--experiment", "nope"))
     assert "no experiment 'nope'" in line and "stored: f" in line
-    line = one_line_error(cli("export", str(out), "--csv", str(tmp_path / "missing" / "x.csv")))
+    line = one_line_error(cli_here("export", str(out), "--csv", str(tmp_path / "missing" / "x.csv")))
     assert "does not exist" in line
     assert sha(db) == before
 
