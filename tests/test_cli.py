@@ -1,4 +1,5 @@
-"""The command line, end to end, in real subprocesses."""
+"""The command line, end to end: the console script in real subprocesses, and commands that only
+read a folder through ``cli_here`` (the same ``main``, in this process)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from pathlib import Path
 
 import pytest
 
+from _inproc import cli_here
 from _venv import TempVenv
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,8 +36,10 @@ def test_list_shows_builtins_with_their_package():
     assert "mtjo-bench 0.1.0" in out and "builtin-optimizers" in out
 
 
-def test_run_quick_writes_store_and_report_then_resumes(tmp_path):
+def test_run_quick_writes_store_and_report_then_resumes(tmp_path, monkeypatch):
     out = tmp_path / "q"
+    # the main job in a real process, with its worker pool; the commands after it read the
+    # folder and run in this process (_inproc.py), at the width the first one printed at
     first = cli("run", ROOT / "scenarios" / "quick.toml", "--out", out, "--jobs", "2", "--quiet")
     assert "45 run(s) done, 0 failed" in first.stdout
     steps = [line for line in first.stdout.splitlines() if line.startswith("step ")]
@@ -44,16 +48,18 @@ def test_run_quick_writes_store_and_report_then_resumes(tmp_path):
     assert (out / "results.sqlite").exists() and (out / "summary.md").exists()
     summary = (out / "summary.md").read_text()
     assert "## quick: sphere" in summary and "| TJO |" in summary
-    second = cli("run", ROOT / "scenarios" / "quick.toml", "--out", out, "--quiet")
+    monkeypatch.setenv("COLUMNS", "200")
+    second = cli_here("run", ROOT / "scenarios" / "quick.toml", "--out", out, "--quiet")
+    assert second.returncode == 0, second.stderr
     assert "0 run(s) done, 0 failed, 45 already stored" in second.stdout
     with sqlite3.connect(out / "results.sqlite") as c:
         assert c.execute("SELECT COUNT(*), COUNT(DISTINCT key) FROM runs").fetchone() == (45, 45)
-    csv = cli("export", out).stdout
+    csv = cli_here("export", out).stdout
     assert "wrote 45 rows" in csv and (out / "runs.csv").exists()
-    rep = cli("report", out).stdout
+    rep = cli_here("report", out).stdout
     assert "summary.md" in rep
     # who won, in the terminal: the same table `run` printed at its end
-    shown = cli("show", out).stdout
+    shown = cli_here("show", out).stdout
     assert shown.strip() in first.stdout
     for prob in ("sphere", "rastrigin", "rosenbrock"):
         assert f"quick: {prob}" in shown
@@ -130,6 +136,25 @@ def test_user_errors_are_one_message_without_traceback(tmp_path):
     assert not (tmp_path / "o").exists(), "a bad config must fail before anything is written"
 
 
+def test_a_refused_run_loads_no_store_statistics_or_report_module(tmp_path):
+    """Bad input is refused before the heavy imports (pandas, scipy.stats, matplotlib), so the
+    one-line message comes at once; checked in a fresh interpreter, whose modules are its own."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text((ROOT / "scenarios" / "quick.toml").read_text().replace('optimizer = "tjo"', 'optimizer = "tj0"', 1))
+    heavy = ["pandas", "scipy.stats", "matplotlib", "mtjo_bench.framework.store", "mtjo_bench.framework.stats"]
+    code = ("import contextlib, io, sys\n"
+            "from mtjo_bench.framework.cli import main\n"
+            "err = io.StringIO()\n"
+            "with contextlib.redirect_stderr(err):\n"
+            f"    code = main(['run', {str(bad)!r}, '--out', {str(tmp_path / 'o')!r}, '--quiet'])\n"
+            f"print(code, [m for m in {heavy!r} if m in sys.modules], err.getvalue().strip())\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stderr
+    last = proc.stdout.strip().splitlines()[-1]  # after "step 1/3: validating ..."
+    assert last.startswith("2 [] mtjo-bench: error:") and "unknown optimizer 'tj0'" in last, proc.stdout
+    assert not (tmp_path / "o").exists()
+
+
 @pytest.fixture
 def example_plugin(tmp_path):
     """The README's plugin example in its own folder, beside a results/ folder (the default
@@ -143,6 +168,7 @@ def example_plugin(tmp_path):
     return dst, env
 
 
+@pytest.mark.slow  # a venv, pip, and five processes in it (about 15 s of CPU): with the long tests, in .ci/run
 def test_readme_plugin_example_installs_lists_and_runs(example_plugin, tmp_path):
     folder, env = example_plugin
     listed = env.run("list", "--width", "220").stdout
