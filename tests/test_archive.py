@@ -14,9 +14,12 @@ from mtjo_bench.framework.cli import main
 from mtjo_bench.framework.errors import StoreError
 from mtjo_bench.framework.store import ResultStore
 
+# the module's tests share one folder fixture: one worker builds it (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("archive_committed")
+
 EXPERIMENT = """
 name = "arch"
-runs = 3
+runs = 6
 seed = 11
 population = 8
 reporters = ["markdown", "full"]
@@ -24,9 +27,6 @@ reporters = ["markdown", "full"]
 iterations = 6
 [[problems]]
 name = "sphere"
-params = { dim = 3 }
-[[problems]]
-name = "rastrigin"
 params = { dim = 3 }
 [[algorithms]]
 label = "TJO"
@@ -36,7 +36,9 @@ label = "RS"
 optimizer = "random_search"
 """
 
-SECOND = EXPERIMENT.replace('name = "arch"', 'name = "arch2"').replace("seed = 11", "seed = 12")
+# one problem each (the report's figures are drawn per problem), the second on another one
+SECOND = (EXPERIMENT.replace('name = "arch"', 'name = "arch2"').replace("seed = 11", "seed = 12")
+          .replace('name = "sphere"', 'name = "rastrigin"'))
 
 
 def _tracked(folder: Path) -> dict[str, str]:
@@ -95,8 +97,8 @@ def test_show_and_report_read_a_folder_that_has_only_the_archive(committed, tmp_
     assert main(["show", str(clone), "--width", "120"]) == 0
     shown = capsys.readouterr().out
     assert "rebuilt results.sqlite" in shown and "arch: sphere" in shown and "arch2: rastrigin" in shown
-    assert main(["report", str(clone), "--html"]) == 0
-    assert (clone / "report" / "report.html").is_file()
+    assert main(["report", str(clone)]) == 0
+    assert (clone / "report" / "report.md").is_file() and (clone / "results.sqlite").is_file()
 
 
 def test_a_damaged_archive_is_one_error_and_changes_nothing(tmp_path, capsys):

@@ -13,6 +13,13 @@ from mtjo_bench.plugins.reporters import figures as F
 CALLS: list[tuple] = []
 
 
+@pytest.fixture(autouse=True)
+def _few_figures_make_a_pool(monkeypatch):
+    """The pool rules at 3 queued figures rather than the report's 8: the same paths
+    (serial below the limit, a pool at it, background sending), with fewer figures to draw."""
+    monkeypatch.setattr(F.FigureQueue, "MIN_PARALLEL", 3)
+
+
 def _line_figure(values: np.ndarray, title: str) -> Figure:
     CALLS.append((title, len(values)))
     fig = Figure(figsize=(3, 2), layout="constrained")

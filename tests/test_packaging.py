@@ -41,6 +41,8 @@ def test_the_installed_namespace_is_mtjo_bench():
 
 
 # ------------------------------------------------------------------ the built wheel
+# building the wheel and a venv for it costs about 10 s of CPU: these run with the long
+# tests (`pytest -m slow`, in .ci/run, which also installs the wheel with its dependencies)
 WHEEL_SOURCES = ("pyproject.toml", "README.md", "framework", "plugins", "scenarios", "mtjo_bench")
 
 
@@ -76,6 +78,8 @@ def wheel_env(tmp_path_factory):
     return wheel, env, work
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("wheel_env")
 def test_wheel_carries_the_builtin_scenarios(wheel_env):
     import zipfile
 
@@ -88,6 +92,8 @@ def test_wheel_carries_the_builtin_scenarios(wheel_env):
     assert published and all(f"mtjo_bench/plugins/reporters/published/{n}" in names for n in published)
 
 
+@pytest.mark.slow
+@pytest.mark.xdist_group("wheel_env")
 def test_installed_wheel_resolves_builtins_by_name_outside_the_checkout(wheel_env):
     _, env, work = wheel_env
     import subprocess
@@ -103,6 +109,7 @@ def test_installed_wheel_resolves_builtins_by_name_outside_the_checkout(wheel_en
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("wheel_env")
 def test_installed_wheel_runs_the_demo(wheel_env):
     _, env, work = wheel_env
     out = env.run("run", "demo", "--out", work / "demo", "--jobs", "2", cwd=work).stdout

@@ -20,6 +20,9 @@ from mtjo_bench.framework.runconfig import AlgorithmConfig
 from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.plugins.reporters.full import FullReport, ablation_plan
 
+# the module's tests share one folder fixture: one worker builds it (--dist loadgroup)
+pytestmark = pytest.mark.xdist_group("report_folder")
+
 HOST = get_host()
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
