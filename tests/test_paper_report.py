@@ -9,11 +9,13 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from mtjo_bench.framework.archive import write_archive
 from mtjo_bench.framework.config import resolve_experiment
 from mtjo_bench.framework.errors import ConfigError
 from mtjo_bench.framework.executors import SerialExecutor
 from mtjo_bench.framework.experiment import run_experiment
 from mtjo_bench.framework.registry import get_host
+from mtjo_bench.framework.report import build_reports
 from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.framework.verdicts import VERDICTS
 from mtjo_bench.plugins.reporters.claims import NOT_A_CLAIM
@@ -53,6 +55,14 @@ def _tiny(file: str, name: str, runs: int = 3, **changes):
     return resolve_experiment(raw, base_dir=path.parent, host=HOST)
 
 
+# the paper_store fixture runs four small experiments and builds the whole paper report
+# (about 15 s of CPU): its tests run with the long ones (`pytest -m slow`, in .ci/run);
+# test_experiments_are_found_by_their_options_not_their_names builds a paper report in
+# the default selection
+def SLOW_FIXTURE(test):
+    return pytest.mark.slow(pytest.mark.xdist_group("paper_store")(test))  # one worker builds it once
+
+
 @pytest.fixture(scope="module")
 def paper_store(tmp_path_factory):
     """Tiny versions of the paper's experiment files under names of their own."""
@@ -74,6 +84,7 @@ def paper_store(tmp_path_factory):
     return out, files
 
 
+@SLOW_FIXTURE
 def test_rules_come_before_verdicts_and_counts_are_per_protocol(paper_store):
     out, files = paper_store
     md = (out / "report" / "report.md").read_text()
@@ -91,6 +102,7 @@ def test_rules_come_before_verdicts_and_counts_are_per_protocol(paper_store):
     assert "Sensitivity: the paper's Table 15 beside this replication" in md
 
 
+@SLOW_FIXTURE
 def test_claims_are_one_comparison_each_with_a_verdict_of_the_rule(paper_store):
     out, _ = paper_store
     paper = pd.read_csv(out / "report" / "tables" / "paper_claims.csv")
@@ -109,6 +121,7 @@ def test_claims_are_one_comparison_each_with_a_verdict_of_the_rule(paper_store):
     assert wil["evidence"].str.contains(r"\(m = 2\)").all()
 
 
+@SLOW_FIXTURE
 def test_the_ablation_gain_is_set_against_the_same_evaluations(paper_store):
     out, _ = paper_store
     md = (out / "report" / "report.md").read_text()
@@ -142,8 +155,13 @@ def test_experiments_are_found_by_their_options_not_their_names(tmp_path):
     run_experiment(resolve_experiment(raw, base_dir=PAPER, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     plain = {**raw, "name": "not-for-the-paper", "reporters": ["markdown"], "report_options": {}, "seed": 5}
     run_experiment(resolve_experiment(plain, base_dir=PAPER, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
-    with ResultStore(tmp_path) as store:
-        PaperReport(host=HOST).build(store, tmp_path)
+    # as in a committed replication: an archive beside the database (the report reads a rebuild
+    # of the archive) and a hand-written discussion beside both, which the report includes
+    write_archive(tmp_path)
+    (tmp_path / "discussion.md").write_text("What the numbers say.\n\nAnd what they do not.\n")
+    build_reports(tmp_path, ["paper"], host=HOST)
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "### Discussion\n\nWhat the numbers say.\n\nAnd what they do not." in md
     claims = pd.read_csv(tmp_path / "report" / "tables" / "paper_claims.csv")
     assert set(claims["source"]) == {"Table 14"} and set(claims["case"]) == {"sphere"} and len(claims) >= 4
     assert not (tmp_path / "report" / "tables" / "paper_claims_equal_evaluations.csv").exists()

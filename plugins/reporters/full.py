@@ -178,7 +178,10 @@ class FullReport(Reporter):
         self.html = html
 
     def build(self, store: ResultStore, out_dir: Path) -> list[Path]:
-        root = Path(out_dir) / "report"
+        # the results folder itself: ``store`` may read a rebuild of its archive elsewhere, but the
+        # hand-written files beside the results (a discussion) are read from here
+        self.out_dir = Path(out_dir)
+        root = self.out_dir / "report"
         self.fig_dir, self.tab_dir = root / "figures", root / "tables"
         for folder, exts in ((self.fig_dir, (".png", ".svg")), (self.tab_dir, (".csv", ".md", ".tex"))):
             folder.mkdir(parents=True, exist_ok=True)

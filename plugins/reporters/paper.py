@@ -119,7 +119,7 @@ class PaperReport(FullReport):
                 self._gain_section(doc, plan, store, er, eh, published)
             else:
                 self._tab(doc, sensitivity_beside_paper(plan, er, published, _aliases(store, plan.name)))
-        notes = Path(store.folder) / "discussion.md"
+        notes = self.out_dir / "discussion.md"  # beside the results, not in an archive's rebuild
         if notes.exists():
             doc.heading("Discussion", 3)
             for para in notes.read_text(encoding="utf-8").strip().split("\n\n"):
