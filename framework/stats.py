@@ -46,9 +46,30 @@ def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
     wall_time.  Failed runs are not included (see :func:`summary_table`).
     """
     ok = runs[runs["status"] == "ok"]
-    g = ok.groupby(["experiment", "problem", "position", "label", "run"], sort=False)
-    return g.agg(total=("fitness", "sum"), feasible=("feasible", "all"),
-                 evaluations=("total_evaluations", "first"), wall_time=("wall_time", "first")).reset_index()
+    keys = ["experiment", "problem", "position", "label", "run"]
+    # the groups in order of first appearance (pandas' groupby(sort=False), as one integer code
+    # per row): a report calls this some hundred times, and a groupby costs ~50 ms each time
+    code = np.zeros(len(ok), dtype=np.int64)
+    for k in keys:
+        col, levels = pd.factorize(ok[k], use_na_sentinel=False)
+        code = code * max(len(levels), 1) + col
+    group, _ = pd.factorize(code)
+    _, first = np.unique(group, return_index=True)  # group g first appears at row first[g]
+    n = len(first)
+    fitness = ok["fitness"].to_numpy(float)
+    wall = ok["wall_time"].to_numpy(float)
+    known = np.flatnonzero(~np.isnan(wall))  # "first" is the first known value of the run
+    with_value, at = np.unique(group[known], return_index=True)
+    wall_first = np.full(n, np.nan)
+    wall_first[with_value] = wall[known[at]]
+    cols = {k: ok[k].array.take(first) for k in keys}  # the key columns keep their dtypes
+    # the agents' costs summed in row order (agent order), NaN skipped: inf stays inf.  pandas'
+    # groupby sum can differ from this in the last bit (its own summation order)
+    cols["total"] = np.bincount(group, weights=np.where(np.isnan(fitness), 0.0, fitness), minlength=n).astype(float)
+    cols["feasible"] = np.bincount(group, weights=~ok["feasible"].to_numpy(bool), minlength=n) == 0
+    cols["evaluations"] = ok["total_evaluations"].to_numpy()[first]
+    cols["wall_time"] = wall_first
+    return pd.DataFrame(cols)
 
 
 def finite_mean_std(values) -> tuple[float, float]:
@@ -263,11 +284,15 @@ def a12_magnitude(a: float) -> str:
 
 
 def _paired(totals: pd.DataFrame, a: str, b: str) -> tuple[np.ndarray, np.ndarray, int]:
-    pa = totals[totals["label"] == a].set_index("run")["total"]
-    pb = totals[totals["label"] == b].set_index("run")["total"]
-    runs = pa.index.union(pb.index)
-    both = pa.index.intersection(pb.index)
-    return pa.loc[both].to_numpy(float), pb.loc[both].to_numpy(float), int(len(runs) - len(both))
+    """The totals of ``a`` and ``b`` on the runs both have, in ``a``'s row order, and the
+    number of runs only one of them has (a failed run, say)."""
+    label = totals["label"]
+    run, total = totals["run"].to_numpy(), totals["total"].to_numpy(float)
+    in_a, in_b = (label == a).to_numpy(bool), (label == b).to_numpy(bool)
+    ra, rb = run[in_a], run[in_b]
+    both = np.isin(ra, rb)
+    where_b = pd.Index(rb).get_indexer(ra[both])
+    return total[in_a][both], total[in_b][where_b], int(len(np.union1d(ra, rb)) - both.sum())
 
 
 def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: float = 0.05) -> pd.DataFrame:

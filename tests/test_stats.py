@@ -307,3 +307,67 @@ def test_convergence_bands_on_evaluations_match_a_per_run_loop(seed, n_agents):
         np.testing.assert_array_equal(b["infinite"].to_numpy(), np.isinf(totals).sum(axis=0))
         finite = np.isfinite(totals).all(axis=0)
         np.testing.assert_allclose(b["median"].to_numpy()[finite], np.median(totals[:, finite], axis=0), rtol=1e-12)
+
+
+# ---------------------------------------------------------------- run totals against pandas' groupby
+def _groupby_totals(runs: pd.DataFrame) -> pd.DataFrame:
+    """The plain reading: group the successful rows by run, in order of first appearance."""
+    ok = runs[runs["status"] == "ok"]
+    g = ok.groupby(["experiment", "problem", "position", "label", "run"], sort=False)
+    return g.agg(total=("fitness", "sum"), feasible=("feasible", "all"),
+                 evaluations=("total_evaluations", "first"), wall_time=("wall_time", "first")).reset_index()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_run_totals_match_a_groupby_with_inf_nan_failed_and_shuffled_rows(seed):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for exp, prob, (pos, lab) in itertools.product(("e1", "e2"), ("p", "q"), enumerate(("A", "B", "C"))):
+        for run in range(5):
+            status = "failed" if rng.random() < 0.1 else "ok"
+            evals, wall = int(rng.integers(10, 99)), float(rng.random())
+            for agent in range(int(rng.integers(1, 4))):
+                fit = rng.choice([rng.random() * 100, np.inf, np.nan], p=[0.8, 0.15, 0.05])
+                rows.append({"experiment": exp, "problem": prob, "position": pos, "label": lab, "run": run,
+                             "status": status, "agent": agent, "fitness": fit, "feasible": bool(rng.random() < 0.7),
+                             "total_evaluations": evals,
+                             "wall_time": np.nan if rng.random() < 0.2 else wall})
+    runs = pd.DataFrame(rows).astype({"experiment": "string", "label": "string"})
+    runs = runs.sample(frac=1.0, random_state=seed).reset_index(drop=True)
+    for frame in (runs, runs.iloc[:0], runs.iloc[:1], runs[runs["experiment"] == "e2"]):
+        got, want = stats.run_totals(frame), _groupby_totals(frame)
+        # the same runs, in the same order, with the same keys, flags, counts and times
+        pd.testing.assert_frame_equal(got.drop(columns="total"), want.drop(columns="total"), check_exact=True)
+        # totals: the agents' costs summed in row order, NaN left out (pandas' own order can
+        # differ in the last bit)
+        ok = frame[frame["status"] == "ok"]
+        keys = ["experiment", "problem", "position", "label", "run"]
+        exact = []
+        for r in got[keys].itertuples(index=False):
+            rows = ok.loc[(ok[keys] == list(r)).all(axis=1), "fitness"]
+            exact.append(sum(float(v) for v in rows if not math.isnan(v)))
+        assert got["total"].tolist() == exact
+        np.testing.assert_allclose(got["total"], want["total"], rtol=1e-14)
+    assert np.isinf(stats.run_totals(runs)["total"]).any()  # the cases above include inf totals
+
+
+def _pandas_paired(totals: pd.DataFrame, a: str, b: str):
+    pa = totals[totals["label"] == a].set_index("run")["total"]
+    pb = totals[totals["label"] == b].set_index("run")["total"]
+    both = pa.index.intersection(pb.index)
+    return pa.loc[both].to_numpy(float), pb.loc[both].to_numpy(float), len(pa.index.union(pb.index)) - len(both)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_pairs_by_run_match_pandas_index_alignment(seed):
+    rng = np.random.default_rng(seed)
+    rows = [{"label": lab, "run": r, "total": float(rng.choice([rng.random(), np.inf]))}
+            for lab in ("A", "B") for r in range(12) if rng.random() > 0.2]  # missing runs on either side
+    totals = pd.DataFrame(rows).astype({"label": "string"})
+    if seed % 2:
+        totals = totals.sample(frac=1.0, random_state=seed).reset_index(drop=True)  # not in run order
+    for a, b in (("A", "B"), ("B", "A"), ("A", "A"), ("A", "none")):
+        got, want = stats._paired(totals, a, b), _pandas_paired(totals, a, b)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])
+        assert got[2] == want[2]
