@@ -30,8 +30,9 @@ committed files; the folder's own ``results.sqlite`` keeps full precision.
 
 from __future__ import annotations
 
-import json
 import bz2
+import hashlib
+import json
 import math
 import shutil
 import sqlite3
@@ -219,7 +220,8 @@ def load_archive(folder: str | Path) -> int:
         raise StoreError(f"{db}: a results database exists already; the archive {src.name} was not loaded "
                          "(move the database away to rebuild it from the archive)")
     try:
-        text = bz2.decompress(src.read_bytes()).decode("utf-8")
+        raw = src.read_bytes()
+        text = bz2.decompress(raw).decode("utf-8")
     except (OSError, ValueError, UnicodeDecodeError) as e:
         raise StoreError(f"{src}: not a readable results archive ({e}); restore it from version control") from None
     lines = text.splitlines()
@@ -264,6 +266,7 @@ def load_archive(folder: str | Path) -> int:
                 for table in ("variants", "runs", "histories"):
                     width = len(_TABLES[table][0])
                     conn.executemany(f"INSERT INTO {table} VALUES ({','.join('?' * width)})", rows[table])
+                _mark_as_copy(conn, hashlib.sha256(raw).hexdigest())
         finally:
             conn.close()
         tmp.replace(db)
@@ -285,15 +288,53 @@ def restore_if_needed(folder: str | Path) -> int | None:
     return None
 
 
+# A database built by load_archive holds exactly the archive's content.  It records the
+# archive's digest in meta, and triggers delete that record at the first change to a
+# results table, so "built from this archive and not changed since" can be read back
+# (archived_view then reads the folder itself instead of rebuilding the archive again).
+_COPY_KEY = "built_from_archive_sha256"
+_COPY_TRIGGER = "archive_copy_changed"
+
+
+def _mark_as_copy(conn: sqlite3.Connection, digest: str) -> None:
+    conn.execute("INSERT INTO meta VALUES (?, ?)", (_COPY_KEY, digest))
+    for table in _TABLES:
+        for event in ("INSERT", "UPDATE", "DELETE"):
+            conn.execute(f"CREATE TRIGGER {_COPY_TRIGGER}_{table}_{event.lower()} AFTER {event} ON {table} "
+                         f"BEGIN DELETE FROM meta WHERE key = '{_COPY_KEY}'; END")
+
+
+def is_unchanged_copy(folder: str | Path) -> bool:
+    """True when ``folder``'s database was built from its archive, as the archive is now,
+    and no results table has changed since (read-only; any doubt answers False)."""
+    folder = Path(folder)
+    db, src = folder / DB_NAME, folder / ARCHIVE_NAME
+    if not (db.is_file() and src.is_file()):
+        return False
+    try:
+        conn = sqlite3.connect(db.resolve().as_uri() + "?mode=ro", uri=True)
+        try:
+            row = conn.execute("SELECT value FROM meta WHERE key = ?", (_COPY_KEY,)).fetchone()
+            triggers = conn.execute("SELECT COUNT(*) FROM sqlite_master WHERE type = 'trigger' AND name LIKE ?",
+                                    (_COPY_TRIGGER + "%",)).fetchone()[0]
+        finally:
+            conn.close()
+    except sqlite3.Error:
+        return False
+    return (row is not None and triggers == 3 * len(_TABLES)
+            and row[0] == hashlib.sha256(src.read_bytes()).hexdigest())
+
+
 @contextmanager
 def archived_view(folder: str | Path) -> Iterator[Path]:
     """A folder holding the results as ``folder``'s archive has them: ``folder`` itself when
-    it has no archive (or only the archive), else a temporary folder with a database
+    it has no archive (or only the archive), or when its database is an unchanged rebuild
+    of the archive (:func:`is_unchanged_copy`), else a temporary folder with a database
     rebuilt from the archive (removed afterwards).  Reports of an archived folder read
     from it, so they equal what a fresh clone rebuilds from the committed archive.
     """
     folder = Path(folder)
-    if not has_archive(folder) or not (folder / DB_NAME).exists():
+    if not has_archive(folder) or not (folder / DB_NAME).exists() or is_unchanged_copy(folder):
         yield folder
         return
     tmp = Path(tempfile.mkdtemp(prefix="mtjo-archived-"))

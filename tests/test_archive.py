@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from mtjo_bench.framework.archive import ARCHIVE_NAME, load_archive, write_archive
+from mtjo_bench.framework.archive import ARCHIVE_NAME, archived_view, is_unchanged_copy, load_archive, write_archive
 from mtjo_bench.framework.cli import main
 from mtjo_bench.framework.errors import StoreError
 from mtjo_bench.framework.store import ResultStore
@@ -169,3 +169,42 @@ def test_history_digits_are_chosen_once_and_kept_by_every_rewrite(committed, tmp
     load_archive(clone)
     write_archive(clone)
     assert (clone / ARCHIVE_NAME).read_bytes() == rounded
+
+
+def test_a_database_rebuilt_from_the_archive_is_read_in_place_until_something_changes(committed, tmp_path):
+    import sqlite3
+
+    cfgs, out = committed
+    assert not is_unchanged_copy(out)  # written by runs, not rebuilt from the archive
+    with archived_view(out) as view:
+        assert view != out  # reported from a rebuild of the archive
+    folder = tmp_path / "f"
+    folder.mkdir()
+    shutil.copy(out / ARCHIVE_NAME, folder)
+    load_archive(folder)
+    assert is_unchanged_copy(folder)
+    with archived_view(folder) as view:
+        assert view == folder  # no second rebuild
+    with ResultStore(folder, create=False) as store:  # reading leaves it a copy
+        assert len(store.runs_frame()) == 24
+    assert is_unchanged_copy(folder)
+    # another archive in the folder (rounded histories): the database is not its copy
+    other = tmp_path / "other"
+    shutil.copytree(folder, other)
+    write_archive(other, history_digits=4)
+    assert not is_unchanged_copy(other)
+    # a run on the folder registers its experiments: a change, so no longer a copy
+    assert main(["run", *map(str, cfgs), "--out", str(folder), "--executor", "serial", "--quiet", "--no-report"]) == 0
+    assert not is_unchanged_copy(folder)
+    # and any change to a results table made outside mtjo-bench
+    again = tmp_path / "again"
+    again.mkdir()
+    shutil.copy(out / ARCHIVE_NAME, again)
+    load_archive(again)
+    con = sqlite3.connect(again / "results.sqlite")
+    with con:
+        con.execute("UPDATE histories SET agent = agent WHERE rowid = (SELECT MIN(rowid) FROM histories)")
+    con.close()
+    assert not is_unchanged_copy(again)
+    with archived_view(again) as view:
+        assert view != again
