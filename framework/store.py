@@ -612,11 +612,22 @@ class ResultStore:
         keys = base["key"]
         base["agents"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("agents_json"))]
         base["summary"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("summary_json"))]
-        base["config"] = [self._decode("variants", k, t) for k, t in zip(keys, base.pop("config_json"))]
+        # a variant's configuration is the same text for each of its runs: decoded and built once
+        # (RunConfig is frozen, so its runs share one); a damaged text fails each of its rows
+        built: dict[str, RunConfig] = {}
+
+        def config(key: str, text: Any) -> RunConfig | None:
+            if isinstance(text, str) and text in built:
+                return built[text]
+            raw = self._decode("variants", key, text)
+            if raw is None:
+                return None
+            built[text] = cfg = RunConfig.from_dict(raw)
+            return cfg
+
+        base["config"] = [config(k, t) for k, t in zip(keys, base.pop("config_json"))]
         intact = base["agents"].notna() & base["summary"].notna() & base["config"].notna()
-        base = base[intact].reset_index(drop=True).rename(columns={"run_index": "run"})
-        base["config"] = [RunConfig.from_dict(c) for c in base["config"]]
-        return base
+        return base[intact].reset_index(drop=True).rename(columns={"run_index": "run"})
 
     def history_frame(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per (run, agent, iteration): iteration, evaluations, best_fitness, best_violation."""
