@@ -93,16 +93,16 @@ def test_results_table_statistics_match_the_summary():
 def test_version_scenarios_describe_and_check():
     import mtjo_bench
 
-    assert cli("--version").stdout.strip() == f"mtjo-bench {mtjo_bench.__version__}"
-    sc = cli("scenarios", "--width", "120").stdout
+    assert cli("--version").stdout.strip() == f"mtjo-bench {mtjo_bench.__version__}"  # the console script
+    sc = cli_here("scenarios", "--width", "120").stdout  # the rest through main(), in this process
     for name in ("demo", "quick", "paper/comparison", "scenario1", "scenario2", "two_uav", "three_uav"):
         assert re.search(rf"^{re.escape(name)}\s", sc, re.M), name
-    desc = cli("describe", "tjo", "--width", "160").stdout
+    desc = cli_here("describe", "tjo", "--width", "160").stdout
     assert "tjo (optimizer) from mtjo-bench" in desc
     row = next(line for line in desc.splitlines() if "adjust_threshold" in line)
     assert re.search(r"│ float\s+│ >= 0, <= 1\s+│ 0\.5\s+│ R above", row), row
     assert "references:" in desc and "Section 3.1" in desc
-    chk = cli("check", "tjo", "--width", "160")
+    chk = cli_here("check", "tjo", "--width", "160")
     assert "tjo: 6 of 6 checks passed" in chk.stdout
     for check in ("shape", "bounds", "counting", "determinism", "comparison"):
         assert re.search(rf"│ {check}\s+│ pass", chk.stdout), check
@@ -128,9 +128,10 @@ def test_validate_prints_plan():
 def test_user_errors_are_one_message_without_traceback(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text((ROOT / "scenarios" / "quick.toml").read_text().replace('optimizer = "tjo"', 'optimizer = "tj0"', 1))
-    for args in (("validate", bad), ("run", bad, "--out", tmp_path / "o"), ("report", tmp_path / "none"),
-                 ("run", tmp_path / "missing.toml"), ("run", ROOT / "scenarios" / "quick.toml", "--jobs", "0")):
-        proc = cli(*args, check=False)
+    real = (("validate", bad), ("run", bad, "--out", tmp_path / "o"))  # through the installed console script
+    here = (("report", tmp_path / "none"), ("run", tmp_path / "missing.toml"),
+            ("run", ROOT / "scenarios" / "quick.toml", "--jobs", "0"))  # the same main(), in this process
+    for args, proc in [(a, cli(*a, check=False)) for a in real] + [(a, cli_here(*a)) for a in here]:
         assert proc.returncode == 2, (args, proc.stderr)
         assert "Traceback" not in proc.stderr and proc.stderr.startswith("mtjo-bench: error:"), proc.stderr
     assert not (tmp_path / "o").exists(), "a bad config must fail before anything is written"

@@ -489,6 +489,7 @@ def _wait_for(pred, what: str, limit: float = 240.0) -> None:
         time.sleep(0.05)
 
 
+@pytest.mark.slow  # real processes killed or racing on one folder: with the long tests, in .ci/run
 def test_7_two_processes_on_one_folder_compute_each_run_once(tmp_path):
     gate = tmp_path / "gate"
     gate.mkdir()
@@ -572,7 +573,8 @@ def test_4_a_broken_plugin_is_named_once_and_the_others_keep_working(tmp_path):
                                       "mtjo_no_such_module_xyz"))
     assert "broken plugins" in res.stdout and "tjo" in res.stdout
     cfg = write_toml(tmp_path / "ok.toml")
-    res = cli("run", str(cfg), "--out", str(tmp_path / "out"), "--executor", "process", "--jobs", "2",
+    # a worker process discovers the plugins on its own: one is enough to show it keeps working
+    res = cli("run", str(cfg), "--out", str(tmp_path / "out"), "--executor", "process", "--jobs", "1",
               "--quiet", "--no-report", env=env)
     assert res.returncode == 0 and "6 run(s) done" in res.stdout
     assert "mtjo_broken" in one_line_error(res, code=0)
@@ -608,6 +610,7 @@ def _trials_tool():
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+@pytest.mark.slow  # real processes killed or racing on one folder: with the long tests, in .ci/run
 def test_3_workers_and_resource_tracker_exit_when_the_cli_is_killed(tmp_path):
     gate = tmp_path / "gate"
     gate.mkdir()

@@ -20,12 +20,13 @@ def _few_figures_make_a_pool(monkeypatch):
     monkeypatch.setattr(F.FigureQueue, "MIN_PARALLEL", 3)
 
 
-def _line_figure(values: np.ndarray, title: str) -> Figure:
+def _line_figure(values: np.ndarray, title: str, log: bool = False) -> Figure:
     CALLS.append((title, len(values)))
     fig = Figure(figsize=(3, 2), layout="constrained")
     ax = fig.subplots()
     ax.plot(values, label=title)
-    ax.set_yscale("log")
+    if log:  # log axes' tick labels are mathtext: one such figure per queue, the others are cheaper
+        ax.set_yscale("log")
     ax.legend(loc="upper left")
     ax.set_title(title)
     return fig
@@ -41,7 +42,7 @@ def _queue(tmp_path, n: int) -> F.FigureQueue:
     q = F.FigureQueue()
     rng = np.random.default_rng(7)
     for i in range(n):
-        q.add(tmp_path / f"line_{i}", _line_figure, np.exp(rng.normal(size=30)), f"figure {i}")
+        q.add(tmp_path / f"line_{i}", _line_figure, np.exp(rng.normal(size=30)), f"figure {i}", log=i == 0)
     q.add(tmp_path / "plain", _plain_figure, np.arange(1.0, 6.0))
     return q
 
@@ -113,7 +114,7 @@ def _background_queue(tmp_path, n: int) -> F.FigureQueue:
     q = F.FigureQueue(jobs=2, background=True)
     rng = np.random.default_rng(7)
     for i in range(n):
-        q.add(tmp_path / f"line_{i}", _line_figure, np.exp(rng.normal(size=30)), f"figure {i}")
+        q.add(tmp_path / f"line_{i}", _line_figure, np.exp(rng.normal(size=30)), f"figure {i}", log=i == 0)
     q.add(tmp_path / "plain", _plain_figure, np.arange(1.0, 6.0))
     return q
 

@@ -56,7 +56,7 @@ def folder(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("report")
     for raw in EXPERIMENTS:
         run_experiment(resolve_experiment(raw, host=HOST), out, executor=SerialExecutor(host=HOST))
-    build_reports(out, ["full", "markdown"], host=HOST, html=True)
+    build_reports(out, ["full", "markdown"], host=HOST)  # PNG only: the HTML page and SVG twins are the slow tests'
     return out
 
 
@@ -72,7 +72,7 @@ def test_full_report_files_and_sections(folder):
     for link in re.findall(r"\]\((figures/[^)]+)\)", md):
         assert (root / link).is_file(), link
     pngs = sorted(p.stem for p in (root / "figures").glob("*.png"))
-    assert pngs == sorted(p.stem for p in (root / "figures").glob("*.svg"))
+    assert not list((root / "figures").glob("*.svg")) and not (root / "report.html").exists()  # on request only
     for kind in ("boxplot", "convergence_iteration", "convergence_evaluations", "ranks"):
         assert f"compare_sphere_{kind}" in pngs
     assert "ablation_sphere_sphere_ablation" in pngs and "sensitivity_sphere_sensitivity" in pngs
@@ -183,15 +183,19 @@ def _chromium() -> str | None:
 
 
 @pytest.mark.chromium
+@pytest.mark.slow  # the HTML page with its SVG twins, then a browser
 def test_html_renders_in_headless_chromium(folder, tmp_path):
     exe = _chromium()
     if exe is None:
         pytest.skip("no chromium binary on PATH (install Debian's `chromium` package)")
-    page = folder / "report" / "report.html"
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    build_reports(copy, ["full", "markdown"], host=HOST, html=True)
+    page = copy / "report" / "report.html"
     text = page.read_text(encoding="utf-8")
     assert "http://" not in text and "https://" not in text  # self-contained
     n_img = text.count("<img ")
-    assert n_img == len(list((folder / "report" / "figures").glob("*.png")))
+    assert n_img == len(list((copy / "report" / "figures").glob("*.png")))
     cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
            "--disable-background-networking", "--disable-component-update", "--disable-sync",
            f"--user-data-dir={tmp_path / 'profile'}", "--virtual-time-budget=10000", "--dump-dom", page.as_uri()]
