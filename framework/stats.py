@@ -49,11 +49,10 @@ def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
     keys = ["experiment", "problem", "position", "label", "run"]
     # the groups in order of first appearance (pandas' groupby(sort=False), as one integer code
     # per row): a report calls this some hundred times, and a groupby costs ~50 ms each time
-    code = np.zeros(len(ok), dtype=np.int64)
-    for k in keys:
+    group = np.zeros(len(ok), dtype=np.int64)
+    for k in keys:  # refactorised after each key, so the combined code stays below the row count
         col, levels = pd.factorize(ok[k], use_na_sentinel=False)
-        code = code * max(len(levels), 1) + col
-    group, _ = pd.factorize(code)
+        group, _ = pd.factorize(group * max(len(levels), 1) + col)
     _, first = np.unique(group, return_index=True)  # group g first appears at row first[g]
     n = len(first)
     fitness = ok["fitness"].to_numpy(float)
