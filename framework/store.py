@@ -18,7 +18,7 @@ import sqlite3
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 import pandas as pd
@@ -189,7 +189,7 @@ class ResultStore:
         self.salvage = salvage
         #: rows skipped as unreadable while reading (``salvage`` only), by table
         self.damaged: dict[str, set[str]] = {}
-        #: frames already read, by (method, experiment), with the database state they were read at
+        #: frames already read, by (reader's name, experiment), with the database state they were read at
         self._frames: dict[tuple[str, str | None], tuple[tuple[int, int], pd.DataFrame]] = {}
         #: damage found when opening (``salvage`` only): missing tables, integrity-check failures
         self.problems: list[str] = []
@@ -526,18 +526,18 @@ class ResultStore:
                 out[name] = int(cfg["runs"])
         return out
 
-    def _frame(self, name: str, experiment: str | None) -> pd.DataFrame:
-        """``name``'s frame, read once per database state: a report's reporters share the reads.
+    def _frame(self, read: Callable[[str | None], pd.DataFrame], experiment: str | None) -> pd.DataFrame:
+        """The frame ``read`` builds, read once per database state: a report's reporters share the reads.
 
         The state is this connection's change count and SQLite's ``data_version`` (which
         moves when another connection commits), so a write by anyone reads afresh.  A copy
         is returned: callers may add or drop columns.
         """
         state = (self.conn.total_changes, self.conn.execute("PRAGMA data_version").fetchone()[0])
-        hit = self._frames.get((name, experiment))
+        hit = self._frames.get((read.__name__, experiment))
         if hit is None or hit[0] != state:
-            hit = (state, getattr(self, f"_read_{name}")(experiment))
-            self._frames[(name, experiment)] = hit
+            hit = (state, read(experiment))
+            self._frames[(read.__name__, experiment)] = hit
         return hit[1].copy()
 
     def _wanted(self, frame: pd.DataFrame) -> pd.DataFrame:
@@ -571,7 +571,7 @@ class ResultStore:
         iterations, wall_time, seed, version, and one ``c_<component>`` column per
         cost component.  Failed runs appear once with ``agent = -1`` and NaN values.
         """
-        return self._frame("runs_frame", experiment)
+        return self._frame(self._read_runs_frame, experiment)
 
     def _read_runs_frame(self, experiment: str | None) -> pd.DataFrame:
         base = self._joined(experiment)
@@ -605,7 +605,7 @@ class ResultStore:
     def run_details(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per run with decoded ``agents`` (best_x, strategy stats), ``summary`` and
         ``config`` (the run's :class:`RunConfig`)."""
-        return self._frame("run_details", experiment)
+        return self._frame(self._read_run_details, experiment)
 
     def _read_run_details(self, experiment: str | None) -> pd.DataFrame:
         base = self._joined(experiment)
@@ -631,7 +631,7 @@ class ResultStore:
 
     def history_frame(self, experiment: str | None = None) -> pd.DataFrame:
         """One row per (run, agent, iteration): iteration, evaluations, best_fitness, best_violation."""
-        return self._frame("history_frame", experiment)
+        return self._frame(self._read_history_frame, experiment)
 
     def _read_history_frame(self, experiment: str | None) -> pd.DataFrame:
         q = ("SELECT v.experiment, v.problem, v.label, v.position, r.run_index, h.key, h.agent, h.history_json "

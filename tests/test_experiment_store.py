@@ -139,7 +139,7 @@ def test_frames_are_read_once_per_database_state_and_a_write_reads_afresh(tmp_pa
         del first["status"]
         again = store.runs_frame()
         assert "status" in again.columns and (again["fitness"] != -1.0).all() and len(again) == 2
-        assert store._frames[("runs_frame", None)][1] is not again  # a copy, not the cached frame
+        assert store._frames[("_read_runs_frame", None)][1] is not again  # a copy, not the cached frame
         n_hist = len(store.history_frame())
         store.write(results[2])  # this connection writes
         assert len(store.runs_frame()) == 3 and len(store.run_details()) == 3
