@@ -134,3 +134,36 @@ def test_distance_figure(offshore, tmp_path):
     fig = F.distance_figure(series, problem.fleet.pair_limits(0, 1))
     assert [ln.get_ydata()[0] for ln in fig.axes[0].lines[1:3]] == pytest.approx(list(problem.fleet.pair_limits(0, 1)))
     _check(fig, tmp_path, "dist")
+
+
+@pytest.mark.parametrize("lo, hi, expected", [
+    (150.0, 3000.0, [200, 300, 500, 1000, 2000, 3000]),  # 1, 2, 3, 5 of each decade
+    (15.0, 9000.0, [20, 50, 100, 200, 500, 1000, 2000, 5000]),  # 1, 2, 3, 5 would give 11: 1, 2, 5
+    (0.9, 1.1e5, [1, 10, 100, 1000, 10000, 100000]),  # the decades
+    (2e-3, 5e12, [0.01, 1, 100, 1e4, 1e6, 1e8, 1e10, 1e12]),  # every other decade: at most 8
+])
+def test_log_ticks_are_few_round_values_within_the_range(lo, hi, expected):
+    ticks = F.log_ticks(lo, hi)
+    assert ticks == pytest.approx(expected, rel=1e-12)
+    assert all(lo <= t <= hi for t in ticks) and len(ticks) <= F.MAX_LOG_TICKS
+
+
+def test_log_ticks_of_a_narrow_range_are_evenly_spaced():
+    ticks = F.log_ticks(380.0, 420.0)
+    assert len(ticks) >= 2 and all(380 <= t <= 420 for t in ticks)
+    assert np.allclose(np.diff(ticks), ticks[1] - ticks[0])
+    assert F.log_ticks(0.0, 5.0) == [] and F.log_ticks(3.0, 2.0) == [] and F.log_ticks(1.0, np.inf) == []
+
+
+def test_log_axes_have_plain_labels_and_no_minor_ticks(store, tmp_path):
+    runs, history = store
+    bands = stats.convergence_bands(history, axis="iteration")
+    for fig in (F.cost_boxplot(runs.assign(fitness=np.geomspace(1.0, 5e3, len(runs)))),
+                F.convergence_figure(bands, log=True)):
+        log_axes = [ax for ax in fig.axes if ax.get_visible() and ax.get_yscale() == "log"]
+        assert log_axes, "no log axis drawn"
+        for ax in log_axes:
+            lo, hi = ax.get_ylim()
+            assert list(ax.get_yticks()) == F.log_ticks(lo, hi) and ax.yaxis.get_minorticklocs().size == 0
+            labels = [t.get_text() for t in ax.get_yticklabels()]
+            assert labels and all(lab and "$" not in lab for lab in labels), labels

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import math
 import multiprocessing
 import os
 import pickle
@@ -21,6 +22,7 @@ from typing import Any, Callable, Mapping, Sequence
 import matplotlib
 import numpy as np
 import pandas as pd
+from matplotlib import ticker
 from matplotlib.figure import Figure
 
 from mtjo_bench.framework.stats import FriedmanResult, finite_mean_std, run_totals
@@ -36,6 +38,8 @@ _COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b", "#
             "#7f7f7f", "#bcbd22", "#000075", "#469990", "#800000", "#f032e6"]
 #: colours of a saved PNG's palette
 PALETTE = 64
+#: at most this many labelled ticks on a log axis (:func:`log_ticks`)
+MAX_LOG_TICKS = 8
 #: panels per row of every panel grid
 MAX_COLUMNS = 4
 #: above this many UAV pairs the distance figure draws the closest and the farthest pair
@@ -50,9 +54,11 @@ def _colour(i: int) -> str:
 def save_figure(fig: Figure, stem: str | Path, dpi: int = 90, svg: bool = False) -> list[Path]:
     """Write ``stem.png`` (and ``stem.svg`` with ``svg``); the figure is cleared afterwards.
 
-    The PNG is stored with a :data:`PALETTE`-colour palette (median cut, no dithering):
-    plots have few colours, and this makes the file three to four times smaller than
-    24-bit PNG; terrain colour maps show slight banding.  Files are byte-identical for identical figures: no dates,
+    The PNG is stored with a :data:`PALETTE`-colour palette (fast octree, no dithering) at
+    zlib's default level: plots have few colours, and this makes the file three to four
+    times smaller than 24-bit PNG; terrain colour maps show slight banding.  (Median cut
+    with zlib's best level took a sixth of a report's drawing time, and its files were 7 %
+    larger.)  Files are byte-identical for identical figures: no dates,
     fixed SVG element ids.  Returns the paths written.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -70,14 +76,14 @@ def save_figure(fig: Figure, stem: str | Path, dpi: int = 90, svg: bool = False)
         rgba = Image.frombuffer("RGBA", canvas.get_width_height(), canvas.buffer_rgba(), "raw", "RGBA", 0, 1)
         with Image.new("RGB", rgba.size, "white") as im:
             im.paste(rgba, mask=rgba.getchannel("A"))
-            pal = im.quantize(PALETTE, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            pal = im.quantize(PALETTE, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
     else:
         buf = io.BytesIO()
         fig.savefig(buf, format="png", dpi=dpi, bbox_inches=tight, metadata={"Software": None})
         buf.seek(0)
         with Image.open(buf) as im:
-            pal = im.convert("RGB").quantize(PALETTE, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
-    pal.save(out[0], format="PNG", optimize=True)
+            pal = im.convert("RGB").quantize(PALETTE, method=Image.Quantize.FASTOCTREE, dither=Image.Dither.NONE)
+    pal.save(out[0], format="PNG", compress_level=6)
     if svg:
         out.append(stem.with_suffix(".svg"))
         with matplotlib.rc_context({"svg.hashsalt": stem.name}):
@@ -228,6 +234,46 @@ def report_jobs(jobs: int | None) -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def log_ticks(lo: float, hi: float, most: int = MAX_LOG_TICKS) -> list[float]:
+    """Tick values of a log axis from ``lo`` to ``hi``: 1, 2, 3 and 5 of each decade, or
+    fewer of them (1, 2, 5; 1, 3; the decades; every k-th decade) so that at most
+    ``most`` fall in the range.  A range too narrow to hold two of them gets
+    evenly spaced round values instead, as a linear axis would.
+    """
+    if not (np.isfinite(lo) and np.isfinite(hi) and 0 < lo < hi):
+        return []
+    e0, e1 = math.floor(math.log10(lo)), math.ceil(math.log10(hi))
+
+    def within(values) -> list[float]:
+        return [float(v) for v in values if lo <= v <= hi]
+
+    for subs in ((1, 2, 3, 5), (1, 2, 5), (1, 3), (1,)):
+        ticks = within(s * 10.0 ** e for e in range(e0, e1 + 1) for s in subs)
+        if len(ticks) < 2 and subs == (1, 2, 3, 5):
+            return within(ticker.MaxNLocator(nbins=4, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi))
+        if len(ticks) <= most:
+            return ticks
+    k = -(-(e1 - e0) // most)
+    return within(10.0 ** e for e in range(e0, e1 + 1) if e % k == 0)
+
+
+def _plain(value: float, _pos: object = None) -> str:
+    return f"{value:g}"
+
+
+def _log_y(ax) -> None:
+    """A log y axis with a few plain-number ticks and no minor ticks (call it after plotting).
+
+    Matplotlib's default log axis labels its ticks in mathtext and puts up to eight
+    minor ticks in each decade; those took a third of the drawing time of a boxplot or
+    a convergence figure.
+    """
+    ax.set_yscale("log")
+    ax.yaxis.set_major_locator(ticker.FixedLocator(log_ticks(*ax.get_ylim())))
+    ax.yaxis.set_minor_locator(ticker.NullLocator())
+    ax.yaxis.set_major_formatter(ticker.FuncFormatter(_plain))
+
+
 def _labels_in_order(frame: pd.DataFrame) -> list[str]:
     return list(dict.fromkeys(frame.sort_values("position", kind="stable")["label"]))
 
@@ -246,7 +292,7 @@ def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: 
     ax.set_xticks(range(1, len(names) + 1), ticks, rotation=30, ha="right", fontsize=8)
     ax.set_xlim(0.4, len(names) + 0.6)
     if _log_rule(finite) if log is None else log:
-        ax.set_yscale("log")  # a few penalised runs would otherwise flatten every good box
+        _log_y(ax)  # a few penalised runs would otherwise flatten every good box
     ax.set_ylabel(ylabel)
     ax.grid(axis="y", alpha=0.3)
 
@@ -303,7 +349,7 @@ def convergence_figure(bands: pd.DataFrame, axis: str = "iteration", title: str 
     if log is None:
         log = bool(fin.size and fin.min() > 0 and fin.max() / fin.min() > 10)
     if log:
-        ax.set_yscale("log")
+        _log_y(ax)
     ax.set_xlabel("iteration" if axis == "iteration" else "function evaluations (per agent)")
     ax.set_ylabel("best cost so far (median, band)")
     ax.grid(alpha=0.3)
