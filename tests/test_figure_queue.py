@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import multiprocessing
+import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -158,6 +160,23 @@ def test_closing_an_abandoned_background_queue_stops_its_processes(tmp_path):
     assert multiprocessing.active_children()
     q.close()
     assert q._pool is None and not multiprocessing.active_children()
+
+
+def _niceness_figure(record: str) -> Figure:
+    Path(record).write_text(str(os.nice(0)))
+    return _plain_figure(np.arange(1.0, 4.0))
+
+
+@FORK
+def test_background_figures_are_drawn_at_a_lower_priority_than_the_statistics(tmp_path):
+    q = F.FigureQueue(jobs=2, background=True)
+    for i in range(F.FigureQueue.MIN_PARALLEL):
+        q.add(tmp_path / f"n{i}", _niceness_figure, str(tmp_path / f"n{i}.txt"))
+    assert q._pool is not None
+    q.draw(jobs=2)
+    here = os.nice(0)
+    seen = {int((tmp_path / f"n{i}.txt").read_text()) for i in range(F.FigureQueue.MIN_PARALLEL)}
+    assert seen == {min(here + F.BACKGROUND_NICENESS, 19)}
 
 
 def test_background_is_off_with_one_job(tmp_path):

@@ -108,7 +108,10 @@ class FigureQueue:
     being computed: once :data:`MIN_PARALLEL` figures are queued, a pool of ``jobs``
     forked processes is started and every figure whose builder and arguments can be
     pickled is sent to it as it is queued, so the figures are drawn alongside the
-    statistics instead of after them.  :meth:`draw` then draws what is left (figures
+    statistics instead of after them.  The drawing processes run at a lower priority
+    (:data:`BACKGROUND_NICENESS`): the statistics are the longer chain, and on a machine
+    with as many cores as drawing processes they would otherwise get two thirds of a
+    core.  :meth:`draw` then draws what is left (figures
     that cannot be pickled, in this process) and waits for the pool,
     raising the first failing figure's own error.  Call :meth:`close` if the report is
     abandoned before :meth:`draw`.
@@ -148,7 +151,7 @@ class FigureQueue:
         if self._pool is None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", DeprecationWarning)  # fork with BLAS threads: see draw
-                self._pool = multiprocessing.get_context("fork").Pool(self._jobs)
+                self._pool = multiprocessing.get_context("fork").Pool(self._jobs, initializer=_lower_priority)
         kept = []
         for task in self.tasks:
             try:
@@ -203,6 +206,14 @@ class FigureQueue:
                     pool.map(_draw_queued, range(len(tasks)), chunksize=1)
         finally:
             _QUEUE = None
+
+
+#: added to the niceness of the background drawing processes
+BACKGROUND_NICENESS = 10
+
+
+def _lower_priority() -> None:
+    os.nice(BACKGROUND_NICENESS)
 
 
 #: the queue being drawn, inherited by the forked drawing processes
