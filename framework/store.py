@@ -552,6 +552,11 @@ class ResultStore:
             raise StoreError(f"{self.path}: the results database cannot be read ({e}). {self._recover_hint()}") from None
 
     def _joined(self, experiment: str | None) -> pd.DataFrame:
+        """Runs joined to their variants, ``agents`` decoded (``None`` where damaged): read
+        once per database state for both :meth:`runs_frame` and :meth:`run_details`."""
+        return self._frame(self._read_joined, experiment)
+
+    def _read_joined(self, experiment: str | None) -> pd.DataFrame:
         q = ("SELECT v.experiment, v.problem, v.label, v.position, r.run_index, r.key, r.status, r.error, "
              "r.total_fitness, r.agents_json, r.summary_json, r.iterations, r.evaluations, r.wall_time, "
              "r.seed_entropy, r.spawn_key, r.version, v.config_json "
@@ -561,7 +566,9 @@ class ResultStore:
             q += " WHERE v.experiment = ?"
             args = (experiment,)
         q += " ORDER BY v.experiment, v.position, r.run_index"
-        return self._wanted(self._query(q, args))
+        base = self._wanted(self._query(q, args))
+        base["agents"] = [self._decode("runs", k, t) for k, t in zip(base["key"], base.pop("agents_json"))]
+        return base
 
     def runs_frame(self, experiment: str | None = None) -> pd.DataFrame:
         """Tidy frame: one row per (experiment, problem, label, run, agent).
@@ -584,7 +591,7 @@ class ResultStore:
                 "total_evaluations": rec.evaluations, "wall_time": rec.wall_time,
                 "seed": f"{rec.seed_entropy}/{rec.spawn_key}", "version": rec.version,
             }
-            agents = self._decode("runs", rec.key, rec.agents_json)
+            agents = rec.agents
             if agents is None:
                 continue
             if rec.status != "ok" or not agents:
@@ -610,7 +617,6 @@ class ResultStore:
     def _read_run_details(self, experiment: str | None) -> pd.DataFrame:
         base = self._joined(experiment)
         keys = base["key"]
-        base["agents"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("agents_json"))]
         base["summary"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("summary_json"))]
         # a variant's configuration is the same text for each of its runs: decoded and built once
         # (RunConfig is frozen, so its runs share one); a damaged text fails each of its rows
@@ -640,30 +646,38 @@ class ResultStore:
         if experiment is not None:
             q += " WHERE v.experiment = ?"
             args = (experiment,)
-        raw = self._wanted(self._query(q, args))
         cols = ["experiment", "problem", "position", "label", "run", "agent",
                 "iteration", "evaluations", "best_fitness", "best_violation"]
+        # plain rows, not a frame of the JSON texts: a string column of every history
+        # cost more than decoding them; the run limits as in _wanted
+        limits = self._run_limits()
+        try:
+            rows = self.conn.execute(q, args).fetchall()
+        except sqlite3.DatabaseError as e:
+            raise StoreError(f"{self.path}: the results database cannot be read ({e}). {self._recover_hint()}") from None
         blocks, owners = [], []
-        for i, rec in enumerate(raw.itertuples(index=False)):
-            hist = self._decode("histories", rec.key, rec.history_json)
+        for exp, prob, label, position, run, key, agent, text in rows:
+            if exp not in limits or not run < limits[exp]:
+                continue
+            hist = self._decode("histories", key, text)
             if hist is None or not len(hist):
                 continue
             blocks.append(np.asarray(hist, dtype=float).reshape(-1, 4))
-            owners.append(i)
+            owners.append((exp, prob, position, label, run, agent))
         if not blocks:
             return pd.DataFrame(columns=cols)
         # one array for every (run, agent) history, the run's columns repeated alongside:
         # a DataFrame per history would cost most of a big report's loading time
         values = np.concatenate(blocks)
-        counts = np.array([len(b) for b in blocks])
-        meta = raw.iloc[owners].rename(columns={"run_index": "run"})
-        out = pd.DataFrame({c: np.repeat(meta[c].to_numpy(), counts)
-                            for c in ("experiment", "problem", "position", "label", "run", "agent")})
+        rep = np.repeat(np.arange(len(blocks)), [len(b) for b in blocks])
+        meta = pd.DataFrame(owners, columns=cols[:6])
+        out = {c: (meta[c].array.take(rep) if c in ("experiment", "problem", "label") else meta[c].to_numpy()[rep])
+               for c in cols[:6]}
         out["iteration"] = values[:, 0].astype(int)
         out["evaluations"] = values[:, 1].astype(int)
         out["best_fitness"] = values[:, 2]
         out["best_violation"] = values[:, 3]
-        return out[cols]
+        return pd.DataFrame(out, columns=cols, copy=False)
 
     def count_runs(self) -> dict[str, int]:
         return dict(self.conn.execute("SELECT status, COUNT(*) FROM runs GROUP BY status").fetchall())

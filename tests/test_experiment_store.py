@@ -151,6 +151,20 @@ def test_frames_are_read_once_per_database_state_and_a_write_reads_afresh(tmp_pa
         assert sorted(store.runs_frame()["key"]) == sorted(r.spec.key for r in results)
 
 
+def test_runs_frame_and_run_details_share_one_read_of_the_runs(tmp_path, monkeypatch):
+    """The joined runs are queried and their agents decoded once for both frames."""
+    run_experiment(resolve_experiment(small_experiment(runs=3), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    with ResultStore(tmp_path) as store:
+        decoded: list[str] = []
+        real = store._decode
+        monkeypatch.setattr(store, "_decode", lambda table, key, text: decoded.append(table) or real(table, key, text))
+        runs, details = store.runs_frame(), store.run_details()
+        n = len(details)
+        assert n == 6 and set(runs["key"]) == set(details["key"])
+        assert decoded.count("runs") == 2 * n  # agents once (shared) and summaries once
+        assert all(isinstance(a, list) and a for a in details["agents"])
+
+
 def test_identical_configs_under_two_labels_run_once(tmp_path):
     raw = small_experiment(runs=2)
     raw["algorithms"].append({"label": "TJO again", "optimizer": "tjo", "params": {"schedule": "table1"}})
