@@ -17,7 +17,6 @@ Infinite costs (an infeasible or unscorable run) are data, never noise:
 
 from __future__ import annotations
 
-import inspect
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -531,17 +530,24 @@ def rank_sum_test(x: Sequence[float], y: Sequence[float]) -> float:
     return float(stats.mannwhitneyu(r[: x.size], r[x.size:], alternative="two-sided").pvalue)
 
 
-#: SciPy 1.15 renamed bootstrap's random_state to rng
-_BOOT_RNG = "rng" if "rng" in inspect.signature(stats.bootstrap).parameters else "random_state"
+def _percentile_interval(theta: np.ndarray, level: float) -> tuple[float, float]:
+    """The percentile interval of a bootstrap distribution, computed as ``scipy.stats.bootstrap`` does."""
+    alpha = np.asarray((1 - level) / 2, dtype=theta.dtype)
+    ci = stats.quantile(theta, np.stack((alpha, 1 - alpha), axis=-1), axis=-1)
+    return float(ci[..., 0]), float(ci[..., 1])
 
 
 def bootstrap_ci(data: tuple[np.ndarray, ...], statistic, *, paired: bool = False, level: float = 0.95,
                  resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap interval of ``statistic`` (vectorized, ``axis=-1``) by ``scipy.stats.bootstrap``.
+    """Percentile bootstrap interval of ``statistic`` (vectorized, ``axis=-1``).
 
-    ``seed`` seeds a fresh ``numpy`` Generator, so the interval is reproducible.  A
-    sample with fewer than two values gives ``(nan, nan)``; a statistic that is the
-    same on every resample (e.g. a constant sample) gives that value twice.
+    The resamples are drawn as ``scipy.stats.bootstrap`` draws them (one
+    ``integers(0, n, (resamples, n))`` per sample, in order; one for all samples when
+    ``paired``) from a fresh ``numpy`` Generator seeded with ``seed``, and the interval
+    is SciPy's: the same numbers as ``scipy.stats.bootstrap(..., method="percentile")``
+    (tested), without its per-call overhead (a report asks for hundreds).  A sample with
+    fewer than two values gives ``(nan, nan)``; a statistic that is the same on every
+    resample (e.g. a constant sample) gives that value twice.
     """
     data = tuple(np.asarray(d, dtype=float) for d in data)
     if min(d.size for d in data) < 2:
@@ -549,9 +555,18 @@ def bootstrap_ci(data: tuple[np.ndarray, ...], statistic, *, paired: bool = Fals
     point = float(statistic(*data, axis=-1))
     if all(np.all(d == d[0]) for d in data):
         return (point, point)
-    res = stats.bootstrap(data, statistic, paired=paired, vectorized=True, confidence_level=level,
-                          n_resamples=resamples, method="percentile", **{_BOOT_RNG: np.random.default_rng(seed)})
-    lo, hi = float(res.confidence_interval.low), float(res.confidence_interval.high)
+    if int(resamples) < 1:
+        raise ValueError(f"bootstrap_ci: resamples must be a positive integer, not {resamples!r}")
+    rng = np.random.default_rng(seed)
+    if paired:
+        n = data[0].size
+        if any(d.size != n for d in data):
+            raise ValueError("bootstrap_ci: paired samples must have the same length")
+        i = rng.integers(0, n, (int(resamples), n))
+        theta = statistic(*[d[..., i] for d in data], axis=-1)
+    else:
+        theta = statistic(*[d[..., rng.integers(0, d.size, (int(resamples), d.size))] for d in data], axis=-1)
+    lo, hi = _percentile_interval(np.asarray(theta, dtype=float), level)
     return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (point, point)
 
 
@@ -564,11 +579,38 @@ def _a12_axis(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
     return (r / n1 - (n1 + 1) / 2.0) / n2
 
 
+def _counts(idx: np.ndarray, n: int) -> np.ndarray:
+    """Per row of ``idx`` (resamples, k), how often each of 0..n-1 was drawn."""
+    rows = idx.shape[0]
+    return np.bincount((idx + n * np.arange(rows)[:, None]).ravel(), minlength=rows * n).reshape(rows, n).astype(float)
+
+
 def a12_ci(x: Sequence[float], y: Sequence[float], *, level: float = 0.90, resamples: int = 2000,
            seed: int = 0) -> tuple[float, float]:
-    """Percentile bootstrap interval of A12(x, y), each sample resampled on its own."""
-    return bootstrap_ci((np.asarray(x, float), np.asarray(y, float)), _a12_axis, level=level,
-                        resamples=resamples, seed=seed)
+    """Percentile bootstrap interval of A12(x, y), each sample resampled on its own.
+
+    The same numbers as :func:`bootstrap_ci` with :func:`_a12_axis`, without ranking
+    every resample: a resample's rank sum of ``x`` is ``n1 (n1 + 1) / 2`` plus its
+    count of (x, y) pairs with x > y, ties counting half, which is ``wx' C wy`` for the
+    pair matrix ``C`` of the original values and the draw counts ``wx``, ``wy`` (exact
+    in floating point: sums of halves).  Samples with NaN take the ranking path.
+    """
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    if min(x.size, y.size) < 2 or np.isnan(x).any() or np.isnan(y).any():
+        return bootstrap_ci((x, y), _a12_axis, level=level, resamples=resamples, seed=seed)
+    point = float(_a12_axis(x, y))
+    if np.all(x == x[0]) and np.all(y == y[0]):
+        return (point, point)
+    if int(resamples) < 1:
+        raise ValueError(f"a12_ci: resamples must be a positive integer, not {resamples!r}")
+    rng = np.random.default_rng(seed)
+    n1, n2 = x.size, y.size
+    wx = _counts(rng.integers(0, n1, (int(resamples), n1)), n1)
+    wy = _counts(rng.integers(0, n2, (int(resamples), n2)), n2)
+    pairs = (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])
+    r = ((wx @ pairs) * wy).sum(axis=-1) + n1 * (n1 + 1) / 2
+    lo, hi = _percentile_interval((r / n1 - (n1 + 1) / 2.0) / n2, level)
+    return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (point, point)
 
 
 def _mean_axis(x: np.ndarray, axis: int = -1) -> np.ndarray:

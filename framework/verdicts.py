@@ -82,8 +82,8 @@ class DecisionRule:
             f"'A's standard deviation (or mean) is lower than B's': reproduced if the paired percentile bootstrap "
             f"interval of B's minus A's, at level 1 - {a:g}/m for a family of m such claims, lies above 0; "
             "contradicted if it lies below 0; inconclusive if it contains 0.",
-            f"Bootstrap: scipy.stats.bootstrap, percentile method, {self.resamples} resamples, numpy Generator "
-            f"seeded with {self.seed}.",
+            f"Bootstrap: percentile method, {self.resamples} resamples from a numpy Generator seeded with "
+            f"{self.seed}, drawn as scipy.stats.bootstrap draws them (the same intervals).",
             f"A claim with fewer than {self.min_pairs} paired runs is inconclusive whatever its numbers.",
             "A claim the paper does not make (a comparison it found not significant) is listed with our outcome "
             "and not counted.",

@@ -170,6 +170,44 @@ def test_bootstrap_intervals_are_seeded_and_cover_the_truth():
     assert a_lo <= stats.vargha_delaney_a12(y, x) <= a_hi
 
 
+def _scipy_interval(data, statistic, paired, level, seed):
+    res = ss.bootstrap(data, statistic, paired=paired, vectorized=True, confidence_level=level, n_resamples=700,
+                       method="percentile", rng=np.random.default_rng(seed))
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def _diff_std(x, y, axis=-1):
+    return np.std(y, axis=axis, ddof=1) - np.std(x, axis=axis, ddof=1)
+
+
+@pytest.mark.parametrize("case", range(12))
+def test_bootstrap_intervals_are_scipys_bit_for_bit(case):
+    """The resampling and the interval are scipy.stats.bootstrap's (percentile): same seed, same numbers."""
+    rng = np.random.default_rng(100 + case)
+    n1, n2 = int(rng.integers(2, 40)), int(rng.integers(2, 40))
+    x = np.round(rng.lognormal(5.0, 1.0, n1), int(rng.integers(0, 3)))  # rounded: ties
+    y = np.round(rng.lognormal(5.2, 1.0, n2), int(rng.integers(0, 3)))
+    if case % 3 == 0:
+        x[: n1 // 3] = np.inf  # infeasible runs: A12 ranks them worst, tied with each other
+    level, seed = (0.90, 0.95, 0.99)[case % 3], int(rng.integers(0, 1000))
+    assert stats.a12_ci(x, y, level=level, resamples=700, seed=seed) == _scipy_interval(
+        (x, y), stats._a12_axis, False, level, seed)
+    fx = x[np.isfinite(x)]
+    if fx.size >= 2:
+        assert stats.bootstrap_ci((fx,), np.mean, level=level, resamples=700, seed=seed) == _scipy_interval(
+            (fx,), np.mean, False, level, seed)
+    m = min(n1, n2, fx.size)
+    if m >= 2:
+        pair = (fx[:m], y[:m])
+        assert stats.bootstrap_ci(pair, _diff_std, paired=True, level=level, resamples=700, seed=seed) == \
+            _scipy_interval(pair, _diff_std, True, level, seed)
+
+
+def test_a12_interval_of_samples_with_nan_is_nan_as_their_ranks_are():
+    x, y = np.array([1.0, np.nan, 3.0, 4.0]), np.array([2.0, 2.5, 5.0])
+    assert all(math.isnan(v) for v in stats.a12_ci(x, y, resamples=300, seed=1))
+
+
 def test_robust_summary_medians_iqr_rates_and_paired_differences():
     runs = _runs({"R": [1.0, 2.0, 3.0, 4.0, np.inf], "B": [2.0, 3.0, 4.0, 5.0, 6.0]})
     r = stats.robust_summary(runs, "R", resamples=500).set_index("label")

@@ -203,7 +203,7 @@ def robust_table(robust: pd.DataFrame, key: str, title: str) -> Table:
         f"paired mean diff. to {ref}": f["diff_mean"],
         "diff. 95% CI": [fmt_interval(a, b) for a, b in zip(f["diff_lo"], f["diff_hi"])], "pairs": f["pairs"],
     })
-    note = (f"Finite per-run totals. Intervals: percentile bootstrap (scipy.stats.bootstrap, seeded). Paired "
+    note = (f"Finite per-run totals. Intervals: percentile bootstrap (seeded; the intervals of scipy.stats.bootstrap). Paired "
             f"difference = algorithm minus {ref} over runs with the same index where both are finite (> 0: {ref} "
             "costs less). Feasible rate: share of runs feasible for every agent.")
     return Table(key, title, frame, note)
