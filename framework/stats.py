@@ -467,6 +467,44 @@ def _best_on_grid(g: pd.DataFrame, grid: np.ndarray) -> np.ndarray:
     return np.column_stack(cols)
 
 
+def _best_per_iteration(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """Iterations (ascending) and per run (columns, ascending) the agents' summed
+    best-so-far at each of them.
+
+    A (run, agent)'s value at an iteration is its first non-NaN record there; an agent
+    whose budget ran out earlier keeps its last value (carried forward), and has none
+    (NaN) before its first record.  A run's total is the sum over its agents in agent
+    order, as :func:`run_totals` sums; NaN where an agent has no value yet, or where the
+    run lacks an agent that the group's other runs have.  Iterations and (run, agent)
+    pairs with no non-NaN record are left out.
+    """
+    bf = g["best_fitness"].to_numpy(float)
+    keep = ~np.isnan(bf)
+    it, run, agent, bf = (g["iteration"].to_numpy()[keep], g["run"].to_numpy()[keep],
+                          g["agent"].to_numpy()[keep], bf[keep])
+    if bf.size == 0:
+        return np.empty(0), np.empty((0, 0))
+    x, row = np.unique(it, return_inverse=True)
+    pairs, col = np.unique(np.stack([run, agent], axis=1), axis=0, return_inverse=True)  # by run, then agent
+    col = col.ravel()
+    wide = np.full((x.size, len(pairs)), np.nan)
+    cells, first = np.unique(row * len(pairs) + col, return_index=True)  # the first record of each cell
+    wide.ravel()[cells] = bf[first]
+    seen = np.where(np.isnan(wide), 0, np.arange(x.size)[:, None])
+    wide = wide[np.maximum.accumulate(seen, axis=0), np.arange(len(pairs))]  # carried forward
+    n_agents = np.unique(pairs[:, 1]).size
+    runs, starts = np.unique(pairs[:, 0], return_index=True)
+    ends = np.r_[starts[1:], len(pairs)]
+    vals = np.full((x.size, runs.size), np.nan)
+    for j, (a, b) in enumerate(zip(starts, ends)):
+        if b - a == n_agents:
+            total = wide[:, a].copy()
+            for c in range(a + 1, b):
+                total += wide[:, c]
+            vals[:, j] = total
+    return x.astype(float), vals
+
+
 def convergence_bands(history: pd.DataFrame, axis: str = "iteration", quantiles: tuple[float, float] = (0.25, 0.75),
                       grid_points: int = 60, per_agent: bool = False) -> pd.DataFrame:
     """Median and quantile band of the best-so-far cost over runs.
@@ -491,14 +529,7 @@ def convergence_bands(history: pd.DataFrame, axis: str = "iteration", quantiles:
         for agent in agents:
             g = grp if agent == -1 else grp[grp["agent"] == agent]
             if axis == "iteration":
-                wide = g.pivot_table(index="iteration", columns=["run", "agent"], values="best_fitness", aggfunc="first")
-                # an agent whose budget ran out earlier keeps its last best-so-far value: fill
-                # forward per (run, agent) first, then sum over agents (all present)
-                wide = wide.sort_index().ffill()
-                n_agents = wide.columns.get_level_values("agent").nunique()
-                wide = wide.T.groupby(level="run").sum(min_count=n_agents).T
-                x = wide.index.to_numpy(float)
-                vals = wide.to_numpy(float)
+                x, vals = _best_per_iteration(g)
             else:
                 x = np.linspace(g["evaluations"].min(), g["evaluations"].max(), grid_points)
                 vals = _best_on_grid(g, x)

@@ -347,6 +347,52 @@ def test_convergence_bands_on_evaluations_match_a_per_run_loop(seed, n_agents):
         np.testing.assert_allclose(b["median"].to_numpy()[finite], np.median(totals[:, finite], axis=0), rtol=1e-12)
 
 
+def _reference_iteration_totals(g: pd.DataFrame) -> tuple[list[int], dict[int, list[float]]]:
+    """Per run, the agents' summed best-so-far at each iteration, by dictionaries: a cell is
+    its first non-NaN record, carried forward; NaN before an agent's first record or for
+    a run that lacks an agent."""
+    g = g[g["best_fitness"].notna()]
+    iters = sorted(set(g["iteration"]))
+    agents = sorted(set(g["agent"]))
+    out: dict[int, list[float]] = {}
+    for run, rg in g.groupby("run"):
+        per = []
+        for agent in agents:
+            first: dict[int, float] = {}
+            for rec in rg[rg["agent"] == agent].itertuples():
+                first.setdefault(rec.iteration, rec.best_fitness)
+            last, col = math.nan, []
+            for it in iters:
+                last = first.get(it, last)
+                col.append(last)
+            per.append(col)
+        out[run] = [sum(p[i] for p in per) if all(not math.isnan(p[i]) for p in per) else math.nan
+                    for i in range(len(iters))]
+        if not len(rg):
+            out[run] = [math.nan] * len(iters)
+    return iters, out
+
+
+@pytest.mark.parametrize(("seed", "n_agents"), [(7, 1), (8, 2), (9, 5)])
+def test_convergence_bands_per_iteration_match_dictionaries(seed, n_agents):
+    h = _random_history(seed, n_agents)
+    rng = np.random.default_rng(seed)
+    h.loc[rng.choice(len(h), 6, replace=False), "best_fitness"] = np.inf
+    h.loc[rng.choice(len(h), 4, replace=False), "best_fitness"] = np.nan  # a missing value: left out
+    h = pd.concat([h, h.iloc[:5].assign(best_fitness=-1.0)], ignore_index=True)  # repeated cells: the first counts
+    if n_agents > 1:  # a run without its last agent has no total
+        h = h[~((h["label"] == "B") & (h["run"] == 2) & (h["agent"] == n_agents - 1))]
+    bands = stats.convergence_bands(h, axis="iteration")
+    for label, b in bands.groupby("label"):
+        iters, totals = _reference_iteration_totals(h[h["label"] == label])
+        np.testing.assert_array_equal(b["x"].to_numpy(), np.asarray(iters, float))
+        a = np.array([totals[r] for r in sorted(totals)])
+        assert (b["runs"] == a.shape[0]).all()
+        np.testing.assert_array_equal(b["infinite"].to_numpy(), np.isinf(a).sum(axis=0))
+        np.testing.assert_array_equal(b["median"].to_numpy(), stats._quantile_inf(a, 0.5))
+        np.testing.assert_array_equal(b["lo"].to_numpy(), stats._quantile_inf(a, 0.25))
+
+
 # ---------------------------------------------------------------- run totals against pandas' groupby
 def _groupby_totals(runs: pd.DataFrame) -> pd.DataFrame:
     """The plain reading: group the successful rows by run, in order of first appearance."""
