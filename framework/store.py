@@ -172,6 +172,16 @@ def _alive(host: str, pid: int) -> bool:
     return True
 
 
+def _copy_on_write() -> bool:
+    """Whether pandas copies a frame's data on write (always from pandas 3)."""
+    if int(pd.__version__.split(".")[0]) >= 3:
+        return True
+    try:
+        return pd.get_option("mode.copy_on_write") is True
+    except (KeyError, pd.errors.OptionError):
+        return False
+
+
 class ResultStore:
     """SQLite store in ``folder/results.sqlite``.
 
@@ -531,14 +541,16 @@ class ResultStore:
 
         The state is this connection's change count and SQLite's ``data_version`` (which
         moves when another connection commits), so a write by anyone reads afresh.  A copy
-        is returned: callers may add or drop columns.
+        is returned: callers may add, drop or change columns.  Under pandas' copy-on-write
+        (pandas 3; an option of pandas 2) that copy is shallow, and its data is copied only
+        where the caller writes; a deep copy of the history frame cost 0.3 s per call.
         """
         state = (self.conn.total_changes, self.conn.execute("PRAGMA data_version").fetchone()[0])
         hit = self._frames.get((read.__name__, experiment))
         if hit is None or hit[0] != state:
             hit = (state, read(experiment))
             self._frames[(read.__name__, experiment)] = hit
-        return hit[1].copy()
+        return hit[1].copy(deep=not _copy_on_write())
 
     def _wanted(self, frame: pd.DataFrame) -> pd.DataFrame:
         limits = self._run_limits()

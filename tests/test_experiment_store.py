@@ -139,6 +139,11 @@ def test_frames_are_read_once_per_database_state_and_a_write_reads_afresh(tmp_pa
         del first["status"]
         again = store.runs_frame()
         assert "status" in again.columns and (again["fitness"] != -1.0).all() and len(again) == 2
+        kept = again["run"].tolist()
+        again.loc[again.index[0], "run"] = 99  # a write into a cell, too
+        hist = store.history_frame()
+        hist.iloc[0, hist.columns.get_loc("best_fitness")] = -5.0
+        assert store.runs_frame()["run"].tolist() == kept and store.history_frame()["best_fitness"].iloc[0] != -5.0
         assert store._frames[("_read_runs_frame", None)][1] is not again  # a copy, not the cached frame
         n_hist = len(store.history_frame())
         store.write(results[2])  # this connection writes
