@@ -467,6 +467,21 @@ def _best_on_grid(g: pd.DataFrame, grid: np.ndarray) -> np.ndarray:
     return np.column_stack(cols)
 
 
+def _codes(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.unique(values, return_inverse=True)`` for integers, by counting where their
+    range is small (iterations, runs, agents): no sort."""
+    values = np.asarray(values)
+    if values.size and values.dtype.kind in "iu":
+        lo, hi = int(values.min()), int(values.max())
+        if hi - lo <= 4 * values.size + 1024:
+            present = np.zeros(hi - lo + 1, dtype=bool)
+            present[values - lo] = True
+            rank = np.cumsum(present) - 1
+            return np.flatnonzero(present) + lo, rank[values - lo]
+    uniq, inverse = np.unique(values, return_inverse=True)
+    return uniq, inverse.ravel()
+
+
 def _best_per_iteration(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """Iterations (ascending) and per run (columns, ascending) the agents' summed
     best-so-far at each of them.
@@ -484,12 +499,17 @@ def _best_per_iteration(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
                           g["agent"].to_numpy()[keep], bf[keep])
     if bf.size == 0:
         return np.empty(0), np.empty((0, 0))
-    x, row = np.unique(it, return_inverse=True)
-    pairs, col = np.unique(np.stack([run, agent], axis=1), axis=0, return_inverse=True)  # by run, then agent
-    col = col.ravel()
+    x, row = _codes(it)
+    runs_of, run_code = _codes(run)
+    agents_of, agent_code = _codes(agent)
+    used, col = _codes(run_code * agents_of.size + agent_code)  # (run, agent) pairs, by run, then agent
+    pairs = np.stack([runs_of[used // agents_of.size], agents_of[used % agents_of.size]], axis=1)
     wide = np.full((x.size, len(pairs)), np.nan)
-    cells, first = np.unique(row * len(pairs) + col, return_index=True)  # the first record of each cell
-    wide.ravel()[cells] = bf[first]
+    cell = row * len(pairs) + col
+    first = np.full(wide.size, bf.size)
+    np.minimum.at(first, cell, np.arange(bf.size))  # the first record of each cell
+    filled = np.flatnonzero(first < bf.size)
+    wide.ravel()[filled] = bf[first[filled]]
     seen = np.where(np.isnan(wide), 0, np.arange(x.size)[:, None])
     wide = wide[np.maximum.accumulate(seen, axis=0), np.arange(len(pairs))]  # carried forward
     n_agents = np.unique(pairs[:, 1]).size

@@ -455,3 +455,12 @@ def test_pairs_by_run_match_pandas_index_alignment(seed):
         np.testing.assert_array_equal(got[0], want[0])
         np.testing.assert_array_equal(got[1], want[1])
         assert got[2] == want[2]
+
+
+@pytest.mark.parametrize("values", [np.array([3, 1, 3, 7, 1, 0]), np.array([-4, 2, -4, 9]), np.array([5, 10**9, 5]),
+                                    np.array([], dtype=int), np.array([2.5, 1.0, 2.5])])
+def test_codes_are_numpys_unique_with_inverse(values):
+    uniq, inverse = stats._codes(values)
+    want_u, want_i = np.unique(values, return_inverse=True)
+    np.testing.assert_array_equal(uniq, want_u)
+    np.testing.assert_array_equal(inverse, want_i.ravel())
