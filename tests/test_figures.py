@@ -167,3 +167,28 @@ def test_log_axes_have_plain_labels_and_no_minor_ticks(store, tmp_path):
             assert list(ax.get_yticks()) == F.log_ticks(lo, hi) and ax.yaxis.get_minorticklocs().size == 0
             labels = [t.get_text() for t in ax.get_yticklabels()]
             assert labels and all(lab and "$" not in lab for lab in labels), labels
+
+
+def test_boxes_show_what_matplotlibs_boxplot_shows():
+    from matplotlib.figure import Figure
+
+    rng = np.random.default_rng(4)
+    samples = [rng.lognormal(5.0, 1.0, n) for n in (30, 7, 2)] + [np.array([3.0, 3.0, 3.0, 40.0])]
+    pos = [1, 2, 4, 5]
+    ref = Figure().subplots().boxplot(samples, positions=pos, widths=0.6, showmeans=True)
+    ax = Figure().subplots()
+    F._boxes(ax, samples, pos)
+    outline, medians = ax.collections[0].get_segments(), ax.collections[1].get_segments()
+    boxes, rest = outline[0::5], [s for i, s in enumerate(outline) if i % 5]
+    for k in range(len(samples)):
+        np.testing.assert_allclose(boxes[k], np.c_[ref["boxes"][k].get_xdata(), ref["boxes"][k].get_ydata()])
+        np.testing.assert_allclose(medians[k], np.c_[ref["medians"][k].get_xdata(), ref["medians"][k].get_ydata()])
+        for j, line in enumerate(ref["whiskers"][2 * k: 2 * k + 2] + ref["caps"][2 * k: 2 * k + 2]):
+            np.testing.assert_allclose(rest[4 * k + j], np.c_[line.get_xdata(), line.get_ydata()])
+    fliers, means = ax.lines
+    want = np.concatenate([np.c_[f.get_xdata(), f.get_ydata()] for f in ref["fliers"]])
+    np.testing.assert_allclose(np.c_[fliers.get_xdata(), fliers.get_ydata()], want)
+    np.testing.assert_allclose(np.c_[means.get_xdata(), means.get_ydata()],
+                               np.concatenate([np.c_[m.get_xdata(), m.get_ydata()] for m in ref["means"]]))
+    lo, hi = ax.get_ylim()
+    assert lo < min(s.min() for s in samples) and hi > max(s.max() for s in samples)

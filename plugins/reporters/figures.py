@@ -295,11 +295,41 @@ def _log_rule(values: Sequence[np.ndarray]) -> bool:
     return bool(fin.size and fin.min() > 0 and fin.max() / fin.min() > 4)
 
 
+def _boxes(ax, samples: Sequence[np.ndarray], positions: Sequence[float], width: float = 0.6) -> None:
+    """Box plots as matplotlib's ``boxplot(..., showmeans=True)`` draws them (its statistics,
+    ``cbook.boxplot_stats`` with whiskers at 1.5 IQR; its default colours and markers),
+    in five artists per panel instead of eight per box: ``boxplot`` builds every part of
+    every box as a line of its own, which was a third of a boxplot figure's time.
+    """
+    from matplotlib import cbook
+    from matplotlib.collections import LineCollection
+
+    half, cap = width / 2, width / 4
+    outline, medians = [], []
+    fliers: list[tuple[float, float]] = []
+    means: list[tuple[float, float]] = []
+    for p, st in zip(positions, cbook.boxplot_stats(list(samples), whis=1.5)):
+        q1, q3 = st["q1"], st["q3"]
+        outline += [[(p - half, q1), (p + half, q1), (p + half, q3), (p - half, q3), (p - half, q1)],
+                    [(p, q1), (p, st["whislo"])], [(p, q3), (p, st["whishi"])],
+                    [(p - cap, st["whislo"]), (p + cap, st["whislo"])], [(p - cap, st["whishi"]), (p + cap, st["whishi"])]]
+        medians.append([(p - half, st["med"]), (p + half, st["med"])])
+        fliers += [(p, v) for v in st["fliers"]]
+        means.append((p, st["mean"]))
+    ax.add_collection(LineCollection(outline, colors="black", linewidths=1.0))
+    ax.add_collection(LineCollection(medians, colors="C1", linewidths=1.0))
+    if fliers:
+        ax.plot(*zip(*fliers), ls="none", marker="o", mfc="none", mec="black", ms=6)
+    if means:
+        ax.plot(*zip(*means), ls="none", marker="^", mfc="C2", mec="C2", ms=6)
+    ax.autoscale_view()
+
+
 def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: str, log: bool | None = None) -> None:
     finite = [g[np.isfinite(g)] for g in groups]
     ticks = [f"{n}\n({int(np.isinf(g).sum())} inf)" if np.isinf(g).any() else n for n, g in zip(names, groups)]
     pos = [i + 1 for i, f in enumerate(finite) if f.size]
-    ax.boxplot([f for f in finite if f.size], positions=pos, widths=0.6, showmeans=True)
+    _boxes(ax, [f for f in finite if f.size], pos)
     ax.set_xticks(range(1, len(names) + 1), ticks, rotation=30, ha="right", fontsize=8)
     ax.set_xlim(0.4, len(names) + 0.6)
     if _log_rule(finite) if log is None else log:
