@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import threading
 import sys
 from pathlib import Path
+from typing import Any, Callable
 
 from pydantic import ValidationError
 
@@ -258,20 +260,48 @@ def _print_reports(paths: list[Path]) -> None:
         print(f"        (+{len(paths) - len(docs)} figure and table files beside them)")
 
 
-def _restore(folder: str | Path, console=None) -> None:
-    """Rebuild a folder's results database from its committed archive when only the archive is there."""
+def _restore(folder: str | Path, console=None, while_restoring: Callable[[], None] | None = None) -> None:
+    """Rebuild a folder's results database from its committed archive when only the archive is there.
+
+    ``while_restoring`` runs in this thread meanwhile (the rebuild runs in another):
+    bzip2 decompression releases the GIL, so imports overlap it.
+    """
     from .archive import ARCHIVE_NAME, restore_if_needed
 
-    n = restore_if_needed(folder)
+    if while_restoring is None:
+        n = restore_if_needed(folder)
+    else:
+        outcome: dict[str, Any] = {}
+
+        def rebuild() -> None:
+            try:
+                outcome["runs"] = restore_if_needed(folder)
+            except BaseException as e:  # raised again in the calling thread, below
+                outcome["error"] = e
+
+        worker = threading.Thread(target=rebuild, name="mtjo-restore", daemon=True)
+        worker.start()
+        try:
+            while_restoring()
+        finally:
+            worker.join()
+        if "error" in outcome:
+            raise outcome["error"]
+        n = outcome["runs"]
     if n is not None:
         msg = f"{folder}: rebuilt results.sqlite from {ARCHIVE_NAME} ({n} runs)"
         console.print(msg, highlight=False) if console is not None else print(msg)
 
 
+def _load_report_modules() -> None:
+    """pandas and SciPy, which every report needs (imported while an archive is rebuilt)."""
+    from . import stats, store  # noqa: F401
+
+
 def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_reports
 
-    _restore(args.dir)
+    _restore(args.dir, while_restoring=_load_report_modules)
     _print_reports(build_reports(args.dir, args.reporter or None, host=_host(), html=args.html, jobs=args.jobs))
     return 0
 

@@ -99,11 +99,19 @@ def test_show_and_report_read_a_folder_that_has_only_the_archive(committed, tmp_
     assert "rebuilt results.sqlite" in shown and "arch: sphere" in shown and "arch2: rastrigin" in shown
     assert main(["report", str(clone)]) == 0
     assert (clone / "report" / "report.md").is_file() and (clone / "results.sqlite").is_file()
+    again = tmp_path / "again"  # report first: it rebuilds the database itself
+    again.mkdir()
+    shutil.copy(out / ARCHIVE_NAME, again)
+    capsys.readouterr()
+    assert main(["report", str(again)]) == 0
+    assert "rebuilt results.sqlite" in capsys.readouterr().out
+    assert (again / "report" / "report.md").read_bytes() == (clone / "report" / "report.md").read_bytes()
 
 
-def test_a_damaged_archive_is_one_error_and_changes_nothing(tmp_path, capsys):
+@pytest.mark.parametrize("command", ["show", "report"])  # report rebuilds in a thread, importing meanwhile
+def test_a_damaged_archive_is_one_error_and_changes_nothing(tmp_path, capsys, command):
     (tmp_path / ARCHIVE_NAME).write_bytes(b"not bzip2")
-    assert main(["show", str(tmp_path)]) == 2
+    assert main([command, str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("mtjo-bench: error:") and "not a readable results archive" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == [ARCHIVE_NAME]
