@@ -118,7 +118,8 @@ class FigureQueue:
     """
 
     #: fewer figures than this are drawn in this process: starting processes would cost more
-    MIN_PARALLEL = 8
+    #: (forking two drawing processes costs less than drawing four figures one after another)
+    MIN_PARALLEL = 4
 
     def __init__(self, svg: bool = False, *, jobs: int = 1, background: bool = False) -> None:
         self.svg = svg

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pandas as pd
@@ -159,6 +159,18 @@ def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
                         columns=cols)
 
 
+class _Once:
+    """A value computed on first call and kept."""
+
+    def __init__(self, compute: Callable[[], Any]) -> None:
+        self._compute, self._done, self._value = compute, False, None
+
+    def __call__(self) -> Any:
+        if not self._done:
+            self._value, self._done = self._compute(), True
+        return self._value
+
+
 class FullReport(Reporter):
     """report/report.md (and on request a self-contained report.html) with headline findings, all tables
     and figures.
@@ -205,14 +217,16 @@ class FullReport(Reporter):
         if runs.empty:
             self.headlines.append("No runs are stored in this folder yet.")
         else:
-            history = store.history_frame()
+            # the histories are read when the first case needs them: by then the first
+            # figures (boxplot, best paths) are queued and drawing beside the read
+            history = _Once(store.history_frame)
             details = store.run_details()
             variants = store.variants_frame()
             for exp in store.experiments():
                 if (runs["experiment"] == exp).any():
                     self._experiment(body, exp, store.experiment_config(exp), runs[runs["experiment"] == exp],
-                                     history[history["experiment"] == exp], details[details["experiment"] == exp],
-                                     variants[variants["experiment"] == exp])
+                                     _Once(lambda exp=exp: history()[history()["experiment"] == exp]),
+                                     details[details["experiment"] == exp], variants[variants["experiment"] == exp])
         pre = Document("preamble")
         self.preamble(pre, store)
         doc = Document("Benchmark report")
@@ -249,8 +263,8 @@ class FullReport(Reporter):
         doc.table(table)
 
     # ------------------------------------------------------------------ sections
-    def _experiment(self, doc: Document, exp: str, config: dict[str, Any], runs: pd.DataFrame, history: pd.DataFrame,
-                    details: pd.DataFrame, variants: pd.DataFrame) -> None:
+    def _experiment(self, doc: Document, exp: str, config: dict[str, Any], runs: pd.DataFrame,
+                    history: Callable[[], pd.DataFrame], details: pd.DataFrame, variants: pd.DataFrame) -> None:
         raw = config.get("raw", {})
         analysis = self.analysis(config)
         opts = self.options(config)
@@ -288,13 +302,14 @@ class FullReport(Reporter):
         wtab = stats.wilcoxon_table(uniq, self.reference, self.alpha)
         plan = ablation_plan(cfgs, analysis.get("base")) if analysis["role"] == "ablation" else None
         for prob in dict.fromkeys(runs.sort_values("position")["problem"]):
-            case_history = history[~history["label"].isin(list(aliases)) & (history["problem"] == prob)]
+            case_history = _Once(lambda prob=prob: (lambda h: h[~h["label"].isin(list(aliases)) & (h["problem"] == prob)])(
+                history()))
             case_details = details[~details["label"].isin(list(aliases)) & (details["problem"] == prob)]
             self._case(doc, exp, prob, uniq[uniq["problem"] == prob], case_history, case_details,
                        wtab[wtab["problem"] == prob])
             totals = stats.run_totals(runs[runs["problem"] == prob])
             if plan is not None:
-                self._ablation(doc, exp, prob, totals, plan, case_history, case_details)
+                self._ablation(doc, exp, prob, totals, plan, case_history(), case_details)
             if analysis["role"] == "sensitivity" and raw.get("sweeps"):
                 self._sensitivity(doc, exp, prob, raw, totals, hashes)
         if len(wtab):
@@ -329,7 +344,7 @@ class FullReport(Reporter):
             self.headlines.append(f"{exp}: {ref} against the others (Wilcoxon, Holm-corrected, {n} problem(s)): "
                                   + "; ".join(parts) + "." + caveat)
 
-    def _case(self, doc: Document, exp: str, prob: str, runs: pd.DataFrame, history: pd.DataFrame,
+    def _case(self, doc: Document, exp: str, prob: str, runs: pd.DataFrame, history: Callable[[], pd.DataFrame],
               details: pd.DataFrame, wtab: pd.DataFrame) -> None:
         doc.heading(f"{exp}: {prob}", 3)
         desc = stats.describe_costs(runs)
@@ -339,6 +354,19 @@ class FullReport(Reporter):
             self._fig(doc, self._stem(exp, prob, "boxplot"),
                       f"{prob}: best cost per algorithm (boxes over finite runs, triangles = means)",
                       F.cost_boxplot, runs, f"{exp} / {prob}")
+        # the best paths need no history: queued now (they take the longest to draw), shown below
+        totals = stats.run_totals(runs)
+        shown = Document("paths")
+        pdata = None
+        if self.path_figures == "all" or (self.path_figures == "comparison" and prob not in self._paths_shown):
+            pdata = path_data(details, totals, self.host.problems)
+        elif self.path_figures == "comparison":
+            shown.text(f"Best-path figures of {prob}: shown once, in experiment {self._paths_shown[prob]} "
+                       "([report_options.full] path_figures = \"all\" draws them for every experiment).")
+        if pdata is not None:
+            self._paths_shown.setdefault(prob, exp)
+            self._paths(shown, exp, prob, pdata)
+        history = history()
         if not history.empty:
             for axis in ("iteration", "evaluations"):
                 bands = stats.convergence_bands(history, axis=axis)
@@ -358,7 +386,6 @@ class FullReport(Reporter):
                          + "; ".join(f"{r.reference} vs {r.other} (signed-rank {r.outcome}, Holm p = "
                                      f"{T.fmt(r.p_holm)}; rank-sum {r.ranksum_outcome}, Holm p = "
                                      f"{T.fmt(r.p_ranksum_holm)})" for r in flagged.itertuples()) + ".")
-        totals = stats.run_totals(runs)
         if totals["label"].nunique() >= 3:
             try:
                 fr = stats.friedman_test(totals, self.alpha)
@@ -372,15 +399,7 @@ class FullReport(Reporter):
                 best = fr.ranks.idxmin()
                 self.headlines.append(f"{exp} / {prob}: best Friedman average rank {best} ({fr.ranks[best]:.2f}); "
                                       f"Friedman p = {T.fmt(fr.pvalue)} over {fr.blocks} runs.")
-        pdata = None
-        if self.path_figures == "all" or (self.path_figures == "comparison" and prob not in self._paths_shown):
-            pdata = path_data(details, totals, self.host.problems)
-        elif self.path_figures == "comparison":
-            doc.text(f"Best-path figures of {prob}: shown once, in experiment {self._paths_shown[prob]} "
-                     "([report_options.full] path_figures = \"all\" draws them for every experiment).")
-        if pdata is not None:
-            self._paths_shown.setdefault(prob, exp)
-            self._paths(doc, exp, prob, pdata)
+        doc.blocks += shown.blocks
         activity = strategy_activity(details)
         if not activity.empty:
             self._tab(doc, T.Table(self._stem(exp, prob, "strategies"), f"{exp} / {prob}: what the strategies did",
