@@ -3,8 +3,8 @@
 from __future__ import annotations
 
 import argparse
-import threading
 import sys
+import threading
 from pathlib import Path
 from typing import Any, Callable
 
@@ -264,7 +264,9 @@ def _restore(folder: str | Path, console=None, while_restoring: Callable[[], Non
     """Rebuild a folder's results database from its committed archive when only the archive is there.
 
     ``while_restoring`` runs in this thread meanwhile (the rebuild runs in another):
-    bzip2 decompression releases the GIL, so imports overlap it.
+    bzip2 decompression releases the GIL, so imports overlap it.  Its error, if it
+    fails, is raised after the rebuild has finished (a failed rebuild's error then only
+    if ``while_restoring`` succeeded).
     """
     from .archive import ARCHIVE_NAME, restore_if_needed
 

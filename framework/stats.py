@@ -630,6 +630,11 @@ def _a12_axis(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:
     return (r / n1 - (n1 + 1) / 2.0) / n2
 
 
+#: a12_ci counts pairs up to this many (x, y) pairs, a pair matrix of 32 MB (2,000 x 2,000
+#: runs; at 800 x 800 counting took 56 ms and ranking 558 ms)
+A12_PAIRS_LIMIT = 4_000_000
+
+
 def _counts(idx: np.ndarray, n: int) -> np.ndarray:
     """Per row of ``idx`` (resamples, k), how often each of 0..n-1 was drawn."""
     rows = idx.shape[0]
@@ -644,10 +649,12 @@ def a12_ci(x: Sequence[float], y: Sequence[float], *, level: float = 0.90, resam
     every resample: a resample's rank sum of ``x`` is ``n1 (n1 + 1) / 2`` plus its
     count of (x, y) pairs with x > y, ties counting half, which is ``wx' C wy`` for the
     pair matrix ``C`` of the original values and the draw counts ``wx``, ``wy`` (exact
-    in floating point: sums of halves).  Samples with NaN take the ranking path.
+    in floating point: sums of halves).  Samples with NaN, and samples whose pair matrix
+    would be too big (``n1 n2`` above :data:`A12_PAIRS_LIMIT`), take the ranking path.
     """
     x, y = np.asarray(x, float), np.asarray(y, float)
-    if min(x.size, y.size) < 2 or np.isnan(x).any() or np.isnan(y).any():
+    if (min(x.size, y.size) < 2 or x.size * y.size > A12_PAIRS_LIMIT or np.isnan(x).any()
+            or np.isnan(y).any()):
         return bootstrap_ci((x, y), _a12_axis, level=level, resamples=resamples, seed=seed)
     point = float(_a12_axis(x, y))
     if np.all(x == x[0]) and np.all(y == y[0]):

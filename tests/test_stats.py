@@ -203,6 +203,17 @@ def test_bootstrap_intervals_are_scipys_bit_for_bit(case):
             _scipy_interval(pair, _diff_std, True, level, seed)
 
 
+def test_a12_interval_of_samples_beyond_the_pair_limit_is_scipys_too(monkeypatch):
+    rng = np.random.default_rng(11)
+    x, y = np.round(rng.lognormal(5.0, 1.0, 60)), np.round(rng.lognormal(5.1, 1.0, 50))
+    counted = stats.a12_ci(x, y, resamples=300, seed=3)
+    monkeypatch.setattr(stats, "A12_PAIRS_LIMIT", 60 * 50 - 1)  # now ranked
+    ranked = stats.a12_ci(x, y, resamples=300, seed=3)
+    res = ss.bootstrap((x, y), stats._a12_axis, vectorized=True, confidence_level=0.90, n_resamples=300,
+                       method="percentile", rng=np.random.default_rng(3))
+    assert counted == ranked == (float(res.confidence_interval.low), float(res.confidence_interval.high))
+
+
 def test_a12_interval_of_samples_with_nan_is_nan_as_their_ranks_are():
     x, y = np.array([1.0, np.nan, 3.0, 4.0]), np.array([2.0, 2.5, 5.0])
     assert all(math.isnan(v) for v in stats.a12_ci(x, y, resamples=300, seed=1))
