@@ -23,6 +23,7 @@ sections appear follows the store's content (rules in ``docs/reports.md``):
 from __future__ import annotations
 
 import re
+from functools import partial
 from pathlib import Path
 from typing import Any, Callable
 
@@ -171,6 +172,17 @@ class _Once:
         return self._value
 
 
+def _experiment_history(history: Callable[[], pd.DataFrame], exp: str) -> pd.DataFrame:
+    h = history()
+    return h[h["experiment"] == exp]
+
+
+def _case_history(history: Callable[[], pd.DataFrame], aliases: list[str], prob: str) -> pd.DataFrame:
+    """One problem's histories, without the labels that repeat another label's runs."""
+    h = history()
+    return h[~h["label"].isin(aliases) & (h["problem"] == prob)]
+
+
 class FullReport(Reporter):
     """report/report.md (and on request a self-contained report.html) with headline findings, all tables
     and figures.
@@ -225,7 +237,7 @@ class FullReport(Reporter):
             for exp in store.experiments():
                 if (runs["experiment"] == exp).any():
                     self._experiment(body, exp, store.experiment_config(exp), runs[runs["experiment"] == exp],
-                                     _Once(lambda exp=exp: history()[history()["experiment"] == exp]),
+                                     _Once(partial(_experiment_history, history, exp)),
                                      details[details["experiment"] == exp], variants[variants["experiment"] == exp])
         pre = Document("preamble")
         self.preamble(pre, store)
@@ -302,8 +314,7 @@ class FullReport(Reporter):
         wtab = stats.wilcoxon_table(uniq, self.reference, self.alpha)
         plan = ablation_plan(cfgs, analysis.get("base")) if analysis["role"] == "ablation" else None
         for prob in dict.fromkeys(runs.sort_values("position")["problem"]):
-            case_history = _Once(lambda prob=prob: (lambda h: h[~h["label"].isin(list(aliases)) & (h["problem"] == prob)])(
-                history()))
+            case_history = _Once(partial(_case_history, history, list(aliases), prob))
             case_details = details[~details["label"].isin(list(aliases)) & (details["problem"] == prob)]
             self._case(doc, exp, prob, uniq[uniq["problem"] == prob], case_history, case_details,
                        wtab[wtab["problem"] == prob])
