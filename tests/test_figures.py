@@ -141,6 +141,7 @@ def test_distance_figure(offshore, tmp_path):
     (15.0, 9000.0, [20, 50, 100, 200, 500, 1000, 2000, 5000]),  # 1, 2, 3, 5 would give 11: 1, 2, 5
     (0.9, 1.1e5, [1, 10, 100, 1000, 10000, 100000]),  # the decades
     (2e-3, 5e12, [0.01, 1, 100, 1e4, 1e6, 1e8, 1e10, 1e12]),  # every other decade: at most 8
+    (1e-300, 1e300, [10.0 ** e for e in range(-228, 229, 76)]),  # every 76th decade: 7 (every 75th: 9)
 ])
 def test_log_ticks_are_few_round_values_within_the_range(lo, hi, expected):
     ticks = F.log_ticks(lo, hi)

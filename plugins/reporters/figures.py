@@ -265,8 +265,11 @@ def log_ticks(lo: float, hi: float, most: int = MAX_LOG_TICKS) -> list[float]:
             return within(ticker.MaxNLocator(nbins=4, steps=[1, 2, 2.5, 5, 10]).tick_values(lo, hi))
         if len(ticks) <= most:
             return ticks
-    k = -(-(e1 - e0) // most)
-    return within(10.0 ** e for e in range(e0, e1 + 1) if e % k == 0)
+    decades = [e for e in range(e0, e1 + 1) if lo <= 10.0 ** e <= hi]
+    k = 2  # every k-th decade, the smallest k that leaves at most `most`
+    while sum(e % k == 0 for e in decades) > most:
+        k += 1
+    return [10.0 ** e for e in decades if e % k == 0]
 
 
 def _plain(value: float, _pos: object = None) -> str:
