@@ -302,7 +302,7 @@ def _log_rule(values: Sequence[np.ndarray]) -> bool:
 def _boxes(ax, samples: Sequence[np.ndarray], positions: Sequence[float], width: float = 0.6) -> None:
     """Box plots as matplotlib's ``boxplot(..., showmeans=True)`` draws them (its statistics,
     ``cbook.boxplot_stats`` with whiskers at 1.5 IQR; its default colours and markers),
-    in five artists per panel instead of eight per box: ``boxplot`` builds every part of
+    in four artists per panel instead of eight per box: ``boxplot`` builds every part of
     every box as a line of its own, which was a third of a boxplot figure's time.
     """
     from matplotlib import cbook

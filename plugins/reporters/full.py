@@ -23,7 +23,7 @@ sections appear follows the store's content (rules in ``docs/reports.md``):
 from __future__ import annotations
 
 import re
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 from typing import Any, Callable
 
@@ -160,18 +160,6 @@ def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
                         columns=cols)
 
 
-class _Once:
-    """A value computed on first call and kept."""
-
-    def __init__(self, compute: Callable[[], Any]) -> None:
-        self._compute, self._done, self._value = compute, False, None
-
-    def __call__(self) -> Any:
-        if not self._done:
-            self._value, self._done = self._compute(), True
-        return self._value
-
-
 def _experiment_history(history: Callable[[], pd.DataFrame], exp: str) -> pd.DataFrame:
     h = history()
     return h[h["experiment"] == exp]
@@ -231,13 +219,13 @@ class FullReport(Reporter):
         else:
             # the histories are read when the first case needs them: by then the first
             # figures (boxplot, best paths) are queued and drawing beside the read
-            history = _Once(store.history_frame)
+            history = cache(store.history_frame)
             details = store.run_details()
             variants = store.variants_frame()
             for exp in store.experiments():
                 if (runs["experiment"] == exp).any():
                     self._experiment(body, exp, store.experiment_config(exp), runs[runs["experiment"] == exp],
-                                     _Once(partial(_experiment_history, history, exp)),
+                                     cache(partial(_experiment_history, history, exp)),
                                      details[details["experiment"] == exp], variants[variants["experiment"] == exp])
         pre = Document("preamble")
         self.preamble(pre, store)
@@ -314,7 +302,7 @@ class FullReport(Reporter):
         wtab = stats.wilcoxon_table(uniq, self.reference, self.alpha)
         plan = ablation_plan(cfgs, analysis.get("base")) if analysis["role"] == "ablation" else None
         for prob in dict.fromkeys(runs.sort_values("position")["problem"]):
-            case_history = _Once(partial(_case_history, history, list(aliases), prob))
+            case_history = cache(partial(_case_history, history, list(aliases), prob))
             case_details = details[~details["label"].isin(list(aliases)) & (details["problem"] == prob)]
             self._case(doc, exp, prob, uniq[uniq["problem"] == prob], case_history, case_details,
                        wtab[wtab["problem"] == prob])
