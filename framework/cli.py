@@ -296,8 +296,9 @@ def _restore(folder: str | Path, console=None, while_restoring: Callable[[], Non
 
 
 def _load_report_modules() -> None:
-    """pandas and SciPy, which every report needs (imported while an archive is rebuilt)."""
-    from . import stats, store  # noqa: F401
+    """SciPy's statistics, which every report needs (imported while an archive is rebuilt;
+    pandas is loaded already, with the archive module)."""
+    from . import stats  # noqa: F401
 
 
 def _cmd_report(args: argparse.Namespace) -> int:

@@ -557,11 +557,14 @@ class ResultStore:
         keep = frame["run_index"] < frame["experiment"].map(limits)
         return frame[keep.fillna(False).astype(bool)].reset_index(drop=True)
 
+    def _unreadable(self, e: sqlite3.DatabaseError) -> StoreError:
+        return StoreError(f"{self.path}: the results database cannot be read ({e}). {self._recover_hint()}")
+
     def _query(self, q: str, args: tuple) -> pd.DataFrame:
         try:
             return pd.read_sql_query(q, self.conn, params=args)
         except sqlite3.DatabaseError as e:
-            raise StoreError(f"{self.path}: the results database cannot be read ({e}). {self._recover_hint()}") from None
+            raise self._unreadable(e) from None
 
     def _joined(self, experiment: str | None) -> pd.DataFrame:
         """Runs joined to their variants, ``agents`` decoded (``None`` where damaged): read
@@ -666,7 +669,7 @@ class ResultStore:
         try:
             rows = self.conn.execute(q, args).fetchall()
         except sqlite3.DatabaseError as e:
-            raise StoreError(f"{self.path}: the results database cannot be read ({e}). {self._recover_hint()}") from None
+            raise self._unreadable(e) from None
         blocks, owners = [], []
         for exp, prob, label, position, run, key, agent, text in rows:
             if exp not in limits or not run < limits[exp]:
