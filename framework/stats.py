@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -503,19 +503,17 @@ def _best_per_iteration(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     runs_of, run_code = _codes(run)
     agents_of, agent_code = _codes(agent)
     used, col = _codes(run_code * agents_of.size + agent_code)  # (run, agent) pairs, by run, then agent
-    pairs = np.stack([runs_of[used // agents_of.size], agents_of[used % agents_of.size]], axis=1)
-    wide = np.full((x.size, len(pairs)), np.nan)
-    cell = row * len(pairs) + col
+    n_pairs, n_agents = used.size, agents_of.size  # every agent and run kept has a pair
+    wide = np.full((x.size, n_pairs), np.nan)
     first = np.full(wide.size, bf.size)
-    np.minimum.at(first, cell, np.arange(bf.size))  # the first record of each cell
+    np.minimum.at(first, row * n_pairs + col, np.arange(bf.size))  # the first record of each cell
     filled = np.flatnonzero(first < bf.size)
     wide.ravel()[filled] = bf[first[filled]]
     seen = np.where(np.isnan(wide), 0, np.arange(x.size)[:, None])
-    wide = wide[np.maximum.accumulate(seen, axis=0), np.arange(len(pairs))]  # carried forward
-    n_agents = np.unique(pairs[:, 1]).size
-    runs, starts = np.unique(pairs[:, 0], return_index=True)
-    ends = np.r_[starts[1:], len(pairs)]
-    vals = np.full((x.size, runs.size), np.nan)
+    wide = wide[np.maximum.accumulate(seen, axis=0), np.arange(n_pairs)]  # carried forward
+    starts = np.searchsorted(used // n_agents, np.arange(runs_of.size))  # each run's first pair
+    ends = np.r_[starts[1:], n_pairs]
+    vals = np.full((x.size, runs_of.size), np.nan)
     for j, (a, b) in enumerate(zip(starts, ends)):
         if b - a == n_agents:
             total = wide[:, a].copy()
@@ -600,6 +598,16 @@ def bootstrap_ci(data: tuple[np.ndarray, ...], statistic, *, paired: bool = Fals
     fewer than two values gives ``(nan, nan)``; a statistic that is the same on every
     resample (e.g. a constant sample) gives that value twice.
     """
+    def resampled(data: tuple[np.ndarray, ...], draws: list[np.ndarray]) -> np.ndarray:
+        return statistic(*[d[..., i] for d, i in zip(data, draws)], axis=-1)
+
+    return _bootstrap(data, statistic, resampled, paired=paired, level=level, resamples=resamples, seed=seed)
+
+
+def _bootstrap(data: tuple[np.ndarray, ...], statistic, theta: Callable[[tuple[np.ndarray, ...], list[np.ndarray]], np.ndarray],
+               *, paired: bool, level: float, resamples: int, seed: int) -> tuple[float, float]:
+    """:func:`bootstrap_ci`'s rules and draws; ``theta(data, draws)`` is the statistic of
+    each resample, ``draws`` one index array (resamples, n) per sample."""
     data = tuple(np.asarray(d, dtype=float) for d in data)
     if min(d.size for d in data) < 2:
         return (math.nan, math.nan)
@@ -607,17 +615,16 @@ def bootstrap_ci(data: tuple[np.ndarray, ...], statistic, *, paired: bool = Fals
     if all(np.all(d == d[0]) for d in data):
         return (point, point)
     if int(resamples) < 1:
-        raise ValueError(f"bootstrap_ci: resamples must be a positive integer, not {resamples!r}")
+        raise ValueError(f"bootstrap: resamples must be a positive integer, not {resamples!r}")
     rng = np.random.default_rng(seed)
     if paired:
         n = data[0].size
         if any(d.size != n for d in data):
             raise ValueError("bootstrap_ci: paired samples must have the same length")
-        i = rng.integers(0, n, (int(resamples), n))
-        theta = statistic(*[d[..., i] for d in data], axis=-1)
+        draws = [rng.integers(0, n, (int(resamples), n))] * len(data)
     else:
-        theta = statistic(*[d[..., rng.integers(0, d.size, (int(resamples), d.size))] for d in data], axis=-1)
-    lo, hi = _percentile_interval(np.asarray(theta, dtype=float), level)
+        draws = [rng.integers(0, d.size, (int(resamples), d.size)) for d in data]
+    lo, hi = _percentile_interval(np.asarray(theta(data, draws), dtype=float), level)
     return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (point, point)
 
 
@@ -656,19 +663,16 @@ def a12_ci(x: Sequence[float], y: Sequence[float], *, level: float = 0.90, resam
     if (min(x.size, y.size) < 2 or x.size * y.size > A12_PAIRS_LIMIT or np.isnan(x).any()
             or np.isnan(y).any()):
         return bootstrap_ci((x, y), _a12_axis, level=level, resamples=resamples, seed=seed)
-    point = float(_a12_axis(x, y))
-    if np.all(x == x[0]) and np.all(y == y[0]):
-        return (point, point)
-    if int(resamples) < 1:
-        raise ValueError(f"a12_ci: resamples must be a positive integer, not {resamples!r}")
-    rng = np.random.default_rng(seed)
+    return _bootstrap((x, y), _a12_axis, _a12_of_draws, paired=False, level=level, resamples=resamples, seed=seed)
+
+
+def _a12_of_draws(data: tuple[np.ndarray, np.ndarray], draws: list[np.ndarray]) -> np.ndarray:
+    """A12 of each resample from the draw counts and the pair matrix (see :func:`a12_ci`)."""
+    (x, y), (ix, iy) = data, draws
     n1, n2 = x.size, y.size
-    wx = _counts(rng.integers(0, n1, (int(resamples), n1)), n1)
-    wy = _counts(rng.integers(0, n2, (int(resamples), n2)), n2)
     pairs = (x[:, None] > y[None, :]) + 0.5 * (x[:, None] == y[None, :])
-    r = ((wx @ pairs) * wy).sum(axis=-1) + n1 * (n1 + 1) / 2
-    lo, hi = _percentile_interval((r / n1 - (n1 + 1) / 2.0) / n2, level)
-    return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (point, point)
+    r = ((_counts(ix, n1) @ pairs) * _counts(iy, n2)).sum(axis=-1) + n1 * (n1 + 1) / 2
+    return (r / n1 - (n1 + 1) / 2.0) / n2
 
 
 def _mean_axis(x: np.ndarray, axis: int = -1) -> np.ndarray:
