@@ -1,31 +1,43 @@
-"""The compact, committable form of a results store: ``results.jsonl.bz2``.
+"""The compact, committable form of a results store: ``results.jsonl.xz``.
 
 A results folder that goes into version control (``reports/paper``) holds this file
-instead of ``results.sqlite``: the same rows, as sorted JSON lines compressed with bzip2 (which, unlike gzip, stores no time stamp).
-The file depends only on the stored results, so rewriting it after a rerun that
-added nothing leaves it byte-identical (SQLite pages and the experiments' update
-times would not).  When a folder has the archive but no database, the commands that
-read or extend a folder rebuild the database from it first, and ``mtjo-bench run``
-rewrites the archive of a folder that has one (or is given ``--archive``).
+instead of ``results.sqlite``: the same rows, as sorted JSON lines compressed with xz
+(which, like bzip2 and unlike gzip, stores no time stamp).  The file depends only on the
+stored results, so rewriting it after a rerun that added nothing leaves it untouched
+(SQLite pages and the experiments' update times would not).  When a folder has the
+archive but no database, the commands that read or extend a folder rebuild the
+database from it first, and ``mtjo-bench run`` rewrites the archive of a folder that
+has one (or is given ``--archive``).
 
 What it keeps: every run with its seed, configuration, agents, summary, version, host,
 wall time and finish time; every history; the experiments with their configuration
 and order; the variant tables.  What it leaves out: the experiments' last-update
 time stamps (their order is kept instead).
 
+**Layout 2** (this version writes it): one line per row, each column as the database
+holds it, so a JSON column is a JSON string holding the database's text.  Rebuilding
+the database is then decompressing, one ``json.loads`` per line and the inserts: no
+JSON is decoded and encoded again (that took two thirds of the rebuild of the paper
+replication, 4,600 runs, with layout 1).  A configuration's parameters are written once
+per configuration hash, not once per run.  xz at its strongest preset decompresses
+about three times faster than bzip2 and makes up for most of the larger text.
+
+**Layout 1** (``results.jsonl.bz2``, written up to this version) is still read: it
+stored the JSON columns decoded and the histories column-wise as run lengths.  The
+next rewrite of such a folder (``mtjo-bench run`` on it) replaces it with layout 2.
+
 **History precision, on request.**  By default the archive is lossless.  Written with
 ``history_digits = N`` (``mtjo-bench run --archive-digits N``), the best-so-far values of
 the convergence histories (one per agent and iteration) are kept to N significant
 digits; a run's final results (best fitness, violation, decision vector, cost
-components, summary) always stay exact.  The paper replication uses 6, which roughly
-halves its archive (4,600 runs, 10,040 histories): its costs are in the hundreds and
-thousands, its tables show four significant digits.  Do not round where a history is
-read near an optimum (the BBOB fixed-target targets go down to 1e-8): keep those
-lossless.  The choice is written in the archive's header and kept by every later
-rewrite; rounding is idempotent, so an archive rewritten from a database rebuilt from
-it is byte-identical.  A folder that has an archive is reported from the archive's
-content (:func:`archived_view`), so its report is the one anyone rebuilds from the
-committed files; the folder's own ``results.sqlite`` keeps full precision.
+components, summary) always stay exact.  The paper replication uses 6: its costs are
+in the hundreds and thousands, its tables show four significant digits.  Do not round
+where a history is read near an optimum (the BBOB fixed-target targets go down to
+1e-8): keep those lossless.  The choice is written in the archive's header and kept by
+every later rewrite; rounding is idempotent, so an archive rewritten from a database
+rebuilt from it is the same.  A folder that has an archive is reported from the
+archive's content (:func:`archived_view`), so its report is the one anyone rebuilds
+from the committed files; the folder's own ``results.sqlite`` keeps full precision.
 """
 
 from __future__ import annotations
@@ -33,6 +45,7 @@ from __future__ import annotations
 import bz2
 import hashlib
 import json
+import lzma
 import math
 import shutil
 import sqlite3
@@ -44,12 +57,17 @@ from typing import Any, Iterator
 from .errors import StoreError
 from .store import _SCHEMA, DB_NAME, SCHEMA_VERSION, ResultStore
 
-__all__ = ["ARCHIVE_NAME", "archive_digits", "write_archive", "load_archive", "restore_if_needed", "has_archive",
-           "archived_view"]
+__all__ = ["ARCHIVE_NAME", "LEGACY_ARCHIVE_NAME", "archive_path", "archive_digits", "write_archive", "load_archive",
+           "restore_if_needed", "has_archive", "archived_view"]
 
-ARCHIVE_NAME = "results.jsonl.bz2"
+ARCHIVE_NAME = "results.jsonl.xz"
+#: the layout-1 archive's name (read, and replaced by :data:`ARCHIVE_NAME` when rewritten)
+LEGACY_ARCHIVE_NAME = "results.jsonl.bz2"
 _FORMAT = "mtjo-bench results archive"
-_LAYOUT = 1  # configs once per hash; histories column-wise with run lengths
+_LAYOUT = 2  # columns as the database holds them; configs once per hash
+_LAYOUTS = (1, 2)  # what load_archive reads
+#: xz's strongest preset: the slow compression is paid only when the results changed
+_XZ_PRESET = 9 | lzma.PRESET_EXTREME
 #: the range of ``history_digits`` (None: lossless)
 DIGITS_RANGE = (3, 17)
 
@@ -70,35 +88,31 @@ def _dumps(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"))
 
 
+def archive_path(folder: str | Path) -> Path | None:
+    """The archive of ``folder``: ``results.jsonl.xz``, else a layout-1 ``results.jsonl.bz2``, else None."""
+    folder = Path(folder)
+    for name in (ARCHIVE_NAME, LEGACY_ARCHIVE_NAME):
+        if (folder / name).is_file():
+            return folder / name
+    return None
+
+
 def has_archive(folder: str | Path) -> bool:
-    return (Path(folder) / ARCHIVE_NAME).is_file()
+    return archive_path(folder) is not None
 
 
-def _rle(values: list[Any]) -> list[list[Any]]:
-    """Run-length pairs ``[value, count]`` (values compared with their type: 1 and 1.0 differ)."""
-    out: list[list[Any]] = []
-    for v in values:
-        if out and type(out[-1][0]) is type(v) and out[-1][0] == v:
-            out[-1][1] += 1
-        else:
-            out.append([v, 1])
-    return out
+def _decompress(src: Path, data: bytes) -> bytes:
+    return bz2.decompress(data) if src.name.endswith(".bz2") else lzma.decompress(data, format=lzma.FORMAT_XZ)
 
+
+def _unreadable(src: Path, e: BaseException) -> StoreError:
+    return StoreError(f"{src}: not a readable results archive ({e}); restore it from version control")
+
+
+# -- layout 1 (read only) ------------------------------------------------------------
 
 def _unrle(pairs: list[list[Any]]) -> list[Any]:
     return [v for v, n in pairs for _ in range(n)]
-
-
-def _encode_column(values: list[Any]) -> dict[str, Any]:
-    """A history column as run lengths of its steps when they rebuild it exactly, else of its values."""
-    if values and all(type(v) is float for v in values):
-        steps = [values[0]] + [b - a for a, b in zip(values, values[1:])]
-        rebuilt = [steps[0]]
-        for d in steps[1:]:
-            rebuilt.append(rebuilt[-1] + d)
-        if rebuilt == values:
-            return {"steps": _rle(steps)}
-    return {"values": _rle(values)}
 
 
 def _decode_column(col: dict[str, Any]) -> list[Any]:
@@ -111,6 +125,23 @@ def _decode_column(col: dict[str, Any]) -> list[Any]:
     return _unrle(col["values"])
 
 
+def _decode_history(enc: dict[str, Any]) -> list[list[Any]]:
+    """A layout-1 history: rows as given, or columns of run lengths (of the values, or of
+    their steps, summed back in order)."""
+    if "rows" in enc:
+        return enc["rows"]
+    cols = [_decode_column(c) for c in enc["columns"]]
+    return [list(r) for r in zip(*cols)] if cols else [[] for _ in range(enc["n"])]
+
+
+def _layout1_row(rec: dict[str, Any], cols: tuple[str, ...], json_cols: tuple[str, ...]) -> tuple:
+    if rec["table"] == "histories":
+        rec["history_json"] = _decode_history(rec["history_json"])
+    return tuple(_dumps(rec[c]) if c in json_cols else rec[c] for c in cols)
+
+
+# -- layout 2 --------------------------------------------------------------------------
+
 def _rounded(v: Any, digits: int | None) -> Any:
     """``v`` to ``digits`` significant digits (a finite non-integral float; else ``v``)."""
     if digits is not None and type(v) is float and math.isfinite(v) and not v.is_integer():
@@ -118,28 +149,22 @@ def _rounded(v: Any, digits: int | None) -> Any:
     return v
 
 
-def _encode_history(rows: list[list[Any]], digits: int | None = None) -> dict[str, Any]:
-    """A convergence history (rows of equal length) column by column: the best cost repeats
-    while a search stalls, the iteration and evaluation counts rise in equal steps.  With
-    ``digits``, the values after the first two columns (iteration, evaluations) are
-    rounded to that many significant digits."""
-    if digits is not None:
-        rows = [list(r[:2]) + [_rounded(v, digits) for v in r[2:]] for r in rows]
-    width = {len(r) for r in rows}
-    if len(width) != 1:
-        return {"rows": rows}
-    return {"n": len(rows), "columns": [_encode_column(list(c)) for c in zip(*rows)]}
+def _round_history(rows: list[list[Any]], digits: int) -> list[list[Any]]:
+    """A convergence history with the values after the first two columns (iteration,
+    evaluations) rounded to ``digits`` significant digits."""
+    return [list(r[:2]) + [_rounded(v, digits) for v in r[2:]] for r in rows]
 
 
-def _decode_history(enc: dict[str, Any]) -> list[list[Any]]:
-    if "rows" in enc:
-        return enc["rows"]
-    cols = [_decode_column(c) for c in enc["columns"]]
-    return [list(r) for r in zip(*cols)] if cols else [[] for _ in range(enc["n"])]
+def _layout2_row(rec: dict[str, Any], cols: tuple[str, ...], json_cols: tuple[str, ...]) -> tuple:
+    row = tuple(rec[c] for c in cols)
+    for c in json_cols:
+        if type(rec[c]) is not str:
+            raise TypeError(f"column {c} holds {type(rec[c]).__name__}, not the database's JSON text")
+    return row
 
 
 def _lines(conn: sqlite3.Connection, digits: int | None) -> Iterator[str]:
-    head = {"format": _FORMAT, "schema_version": SCHEMA_VERSION, "layout": _LAYOUT}
+    head: dict[str, Any] = {"format": _FORMAT, "schema_version": SCHEMA_VERSION, "layout": _LAYOUT}
     if digits is not None:
         head["history_digits"] = digits
     yield _dumps(head)
@@ -148,44 +173,65 @@ def _lines(conn: sqlite3.Connection, digits: int | None) -> Iterator[str]:
     for h, params in conn.execute("SELECT config_hash, MIN(params_json) FROM runs GROUP BY config_hash "
                                   "ORDER BY config_hash"):
         configs[h] = params
-        yield _dumps({"table": "configs", "config_hash": h, "params_json": json.loads(params)})
-    for table, (cols, order, json_cols) in _TABLES.items():
+        yield _dumps({"table": "configs", "config_hash": h, "params_json": params})
+    for table, (cols, order, _) in _TABLES.items():
         for pos, row in enumerate(conn.execute(f"SELECT {', '.join(cols)} FROM {table} ORDER BY {order}")):
-            rec: dict[str, Any] = {"table": table}
-            for c, v in zip(cols, row):
-                rec[c] = json.loads(v) if c in json_cols else v
+            rec: dict[str, Any] = {"table": table, **dict(zip(cols, row))}
             if table == "experiments":
                 rec["order"] = pos
-            elif table == "runs" and configs.get(rec["config_hash"]) == _dumps(rec["params_json"]):
+            elif table == "runs" and configs.get(rec["config_hash"]) == rec["params_json"]:
                 del rec["params_json"]  # the configuration's, above
-            elif table == "histories":
-                rec["history_json"] = _encode_history(rec["history_json"], digits)
+            elif table == "histories" and digits is not None:
+                rec["history_json"] = _dumps(_round_history(json.loads(rec["history_json"]), digits))
             yield _dumps(rec)
+
+
+def _header(src: Path, first: str) -> dict[str, Any]:
+    try:
+        head = json.loads(first)
+    except json.JSONDecodeError:
+        head = None
+    if (not isinstance(head, dict) or head.get("format") != _FORMAT or head.get("schema_version") != SCHEMA_VERSION
+            or head.get("layout") not in _LAYOUTS):
+        raise StoreError(f"{src}: not a results archive of schema version {SCHEMA_VERSION} (header {first[:200]!r}); "
+                         "use the mtjo-bench version that wrote it")
+    return head
 
 
 def archive_digits(folder: str | Path) -> int | None:
     """The ``history_digits`` of ``folder``'s archive (None: lossless, or no archive)."""
-    src = Path(folder) / ARCHIVE_NAME
-    if not src.is_file():
+    src = archive_path(folder)
+    if src is None:
         return None
+    opener = bz2.open if src.name.endswith(".bz2") else lzma.open
     try:
-        with bz2.open(src, "rt", encoding="utf-8") as f:
-            head = json.loads(f.readline())
-    except (OSError, ValueError, EOFError) as e:
-        raise StoreError(f"{src}: not a readable results archive ({e}); restore it from version control") from None
-    return head.get("history_digits")
+        with opener(src, "rt", encoding="utf-8") as f:
+            first = f.readline()
+    except (OSError, ValueError, EOFError, lzma.LZMAError) as e:
+        raise _unreadable(src, e) from None
+    return _header(src, first).get("history_digits")
 
 
 _KEEP = object()
 
 
+def _archive_text(src: Path) -> str | None:
+    """The text of the archive ``src`` (None when it cannot be read)."""
+    try:
+        return _decompress(src, src.read_bytes()).decode("utf-8")
+    except (OSError, ValueError, EOFError, lzma.LZMAError, UnicodeDecodeError):
+        return None
+
+
 def write_archive(folder: str | Path, history_digits: Any = _KEEP) -> Path:
-    """Write ``folder/results.jsonl.bz2`` from ``folder/results.sqlite``; return its path.
+    """Write ``folder/results.jsonl.xz`` from ``folder/results.sqlite``; return its path.
 
     ``history_digits``: significant digits of the histories' best-so-far values (None:
-    lossless); by default the existing archive's choice, lossless for a new one.  The
-    file is written to a temporary name and renamed, so a failure leaves the old archive
-    in place.
+    lossless); by default the existing archive's choice, lossless for a new one.  An
+    archive that already holds these lines is not rewritten (not even its modification
+    time moves).  The file is written to a temporary name and renamed, so a failure
+    leaves the old archive in place; a layout-1 archive beside it is removed once the
+    new one is in place.
     """
     folder = Path(folder)
     target = folder / ARCHIVE_NAME
@@ -195,13 +241,16 @@ def write_archive(folder: str | Path, history_digits: Any = _KEEP) -> Path:
                          "significant digits, or none for a lossless archive")
     with ResultStore(folder, create=False) as store:
         text = "\n".join(_lines(store.conn, None if digits is None else int(digits))) + "\n"
-    data = bz2.compress(text.encode("utf-8"), 9)
-    if target.is_file() and target.read_bytes() == data:
-        return target  # unchanged: not even the file's modification time moves
+    legacy = folder / LEGACY_ARCHIVE_NAME
+    if target.is_file() and _archive_text(target) == text:
+        legacy.unlink(missing_ok=True)
+        return target  # unchanged: compared as text, so another xz version never rewrites it
+    data = lzma.compress(text.encode("utf-8"), format=lzma.FORMAT_XZ, preset=_XZ_PRESET)
     tmp = target.with_name(target.name + ".tmp")
     try:
         tmp.write_bytes(data)
         tmp.replace(target)
+        legacy.unlink(missing_ok=True)
     except OSError as e:
         tmp.unlink(missing_ok=True)
         raise StoreError(f"{target}: cannot write the results archive ({e.strerror}); the results database "
@@ -210,28 +259,26 @@ def write_archive(folder: str | Path, history_digits: Any = _KEEP) -> Path:
 
 
 def load_archive(folder: str | Path) -> int:
-    """Build ``folder/results.sqlite`` from ``folder/results.jsonl.bz2``; return the number of runs.
+    """Build ``folder/results.sqlite`` from the folder's archive (:func:`archive_path`);
+    return the number of runs.
 
     Refuses to touch an existing database.
     """
     folder = Path(folder)
-    src, db = folder / ARCHIVE_NAME, folder / DB_NAME
+    src, db = archive_path(folder), folder / DB_NAME
+    if src is None:
+        raise StoreError(f"{folder}: no results archive ({ARCHIVE_NAME}) to rebuild the database from")
     if db.exists():
         raise StoreError(f"{db}: a results database exists already; the archive {src.name} was not loaded "
                          "(move the database away to rebuild it from the archive)")
     try:
         raw = src.read_bytes()
-        text = bz2.decompress(raw).decode("utf-8")
-    except (OSError, ValueError, UnicodeDecodeError) as e:
-        raise StoreError(f"{src}: not a readable results archive ({e}); restore it from version control") from None
+        text = _decompress(src, raw).decode("utf-8")
+    except (OSError, ValueError, EOFError, lzma.LZMAError, UnicodeDecodeError) as e:
+        raise _unreadable(src, e) from None
     lines = text.splitlines()
-    try:
-        head = json.loads(lines[0]) if lines else {}
-    except json.JSONDecodeError:
-        head = {}
-    if head.get("format") != _FORMAT or head.get("schema_version") != SCHEMA_VERSION or head.get("layout") != _LAYOUT:
-        raise StoreError(f"{src}: not a results archive of schema version {SCHEMA_VERSION} (header {lines[:1]}); "
-                         "use the mtjo-bench version that wrote it")
+    head = _header(src, lines[0] if lines else "")
+    to_row = _layout1_row if head["layout"] == 1 else _layout2_row
     rows: dict[str, list[tuple]] = {t: [] for t in _TABLES}
     configs: dict[str, Any] = {}
     for n, line in enumerate(lines[1:], start=2):
@@ -243,10 +290,8 @@ def load_archive(folder: str | Path) -> int:
                 continue
             if table == "runs" and "params_json" not in rec:
                 rec["params_json"] = configs[rec["config_hash"]]
-            if table == "histories":
-                rec["history_json"] = _decode_history(rec["history_json"])
             cols, _, json_cols = _TABLES[table]
-            row = tuple(_dumps(rec[c]) if c in json_cols else rec[c] for c in cols)
+            row = to_row(rec, cols, json_cols)
         except (json.JSONDecodeError, KeyError, TypeError, IndexError) as e:
             raise StoreError(f"{src}: line {n} is damaged ({e!r}); restore the file from version control") from None
         if table == "experiments":
@@ -308,8 +353,8 @@ def is_unchanged_copy(folder: str | Path) -> bool:
     """True when ``folder``'s database was built from its archive, as the archive is now,
     and no results table has changed since (read-only; any doubt answers False)."""
     folder = Path(folder)
-    db, src = folder / DB_NAME, folder / ARCHIVE_NAME
-    if not (db.is_file() and src.is_file()):
+    db, src = folder / DB_NAME, archive_path(folder)
+    if src is None or not db.is_file():
         return False
     try:
         conn = sqlite3.connect(db.resolve().as_uri() + "?mode=ro", uri=True)
@@ -339,7 +384,9 @@ def archived_view(folder: str | Path) -> Iterator[Path]:
         return
     tmp = Path(tempfile.mkdtemp(prefix="mtjo-archived-"))
     try:
-        shutil.copy2(folder / ARCHIVE_NAME, tmp / ARCHIVE_NAME)
+        src = archive_path(folder)
+        assert src is not None
+        shutil.copy2(src, tmp / src.name)
         load_archive(tmp)
         yield tmp
     finally:

@@ -264,12 +264,13 @@ def _restore(folder: str | Path, console=None, while_restoring: Callable[[], Non
     """Rebuild a folder's results database from its committed archive when only the archive is there.
 
     ``while_restoring`` runs in this thread meanwhile (the rebuild runs in another):
-    bzip2 decompression releases the GIL, so imports overlap it.  Its error, if it
+    xz decompression releases the GIL, so imports overlap it.  Its error, if it
     fails, is raised after the rebuild has finished (a failed rebuild's error then only
     if ``while_restoring`` succeeded).
     """
-    from .archive import ARCHIVE_NAME, restore_if_needed
+    from .archive import archive_path, restore_if_needed
 
+    src = archive_path(folder)
     if while_restoring is None:
         n = restore_if_needed(folder)
     else:
@@ -291,7 +292,7 @@ def _restore(folder: str | Path, console=None, while_restoring: Callable[[], Non
             raise outcome["error"]
         n = outcome["runs"]
     if n is not None:
-        msg = f"{folder}: rebuilt results.sqlite from {ARCHIVE_NAME} ({n} runs)"
+        msg = f"{folder}: rebuilt results.sqlite from {src.name if src else 'its archive'} ({n} runs)"
         console.print(msg, highlight=False) if console is not None else print(msg)
 
 
@@ -433,7 +434,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="if the folder holds another configuration under the same name, store this one "
                         "as NAME.v2 (.v3, ...) beside it instead of refusing; both are reported")
     s.add_argument("--html", action="store_true", help="also a self-contained report.html and SVG figures")
-    s.add_argument("--archive", action="store_true", help="also write results.jsonl.bz2, the compact form "
+    s.add_argument("--archive", action="store_true", help="also write results.jsonl.xz, the compact form "
                    "to commit (kept current without the flag in a folder that has one)")
     s.add_argument("--archive-digits", type=int, default=None, metavar="N",
                    help="keep the histories' best-so-far values to N significant digits (3-17) in the archive "

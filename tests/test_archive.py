@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
-import bz2
 import hashlib
+import json
+import lzma
 import shutil
 from pathlib import Path
 
 import pytest
 
-from mtjo_bench.framework.archive import ARCHIVE_NAME, archived_view, is_unchanged_copy, load_archive, write_archive
+from mtjo_bench.framework.archive import (ARCHIVE_NAME, LEGACY_ARCHIVE_NAME, archived_view, is_unchanged_copy,
+                                         load_archive, write_archive)
 from mtjo_bench.framework.cli import main
 from mtjo_bench.framework.errors import StoreError
 from mtjo_bench.framework.store import ResultStore
@@ -61,9 +63,14 @@ def committed(tmp_path_factory):
 
 def test_the_archive_holds_every_run_and_no_time_stamp_of_the_rerun(committed):
     _, out = committed
-    text = bz2.decompress((out / ARCHIVE_NAME).read_bytes()).decode()
+    text = lzma.decompress((out / ARCHIVE_NAME).read_bytes()).decode()
     assert text.count('"table":"runs"') == 24 and text.count('"table":"experiments"') == 2
     assert '"updated"' not in text
+    # layout 2: every column as the database holds it (JSON columns as their text)
+    with ResultStore(out, create=False) as store:
+        agents, = store.conn.execute("SELECT agents_json FROM runs ORDER BY key LIMIT 1").fetchone()
+        history, = store.conn.execute("SELECT history_json FROM histories ORDER BY key, agent LIMIT 1").fetchone()
+    assert json.dumps(agents) in text and json.dumps(history) in text
 
 
 def test_a_fresh_clone_rebuilds_the_same_tree_and_a_rerun_changes_nothing(committed, tmp_path, capsys):
@@ -110,7 +117,7 @@ def test_show_and_report_read_a_folder_that_has_only_the_archive(committed, tmp_
 
 @pytest.mark.parametrize("command", ["show", "report"])  # report rebuilds in a thread, importing meanwhile
 def test_a_damaged_archive_is_one_error_and_changes_nothing(tmp_path, capsys, command):
-    (tmp_path / ARCHIVE_NAME).write_bytes(b"not bzip2")
+    (tmp_path / ARCHIVE_NAME).write_bytes(b"not xz")
     assert main([command, str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.startswith("mtjo-bench: error:") and "not a readable results archive" in err
@@ -130,28 +137,25 @@ def test_loading_never_overwrites_a_database(committed, tmp_path):
     assert (folder / ARCHIVE_NAME).stat().st_mtime_ns == stamp
 
 
-def test_history_encoding_keeps_counts_exactly_and_values_to_six_digits():
-    from mtjo_bench.framework.archive import _decode_history, _encode_history
+def test_history_rounding_keeps_counts_exactly_and_values_to_six_digits():
+    from mtjo_bench.framework.archive import _round_history
 
     rows = [[0.0, 100.0, 5.5, 0.0], [1.0, 200.0, 5.5, 0.0], [2.0, 300.0, 0.1 + 0.2, float("inf")],
             [3.0, 417.0, 0.3, 1e-300], [4.0, 517.0, 231.81654813379288, 0.0]]
     expected = [[0.0, 100.0, 5.5, 0.0], [1.0, 200.0, 5.5, 0.0], [2.0, 300.0, 0.3, float("inf")],
                 [3.0, 417.0, 0.3, 1e-300], [4.0, 517.0, 231.817, 0.0]]
     for case, want in ((rows, expected), ([], []), ([[1, 2.0], [2, 3.0]], [[1, 2.0], [2, 3.0]]),
-                       ([[0.1], [0.2], [0.30000000000000004], [0.7]], [[0.1], [0.2], [0.30000000000000004], [0.7]]),
-                       ([[1.0, 2.0], [3.0]], [[1.0, 2.0], [3.0]])):
-        assert _decode_history(_encode_history(case)) == case  # lossless by default
-        back = _decode_history(_encode_history(case, 6))
+                       ([[1.0, 2.0], [3.0]], [[1.0, 2.0], [3.0]]), ([[0.0, 1.0, {"__float__": "inf"}]],) * 2):
+        back = _round_history(case, 6)
         assert back == want and [list(map(type, r)) for r in back] == [list(map(type, r)) for r in want]
         # rounding is idempotent: an archive rewritten from its own rebuild is the same
-        assert _decode_history(_encode_history(back, 6)) == back
+        assert _round_history(back, 6) == back
     # the iteration and evaluation columns are never rounded
     big = [[float(i), 123456789.0 + i, 1.0 / (i + 3), 0.0] for i in range(5)]
-    back = _decode_history(_encode_history(big, 6))
+    back = _round_history(big, 6)
     assert [r[:2] for r in back] == [r[:2] for r in big]
     assert all(abs(b[2] - r[2]) <= 5e-6 * abs(r[2]) for b, r in zip(back, big))
-    enc = _encode_history([[float(i), 100.0 * (i + 1), 7.25, 0.0] for i in range(101)])
-    assert enc["columns"][0] == {"steps": [[0.0, 1], [1.0, 100]]} and enc["columns"][2] == {"steps": [[7.25, 1], [0.0, 100]]}
+    assert sum(b[2] != r[2] for b, r in zip(back, big)) == 3  # 1/3, 1/6, 1/7 rounded; 1/4, 1/5 exact
 
 
 def test_history_digits_are_chosen_once_and_kept_by_every_rewrite(committed, tmp_path):
@@ -216,3 +220,72 @@ def test_a_database_rebuilt_from_the_archive_is_read_in_place_until_something_ch
     assert not is_unchanged_copy(again)
     with archived_view(again) as view:
         assert view != again
+
+
+# Layout-1 archives (results.jsonl.bz2, written before layout 2) of the experiment in
+# tests/data/archive_layout1/experiment.toml: lossless, and with --archive-digits 4.
+LAYOUT1 = Path(__file__).parent / "data" / "archive_layout1"
+_ORDERS = (("variants", "experiment, problem, label"), ("runs", "key"), ("histories", "key, agent"))
+# sha256 of these tables' rows (json.dumps of each row, in this order) in the stores the
+# two archives were written from; for the rounded one, of its histories rounded to 4 digits
+# (framework.archive._round_history): what the archive kept of them
+LOSSLESS_STORE = "d96878916c456765ecd4b25e7c39d6d8a74204195ce2a7daf918c0b7520dc81d"
+ROUNDED_STORE_RUNS = "f9cbcf063b6d9b5b265e6f9bd9aeb0047cf9df7658928fe0f7de16716cf9f828"
+ROUNDED_STORE_HISTORIES_4 = "774fe0c25312194fc0188fbe0f7fd112c8e9be2658c20d835096c93da96fa4f1"
+
+
+def _rows_digest(folder: Path, tables) -> str:
+    import sqlite3
+
+    h = hashlib.sha256()
+    con = sqlite3.connect(folder / "results.sqlite")
+    try:
+        for table, order in tables:
+            for row in con.execute(f"SELECT * FROM {table} ORDER BY {order}"):
+                h.update(json.dumps(row).encode())
+    finally:
+        con.close()
+    return h.hexdigest()
+
+
+@pytest.mark.parametrize("fixture, digits", [("lossless", None), ("rounded", 4)])
+def test_a_layout_1_archive_is_read_and_replaced_by_layout_2_with_the_same_rows(tmp_path, capsys, fixture, digits):
+    from mtjo_bench.framework.archive import archive_digits
+
+    old = tmp_path / "old"
+    old.mkdir()
+    shutil.copy(LAYOUT1 / f"{fixture}.jsonl.bz2", old / LEGACY_ARCHIVE_NAME)
+    assert archive_digits(old) == digits
+    assert main(["show", str(old), "--width", "120"]) == 0  # any reading command rebuilds from it
+    assert f"rebuilt results.sqlite from {LEGACY_ARCHIVE_NAME} (6 runs)" in " ".join(capsys.readouterr().out.split())
+    if digits is None:
+        assert _rows_digest(old, _ORDERS) == LOSSLESS_STORE
+    else:
+        assert _rows_digest(old, _ORDERS[:2]) == ROUNDED_STORE_RUNS
+        assert _rows_digest(old, _ORDERS[2:]) == ROUNDED_STORE_HISTORIES_4
+    # the next rewrite writes layout 2 in its place, with the same precision
+    write_archive(old)
+    assert sorted(p.name for p in old.iterdir()) == [ARCHIVE_NAME, "results.sqlite"]
+    assert archive_digits(old) == digits
+    new = tmp_path / "new"
+    new.mkdir()
+    shutil.copy(old / ARCHIVE_NAME, new)
+    assert load_archive(new) == 6
+    for tables in (_ORDERS[:1], _ORDERS[1:2], _ORDERS[2:]):
+        assert _rows_digest(new, tables) == _rows_digest(old, tables)
+    stamp = (new / ARCHIVE_NAME).stat().st_mtime_ns
+    write_archive(new)  # its own rebuild: unchanged, not rewritten
+    assert (new / ARCHIVE_NAME).stat().st_mtime_ns == stamp
+
+
+def test_a_damaged_layout_2_line_names_the_line(committed, tmp_path):
+    _, out = committed
+    lines = lzma.decompress((out / ARCHIVE_NAME).read_bytes()).decode().splitlines()
+    n = next(i for i, line in enumerate(lines) if '"table":"histories"' in line)
+    rec = json.loads(lines[n])
+    rec["history_json"] = json.loads(rec["history_json"])  # decoded: not the database's text
+    lines[n] = json.dumps(rec)
+    (tmp_path / ARCHIVE_NAME).write_bytes(lzma.compress(("\n".join(lines) + "\n").encode()))
+    with pytest.raises(StoreError, match=f"line {n + 1} is damaged .*history_json holds list"):
+        load_archive(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [ARCHIVE_NAME]

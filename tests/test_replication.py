@@ -1,7 +1,7 @@
 """The committed replication (reports/paper/) rebuilds byte-identically from its committed results.
 
 Every figure and number of the committed report must come from the committed results
-(``results.jsonl.bz2``, the archive form of the store) through the current code: the
+(``results.jsonl.xz``, the archive form of the store) through the current code: the
 database is rebuilt from a copy of the archive, the reporters the stored experiments name
 are run on it, and every tracked file of the report tree is compared byte by byte.
 A difference means the committed report is stale: regenerate it (README, "Reproducing
