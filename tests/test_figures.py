@@ -41,7 +41,23 @@ def _check(fig, tmp_path: Path, name: str) -> None:
     assert png.stat().st_size > 2000 and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert png.read_bytes()[25] == 3, "the PNG is stored with a palette (colour type 3)"
     assert "<svg" in svg.read_text(encoding="utf-8")[:2000]
-    assert not fig.axes  # released after saving
+    assert fig.axes, "save_figure leaves the figure as drawn"
+
+
+def test_a_saved_figure_is_held_by_nothing(tmp_path):
+    import gc
+    import weakref
+
+    from matplotlib.figure import Figure
+
+    for layout in ("constrained", None):  # drawn directly, or through savefig with a tight box
+        fig = Figure(layout=layout)
+        fig.add_subplot().plot([1, 2, 3], [3, 1, 2])
+        F.save_figure(fig, tmp_path / f"line_{layout}", svg=True)
+        ref = weakref.ref(fig)
+        del fig
+        gc.collect()
+        assert ref() is None, "something (a registry, a cache) still holds a saved figure"
 
 
 def test_cost_boxplot(store, tmp_path):
@@ -133,7 +149,25 @@ def test_distance_figure(offshore, tmp_path):
     assert t[-1] == pytest.approx(1.7) and d == pytest.approx(np.linalg.norm(paths["A"][0] - paths["A"][1], axis=-1))
     fig = F.distance_figure(series, problem.fleet.pair_limits(0, 1))
     assert [ln.get_ydata()[0] for ln in fig.axes[0].lines[1:3]] == pytest.approx(list(problem.fleet.pair_limits(0, 1)))
+    # every panel shows the same pair and limits: one legend for the figure, none per panel
+    assert len(series) > 1 and [ax.get_legend() for ax in fig.axes if ax.get_visible()] == [None] * len(series)
+    lo, hi = problem.fleet.pair_limits(0, 1)
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == [*series["A"], f"safety {lo:g} km",
+                                                                   f"communication {hi:g} km"]
     _check(fig, tmp_path, "dist")
+
+
+def test_distance_panels_keep_their_own_legends_when_they_differ(offshore):
+    problem, paths = offshore
+    names = problem.agent_names()
+    series = {lab: distance_series(ps, names, 1.7) for lab, ps in paths.items()}
+    other = {"A": series["A"], "B": {"UAV-X-UAV-Y": next(iter(series["B"].values()))}}  # another pair's name
+    fig = F.distance_figure(other, (3.0, 40.0))
+    assert fig.legends == []
+    assert [[t.get_text() for t in ax.get_legend().get_texts()][0] for ax in fig.axes[:2]] == [*series["A"],
+                                                                                               "UAV-X-UAV-Y"]
+    fig = F.distance_figure({"one": series["A"]}, (3.0, 40.0))  # a single panel: its own legend
+    assert fig.legends == [] and fig.axes[0].get_legend() is not None
 
 
 @pytest.mark.parametrize("lo, hi, expected", [

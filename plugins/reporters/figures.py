@@ -2,8 +2,7 @@
 
 Figures are built on :class:`matplotlib.figure.Figure` directly (no pyplot, so no
 global figure registry, no GUI backend and no "too many open figures" warning);
-:func:`save_figure` writes a palette PNG (and, on request, SVG) with the Agg renderer and releases the
-figure.  Infinite costs are never drawn as numbers: boxplots show the finite
+:func:`save_figure` writes a palette PNG (and, on request, SVG) with the Agg renderer.  Infinite costs are never drawn as numbers: boxplots show the finite
 runs and name the count of infinite ones in the axis label.
 """
 
@@ -52,14 +51,16 @@ def _colour(i: int) -> str:
 
 
 def save_figure(fig: Figure, stem: str | Path, dpi: int = 90, svg: bool = False) -> list[Path]:
-    """Write ``stem.png`` (and ``stem.svg`` with ``svg``); the figure is cleared afterwards.
+    """Write ``stem.png`` (and ``stem.svg`` with ``svg``).
 
     The PNG is stored with a :data:`PALETTE`-colour palette (fast octree, no dithering) at
     zlib's default level: plots have few colours, and this makes the file three to four
     times smaller than 24-bit PNG; terrain colour maps show slight banding.  (Median cut
     with zlib's best level took a sixth of a report's drawing time, and its files were 7 %
     larger.)  Files are byte-identical for identical figures: no dates,
-    fixed SVG element ids.  Returns the paths written.
+    fixed SVG element ids.  Returns the paths written.  The figure is left as drawn:
+    nothing else holds it once the caller lets it go (no pyplot), and clearing it took
+    6 % of a report's drawing time.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from PIL import Image
@@ -88,7 +89,6 @@ def save_figure(fig: Figure, stem: str | Path, dpi: int = 90, svg: bool = False)
         out.append(stem.with_suffix(".svg"))
         with matplotlib.rc_context({"svg.hashsalt": stem.name}):
             fig.savefig(out[1], bbox_inches=tight, metadata={"Date": None})
-    fig.clear()
     return out
 
 
@@ -649,12 +649,16 @@ def distance_figure(series: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarr
     pair that comes closest and the one that drifts farthest); when the pairs' limits
     differ, the curves are the margins to each pair's own limits instead (negative =
     violated).
+
+    When every panel's legend would read the same (the same pairs and limits in each),
+    the figure has one legend below the panels instead of one per panel.
     """
     if not series:
         raise ValueError("distance_figure: no distance series")
     n = len(series)
     fig, rows, cols = _panel_grid(n, 4.4, 3.2)
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    keys = []
     for ax, (label, pairs) in zip(axes, series.items()):
         lim = {p: (tuple(limits[p]) if isinstance(limits, Mapping) else tuple(limits)) for p in pairs}
         if len(pairs) <= MAX_PAIR_CURVES:
@@ -664,7 +668,12 @@ def distance_figure(series: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarr
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("time (h)", fontsize=8)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+        keys.append(ax.get_legend_handles_labels())
+    if n > 1 and all(labels == keys[0][1] for _, labels in keys):
+        fig.legend(*keys[0], loc="outside lower center", ncols=min(len(keys[0][1]), 6), fontsize=7)
+    else:
+        for ax in axes[:n]:
+            ax.legend(fontsize=7, loc="upper right")
     for ax in axes[n:]:
         ax.set_visible(False)
     if title:
