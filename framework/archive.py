@@ -68,6 +68,8 @@ _LAYOUT = 2  # columns as the database holds them; configs once per hash
 _LAYOUTS = (1, 2)  # what load_archive reads
 #: xz's strongest preset: the slow compression is paid only when the results changed
 _XZ_PRESET = 9 | lzma.PRESET_EXTREME
+#: the dictionary of that preset (64 MiB; its compressor needs about ten times that)
+_XZ_DICT_MAX = 1 << 26
 #: the range of ``history_digits`` (None: lossless)
 DIGITS_RANGE = (3, 17)
 
@@ -223,6 +225,15 @@ def _archive_text(src: Path) -> str | None:
         return None
 
 
+def _xz(data: bytes) -> bytes:
+    """``data`` compressed with :data:`_XZ_PRESET`, its dictionary cut to the smallest power
+    of two that holds ``data`` (4 KiB at least): the same compression, with the memory and
+    time of a small archive's compression scaling with its size."""
+    size = min(_XZ_DICT_MAX, max(1 << 12, 1 << max(0, (len(data) - 1).bit_length())))
+    return lzma.compress(data, format=lzma.FORMAT_XZ,
+                         filters=[{"id": lzma.FILTER_LZMA2, "preset": _XZ_PRESET, "dict_size": size}])
+
+
 def write_archive(folder: str | Path, history_digits: Any = _KEEP) -> Path:
     """Write ``folder/results.jsonl.xz`` from ``folder/results.sqlite``; return its path.
 
@@ -245,7 +256,7 @@ def write_archive(folder: str | Path, history_digits: Any = _KEEP) -> Path:
     if target.is_file() and _archive_text(target) == text:
         legacy.unlink(missing_ok=True)
         return target  # unchanged: compared as text, so another xz version never rewrites it
-    data = lzma.compress(text.encode("utf-8"), format=lzma.FORMAT_XZ, preset=_XZ_PRESET)
+    data = _xz(text.encode("utf-8"))
     tmp = target.with_name(target.name + ".tmp")
     try:
         tmp.write_bytes(data)

@@ -289,3 +289,24 @@ def test_a_damaged_layout_2_line_names_the_line(committed, tmp_path):
     with pytest.raises(StoreError, match=f"line {n + 1} is damaged .*history_json holds list"):
         load_archive(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == [ARCHIVE_NAME]
+
+
+def _xz_dictionary(data: bytes) -> int:
+    """The LZMA2 dictionary size an .xz stream's first block header records."""
+    block = data[12:]  # after the stream header
+    flags = block[1]
+    assert flags & 0xC0 == 0 and block[2] == 0x21 and block[3] == 1, "one LZMA2 filter, no size fields"
+    code = block[4]
+    return (2 | (code & 1)) << (code // 2 + 11)
+
+
+@pytest.mark.parametrize("size, dictionary", [(100, 4096), (5_000, 8192), (70_000, 131_072), (131_072, 131_072)])
+def test_the_xz_dictionary_is_no_larger_than_the_archive_needs(size, dictionary):
+    from mtjo_bench.framework.archive import _xz
+
+    data = bytes(range(256)) * (size // 256) + b"x" * (size % 256)
+    packed = _xz(data)
+    assert lzma.decompress(packed) == data and _xz(data) == packed
+    assert _xz_dictionary(packed) == dictionary
+    # xz -9e's own dictionary (64 MiB) for anything that needs it
+    assert _xz_dictionary(lzma.compress(b"x", preset=9 | lzma.PRESET_EXTREME)) == 1 << 26
