@@ -20,7 +20,9 @@ the database is then decompressing, one ``json.loads`` per line and the inserts:
 JSON is decoded and encoded again (that took two thirds of the rebuild of the paper
 replication, 4,600 runs, with layout 1).  A configuration's parameters are written once
 per configuration hash, not once per run.  xz at its strongest preset decompresses
-about three times faster than bzip2 and makes up for most of the larger text.
+about twice as fast as bzip2 and makes up for most of the larger text.  Since the texts
+are copied unread, the rebuilt database's JSON is checked as a store's is when opened
+(:func:`~mtjo_bench.framework.store.damaged_json_rows`) before it replaces anything.
 
 **Layout 1** (``results.jsonl.bz2``, written up to this version) is still read: it
 stored the JSON columns decoded and the histories column-wise as run lengths.  The
@@ -55,7 +57,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from .errors import StoreError
-from .store import _SCHEMA, DB_NAME, SCHEMA_VERSION, ResultStore
+from .store import _SCHEMA, DB_NAME, SCHEMA_VERSION, ResultStore, damaged_json_rows
 
 __all__ = ["ARCHIVE_NAME", "LEGACY_ARCHIVE_NAME", "archive_path", "archive_digits", "write_archive", "load_archive",
            "restore_if_needed", "has_archive", "archived_view"]
@@ -194,7 +196,7 @@ def _header(src: Path, first: str) -> dict[str, Any]:
     except json.JSONDecodeError:
         head = None
     if (not isinstance(head, dict) or head.get("format") != _FORMAT or head.get("schema_version") != SCHEMA_VERSION
-            or head.get("layout") not in _LAYOUTS):
+            or type(head.get("layout")) is not int or head["layout"] not in _LAYOUTS):
         raise StoreError(f"{src}: not a results archive of schema version {SCHEMA_VERSION} (header {first[:200]!r}); "
                          "use the mtjo-bench version that wrote it")
     return head
@@ -246,26 +248,30 @@ def write_archive(folder: str | Path, history_digits: Any = _KEEP) -> Path:
     """
     folder = Path(folder)
     target = folder / ARCHIVE_NAME
-    digits = archive_digits(folder) if history_digits is _KEEP else history_digits
+    kept = archive_digits(folder)
+    digits = kept if history_digits is _KEEP else history_digits
     if digits is not None and not (DIGITS_RANGE[0] <= int(digits) <= DIGITS_RANGE[1]):
         raise StoreError(f"history_digits = {digits} is out of range: use {DIGITS_RANGE[0]}-{DIGITS_RANGE[1]} "
                          "significant digits, or none for a lossless archive")
+    # a database rebuilt from the archive in place, written again at the same precision,
+    # holds exactly what the new archive holds: it stays the archive's copy (is_unchanged_copy)
+    copy = is_unchanged_copy(folder) and digits == kept
     with ResultStore(folder, create=False) as store:
         text = "\n".join(_lines(store.conn, None if digits is None else int(digits))) + "\n"
     legacy = folder / LEGACY_ARCHIVE_NAME
-    if target.is_file() and _archive_text(target) == text:
-        legacy.unlink(missing_ok=True)
-        return target  # unchanged: compared as text, so another xz version never rewrites it
-    data = _xz(text.encode("utf-8"))
-    tmp = target.with_name(target.name + ".tmp")
-    try:
-        tmp.write_bytes(data)
-        tmp.replace(target)
-        legacy.unlink(missing_ok=True)
-    except OSError as e:
-        tmp.unlink(missing_ok=True)
-        raise StoreError(f"{target}: cannot write the results archive ({e.strerror}); the results database "
-                         "is intact. Free space or fix the folder's permissions, then rerun.") from None
+    # unchanged: compared as text, so another xz version never rewrites it
+    if not (target.is_file() and _archive_text(target) == text):
+        tmp = target.with_name(target.name + ".tmp")
+        try:
+            tmp.write_bytes(_xz(text.encode("utf-8")))
+            tmp.replace(target)
+        except OSError as e:
+            tmp.unlink(missing_ok=True)
+            raise StoreError(f"{target}: cannot write the results archive ({e.strerror}); the results database "
+                             "is intact. Free space or fix the folder's permissions, then rerun.") from None
+    legacy.unlink(missing_ok=True)
+    if copy:
+        _set_copy_digest(folder / DB_NAME, hashlib.sha256(target.read_bytes()).hexdigest())
     return target
 
 
@@ -303,10 +309,10 @@ def load_archive(folder: str | Path) -> int:
                 rec["params_json"] = configs[rec["config_hash"]]
             cols, _, json_cols = _TABLES[table]
             row = to_row(rec, cols, json_cols)
-        except (json.JSONDecodeError, KeyError, TypeError, IndexError) as e:
+            if table == "experiments":
+                row = (*row, float(rec["order"]))  # the order of the experiments, in place of their update times
+        except (ValueError, KeyError, TypeError, IndexError, AttributeError) as e:
             raise StoreError(f"{src}: line {n} is damaged ({e!r}); restore the file from version control") from None
-        if table == "experiments":
-            row = (*row, float(rec["order"]))  # the order of the experiments, in place of their update times
         rows[table].append(row)
     tmp = folder / (DB_NAME + ".loading")
     tmp.unlink(missing_ok=True)
@@ -323,9 +329,21 @@ def load_archive(folder: str | Path) -> int:
                     width = len(_TABLES[table][0])
                     conn.executemany(f"INSERT INTO {table} VALUES ({','.join('?' * width)})", rows[table])
                 _mark_as_copy(conn, hashlib.sha256(raw).hexdigest())
+            # layout 2 copies the JSON texts unread: an archive that holds one the store
+            # cannot decode is refused here, not left behind as a damaged database
+            bad = damaged_json_rows(conn) if head["layout"] != 1 else {}
         finally:
             conn.close()
+        if bad:
+            tmp.unlink(missing_ok=True)
+            where = "; ".join(f"{t}: {len(k)} row(s), e.g. {sorted(k)[0]!r}" for t, k in bad.items())
+            raise StoreError(f"{src}: the archive holds unreadable JSON ({where}); restore the file from version "
+                             "control")
         tmp.replace(db)
+    except (sqlite3.IntegrityError, sqlite3.InterfaceError, sqlite3.ProgrammingError, OverflowError) as e:
+        tmp.unlink(missing_ok=True)  # rows the schema refuses (a missing value, a repeated key, a wrong type)
+        raise StoreError(f"{src}: the archive holds rows the results database cannot take ({e}); restore the "
+                         "file from version control") from None
     except (OSError, sqlite3.Error) as e:
         tmp.unlink(missing_ok=True)
         raise StoreError(f"{db}: cannot rebuild the results database from {src.name} ({e}); "
@@ -358,6 +376,21 @@ def _mark_as_copy(conn: sqlite3.Connection, digest: str) -> None:
         for event in ("INSERT", "UPDATE", "DELETE"):
             conn.execute(f"CREATE TRIGGER {_COPY_TRIGGER}_{table}_{event.lower()} AFTER {event} ON {table} "
                          f"BEGIN DELETE FROM meta WHERE key = '{_COPY_KEY}'; END")
+
+
+def _set_copy_digest(db: Path, digest: str) -> None:
+    """Record ``digest`` as the archive the database ``db`` is a copy of (its results
+    tables are untouched, so the triggers keep watching them)."""
+    try:
+        conn = sqlite3.connect(db)
+        try:
+            with conn:
+                conn.execute("UPDATE meta SET value = ? WHERE key = ?", (digest, _COPY_KEY))
+        finally:
+            conn.close()
+    except sqlite3.Error as e:
+        raise StoreError(f"{db}: the archive was written, but the database could not record it ({e}); "
+                         "delete results.sqlite: the next command rebuilds it from the archive") from None
 
 
 def is_unchanged_copy(folder: str | Path) -> bool:

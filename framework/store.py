@@ -140,6 +140,27 @@ _JSON_COLUMNS = (
 )
 
 
+def damaged_json_rows(conn: sqlite3.Connection) -> dict[str, set[str]]:
+    """Keys of the rows whose JSON cannot be decoded, by table: SQLite's ``json_valid``
+    first (in C, over every row), Python's decoder for the rows it rejects (stores written
+    before strict JSON hold ``NaN`` / ``Infinity`` tokens, which Python reads).  Raises
+    :class:`sqlite3.DatabaseError` (naming the table) when a table cannot be read."""
+    out: dict[str, set[str]] = {}
+    for table, keycol, cols in _JSON_COLUMNS:
+        cond = " OR ".join(f"NOT json_valid({c})" for c in cols)
+        try:
+            rows = conn.execute(f"SELECT {keycol}, {', '.join(cols)} FROM {table} WHERE {cond}").fetchall()
+        except sqlite3.DatabaseError as e:
+            raise type(e)(f"reading {table}: {e}") from None
+        for key, *texts in rows:
+            try:
+                for t in texts:
+                    loads_strict(t)
+            except (TypeError, ValueError):
+                out.setdefault(table, set()).add(str(key))
+    return out
+
+
 def _changed_keys(old: Any, new: Any, prefix: str = "") -> list[str]:
     """Dotted paths at which two plain JSON values differ (``description`` ignored)."""
     if isinstance(old, dict) and isinstance(new, dict):
@@ -305,23 +326,11 @@ class ResultStore:
         self.problems.append(what)
 
     def _damaged_json(self) -> dict[str, set[str]]:
-        """Rows whose JSON cannot be decoded, by table (SQLite's check first, Python's for the rest)."""
-        out: dict[str, set[str]] = {}
-        for table, keycol, cols in _JSON_COLUMNS:
-            cond = " OR ".join(f"NOT json_valid({c})" for c in cols)
-            try:
-                rows = self.conn.execute(f"SELECT {keycol}, {', '.join(cols)} FROM {table} WHERE {cond}").fetchall()
-            except sqlite3.DatabaseError as e:
-                raise StoreError(f"{self.path}: the results database is damaged (reading {table}: {e}). "
-                                 f"{self._recover_hint()}") from None
-            for key, *texts in rows:
-                # stores written before strict JSON hold NaN / Infinity tokens, which Python reads
-                try:
-                    for t in texts:
-                        loads_strict(t)
-                except (TypeError, ValueError):
-                    out.setdefault(table, set()).add(str(key))
-        return out
+        """Rows whose JSON cannot be decoded, by table (:func:`damaged_json_rows`)."""
+        try:
+            return damaged_json_rows(self.conn)
+        except sqlite3.DatabaseError as e:
+            raise StoreError(f"{self.path}: the results database is damaged ({e}). {self._recover_hint()}") from None
 
     def _decode(self, table: str, key: str, text: Any) -> Any:
         """Decoded JSON, or ``None`` for a damaged value (counted; only when salvaging)."""

@@ -145,7 +145,7 @@ def test_history_rounding_keeps_counts_exactly_and_values_to_six_digits():
     expected = [[0.0, 100.0, 5.5, 0.0], [1.0, 200.0, 5.5, 0.0], [2.0, 300.0, 0.3, float("inf")],
                 [3.0, 417.0, 0.3, 1e-300], [4.0, 517.0, 231.817, 0.0]]
     for case, want in ((rows, expected), ([], []), ([[1, 2.0], [2, 3.0]], [[1, 2.0], [2, 3.0]]),
-                       ([[1.0, 2.0], [3.0]], [[1.0, 2.0], [3.0]]), ([[0.0, 1.0, {"__float__": "inf"}]],) * 2):
+                       ([[1.0, 2.0], [3.0]], [[1.0, 2.0], [3.0]]), ([[0.0, 1.0, {"$float": "inf"}]],) * 2):
         back = _round_history(case, 6)
         assert back == want and [list(map(type, r)) for r in back] == [list(map(type, r)) for r in want]
         # rounding is idempotent: an archive rewritten from its own rebuild is the same
@@ -263,10 +263,12 @@ def test_a_layout_1_archive_is_read_and_replaced_by_layout_2_with_the_same_rows(
     else:
         assert _rows_digest(old, _ORDERS[:2]) == ROUNDED_STORE_RUNS
         assert _rows_digest(old, _ORDERS[2:]) == ROUNDED_STORE_HISTORIES_4
-    # the next rewrite writes layout 2 in its place, with the same precision
+    # the next rewrite writes layout 2 in its place, with the same precision; the database
+    # rebuilt from the old archive holds what the new one holds, and is known to
+    assert is_unchanged_copy(old)
     write_archive(old)
     assert sorted(p.name for p in old.iterdir()) == [ARCHIVE_NAME, "results.sqlite"]
-    assert archive_digits(old) == digits
+    assert archive_digits(old) == digits and is_unchanged_copy(old)
     new = tmp_path / "new"
     new.mkdir()
     shutil.copy(old / ARCHIVE_NAME, new)
@@ -278,17 +280,67 @@ def test_a_layout_1_archive_is_read_and_replaced_by_layout_2_with_the_same_rows(
     assert (new / ARCHIVE_NAME).stat().st_mtime_ns == stamp
 
 
-def test_a_damaged_layout_2_line_names_the_line(committed, tmp_path):
-    _, out = committed
+def _edited(out: Path, folder: Path, table: str, edit) -> int:
+    """``out``'s archive in ``folder`` with the first ``table`` line replaced by ``edit(record)``
+    (``None``: the line left out); returns the line's number."""
     lines = lzma.decompress((out / ARCHIVE_NAME).read_bytes()).decode().splitlines()
-    n = next(i for i, line in enumerate(lines) if '"table":"histories"' in line)
-    rec = json.loads(lines[n])
-    rec["history_json"] = json.loads(rec["history_json"])  # decoded: not the database's text
-    lines[n] = json.dumps(rec)
-    (tmp_path / ARCHIVE_NAME).write_bytes(lzma.compress(("\n".join(lines) + "\n").encode()))
-    with pytest.raises(StoreError, match=f"line {n + 1} is damaged .*history_json holds list"):
+    n = next(i for i, line in enumerate(lines) if f'"table":"{table}"' in line)
+    rec = edit(json.loads(lines[n]))
+    lines[n:n + 1] = [] if rec is None else [json.dumps(rec)]
+    folder.mkdir(exist_ok=True)
+    (folder / ARCHIVE_NAME).write_bytes(lzma.compress(("\n".join(lines) + "\n").encode()))
+    return n + 1
+
+
+def _with(rec: dict, **values) -> dict:
+    return {k: v for k, v in {**rec, **values}.items() if v is not _DROP}
+
+
+_DROP = object()
+
+
+@pytest.mark.parametrize("table, values, message", [
+    ("histories", {"history_json": [[0.0, 6.0, 1.5, 0.0]]}, "line {n} is damaged .*history_json holds list"),
+    ("experiments", {"order": _DROP}, "line {n} is damaged .*KeyError.*order"),
+    ("experiments", {"order": "first"}, "line {n} is damaged .*ValueError"),
+])
+def test_a_damaged_layout_2_line_names_the_line(committed, tmp_path, table, values, message):
+    _, out = committed
+    n = _edited(out, tmp_path, table, lambda rec: _with(rec, **values))
+    with pytest.raises(StoreError, match=message.format(n=n)):
         load_archive(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == [ARCHIVE_NAME]
+
+
+@pytest.mark.parametrize("table, values, message", [
+    ("runs", {"agents_json": "[{bad"}, r"unreadable JSON \(runs: 1 row\(s\)"),
+    ("histories", {"history_json": "[[1,"}, r"unreadable JSON \(histories: 1 row\(s\)"),
+    ("runs", {"status": None}, "rows the results database cannot take .*NOT NULL"),
+    ("runs", {"run_index": 10 ** 30}, "rows the results database cannot take"),
+    ("runs", {"error": ["not", "text"]}, "rows the results database cannot take"),
+])
+def test_an_archive_the_database_cannot_hold_is_refused_and_leaves_the_folder_alone(committed, tmp_path, capsys,
+                                                                                      table, values, message):
+    _, out = committed
+    _edited(out, tmp_path, table, lambda rec: _with(rec, **values))
+    with pytest.raises(StoreError, match=message):
+        load_archive(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [ARCHIVE_NAME]
+    assert main(["show", str(tmp_path)]) == 2  # the commands: one line, nothing written
+    err = capsys.readouterr().err
+    assert err.startswith("mtjo-bench: error:") and err.count("\n") == 1 and ARCHIVE_NAME in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == [ARCHIVE_NAME]
+
+
+def test_a_header_with_another_layout_is_refused(committed, tmp_path):
+    _, out = committed
+    lines = lzma.decompress((out / ARCHIVE_NAME).read_bytes()).decode().splitlines()
+    for layout in (3, True, "2"):
+        head = json.loads(lines[0]) | {"layout": layout}
+        (tmp_path / ARCHIVE_NAME).write_bytes(lzma.compress(("\n".join([json.dumps(head), *lines[1:]])).encode()))
+        with pytest.raises(StoreError, match="not a results archive of schema version"):
+            load_archive(tmp_path)
+        assert sorted(p.name for p in tmp_path.iterdir()) == [ARCHIVE_NAME]
 
 
 def _xz_dictionary(data: bytes) -> int:
@@ -310,3 +362,17 @@ def test_the_xz_dictionary_is_no_larger_than_the_archive_needs(size, dictionary)
     assert _xz_dictionary(packed) == dictionary
     # xz -9e's own dictionary (64 MiB) for anything that needs it
     assert _xz_dictionary(lzma.compress(b"x", preset=9 | lzma.PRESET_EXTREME)) == 1 << 26
+
+
+def test_a_damaged_layout_1_history_names_its_line(tmp_path):
+    import bz2
+
+    lines = bz2.decompress((LAYOUT1 / "lossless.jsonl.bz2").read_bytes()).decode().splitlines()
+    n = next(i for i, line in enumerate(lines) if '"table":"histories"' in line)
+    rec = json.loads(lines[n])
+    rec["history_json"]["columns"][2] = {"values": [[1.0]]}  # a run-length pair without its count
+    lines[n] = json.dumps(rec)
+    (tmp_path / LEGACY_ARCHIVE_NAME).write_bytes(bz2.compress(("\n".join(lines) + "\n").encode()))
+    with pytest.raises(StoreError, match=f"line {n + 1} is damaged .*ValueError"):
+        load_archive(tmp_path)
+    assert sorted(p.name for p in tmp_path.iterdir()) == [LEGACY_ARCHIVE_NAME]
