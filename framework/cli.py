@@ -5,13 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 import threading
+import warnings
 from pathlib import Path
 from typing import Any, Callable
 
 from pydantic import ValidationError
 
 from .config import format_validation_error
-from .errors import ConfigError, MtjoError
+from .errors import ConfigError, MtjoError, StoreError
 
 __all__ = ["main"]
 
@@ -263,16 +264,48 @@ def _print_reports(paths: list[Path]) -> None:
 def _restore(folder: str | Path, console=None, while_restoring: Callable[[], None] | None = None) -> None:
     """Rebuild a folder's results database from its committed archive when only the archive is there.
 
-    ``while_restoring`` runs in this thread meanwhile (the rebuild runs in another):
-    xz decompression releases the GIL, so imports overlap it.  Its error, if it
-    fails, is raised after the rebuild has finished (a failed rebuild's error then only
-    if ``while_restoring`` succeeded).
+    ``while_restoring`` runs in this process meanwhile.  The rebuild runs in a forked
+    process where the platform can fork (a thread elsewhere, where only the
+    decompression and SQLite's work leave the interpreter to the imports), so the
+    imports and the rebuild take one core each.  Its error, if it fails, is raised
+    after the rebuild has finished (a failed rebuild's error then only if
+    ``while_restoring`` succeeded).
     """
+    import multiprocessing
+
     from .archive import archive_path, restore_if_needed
+    from .store import DB_NAME
 
     src = archive_path(folder)
-    if while_restoring is None:
+    if while_restoring is None or src is None or (Path(folder) / DB_NAME).exists():
+        if while_restoring is not None:
+            while_restoring()
         n = restore_if_needed(folder)
+    elif "fork" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("fork")
+        receive, send = ctx.Pipe(duplex=False)
+        sys.stdout.flush()  # the child would write out its copy of anything still buffered
+        sys.stderr.flush()
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", DeprecationWarning)  # fork beside BLAS threads: the child only rebuilds
+            worker = ctx.Process(target=_rebuild_in_child, args=(str(folder), send), name="mtjo-restore", daemon=True)
+            worker.start()
+        send.close()
+        try:
+            while_restoring()
+        finally:
+            try:
+                kind, value = receive.recv()
+            except EOFError:  # the process died without a word (killed, out of memory)
+                kind, value = "died", None
+            worker.join()
+            receive.close()
+        if kind == "died":
+            raise StoreError(f"{folder}: rebuilding results.sqlite from {src.name} stopped (the rebuilding process "
+                             f"ended with code {worker.exitcode}); rerun the command")
+        if kind == "error":
+            raise value
+        n = value
     else:
         outcome: dict[str, Any] = {}
 
@@ -282,18 +315,33 @@ def _restore(folder: str | Path, console=None, while_restoring: Callable[[], Non
             except BaseException as e:  # raised again in the calling thread, below
                 outcome["error"] = e
 
-        worker = threading.Thread(target=rebuild, name="mtjo-restore", daemon=True)
-        worker.start()
+        thread = threading.Thread(target=rebuild, name="mtjo-restore", daemon=True)
+        thread.start()
         try:
             while_restoring()
         finally:
-            worker.join()
+            thread.join()
         if "error" in outcome:
             raise outcome["error"]
         n = outcome["runs"]
     if n is not None:
         msg = f"{folder}: rebuilt results.sqlite from {src.name if src else 'its archive'} ({n} runs)"
         console.print(msg, highlight=False) if console is not None else print(msg)
+
+
+def _rebuild_in_child(folder: str, send) -> None:
+    """The forked rebuild of :func:`_restore`: sends ("runs", n) or ("error", exception)."""
+    from .archive import restore_if_needed
+
+    try:
+        send.send(("runs", restore_if_needed(folder)))
+    except BaseException as e:  # raised again in the parent, which reports it
+        try:
+            send.send(("error", e))
+        except Exception:  # an exception that cannot be pickled: its text
+            send.send(("error", RuntimeError(f"{type(e).__name__}: {e}")))
+    finally:
+        send.close()
 
 
 def _load_report_modules() -> None:
@@ -305,8 +353,19 @@ def _load_report_modules() -> None:
 def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_reports
 
-    _restore(args.dir, while_restoring=_load_report_modules)
-    _print_reports(build_reports(args.dir, args.reporter or None, host=_host(), html=args.html, jobs=args.jobs))
+    found: dict[str, Any] = {}
+
+    def prepare() -> None:
+        # while a fresh clone's database is rebuilt: the statistics, the plugins and every
+        # reporter's own modules (matplotlib, ...), which would otherwise load after it
+        _load_report_modules()
+        found["host"] = host = _host()
+        for entry in host.reporters.entries():
+            entry.obj.prepare()
+
+    _restore(args.dir, while_restoring=prepare)
+    _print_reports(build_reports(args.dir, args.reporter or None, host=found["host"], html=args.html,
+                                 jobs=args.jobs))
     return 0
 
 

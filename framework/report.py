@@ -85,6 +85,16 @@ class Reporter(ABC):
     #: ``html=True`` then
     formats: ClassVar[frozenset[str]] = frozenset()
 
+    @classmethod
+    def prepare(cls) -> None:
+        """Load what :meth:`build` will need (its modules, say) ahead of time.
+
+        ``mtjo-bench report`` calls it for every registered reporter while it rebuilds a
+        folder's database from its archive, so the imports overlap the rebuild.  The
+        default does nothing; a reporter that imports its implementation lazily imports
+        it here.
+        """
+
     def __init__(self, *, host: "PluginHost") -> None:
         self.host = host
 

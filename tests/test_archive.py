@@ -376,3 +376,82 @@ def test_a_damaged_layout_1_history_names_its_line(tmp_path):
     with pytest.raises(StoreError, match=f"line {n + 1} is damaged .*ValueError"):
         load_archive(tmp_path)
     assert sorted(p.name for p in tmp_path.iterdir()) == [LEGACY_ARCHIVE_NAME]
+
+
+_PREPARED = """
+import sys
+from mtjo_bench.framework import cli, report
+
+real = report.build_reports
+
+def build_reports(*args, **kwargs):
+    # every reporter's modules are loaded before any report is built: during the rebuild
+    missing = [m for m in ("matplotlib", "mtjo_bench.plugins.reporters.full", "mtjo_bench.plugins.reporters.paper",
+                           "mtjo_bench.plugins.reporters.fixed_target") if m not in sys.modules]
+    print("missing:", missing)
+    return real(*args, **kwargs)
+
+report.build_reports = build_reports
+sys.exit(cli.main(["report", sys.argv[1]]))
+"""
+
+
+def test_report_loads_the_reporters_modules_while_it_rebuilds_the_database(committed, tmp_path):
+    import subprocess
+    import sys
+
+    _, out = committed
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    shutil.copy(out / ARCHIVE_NAME, clone)
+    done = subprocess.run([sys.executable, "-c", _PREPARED, str(clone)], capture_output=True, text=True,
+                          timeout=1800, cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "missing: []" in done.stdout and "rebuilt results.sqlite" in done.stdout
+    assert (clone / "report" / "report.md").is_file()
+
+
+def _archive_only(out: Path, folder: Path) -> Path:
+    folder.mkdir()
+    shutil.copy(out / ARCHIVE_NAME, folder)
+    return folder
+
+
+def test_a_rebuilding_process_that_dies_is_one_error(committed, tmp_path, capsys, monkeypatch):
+    import os
+
+    from mtjo_bench.framework import cli
+
+    _, out = committed
+    folder = _archive_only(out, tmp_path / "f")
+    monkeypatch.setattr(cli, "_rebuild_in_child", lambda folder, send: os._exit(3))  # killed, say
+    assert main(["report", str(folder)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mtjo-bench: error:") and "ended with code 3" in err and err.count("\n") == 1
+    assert sorted(p.name for p in folder.iterdir()) == [ARCHIVE_NAME]
+
+
+def test_a_rebuild_error_that_cannot_be_pickled_arrives_as_its_text(committed, tmp_path, monkeypatch):
+    from mtjo_bench.framework import archive
+
+    class Local(Exception):  # a local class: the child cannot pickle it
+        pass
+
+    def fails(folder):
+        raise Local("the disk said no")
+
+    _, out = committed
+    folder = _archive_only(out, tmp_path / "f")
+    monkeypatch.setattr(archive, "restore_if_needed", fails)
+    with pytest.raises(RuntimeError, match="Local: the disk said no"):
+        main(["report", str(folder)])
+
+
+def test_without_fork_the_rebuild_runs_in_a_thread(committed, tmp_path, capsys, monkeypatch):
+    import multiprocessing
+
+    _, out = committed
+    folder = _archive_only(out, tmp_path / "f")
+    monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
+    assert main(["report", str(folder)]) == 0
+    assert "rebuilt results.sqlite" in capsys.readouterr().out and (folder / "report" / "report.md").is_file()

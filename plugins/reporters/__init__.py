@@ -31,9 +31,12 @@ def _lazy(name: str, target: str, summary: str, options: type[ReporterOptions] =
         rep.jobs = self.jobs
         return rep.build(store, out_dir)
 
+    def prepare(cls) -> None:
+        importlib.import_module(module)
+
     return type(attr, (Reporter,), {"name": name, "__doc__": summary, "Options": options, "__init__": __init__,
-                                    "build": build, "__module__": __name__, "target": target,
-                                    "formats": formats})
+                                    "build": build, "prepare": classmethod(prepare), "__module__": __name__,
+                                    "target": target, "formats": formats})
 
 
 MarkdownSummary = _lazy("markdown", "mtjo_bench.plugins.reporters.markdown:MarkdownSummary",
