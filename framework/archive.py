@@ -348,6 +348,9 @@ def load_archive(folder: str | Path) -> int:
         tmp.unlink(missing_ok=True)
         raise StoreError(f"{db}: cannot rebuild the results database from {src.name} ({e}); "
                          "free space or fix the folder's permissions, then rerun") from None
+    except BaseException:  # interrupted (Ctrl-C): no half-built database left behind
+        tmp.unlink(missing_ok=True)
+        raise
     return len(rows["runs"])
 
 

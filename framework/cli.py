@@ -264,7 +264,8 @@ def _print_reports(paths: list[Path]) -> None:
 def _restore(folder: str | Path, console=None, while_restoring: Callable[[], None] | None = None) -> None:
     """Rebuild a folder's results database from its committed archive when only the archive is there.
 
-    ``while_restoring`` runs in this process meanwhile.  The rebuild runs in a forked
+    ``while_restoring`` runs in this process meanwhile, and only when there is a
+    rebuild to overlap (a folder with its database skips it).  The rebuild runs in a forked
     process where the platform can fork (a thread elsewhere, where only the
     decompression and SQLite's work leave the interpreter to the imports), so the
     imports and the rebuild take one core each.  Its error, if it fails, is raised
@@ -278,9 +279,7 @@ def _restore(folder: str | Path, console=None, while_restoring: Callable[[], Non
 
     src = archive_path(folder)
     if while_restoring is None or src is None or (Path(folder) / DB_NAME).exists():
-        if while_restoring is not None:
-            while_restoring()
-        n = restore_if_needed(folder)
+        n = restore_if_needed(folder)  # nothing to rebuild (or nothing to do beside it)
     elif "fork" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("fork")
         receive, send = ctx.Pipe(duplex=False)
@@ -333,13 +332,16 @@ def _rebuild_in_child(folder: str, send) -> None:
     """The forked rebuild of :func:`_restore`: sends ("runs", n) or ("error", exception)."""
     from .archive import restore_if_needed
 
+    import pickle
+
     try:
         send.send(("runs", restore_if_needed(folder)))
     except BaseException as e:  # raised again in the parent, which reports it
         try:
-            send.send(("error", e))
-        except Exception:  # an exception that cannot be pickled: its text
-            send.send(("error", RuntimeError(f"{type(e).__name__}: {e}")))
+            pickle.loads(pickle.dumps(e))  # what the parent will receive must rebuild there
+        except Exception:  # an exception that does not survive pickling: its text
+            e = RuntimeError(f"{type(e).__name__}: {e}")
+        send.send(("error", e))
     finally:
         send.close()
 
@@ -353,18 +355,28 @@ def _load_report_modules() -> None:
 def _cmd_report(args: argparse.Namespace) -> int:
     from .report import build_reports
 
-    found: dict[str, Any] = {}
+    host = _host()
+    failed: dict[str, Exception] = {}
 
     def prepare() -> None:
-        # while a fresh clone's database is rebuilt: the statistics, the plugins and every
-        # reporter's own modules (matplotlib, ...), which would otherwise load after it
+        # while a fresh clone's database is rebuilt: the statistics and the reporters' own
+        # modules (matplotlib, ...), which would otherwise load after it.  Without --reporter
+        # the reporters the experiments name are not known yet: all are prepared, and a
+        # failure waits for its reporter, which raises it when (and only if) it builds
         _load_report_modules()
-        found["host"] = host = _host()
-        for entry in host.reporters.entries():
-            entry.obj.prepare()
+        for name in args.reporter or host.reporters.names():
+            if name in host.reporters:
+                try:
+                    host.reporters.get(name).obj.prepare()
+                except Exception as e:
+                    failed[name] = e
+
+    def starting(name: str) -> None:
+        if name in failed:
+            raise failed[name]
 
     _restore(args.dir, while_restoring=prepare)
-    _print_reports(build_reports(args.dir, args.reporter or None, host=found["host"], html=args.html,
+    _print_reports(build_reports(args.dir, args.reporter or None, host=host, on_reporter=starting, html=args.html,
                                  jobs=args.jobs))
     return 0
 

@@ -89,10 +89,11 @@ class Reporter(ABC):
     def prepare(cls) -> None:
         """Load what :meth:`build` will need (its modules, say) ahead of time.
 
-        ``mtjo-bench report`` calls it for every registered reporter while it rebuilds a
-        folder's database from its archive, so the imports overlap the rebuild.  The
-        default does nothing; a reporter that imports its implementation lazily imports
-        it here.
+        ``mtjo-bench report`` calls it while it rebuilds a folder's database from its
+        archive (for the reporters named with ``--reporter``, else for every registered
+        one), so the imports overlap the rebuild; an error here is raised when the
+        reporter builds, and not at all if it does not.  The default does nothing; a
+        reporter that imports its implementation lazily imports it here.
         """
 
     def __init__(self, *, host: "PluginHost") -> None:

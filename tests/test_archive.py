@@ -431,20 +431,74 @@ def test_a_rebuilding_process_that_dies_is_one_error(committed, tmp_path, capsys
     assert sorted(p.name for p in folder.iterdir()) == [ARCHIVE_NAME]
 
 
-def test_a_rebuild_error_that_cannot_be_pickled_arrives_as_its_text(committed, tmp_path, monkeypatch):
+class _TwoArguments(Exception):
+    """Pickles, but does not unpickle (its constructor wants two arguments)."""
+
+    def __init__(self, what, where):
+        super().__init__(f"{what} at {where}")
+
+
+@pytest.mark.parametrize("error, text", [("local", "Local: the disk said no"),
+                                         ("two", "_TwoArguments: the disk said no at sector 7")])
+def test_a_rebuild_error_that_cannot_travel_arrives_as_its_text(committed, tmp_path, monkeypatch, error, text):
     from mtjo_bench.framework import archive
 
     class Local(Exception):  # a local class: the child cannot pickle it
         pass
 
     def fails(folder):
-        raise Local("the disk said no")
+        raise Local("the disk said no") if error == "local" else _TwoArguments("the disk said no", "sector 7")
 
     _, out = committed
     folder = _archive_only(out, tmp_path / "f")
     monkeypatch.setattr(archive, "restore_if_needed", fails)
-    with pytest.raises(RuntimeError, match="Local: the disk said no"):
+    with pytest.raises(RuntimeError, match=text):
         main(["report", str(folder)])
+
+
+def test_an_interrupted_rebuild_leaves_nothing_behind(committed, tmp_path, monkeypatch):
+    from mtjo_bench.framework import archive
+
+    def interrupted(conn):
+        raise KeyboardInterrupt
+
+    _, out = committed
+    folder = _archive_only(out, tmp_path / "f")
+    monkeypatch.setattr(archive, "damaged_json_rows", interrupted)  # after the inserts, before the rename
+    with pytest.raises(KeyboardInterrupt):
+        load_archive(folder)
+    assert sorted(p.name for p in folder.iterdir()) == [ARCHIVE_NAME]
+
+
+def test_reporters_are_prepared_only_beside_a_rebuild_and_a_failure_waits_for_its_reporter(committed, tmp_path,
+                                                                                          monkeypatch, capsys):
+    from mtjo_bench.framework.registry import get_host
+
+    calls = []
+
+    def broken(cls):
+        calls.append(cls.name)
+        raise ImportError(f"{cls.name}: a module is missing")
+
+    for name in ("fleets", "markdown"):
+        monkeypatch.setattr(get_host().reporters.get(name).obj, "prepare", classmethod(broken))
+    _, out = committed
+    # markdown is asked for and broken: its error, raised as it starts
+    with pytest.raises(ImportError, match="markdown: a module is missing"):
+        main(["report", str(_archive_only(out, tmp_path / "a")), "--reporter", "markdown"])
+    assert calls == ["markdown"]
+    # every reporter is prepared without --reporter; the broken fleets is not used: no harm
+    calls.clear()
+    folder = _archive_only(out, tmp_path / "b")
+    monkeypatch.setattr(get_host().reporters.get("markdown").obj, "prepare", classmethod(lambda cls: None))
+    assert main(["report", str(folder)]) == 0
+    assert calls == ["fleets"] and (folder / "report" / "report.md").is_file()
+    # with its database there is no rebuild to overlap: nothing is prepared (a broken
+    # prepare would fail this report)
+    calls.clear()
+    monkeypatch.setattr(get_host().reporters.get("markdown").obj, "prepare", classmethod(broken))
+    assert main(["report", str(folder), "--reporter", "markdown"]) == 0
+    assert calls == []
 
 
 def test_without_fork_the_rebuild_runs_in_a_thread(committed, tmp_path, capsys, monkeypatch):
