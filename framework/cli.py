@@ -578,8 +578,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.close()
         return 0
     except KeyboardInterrupt:
-        print("mtjo-bench: interrupted; finished runs are stored, rerun the same command to resume",
-              file=sys.stderr)
+        what = ("finished runs are stored, rerun the same command to resume" if args.command == "run"
+                else "rerun the same command")
+        print(f"mtjo-bench: interrupted; {what}", file=sys.stderr)
         return 130
 
 

@@ -192,3 +192,20 @@ def test_readme_shows_the_example_plugin_verbatim():
     for name in ("mtjo_example_plugin.py", "pyproject.toml", "test_mtjo_example_plugin.py"):
         body = (ROOT / "examples" / "plugin-example" / name).read_text().strip()
         assert body in readme, f"README's plugin example differs from examples/plugin-example/{name}"
+
+
+@pytest.mark.parametrize("command, argv, says", [
+    ("_cmd_run", ["run", "demo"], "interrupted; finished runs are stored, rerun the same command to resume"),
+    ("_cmd_report", ["report", "somewhere"], "interrupted; rerun the same command"),
+    ("_cmd_show", ["show", "somewhere"], "interrupted; rerun the same command"),
+])
+def test_ctrl_c_is_one_line_that_fits_the_command(monkeypatch, capsys, command, argv, says):
+    from mtjo_bench.framework import cli
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, command, interrupted)
+    assert cli.main(argv) == 130
+    err = capsys.readouterr().err
+    assert err == f"mtjo-bench: {says}\n"
