@@ -146,9 +146,9 @@ def _layout1_row(rec: dict[str, Any], cols: tuple[str, ...], json_cols: tuple[st
 
 # -- layout 2 --------------------------------------------------------------------------
 
-def _rounded(v: Any, digits: int | None) -> Any:
+def _rounded(v: Any, digits: int) -> Any:
     """``v`` to ``digits`` significant digits (a finite non-integral float; else ``v``)."""
-    if digits is not None and type(v) is float and math.isfinite(v) and not v.is_integer():
+    if type(v) is float and math.isfinite(v) and not v.is_integer():
         return float(f"{v:.{digits}g}")
     return v
 
@@ -335,21 +335,19 @@ def load_archive(folder: str | Path) -> int:
         finally:
             conn.close()
         if bad:
-            tmp.unlink(missing_ok=True)
             where = "; ".join(f"{t}: {len(k)} row(s), e.g. {sorted(k)[0]!r}" for t, k in bad.items())
             raise StoreError(f"{src}: the archive holds unreadable JSON ({where}); restore the file from version "
                              "control")
         tmp.replace(db)
-    except (sqlite3.IntegrityError, sqlite3.InterfaceError, sqlite3.ProgrammingError, OverflowError) as e:
-        tmp.unlink(missing_ok=True)  # rows the schema refuses (a missing value, a repeated key, a wrong type)
-        raise StoreError(f"{src}: the archive holds rows the results database cannot take ({e}); restore the "
-                         "file from version control") from None
-    except (OSError, sqlite3.Error) as e:
+    except BaseException as e:  # failed or interrupted (Ctrl-C): no half-built database left behind
         tmp.unlink(missing_ok=True)
-        raise StoreError(f"{db}: cannot rebuild the results database from {src.name} ({e}); "
-                         "free space or fix the folder's permissions, then rerun") from None
-    except BaseException:  # interrupted (Ctrl-C): no half-built database left behind
-        tmp.unlink(missing_ok=True)
+        if isinstance(e, (sqlite3.IntegrityError, sqlite3.InterfaceError, sqlite3.ProgrammingError, OverflowError)):
+            # rows the schema refuses (a missing value, a repeated key, a wrong type)
+            raise StoreError(f"{src}: the archive holds rows the results database cannot take ({e}); restore the "
+                             "file from version control") from None
+        if isinstance(e, (OSError, sqlite3.Error)):
+            raise StoreError(f"{db}: cannot rebuild the results database from {src.name} ({e}); "
+                             "free space or fix the folder's permissions, then rerun") from None
         raise
     return len(rows["runs"])
 
