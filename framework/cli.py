@@ -330,9 +330,9 @@ def _restore(folder: str | Path, console=None, while_restoring: Callable[[], Non
 
 def _rebuild_in_child(folder: str, send) -> None:
     """The forked rebuild of :func:`_restore`: sends ("runs", n) or ("error", exception)."""
-    from .archive import restore_if_needed
-
     import pickle
+
+    from .archive import restore_if_needed
 
     try:
         send.send(("runs", restore_if_needed(folder)))

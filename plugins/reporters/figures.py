@@ -2,8 +2,9 @@
 
 Figures are built on :class:`matplotlib.figure.Figure` directly (no pyplot, so no
 global figure registry, no GUI backend and no "too many open figures" warning);
-:func:`save_figure` writes a palette PNG (and, on request, SVG) with the Agg renderer.  Infinite costs are never drawn as numbers: boxplots show the finite
-runs and name the count of infinite ones in the axis label.
+:func:`save_figure` writes a palette PNG (and, on request, SVG) with the Agg renderer.
+Infinite costs are never drawn as numbers: boxplots show the finite runs and name the
+count of infinite ones in the axis label.
 """
 
 from __future__ import annotations
