@@ -10,6 +10,7 @@ on the population they are evaluated in, nor on the parallel variant.
 
 from __future__ import annotations
 
+import math
 from fractions import Fraction
 
 import numpy as np
@@ -20,7 +21,7 @@ from hypothesis import strategies as st
 import offshore_reference as ref
 from _offshore_util import inline, scenario, straight
 from mtjo_bench.framework.errors import ConfigError
-from mtjo_bench.plugins.problems.offshore.cost import COMPONENTS, VIOLATIONS
+from mtjo_bench.plugins.problems.offshore.cost import COMPONENTS, TOUCH, VIOLATIONS
 from mtjo_bench.plugins.problems.offshore.kernel import PARALLEL_MIN_ROWS
 
 COST = ["length", "smoothness", "wind", "zone", "terrain", "distance"]
@@ -125,6 +126,82 @@ def test_segment_tangent_to_a_zone():
     samples = prob.encodings[0].decode_zone_samples(x[None, :])[0]
     inside = np.linalg.norm(samples - [70.2, 50.0, 2.5], axis=1) < 1.0
     assert float(ev.components["zone"][0]) == pytest.approx(5.0 * inside.mean(), rel=1e-12)
+
+
+def _polyline(prob, P3):
+    """The kernel's components (12,) of an arbitrary polyline ``P3`` (3, M) of UAV 0:
+    zero spline weights make the decoded path the polyline itself, bit for bit."""
+    from mtjo_bench.plugins.problems.offshore import kernel
+
+    kern = prob.kernels[0]
+    M = P3.shape[1]
+    comp = np.zeros(12)
+    paths, limits, window = prob._alone
+    kernel._one(np.zeros(2 * kern.n_key), np.zeros((M, kern.n_key)), np.ascontiguousarray(P3, dtype=float),
+                kern.vortices, kern.peaks, kern.zones, kern.fractions, np.zeros((0, 3, M)), limits, window,
+                kern.par, np.empty((8, M)), comp)
+    return dict(zip(COMPONENTS, comp))
+
+
+def _angles_counted(P3, turn_lim, climb_lim):
+    """Eqs. 39-41 with every angle computed (``climb_cost = both``), as the kernel adds them."""
+    d = np.diff(P3, axis=1)
+    Cs = v = 0.0
+    prev = 0.0
+    for m in range(d.shape[1]):
+        dx, dy, dz = d[:, m]
+        phi = math.atan2(dz, math.sqrt(dx * dx + dy * dy))
+        if abs(phi) > climb_lim:
+            v += abs(phi) - climb_lim
+            Cs += abs(phi)
+        if m > 0:
+            px, py = d[0, m - 1], d[1, m - 1]
+            turn = math.atan2(abs(px * dy - py * dx), px * dx + py * dy)
+            if turn > turn_lim:
+                Cs += turn
+                v += turn - turn_lim
+            if abs(phi - prev) > climb_lim:
+                Cs += abs(phi - prev)
+        prev = phi
+    return Cs, v
+
+
+def test_angles_and_heights_left_out_are_those_that_cannot_count():
+    """The kernel skips an atan2 whose angle is inside its limit (a climb angle inside
+    half the limit, with its neighbour) and a terrain height certainly below the path.
+    Angles just inside and just outside each threshold, and samples just above and
+    just below an island, must give exactly what computing everything gives."""
+    turn_deg, climb_deg = 40.0, 30.0
+    env = {"zones": [], "wind": {"vortices": []},
+           "terrain": {"peaks": [{"centre": [50.0, 50.0], "height": 3.0, "spread": [4.0, 4.0]}]}}
+    fleet = {"uavs": [{"start": [0.0, 20.0, 2.0], "goal": [100.0, 20.0, 2.0],
+                       "max_turn_deg": turn_deg, "max_climb_deg": climb_deg}]}
+    prob = inline(env, fleet, climb_cost="both")
+    T, C = math.radians(turn_deg), math.radians(climb_deg)
+    heading, pts = 0.0, [np.array([0.0, 20.0, 2.0])]
+    turns = [T * (1 - 1e-9), T * (1 + 1e-9), -T * (1 + 1e-9), 0.3 * T, -0.99 * T, 1.5 * T, 0.0, 0.0, 0.0, 0.0, 0.0]
+    climbs = [0.49 * C, -0.49 * C, 0.51 * C, -0.51 * C, 0.3 * C, C * (1 + 1e-9), C * (1 - 1e-9),
+              0.5 * C * (1 + 1e-9), -0.5 * C * (1 + 1e-9), 0.0, -0.2 * C, 0.2 * C]
+    for turn, climb in zip([0.0] + turns, climbs):
+        heading += turn
+        step = np.array([math.cos(heading), math.sin(heading), math.tan(climb)]) * 3.0
+        pts.append(pts[-1] + step)
+    P3 = np.array(pts).T
+    comps = _polyline(prob, P3)
+    Cs, v = _angles_counted(P3, T, C)
+    assert Cs > 0 and v > 0  # the polyline has angles beyond both limits
+    assert comps["smoothness"] == Cs and comps["violation_limits"] == v
+
+    # one sample 1e-9 km below the island's top, one 1e-9 km above, the rest high or far
+    top = 3.0
+    P3 = np.array([[10.0, 50.0, 50.0, 50.0, 90.0], [20.0, 50.0, 50.0, 50.0, 20.0],
+                   [2.0, top - 1e-9, top + 1e-9, top + 0.5, 0.2]])
+    comps = _polyline(prob, P3)
+    assert comps["terrain"] == math.inf
+    assert comps["violation_terrain"] == (top - (top - 1e-9)) + TOUCH
+    P3[2, 1] = top + 2e-9
+    comps = _polyline(prob, P3)
+    assert comps["terrain"] == 0.0 and comps["violation_terrain"] == 0.0
 
 
 def test_zero_wind_costs_nothing():

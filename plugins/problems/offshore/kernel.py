@@ -73,7 +73,11 @@ _LEN, _SMOOTH, _WIND, _ZONE, _TERR, _DIST = range(6)
 _V_TERR, _V_ZONE, _V_LIM, _V_SAFE, _V_COMM, _V_TIME = range(6, 12)
 _NC = len(COMPONENTS)
 # slots of the constant parameter vector of one UAV
-_SIN, _COS, _TURN, _CLIMB, _VMIN, _VMAX, _WA, _WB, _CHANGE, _ANGLE, _SCALE, _W = range(12)
+_SIN, _COS, _TURN, _CLIMB, _VMIN, _VMAX, _WA, _WB, _CHANGE, _ANGLE, _SCALE, _TAN_TURN, _TAN_CLIMB, _W = range(14)
+#: the prefilters below skip a transcendental function only when its argument is this
+#: factor inside the threshold: a margin far above the rounding of both sides, so a
+#: skipped call is one whose result could not have counted
+_INSIDE = 1.0 - 1e-12
 
 
 @njit(cache=True, fastmath=False, nogil=True)
@@ -119,6 +123,25 @@ def _terrain(peaks, px, py):
 
 
 @njit(cache=True, nogil=True)
+def _terrain_gap(peaks, px, py, pz):
+    """``terrain(px, py) - pz`` where it may be >= 0; ``-inf`` where it is certainly < 0.
+
+    Each peak contributes ``h exp(-t)`` with ``t = u^2 + v^2``, and ``exp(-t) <= 1 / (1 +
+    t + t^2 / 2)``: when the sum of those bounds lies below ``pz`` (with a margin), the
+    exponentials are not needed.  Otherwise the result is :func:`_terrain`'s, bit for bit.
+    """
+    bound = 0.0
+    for p in range(peaks.shape[0]):
+        u = (px - peaks[p, 0]) / peaks[p, 2]
+        v = (py - peaks[p, 1]) / peaks[p, 3]
+        t = u * u + v * v
+        bound += max(peaks[p, 4], 0.0) / (1.0 + t * (1.0 + 0.5 * t))
+    if bound * (1.0 + 1e-9) < pz:
+        return -math.inf
+    return _terrain(peaks, px, py) - pz
+
+
+@njit(cache=True, nogil=True)
 def _max_depth(zones, px, py, pz):
     """``max_j 1 - |p - c_j| / R_j`` (``-inf`` without zones), as the cost pass computes it."""
     best = -math.inf
@@ -146,11 +169,19 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
     climb_change = par[_CHANGE] != 0.0
     climb_angle = par[_ANGLE] != 0.0
 
-    # length (Eq. 38), turn and climb angles (Eqs. 39-41); the segments are kept
+    # length (Eq. 38), turn and climb angles (Eqs. 39-41); the segments are kept.  An
+    # angle is computed only where it can count: a climb angle below half the limit
+    # (|dz| <= tan(limit / 2) |d_xy|) adds nothing, nor does its change against a
+    # neighbour also below half the limit; a turn whose tangent is inside the limit's
+    # adds nothing.  Every term that is added is the same atan2 as without the skips
+    tan_turn = par[_TAN_TURN]
+    tan_climb = par[_TAN_CLIMB]
     Cl = 0.0
     Cs = 0.0
     v_lim = 0.0
     prev_phi = 0.0
+    prev_known = False
+    prev_small = False
     for m in range(M - 1):
         dx = P[0, m + 1] - P[0, m]
         dy = P[1, m + 1] - P[1, m]
@@ -164,23 +195,39 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
         P[6, m] = seg2
         P[7, m] = seg
         Cl += seg
-        phi = math.atan2(dz, math.sqrt(h2))
-        aphi = abs(phi)
-        if aphi > max_climb:
-            v_lim += aphi - max_climb
-            if climb_angle:
-                Cs += aphi
+        hs = math.sqrt(h2)
+        small = abs(dz) <= tan_climb * hs
+        phi = 0.0
+        known = not small
+        if known:
+            phi = math.atan2(dz, hs)
+            aphi = abs(phi)
+            if aphi > max_climb:
+                v_lim += aphi - max_climb
+                if climb_angle:
+                    Cs += aphi
         if m > 0:
             px = P[3, m - 1]
             py = P[4, m - 1]
-            turn = math.atan2(abs(px * dy - py * dx), px * dx + py * dy)
-            if turn > max_turn:
-                Cs += turn
-                v_lim += turn - max_turn
-            dphi = abs(phi - prev_phi)
-            if climb_change and dphi > max_climb:
-                Cs += dphi
+            cross = abs(px * dy - py * dx)
+            dot = px * dx + py * dy
+            if not (dot > 0.0 and cross <= dot * tan_turn):
+                turn = math.atan2(cross, dot)
+                if turn > max_turn:
+                    Cs += turn
+                    v_lim += turn - max_turn
+            if climb_change and not (small and prev_small):
+                if not known:
+                    phi = math.atan2(dz, hs)
+                    known = True
+                if not prev_known:
+                    prev_phi = math.atan2(P[5, m - 1], math.sqrt(px * px + py * py))
+                dphi = abs(phi - prev_phi)
+                if dphi > max_climb:
+                    Cs += dphi
         prev_phi = phi
+        prev_known = known
+        prev_small = small
 
     # wind (Eqs. 42-44): along and across the flight direction; the direction at point
     # k is segment k, the last point reuses the last segment
@@ -238,11 +285,12 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
             Cr += zones[j, 4] * count / total
             v_zone += zones[j, 4] * (count - dist / R) / total
 
-    # terrain (Eq. 46): infinite at or below the surface
+    # terrain (Eq. 46): infinite at or below the surface (only the clearance where the
+    # surface may be reached is computed)
     collide = False
     v_terr = 0.0
     for m in range(M):
-        gap = _terrain(peaks, P[0, m], P[1, m]) - P[2, m]
+        gap = _terrain_gap(peaks, P[0, m], P[1, m], P[2, m])
         if gap >= 0.0:
             collide = True
             v_terr += gap + TOUCH
@@ -385,7 +433,9 @@ class AgentKernel:
         self.par = np.array([
             np.sin(enc.frame.theta), np.cos(enc.frame.theta), u.max_turn, u.max_climb, u.v_min, u.v_max,
             settings.wind_a, settings.wind_b, float(settings.climb_cost in ("change", "both")),
-            float(settings.climb_cost in ("angle", "both")), float(clearance_scale), *settings.weights,
+            float(settings.climb_cost in ("angle", "both")), float(clearance_scale),
+            np.tan(u.max_turn) * _INSIDE if u.max_turn < np.pi / 2 else -1.0,  # -1: never skip a turn
+            np.tan(u.max_climb / 2) * _INSIDE, *settings.weights,
         ], dtype=float)
         self.sin_t, self.cos_t = float(self.par[_SIN]), float(self.par[_COS])
         self.block_of = np.ascontiguousarray(enc.block_of, dtype=np.int64)
