@@ -8,6 +8,11 @@ materialised for the population but the outputs; every row is independent of eve
 other, so the result of a row does not depend on the population it is evaluated in,
 on the row order or on the number of threads.
 
+The cost pass skips the ``atan2`` of angles that are certainly inside their limits
+and the terrain height of samples certainly above the terrain's bound.  Those are
+calls whose result could add nothing, so every number is bit for bit what computing
+everything gives (tested on polylines just inside and outside each threshold).
+
 The equations are those of ``docs/offshore.md`` (the reference restated in
 ``tests/offshore_reference.py`` one point at a time, against which the kernel is
 tested).  Compilation is lazy (first call) and cached on disk (``cache=True``), so it
@@ -74,9 +79,9 @@ _V_TERR, _V_ZONE, _V_LIM, _V_SAFE, _V_COMM, _V_TIME = range(6, 12)
 _NC = len(COMPONENTS)
 # slots of the constant parameter vector of one UAV
 _SIN, _COS, _TURN, _CLIMB, _VMIN, _VMAX, _WA, _WB, _CHANGE, _ANGLE, _SCALE, _TAN_TURN, _TAN_CLIMB, _W = range(14)
-#: the prefilters below skip a transcendental function only when its argument is this
-#: factor inside the threshold: a margin far above the rounding of both sides, so a
-#: skipped call is one whose result could not have counted
+#: the angle prefilters of :func:`_one` skip an ``atan2`` only when the tangent is this
+#: factor inside the limit's: a margin far above the rounding of both sides, so a
+#: skipped call is one whose angle could not have counted
 _INSIDE = 1.0 - 1e-12
 
 
