@@ -145,17 +145,17 @@ def _polyline(prob, P3):
 
 def _angles_counted(P3, turn_lim, climb_lim):
     """Eqs. 39-41 with every angle computed (``climb_cost = both``), as the kernel adds them."""
-    d = np.diff(P3, axis=1)
+    d = np.diff(P3, axis=1).tolist()  # Python floats: inf - inf is nan without a warning
     Cs = v = 0.0
     prev = 0.0
-    for m in range(d.shape[1]):
-        dx, dy, dz = d[:, m]
+    for m in range(len(d[0])):
+        dx, dy, dz = d[0][m], d[1][m], d[2][m]
         phi = math.atan2(dz, math.sqrt(dx * dx + dy * dy))
         if abs(phi) > climb_lim:
             v += abs(phi) - climb_lim
             Cs += abs(phi)
         if m > 0:
-            px, py = d[0, m - 1], d[1, m - 1]
+            px, py = d[0][m - 1], d[1][m - 1]
             turn = math.atan2(abs(px * dy - py * dx), px * dx + py * dy)
             if turn > turn_lim:
                 Cs += turn
@@ -191,6 +191,12 @@ def test_angles_and_heights_left_out_are_those_that_cannot_count():
     Cs, v = _angles_counted(P3, T, C)
     assert Cs > 0 and v > 0  # the polyline has angles beyond both limits
     assert comps["smoothness"] == Cs and comps["violation_limits"] == v
+    # infinite coordinates: inf <= inf must not pass for an angle inside the limit
+    for bad in ([np.inf, 20.0, np.inf], [np.inf, np.inf, 2.0], [30.0, 20.0, -np.inf]):
+        Q = P3.copy()
+        Q[:, 4] = bad
+        comps = _polyline(prob, Q)
+        np.testing.assert_equal([comps["smoothness"], comps["violation_limits"]], list(_angles_counted(Q, T, C)))
 
     # one sample 1e-9 km below the island's top, one 1e-9 km above, the rest high or far
     top = 3.0

@@ -201,7 +201,7 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
         P[7, m] = seg
         Cl += seg
         hs = math.sqrt(h2)
-        small = abs(dz) <= tan_climb * hs
+        small = abs(dz) <= tan_climb * hs and abs(dz) < math.inf  # inf <= inf says nothing
         phi = 0.0
         known = not small
         if known:
@@ -216,7 +216,7 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
             py = P[4, m - 1]
             cross = abs(px * dy - py * dx)
             dot = px * dx + py * dy
-            if not (dot > 0.0 and cross <= dot * tan_turn):
+            if not (dot > 0.0 and cross <= dot * tan_turn and cross < math.inf):
                 turn = math.atan2(cross, dot)
                 if turn > max_turn:
                     Cs += turn
