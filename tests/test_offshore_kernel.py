@@ -191,6 +191,19 @@ def test_angles_and_heights_left_out_are_those_that_cannot_count():
     Cs, v = _angles_counted(P3, T, C)
     assert Cs > 0 and v > 0  # the polyline has angles beyond both limits
     assert comps["smoothness"] == Cs and comps["violation_limits"] == v
+    # products that underflow: their rounding is absolute, and a 45 degree turn (or a
+    # climb change beyond a tiny limit) must still count
+    tiny = 2.5e-162
+    Q = np.array([[0.0, tiny, 2 * tiny], [0.0, 0.0, tiny], [3.0, 3.0, 3.0]])
+    comps = _polyline(prob, Q)
+    assert comps["smoothness"] == _angles_counted(Q, T, C)[0] == math.pi / 4
+    c_tiny = 3.397e-162
+    flat = inline(env, {"uavs": [{**fleet["uavs"][0], "max_climb_deg": c_tiny}]}, climb_cost="change")
+    Q = np.array([[0.0, 1e-160, 2e-160], [20.0, 20.0, 20.0], [0.0, 5e-324, 0.0]])
+    comps = _polyline(flat, Q)
+    (dx0, dx1), (dz0, dz1) = np.diff(Q[0]).tolist(), np.diff(Q[2]).tolist()
+    change = abs(math.atan2(dz1, math.sqrt(dx1 * dx1)) - math.atan2(dz0, math.sqrt(dx0 * dx0)))
+    assert change > math.radians(c_tiny) and comps["smoothness"] == change
     # infinite coordinates: inf <= inf must not pass for an angle inside the limit
     for bad in ([np.inf, 20.0, np.inf], [np.inf, np.inf, 2.0], [30.0, 20.0, -np.inf]):
         Q = P3.copy()

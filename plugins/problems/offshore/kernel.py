@@ -11,7 +11,8 @@ on the row order or on the number of threads.
 The cost pass skips the ``atan2`` of angles that are certainly inside their limits
 and the terrain height of samples certainly above the terrain's bound.  Those are
 calls whose result could add nothing, so every number is bit for bit what computing
-everything gives (tested on polylines just inside and outside each threshold).
+everything gives, given a faithfully rounded ``atan2`` (see ``_INSIDE``).  This is
+tested on polylines just inside and outside each threshold.
 
 The equations are those of ``docs/offshore.md`` (the reference restated in
 ``tests/offshore_reference.py`` one point at a time, against which the kernel is
@@ -80,9 +81,13 @@ _NC = len(COMPONENTS)
 # slots of the constant parameter vector of one UAV
 _SIN, _COS, _TURN, _CLIMB, _VMIN, _VMAX, _WA, _WB, _CHANGE, _ANGLE, _SCALE, _TAN_TURN, _TAN_CLIMB, _W = range(14)
 #: the angle prefilters of :func:`_one` skip an ``atan2`` only when the tangent is this
-#: factor inside the limit's: a margin far above the rounding of both sides, so a
-#: skipped call is one whose angle could not have counted
+#: factor inside the limit's (far more than the one-ulp error of ``np.tan``), and only
+#: when the product compared against is a normal number (``_NORMAL`` and up: its
+#: rounding is then relative, at most half an ulp).  The exact angle of a skipped call
+#: is then below the limit, and a faithfully rounded ``atan2`` (within one ulp, as
+#: common libms are) cannot return more than the limit for it
 _INSIDE = 1.0 - 1e-12
+_NORMAL = 2.2250738585072014e-308
 
 
 @njit(cache=True, fastmath=False, nogil=True)
@@ -201,8 +206,9 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
         P[7, m] = seg
         Cl += seg
         hs = math.sqrt(h2)
-        small = abs(dz) <= tan_climb * hs and abs(dz) < math.inf  # inf <= inf says nothing
-        phi = 0.0
+        bound = tan_climb * hs
+        small = _NORMAL <= bound < math.inf and abs(dz) <= bound
+        phi = 0.0  # not read while ``known`` is False
         known = not small
         if known:
             phi = math.atan2(dz, hs)
@@ -216,7 +222,8 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
             py = P[4, m - 1]
             cross = abs(px * dy - py * dx)
             dot = px * dx + py * dy
-            if not (dot > 0.0 and cross <= dot * tan_turn and cross < math.inf):
+            bound = dot * tan_turn  # tan_turn < 0 (limits of 90 degrees and more) never skips
+            if not (dot > 0.0 and _NORMAL <= bound < math.inf and cross <= bound):
                 turn = math.atan2(cross, dot)
                 if turn > max_turn:
                     Cs += turn
