@@ -5,6 +5,7 @@ from __future__ import annotations
 from .errors import ConfigError, MtjoError, PluginError, StoreError
 from .hookspec import hookimpl
 from .loop import Budget, Context, Search, run_search
+from .models import StrictModel
 from .runconfig import ComparisonRule
 from .optimizer import Evaluated, Optimizer, OptimizerParams, SearchState, Strategy, StrategyParams
 from .problem import BlockInfo, Evaluation, Problem, ProblemParams
@@ -15,5 +16,5 @@ __all__ = [
     "BlockInfo", "Budget", "ComparisonRule", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
     "FiniteFloat", "MtjoError",
     "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
-    "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "hookimpl", "run_search",
+    "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "StrictModel", "hookimpl", "run_search",
 ]

@@ -212,6 +212,17 @@ def _print_notes(exps) -> None:
             print(f"warning: {note}", file=sys.stderr)
 
 
+def _cli_value(text: str) -> object:
+    """A command-line value as the same text would read in TOML (``5`` an integer, ``0.5``
+    a float, ``true`` a boolean); anything that is no TOML value stays a string."""
+    import tomllib
+
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
 def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
     host = _host()
     able = [e.name for e in host.problems.entries() if e.obj.has_generator()]
@@ -236,7 +247,7 @@ def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
             value = next(it, None)
             if value is None:
                 raise ConfigError(f"generate: option --{key} needs a value")
-        options[key.replace("-", "_")] = value.split(",") if "," in value else value
+        options[key.replace("-", "_")] = [_cli_value(v) for v in value.split(",")] if "," in value else _cli_value(value)
     try:
         files = cls.generate(options)
     except ValidationError as e:

@@ -18,7 +18,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Mapping, Sequence
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
+
+from .models import StrictModel
 
 from .errors import ConfigError, MtjoError
 from .optimizer import FRAMEWORK_HOOKS
@@ -43,8 +45,8 @@ __all__ = [
 ROLES = ("comparison", "ablation", "sensitivity")
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class _Model(StrictModel):
+    pass
 
 
 class BudgetModel(_Model):
@@ -235,8 +237,78 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
             got = repr(e.get("input"))
             if len(got) > 120:  # a whole section (e.g. an inlined scenario): name it, do not dump it
                 got = got[:100] + f"... ({len(got)} characters)"
-            lines.append(f"{source}: {path}: {e['msg']}; got {got}")
+            hint = _hint(e, _field_of(model, e["loc"]) if model is not None else None)
+            lines.append(f"{source}: {path}: {e['msg']}; got {got}{hint}")
     return "\n".join(lines)
+
+
+#: what a value of each pydantic type error should have been, with an example
+_KINDS = {
+    "float_type": ("a number", "0.5"), "int_type": ("an integer", "10"), "int_from_float": ("an integer", "10"),
+    "bool_type": ("true or false", "true"), "string_type": ("a string in quotes", '"name"'),
+    "tuple_type": ("an array", "[1.0, 2.0]"), "list_type": ("an array", "[1, 2]"),
+    "dict_type": ("a table", "{ key = 1 }"), "model_type": ("a table", "{ key = 1 }"),
+}
+_BOUNDS = (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+
+
+def _hint(e: Mapping[str, Any], field: Any) -> str:
+    """The fix of a type error (the kind of value wanted) or of a range error (the whole
+    legal range, where pydantic names only the bound that was broken)."""
+    name = next((str(p) for p in reversed(e["loc"]) if isinstance(p, str)), "value")
+    kind = _KINDS.get(e["type"])
+    if kind is not None:
+        value = e.get("input")
+        quoted = ""
+        if isinstance(value, str) and kind[0] in ("a number", "an integer", "true or false"):
+            try:
+                import tomllib
+
+                tomllib.loads(f"v = {value}")
+                quoted = " without quotes"
+            except tomllib.TOMLDecodeError:
+                pass
+        example = kind[1]
+        if field is not None and not field.is_required() and isinstance(field.default, (bool, int, float, str)):
+            example = _toml(field.default)
+        return f". Give {kind[0]}{quoted}, e.g. {name} = {example}"
+    if e["type"] in ("greater_than", "greater_than_equal", "less_than", "less_than_equal") and field is not None:
+        bounds = {}
+        for meta in field.metadata:
+            for attr, sym in _BOUNDS:
+                if getattr(meta, attr, None) is not None:
+                    bounds[sym] = getattr(meta, attr)
+        lower = next((f"{bounds[s]} {s.replace('>', '<')} " for s in (">", ">=") if s in bounds), "")
+        upper = next((f" {s} {bounds[s]}" for s in ("<", "<=") if s in bounds), "")
+        legal = f"{lower}{name}{upper}"
+        default = (f", e.g. {name} = {_toml(field.default)}"
+                   if not field.is_required() and isinstance(field.default, (int, float)) else "")
+        return f". Legal range: {legal}{default}"
+    return ""
+
+
+def _toml(value: Any) -> str:
+    """``value`` as TOML writes it (``true``, ``"name"``, ``0.5``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(value)
+
+
+def _field_of(model: type[BaseModel] | None, loc: Sequence[Any]) -> Any:
+    """The pydantic field at ``loc`` of ``model`` (through nested models), or ``None``."""
+    m, field = model, None
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if m is None:
+            return None
+        field = m.model_fields.get(str(part))
+        if field is None:
+            return None
+        m = _model_in(field.annotation)
+    return field
 
 
 def _parent_fields(model: type[BaseModel] | None, loc: Sequence[Any]) -> list[str]:

@@ -25,7 +25,9 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
+
+
+from .models import StrictModel
 
 from .problem import Evaluation
 from .runconfig import Comparator, ComparisonRule, comparator_of
@@ -47,16 +49,14 @@ __all__ = [
 FRAMEWORK_HOOKS: frozenset[str] = frozenset({"after_update", "end_of_iteration"})
 
 
-class OptimizerParams(BaseModel):
-    """Base class of an optimizer's parameter model (unknown keys are errors)."""
+class OptimizerParams(StrictModel):
+    """Base class of an optimizer's parameter model (unknown keys and values of another
+    type than declared are errors: :class:`~mtjo_bench.framework.models.StrictModel`)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-
-class StrategyParams(BaseModel):
-    """Base class of a strategy's parameter model (unknown keys are errors)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class StrategyParams(StrictModel):
+    """Base class of a strategy's parameter model (unknown keys and values of another
+    type than declared are errors: :class:`~mtjo_bench.framework.models.StrictModel`)."""
 
 
 @dataclass

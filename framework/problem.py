@@ -16,17 +16,18 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
+
+
+from .models import StrictModel
 
 from .errors import ConfigError
 
 __all__ = ["Evaluation", "Problem", "ProblemParams", "BlockInfo"]
 
 
-class ProblemParams(BaseModel):
-    """Base class of a problem's parameter model (unknown keys are errors)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class ProblemParams(StrictModel):
+    """Base class of a problem's parameter model (unknown keys and values of another
+    type than declared are errors: :class:`~mtjo_bench.framework.models.StrictModel`)."""
 
 
 @dataclass(frozen=True)

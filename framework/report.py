@@ -6,7 +6,9 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, ClassVar
 
-from pydantic import BaseModel, ConfigDict
+
+
+from .models import StrictModel
 
 if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built
     from .registry import PluginHost
@@ -34,14 +36,13 @@ def markdown_table(df: Any, cell: Callable[[Any], str] = str) -> str:
     return "\n".join(lines)
 
 
-class ReporterOptions(BaseModel):
+class ReporterOptions(StrictModel):
     """A reporter's options: an experiment file's ``[report_options.NAME]`` table.
 
     The base model has no field (a reporter without options rejects any key);
-    a reporter subclasses it and sets ``Options`` to the subclass.
+    a reporter subclasses it and sets ``Options`` to the subclass.  Values must have
+    their declared types (:class:`~mtjo_bench.framework.models.StrictModel`).
     """
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 class Reporter(ABC):

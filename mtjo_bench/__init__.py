@@ -34,6 +34,7 @@ from .framework import (
     StoreError,
     Strategy,
     StrategyParams,
+    StrictModel,
     hookimpl,
     run_search,
 )
@@ -47,6 +48,6 @@ __all__ = [
     "BlockInfo", "Budget", "ComparisonRule", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
     "FiniteFloat", "MtjoError",
     "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
-    "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "__version__", "hookimpl",
+    "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "StrictModel", "__version__", "hookimpl",
     "run_search",
 ]

@@ -172,3 +172,74 @@ def test_a_preset_sweep_on_its_own_strategy_is_allowed():
     exp = resolve_experiment(raw, host=HOST)
     assert [v.label for v in exp.variants] == ["MTJO", "MTJO[strategies.gqi.stall_trigger=3]",
                                                "MTJO[strategies.gqi.stall_trigger=7]"]
+
+
+# -- values of another type than declared (strict models) --------------------------
+@pytest.mark.parametrize("field, value, wanted", [
+    ("runs", "5", "Give an integer without quotes, e.g. runs = 10"),
+    ("seed", "12345", "Give an integer without quotes, e.g. seed = 10"),
+    ("population", True, "Give an integer, e.g. population = 10"),
+    ("runs", 5.0, "Give an integer, e.g. runs = 10"),
+])
+def test_a_value_of_another_type_is_refused_not_converted(field, value, wanted):
+    """TOML values are typed: "5", true or 5.0 for an integer is a mistake to report
+    (pydantic's lax mode read them as 5, 1 and 5)."""
+    msg = _err(small_experiment(**{field: value}))
+    assert msg.count("\n") == 0 and f"exp.toml: {field}:" in msg and f"got {value!r}" in msg and wanted in msg
+
+
+def test_a_quoted_or_boolean_parameter_is_refused_with_the_fix():
+    msg = _err(_with_alg(optimizer="woa", params={"b": "1"}))
+    assert msg == ("exp.toml: algorithms[0].params.b: Input should be a valid number; got '1'. "
+                   "Give a number without quotes, e.g. b = 1.0")
+    msg = _err(small_experiment(budget={"evaluations": "1000"}))
+    assert "budget.evaluations" in msg and "without quotes" in msg
+    msg = _err(_with_alg(optimizer="woa", params={"b": True}))
+    assert "algorithms[0].params.b" in msg and "got True" in msg
+
+
+def test_an_integer_where_a_float_is_declared_is_accepted():
+    exp = resolve_experiment(_with_alg(optimizer="woa", params={"b": 2}), source="exp.toml", host=HOST)
+    assert exp.variants[0].params["b"] == 2.0 and isinstance(exp.variants[0].params["b"], float)
+
+
+def test_a_range_error_gives_the_whole_legal_range():
+    msg = _err(small_experiment(runs=0))
+    assert msg.endswith("got 0. Legal range: 1 <= runs <= 100000")
+    msg = _err(_with_alg(params={"adjust_threshold": 2.0}))
+    assert msg.endswith("got 2.0. Legal range: 0 <= adjust_threshold <= 1, e.g. adjust_threshold = 0.5")
+
+
+def test_arrays_become_the_declared_tuples():
+    """TOML (and the JSON of the store) has arrays only: a tuple field takes one, at any
+    depth, and the model's JSON dump validates again."""
+    from typing import Annotated, Optional
+
+    from pydantic import Field, ValidationError
+
+    from mtjo_bench.framework.models import StrictModel, as_declared
+
+    class Inner(StrictModel):
+        pair: tuple[float, float] = (0.0, 1.0)
+
+    class P(StrictModel):
+        span: tuple[float, float] = (0.0, 1.0)
+        maybe: Optional[tuple[int, int]] = None
+        many: list[tuple[float, float]] = Field(default_factory=list)
+        named: dict[str, tuple[float, ...]] = Field(default_factory=dict)
+        ann: Annotated[tuple[float, float], Field(description="x")] = (0.0, 0.0)
+        inner: Inner = Field(default_factory=Inner)
+
+    p = P.model_validate({"span": [1, 2.5], "maybe": [3, 4], "many": [[1, 2], [3, 4]], "named": {"a": [1, 2, 3]},
+                          "ann": [5, 6], "inner": {"pair": [7, 8]}})
+    assert p.span == (1.0, 2.5) and p.maybe == (3, 4) and p.many == [(1.0, 2.0), (3.0, 4.0)]
+    assert p.named == {"a": (1.0, 2.0, 3.0)} and p.ann == (5.0, 6.0) and p.inner.pair == (7.0, 8.0)
+    assert P.model_validate(p.model_dump(mode="json")) == p
+    with pytest.raises(ValidationError) as info:
+        P.model_validate({"span": [1, 2, 3]})
+    assert "span" in str(info.value)
+    with pytest.raises(ValidationError) as info:
+        P.model_validate({"span": ["1", 2]})
+    assert "valid number" in str(info.value)
+    assert as_declared(tuple[int, ...], [1, 2]) == (1, 2) and as_declared(list[int], [1, 2]) == [1, 2]
+    assert as_declared(float, "x") == "x"

@@ -28,7 +28,9 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import Field, field_validator
+
+from mtjo_bench.framework.models import StrictModel
 
 __all__ = [
     "VortexSpec", "WindSpec", "ZoneSpec", "PeakSpec", "TerrainSpec", "EnvironmentSpec",
@@ -36,8 +38,8 @@ __all__ = [
 ]
 
 
-class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class _Spec(StrictModel):
+    """Base of the environment specs: strict types, unknown keys refused."""
 
 
 def _positive(field: str, example: str):

@@ -14,13 +14,14 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
+
+from mtjo_bench.framework.models import StrictModel
 
 __all__ = ["UAVSpec", "FleetSpec", "UAV", "Fleet"]
 
 
-class UAVSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class UAVSpec(StrictModel):
 
     name: str | None = Field(None, description="display name (default 'UAV-<i>')")
     start: tuple[float, float, float] = Field(description="start position (x, y, z) in km")
@@ -50,8 +51,7 @@ class UAVSpec(BaseModel):
         return self
 
 
-class FleetSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class FleetSpec(StrictModel):
 
     uavs: list[UAVSpec] = Field(min_length=1, description="one table per UAV, any number >= 1")
 

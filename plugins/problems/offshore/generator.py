@@ -24,7 +24,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
+
+from mtjo_bench.framework.models import StrictModel
 
 from mtjo_bench.framework.errors import ConfigError
 
@@ -37,10 +39,9 @@ TERRAIN_MARGIN = 0.5
 SEA_LEVEL = 0.05
 
 
-class InstanceOptions(BaseModel):
+class InstanceOptions(StrictModel):
     """Options of the instance generator (``mtjo-bench generate`` and ``params.generate``)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     uavs: int = Field(ge=1, le=64, description="number of UAVs N")
     seed: int = Field(ge=0, description="instance seed (same options and seed -> same instance)")

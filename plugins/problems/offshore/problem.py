@@ -12,7 +12,9 @@ import tomllib
 from typing import Any, ClassVar, Literal, Mapping, Sequence
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
+
+from mtjo_bench.framework.models import StrictModel
 
 from mtjo_bench.framework.config import format_validation_error
 from mtjo_bench.framework.errors import ConfigError
@@ -28,8 +30,7 @@ from .generator import InstanceOptions, generate_instance
 __all__ = ["OffshoreUAV", "OffshoreParams", "Weights", "warm_kernel"]
 
 
-class Weights(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+class Weights(StrictModel):
 
     w1: float = Field(2.0, ge=0, description="weight of the path length Cl")
     w2: float = Field(20.0, ge=0, description="weight of the length-scaled zone risk Cl * Cr")
@@ -40,7 +41,6 @@ class Weights(BaseModel):
 
 
 class OffshoreParams(ProblemParams):
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
     environment: EnvironmentSpec = Field(description="scenario: a built-in name (e.g. \"scenario1\"), a TOML file path (relative to the experiment file) or an inline table")
     fleet: FleetSpec = Field(description="fleet: a built-in name (e.g. \"two_uav\"), a TOML file path (relative to the experiment file) or an inline table")
