@@ -170,7 +170,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
             def on_result(res, i: int, n: int) -> None:
                 if res.status != "ok":
                     last = res.error.strip().splitlines()[-1] if res.error.strip() else "failed"
-                    failures.append(f"{res.spec.experiment}: {res.spec.label} run {res.spec.run_index}: {last}")
+                    failures.append(f"{res.spec.experiment}: {res.spec.label} run {res.spec.run_index}: {last} "
+                                    f"(after {res.iterations} complete iteration(s))")
                 progress.update(task, completed=i)
 
             executor = make_executor(args.executor, host=host, jobs=args.jobs, scheduler=args.scheduler)
@@ -188,6 +189,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 f"{summary.skipped} already stored{busy}; results in {out / 'results.sqlite'}", highlight=False)
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
+    if failures:
+        print(f"  each failed run is stored with its traceback: mtjo-bench export {out} --table runs "
+              "(column error); the exit code is 1", file=sys.stderr)
     if args.archive or has_archive(out) or args.archive_digits is not None:
         # before the report, which reads an archived folder's archive
         digits = {} if args.archive_digits is None else {"history_digits": args.archive_digits}

@@ -171,16 +171,24 @@ def _time_limit(seconds: float | None) -> Iterator[Callable[[int], None] | None]
 def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
     """Execute one run with ``host``'s plugins; a plugin that raises gives a ``failed`` result, never an exception."""
     version = package_version()
+    reached = [0]  # iterations completed, stored with a failed run
     try:
         problem, optimizers, strategies, rngs = build_run(spec, host)
         cfg = spec.config
-        with _time_limit(spec.timeout_s) as on_iteration:
+        with _time_limit(spec.timeout_s) as limit:
+
+            def on_iteration(t: int) -> None:
+                reached[0] = t
+                if limit is not None:
+                    limit(t)
+
             outcome = run_search(
                 problem, optimizers, strategies, cfg.budget, cfg.algorithm.population, rngs,
                 comparison=cfg.comparison, bound_handling=cfg.bound_handling, on_iteration=on_iteration,
             )
     except Exception:  # noqa: BLE001 - a plugin's failure is data: stored with its traceback
-        return RunResult(spec=spec, status="failed", error=traceback.format_exc(), version=version)
+        return RunResult(spec=spec, status="failed", error=traceback.format_exc(), iterations=reached[0],
+                         version=version)
     try:
         agents, summary = _storable(spec, problem, outcome)
     except UnstorableValue as e:

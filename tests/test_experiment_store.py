@@ -82,6 +82,18 @@ class BoomPlugin:
         registry.add(Boom)
 
 
+def _registering(*optimizers):
+    """A plugin object registering ``optimizers``."""
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_optimizers(self, registry):
+            for cls in optimizers:
+                registry.add(cls)
+
+    return Plugin()
+
+
 def test_failed_plugin_run_is_isolated_and_stored_with_traceback(tmp_path, host_with):
     host = host_with(BoomPlugin())
     raw = small_experiment(runs=6)
@@ -225,12 +237,7 @@ def test_summary_keeps_a_label_whose_every_run_failed(tmp_path, host_with):
         def step(self, state, ctx):
             raise RuntimeError("always")
 
-    class P:
-        @hookimpl
-        def mtjo_register_optimizers(self, registry):
-            registry.add(AlwaysBoom)
-
-    host = host_with(P())
+    host = host_with(_registering(AlwaysBoom))
     raw = small_experiment(runs=2)
     raw["algorithms"].append({"label": "Dead", "optimizer": "always_boom"})
     run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
@@ -238,3 +245,26 @@ def test_summary_keeps_a_label_whose_every_run_failed(tmp_path, host_with):
         table = summary_table(store.runs_frame())
     dead = table[table["label"] == "Dead"].iloc[0]
     assert dead["runs"] == 0 and dead["failed"] == 2 and np.isnan(dead["mean"])
+
+
+class _LateBoom(Optimizer):
+    """Raises in its step of iteration 3 (``state.t`` is the iteration being computed)."""
+
+    name = "late_boom"
+    Params = _BoomParams
+
+    def step(self, state, ctx):
+        if state.t == 3:
+            raise RuntimeError("late failure")
+        return state.X + 0.0
+
+
+def test_a_failed_run_records_the_iterations_it_completed(tmp_path, host_with):
+    host = host_with(_registering(_LateBoom))
+    raw = small_experiment(runs=1)
+    raw["algorithms"] = [{"label": "Late", "optimizer": "late_boom"}]
+    exp = resolve_experiment(raw, host=host)
+    run_experiment(exp, tmp_path, executor=SerialExecutor(host=host))
+    row = ResultStore(tmp_path).runs_frame().iloc[0]
+    assert row["status"] == "failed" and "late failure" in row["error"]
+    assert row["iterations"] == 2  # completed before the failing one
