@@ -243,3 +243,10 @@ def test_arrays_become_the_declared_tuples():
     assert "valid number" in str(info.value)
     assert as_declared(tuple[int, ...], [1, 2]) == (1, 2) and as_declared(list[int], [1, 2]) == [1, 2]
     assert as_declared(float, "x") == "x"
+
+
+def test_an_unknown_name_without_a_near_match_points_at_the_entry_point():
+    msg = _err(_with_alg(optimizer="de_rand1bin"))
+    assert "unknown optimizer 'de_rand1bin'" in msg and "entry point in the group 'mtjo_bench'" in msg
+    assert msg.count("\n") == 0
+    assert "entry point" not in _err(_with_alg(optimizer="tj0"))  # a typo gets 'did you mean' instead
