@@ -186,7 +186,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                         "rerun when it has finished to check")
             progress.console.print(
                 f"{exp.name}{stored_as}: {summary.ok} run(s) done, {summary.failed} failed, "
-                f"{summary.skipped} already stored{busy}; results in {out / 'results.sqlite'}", highlight=False)
+                f"{summary.skipped} already stored{busy}; results in {out / 'results.sqlite'}", highlight=False,
+                soft_wrap=True)  # a path is not broken across lines
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
     if failures:

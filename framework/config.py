@@ -9,6 +9,8 @@ presets expanded, scenario files inlined), ready to expand into runs.
 
 from __future__ import annotations
 
+import difflib
+
 import copy
 import os
 import dataclasses
@@ -230,7 +232,9 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
         if e["type"] == "extra_forbidden":
             parent = _parent_fields(model, e["loc"][:-1]) if model is not None else []
             allowed = f"; allowed keys here: {', '.join(parent)}" if parent else ""
-            lines.append(f"{source}: {path}: unknown key{allowed}. Remove or rename it.")
+            close = difflib.get_close_matches(str(e["loc"][-1]), parent, n=1)
+            fix = f"Rename it to {close[0]!r} or remove it." if close else "Remove or rename it."
+            lines.append(f"{source}: {path}: unknown key{allowed}. {fix}")
         elif e["type"] == "missing":
             lines.append(f"{source}: {path}: required field is missing. Add it.")
         else:

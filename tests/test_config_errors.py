@@ -250,3 +250,11 @@ def test_an_unknown_name_without_a_near_match_points_at_the_entry_point():
     assert "unknown optimizer 'de_rand1bin'" in msg and "entry point in the group 'mtjo_bench'" in msg
     assert msg.count("\n") == 0
     assert "entry point" not in _err(_with_alg(optimizer="tj0"))  # a typo gets 'did you mean' instead
+
+
+def test_a_misspelled_key_gets_the_key_it_was_meant_to_be():
+    raw = small_experiment()
+    raw["budgett"] = raw.pop("budget")
+    msg = _err(raw)
+    assert "budgett: unknown key; allowed keys here:" in msg and "Rename it to 'budget' or remove it." in msg
+    assert "Remove or rename it." in _err(small_experiment(zzz=1))  # nothing close: no guess
