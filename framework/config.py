@@ -273,7 +273,9 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
             except tomllib.TOMLDecodeError:
                 pass
         example = kind[1]
-        if field is not None and not field.is_required() and isinstance(field.default, (bool, int, float, str)):
+        if isinstance(e["loc"][-1], int):  # an element of an array
+            example = f"[{example}, ...]"
+        elif field is not None and not field.is_required() and _scalars(field.default):
             example = _toml(field.default)
         return f". Give {kind[0]}{quoted}, e.g. {name} = {example}"
     if e["type"] in ("greater_than", "greater_than_equal", "less_than", "less_than_equal") and field is not None:
@@ -291,8 +293,17 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
     return ""
 
 
+def _scalars(value: Any) -> bool:
+    """A TOML scalar, or a non-empty array of them (what a hint can show as an example)."""
+    if isinstance(value, (list, tuple)):
+        return bool(value) and all(_scalars(v) for v in value)
+    return isinstance(value, (bool, int, float, str))
+
+
 def _toml(value: Any) -> str:
-    """``value`` as TOML writes it (``true``, ``"name"``, ``0.5``)."""
+    """``value`` as TOML writes it (``true``, ``"name"``, ``0.5``, ``[0.5, 6.0]``)."""
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
@@ -637,8 +648,9 @@ def _check_sizes(source: str, problems: Sequence[ProblemSetup], variants: Sequen
         except MtjoError as e:
             raise ConfigError(f"{source}: problem {p.label!r}: {e}") from None
         except Exception as e:  # noqa: BLE001 - a plugin's fault, reported as where it happens
+            first = str(e).strip().splitlines()[0] if str(e).strip() else ""
             raise ConfigError(f"{source}: problem {p.label!r}: problem {p.name!r} cannot be built from its "
-                              f"parameters ({type(e).__name__}: {e})") from None
+                              f"parameters ({type(e).__name__}: {first})") from None
         if memory is None:
             continue
         for v in variants:

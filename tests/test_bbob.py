@@ -129,3 +129,11 @@ def test_nevergrad_losses_keep_the_comparison_rule():
     assert LOSS_CAP < ff[3] < ff[4] < ff[5] == 2 * LOSS_CAP  # by violation, not by fitness
     eps = losses(f, v, EpsilonLevel(1.0))
     assert eps[3] == 5.0 and eps[4] > LOSS_CAP  # 0.5 <= epsilon counts as feasible
+
+
+def test_an_instance_id_beyond_32_bits_is_refused_in_one_line():
+    raw = small_experiment(problem={"name": "bbob", "params": {"function": 1, "instance": 10**30, "dim": 2}})
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(raw, source="e.toml", host=get_host())
+    msg = str(info.value)
+    assert "\n" not in msg and "instance" in msg and "Use 1 <= instance <= 2147483647" in msg

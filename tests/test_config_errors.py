@@ -258,3 +258,11 @@ def test_a_misspelled_key_gets_the_key_it_was_meant_to_be():
     msg = _err(raw)
     assert "budgett: unknown key; allowed keys here:" in msg and "Rename it to 'budget' or remove it." in msg
     assert "Remove or rename it." in _err(small_experiment(zzz=1))  # nothing close: no guess
+
+
+def test_a_type_hint_shows_an_array_default_and_array_elements():
+    raw = small_experiment(problem={"name": "offshore_uav", "params": {
+        "environment": "scenario1", "fleet": "two_uav", "altitude": "x"}})
+    assert _err(raw).endswith("got 'x'. Give an array, e.g. altitude = [0.5, 6.0]")
+    msg = _err(small_experiment(reporters=["markdown", 2]))
+    assert msg.endswith('got 2. Give a string in quotes, e.g. reporters = ["name", ...]')

@@ -68,6 +68,9 @@ class BBOBParams(ProblemParams):
     def _instance(cls, v: int) -> int:
         if v < 1:
             raise ValueError(f"instance {v} does not exist; BBOB instances are numbered from 1. Use instance >= 1")
+        if v > 2**31 - 1:
+            raise ValueError(f"instance {v} is too large: IOHexperimenter takes 32-bit instance ids. "
+                             f"Use 1 <= instance <= {2**31 - 1}")
         return v
 
     @field_validator("dim")
