@@ -1,15 +1,18 @@
-"""The base of every configuration and parameter model: values of the declared type.
+"""The base of every configuration and parameter model: numbers and booleans as declared.
 
-TOML values are typed, so a value of the wrong type is a mistake to report, not to
-repair: ``F = "0.5"``, ``runs = "5"`` or ``population = true`` are refused (pydantic's
-lax mode would read them as 0.5, 5 and 1).  :class:`StrictModel` validates in strict
-mode with the two conversions a typed file still needs:
+TOML values are typed, so a number or a boolean of the wrong type is a mistake to
+report, not to repair: ``F = "0.5"``, ``runs = "5"``, ``runs = 5.0`` or
+``population = true`` are refused (pydantic's lax mode would read them as 0.5, 5, 5
+and 1).  :class:`StrictModel` checks, before pydantic validates a field, that:
 
-* an integer where a float is declared (``F = 1`` for ``F: float``), which strict mode
-  allows itself;
-* an array where a tuple is declared (TOML and JSON have arrays only), done by
-  :func:`as_declared` before validation, recursively through ``list``, ``dict``,
-  ``Optional`` / union and ``Annotated`` annotations.
+* a ``float`` is given an integer or a float, never a string or a boolean;
+* an ``int`` is given an integer, never a float, a string or a boolean;
+* a ``bool`` is given ``true`` or ``false``, never ``1`` or ``"yes"``;
+
+through ``Optional`` / union, ``Annotated``, ``list``, ``tuple`` and ``dict`` annotations
+(the elements are checked).  Every other type is left to pydantic's lax mode, so an
+array still fills a tuple, a string a ``Path`` and a name an ``Enum``.  A field's own
+``mode="before"`` validator runs first (e.g. a name that it turns into an id).
 
 Unknown keys are errors, instances are frozen, and NaN or infinity is refused unless
 a field says otherwise (:data:`mtjo_bench.framework.values.ExtendedFloat`).
@@ -18,69 +21,71 @@ a field says otherwise (:data:`mtjo_bench.framework.values.ExtendedFloat`).
 from __future__ import annotations
 
 import collections.abc
+import numbers
 import types
 import typing
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, model_validator
+from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
+from pydantic_core import PydanticCustomError
 
-__all__ = ["StrictModel", "STRICT", "as_declared"]
+__all__ = ["StrictModel", "declared_type_error"]
 
-#: the configuration of :class:`StrictModel`, for models that cannot inherit from it
-STRICT = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, strict=True)
-
-_SEQUENCES = (list, collections.abc.Sequence, collections.abc.MutableSequence)
+_SEQUENCES = (list, tuple, collections.abc.Sequence, collections.abc.MutableSequence)
 _MAPPINGS = (dict, collections.abc.Mapping, collections.abc.MutableMapping)
+_WANTED = {
+    float: ("float_type", "Input should be a valid number"),
+    int: ("int_type", "Input should be a valid integer"),
+    bool: ("bool_type", "Input should be a valid boolean"),
+}
 
 
-def _takes_array(annotation: Any) -> bool:
-    origin = typing.get_origin(annotation)
-    if origin is typing.Annotated:
-        return _takes_array(typing.get_args(annotation)[0])
-    return origin is tuple or origin in _SEQUENCES or annotation is tuple
+def _fits(kind: type, value: Any) -> bool:
+    if kind is bool:
+        return isinstance(value, bool)
+    if isinstance(value, bool):
+        return False
+    if kind is int:
+        return isinstance(value, numbers.Integral)
+    return isinstance(value, numbers.Real)
 
 
-def as_declared(annotation: Any, value: Any) -> Any:
-    """``value`` with its arrays turned into tuples wherever ``annotation`` declares one."""
+def declared_type_error(annotation: Any, value: Any) -> tuple[str, str] | None:
+    """``(error type, message)`` if ``value`` gives a number or boolean of ``annotation``
+    a value of another type (see the module docstring), else ``None``."""
+    if annotation in _WANTED:
+        return None if _fits(annotation, value) else _WANTED[annotation]
     origin = typing.get_origin(annotation)
     args = typing.get_args(annotation)
     if origin is typing.Annotated:
-        return as_declared(args[0], value)
+        return declared_type_error(args[0], value)
     if origin is typing.Union or origin is types.UnionType:
-        if isinstance(value, list):
-            for option in args:
-                if _takes_array(option):
-                    return as_declared(option, value)
-        if isinstance(value, dict):
-            for option in args:
-                if typing.get_origin(option) in _MAPPINGS:
-                    return as_declared(option, value)
-        return value
-    if isinstance(value, list):
-        if origin is tuple:
-            if len(args) == 2 and args[1] is Ellipsis:
-                return tuple(as_declared(args[0], v) for v in value)
-            if len(args) == len(value):
-                return tuple(as_declared(a, v) for a, v in zip(args, value))
-            return tuple(value)  # the wrong length: validation names it
-        if annotation is tuple:
-            return tuple(value)
-        if origin in _SEQUENCES and args:
-            return [as_declared(args[0], v) for v in value]
+        errors = [declared_type_error(a, value) for a in args if a is not type(None)]
+        if value is None and type(None) in args:
+            return None
+        return None if not errors or any(e is None for e in errors) else errors[0]
+    if isinstance(value, (list, tuple)) and (origin in _SEQUENCES):
+        if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
+            pairs = zip(args, value)
+        else:
+            pairs = ((args[0] if args else Any, v) for v in value)
+        return next((e for e in (declared_type_error(a, v) for a, v in pairs) if e is not None), None)
     if isinstance(value, dict) and origin in _MAPPINGS and len(args) == 2:
-        return {k: as_declared(args[1], v) for k, v in value.items()}
-    return value
+        return next((e for e in (declared_type_error(args[1], v) for v in value.values()) if e is not None), None)
+    return None
 
 
 class StrictModel(BaseModel):
-    """A model whose values must have their declared types (see the module docstring)."""
+    """A model whose numbers and booleans must have their declared types (module docstring)."""
 
-    model_config = STRICT
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
-    @model_validator(mode="before")
+    @field_validator("*", mode="before")
     @classmethod
-    def _arrays_as_declared(cls, data: Any) -> Any:
-        if not isinstance(data, dict):
-            return data
-        fields = cls.model_fields
-        return {k: as_declared(fields[k].annotation, v) if k in fields else v for k, v in data.items()}
+    def _declared_type(cls, value: Any, info: ValidationInfo) -> Any:
+        field = cls.model_fields.get(info.field_name) if info.field_name else None
+        if field is not None:
+            err = declared_type_error(field.annotation, value)
+            if err is not None:
+                raise PydanticCustomError(*err)
+        return value

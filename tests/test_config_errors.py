@@ -210,14 +210,20 @@ def test_a_range_error_gives_the_whole_legal_range():
     assert msg.endswith("got 2.0. Legal range: 0 <= adjust_threshold <= 1, e.g. adjust_threshold = 0.5")
 
 
-def test_arrays_become_the_declared_tuples():
-    """TOML (and the JSON of the store) has arrays only: a tuple field takes one, at any
-    depth, and the model's JSON dump validates again."""
+def test_numbers_and_booleans_are_checked_at_any_depth_and_other_types_stay_lax():
+    """Arrays fill tuples (TOML and the store's JSON have arrays only), a string fills a
+    Path or an Enum, and the model's JSON dump validates again; but a string or a
+    boolean is never a number, at any depth."""
+    import enum
+    from pathlib import Path
     from typing import Annotated, Optional
 
     from pydantic import Field, ValidationError
 
-    from mtjo_bench.framework.models import StrictModel, as_declared
+    from mtjo_bench.framework.models import StrictModel, declared_type_error
+
+    class Colour(enum.Enum):
+        RED = "red"
 
     class Inner(StrictModel):
         pair: tuple[float, float] = (0.0, 1.0)
@@ -229,20 +235,27 @@ def test_arrays_become_the_declared_tuples():
         named: dict[str, tuple[float, ...]] = Field(default_factory=dict)
         ann: Annotated[tuple[float, float], Field(description="x")] = (0.0, 0.0)
         inner: Inner = Field(default_factory=Inner)
+        either: int | str = 0
+        flag: bool = False
+        where: Path = Path(".")
+        colour: Colour = Colour.RED
 
     p = P.model_validate({"span": [1, 2.5], "maybe": [3, 4], "many": [[1, 2], [3, 4]], "named": {"a": [1, 2, 3]},
-                          "ann": [5, 6], "inner": {"pair": [7, 8]}})
+                          "ann": [5, 6], "inner": {"pair": [7, 8]}, "either": "x", "where": "data/f.csv",
+                          "colour": "red"})
     assert p.span == (1.0, 2.5) and p.maybe == (3, 4) and p.many == [(1.0, 2.0), (3.0, 4.0)]
     assert p.named == {"a": (1.0, 2.0, 3.0)} and p.ann == (5.0, 6.0) and p.inner.pair == (7.0, 8.0)
+    assert p.either == "x" and p.where == Path("data/f.csv") and p.colour is Colour.RED
     assert P.model_validate(p.model_dump(mode="json")) == p
-    with pytest.raises(ValidationError) as info:
-        P.model_validate({"span": [1, 2, 3]})
-    assert "span" in str(info.value)
-    with pytest.raises(ValidationError) as info:
-        P.model_validate({"span": ["1", 2]})
-    assert "valid number" in str(info.value)
-    assert as_declared(tuple[int, ...], [1, 2]) == (1, 2) and as_declared(list[int], [1, 2]) == [1, 2]
-    assert as_declared(float, "x") == "x"
+    for bad in ({"span": ["1", 2]}, {"maybe": [3, 4.5]}, {"many": [[1, True]]}, {"named": {"a": [1, "2"]}},
+                {"inner": {"pair": [1, "x"]}}, {"flag": 1}, {"flag": "yes"}, {"either": 2.5}):
+        with pytest.raises(ValidationError) as info:
+            P.model_validate(bad)
+        assert next(iter(bad)) in str(info.value), bad
+    with pytest.raises(ValidationError):
+        P.model_validate({"span": [1, 2, 3]})  # the length is pydantic's to check
+    assert declared_type_error(Optional[float], None) is None
+    assert declared_type_error(float, 3) is None and declared_type_error(int, 3.0) == ("int_type", "Input should be a valid integer")
 
 
 def test_an_unknown_name_without_a_near_match_points_at_the_entry_point():
