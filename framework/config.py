@@ -9,12 +9,13 @@ presets expanded, scenario files inlined), ready to expand into runs.
 
 from __future__ import annotations
 
-import difflib
-
 import copy
-import os
 import dataclasses
+import difflib
 import itertools
+import math
+import os
+import re
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,9 +23,8 @@ from typing import Any, Literal, Mapping, Sequence
 
 from pydantic import BaseModel, Field, ValidationError, model_validator
 
-from .models import StrictModel
-
 from .errors import ConfigError, MtjoError
+from .models import StrictModel
 from .optimizer import FRAMEWORK_HOOKS
 from .registry import PluginHost, Preset
 from .runconfig import (
@@ -262,18 +262,11 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
     name = next((str(p) for p in reversed(e["loc"]) if isinstance(p, str)), "value")
     kind = _KINDS.get(e["type"])
     if kind is not None:
-        value = e.get("input")
-        quoted = ""
-        if isinstance(value, str) and kind[0] in ("a number", "an integer", "true or false"):
-            try:
-                import tomllib
-
-                tomllib.loads(f"v = {value}")
-                quoted = " without quotes"
-            except tomllib.TOMLDecodeError:
-                pass
+        where = (e.get("ctx") or {}).get("where", "")  # an element of an array or table (StrictModel)
+        value = _element(e.get("input"), where)
+        quoted = " without quotes" if _unquoted_fits(e["type"], value) else ""
         example = kind[1]
-        if isinstance(e["loc"][-1], int):  # an element of an array
+        if where or isinstance(e["loc"][-1], int):  # an element of an array
             example = f"[{example}, ...]"
         elif field is not None and not field.is_required() and _scalars(field.default):
             example = _toml(field.default)
@@ -309,6 +302,30 @@ def _toml(value: Any) -> str:
     if isinstance(value, str):
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     return repr(value)
+
+
+def _element(value: Any, where: str) -> Any:
+    """The element of ``value`` at ``where`` ("[1]", "[key][0]"), or ``value`` itself."""
+    for part in re.findall(r"\[([^\]]*)\]", where):
+        try:
+            value = value[int(part)] if isinstance(value, (list, tuple)) else value[part]
+        except (KeyError, IndexError, ValueError, TypeError):
+            return value
+    return value
+
+
+def _unquoted_fits(error_type: str, value: Any) -> bool:
+    """Whether the string ``value``, read as TOML without its quotes, would be accepted."""
+    kind = {"float_type": float, "int_type": int, "bool_type": bool}.get(error_type)
+    if kind is None or not isinstance(value, str):
+        return False
+    from .models import fits
+
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        return False
+    return fits(kind, parsed) and not (isinstance(parsed, float) and not math.isfinite(parsed))
 
 
 def _field_of(model: type[BaseModel] | None, loc: Sequence[Any]) -> Any:

@@ -21,12 +21,14 @@ a field says otherwise (:data:`mtjo_bench.framework.values.ExtendedFloat`).
 from __future__ import annotations
 
 import collections.abc
+import decimal
 import numbers
 import types
 import typing
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict, ValidationInfo, field_validator
+import numpy as np
+from pydantic import BaseModel, BeforeValidator, ConfigDict, PlainValidator, ValidationInfo, WrapValidator, field_validator
 from pydantic_core import PydanticCustomError
 
 __all__ = ["StrictModel", "declared_type_error"]
@@ -40,39 +42,79 @@ _WANTED = {
 }
 
 
-def _fits(kind: type, value: Any) -> bool:
+def fits(kind: type, value: Any) -> bool:
+    """Whether ``value`` is acceptable as ``kind`` (``float``, ``int`` or ``bool``)."""
     if kind is bool:
-        return isinstance(value, bool)
-    if isinstance(value, bool):
+        return isinstance(value, (bool, np.bool_))
+    if isinstance(value, (bool, np.bool_)):
         return False
     if kind is int:
         return isinstance(value, numbers.Integral)
-    return isinstance(value, numbers.Real)
+    return isinstance(value, (numbers.Real, decimal.Decimal))
 
 
-def declared_type_error(annotation: Any, value: Any) -> tuple[str, str] | None:
-    """``(error type, message)`` if ``value`` gives a number or boolean of ``annotation``
-    a value of another type (see the module docstring), else ``None``."""
+#: an error: (pydantic error type, message, where in the value: "" or "[1]", "[a][0]", ...)
+TypeProblem = tuple[str, str, str]
+
+
+def declared_type_error(annotation: Any, value: Any) -> TypeProblem | None:
+    """The problem if ``value`` gives a number or boolean of ``annotation`` a value of
+    another type (see the module docstring), else ``None``."""
     if annotation in _WANTED:
-        return None if _fits(annotation, value) else _WANTED[annotation]
+        return None if fits(annotation, value) else (*_WANTED[annotation], "")
     origin = typing.get_origin(annotation)
     args = typing.get_args(annotation)
     if origin is typing.Annotated:
+        if any(isinstance(m, (BeforeValidator, PlainValidator, WrapValidator)) for m in args[1:]):
+            return None  # the field converts its input itself
         return declared_type_error(args[0], value)
     if origin is typing.Union or origin is types.UnionType:
-        errors = [declared_type_error(a, value) for a in args if a is not type(None)]
-        if value is None and type(None) in args:
-            return None
-        return None if not errors or any(e is None for e in errors) else errors[0]
+        return _union_error(args, value)
     if isinstance(value, (list, tuple)) and (origin in _SEQUENCES):
         if origin is tuple and not (len(args) == 2 and args[1] is Ellipsis):
             pairs = zip(args, value)
         else:
             pairs = ((args[0] if args else Any, v) for v in value)
-        return next((e for e in (declared_type_error(a, v) for a, v in pairs) if e is not None), None)
+        for i, (a, v) in enumerate(pairs):
+            err = declared_type_error(a, v)
+            if err is not None:
+                return err[0], err[1], f"[{i}]{err[2]}"
+        return None
     if isinstance(value, dict) and origin in _MAPPINGS and len(args) == 2:
-        return next((e for e in (declared_type_error(args[1], v) for v in value.values()) if e is not None), None)
+        for k, v in value.items():
+            err = declared_type_error(args[1], v)
+            if err is not None:
+                return err[0], err[1], f"[{k}]{err[2]}"
     return None
+
+
+def _union_error(options: tuple[Any, ...], value: Any) -> TypeProblem | None:
+    """A union is satisfied by one option that takes ``value``: ``None`` for ``None``, a
+    string option for a string, a literal holding the very value, a number or boolean
+    of the right type.  An option of any other type leaves the decision to pydantic."""
+    errors = []
+    for a in options:
+        if a is type(None):
+            if value is None:
+                return None
+            continue
+        if a is str:
+            if isinstance(value, str):
+                return None
+            continue
+        if typing.get_origin(a) is typing.Literal:
+            if any(v == value and type(v) is type(value) for v in typing.get_args(a)):
+                return None
+            continue
+        if a in _WANTED or typing.get_origin(a) in (typing.Annotated, typing.Union, types.UnionType, *_SEQUENCES,
+                                                     *_MAPPINGS):
+            err = declared_type_error(a, value)
+            if err is None:
+                return None
+            errors.append(err)
+            continue
+        return None  # a model, a Path, an Enum ...: pydantic decides
+    return errors[0] if errors else None
 
 
 class StrictModel(BaseModel):
@@ -85,7 +127,12 @@ class StrictModel(BaseModel):
     def _declared_type(cls, value: Any, info: ValidationInfo) -> Any:
         field = cls.model_fields.get(info.field_name) if info.field_name else None
         if field is not None:
+            if any(isinstance(m, (BeforeValidator, PlainValidator, WrapValidator)) for m in field.metadata):
+                return value  # the field converts its input itself (Annotated[..., BeforeValidator(f)])
             err = declared_type_error(field.annotation, value)
             if err is not None:
-                raise PydanticCustomError(*err)
+                kind, msg, where = err
+                if where:
+                    raise PydanticCustomError(kind, msg + " at {where}", {"where": where})
+                raise PydanticCustomError(kind, msg)
         return value

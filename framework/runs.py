@@ -192,7 +192,8 @@ def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
     try:
         agents, summary = _storable(spec, problem, outcome)
     except UnstorableValue as e:
-        return RunResult(spec=spec, status="failed", error=f"{e} (run not stored as ok)", version=version)
+        return RunResult(spec=spec, status="failed", error=f"{e} (run not stored as ok)",
+                         iterations=outcome.iterations, evaluations=outcome.evaluations, version=version)
     return RunResult(
         spec=spec, status="ok", agents=agents, iterations=outcome.iterations, evaluations=outcome.evaluations,
         wall_time=outcome.wall_time, summary=summary,

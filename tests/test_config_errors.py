@@ -255,7 +255,7 @@ def test_numbers_and_booleans_are_checked_at_any_depth_and_other_types_stay_lax(
     with pytest.raises(ValidationError):
         P.model_validate({"span": [1, 2, 3]})  # the length is pydantic's to check
     assert declared_type_error(Optional[float], None) is None
-    assert declared_type_error(float, 3) is None and declared_type_error(int, 3.0) == ("int_type", "Input should be a valid integer")
+    assert declared_type_error(float, 3) is None and declared_type_error(int, 3.0) == ("int_type", "Input should be a valid integer", "")
 
 
 def test_an_unknown_name_without_a_near_match_points_at_the_entry_point():
@@ -279,3 +279,43 @@ def test_a_type_hint_shows_an_array_default_and_array_elements():
     assert _err(raw).endswith("got 'x'. Give an array, e.g. altitude = [0.5, 6.0]")
     msg = _err(small_experiment(reporters=["markdown", 2]))
     assert msg.endswith('got 2. Give a string in quotes, e.g. reporters = ["name", ...]')
+
+
+def test_a_union_with_a_literal_still_refuses_a_quoted_number_or_a_boolean():
+    from decimal import Decimal
+    from typing import Annotated, Literal
+
+    import numpy as np
+    from pydantic import BeforeValidator, ValidationError
+
+    from mtjo_bench import OptimizerParams
+
+    class P(OptimizerParams):
+        step: float | Literal["auto"] = "auto"
+        flag: bool = False
+        f: float = 0.0
+        q: Annotated[int, BeforeValidator(lambda v: 3 if v == "three" else v)] = 0
+
+    for bad in ({"step": "0.5"}, {"step": True}):
+        with pytest.raises(ValidationError):
+            P.model_validate(bad)
+    p = P.model_validate({"step": 2, "flag": np.True_, "f": Decimal("0.5"), "q": "three"})
+    assert p.step == 2.0 and p.flag is True and p.f == 0.5 and p.q == 3  # a field's own conversion runs
+    assert P.model_validate({"step": "auto"}).step == "auto"
+
+
+def test_a_wrong_element_is_named_and_without_quotes_is_advised_only_when_it_would_work():
+    raw = small_experiment(problem={"name": "offshore_uav", "params": {"fleet": "two_uav", "environment": {
+        "zones": [{"centre": [20, "40", 0], "radius": 12, "risk": 12}]}}})
+    msg = _err(raw)
+    assert "zones[0].centre: Input should be a valid number at [1]; got [20, '40', 0]" in msg
+    assert "Give a number without quotes, e.g. centre = [0.5, ...]" in msg
+    assert "without quotes" not in _err(small_experiment(runs="5.0"))  # runs = 5.0 would be refused too
+    assert "without quotes" in _err(small_experiment(runs="5"))
+
+
+def test_generated_sizes_are_validated_like_the_problems_own():
+    raw = small_experiment(problem={"name": "offshore_uav", "params": {
+        "generate": {"uavs": 3, "seed": 1}, "key_points": 10.0}})
+    assert _err(raw) == ("exp.toml: problem.params: key_points: Input should be a valid integer; got 10.0. "
+                         "Give an integer, e.g. key_points = 10")

@@ -268,3 +268,27 @@ def test_a_failed_run_records_the_iterations_it_completed(tmp_path, host_with):
     row = ResultStore(tmp_path).runs_frame().iloc[0]
     assert row["status"] == "failed" and "late failure" in row["error"]
     assert row["iterations"] == 2  # completed before the failing one
+
+
+def test_a_run_whose_output_cannot_be_stored_records_its_iterations(tmp_path, host_with):
+    from mtjo_bench import Strategy
+
+    class Odd(Strategy):
+        name = "odd_stats"
+        requires = frozenset({"end_of_iteration"})
+
+        def end_of_iteration(self, state, ctx):
+            self.stats["obj"] = object()
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_strategies(self, registry):
+            registry.add(Odd)
+
+    host = host_with(Plugin())
+    raw = small_experiment(runs=1)
+    raw["algorithms"] = [{"label": "T", "optimizer": "tjo", "strategies": [{"name": "odd_stats"}]}]
+    run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+    row = ResultStore(tmp_path).runs_frame().iloc[0]
+    assert row["status"] == "failed" and "cannot be stored" in row["error"]
+    assert row["iterations"] == 5  # every iteration ran; only the output was refused

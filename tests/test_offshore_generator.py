@@ -194,3 +194,18 @@ def test_only_problems_that_override_generate_have_a_generator(tmp_path, capsys)
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "problems with one: offshore_uav" in err[0]
     assert not (tmp_path / "g").exists()
+
+
+@pytest.mark.parametrize("value, expected", [
+    ("10.7", "key_points: Input should be a valid integer; got 10.7. Give an integer, e.g. key_points = 10"),
+    ("true", "key_points: Input should be a valid integer; got True. Give an integer, e.g. key_points = 10"),
+    ("0", "key_points: Input should be greater than or equal to 1; got 0. Legal range: 1 <= key_points <= 200"),
+])
+def test_cli_values_are_read_as_toml_and_sizes_are_not_truncated(tmp_path, capsys, value, expected):
+    """--key-points 10.7 used to become 10 and true 1 (int() of the parsed value)."""
+    assert main(["generate", "--uavs", "3", "--seed", "1", "--key-points", value, "--out", str(tmp_path / "g")]) == 2
+    err = capsys.readouterr().err
+    assert expected in err and err.count("\n") == 1
+    assert not (tmp_path / "g").exists()
+    assert main(["generate", "--uavs", "3", "--seed", "1", "--key-points", "8", "--out", str(tmp_path / "ok")]) == 0
+    assert tomllib.loads((tmp_path / "ok" / "certificate.toml").read_text())["key_points"] == 8

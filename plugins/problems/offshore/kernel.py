@@ -136,6 +136,9 @@ def _terrain(peaks, px, py):
 def _terrain_gap(peaks, px, py, pz):
     """``terrain(px, py) - pz`` where it may be >= 0; ``-inf`` where it is certainly < 0.
 
+    Only for a caller that tests ``gap >= 0`` (the cost pass): ``-inf`` is no clearance.
+    Where the clearance itself is needed (the block risks), use :func:`_terrain`.
+
     Each peak contributes ``h exp(-t)`` with ``t = u^2 + v^2``, and ``exp(-t) <= 1 / (1 +
     t + t^2 / 2)``: when the sum of those bounds lies below ``pz`` (with a margin), the
     exponentials are not needed.  Otherwise the result is :func:`_terrain`'s, bit for bit.

@@ -12,7 +12,7 @@ import tomllib
 from typing import Any, ClassVar, Literal, Mapping, Sequence
 
 import numpy as np
-from pydantic import BaseModel, Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
 
 from mtjo_bench.framework.models import StrictModel
 
@@ -200,6 +200,25 @@ def check_scenario(env: Environment, fleet: Fleet) -> None:
                     f"safety distance {dmin} km; every start pair must be >= {dmin} km apart: move a start")
 
 
+_SIZES = ("key_points", "samples", "zone_samples")
+
+
+def _sizes(raw: Mapping[str, Any], where: str) -> dict[str, int]:
+    """The discretisation sizes in ``raw``, validated as the problem's own fields are
+    (they reach the generator before the problem's parameters are validated); errors
+    start with ``where`` unless it is empty."""
+    given = {k: raw[k] for k in _SIZES if k in raw}
+    if not given:
+        return {}
+    model = create_model("Sizes", __base__=StrictModel,
+                         **{k: (int, OffshoreParams.model_fields[k]) for k in given})
+    try:
+        return model.model_validate(given).model_dump()
+    except ValidationError as e:
+        lines = format_validation_error(where or "-", "", e, model).split("\n")
+        raise ConfigError(" ".join(ln.removeprefix("-: ") for ln in lines)) from None
+
+
 def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
     """Environment and fleet of ``raw["generate"]``; the options as resolved."""
     for key in ("environment", "fleet"):
@@ -214,8 +233,7 @@ def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
         o = InstanceOptions.model_validate(opts)
     except ValidationError as e:
         raise ConfigError(format_validation_error("generator options", "generate", e, InstanceOptions)) from None
-    sizes = {k: raw[k] for k in ("key_points", "samples", "zone_samples") if k in raw}
-    inst = generate_instance(o, **sizes)
+    inst = generate_instance(o, **_sizes(raw, ""))  # the caller names the section
     return {"environment": inst.environment, "fleet": inst.fleet, "generate": o.model_dump(mode="json")}
 
 
@@ -302,7 +320,9 @@ class OffshoreUAV(Problem):
         from .generator import write_instance
 
         opts = dict(options)
-        sizes = {k: int(opts.pop(k)) for k in ("key_points", "samples", "zone_samples") if k in opts}
+        sizes = _sizes(opts, "generate")
+        for k in sizes:
+            del opts[k]
         return write_instance(generate_instance(opts, **sizes))
 
     def initial_population(self, n: int, agent: int, rng: np.random.Generator) -> np.ndarray | None:
