@@ -255,7 +255,9 @@ def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
             value = next(it, None)
             if value is None:
                 raise ConfigError(f"generate: option --{key} needs a value")
-        options[key.replace("-", "_")] = [_cli_value(v) for v in value.split(",")] if "," in value else _cli_value(value)
+        whole = _cli_value(value)
+        options[key.replace("-", "_")] = ([_cli_value(v) for v in value.split(",")]
+                                          if "," in value and isinstance(whole, str) else whole)
     try:
         files = cls.generate(options)
     except ValidationError as e:

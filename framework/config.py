@@ -279,6 +279,8 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
                     bounds[sym] = getattr(meta, attr)
         lower = next((f"{bounds[s]} {s.replace('>', '<')} " for s in (">", ">=") if s in bounds), "")
         upper = next((f" {s} {bounds[s]}" for s in ("<", "<=") if s in bounds), "")
+        if not bounds:  # the bound is on an element (list[Annotated[float, Field(le=1)]]): pydantic's says it
+            return ""
         legal = f"{lower}{name}{upper}"
         default = (f", e.g. {name} = {_toml(field.default)}"
                    if not field.is_required() and isinstance(field.default, (int, float)) else "")

@@ -142,7 +142,8 @@ class Registry(Generic[T]):
         msg = f"unknown {self.kind} {name!r}{hint}. Valid {plural}: {', '.join(valid)}"
         if not close:
             msg += (f". If a package you installed provides it, that package needs an entry point in the group "
-                    f"'mtjo_bench' naming its plugin module (docs/plugins.md); `mtjo-bench list` shows what is found")
+                    f"'mtjo_bench' naming its plugin module (docs/plugins.md in the project's repository); "
+                    f"`mtjo-bench list` shows what is found")
         if self.broken:
             msg += (". Broken plugin(s) that may provide it: "
                     + "; ".join(f"{b.name!r} (package {b.package}: {b.error})" for b in self.broken))

@@ -209,3 +209,11 @@ def test_cli_values_are_read_as_toml_and_sizes_are_not_truncated(tmp_path, capsy
     assert not (tmp_path / "g").exists()
     assert main(["generate", "--uavs", "3", "--seed", "1", "--key-points", "8", "--out", str(tmp_path / "ok")]) == 0
     assert tomllib.loads((tmp_path / "ok" / "certificate.toml").read_text())["key_points"] == 8
+
+
+def test_cli_array_values_in_toml_or_comma_form(tmp_path):
+    for i, text in enumerate(("[39, 41]", "39,41")):
+        out = tmp_path / f"g{i}"
+        assert main(["generate", "--uavs", "3", "--seed", "1", "--speed-low", text, "--out", str(out)]) == 0
+        cert = tomllib.loads((out / "certificate.toml").read_text())
+        assert cert["options"]["speed_low"] == [39.0, 41.0]
