@@ -10,9 +10,12 @@ and 1).  :class:`StrictModel` checks, before pydantic validates a field, that:
 * a ``bool`` is given ``true`` or ``false``, never ``1`` or ``"yes"``;
 
 through ``Optional`` / union, ``Annotated``, ``list``, ``tuple`` and ``dict`` annotations
-(the elements are checked).  Every other type is left to pydantic's lax mode, so an
-array still fills a tuple, a string a ``Path`` and a name an ``Enum``.  A field's own
-``mode="before"`` validator runs first (e.g. a name that it turns into an id).
+(the elements are checked, and a wrong one is named: ``at [1]``).  A union is satisfied
+by one option that takes the value (``float | Literal["auto"]`` takes ``"auto"``, not
+``"0.5"``).  Every other type is left to pydantic's lax mode, so an array still fills a
+tuple, a string a ``Path`` and a name an ``Enum``.  A field's own ``mode="before"``
+validator runs first (e.g. a name that it turns into an id), and a field annotated with
+a ``BeforeValidator``, ``PlainValidator`` or ``WrapValidator`` is left to it.
 
 Unknown keys are errors, instances are frozen, and NaN or infinity is refused unless
 a field says otherwise (:data:`mtjo_bench.framework.values.ExtendedFloat`).
@@ -28,10 +31,11 @@ import typing
 from typing import Any
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, ConfigDict, PlainValidator, ValidationInfo, WrapValidator, field_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, PlainValidator, ValidationInfo, WrapValidator,
+                      field_validator)
 from pydantic_core import PydanticCustomError
 
-__all__ = ["StrictModel", "declared_type_error"]
+__all__ = ["StrictModel", "declared_type_error", "fits"]
 
 _SEQUENCES = (list, tuple, collections.abc.Sequence, collections.abc.MutableSequence)
 _MAPPINGS = (dict, collections.abc.Mapping, collections.abc.MutableMapping)

@@ -255,7 +255,8 @@ def test_numbers_and_booleans_are_checked_at_any_depth_and_other_types_stay_lax(
     with pytest.raises(ValidationError):
         P.model_validate({"span": [1, 2, 3]})  # the length is pydantic's to check
     assert declared_type_error(Optional[float], None) is None
-    assert declared_type_error(float, 3) is None and declared_type_error(int, 3.0) == ("int_type", "Input should be a valid integer", "")
+    assert declared_type_error(float, 3) is None
+    assert declared_type_error(int, 3.0) == ("int_type", "Input should be a valid integer", "")
 
 
 def test_an_unknown_name_without_a_near_match_points_at_the_entry_point():
