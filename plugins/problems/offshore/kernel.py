@@ -193,6 +193,7 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
     Cs = 0.0
     v_lim = 0.0
     prev_phi = 0.0
+    prev_hs = 0.0
     prev_known = False
     prev_small = False
     for m in range(M - 1):
@@ -236,11 +237,12 @@ def _one(x, Bk, base, vortices, peaks, zones, fractions, partners, limits, windo
                     phi = math.atan2(dz, hs)
                     known = True
                 if not prev_known:
-                    prev_phi = math.atan2(P[5, m - 1], math.sqrt(px * px + py * py))
+                    prev_phi = math.atan2(P[5, m - 1], prev_hs)
                 dphi = abs(phi - prev_phi)
                 if dphi > max_climb:
                     Cs += dphi
         prev_phi = phi
+        prev_hs = hs
         prev_known = known
         prev_small = small
 
