@@ -11,7 +11,7 @@ from typing import Any, Callable
 
 from pydantic import ValidationError
 
-from .config import format_validation_error
+from .config import format_validation_error, toml_value
 from .errors import ConfigError, MtjoError, StoreError
 
 __all__ = ["main"]
@@ -220,17 +220,6 @@ def _print_notes(exps) -> None:
             print(f"warning: {note}", file=sys.stderr)
 
 
-def _cli_value(text: str) -> object:
-    """A command-line value as the same text would read in TOML (``5`` an integer, ``0.5``
-    a float, ``true`` a boolean); anything that is no TOML value stays a string."""
-    import tomllib
-
-    try:
-        return tomllib.loads(f"v = {text}")["v"]
-    except tomllib.TOMLDecodeError:
-        return text
-
-
 def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
     host = _host()
     able = [e.name for e in host.problems.entries() if e.obj.has_generator()]
@@ -255,8 +244,8 @@ def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
             value = next(it, None)
             if value is None:
                 raise ConfigError(f"generate: option --{key} needs a value")
-        whole = _cli_value(value)
-        options[key.replace("-", "_")] = ([_cli_value(v) for v in value.split(",")]
+        whole = toml_value(value)  # a command-line value reads as the same text in TOML
+        options[key.replace("-", "_")] = ([toml_value(v) for v in value.split(",")]
                                           if "," in value and isinstance(whole, str) else whole)
     try:
         files = cls.generate(options)

@@ -24,7 +24,7 @@ from typing import Any, Literal, Mapping, Sequence
 from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from .errors import ConfigError, MtjoError
-from .models import StrictModel
+from .models import StrictModel, fits
 from .optimizer import FRAMEWORK_HOOKS
 from .registry import PluginHost, Preset
 from .runconfig import (
@@ -47,11 +47,7 @@ __all__ = [
 ROLES = ("comparison", "ablation", "sensitivity")
 
 
-class _Model(StrictModel):
-    pass
-
-
-class BudgetModel(_Model):
+class BudgetModel(StrictModel):
     iterations: int | None = Field(None, ge=1, description="iterations after initialisation, per agent")
     evaluations: int | None = Field(None, ge=1, description="function evaluations, per agent")
 
@@ -62,12 +58,12 @@ class BudgetModel(_Model):
         return self
 
 
-class StrategyEntry(_Model):
+class StrategyEntry(StrictModel):
     name: str
     params: dict[str, Any] = Field(default_factory=dict)
 
 
-class AlgorithmEntry(_Model):
+class AlgorithmEntry(StrictModel):
     label: str = Field(min_length=1)
     optimizer: str
     params: dict[str, Any] = Field(default_factory=dict)
@@ -78,27 +74,27 @@ class AlgorithmEntry(_Model):
                           "the evaluations another variant spends)")
 
 
-class ProblemEntry(_Model):
+class ProblemEntry(StrictModel):
     name: str
     label: str | None = None
     params: dict[str, Any] = Field(default_factory=dict)
 
 
-class SweepEntry(_Model):
+class SweepEntry(StrictModel):
     base: str = Field(description="label of the algorithm entry to vary")
     mode: Literal["one_at_a_time", "grid"] = "one_at_a_time"
     parameters: dict[str, list[Any]] = Field(min_length=1)
     keep_base: bool = True
 
 
-class EpsilonModel(_Model):
+class EpsilonModel(StrictModel):
     theta: float = Field(0.2, ge=0.0, le=1.0, description="eps(0) is the violation at this fraction of the "
                          "initial population sorted by violation (Takahama and Sakai: 0.2)")
     control: float = Field(0.2, gt=0.0, le=1.0, description="fraction of the run after which eps = 0 (T_c / T)")
     cp: float = Field(5.0, gt=0.0, le=1000.0, description="exponent of eps(p) = eps(0) (1 - p / control)^cp")
 
 
-class AnalysisModel(_Model):
+class AnalysisModel(StrictModel):
     """``[analysis]``: what the experiment is for and how its reports compare the algorithms."""
 
     role: Literal["comparison", "ablation", "sensitivity"] | None = Field(
@@ -110,7 +106,7 @@ class AnalysisModel(_Model):
     alpha: float = Field(0.05, gt=0.0, lt=0.5, description="significance level of the reports' tests")
 
 
-class ExperimentFile(_Model):
+class ExperimentFile(StrictModel):
     name: str = Field(min_length=1, max_length=200, pattern=r"^[A-Za-z0-9_][A-Za-z0-9_.\-]*$",
                       description="a plain folder name: letters, digits, _ . - (not starting with . or -)")
     description: str = ""
@@ -224,25 +220,28 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
     """One line per pydantic error: ``source: field.path: what is wrong; got value``.
 
     Plugins that validate files of their own (scenario files) use it so their errors
-    read like the experiment file's.
+    read like the experiment file's.  An empty ``source`` leaves it out (for an error
+    that its caller prefixes with the file and section).
     """
     lines = []
     for e in err.errors():
         path = _loc([*filter(None, [prefix]), *e["loc"]]) if prefix else _loc(e["loc"])
+        if source:
+            path = f"{source}: {path}"
         if e["type"] == "extra_forbidden":
             parent = _parent_fields(model, e["loc"][:-1]) if model is not None else []
             allowed = f"; allowed keys here: {', '.join(parent)}" if parent else ""
             close = difflib.get_close_matches(str(e["loc"][-1]), parent, n=1)
             fix = f"Rename it to {close[0]!r} or remove it." if close else "Remove or rename it."
-            lines.append(f"{source}: {path}: unknown key{allowed}. {fix}")
+            lines.append(f"{path}: unknown key{allowed}. {fix}")
         elif e["type"] == "missing":
-            lines.append(f"{source}: {path}: required field is missing. Add it.")
+            lines.append(f"{path}: required field is missing. Add it.")
         else:
             got = repr(e.get("input"))
             if len(got) > 120:  # a whole section (e.g. an inlined scenario): name it, do not dump it
                 got = got[:100] + f"... ({len(got)} characters)"
             hint = _hint(e, _field_of(model, e["loc"]) if model is not None else None)
-            lines.append(f"{source}: {path}: {e['msg']}; got {got}{hint}")
+            lines.append(f"{path}: {e['msg']}; got {got}{hint}")
     return "\n".join(lines)
 
 
@@ -277,10 +276,10 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
             for attr, sym in _BOUNDS:
                 if getattr(meta, attr, None) is not None:
                     bounds[sym] = getattr(meta, attr)
-        lower = next((f"{bounds[s]} {s.replace('>', '<')} " for s in (">", ">=") if s in bounds), "")
-        upper = next((f" {s} {bounds[s]}" for s in ("<", "<=") if s in bounds), "")
         if not bounds:  # the bound is on an element (list[Annotated[float, Field(le=1)]]): pydantic's says it
             return ""
+        lower = next((f"{bounds[s]} {s.replace('>', '<')} " for s in (">", ">=") if s in bounds), "")
+        upper = next((f" {s} {bounds[s]}" for s in ("<", "<=") if s in bounds), "")
         legal = f"{lower}{name}{upper}"
         default = (f", e.g. {name} = {_toml(field.default)}"
                    if not field.is_required() and isinstance(field.default, (int, float)) else "")
@@ -321,40 +320,43 @@ def _unquoted_fits(error_type: str, value: Any) -> bool:
     kind = {"float_type": float, "int_type": int, "bool_type": bool}.get(error_type)
     if kind is None or not isinstance(value, str):
         return False
-    from .models import fits
-
-    try:
-        parsed = tomllib.loads(f"v = {value}")["v"]
-    except tomllib.TOMLDecodeError:
-        return False
+    parsed = toml_value(value)
     return fits(kind, parsed) and not (isinstance(parsed, float) and not math.isfinite(parsed))
 
 
-def _field_of(model: type[BaseModel] | None, loc: Sequence[Any]) -> Any:
-    """The pydantic field at ``loc`` of ``model`` (through nested models), or ``None``."""
+def toml_value(text: str) -> Any:
+    """``text`` read as a TOML value (``5`` an integer, ``0.5`` a float, ``true`` a boolean,
+    ``[1, 2]`` an array); text that is no TOML value is returned as it is."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def _walk(model: type[BaseModel] | None, loc: Sequence[Any]) -> tuple[type[BaseModel] | None, Any]:
+    """The model and the pydantic field at ``loc`` of ``model``, through nested models
+    (list indices skipped); ``(None, None)`` where ``loc`` leaves the models."""
     m, field = model, None
     for part in loc:
         if isinstance(part, int):
             continue
         if m is None:
-            return None
+            return None, None
         field = m.model_fields.get(str(part))
         if field is None:
-            return None
+            return None, None
         m = _model_in(field.annotation)
-    return field
+    return m, field
+
+
+def _field_of(model: type[BaseModel] | None, loc: Sequence[Any]) -> Any:
+    """The pydantic field at ``loc`` of ``model``, or ``None``."""
+    return _walk(model, loc)[1]
 
 
 def _parent_fields(model: type[BaseModel] | None, loc: Sequence[Any]) -> list[str]:
-    m = model
-    for part in loc:
-        if m is None or isinstance(part, int):
-            continue
-        f = m.model_fields.get(str(part))
-        if f is None:
-            return []
-        ann = f.annotation
-        m = _model_in(ann)
+    """The field names of the model at ``loc`` of ``model`` (none if it is no model)."""
+    m = _walk(model, loc)[0]
     return sorted(m.model_fields) if m is not None else []
 
 

@@ -46,6 +46,11 @@ _WANTED = {
 }
 
 
+def _converts_itself(metadata: Any) -> bool:
+    """Whether a field's metadata holds a validator of its own that takes the raw input."""
+    return any(isinstance(m, (BeforeValidator, PlainValidator, WrapValidator)) for m in metadata)
+
+
 def fits(kind: type, value: Any) -> bool:
     """Whether ``value`` is acceptable as ``kind`` (``float``, ``int`` or ``bool``)."""
     if kind is bool:
@@ -69,8 +74,8 @@ def declared_type_error(annotation: Any, value: Any) -> TypeProblem | None:
     origin = typing.get_origin(annotation)
     args = typing.get_args(annotation)
     if origin is typing.Annotated:
-        if any(isinstance(m, (BeforeValidator, PlainValidator, WrapValidator)) for m in args[1:]):
-            return None  # the field converts its input itself
+        if _converts_itself(args[1:]):
+            return None
         return declared_type_error(args[0], value)
     if origin is typing.Union or origin is types.UnionType:
         return _union_error(args, value)
@@ -131,8 +136,8 @@ class StrictModel(BaseModel):
     def _declared_type(cls, value: Any, info: ValidationInfo) -> Any:
         field = cls.model_fields.get(info.field_name) if info.field_name else None
         if field is not None:
-            if any(isinstance(m, (BeforeValidator, PlainValidator, WrapValidator)) for m in field.metadata):
-                return value  # the field converts its input itself (Annotated[..., BeforeValidator(f)])
+            if _converts_itself(field.metadata):  # Annotated[..., BeforeValidator(f)] on the field
+                return value
             err = declared_type_error(field.annotation, value)
             if err is not None:
                 kind, msg, where = err

@@ -14,11 +14,10 @@ from typing import Any, ClassVar, Literal, Mapping, Sequence
 import numpy as np
 from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
 
-from mtjo_bench.framework.models import StrictModel
-
 from mtjo_bench.framework.config import format_validation_error
 from mtjo_bench.framework.errors import ConfigError
 from mtjo_bench.framework.library import data_file
+from mtjo_bench.framework.models import StrictModel
 from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
 from .cost import COMPONENTS, CostSettings
@@ -31,7 +30,6 @@ __all__ = ["OffshoreUAV", "OffshoreParams", "Weights", "warm_kernel"]
 
 
 class Weights(StrictModel):
-
     w1: float = Field(2.0, ge=0, description="weight of the path length Cl")
     w2: float = Field(20.0, ge=0, description="weight of the length-scaled zone risk Cl * Cr")
     w3: float = Field(2.0, ge=0, description="weight of the smoothness cost Cs")
@@ -41,7 +39,6 @@ class Weights(StrictModel):
 
 
 class OffshoreParams(ProblemParams):
-
     environment: EnvironmentSpec = Field(description="scenario: a built-in name (e.g. \"scenario1\"), a TOML file path (relative to the experiment file) or an inline table")
     fleet: FleetSpec = Field(description="fleet: a built-in name (e.g. \"two_uav\"), a TOML file path (relative to the experiment file) or an inline table")
     key_points: int = Field(10, ge=1, le=200, description="key points K per UAV; dimension D = 2K")
@@ -206,7 +203,7 @@ _SIZES = ("key_points", "samples", "zone_samples")
 def _sizes(raw: Mapping[str, Any], where: str) -> dict[str, int]:
     """The discretisation sizes in ``raw``, validated as the problem's own fields are
     (they reach the generator before the problem's parameters are validated); errors
-    start with ``where`` unless it is empty."""
+    start with ``where`` unless it is empty (``format_validation_error``'s source)."""
     given = {k: raw[k] for k in _SIZES if k in raw}
     if not given:
         return {}
@@ -215,8 +212,7 @@ def _sizes(raw: Mapping[str, Any], where: str) -> dict[str, int]:
     try:
         return model.model_validate(given).model_dump()
     except ValidationError as e:
-        lines = format_validation_error(where or "-", "", e, model).split("\n")
-        raise ConfigError(" ".join(ln.removeprefix("-: ") for ln in lines)) from None
+        raise ConfigError(" ".join(format_validation_error(where, "", e, model).split("\n"))) from None
 
 
 def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
