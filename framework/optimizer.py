@@ -26,9 +26,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 
-
 from .models import StrictModel
-
 from .problem import Evaluation
 from .runconfig import Comparator, ComparisonRule, comparator_of
 

@@ -17,10 +17,8 @@ from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
 
-
-from .models import StrictModel
-
 from .errors import ConfigError
+from .models import StrictModel
 
 __all__ = ["Evaluation", "Problem", "ProblemParams", "BlockInfo"]
 

@@ -6,8 +6,6 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, ClassVar
 
-
-
 from .models import StrictModel
 
 if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built

@@ -22,7 +22,6 @@ __all__ = ["UAVSpec", "FleetSpec", "UAV", "Fleet"]
 
 
 class UAVSpec(StrictModel):
-
     name: str | None = Field(None, description="display name (default 'UAV-<i>')")
     start: tuple[float, float, float] = Field(description="start position (x, y, z) in km")
     goal: tuple[float, float, float] = Field(description="goal position (x, y, z) in km")
@@ -52,7 +51,6 @@ class UAVSpec(StrictModel):
 
 
 class FleetSpec(StrictModel):
-
     uavs: list[UAVSpec] = Field(min_length=1, description="one table per UAV, any number >= 1")
 
 

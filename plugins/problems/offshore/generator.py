@@ -26,9 +26,8 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
-from mtjo_bench.framework.models import StrictModel
-
 from mtjo_bench.framework.errors import ConfigError
+from mtjo_bench.framework.models import StrictModel
 
 __all__ = ["InstanceOptions", "Instance", "generate_instance", "verify_certificate", "to_toml"]
 
@@ -41,7 +40,6 @@ SEA_LEVEL = 0.05
 
 class InstanceOptions(StrictModel):
     """Options of the instance generator (``mtjo-bench generate`` and ``params.generate``)."""
-
 
     uavs: int = Field(ge=1, le=64, description="number of UAVs N")
     seed: int = Field(ge=0, description="instance seed (same options and seed -> same instance)")
