@@ -170,10 +170,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             def on_result(res, i: int, n: int) -> None:
                 if res.status != "ok":
                     last = res.error.strip().splitlines()[-1] if res.error.strip() else "failed"
-                    # the count is known where the run itself failed (a plugin raised, or its output
-                    # could not be stored), not where its worker died
-                    after = (f" (after {res.iterations} complete iteration(s))"
-                             if res.error.startswith("Traceback") or "(run not stored as ok)" in res.error else "")
+                    after = f" (after {res.iterations} complete iteration(s))" if res.progress_known else ""
                     failures.append(f"{res.spec.experiment}: {res.spec.label} run {res.spec.run_index}: {last}{after}")
                 progress.update(task, completed=i)
 

@@ -86,6 +86,10 @@ class RunResult:
     agents: list[dict[str, Any]] = field(default_factory=list)
     iterations: int = 0
     evaluations: int = 0
+    #: a failed run's ``iterations`` count what it completed (it failed itself: a plugin
+    #: raised, or its output could not be stored); False where nothing is known (a
+    #: worker died, say).  Not stored
+    progress_known: bool = False
     wall_time: float = 0.0
     summary: dict[str, Any] = field(default_factory=dict)
     #: per agent: rows of (iteration, evaluations used, best fitness, best violation)
@@ -188,12 +192,13 @@ def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
             )
     except Exception:  # noqa: BLE001 - a plugin's failure is data: stored with its traceback
         return RunResult(spec=spec, status="failed", error=traceback.format_exc(), iterations=reached[0],
-                         version=version)
+                         progress_known=True, version=version)
     try:
         agents, summary = _storable(spec, problem, outcome)
     except UnstorableValue as e:
         return RunResult(spec=spec, status="failed", error=f"{e} (run not stored as ok)",
-                         iterations=outcome.iterations, evaluations=outcome.evaluations, version=version)
+                         iterations=outcome.iterations, evaluations=outcome.evaluations, progress_known=True,
+                         version=version)
     return RunResult(
         spec=spec, status="ok", agents=agents, iterations=outcome.iterations, evaluations=outcome.evaluations,
         wall_time=outcome.wall_time, summary=summary,
