@@ -17,6 +17,13 @@ from .errors import ConfigError, MtjoError, StoreError
 __all__ = ["main"]
 
 
+def escape(text: object) -> str:
+    """``text`` shown as it is by rich (labels such as ``bbob[function=1]`` are not markup)."""
+    from rich.markup import escape as rich_escape
+
+    return rich_escape(str(text))
+
+
 _PLURAL = {"optimizer": "optimizers", "strategy": "strategies", "problem": "problems", "reporter": "reporters"}
 
 
@@ -50,7 +57,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
             table.add_column("name", no_wrap=True, style="bold")
             table.add_column("description", overflow="fold")
             for name, package, plugin, desc in rows:
-                table.add_row(name, f"{desc}\n[dim]{package} · {plugin}[/dim]")
+                table.add_row(escape(name), f"{escape(desc)}\n[dim]{escape(package)} · {escape(plugin)}[/dim]")
         else:
             table = Table(title=_PLURAL[kind], title_justify="left", show_lines=False)
             table.add_column("name", no_wrap=True)
@@ -58,7 +65,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
             table.add_column("plugin", no_wrap=True)
             table.add_column("description")
             for row in rows:
-                table.add_row(*row)
+                table.add_row(*map(escape, row))
         console.print(table)
         console.print()
     if host.broken:
@@ -66,7 +73,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
         for col in ("plugin", "entry point", "package", "error"):
             table.add_column(col)
         for b in host.broken:
-            table.add_row(b.name, b.entry_point, b.package, b.error)
+            table.add_row(*map(escape, (b.name, b.entry_point, b.package, b.error)))
         console.print(table)
     return 0
 
@@ -85,10 +92,10 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
         table.add_column("name", no_wrap=True, style="bold")
         table.add_column("description", overflow="fold")
         for b in builtins(kind):
-            table.add_row(b.name, b.description)
+            table.add_row(escape(b.name), escape(b.description))
         console.print(table)
         console.print()
-    console.print(f"built-in files in {builtin_root()}; a path to your own file works everywhere a name does",
+    console.print(f"built-in files in {escape(str(builtin_root()))}; a path to your own file works everywhere a name does",
                   style="dim")
     return 0
 
@@ -119,7 +126,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     steps = 2 if args.no_report else 3
 
     def step(i: int, text: str) -> None:
-        console.print(f"[bold]step {i}/{steps}[/bold]: {text}", highlight=False)
+        console.print(f"[bold]step {i}/{steps}[/bold]: {escape(text)}", highlight=False)
 
     # validate every file and option before any run starts (and before the store is opened)
     if args.scheduler is not None and args.executor != "dask":
@@ -164,8 +171,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
             def on_start(n: int, skipped: int, exp=exp) -> None:
                 nonlocal task
                 if skipped and not args.quiet:
-                    progress.console.print(f"{exp.name}: resuming, {skipped} run(s) already stored in {out}, {n} to go")
-                task = progress.add_task(exp.name, total=n)
+                    progress.console.print(f"{exp.name}: resuming, {skipped} run(s) already stored in {out}, {n} to go",
+                                           markup=False, highlight=False)
+                task = progress.add_task(escape(exp.name), total=n)
 
             def on_result(res, i: int, n: int) -> None:
                 if res.status != "ok":
@@ -186,7 +194,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                         "rerun when it has finished to check")
             progress.console.print(
                 f"{exp.name}{stored_as}: {summary.ok} run(s) done, {summary.failed} failed, "
-                f"{summary.skipped} already stored{busy}; results in {out / 'results.sqlite'}", highlight=False,
+                f"{summary.skipped} already stored{busy}; results in {out / 'results.sqlite'}", highlight=False, markup=False,
                 soft_wrap=True)  # a path is not broken across lines
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
@@ -197,7 +205,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
         # before the report, which reads an archived folder's archive
         digits = {} if args.archive_digits is None else {"history_digits": args.archive_digits}
         console.print(f"archive: {write_archive(out, **digits)} (the compact, committable form of the results)",
-                      highlight=False)
+                      highlight=False, markup=False)
     if not args.no_report:
         reporters: list[str] = list(args.reporter or [])
         if not reporters:
@@ -205,7 +213,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 reporters += [r for r in exp.reporters if r not in reporters]
         step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
         _print_reports(build_reports(out, reporters, host=host, on_reporter=lambda n: console.print(
-            f"  reporter {n} ...", highlight=False), html=args.html, jobs=args.jobs))
+            f"  reporter {n} ...", highlight=False, markup=False), html=args.html, jobs=args.jobs))
     console.print()
     show_folder(out, console)
     return 1 if failed_total else 0
@@ -332,7 +340,7 @@ def _restore(folder: str | Path, console=None, while_restoring: Callable[[], Non
         n = outcome["runs"]
     if n is not None:
         msg = f"{folder}: rebuilt results.sqlite from {src.name if src else 'its archive'} ({n} runs)"
-        console.print(msg, highlight=False) if console is not None else print(msg)
+        console.print(msg, highlight=False, markup=False) if console is not None else print(msg)
 
 
 def _rebuild_in_child(folder: str, send) -> None:
@@ -463,16 +471,18 @@ def _cmd_check(args: argparse.Namespace) -> int:
     console = Console(width=args.width)
     results = check_plugin(args.name, host=_host(), params=params)
     if not results:
-        console.print(f"{args.name}: a reporter; reporters have no contract checks")
+        console.print(f"{args.name}: a reporter; reporters have no contract checks", markup=False)
         return 0
     table = Table(title=f"contract checks of {args.name}", title_justify="left")
     for col in ("kind", "check", "verdict", "detail"):
         table.add_column(col, overflow="fold", no_wrap=col in ("kind", "check", "verdict"))
     for r in results:
-        table.add_row(r.kind, r.check, "[green]pass[/green]" if r.passed else "[red]FAIL[/red]", r.detail)
+        table.add_row(escape(r.kind), escape(r.check), "[green]pass[/green]" if r.passed else "[red]FAIL[/red]",
+                      escape(r.detail))
     console.print(table)
     failed = sum(not r.passed for r in results)
-    console.print(f"{args.name}: {len(results) - failed} of {len(results)} checks passed", highlight=False)
+    console.print(f"{args.name}: {len(results) - failed} of {len(results)} checks passed", highlight=False,
+                  markup=False)
     return 1 if failed else 0
 
 

@@ -56,28 +56,32 @@ def _references(obj: Any) -> list[str]:
 
 
 def _params_table(title: str, model: Any, overrides: dict[str, Any] | None = None):
+    from rich.markup import escape
     from rich.table import Table
 
-    t = Table(title=title, title_justify="left")
+    t = Table(title=escape(title), title_justify="left")
     for col in ("parameter", "type", "range", "default", "description"):
         t.add_column(col, overflow="fold", no_wrap=col == "parameter")
     for n, typ, rng, default, desc in parameter_rows(model):
         if overrides and n in overrides:
             default = f"{overrides[n]!r} (preset; plain default {default})"
-        t.add_row(n, typ, rng or "-", default, desc)
+        t.add_row(*map(escape, (n, typ, rng or "-", str(default), desc)))
     return t
 
 
 def describe(name: str, console: "Console", host: PluginHost) -> None:
     """Print every plugin called ``name``: kind, package, plugin, summary, parameters, references."""
+    from rich.markup import escape
+
     for e in find_entries(name, host):
-        console.print(f"[bold]{e.name}[/bold] ({e.kind}) from {e.package}, plugin {e.plugin}", highlight=False)
+        console.print(f"[bold]{escape(e.name)}[/bold] " + escape(f"({e.kind}) from {e.package}, plugin {e.plugin}"),
+                      highlight=False)
         if e.summary:
-            console.print(textwrap.indent(e.summary, "  "), highlight=False)
+            console.print(textwrap.indent(e.summary, "  "), highlight=False, markup=False)
         if isinstance(e.obj, Preset):
             p = e.obj
             strat = ", ".join(s for s, _ in p.strategies) or "none"
-            console.print(f"  preset: optimizer {p.optimizer} with strategies {strat}", highlight=False)
+            console.print(f"  preset: optimizer {p.optimizer} with strategies {strat}", highlight=False, markup=False)
             opt = host.optimizers.get(p.optimizer).obj
             console.print(_params_table(f"optimizer {p.optimizer}", opt.Params, p.params))
             for s, sp in p.strategies:
@@ -85,21 +89,26 @@ def describe(name: str, console: "Console", host: PluginHost) -> None:
             console.print()
             continue
         obj = e.obj
-        console.print(f"  class: {obj.__module__}.{obj.__qualname__}", highlight=False)
+        console.print(f"  class: {obj.__module__}.{obj.__qualname__}", highlight=False, markup=False)
         if e.kind == "optimizer":
             hooks = ", ".join(sorted(obj.hook_points)) or "none beyond the framework's"
-            console.print(f"  selection: {obj.selection}; extra hook points offered: {hooks}", highlight=False)
+            console.print(f"  selection: {obj.selection}; extra hook points offered: {hooks}", highlight=False,
+                          markup=False)
         if e.kind == "strategy":
-            console.print(f"  hook points needed: {', '.join(sorted(obj.requires)) or 'none'}", highlight=False)
+            console.print(f"  hook points needed: {', '.join(sorted(obj.requires)) or 'none'}", highlight=False,
+                          markup=False)
         model = getattr(obj, "Params", None)
+        heading = "parameters"
+        if e.kind == "reporter":  # a reporter's settings are its options ([report_options.NAME])
+            model, heading = getattr(obj, "Options", None), "options"
         if model is not None and model.model_fields:
-            console.print(_params_table("parameters", model))
+            console.print(_params_table(heading, model))
         else:
-            console.print("  parameters: none")
+            console.print(f"  {heading}: none")
         refs = _references(obj)
         if refs:
             console.print("  references:", highlight=False)
             for r in refs:
                 console.print(textwrap.indent(textwrap.fill(r, width=max(40, console.width - 6)), "    "),
-                              highlight=False)
+                              highlight=False, markup=False)
         console.print()

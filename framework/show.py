@@ -63,13 +63,16 @@ def _num(v: float) -> str:
 
 def print_results(table: "pd.DataFrame", console: "Console") -> None:
     """One rich table per problem; the best mean and the best rank in bold."""
+    from rich.markup import escape
     from rich.table import Table
 
     for (exp, prob), grp in table.groupby(["experiment", "problem"], sort=False):
-        t = Table(title=f"{exp}: {prob}", title_justify="left")
+        t = Table(title=escape(f"{exp}: {prob}"), title_justify="left")
         for col, justify in (("algorithm", "left"), ("runs", "right"), ("mean", "right"), ("median", "right"),
                              ("best", "right"), ("feasible", "right"), ("rank", "right")):
-            t.add_column(col, justify=justify, no_wrap=col != "algorithm")
+            t.add_column(col, justify=justify, no_wrap=col != "algorithm",
+                         overflow="fold" if col == "algorithm" else "ellipsis",  # labels are shown whole
+                         min_width=12 if col == "algorithm" else None)
         best_mean = np.nanmin(grp["mean"].to_numpy(float)) if grp["mean"].notna().any() else None
         best_rank = np.nanmin(grp["rank"].to_numpy(float)) if grp["rank"].notna().any() else None
         for r in grp.itertuples(index=False):
@@ -79,7 +82,7 @@ def print_results(table: "pd.DataFrame", console: "Console") -> None:
             rank = "-" if math.isnan(r.rank) else f"{r.rank:.2f}"
             rank = f"[bold]{rank}[/bold]" if best_rank is not None and r.rank == best_rank else rank
             feas = "-" if math.isnan(r.feasible_rate) else f"{100 * r.feasible_rate:.0f} %"
-            t.add_row(r.label, runs, mean, _num(r.median), _num(r.best), feas, rank)
+            t.add_row(escape(r.label), runs, mean, _num(r.median), _num(r.best), feas, rank)
         console.print(t)
     console.print("mean and median over the finite run totals (inf counted apart); best = lowest total; "
                   "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best)",
@@ -93,7 +96,8 @@ def show_folder(folder: str | Path, console: "Console", experiment: str | None =
     with ResultStore(folder, create=False) as store:
         runs = store.runs_frame(experiment)
     if runs.empty:
-        console.print(f"{folder}: no stored runs" + (f" for experiment {experiment!r}" if experiment else ""))
+        console.print(f"{folder}: no stored runs" + (f" for experiment {experiment!r}" if experiment else ""),
+                      markup=False)
         return 0
     table = results_table(runs)
     print_results(table, console)

@@ -90,6 +90,28 @@ def test_results_table_statistics_match_the_summary():
     assert t.loc["A", "rank"] == pytest.approx(5 / 3) and t.loc["B", "rank"] == pytest.approx(4 / 3)
 
 
+def test_labels_with_brackets_are_printed_whole_not_read_as_markup():
+    import pandas as pd
+    from rich.console import Console
+
+    from mtjo_bench.framework.show import print_results, results_table
+
+    labels = ["TJO[params.adjust_threshold=0.2]", "[bold]B[/bold]"]
+    runs = pd.DataFrame({
+        "experiment": "sweep", "problem": "bbob[function=3]", "position": [0, 0, 1, 1],
+        "label": [labels[0]] * 2 + [labels[1]] * 2, "run": [0, 1] * 2, "status": "ok", "agent": 0,
+        "fitness": [1.0, 2.0, 3.0, 4.0], "feasible": True, "total_evaluations": 10, "wall_time": 0.1})
+    console = Console(width=120, record=True, color_system=None)
+    print_results(results_table(runs), console)
+    text = console.export_text()
+    for shown in ("sweep: bbob[function=3]", *labels):
+        assert shown in text, text
+    narrow = Console(width=60, record=True, color_system=None)  # a long label is folded, never cut
+    print_results(results_table(runs), narrow)
+    folded = narrow.export_text()
+    assert "…" not in folded and "old=0.2]" in folded, folded
+
+
 def test_version_scenarios_describe_and_check():
     import mtjo_bench
 
@@ -102,6 +124,8 @@ def test_version_scenarios_describe_and_check():
     row = next(line for line in desc.splitlines() if "adjust_threshold" in line)
     assert re.search(r"│ float\s+│ >= 0, <= 1\s+│ 0\.5\s+│ R above", row), row
     assert "references:" in desc and "Section 3.1" in desc
+    full = cli_here("describe", "full", "--width", "160").stdout  # a reporter's settings are its options
+    assert re.search(r"^options", full, re.M) and "bootstrap_resamples" in full
     chk = cli_here("check", "tjo", "--width", "160")
     assert "tjo: 6 of 6 checks passed" in chk.stdout
     for check in ("shape", "bounds", "counting", "determinism", "comparison"):
