@@ -9,12 +9,12 @@ from .models import StrictModel
 from .runconfig import ComparisonRule
 from .optimizer import Evaluated, Optimizer, OptimizerParams, SearchState, Strategy, StrategyParams
 from .problem import BlockInfo, Evaluation, Problem, ProblemParams
-from .report import Reporter
+from .report import Reporter, ReporterOptions
 from .values import ExtendedFloat, FiniteFloat
 
 __all__ = [
     "BlockInfo", "Budget", "ComparisonRule", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
     "FiniteFloat", "MtjoError",
     "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
-    "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "StrictModel", "hookimpl", "run_search",
+    "ReporterOptions", "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "StrictModel", "hookimpl", "run_search",
 ]

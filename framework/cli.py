@@ -157,6 +157,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     _restore(out, console)
     failures: list[str] = []
+    report_failures: list = []
     progress = Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("runs"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
@@ -213,10 +214,20 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 reporters += [r for r in exp.reporters if r not in reporters]
         step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
         _print_reports(build_reports(out, reporters, host=host, on_reporter=lambda n: console.print(
-            f"  reporter {n} ...", highlight=False, markup=False), html=args.html, jobs=args.jobs))
+            f"  reporter {n} ...", highlight=False, markup=False), html=args.html, jobs=args.jobs,
+            on_failure=report_failures.append))
     console.print()
     show_folder(out, console)
-    return 1 if failed_total else 0
+    _print_report_failures(report_failures)
+    return 1 if failed_total or report_failures else 0
+
+
+def _print_report_failures(failures: list) -> None:
+    """One line per failed reporter (the others were built), after everything else."""
+    for f in failures:
+        print(f"  failed: {f.message}", file=sys.stderr)
+    if failures:
+        print("  the other reporters were built; the exit code is 1", file=sys.stderr)
 
 
 def _print_notes(exps) -> None:
@@ -272,8 +283,13 @@ def _print_reports(paths: list[Path]) -> None:
     docs = [p for p in paths if p.suffix in (".md", ".html") and p.parent.name not in ("tables", "figures")]
     for p in docs:
         print(f"report: {p}")
-    if len(paths) > len(docs):
+    if docs and len(paths) > len(docs):
         print(f"        (+{len(paths) - len(docs)} figure and table files beside them)")
+    elif paths and not docs:  # a reporter writing only data files (CSV, ...): say where they are
+        import os
+
+        where = Path(os.path.commonpath([p.parent for p in paths]))
+        print(f"report: {len(paths)} file(s) in {where}" if len(paths) > 1 else f"report: {paths[0]}")
 
 
 def _restore(folder: str | Path, console=None, while_restoring: Callable[[], None] | None = None) -> None:
@@ -391,9 +407,11 @@ def _cmd_report(args: argparse.Namespace) -> int:
             raise failed[name]
 
     _restore(args.dir, while_restoring=prepare)
+    report_failures: list = []
     _print_reports(build_reports(args.dir, args.reporter or None, host=host, on_reporter=starting, html=args.html,
-                                 jobs=args.jobs))
-    return 0
+                                 jobs=args.jobs, on_failure=report_failures.append))
+    _print_report_failures(report_failures)
+    return 1 if report_failures else 0
 
 
 def _cmd_export(args: argparse.Namespace) -> int:

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
+import traceback
 from abc import ABC, abstractmethod
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, ClassVar
+from typing import TYPE_CHECKING, Any, Callable, ClassVar, NamedTuple
 
 from .models import StrictModel
 
@@ -12,10 +14,23 @@ if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a
     from .registry import PluginHost
     from .store import ResultStore
 
-__all__ = ["Reporter", "ReporterOptions", "build_reports", "DEFAULT_REPORTERS", "markdown_cell", "markdown_table"]
+__all__ = ["Reporter", "ReporterOptions", "ReporterFailure", "build_reports", "DEFAULT_REPORTERS",
+           "FAILED_REPORTERS_DIR", "markdown_cell", "markdown_table"]
 
 #: reporters `mtjo-bench run` and `mtjo-bench report` use unless told otherwise
 DEFAULT_REPORTERS: tuple[str, ...] = ("markdown",)
+#: folder (in the results folder) holding the traceback of each reporter whose last build failed
+FAILED_REPORTERS_DIR = "failed_reporters"
+
+
+class ReporterFailure(NamedTuple):
+    """A reporter whose build raised or returned something other than a list of paths."""
+
+    name: str
+    #: one line: what went wrong and where, and the file holding the traceback
+    message: str
+    #: the whole traceback (also in ``FAILED_REPORTERS_DIR/<name>.txt`` of the folder)
+    traceback: str
 
 
 def markdown_cell(text: object) -> str:
@@ -103,9 +118,41 @@ class Reporter(ABC):
         """Write report files for everything in ``store`` into ``out_dir``; return their paths."""
 
 
+def _written(name: str, out: Any) -> list[Path]:
+    """A reporter's return value as paths, or a TypeError saying what it must return."""
+    if isinstance(out, (str, bytes, os.PathLike)) or not isinstance(out, (list, tuple)):
+        raise TypeError(f"build() returned {type(out).__name__} {out!r:.80}; it must return a list of the "
+                        "paths of the files it wrote")
+    bad = [p for p in out if not isinstance(p, (str, os.PathLike))]
+    if bad:
+        raise TypeError(f"build() returned a list holding {type(bad[0]).__name__} {bad[0]!r:.80}; every item "
+                        "must be the path of a file it wrote")
+    return [Path(p) for p in out]
+
+
+def _failure(name: str, e: BaseException, folder: Path) -> ReporterFailure:
+    """Record a reporter's failure: its traceback in a file, and one line naming it."""
+    text = "".join(traceback.format_exception(e))
+    where = ""
+    frames = traceback.extract_tb(e.__traceback__)
+    if frames:
+        last = frames[-1]
+        where = f" (in {last.name}, {Path(last.filename).name}:{last.lineno})"
+    first = (str(e).strip().splitlines() or [""])[0]
+    log = folder / FAILED_REPORTERS_DIR / f"{name}.txt"
+    try:
+        log.parent.mkdir(parents=True, exist_ok=True)
+        log.write_text(text, encoding="utf-8")
+        kept = f"; traceback in {log}"
+    except OSError as err:  # the line still names the fault; the traceback goes with it
+        kept = f"; its traceback could not be written to {log} ({err.strerror})"
+    return ReporterFailure(name, f"reporter {name!r} failed: {type(e).__name__}: {first}{where}{kept}", text)
+
+
 def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None, *,
                   host: "PluginHost", on_reporter: Callable[[str], None] | None = None,
-                  html: bool = False, jobs: int | None = None) -> list[Path]:
+                  html: bool = False, jobs: int | None = None,
+                  on_failure: Callable[[ReporterFailure], None] | None = None) -> list[Path]:
     """Run the reporters ``names`` of ``host`` (default: those the stored experiments name) on ``folder``.
 
     ``on_reporter(name)`` is called as each reporter starts; ``html`` asks the reporters
@@ -113,6 +160,12 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
     is the number of processes a reporter may draw figures in (default: all cores).
     A folder with a results archive is reported from the archive's content
     (:func:`~mtjo_bench.framework.archive.archived_view`).
+
+    A reporter that raises (or whose ``build`` does not return a list of paths) fails
+    alone: the others still build.  Its traceback is written to
+    ``FAILED_REPORTERS_DIR/<name>.txt`` in ``folder`` (removed when it next builds), and
+    ``on_failure`` gets a :class:`ReporterFailure`; without ``on_failure`` the first
+    failure's exception is raised once every reporter has had its turn.
     """
     from .archive import archived_view
     from .store import ResultStore
@@ -128,10 +181,25 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
             names = wanted or list(DEFAULT_REPORTERS)
         classes = [(n, host.reporters.get(n).obj) for n in names]  # unknown names fail before any work
         written: list[Path] = []
+        first: BaseException | None = None
         for n, cls in classes:
-            if on_reporter is not None:
-                on_reporter(n)
-            rep = cls(host=host, html=True) if html and "html" in cls.formats else cls(host=host)
-            rep.jobs = jobs
-            written.extend(rep.build(store, Path(folder)))
+            try:
+                if on_reporter is not None:
+                    on_reporter(n)
+                rep = cls(host=host, html=True) if html and "html" in cls.formats else cls(host=host)
+                rep.jobs = jobs
+                written.extend(_written(n, rep.build(store, Path(folder))))
+            except Exception as e:  # one reporter's fault: recorded, and the others still build
+                failure = _failure(n, e, Path(folder))
+                if on_failure is not None:
+                    on_failure(failure)
+                elif first is None:
+                    first = e
+                continue
+            stale = Path(folder) / FAILED_REPORTERS_DIR
+            (stale / f"{n}.txt").unlink(missing_ok=True)
+            if stale.is_dir() and not any(stale.iterdir()):
+                stale.rmdir()
+        if first is not None:
+            raise first
     return written

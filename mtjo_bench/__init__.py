@@ -29,6 +29,7 @@ from .framework import (
     Problem,
     ProblemParams,
     Reporter,
+    ReporterOptions,
     Search,
     SearchState,
     StoreError,
@@ -48,6 +49,6 @@ __all__ = [
     "BlockInfo", "Budget", "ComparisonRule", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
     "FiniteFloat", "MtjoError",
     "Optimizer", "OptimizerParams", "PluginError", "Problem", "ProblemParams", "Reporter",
-    "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "StrictModel", "__version__", "hookimpl",
+    "ReporterOptions", "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "StrictModel", "__version__", "hookimpl",
     "run_search",
 ]

@@ -212,6 +212,24 @@ def test_strategy_activity_is_reported(tmp_path):
     assert "act / sphere: what the strategies did" in (tmp_path / "report" / "report.md").read_text()
 
 
+def test_stats_that_are_not_numbers_are_stored_but_not_tabulated():
+    import pandas as pd
+
+    from mtjo_bench.plugins.reporters.full import strategy_activity, strategy_efficiency
+
+    stats = {"obl": {"evaluations": 4, "accepted": 2, "best_improved": True, "history": [1.0, 0.5],
+                     "note": "hello", "nested": {"a": 1}},
+             "text_only": {"evaluations": "many", "mode": "fast"}}
+    details = pd.DataFrame({"status": ["ok", "ok"], "position": [0, 0], "label": ["A", "A"],
+                            "agents": [[{"strategy_stats": stats}], [{"strategy_stats": stats}]]})
+    act = strategy_activity(details)
+    assert sorted(act["counter"]) == ["accepted", "best_improved", "evaluations"]
+    assert act.set_index("counter").loc["best_improved", "mean"] == 1.0
+    eff = strategy_efficiency(details)
+    assert list(eff["strategy"]) == ["obl"] and eff["evaluations per run"].iloc[0] == 4.0
+    assert eff["improvements per 1,000 evaluations"].iloc[0] == 250.0
+
+
 def test_the_same_results_give_byte_identical_reports(tmp_path):
     from mtjo_bench.plugins.reporters.full import FullReport
 

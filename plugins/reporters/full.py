@@ -110,14 +110,25 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
     return pd.DataFrame(rows, columns=["parameter", "setting", "label", "mean", "std", "infinite", "base"])
 
 
+def _number(value: Any) -> float | None:
+    """A stored stat as a float when it is a number (a bool counts 0 or 1), else None."""
+    return float(value) if isinstance(value, (int, float)) else None
+
+
 def strategy_activity(details: pd.DataFrame) -> pd.DataFrame:
-    """Mean per run and agent of every strategy counter, per label (rows: label, strategy, counter)."""
+    """Mean per run and agent of every strategy counter, per label (rows: label, strategy, counter).
+
+    A counter is a stat whose value is a number; stats holding strings, lists or dicts
+    (which a strategy may store) are left out.
+    """
     rows = []
     for rec in details[details["status"] == "ok"].itertuples(index=False):
         for agent in rec.agents:
             for strategy, counters in agent.get("strategy_stats", {}).items():
                 for counter, value in counters.items():
-                    rows.append((rec.position, rec.label, strategy, counter, float(value)))
+                    number = _number(value)
+                    if number is not None:
+                        rows.append((rec.position, rec.label, strategy, counter, number))
     if not rows:
         return pd.DataFrame(columns=["label", "strategy", "counter", "mean"])
     frame = pd.DataFrame(rows, columns=["position", "label", "strategy", "counter", "value"])
@@ -130,18 +141,19 @@ def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
     improvements of an agent's best, and improvements of the best per 1,000 evaluations.
 
     From the counters ``evaluations``, ``accepted`` and ``best_improved`` the strategies
-    record; a strategy without an ``evaluations`` counter spends none and is left out.
+    record (a non-number under one of those names counts as absent); a strategy without
+    an ``evaluations`` counter is left out (it spends none, or does not count what it spends).
     """
     rows = []
     for rec in details[details["status"] == "ok"].itertuples(index=False):
         per: dict[str, dict[str, float]] = {}
         for agent in rec.agents:
             for strategy, counters in agent.get("strategy_stats", {}).items():
-                if "evaluations" not in counters:
+                if _number(counters.get("evaluations")) is None:
                     continue
                 acc = per.setdefault(strategy, {"evaluations": 0.0, "accepted": 0.0, "best_improved": 0.0})
                 for key in acc:
-                    acc[key] += float(counters.get(key, 0.0))
+                    acc[key] += _number(counters.get(key)) or 0.0
         for strategy, acc in per.items():
             rows.append({"position": rec.position, "label": rec.label, "strategy": strategy, **acc})
     cols = ["label", "strategy", "runs", "evaluations per run", "accepted per run", "best improved per run",

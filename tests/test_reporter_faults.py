@@ -1,0 +1,108 @@
+"""A faulty reporter fails alone: the others build, the command names it in one line and exits 1."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from mtjo_bench.framework import cli as cli_mod
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.executors import SerialExecutor
+from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.hookspec import hookimpl
+from mtjo_bench.framework.report import FAILED_REPORTERS_DIR, Reporter, build_reports
+
+from _inproc import cli_here
+from conftest import small_experiment
+
+
+def _reporter(name: str, returns=None, raises: Exception | None = None) -> type[Reporter]:
+    def build(self, store, out_dir: Path):
+        if raises is not None:
+            raise raises
+        return returns(out_dir) if callable(returns) else returns
+
+    return type(f"R_{name}", (Reporter,), {"name": name, "build": build, "__doc__": f"test reporter {name}"})
+
+
+def _good(out_dir: Path) -> list[Path]:
+    path = out_dir / "good.md"
+    path.write_text("# good\n", encoding="utf-8")
+    return [path]
+
+
+FAULTY = {
+    "rep_raise": _reporter("rep_raise", raises=RuntimeError("the plugin's own fault\nsecond line")),
+    "rep_none": _reporter("rep_none", returns=None),
+    "rep_str": _reporter("rep_str", returns=lambda d: str(_good(d)[0])),
+    "rep_item": _reporter("rep_item", returns=lambda d: [_good(d)[0], 42]),
+}
+GOOD = _reporter("rep_good", returns=_good)
+
+
+class Plugin:
+    @hookimpl
+    def mtjo_register_reporters(self, registry):
+        for cls in (*FAULTY.values(), GOOD):
+            registry.add(cls)
+
+
+@pytest.fixture
+def folder_and_host(tmp_path, host_with, monkeypatch):
+    host = host_with(Plugin())
+    run_experiment(resolve_experiment(small_experiment(runs=1), host=host), tmp_path,
+                   executor=SerialExecutor(host=host))
+    monkeypatch.setattr(cli_mod, "_host", lambda: host)
+    return tmp_path, host
+
+
+@pytest.mark.parametrize("name, says", [
+    ("rep_raise", "RuntimeError: the plugin's own fault (in build, test_reporter_faults.py:"),
+    ("rep_none", "TypeError: build() returned NoneType None; it must return a list of the paths"),
+    # a str is a path, not a list of them (iterating it would give characters)
+    ("rep_str", "TypeError: build() returned str '"),
+    ("rep_item", "TypeError: build() returned a list holding int 42; every item must be the path"),
+])
+def test_a_faulty_reporter_fails_alone_with_one_line(folder_and_host, name, says):
+    folder, _ = folder_and_host
+    res = cli_here("report", folder, "--reporter", name, "--reporter", "rep_good")
+    assert res.returncode == 1, (res.stdout, res.stderr)
+    assert (folder / "good.md").exists() and f"report: {folder / 'good.md'}" in res.stdout  # the next one built
+    lines = [line for line in res.stderr.splitlines() if line.strip()]
+    assert len(lines) == 2 and "Traceback" not in res.stderr, res.stderr
+    assert lines[0].startswith(f"  failed: reporter '{name}' failed: ") and says in lines[0], lines[0]
+    log = folder / FAILED_REPORTERS_DIR / f"{name}.txt"
+    assert f"traceback in {log}" in lines[0] and "Traceback (most recent call last)" in log.read_text()
+    assert "the other reporters were built; the exit code is 1" in lines[1]
+
+
+def test_the_traceback_file_goes_when_the_reporter_builds_again(folder_and_host, monkeypatch):
+    folder, host = folder_and_host
+    assert cli_here("report", folder, "--reporter", "rep_raise").returncode == 1
+    assert (folder / FAILED_REPORTERS_DIR / "rep_raise.txt").exists()
+    monkeypatch.setattr(FAULTY["rep_raise"], "build", lambda self, store, out_dir: _good(out_dir))
+    assert cli_here("report", folder, "--reporter", "rep_raise").returncode == 0
+    assert not (folder / FAILED_REPORTERS_DIR).exists()
+
+
+def test_run_builds_the_other_reporters_and_exits_1(tmp_path, host_with, monkeypatch):
+    host = host_with(Plugin())
+    monkeypatch.setattr(cli_mod, "_host", lambda: host)
+    exp = tmp_path / "e.toml"
+    exp.write_text('name = "e"\nruns = 1\nseed = 1\npopulation = 6\nbudget = { iterations = 2 }\n'
+                   'reporters = ["rep_none", "markdown", "rep_good"]\n'
+                   '[problem]\nname = "sphere"\nparams = { dim = 2 }\n'
+                   '[[algorithms]]\nlabel = "RS"\noptimizer = "random_search"\n', encoding="utf-8")
+    res = cli_here("run", exp, "--out", tmp_path / "out", "--jobs", "1", "--quiet")
+    assert res.returncode == 1, (res.stdout, res.stderr)
+    assert "1 run(s) done, 0 failed" in res.stdout
+    assert (tmp_path / "out" / "summary.md").exists() and (tmp_path / "out" / "good.md").exists()
+    assert "reporter 'rep_none' failed: TypeError" in res.stderr and "Traceback" not in res.stderr
+
+
+def test_without_on_failure_the_first_fault_is_raised_after_the_others(folder_and_host):
+    folder, host = folder_and_host
+    with pytest.raises(RuntimeError, match="the plugin's own fault"):
+        build_reports(folder, ["rep_raise", "rep_good"], host=host)
+    assert (folder / "good.md").exists()
