@@ -113,6 +113,32 @@ def test_sensitivity_table_marks_the_base(folder):
     assert list(t["base"]) == [False, True]  # 0.5 is TJO's default adjust_threshold
 
 
+@pytest.mark.parametrize("mode", ["one_at_a_time", "grid"])
+def test_the_base_setting_is_in_the_table_when_no_swept_value_equals_it(tmp_path, mode):
+    raw = {**BASE, "name": "sens2", "runs": 2, "problems": [{"name": "sphere", "params": {"dim": 3}}],
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"}],
+           "sweeps": [{"base": "TJO", "mode": mode,
+                       "parameters": {"params.adjust_threshold": [0.2, 0.8], "population": [10, 14]}}]}
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    build_reports(tmp_path, ["full"], host=HOST)
+    t = pd.read_csv(tmp_path / "report" / "tables" / "sens2_sphere_sensitivity.csv", dtype={"setting": str})
+    rows = list(zip(t["parameter"], t["setting"], t["label"], t["base"]))
+    if mode == "one_at_a_time":  # TJO's default 0.5 between the swept 0.2 and 0.8; population 10 swept
+        assert rows == [("params.adjust_threshold", "0.2", "TJO[params.adjust_threshold=0.2]", False),
+                        ("params.adjust_threshold", "0.5", "TJO", True),
+                        ("params.adjust_threshold", "0.8", "TJO[params.adjust_threshold=0.8]", False),
+                        ("population", "10", "TJO[population=10]", True),
+                        ("population", "14", "TJO[population=14]", False)]
+    else:  # no combination is the base: the base itself, after the four
+        assert len(rows) == 5 and rows[-1] == ("grid: params.adjust_threshold, population",
+                                               "params.adjust_threshold=0.5,population=10", "TJO", True)
+        assert not any(r[3] for r in rows[:4])
+    base = t[t["base"]]
+    with ResultStore(tmp_path, create=False) as store:
+        totals = store.runs_frame().query("label == 'TJO'").groupby("run")["fitness"].sum()
+    assert base["mean"].iloc[0] == pytest.approx(totals.mean())
+
+
 def test_ablation_plan_takes_the_declared_base_else_the_fewest_strategies():
     def cfg(opt, *names):
         return AlgorithmConfig(optimizer=opt, params={}, strategies=tuple((n, {}) for n in names), population=10)

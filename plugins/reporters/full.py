@@ -85,13 +85,52 @@ def ablation_plan(variant_cfgs: dict[str, AlgorithmConfig], base: str | None = N
     return base, sets, order
 
 
-def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str, str]) -> pd.DataFrame:
-    """Rows (parameter, setting, label, mean, std, infinite, base) of every sweep of one case."""
+def _setting_of(cfg: AlgorithmConfig, path: str) -> str | None:
+    """The value a resolved configuration has at a sweep's parameter path, formatted as in sweep labels."""
+    parts = path.split(".")
+    if parts == ["population"]:
+        value: Any = cfg.population
+    elif parts[0] == "params" and len(parts) == 2:
+        value = cfg.params.get(parts[1])
+    elif parts[0] == "strategies" and len(parts) == 3:
+        value = dict(cfg.strategies).get(parts[1], {}).get(parts[2])
+    else:
+        return None
+
+    def fmt(v: Any) -> str:
+        return "[" + ",".join(fmt(x) for x in v) + "]" if isinstance(v, list) else str(v)
+
+    return None if value is None else fmt(value)
+
+
+def _as_float(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str, str],
+                     cfgs: dict[str, AlgorithmConfig] | None = None) -> pd.DataFrame:
+    """Rows (parameter, setting, label, mean, std, infinite, base) of every sweep of one case.
+
+    The base configuration appears once per parameter, at its own setting (``base``
+    True): as the swept label that has its configuration, or, when its value is not
+    among the swept ones (and the base is kept: ``keep_base``), as the base label itself,
+    its setting read from ``cfgs`` and placed in numeric order among ascending settings.
+    """
     rows = []
+
+    def stats_of(lab: str) -> tuple[float, float, int]:
+        v = totals.loc[totals["label"] == lab, "total"].to_numpy(float)
+        mean, std = stats.finite_mean_std(v)
+        return mean, std, int(np.isinf(v).sum())
+
     for sw in raw.get("sweeps", []):
         base = sw["base"]
         params = sw["parameters"]
         grid = sw.get("mode", "one_at_a_time") == "grid"
+        found_rows: dict[str, list[dict[str, Any]]] = {}
         for lab in hashes:
             if not (lab.startswith(base + "[") and lab.endswith("]")):
                 continue
@@ -103,10 +142,28 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
                 if not found:
                     continue
                 pname, setting = found[0], inner[len(found[0]) + 1:]
-            v = totals.loc[totals["label"] == lab, "total"].to_numpy(float)
-            mean, std = stats.finite_mean_std(v)
-            rows.append({"parameter": pname, "setting": setting, "label": lab, "mean": mean, "std": std,
-                         "infinite": int(np.isinf(v).sum()), "base": hashes.get(base) == hashes[lab]})
+            mean, std, inf = stats_of(lab)
+            found_rows.setdefault(pname, []).append(
+                {"parameter": pname, "setting": setting, "label": lab, "mean": mean, "std": std,
+                 "infinite": inf, "base": hashes.get(base) == hashes[lab]})
+        kept = base in hashes and cfgs is not None and base in cfgs and (totals["label"] == base).any()
+        names = ["grid: " + ", ".join(params)] if grid else list(params)
+        for pname in names:
+            group = found_rows.get(pname, [])
+            if kept and group and not any(r["base"] for r in group):
+                values = [_setting_of(cfgs[base], p) for p in (params if grid else [pname])]
+                if all(v is not None for v in values):
+                    setting = ",".join(f"{p}={v}" for p, v in zip(params, values)) if grid else values[0]
+                    mean, std, inf = stats_of(base)
+                    row = {"parameter": pname, "setting": setting, "label": base, "mean": mean, "std": std,
+                           "infinite": inf, "base": True}
+                    nums = [_as_float(r["setting"]) for r in group]
+                    at = _as_float(setting)
+                    where = len(group)
+                    if at is not None and None not in nums and nums == sorted(nums):
+                        where = sum(n < at for n in nums)
+                    group.insert(where, row)
+            rows.extend(group)
     return pd.DataFrame(rows, columns=["parameter", "setting", "label", "mean", "std", "infinite", "base"])
 
 
@@ -322,7 +379,7 @@ class FullReport(Reporter):
             if plan is not None:
                 self._ablation(doc, exp, prob, totals, plan, case_history(), case_details)
             if analysis["role"] == "sensitivity" and raw.get("sweeps"):
-                self._sensitivity(doc, exp, prob, raw, totals, hashes)
+                self._sensitivity(doc, exp, prob, raw, totals, hashes, cfgs)
         if len(wtab):
             self._wilcoxon_headline(exp, wtab)
             doc.heading(f"{exp}: Wilcoxon signed-rank tests over all problems", 3)
@@ -466,8 +523,8 @@ class FullReport(Reporter):
                                    "improvements per 1,000 evaluations = 1,000 x all improvements / all evaluations."))
 
     def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,
-                     hashes: dict[str, str]) -> None:
-        rows = sensitivity_rows(raw, totals, hashes)
+                     hashes: dict[str, str], cfgs: dict[str, AlgorithmConfig]) -> None:
+        rows = sensitivity_rows(raw, totals, hashes, cfgs)
         if rows.empty:
             return
         doc.heading(f"{exp}: {prob}: parameter sensitivity", 4)
