@@ -1,6 +1,9 @@
 """Export runs to the IOHprofiler format (the files IOHanalyzer and iohinspector read).
 
-Layout, one folder per algorithm label under ``target``::
+Layout, one folder per algorithm under ``target``: an algorithm is a label, or, for a label
+that several experiments use, the label and its experiment ("TJO (exp)").  The folder is
+the name cleaned up to letters, digits and ``_.+-``; names that clean up alike get
+``_2``, ``_3``, ... in order of appearance, so no algorithm's files overwrite another's::
 
     <label>/IOHprofiler_f<id>_<name>.json                 one per function
     <label>/data_f<id>_<name>/IOHprofiler_f<id>_DIM<d>.dat  one per function and dimension
@@ -44,6 +47,8 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
     """Write the IOHprofiler files of ``store``'s runs (of ``experiment``) into ``target``."""
     details = store.run_details(experiment)
     target = Path(target)
+    # an algorithm is a label; a label used by several experiments is one algorithm per experiment
+    shared = {lab for lab, n in details.groupby("label")["experiment"].nunique().items() if n > 1}
     # (label, function id, function name) -> dim -> list of runs
     table: dict[tuple[str, int, str], dict[int, list[dict]]] = {}
     other_ids: dict[str, int] = {}
@@ -65,7 +70,8 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
             fname, suite = _slug(problem["name"]), "mtjo-bench"
         dim = len(a["best_x"])
         trace = a["trace"]
-        table.setdefault((rec.label, fid, fname), {}).setdefault(dim, []).append({
+        name = f"{rec.label} ({rec.experiment})" if rec.label in shared else rec.label
+        table.setdefault((name, fid, fname), {}).setdefault(dim, []).append({
             "suite": suite, "experiment": rec.experiment, "problem": rec.problem, "run": int(rec.run),
             "instance": int(problem["params"].get("instance", 1)), "evals": int(a["evaluations"]),
             "best": {"evals": int(trace[-1][0]), "x": [float(v) for v in a["best_x"]], "y": float(trace[-1][1])},
@@ -76,8 +82,17 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
                         "(the IOHprofiler format needs f over evaluations); run a bbob or test-function experiment first")
     files = 0
     n_runs = 0
+    # one folder per algorithm: names that clean up to the same folder name get _2, _3, ...
+    folders: dict[str, str] = {}
+    for label, _, _ in table:
+        if label not in folders:
+            base = stem = _slug(label)
+            k = 2
+            while stem in folders.values():
+                stem, k = f"{base}_{k}", k + 1
+            folders[label] = stem
     for (label, fid, fname), by_dim in table.items():
-        alg_dir = target / _slug(label)
+        alg_dir = target / folders[label]
         data_dir = alg_dir / f"data_f{fid}_{fname}"
         data_dir.mkdir(parents=True, exist_ok=True)
         scenarios = []

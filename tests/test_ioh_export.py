@@ -95,3 +95,32 @@ def test_export_without_a_known_optimum_is_a_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "known optimum" in err
     assert not (out / "ioh").exists()
+
+
+def test_labels_that_clean_up_alike_and_labels_of_two_experiments_keep_their_own_folders(tmp_path):
+    import json
+
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.executors import SerialExecutor
+    from mtjo_bench.framework.experiment import run_experiment
+    from mtjo_bench.framework.ioh_export import export_ioh
+    from mtjo_bench.framework.registry import get_host
+
+    host = get_host()
+    base = {"runs": 2, "seed": 3, "population": 6, "budget": {"iterations": 3},
+            "problem": {"name": "sphere", "params": {"dim": 2}}}
+    first = {**base, "name": "one", "algorithms": [{"label": "a/b", "optimizer": "tjo"},
+                                                   {"label": "a_b", "optimizer": "random_search"}]}
+    second = {**base, "name": "two", "seed": 5, "algorithms": [{"label": "a_b", "optimizer": "random_search"},
+                                                                {"label": "a b", "optimizer": "tjo"}]}
+    for raw in (first, second):
+        run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+    with ResultStore(tmp_path, create=False) as store:
+        done = export_ioh(store, tmp_path / "ioh")
+    assert done.runs == 8
+    found = {}
+    for meta in (tmp_path / "ioh").glob("*/IOHprofiler_*.json"):
+        info = json.loads(meta.read_text())
+        found[meta.parent.name] = (info["algorithm"]["name"], sum(len(s["runs"]) for s in info["scenarios"]))
+    assert found == {"a_b": ("a/b", 2), "a_b_one": ("a_b (one)", 2), "a_b_two": ("a_b (two)", 2),
+                     "a_b_2": ("a b", 2)}  # "a b" cleans up to a_b too
