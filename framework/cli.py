@@ -178,7 +178,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
             def on_result(res, i: int, n: int) -> None:
                 if res.status != "ok":
-                    last = res.error.strip().splitlines()[-1] if res.error.strip() else "failed"
+                    last = _error_line(res.error)
                     after = f" (after {res.iterations} complete iteration(s))" if res.progress_known else ""
                     failures.append(f"{res.spec.experiment}: {res.spec.label} run {res.spec.run_index}: {last}{after}")
                 progress.update(task, completed=i)
@@ -220,6 +220,25 @@ def _cmd_run(args: argparse.Namespace) -> int:
     show_folder(out, console)
     _print_report_failures(report_failures)
     return 1 if failed_total or report_failures else 0
+
+
+def _error_line(text: str, limit: int = 300) -> str:
+    """A stored traceback as one line: its last exception, the message folded onto the line.
+
+    The exception starts at the first line that is not indented after the last frame
+    (``  File "..."`` and its indented source lines); pydantic's "For further
+    information visit" lines are dropped.  A text that is no traceback (a timeout's
+    message) is folded the same way.
+    """
+    lines = [line for line in (text or "").strip().splitlines() if line.strip()]
+    if not lines:
+        return "failed"
+    frames = [i for i, line in enumerate(lines) if line.startswith('  File "')]
+    start = 0
+    if frames:
+        start = next((i for i in range(frames[-1] + 1, len(lines)) if not lines[i][0].isspace()), frames[-1])
+    words = " ".join(line.strip() for line in lines[start:] if not line.strip().startswith("For further information"))
+    return words if len(words) <= limit else words[:limit - 3] + "..."
 
 
 def _print_report_failures(failures: list) -> None:

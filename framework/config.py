@@ -24,7 +24,7 @@ from typing import Any, Literal, Mapping, Sequence
 from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from .errors import ConfigError, MtjoError
-from .models import StrictModel, fits
+from .models import StrictModel, fits, invalid_defaults
 from .optimizer import FRAMEWORK_HOOKS
 from .registry import PluginHost, Preset
 from .runconfig import (
@@ -372,9 +372,16 @@ def _model_in(ann: Any) -> type[BaseModel] | None:
 
 def _validate_params(source: str, path: str, model: type[BaseModel], params: Mapping[str, Any]) -> dict[str, Any]:
     try:
-        return model.model_validate(dict(params)).model_dump(mode="json")
+        out = model.model_validate(dict(params)).model_dump(mode="json")
     except ValidationError as e:
         raise ConfigError(format_validation_error(source, path, e, model)) from None
+    for name, value, reason in invalid_defaults(model):  # defaults are the plugin's, never validated by pydantic
+        if name not in params:
+            where = f"{path}.{name}" if path else name
+            raise ConfigError(f"{source}: {where}: the plugin's default {value!r} breaks its own declaration "
+                              f"({reason}); give {name} a legal value here, or fix the default in "
+                              f"{model.__module__}.{model.__qualname__}")
+    return out
 
 
 # ---------------------------------------------------------------- loading

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import collections.abc
 import decimal
+import functools
 import numbers
 import types
 import typing
@@ -35,7 +36,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, PlainValidator, Va
                       field_validator)
 from pydantic_core import PydanticCustomError
 
-__all__ = ["StrictModel", "declared_type_error", "fits"]
+__all__ = ["StrictModel", "declared_type_error", "fits", "invalid_defaults"]
 
 _SEQUENCES = (list, tuple, collections.abc.Sequence, collections.abc.MutableSequence)
 _MAPPINGS = (dict, collections.abc.Mapping, collections.abc.MutableMapping)
@@ -145,3 +146,29 @@ class StrictModel(BaseModel):
                     raise PydanticCustomError(kind, msg + " at {where}", {"where": where})
                 raise PydanticCustomError(kind, msg)
         return value
+
+
+@functools.cache
+def invalid_defaults(model: type[BaseModel]) -> tuple[tuple[str, Any, str], ...]:
+    """The fields whose default fails the field's own declaration: ``(name, default, reason)``.
+
+    pydantic does not validate defaults, so a plugin's ``every: int = Field(0, ge=1)``
+    would go unnoticed until a run used it.  Each default is validated as if it had been
+    given (other fields' errors are ignored); fields without a default are skipped.
+    """
+    from pydantic import ValidationError
+    from pydantic_core import PydanticUndefined
+
+    out = []
+    for name, field in model.model_fields.items():
+        if field.default is PydanticUndefined and field.default_factory is None:
+            continue
+        value = field.get_default(call_default_factory=True)
+        key = field.alias or name
+        try:
+            model.model_validate({key: value})
+        except ValidationError as e:
+            mine = [err for err in e.errors() if err["loc"] and err["loc"][0] in (key, name)]
+            if mine:
+                out.append((name, value, mine[0]["msg"]))
+    return tuple(out)

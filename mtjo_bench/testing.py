@@ -49,10 +49,11 @@ from typing import Any, Callable, Mapping
 
 import numpy as np
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from .framework.config import format_validation_error, resolve_experiment
 from .framework.errors import ConfigError, MtjoError
+from .framework.models import invalid_defaults
 from .framework.loop import Budget, run_search
 from .framework.optimizer import FRAMEWORK_HOOKS
 from .framework.problem import Evaluation, Problem, ProblemParams
@@ -380,6 +381,12 @@ def check_plugin(name: str, host: PluginHost | None = None,
 
         find_entries(name, host)  # raises PluginError listing the registered names
     out: list[CheckResult] = []
+    for kind in found:  # a default that breaks its own declaration fails the first run that uses it
+        model = getattr(host.registry(kind).get(name).obj, "Params", None)
+        if isinstance(model, type) and issubclass(model, BaseModel):
+            bad = invalid_defaults(model)
+            out.append(CheckResult(name, kind, "defaults", not bad, "; ".join(
+                f"{n} = {v!r}: {why}" for n, v, why in bad) or "every parameter default passes its own declaration"))
     if "optimizer" in found:
         out += check_optimizer(name, host)
     if "strategy" in found:

@@ -483,9 +483,10 @@ def test_reporters_are_prepared_only_beside_a_rebuild_and_a_failure_waits_for_it
     for name in ("fleets", "markdown"):
         monkeypatch.setattr(get_host().reporters.get(name).obj, "prepare", classmethod(broken))
     _, out = committed
-    # markdown is asked for and broken: its error, raised as it starts
-    with pytest.raises(ImportError, match="markdown: a module is missing"):
-        main(["report", str(_archive_only(out, tmp_path / "a")), "--reporter", "markdown"])
+    # markdown is asked for and broken: its error, raised as it starts, fails that reporter
+    capsys.readouterr()
+    assert main(["report", str(_archive_only(out, tmp_path / "a")), "--reporter", "markdown"]) == 1
+    assert "reporter 'markdown' failed: ImportError: markdown: a module is missing" in capsys.readouterr().err
     assert calls == ["markdown"]
     # every reporter is prepared without --reporter; the broken fleets is not used: no harm
     calls.clear()

@@ -320,3 +320,68 @@ def test_generated_sizes_are_validated_like_the_problems_own():
         "generate": {"uavs": 3, "seed": 1}, "key_points": 10.0}})
     assert _err(raw) == ("exp.toml: problem.params: key_points: Input should be a valid integer; got 10.0. "
                          "Give an integer, e.g. key_points = 10")
+
+
+def test_a_plugin_default_outside_its_own_range_is_refused_before_any_run(host_with):
+    from pydantic import Field
+
+    from mtjo_bench.framework.hookspec import hookimpl
+    from mtjo_bench.framework.optimizer import Strategy, StrategyParams
+    from mtjo_bench.testing import check_plugin
+
+    class EveryParams(StrategyParams):
+        every: int = Field(0, ge=1, description="act every this many iterations")
+        scale: float = Field(0.5, gt=0.0)
+
+    class Every(Strategy):
+        name = "every_bad_default"
+        Params = EveryParams
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_strategies(self, registry):
+            registry.add(Every)
+
+    host = host_with(Plugin())
+    raw = small_experiment()
+    raw["algorithms"] = [{"label": "RS", "optimizer": "random_search", "strategies": [{"name": "every_bad_default"}]}]
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(raw, source="exp.toml", host=host)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith("exp.toml: algorithms[0].strategies[0].params.every: the plugin's default 0 breaks its own")
+    assert "greater than or equal to 1" in msg and "give every a legal value here" in msg
+    raw["algorithms"][0]["strategies"][0]["params"] = {"every": 3}  # a legal value given: accepted
+    resolve_experiment(raw, source="exp.toml", host=host)
+    verdicts = {r.check: r for r in check_plugin("every_bad_default", host=host)}
+    assert not verdicts["defaults"].passed and verdicts["defaults"].detail.startswith("every = 0: ")
+    assert all(r.passed for r in check_plugin("tjo", host=host) if r.check == "defaults")
+
+
+def test_a_failed_run_is_named_by_its_exception_not_by_the_last_line_of_the_traceback():
+    import traceback
+
+    import pydantic
+
+    from mtjo_bench.framework.cli import _error_line
+
+    class P(pydantic.BaseModel):
+        every: int = pydantic.Field(0, ge=1)
+
+    try:
+        P(every=0)
+    except pydantic.ValidationError:
+        text = traceback.format_exc()
+    line = _error_line(text)
+    assert line.startswith("pydantic_core._pydantic_core.ValidationError: 1 validation error for P every Input")
+    assert "errors.pydantic.dev" not in line and "greater than or equal to 1" in line
+    try:
+        try:
+            1 / 0
+        except ZeroDivisionError as e:
+            raise ValueError("bad value\nsecond line") from e
+    except ValueError:
+        text = traceback.format_exc()
+    assert _error_line(text) == "ValueError: bad value second line"
+    assert _error_line("the run timed out after 5 s") == "the run timed out after 5 s"
+    assert _error_line("") == "failed"
