@@ -133,6 +133,34 @@ def test_pair_safety_above_other_communication(tmp_path):
     assert "safety distance 10.0 km exceeds its communication distance 8.0 km" in msg
 
 
+@pytest.mark.parametrize("what, move, says", [
+    ("goal", [90, 70, 5], "are 0.000 km apart, below the pair's safety distance 3.0 km; every goal pair"),
+    ("goal", [91, 70, 5], "are 1.000 km apart, below the pair's safety distance 3.0 km"),
+    ("start", [6, 80, 2], "are 46.000 km apart, beyond the pair's communication distance 40.0 km; every start pair"),
+    ("goal", [30, 70, 5], "are 60.000 km apart, beyond the pair's communication distance 40.0 km"),
+])
+def test_fixed_points_that_break_the_pair_distances_in_every_run_are_refused(tmp_path, what, move, says):
+    env, fleet = _base()
+    fleet["uavs"][0].update(start=[6, 34, 2], goal=[90, 70, 5])
+    fleet["uavs"][1].update(start=[10, 30, 2], goal=[90, 64, 5])
+    _load(tmp_path, env, fleet)  # within the limits: accepted
+    fleet["uavs"][1][what] = move
+    msg = _error(tmp_path, env, fleet)
+    assert f"fleet.uavs[0].{what} and fleet.uavs[1].{what} {says}" in msg and "\n" not in msg, msg
+    assert f"move a {what}" in msg
+
+
+def test_two_uavs_with_one_name_are_refused(tmp_path):
+    env, fleet = _base()
+    for u in fleet["uavs"]:
+        u["name"] = "A"
+    msg = _error(tmp_path, env, fleet)
+    assert "uavs[1] is named 'A' like uavs[0]" in msg and "rename one" in msg
+    fleet["uavs"][0]["name"] = "UAV-2"  # the default name of the unnamed second UAV
+    del fleet["uavs"][1]["name"]
+    assert "uavs[1] is named 'UAV-2' like uavs[0]" in _error(tmp_path, env, fleet)
+
+
 @pytest.mark.parametrize("where", ["zone", "peak", "vortex"])
 def test_non_positive_radius(tmp_path, where):
     env, fleet = _base()
@@ -182,5 +210,20 @@ def test_inline_tables_and_direct_validation():
     with pytest.raises(ValidationError, match="altitude = \\[6.0, 1.0\\]: need z_low < z_high"):
         OffshoreUAV.resolve_params({"environment": env, "fleet": fleet, "altitude": [6, 1]})
     fleet["uavs"][1]["start"] = [7, 35, 2]
-    with pytest.raises(ConfigError, match="below the safety distance 3.0 km"):
+    with pytest.raises(ConfigError, match="below the pair's safety distance 3.0 km"):
         OffshoreUAV.resolve_params({"environment": env, "fleet": fleet})
+
+
+def test_an_island_narrower_than_the_sample_spacing_is_noted(tmp_path):
+    env, fleet = _base()
+    exp = _load(tmp_path, env, fleet)
+    assert not [n for n in exp.notes if "wide at altitude" in n]  # Scenario 1's islands are wide
+    env["terrain"]["peaks"].append({"centre": [41.5, 50], "height": 5.5, "spread": [0.6, 3.0]})
+    exp = _load(tmp_path, env, fleet, extra=", samples = 12")
+    notes = [n for n in exp.notes if "wide at altitude" in n]
+    k = len(env["terrain"]["peaks"]) - 1
+    # 2 * 0.6 * sqrt(ln(5.5 / 0.5)) = 1.86 km; the first UAV's 91.4 km line over 11 gaps: 8.31 km
+    assert len(notes) == 1 and f"terrain.peaks[{k}] is 1.86 km wide at altitude 0.5 km" in notes[0], notes
+    assert "raise samples to" in notes[0]
+    need = int(notes[0].split("raise samples to ")[1].split()[0])
+    assert not [n for n in _load(tmp_path, env, fleet, extra=f", samples = {need}").notes if "wide at" in n]

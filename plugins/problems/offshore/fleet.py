@@ -53,6 +53,16 @@ class UAVSpec(StrictModel):
 class FleetSpec(StrictModel):
     uavs: list[UAVSpec] = Field(min_length=1, description="one table per UAV, any number >= 1")
 
+    @model_validator(mode="after")
+    def _unique_names(self) -> "FleetSpec":
+        names = [u.name or f"UAV-{i + 1}" for i, u in enumerate(self.uavs)]
+        for i, n in enumerate(names):
+            if n in names[:i]:
+                first = names.index(n)
+                raise ValueError(f"uavs[{i}] is named {n!r} like uavs[{first}]; names label a UAV's rows, paths "
+                                 f"and panels and must differ: rename one (or leave name out for 'UAV-<i>')")
+        return self
+
 
 @dataclass(frozen=True)
 class UAV:

@@ -133,6 +133,33 @@ def violation_scales(problem: "OffshoreUAV", agent: int) -> dict[str, tuple[floa
     }
 
 
+def sampling_notes(environment: Mapping[str, Any], fleet: Fleet, samples: int, z_low: float) -> list[str]:
+    """Warnings: islands narrower than the spacing of the path samples.
+
+    The terrain is tested at the path samples only.  An island is ``w = 2 s sqrt(ln(h / z_low))``
+    km wide at the lowest key-point altitude (``s`` its smaller spread, ``h`` its height);
+    where ``w`` is below the spacing of a UAV's samples along its straight line, a path
+    can cross it between two samples and count as clear of the terrain.
+    """
+    peaks = EnvironmentSpec.model_validate(dict(environment)).terrain.peaks
+    notes = []
+    for k, pk in enumerate(peaks):
+        if pk.height <= z_low:
+            continue  # below every key point
+        width = 2.0 * min(pk.spread) * float(np.sqrt(np.log(pk.height / z_low)))
+        for u in fleet:
+            length = float(np.linalg.norm((u.goal - u.start)[:2]))
+            spacing = length / (samples - 1)
+            if width < spacing:
+                need = int(np.ceil(2.0 * length / width)) + 1  # two samples across the island
+                notes.append(f"terrain.peaks[{k}] is {width:.2f} km wide at altitude {z_low} km, less than the "
+                             f"{spacing:.2f} km between {u.name}'s path samples (samples = {samples}): a path may "
+                             f"cross it between two samples and count as clear of the terrain; raise samples "
+                             f"to {need} or more")
+                break
+    return notes
+
+
 def window_notes(fleet: Fleet) -> list[str]:
     """Warnings: UAVs whose straight flight cannot meet the fleet's latest earliest arrival."""
     notes = []
@@ -166,7 +193,11 @@ def check_windows(fleet: Fleet, p: "OffshoreParams") -> None:
 
 
 def check_scenario(env: Environment, fleet: Fleet) -> None:
-    """Raise :class:`ConfigError` if a start or goal is unusable (terrain, zone, spacing)."""
+    """Raise :class:`ConfigError` if a start or goal is unusable (terrain, zone, spacing).
+
+    Spacing: the starts of every pair, and their goals, must lie within the pair's
+    distance range [safety, communication], since every path passes through them.
+    """
     for i, u in enumerate(fleet):
         for what, p in (("start", u.start), ("goal", u.goal)):
             field = f"fleet.uavs[{i}].{what}"
@@ -190,11 +221,20 @@ def check_scenario(env: Environment, fleet: Fleet) -> None:
                     f"fleet.uavs[{i}] and fleet.uavs[{j}]: the pair's safety distance {dmin} km exceeds its "
                     f"communication distance {dmax} km (each pair uses the larger safety and the smaller "
                     "communication distance); make every safety distance <= every communication distance")
-            d = float(np.linalg.norm(fleet[i].start - fleet[j].start))
-            if d < dmin:
-                raise ConfigError(
-                    f"fleet.uavs[{i}].start and fleet.uavs[{j}].start are {d:.3f} km apart, below the "
-                    f"safety distance {dmin} km; every start pair must be >= {dmin} km apart: move a start")
+            # every path begins at its start and ends at its goal: a pair whose fixed points break
+            # the distance limits violates them in every run, whatever the optimizer does
+            for what in ("start", "goal"):
+                d = float(np.linalg.norm(getattr(fleet[i], what) - getattr(fleet[j], what)))
+                if d < dmin:
+                    raise ConfigError(
+                        f"fleet.uavs[{i}].{what} and fleet.uavs[{j}].{what} are {d:.3f} km apart, below the "
+                        f"pair's safety distance {dmin} km; every {what} pair must be >= {dmin} km apart "
+                        f"(else every run violates it): move a {what} or lower distance[0]")
+                if d > dmax:
+                    raise ConfigError(
+                        f"fleet.uavs[{i}].{what} and fleet.uavs[{j}].{what} are {d:.3f} km apart, beyond the "
+                        f"pair's communication distance {dmax} km; every {what} pair must be <= {dmax} km apart "
+                        f"(else every run violates it): move a {what} or raise distance[1]")
 
 
 _SIZES = ("key_points", "samples", "zone_samples")
@@ -307,8 +347,13 @@ class OffshoreUAV(Problem):
 
     @classmethod
     def notes(cls, resolved: Mapping[str, Any]) -> list[str]:
-        """Validation warnings: arrival windows that need detours to intersect."""
-        return window_notes(Fleet.from_spec(resolved["fleet"]))
+        """Validation warnings: arrival windows that need detours to intersect, islands that
+        path samples can step over."""
+        fleet = Fleet.from_spec(resolved["fleet"])
+        fields = cls.Params.model_fields
+        samples = int(resolved.get("samples", fields["samples"].default))
+        z_low = float(resolved.get("altitude", fields["altitude"].default)[0])
+        return window_notes(fleet) + sampling_notes(resolved["environment"], fleet, samples, z_low)
 
     @classmethod
     def generate(cls, options: Mapping[str, Any]) -> dict[str, str]:
