@@ -133,6 +133,24 @@ def test_environment_figure(offshore, tmp_path):
     _check(fig, tmp_path, "env")
 
 
+def test_open_sea_and_calm_draw_without_warnings_or_broken_scales(tmp_path):
+    import warnings
+
+    from mtjo_bench.plugins.problems.offshore.environment import Environment
+
+    env = Environment.from_spec({"extent": [[0, 60], [0, 60]],
+                                 "zones": [{"centre": [30, 30, 0], "radius": 8, "risk": 14.7784}]})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # matplotlib's divide-by-zero of an all-zero quiver
+        fig = F.environment_figure(env)
+        _check(fig, tmp_path, "sea")
+    terrain_ax, wind_ax, bars = fig.axes[0], fig.axes[1], fig.axes[2:]
+    assert terrain_ax.get_title() == "open sea (no terrain) and restricted zones"
+    assert len(bars) == 1 and bars[0].get_ylim() == (0.0, 1.0)  # terrain: 0 to 1 km, not a sliver round 0
+    assert "risk 14.8" in [t.get_text().split("\n")[1] for t in terrain_ax.texts]
+    assert wind_ax.get_title().endswith("calm") and "no wind" in wind_ax.texts[0].get_text()
+
+
 def test_paths_3d_and_top_view(offshore, tmp_path):
     problem, paths = offshore
     _check(F.paths_3d_figure(problem.environment, paths, problem.fleet), tmp_path, "p3d")

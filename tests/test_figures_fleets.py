@@ -79,6 +79,14 @@ def test_distance_figure_at_twelve_uavs_names_the_binding_pairs():
     assert f"binding: {closest}, {D.min():.2f} km" in legend[0]
     assert f"binding: {farthest}, {D.max():.2f} km" in legend[1]
     np.testing.assert_allclose(ax.lines[0].get_ydata(), D.min(0))
+    # the legend's long labels sit below the panel, never over the curves
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()  # lays the figure out
+    renderer = canvas.get_renderer()
+    box = ax.get_legend().get_window_extent(renderer)
+    assert box.y1 <= ax.get_window_extent(renderer).y0, (box, ax.get_window_extent(renderer))
 
 
 def test_boxplots_wrap_at_four_per_row_with_one_axis_rule():

@@ -110,7 +110,9 @@ def test_synchronized_arrival_time_is_longest_path_over_vmax():
 
 
 def test_time_window_gap_when_lengths_differ_too_much():
-    fleet = {"uavs": [{"start": [0, 0, 2], "goal": [100, 0, 2]}, {"start": [0, 10, 2], "goal": [20, 10, 2]}]}
+    # goals 80.6 km apart: a communication range to match (the check refuses fixed points beyond it)
+    fleet = {"uavs": [{"start": [0, 0, 2], "goal": [100, 0, 2], "distance": [3, 90]},
+                      {"start": [0, 10, 2], "goal": [20, 10, 2], "distance": [3, 90]}]}
     prob = inline(EMPTY, fleet)
     team = [straight(prob, j) for j in range(2)]
     ev = prob.evaluate(team[1][None], 1, team)
@@ -126,13 +128,18 @@ def test_distance_limits_point_against_point():
     team = [straight(prob, j) for j in range(2)]
     ev = prob.evaluate(team[0][None], 0, team)
     assert ev.components["distance"][0] == 0 and ev.violation[0] == 0
-    fleet["uavs"][1] = {"start": [0, 5, 2], "goal": [100, 60, 2]}
+    # both ends within 20 km of each other, the middle of UAV-2's path 25 km aside: beyond 20 km
+    fleet = {"uavs": [{"start": [0, 0, 2], "goal": [100, 0, 2], "distance": [3, 20]},
+                      {"start": [0, 5, 2], "goal": [100, 5, 2], "distance": [3, 20]}]}
     prob = inline(EMPTY, fleet)
     team = [straight(prob, j) for j in range(2)]
+    K = prob.encodings[1].n_key
+    team[1][:K] = 25.0
     ev = prob.evaluate(team[0][None], 0, team)
     P, Q = prob.decode(team[0][None], 0)[0], prob.decode(team[1][None], 1)[0]
     d = np.linalg.norm(P - Q, axis=1)
-    assert ev.components["distance"][0] == pytest.approx(d[d > 40].sum())
+    assert d[0] < 20 and d[-1] < 20 and (d > 20).sum() > 5
+    assert ev.components["distance"][0] == pytest.approx(d[d > 20].sum())
     pair = prob.describe(team)["pairs"][0]
     assert pair["max_distance"] == pytest.approx(d.max()) and pair["checks"]["distance_max"] is False
 

@@ -503,7 +503,7 @@ def _zones_top(ax, environment) -> None:
         c = np.asarray(z.centre, dtype=float)
         ax.fill(c[0] + z.radius * np.cos(t), c[1] + z.radius * np.sin(t), color="red", alpha=0.12 + 0.05 * min(z.risk, 10) / 10)
         ax.plot(c[0] + z.radius * np.cos(t), c[1] + z.radius * np.sin(t), color="red", lw=0.8)
-        ax.text(c[0], c[1], f"R{j + 1}\nrisk {z.risk:g}", ha="center", va="center", fontsize=7, color="darkred")
+        ax.text(c[0], c[1], f"R{j + 1}\nrisk {z.risk:.3g}", ha="center", va="center", fontsize=7, color="darkred")
 
 
 def _names(fleet, n: int) -> list[str]:
@@ -519,7 +519,11 @@ def _legend(fig: Figure, ax, n: int) -> None:
         ax.legend(fontsize=7, loc="upper left")
     else:
         handles, labels = ax.get_legend_handles_labels()
-        fig.legend(handles, labels, loc="outside lower center", ncols=min(n, 6), fontsize=7)
+        # as many columns as the figure's width holds (a 7-point character is about 0.055 in,
+        # a handle and its padding 0.45 in), at most 6: a narrow figure must not cut its legend
+        per_column = 0.45 + 0.055 * max((len(t) for t in labels), default=1)
+        fits = max(1, int(fig.get_figwidth() / per_column))
+        fig.legend(handles, labels, loc="outside lower center", ncols=min(n, 6, fits), fontsize=7)
 
 
 def _ends_top(ax, fleet) -> None:
@@ -538,19 +542,33 @@ def environment_figure(environment, fleet=None, altitude: float | None = None, t
     z = float(altitude) if altitude is not None else float(Z.max() / 2 + 1.0)
     fig = Figure(figsize=(11, 4.6), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
-    cs = ax1.contourf(X, Y, Z, levels=14, cmap="terrain")
+    flat = float(np.ptp(Z)) <= 1e-9 * max(1.0, abs(float(Z.max())))
+    # a flat terrain (no peaks: open sea) gets a fixed 0-1 km scale, its sea in the colour map's blue
+    levels = np.linspace(float(Z.min()), float(Z.min()) + 1.0, 15) if flat else 14
+    cs = ax1.contourf(X, Y, Z, levels=levels, cmap="terrain")
     fig.colorbar(cs, ax=ax1, label="terrain height (km)")
     _zones_top(ax1, environment)
     _ends_top(ax1, fleet)
-    ax1.set_title("terrain and restricted zones")
+    ax1.set_title("open sea (no terrain) and restricted zones" if flat else "terrain and restricted zones")
     Xq, Yq, _ = _grid(environment, 21)
     pts = np.stack([Xq.ravel(), Yq.ravel(), np.full(Xq.size, z)], axis=-1)
     V = np.asarray(environment.wind.velocity(pts), dtype=float)
     speed = np.hypot(V[:, 0], V[:, 1])
-    q = ax2.quiver(Xq.ravel(), Yq.ravel(), V[:, 0], V[:, 1], speed, cmap="viridis")
-    fig.colorbar(q, ax=ax2, label="horizontal wind speed (km/h)")
+    top = float(speed.max()) if speed.size else 0.0
+    if top > 0.0:
+        q = ax2.quiver(Xq.ravel(), Yq.ravel(), V[:, 0], V[:, 1], speed, cmap="viridis")
+        if np.ptp(speed) <= 1e-12 * top:  # a uniform wind: a scale from 0, not a sliver around its speed
+            q.set_clim(0.0, top)
+        fig.colorbar(q, ax=ax2, label="horizontal wind speed (km/h)")
+        ax2.set_title(f"wind field at z = {z:.1f} km")
+    else:  # no wind: arrows of length 0 cannot be scaled; say so instead
+        (x0, x1), (y0, y1) = environment.extent
+        ax2.set_xlim(x0, x1)
+        ax2.set_ylim(y0, y1)
+        ax2.text(0.5, 0.97, "no wind (speed 0 everywhere)", transform=ax2.transAxes, ha="center", va="top",
+                 color="0.35")  # at the top, clear of the zones
+        ax2.set_title(f"wind field at z = {z:.1f} km: calm")
     _zones_top(ax2, environment)
-    ax2.set_title(f"wind field at z = {z:.1f} km")
     for ax in (ax1, ax2):
         ax.set_aspect("equal")
         ax.set_xlabel("x (km)")
@@ -652,7 +670,8 @@ def distance_figure(series: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarr
     violated).
 
     When every panel's legend would read the same (the same pairs and limits in each),
-    the figure has one legend below the panels instead of one per panel.
+    the figure has one legend below the panels; otherwise each panel has its own, below
+    the panel (never over the curves).
     """
     if not series:
         raise ValueError("distance_figure: no distance series")
@@ -672,9 +691,9 @@ def distance_figure(series: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarr
         keys.append(ax.get_legend_handles_labels())
     if n > 1 and all(labels == keys[0][1] for _, labels in keys):
         fig.legend(*keys[0], loc="outside lower center", ncols=min(len(keys[0][1]), 6), fontsize=7)
-    else:
+    else:  # below each panel: inside, a legend of long labels hides the curves near the top
         for ax in axes[:n]:
-            ax.legend(fontsize=7, loc="upper right")
+            ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.2), ncols=1, frameon=False)
     for ax in axes[n:]:
         ax.set_visible(False)
     if title:

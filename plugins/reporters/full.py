@@ -147,9 +147,7 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
                 {"parameter": pname, "setting": setting, "label": lab, "mean": mean, "std": std,
                  "infinite": inf, "base": hashes.get(base) == hashes[lab]})
         kept = base in hashes and cfgs is not None and base in cfgs and (totals["label"] == base).any()
-        names = ["grid: " + ", ".join(params)] if grid else list(params)
-        for pname in names:
-            group = found_rows.get(pname, [])
+        for pname, group in found_rows.items():  # in the order of the variants, as before
             if kept and group and not any(r["base"] for r in group):
                 values = [_setting_of(cfgs[base], p) for p in (params if grid else [pname])]
                 if all(v is not None for v in values):
