@@ -17,6 +17,7 @@ import math
 import os
 import re
 import tomllib
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal, Mapping, Sequence
@@ -217,32 +218,93 @@ def _loc(loc: Sequence[Any]) -> str:
 
 
 def format_validation_error(source: str, prefix: str, err: ValidationError, model: type[BaseModel] | None) -> str:
-    """One line per pydantic error: ``source: field.path: what is wrong; got value``.
+    """One line per pydantic error: ``source: field.path: what is wrong; got value``, and the fix.
 
     Plugins that validate files of their own (scenario files) use it so their errors
     read like the experiment file's.  An empty ``source`` leaves it out (for an error
-    that its caller prefixes with the file and section).
+    that its caller prefixes with the file and section).  A misspelt required key
+    (an unknown key next to the missing field it is close to) is one line, not two.
     """
-    lines = []
-    for e in err.errors():
-        path = _loc([*filter(None, [prefix]), *e["loc"]]) if prefix else _loc(e["loc"])
-        if source:
-            path = f"{source}: {path}"
+    errors = err.errors()
+
+    def where(loc: Sequence[Any]) -> str:
+        path = _loc([*filter(None, [prefix]), *loc]) if prefix else _loc(loc)
+        return f"{source}: {path}" if source else path
+
+    # unknown keys that are a misspelling of a missing required field at the same level
+    missing = {tuple(e["loc"]) for e in errors if e["type"] == "missing" and e["loc"] and isinstance(e["loc"][-1], str)}
+    renamed: dict[tuple, str] = {}
+    for e in errors:
         if e["type"] == "extra_forbidden":
-            parent = _parent_fields(model, e["loc"][:-1]) if model is not None else []
+            parent = tuple(e["loc"][:-1])
+            names = [str(m[-1]) for m in missing if m[:-1] == parent and m not in renamed.values()]
+            close = difflib.get_close_matches(str(e["loc"][-1]), names, n=1)
+            if close:
+                renamed[tuple(e["loc"])] = (*parent, close[0])
+    lines = []
+    for e in errors:
+        loc = tuple(e["loc"])
+        field = _field_of(model, loc) if model is not None else None
+        if e["type"] == "extra_forbidden":
+            if loc in renamed:
+                want = renamed[loc][-1]
+                lines.append(f"{where(loc)}: unknown key; the required key {want!r} is missing here. "
+                             f"Rename {loc[-1]!r} to {want!r}.")
+                continue
+            parent = _parent_fields(model, loc[:-1]) if model is not None else []
             allowed = f"; allowed keys here: {', '.join(parent)}" if parent else ""
-            close = difflib.get_close_matches(str(e["loc"][-1]), parent, n=1)
+            close = difflib.get_close_matches(str(loc[-1]), parent, n=1)
             fix = f"Rename it to {close[0]!r} or remove it." if close else "Remove or rename it."
-            lines.append(f"{path}: unknown key{allowed}. {fix}")
+            lines.append(f"{where(loc)}: unknown key{allowed}. {fix}")
+        elif e["type"] == "missing" and loc in renamed.values():
+            continue  # said with the misspelt key
+        elif e["type"] == "missing" and loc and isinstance(loc[-1], int):  # an array too short for its tuple
+            lines.append(f"{where(loc[:-1])}: {_length_hint(model, loc[:-1], e.get('input'))}")
         elif e["type"] == "missing":
-            lines.append(f"{path}: required field is missing. Add it.")
+            what = f" ({field.description})" if field is not None and field.description else ""
+            lines.append(f"{where(loc)}: required field is missing{what}. Add it.")
+        elif e["type"] in ("too_short", "too_long") and _fixed_length(_field_of(model, loc)) is not None:
+            lines.append(f"{where(loc)}: {_length_hint(model, loc, e.get('input'))}")
         else:
-            got = repr(e.get("input"))
-            if len(got) > 120:  # a whole section (e.g. an inlined scenario): name it, do not dump it
-                got = got[:100] + f"... ({len(got)} characters)"
-            hint = _hint(e, _field_of(model, e["loc"]) if model is not None else None)
-            lines.append(f"{path}: {e['msg']}; got {got}{hint}")
+            got = _shown(e.get("input"))
+            value_error = e["type"] == "value_error"
+            # a validator's own message names the values it refused; a whole table is not repeated
+            tail = "" if value_error and ("got " in e["msg"] or isinstance(e.get("input"), Mapping)) else f"; got {got}"
+            hint = _hint(e, field)
+            lines.append(f"{where(loc)}: {e['msg']}{tail}{hint}")
     return "\n".join(lines)
+
+
+def _shown(value: Any) -> str:
+    """A refused value as it is shown: a whole section (an inlined scenario) is named, not dumped."""
+    got = repr(value)
+    return got if len(got) <= 120 else got[:100] + f"... ({len(got)} characters)"
+
+
+def _fixed_length(field: Any) -> int | None:
+    """The length of a fixed-length tuple field (``tuple[float, float, float]``), else ``None``."""
+    ann = getattr(field, "annotation", None)
+    for a in (ann, *(getattr(ann, "__args__", ()) or ())):  # Optional[tuple[...]] too
+        if typing.get_origin(a) is tuple:
+            args = typing.get_args(a)
+            if args and Ellipsis not in args:
+                return len(args)
+    return None
+
+
+def _length_hint(model: type[BaseModel] | None, loc: Sequence[Any], value: Any) -> str:
+    """A tuple given with the wrong number of items: how many it takes, and an example."""
+    field = _field_of(model, loc) if model is not None else None
+    n = _fixed_length(field)
+    name = next((str(p) for p in reversed(loc) if isinstance(p, str)), "value")
+    count = f"{len(value)} item(s)" if isinstance(value, (list, tuple)) else "not an array"
+    what = f" ({field.description})" if field is not None and field.description else ""
+    if n is None:
+        return f"wrong number of items; got {_shown(value)} ({count}){what}"
+    example = ""
+    if field is not None and not field.is_required() and _scalars(field.default):
+        example = f", e.g. {name} = {_toml(field.default)}"
+    return f"give exactly {n} items{what}; got {_shown(value)} ({count}){example}"
 
 
 #: what a value of each pydantic type error should have been, with an example
@@ -269,7 +331,21 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
             example = f"[{example}, ...]"
         elif field is not None and not field.is_required() and _scalars(field.default):
             example = _toml(field.default)
+        table = _model_in(getattr(field, "annotation", None)) if e["type"] in ("dict_type", "model_type") else None
+        if table is not None and table.model_fields:  # a table of a known model: its keys, not a made-up one
+            keys = list(table.model_fields)
+            return f". Give a table with the keys {', '.join(keys)}, e.g. {name} = {{ {keys[0]} = ... }}"
         return f". Give {kind[0]}{quoted}, e.g. {name} = {example}"
+    if e["type"] == "finite_number":
+        default = (f", e.g. {name} = {_toml(field.default)}" if field is not None and not field.is_required()
+                   and isinstance(field.default, (int, float)) and not isinstance(field.default, bool) else "")
+        return f". Give a finite number (nan and inf are not allowed here){default}"
+    if e["type"] == "too_short":
+        least = (e.get("ctx") or {}).get("min_length")
+        return f". Give at least {least} item(s)" if least is not None else ""
+    if e["type"] == "too_long":
+        most = (e.get("ctx") or {}).get("max_length")
+        return f". Give at most {most} item(s)" if most is not None else ""
     if e["type"] in ("greater_than", "greater_than_equal", "less_than", "less_than_equal") and field is not None:
         bounds = {}
         for meta in field.metadata:

@@ -269,9 +269,45 @@ def test_an_unknown_name_without_a_near_match_points_at_the_entry_point():
 def test_a_misspelled_key_gets_the_key_it_was_meant_to_be():
     raw = small_experiment()
     raw["budgett"] = raw.pop("budget")
-    msg = _err(raw)
-    assert "budgett: unknown key; allowed keys here:" in msg and "Rename it to 'budget' or remove it." in msg
+    msg = _err(raw)  # budget is required: one line for the misspelt key and the missing one
+    assert msg == "exp.toml: budgett: unknown key; the required key 'budget' is missing here. Rename 'budgett' to 'budget'."
+    msg = _err(small_experiment(descriptoin="x"))  # an optional key: the allowed keys and a guess
+    assert "descriptoin: unknown key; allowed keys here:" in msg and "Rename it to 'description' or remove it." in msg
     assert "Remove or rename it." in _err(small_experiment(zzz=1))  # nothing close: no guess
+
+
+def test_pydantic_messages_come_with_their_fix():
+    from pydantic import Field, ValidationError
+
+    from mtjo_bench.framework.config import format_validation_error
+    from mtjo_bench.framework.models import StrictModel
+
+    class Inner(StrictModel):
+        centre: tuple[float, float, float] = Field(description="centre (x, y, z) in km")
+        radius: float = 1.0
+
+    class Outer(StrictModel):
+        uavs: list[Inner] = Field(min_length=1)
+        inner: Inner | None = None
+        x: float = 0.5
+        spread: tuple[float, float] = (6.0, 6.0)
+
+    def msg(raw):
+        with pytest.raises(ValidationError) as info:
+            Outer.model_validate(raw)
+        return format_validation_error("f.toml", "", info.value, Outer)
+
+    ok = {"uavs": [{"centre": [1, 2, 3]}]}
+    assert msg({"uavs": []}) == "f.toml: uavs: List should have at least 1 item after validation, not 0; got []. " \
+                                "Give at least 1 item(s)"
+    assert msg({"uavs": [{"centre": [1, 2]}]}) == \
+        "f.toml: uavs[0].centre: give exactly 3 items (centre (x, y, z) in km); got [1, 2] (2 item(s))"
+    assert msg({**ok, "spread": [1, 2, 3]}) == \
+        "f.toml: spread: give exactly 2 items; got [1, 2, 3] (3 item(s)), e.g. spread = [6.0, 6.0]"
+    assert msg({**ok, "x": float("nan")}) == "f.toml: x: Input should be a finite number; got nan. " \
+                                             "Give a finite number (nan and inf are not allowed here), e.g. x = 0.5"
+    assert msg({**ok, "inner": 5}).endswith("got 5. Give a table with the keys centre, radius, e.g. inner = { centre = ... }")
+    assert msg({"uavs": [{}]}) == "f.toml: uavs[0].centre: required field is missing (centre (x, y, z) in km). Add it."
 
 
 def test_a_type_hint_shows_an_array_default_and_array_elements():

@@ -203,9 +203,10 @@ def check_scenario(env: Environment, fleet: Fleet) -> None:
             field = f"fleet.uavs[{i}].{what}"
             h = float(env.terrain.height(p[0], p[1]))
             if p[2] <= h:
+                height = f"{h:.3f}" if abs(h) < 1e6 else f"{h:.6g}"  # never a 300-digit number
                 raise ConfigError(
-                    f"{field} = {p.tolist()} is at or below the terrain (height {h:.3f} km there); "
-                    f"its z must exceed {h:.3f} km: raise z or move the point or the terrain peak")
+                    f"{field} = {p.tolist()} is at or below the terrain (height {height} km there); "
+                    f"its z must exceed {height} km: raise z or move the point or lower the terrain peak")
             for j, z in enumerate(env.zones):
                 d = float(np.linalg.norm(p - z.centre))
                 if d < z.radius:
@@ -364,7 +365,12 @@ class OffshoreUAV(Problem):
         sizes = _sizes(opts, "generate")
         for k in sizes:
             del opts[k]
-        return write_instance(generate_instance(opts, **sizes))
+        try:
+            o = InstanceOptions.model_validate(opts)
+        except ValidationError as e:  # with the model: unknown options get the list of the known ones
+            raise ConfigError("; ".join(format_validation_error("generate", "", e, InstanceOptions).split("\n"))) \
+                from None
+        return write_instance(generate_instance(o, **sizes))
 
     def initial_population(self, n: int, agent: int, rng: np.random.Generator) -> np.ndarray | None:
         """``initialisation = "lines"``: around the straight start-goal line; else ``None`` (uniform)."""
