@@ -293,6 +293,18 @@ def _paired(totals: pd.DataFrame, a: str, b: str) -> tuple[np.ndarray, np.ndarra
     return total[in_a][both], total[in_b][where_b], int(len(np.union1d(ra, rb)) - both.sum())
 
 
+def _outcome(p: float, alpha: float, a12: float, n_pairs: int | None) -> str:
+    """A test's outcome: "better"/"worse" (significant; direction from A12), else "not
+    significant", or "too few pairs" when ``n_pairs`` non-zero pairs cannot reach ``alpha``
+    at all (the exact signed-rank test's smallest p is 2 / 2^n).  A non-significant test
+    is never "no difference": that needs an equivalence margin (``verdicts``)."""
+    if p < alpha:
+        return "better" if a12 > 0.5 else "worse"
+    if n_pairs is not None and 2.0 / 2.0 ** n_pairs >= alpha:
+        return "too few pairs"
+    return "not significant"
+
+
 def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: float = 0.05) -> pd.DataFrame:
     """Reference label against every other label, per case, on per-run total costs paired by run index.
 
@@ -300,7 +312,8 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
     used), zeros, dropped (pairs missing a side, e.g. a failed run), ref_median,
     other_median, T_plus (ranks of ref - other > 0), p, p_holm (Holm over the others
     within the case), a12 (= A12(other, ref): probability that a reference run costs
-    less; 0.5 is no effect), magnitude, outcome ("better"/"worse"/"no difference").
+    less; 0.5 is no effect), magnitude, outcome ("better"/"worse" when p_holm < alpha,
+    else "not significant", or "too few pairs" when no p can reach alpha: :func:`_outcome`).
 
     The signed-rank test is primary (runs are paired by common random numbers);
     the rank-sum test on the same runs, unpaired, is a robustness column:
@@ -335,9 +348,9 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
         adj_rs = holm([r["p_ranksum"] for r in case_rows])
         for r, ph, phr in zip(case_rows, adj, adj_rs):
             r["p_holm"] = float(ph)
-            r["outcome"] = ("no difference" if not ph < alpha else "better" if r["a12"] > 0.5 else "worse")
+            r["outcome"] = _outcome(ph, alpha, r["a12"], r["n_pairs"])
             r["p_ranksum_holm"] = float(phr)
-            r["ranksum_outcome"] = ("no difference" if not phr < alpha else "better" if r["a12"] > 0.5 else "worse")
+            r["ranksum_outcome"] = _outcome(phr, alpha, r["a12"], None)
             r["disagree"] = r["outcome"] != r["ranksum_outcome"]
         rows += case_rows
     cols = ["experiment", "problem", "reference", "other", "n_pairs", "zeros", "dropped", "ref_median",

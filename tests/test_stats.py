@@ -143,9 +143,19 @@ def test_wilcoxon_table_flags_where_signed_rank_and_rank_sum_disagree():
     runs = _runs({"A": [v + 0.05 for v in base], "B": base})
     w = stats.wilcoxon_table(runs, "A", alpha=0.05).iloc[0]
     assert w["p"] == pytest.approx(2 / 1024) and w["outcome"] == "worse"
-    assert w["p_ranksum"] > 0.5 and w["ranksum_outcome"] == "no difference" and bool(w["disagree"])
+    assert w["p_ranksum"] > 0.5 and w["ranksum_outcome"] == "not significant" and bool(w["disagree"])
     ref = ss.mannwhitneyu(np.array(base) + 0.05, base, alternative="two-sided").pvalue
     assert w["p_ranksum"] == pytest.approx(ref)
+
+
+@pytest.mark.parametrize("n, outcome", [(3, "too few pairs"), (5, "too few pairs"), (6, "worse")])
+def test_an_outcome_the_pairs_cannot_reach_is_too_few_pairs_not_no_difference(n, outcome):
+    # B lower in every pair: the exact p is 2 / 2^n (0.0625 at 5 pairs, 0.03125 at 6)
+    runs = _runs({"A": [float(v) + 1.0 for v in range(n)], "B": [float(v) for v in range(n)]})
+    w = stats.wilcoxon_table(runs, "A", alpha=0.05).iloc[0]
+    assert w["p"] == pytest.approx(2 / 2 ** n) and w["outcome"] == outcome
+    noisy = _runs({"A": [1.0, 5.0, 2.0, 8.0, 3.0, 9.0, 4.0], "B": [2.0, 4.0, 3.0, 7.0, 4.0, 8.0, 5.0]})
+    assert stats.wilcoxon_table(noisy, "A", alpha=0.05).iloc[0]["outcome"] == "not significant"
 
 
 def test_rank_sum_ranks_infinite_worst():
