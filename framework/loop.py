@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -138,9 +139,15 @@ class Context:
         """Repair and evaluate ``X`` (n, d), counting every evaluated row.
 
         Rows beyond the remaining evaluation budget are not evaluated: they get
-        ``+inf`` fitness and violation and ``evaluated=False``.
+        ``+inf`` fitness and violation and ``evaluated=False``.  ``X`` must be finite and
+        have ``d`` columns (a single row may be a vector); otherwise the error names the
+        plugin code that passed it.
         """
-        X = self.repair(np.atleast_2d(X))
+        return self._evaluate(_candidates(X, self.lower.shape[0]))
+
+    def _evaluate(self, X: np.ndarray) -> Evaluated:
+        """:meth:`evaluate` of an (n, d) array already checked (the loop's own, from ``_checked``)."""
+        X = self.repair(X)
         n = X.shape[0]
         allowed = n if self.remaining is None else min(n, self.remaining)
         evaluated = np.zeros(n, dtype=bool)
@@ -196,12 +203,12 @@ class Context:
     # -- hook point "guidance" -----------------------------------------
     def guidance_centre(self, centre: np.ndarray) -> np.ndarray:
         for s in self.strategies:
-            centre = s.guidance_centre(self.state, self, centre)
+            centre = _hook_output(s, "guidance_centre", s.guidance_centre(self.state, self, centre), np.shape(centre))
         return centre
 
     def guidance_points(self, guides: np.ndarray) -> np.ndarray:
         for s in self.strategies:
-            guides = s.guidance_points(self.state, self, guides)
+            guides = _hook_output(s, "guidance_points", s.guidance_points(self.state, self, guides), np.shape(guides))
         return guides
 
     # -- replacing individuals -----------------------------------------
@@ -301,6 +308,55 @@ class RunOutcome:
     @property
     def evaluations(self) -> int:
         return int(sum(a.evaluations for a in self.agents))
+
+
+def _caller() -> str:
+    """Where the plugin that called into the context is: its function, file and line."""
+    import traceback
+
+    here = __file__
+    for frame in reversed(traceback.extract_stack()[:-1]):
+        if frame.filename != here:
+            return f"{frame.name} in {Path(frame.filename).name}:{frame.lineno}"
+    return "unknown caller"
+
+
+def _candidates(X: Any, d: int) -> np.ndarray:
+    """``X`` as an (n, d) array of finite numbers (one row may be given as a vector), else an
+    error naming the shape wanted and the plugin code that passed it."""
+    try:
+        A = np.atleast_2d(np.asarray(X, dtype=float))
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"ctx.evaluate: X is {type(X).__name__}, not an array of shape (n, {d}) ({e}); "
+                        f"called from {_caller()}") from None
+    if A.ndim != 2 or A.shape[1] != d:
+        raise ValueError(f"ctx.evaluate: X has shape {np.shape(X)}; this agent's candidates are rows of {d} "
+                         f"decision variables: give an array of shape (n, {d}); called from {_caller()}")
+    bad = ~np.isfinite(A)
+    if bad.any():
+        rows = np.flatnonzero(bad.any(axis=1))
+        kind = "NaN" if np.isnan(A).any() else "infinite"
+        raise ValueError(f"ctx.evaluate: X has {kind} entries in {rows.size} of {A.shape[0]} rows (first: row "
+                         f"{int(rows[0])}); candidates must be finite; called from {_caller()}")
+    return A
+
+
+def _hook_output(s: Strategy, hook: str, out: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """A strategy's guidance output if it has the shape it was given and is finite, else an
+    error naming the strategy (not the optimizer that asked for the guidance)."""
+    where = f"strategy {s.name!r}: {hook}()"
+    if out is None:
+        raise TypeError(f"{where} returned None; it must return an array of shape {shape}")
+    try:
+        A = np.asarray(out, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"{where} returned {type(out).__name__}, not an array of shape {shape} ({e})") from None
+    if A.shape != shape:
+        raise ValueError(f"{where} returned shape {A.shape}, expected {shape} (the shape it was given)")
+    if not np.isfinite(A).all():
+        kind = "NaN" if np.isnan(A).any() else "infinite"
+        raise ValueError(f"{where} returned {kind} values; the run is failed rather than searched with them")
+    return A
 
 
 def _checked(opt: Optimizer, X: Any, st: SearchState, t: int) -> np.ndarray:
@@ -503,7 +559,7 @@ class Search:
                 st.comparison = self.comparison.epsilon.level(self._eps0[i], st.progress)
             best_before = (st.best_f, st.best_v)
             out = opt.step(st, ctx)
-            cand = out if isinstance(out, Evaluated) else ctx.evaluate(_checked(opt, out, st, t))
+            cand = out if isinstance(out, Evaluated) else ctx._evaluate(_checked(opt, out, st, t))
             _checked(opt, cand.X, st, t)
             ctx.accept(np.arange(st.n), cand, force=opt.selection == "replace")
             for s in self.strategies[i]:

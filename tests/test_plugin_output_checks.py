@@ -1,0 +1,67 @@
+"""What a strategy hands back to the framework is checked where it enters, and its errors
+name the strategy (not the optimizer that asked) and the code that passed the bad value."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mtjo_bench.framework.loop import Budget, run_search
+from mtjo_bench.framework.optimizer import Strategy
+from mtjo_bench.framework.registry import get_host
+
+from _strategy_util import make_state
+
+HOST = get_host()
+
+
+def _sphere():
+    return HOST.problems.get("sphere").obj.from_params({"dim": 5})
+
+
+class Centre(Strategy):
+    name = "bad_centre"
+    requires = frozenset({"guidance"})
+    out: object = None
+
+    def guidance_centre(self, state, ctx, centre):
+        return type(self).out(centre) if callable(type(self).out) else type(self).out
+
+
+@pytest.mark.parametrize("out, says", [
+    (lambda c: np.full_like(c, np.nan), "strategy 'bad_centre': guidance_centre() returned NaN values"),
+    (None, "strategy 'bad_centre': guidance_centre() returned None; it must return an array of shape (5,)"),
+    (lambda c: c[:3], "strategy 'bad_centre': guidance_centre() returned shape (3,), expected (5,)"),
+])
+def test_a_bad_guidance_centre_fails_the_run_naming_the_strategy(monkeypatch, out, says):
+    monkeypatch.setattr(Centre, "out", staticmethod(out) if callable(out) else out)
+    tjo = HOST.optimizers.get("tjo").obj
+    with pytest.raises((ValueError, TypeError)) as info:
+        run_search(_sphere(), [tjo(tjo.Params())], [[Centre(Centre.Params())]], Budget(iterations=3), 8,
+                   [np.random.default_rng(0)])
+    assert str(info.value).startswith(says), str(info.value)
+    assert "optimizer 'tjo'" not in str(info.value)
+
+
+@pytest.mark.parametrize("X, says", [
+    (np.zeros((3, 6)), "ctx.evaluate: X has shape (3, 6); this agent's candidates are rows of 5 decision variables"),
+    (np.zeros((2, 3, 5)), "ctx.evaluate: X has shape (2, 3, 5)"),
+    (np.array([[0.0, np.nan, 0, 0, 0], [0, 0, 0, 0, 0]]), "ctx.evaluate: X has NaN entries in 1 of 2 rows (first: row 0)"),
+    ("abc", "ctx.evaluate: X is str, not an array of shape (n, 5)"),
+])
+def test_a_bad_batch_is_refused_naming_the_calling_code(X, says):
+    ctx, _ = make_state(_sphere(), 6)
+    before = ctx.evaluations
+    with pytest.raises((ValueError, TypeError)) as info:
+        ctx.evaluate(X)  # this line is the caller the message names
+    msg = str(info.value)
+    assert msg.startswith(says) and "called from test_a_bad_batch_is_refused_naming_the_calling_code in " \
+        "test_plugin_output_checks.py:" in msg, msg
+    assert ctx.evaluations == before  # nothing was evaluated or counted
+
+
+def test_one_row_may_still_be_given_as_a_vector():
+    ctx, _ = make_state(_sphere(), 6)
+    before = ctx.evaluations
+    ev = ctx.evaluate(np.zeros(5))
+    assert ev.X.shape == (1, 5) and np.isfinite(ev.fitness[0]) and ctx.evaluations == before + 1
