@@ -332,13 +332,19 @@ def _candidates(X: Any, d: int) -> np.ndarray:
     if A.ndim != 2 or A.shape[1] != d:
         raise ValueError(f"ctx.evaluate: X has shape {np.shape(X)}; this agent's candidates are rows of {d} "
                          f"decision variables: give an array of shape (n, {d}); called from {_caller()}")
+    _refuse_nonfinite(A, "ctx.evaluate: X has {kind} entries", f"candidates must be finite; called from {_caller()}")
+    return A
+
+
+def _refuse_nonfinite(A: np.ndarray, what: str, then: str) -> None:
+    """Raise ValueError if (n, d) ``A`` has NaN or infinite entries: ``what`` (with ``{kind}``),
+    the rows affected, ``then``."""
     bad = ~np.isfinite(A)
     if bad.any():
         rows = np.flatnonzero(bad.any(axis=1))
         kind = "NaN" if np.isnan(A).any() else "infinite"
-        raise ValueError(f"ctx.evaluate: X has {kind} entries in {rows.size} of {A.shape[0]} rows (first: row "
-                         f"{int(rows[0])}); candidates must be finite; called from {_caller()}")
-    return A
+        raise ValueError(f"{what.format(kind=kind)} in {rows.size} of {A.shape[0]} rows (first: row "
+                         f"{int(rows[0])}); {then}")
 
 
 def _hook_output(s: Strategy, hook: str, out: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -372,12 +378,7 @@ def _checked(opt: Optimizer, X: Any, st: SearchState, t: int) -> np.ndarray:
     if A.shape != st.X.shape:
         raise ValueError(f"{where}: step() returned shape {A.shape}, expected {st.X.shape} "
                          "(one row per individual, one column per decision variable)")
-    bad = ~np.isfinite(A)
-    if bad.any():
-        rows = np.flatnonzero(bad.any(axis=1))
-        kind = "NaN" if np.isnan(A).any() else "infinite"
-        raise ValueError(f"{where}: step() returned {kind} positions in {rows.size} of {A.shape[0]} rows "
-                         f"(first: row {int(rows[0])}); the run is failed rather than stored with them")
+    _refuse_nonfinite(A, f"{where}: step() returned {{kind}} positions", "the run is failed rather than stored with them")
     return A
 
 
