@@ -606,6 +606,15 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, turned into the interruption Ctrl-C raises: the same clean stop (pools shut
+    down, finished runs already stored), a message, and exit code 143."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise _Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
@@ -619,12 +628,22 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mtjo-bench: error: --archive-digits must be 3-17 significant digits, got {digits}; "
               "leave it out for a lossless archive", file=sys.stderr)
         return 2
+    import signal
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():  # a signal handler needs the main thread
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.command != "export":  # export reads the store only; every other command needs plugins
             _warn_broken_plugins()
         if getattr(args, "takes_extra", False):
             return int(args.func(args, extra))
         return int(args.func(args))
+    except _Terminated:
+        what = ("finished runs are stored, rerun the same command to resume" if args.command == "run"
+                else "rerun the same command")
+        print(f"mtjo-bench: terminated (SIGTERM); {what}", file=sys.stderr)
+        return 143
     except MtjoError as e:
         print(f"mtjo-bench: error: {e}", file=sys.stderr)
         return 2
@@ -636,6 +655,9 @@ def main(argv: list[str] | None = None) -> int:
                 else "rerun the same command")
         print(f"mtjo-bench: interrupted; {what}", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -233,3 +233,21 @@ def test_ctrl_c_is_one_line_that_fits_the_command(monkeypatch, capsys, command, 
     assert cli.main(argv) == 130
     err = capsys.readouterr().err
     assert err == f"mtjo-bench: {says}\n"
+
+
+def test_sigterm_is_one_line_and_exit_143(monkeypatch, capsys):
+    import os
+    import signal
+
+    from mtjo_bench.framework import cli
+
+    def terminated(*args):
+        os.kill(os.getpid(), signal.SIGTERM)  # the handler main installs turns it into a clean stop
+        raise AssertionError("SIGTERM did not stop the command")
+
+    monkeypatch.setattr(cli, "_cmd_run", terminated)
+    before = signal.getsignal(signal.SIGTERM)
+    assert cli.main(["run", "demo"]) == 143
+    assert capsys.readouterr().err == ("mtjo-bench: terminated (SIGTERM); finished runs are stored, "
+                                       "rerun the same command to resume\n")
+    assert signal.getsignal(signal.SIGTERM) is before  # restored for whoever called main

@@ -210,6 +210,42 @@ def test_sigkill_of_process_group_then_resume_stores_every_run_once(tmp_path):
     _kill_and_resume(tmp_path, "process", ("--jobs", "2"), group=True)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("executor", ["serial", "process"])
+def test_sigterm_of_the_cli_stops_cleanly_then_resume_stores_every_run_once(tmp_path, executor):
+    cfg = write_config(tmp_path / "big.toml", runs=KILL_RUNS, iterations=KILL_ITERS, problems=("sphere", "rastrigin"))
+    out = tmp_path / "out"
+    db = out / DB_NAME
+    cmd = run_cmd(cfg, out, executor, "--jobs", "2")
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + HANG_GUARD
+    try:
+        while stored_ok(db) < 3:
+            assert proc.poll() is None, f"finished before it could be stopped: {proc.stderr.read()}"
+            assert time.monotonic() < deadline, "no run was stored in time"
+            time.sleep(0.02)
+        os.kill(proc.pid, signal.SIGTERM)  # the CLI alone, as a service manager does
+        err = proc.communicate(timeout=HANG_GUARD)[1]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines() == ["mtjo-bench: terminated (SIGTERM); finished runs are stored, rerun the "
+                                        "same command to resume"], err
+    deadline = time.monotonic() + 10
+    while survivors := live_group_members(proc.pid):  # its workers went with it
+        assert time.monotonic() < deadline, f"workers survived: {survivors}"
+        time.sleep(0.1)
+    before = sum(per_key_counts(db).values())
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=HANG_GUARD)
+    assert res.returncode == 0, res.stderr
+    assert f"{before} already stored" in res.stdout
+    counts = per_key_counts(db)
+    assert len(counts) == 2 * 2 * KILL_RUNS and set(counts.values()) == {1} and integrity(db) == "ok"
+
+
 # ---------------------------------------------------------------- a worker that dies
 CRASH_MODULE = '''
 """Test plugin: random sampling that can end its own process."""
