@@ -694,6 +694,11 @@ def _expand_sweep(source: str, si: int, sw: SweepEntry, base: AlgorithmEntry, po
     for pname, values in items:
         if not values:
             raise ConfigError(f"{source}: sweeps[{si}].parameters.{pname}: give at least one value")
+        seen = [_fmt(v) for v in values]
+        twice = next((v for i, v in enumerate(seen) if v in seen[:i]), None)
+        if twice is not None:  # the two would be one variant with one label: the list would mislead
+            raise ConfigError(f"{source}: sweeps[{si}].parameters.{pname} = {values!r}: {twice} is listed twice; "
+                              "list each value once")
     if sw.mode == "grid":
         combos = [tuple(zip([k for k, _ in items], vals)) for vals in itertools.product(*[v for _, v in items])]
     else:

@@ -96,6 +96,14 @@ def show_folder(folder: str | Path, console: "Console", experiment: str | None =
     with ResultStore(folder, create=False) as store:
         runs = store.runs_frame(experiment)
     if runs.empty:
+        if experiment is not None:
+            with ResultStore(folder, create=False) as store:
+                names = store.experiments()
+            if experiment not in names:
+                from .errors import ConfigError
+
+                raise ConfigError(f"--experiment {experiment!r}: no such experiment in {folder}; stored: "
+                                  f"{', '.join(names) or 'none'}")
         console.print(f"{folder}: no stored runs" + (f" for experiment {experiment!r}" if experiment else ""),
                       markup=False)
         return 0

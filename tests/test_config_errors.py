@@ -421,3 +421,25 @@ def test_a_failed_run_is_named_by_its_exception_not_by_the_last_line_of_the_trac
     assert _error_line(text) == "ValueError: bad value second line"
     assert _error_line("the run timed out after 5 s") == "the run timed out after 5 s"
     assert _error_line("") == "failed"
+
+
+def test_a_sweep_value_listed_twice_is_refused():
+    raw = small_experiment(sweeps=[{"base": "TJO", "parameters": {"params.adjust_threshold": [0.2, 0.5, 0.2]}}])
+    msg = _err(raw)
+    assert msg == ("exp.toml: sweeps[0].parameters.params.adjust_threshold = [0.2, 0.5, 0.2]: 0.2 is listed twice; "
+                   "list each value once")
+
+
+def test_show_and_check_name_what_is_wrong(tmp_path):
+    from mtjo_bench.framework.executors import SerialExecutor
+    from mtjo_bench.framework.experiment import run_experiment
+
+    from _inproc import cli_here
+
+    run_experiment(resolve_experiment(small_experiment(runs=1), host=get_host()), tmp_path,
+                   executor=SerialExecutor(host=get_host()))
+    res = cli_here("show", tmp_path, "--experiment", "nope")
+    assert res.returncode == 2 and res.stderr.strip().endswith("--experiment 'nope': no such experiment in "
+                                                               f"{tmp_path}; stored: t")
+    res = cli_here("check", "tjo", "--params", '{"dim": 3}')
+    assert res.returncode == 2 and "--params: 'tjo' is not a problem" in res.stderr
