@@ -225,18 +225,26 @@ def _cmd_run(args: argparse.Namespace) -> int:
 def _error_line(text: str, limit: int = 300) -> str:
     """A stored traceback as one line: its last exception, the message folded onto the line.
 
-    The exception starts at the first line that is not indented after the last frame
-    (``  File "..."`` and its indented source lines); pydantic's "For further
-    information visit" lines are dropped.  A text that is no traceback (a timeout's
-    message) is folded the same way.
+    The exception is the first line that is not indented after the last
+    "Traceback (most recent call last):" header (the frames and their source lines are
+    indented, and a message line that looks like a frame comes after it).  The
+    ``|`` and ``+`` margins of an exception group's sub-tracebacks are removed first,
+    as are their separator lines and pydantic's "For further information visit" lines.
+    A text that is no traceback (a timeout's message) is folded the same way.
     """
-    lines = [line for line in (text or "").strip().splitlines() if line.strip()]
+    import re
+
+    lines = []
+    for line in (text or "").strip().splitlines():
+        line = re.sub(r"^ *[|+] ?", "", line) if re.match(r"^ *[|+]( |-|$)", line) else line
+        if line.strip() and not re.fullmatch(r"[-+]+[- \d+.]*", line.strip()):
+            lines.append(line)
     if not lines:
         return "failed"
-    frames = [i for i, line in enumerate(lines) if line.startswith('  File "')]
+    headers = [i for i, line in enumerate(lines) if "Traceback (most recent call last)" in line]
     start = 0
-    if frames:
-        start = next((i for i in range(frames[-1] + 1, len(lines)) if not lines[i][0].isspace()), frames[-1])
+    if headers:
+        start = next((i for i in range(headers[-1] + 1, len(lines)) if not lines[i][0].isspace()), headers[-1])
     words = " ".join(line.strip() for line in lines[start:] if not line.strip().startswith("For further information"))
     return words if len(words) <= limit else words[:limit - 3] + "..."
 
@@ -307,7 +315,7 @@ def _print_reports(paths: list[Path]) -> None:
     elif paths and not docs:  # a reporter writing only data files (CSV, ...): say where they are
         import os
 
-        where = Path(os.path.commonpath([p.parent for p in paths]))
+        where = Path(os.path.commonpath([p.resolve().parent for p in paths]))
         print(f"report: {len(paths)} file(s) in {where}" if len(paths) > 1 else f"report: {paths[0]}")
 
 

@@ -17,6 +17,7 @@ import math
 import os
 import re
 import tomllib
+import types
 import typing
 from dataclasses import dataclass
 from pathlib import Path
@@ -242,6 +243,7 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
             if close:
                 renamed[tuple(e["loc"])] = (*parent, close[0])
     lines = []
+    said: set[tuple] = set()  # a tuple two items short is one error per missing item: said once
     for e in errors:
         loc = tuple(e["loc"])
         field = _field_of(model, loc) if model is not None else None
@@ -259,7 +261,9 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
         elif e["type"] == "missing" and loc in renamed.values():
             continue  # said with the misspelt key
         elif e["type"] == "missing" and loc and isinstance(loc[-1], int):  # an array too short for its tuple
-            lines.append(f"{where(loc[:-1])}: {_length_hint(model, loc[:-1], e.get('input'))}")
+            if loc[:-1] not in said:
+                said.add(loc[:-1])
+                lines.append(f"{where(loc[:-1])}: {_length_hint(model, loc[:-1], e.get('input'))}")
         elif e["type"] == "missing":
             what = f" ({field.description})" if field is not None and field.description else ""
             lines.append(f"{where(loc)}: required field is missing{what}. Add it.")
@@ -327,13 +331,13 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
         value = _element(e.get("input"), where)
         quoted = " without quotes" if _unquoted_fits(e["type"], value) else ""
         example = kind[1]
-        if where or isinstance(e["loc"][-1], int):  # an element of an array
+        if where or (e["loc"] and isinstance(e["loc"][-1], int)):  # an element of an array
             example = f"[{example}, ...]"
         elif field is not None and not field.is_required() and _scalars(field.default):
             example = _toml(field.default)
-        table = _model_in(getattr(field, "annotation", None)) if e["type"] in ("dict_type", "model_type") else None
-        if table is not None and table.model_fields:  # a table of a known model: its keys, not a made-up one
-            keys = list(table.model_fields)
+        table = _model_itself(getattr(field, "annotation", None)) if e["type"] in ("dict_type", "model_type") else None
+        if table is not None and table.model_fields and not where and not (e["loc"] and isinstance(e["loc"][-1], int)):
+            keys = list(table.model_fields)  # a table of a known model: its keys, not a made-up one
             return f". Give a table with the keys {', '.join(keys)}, e.g. {name} = {{ {keys[0]} = ... }}"
         return f". Give {kind[0]}{quoted}, e.g. {name} = {example}"
     if e["type"] == "finite_number":
@@ -436,6 +440,16 @@ def _parent_fields(model: type[BaseModel] | None, loc: Sequence[Any]) -> list[st
     return sorted(m.model_fields) if m is not None else []
 
 
+def _model_itself(ann: Any) -> type[BaseModel] | None:
+    """The model ``ann`` is, alone or in an Optional / a union (not one inside a list or dict)."""
+    if isinstance(ann, type) and issubclass(ann, BaseModel):
+        return ann
+    if typing.get_origin(ann) in (typing.Union, types.UnionType):
+        found = [a for a in typing.get_args(ann) if isinstance(a, type) and issubclass(a, BaseModel)]
+        return found[0] if len(found) == 1 else None
+    return None
+
+
 def _model_in(ann: Any) -> type[BaseModel] | None:
     if isinstance(ann, type) and issubclass(ann, BaseModel):
         return ann
@@ -451,12 +465,11 @@ def _validate_params(source: str, path: str, model: type[BaseModel], params: Map
         out = model.model_validate(dict(params)).model_dump(mode="json")
     except ValidationError as e:
         raise ConfigError(format_validation_error(source, path, e, model)) from None
-    for name, value, reason in invalid_defaults(model):  # defaults are the plugin's, never validated by pydantic
-        if name not in params:
-            where = f"{path}.{name}" if path else name
-            raise ConfigError(f"{source}: {where}: the plugin's default {value!r} breaks its own declaration "
-                              f"({reason}); give {name} a legal value here, or fix the default in "
-                              f"{model.__module__}.{model.__qualname__}")
+    for name, value, reason in invalid_defaults(model, params):  # pydantic never validates defaults
+        where = f"{path}.{name}" if path else name
+        raise ConfigError(f"{source}: {where}: the plugin's default {value!r} breaks its own declaration "
+                          f"({reason}); give {name} a legal value here, or fix the default in "
+                          f"{model.__module__}.{model.__qualname__}")
     return out
 
 

@@ -25,11 +25,10 @@ from __future__ import annotations
 
 import collections.abc
 import decimal
-import functools
 import numbers
 import types
 import typing
-from typing import Any
+from typing import Any, Mapping
 
 import numpy as np
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, PlainValidator, ValidationInfo, WrapValidator,
@@ -148,27 +147,59 @@ class StrictModel(BaseModel):
         return value
 
 
-@functools.cache
-def invalid_defaults(model: type[BaseModel]) -> tuple[tuple[str, Any, str], ...]:
-    """The fields whose default fails the field's own declaration: ``(name, default, reason)``.
+def _input_key(field: Any, name: str) -> str:
+    """The key a field is given under in input: its validation alias, alias, else its name."""
+    alias = field.validation_alias
+    if isinstance(alias, str):
+        return alias
+    choices = getattr(alias, "choices", None)  # AliasChoices: the first plain name
+    if choices:
+        first = next((c for c in choices if isinstance(c, str)), None)
+        if first is not None:
+            return first
+    return field.alias or name
+
+
+def invalid_defaults(model: type[BaseModel], given: Mapping[str, Any] | None = None
+                     ) -> tuple[tuple[str, Any, str], ...]:
+    """The fields whose default fails the field's own declaration: ``(key, default, reason)``,
+    ``key`` as the input is written (the field's alias where it has one).
 
     pydantic does not validate defaults, so a plugin's ``every: int = Field(0, ge=1)``
-    would go unnoticed until a run used it.  Each default is validated as if it had been
-    given (other fields' errors are ignored); fields without a default are skipped.
+    would go unnoticed until a run used it.  The model is validated once more with the
+    defaults of the fields not in ``given`` written out as if they had been given; an
+    error located at one of them is that default's fault.  A ``None`` default (a common
+    "unset" sentinel) is left alone, and so is a model whose validation cannot be judged
+    that way (a validator that fails on other grounds, e.g. reading a field not given).
     """
     from pydantic import ValidationError
     from pydantic_core import PydanticUndefined
 
-    out = []
+    given = dict(given or {})
+    trial = dict(given)
+    defaults: dict[str, tuple[str, Any]] = {}
     for name, field in model.model_fields.items():
         if field.default is PydanticUndefined and field.default_factory is None:
             continue
+        key = _input_key(field, name)
+        if key in given or name in given:
+            continue
         value = field.get_default(call_default_factory=True)
-        key = field.alias or name
-        try:
-            model.model_validate({key: value})
-        except ValidationError as e:
-            mine = [err for err in e.errors() if err["loc"] and err["loc"][0] in (key, name)]
-            if mine:
-                out.append((name, value, mine[0]["msg"]))
-    return tuple(out)
+        if value is None:
+            continue
+        trial[key] = value
+        defaults[key] = (key, value)  # named as an input file writes it
+    if not defaults:
+        return ()
+    try:
+        model.model_validate(trial)
+    except ValidationError as e:
+        out: dict[str, tuple[str, Any, str]] = {}
+        for err in e.errors():
+            key = err["loc"][0] if err["loc"] else None
+            if key in defaults and key not in out:
+                out[key] = (*defaults[key], err["msg"])
+        return tuple(out.values())
+    except Exception:  # noqa: BLE001 - a validator that cannot run this way: nothing to say about defaults
+        return ()
+    return ()

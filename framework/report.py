@@ -8,6 +8,7 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, ClassVar, NamedTuple
 
+from .errors import MtjoError
 from .models import StrictModel
 
 if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built
@@ -119,10 +120,11 @@ class Reporter(ABC):
 
 
 def _written(name: str, out: Any) -> list[Path]:
-    """A reporter's return value as paths, or a TypeError saying what it must return."""
-    if isinstance(out, (str, bytes, os.PathLike)) or not isinstance(out, (list, tuple)):
+    """A reporter's return value as paths (any iterable of them), or a TypeError saying what it must return."""
+    if isinstance(out, (str, bytes, os.PathLike)) or not hasattr(out, "__iter__"):
         raise TypeError(f"build() returned {type(out).__name__} {out!r:.80}; it must return a list of the "
                         "paths of the files it wrote")
+    out = list(out)
     bad = [p for p in out if not isinstance(p, (str, os.PathLike))]
     if bad:
         raise TypeError(f"build() returned a list holding {type(bad[0]).__name__} {bad[0]!r:.80}; every item "
@@ -130,11 +132,12 @@ def _written(name: str, out: Any) -> list[Path]:
     return [Path(p) for p in out]
 
 
-def _failure(name: str, e: BaseException, folder: Path) -> ReporterFailure:
-    """Record a reporter's failure: its traceback in a file, and one line naming it."""
+def _failure(name: str, e: BaseException, folder: Path, locate: bool = True) -> ReporterFailure:
+    """Record a reporter's failure: its traceback in a file, and one line naming it (and, with
+    ``locate``, the function, file and line that raised)."""
     text = "".join(traceback.format_exception(e))
+    frames = traceback.extract_tb(e.__traceback__) if locate else []
     where = ""
-    frames = traceback.extract_tb(e.__traceback__)
     if frames:
         last = frames[-1]
         where = f" (in {last.name}, {Path(last.filename).name}:{last.lineno})"
@@ -183,14 +186,19 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
         written: list[Path] = []
         first: BaseException | None = None
         for n, cls in classes:
+            returned = False
             try:
                 if on_reporter is not None:
                     on_reporter(n)
                 rep = cls(host=host, html=True) if html and "html" in cls.formats else cls(host=host)
                 rep.jobs = jobs
-                written.extend(_written(n, rep.build(store, Path(folder))))
-            except Exception as e:  # one reporter's fault: recorded, and the others still build
-                failure = _failure(n, e, Path(folder))
+                out = rep.build(store, Path(folder))
+                returned = True
+                written.extend(_written(n, out))
+            except MtjoError:
+                raise  # the folder or the input is at fault (a damaged store, say), not this reporter
+            except (Exception, SystemExit) as e:  # one reporter's fault: recorded, and the others still build
+                failure = _failure(n, e, Path(folder), locate=not returned)  # a bad return: no framework line
                 if on_failure is not None:
                     on_failure(failure)
                 elif first is None:

@@ -305,6 +305,10 @@ def _outcome(p: float, alpha: float, a12: float, n_pairs: int | None) -> str:
     return "not significant"
 
 
+def _finding(outcome: str) -> str | None:
+    return outcome if outcome in ("better", "worse") else None
+
+
 def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: float = 0.05) -> pd.DataFrame:
     """Reference label against every other label, per case, on per-run total costs paired by run index.
 
@@ -351,7 +355,9 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
             r["outcome"] = _outcome(ph, alpha, r["a12"], r["n_pairs"])
             r["p_ranksum_holm"] = float(phr)
             r["ranksum_outcome"] = _outcome(phr, alpha, r["a12"], None)
-            r["disagree"] = r["outcome"] != r["ranksum_outcome"]
+            # the tests disagree when one finds a difference the other does not (or the other way round);
+            # "too few pairs" and "not significant" are both no finding
+            r["disagree"] = _finding(r["outcome"]) != _finding(r["ranksum_outcome"])
         rows += case_rows
     cols = ["experiment", "problem", "reference", "other", "n_pairs", "zeros", "dropped", "ref_median",
             "other_median", "T_plus", "p", "p_holm", "method", "a12", "magnitude", "outcome", "p_ranksum",

@@ -420,6 +420,16 @@ def test_a_failed_run_is_named_by_its_exception_not_by_the_last_line_of_the_trac
         text = traceback.format_exc()
     assert _error_line(text) == "ValueError: bad value second line"
     assert _error_line("the run timed out after 5 s") == "the run timed out after 5 s"
+    try:
+        raise ExceptionGroup("group", [ValueError("first"), KeyError("second")])
+    except ExceptionGroup:
+        text = traceback.format_exc()
+    assert _error_line(text) == "ExceptionGroup: group (2 sub-exceptions) ValueError: first KeyError: 'second'"
+    try:
+        raise ValueError('one\n  File "x.py", line 3\nthree')  # a message line that looks like a frame
+    except ValueError:
+        text = traceback.format_exc()
+    assert _error_line(text) == 'ValueError: one File "x.py", line 3 three'
     assert _error_line("") == "failed"
 
 
@@ -443,3 +453,59 @@ def test_show_and_check_name_what_is_wrong(tmp_path):
                                                                f"{tmp_path}; stored: t")
     res = cli_here("check", "tjo", "--params", '{"dim": 3}')
     assert res.returncode == 2 and "--params: 'tjo' is not a problem" in res.stderr
+
+
+def test_defaults_are_judged_only_where_they_can_be():
+    from pydantic import AliasChoices, Field, field_validator
+
+    from mtjo_bench.framework.config import _validate_params
+    from mtjo_bench.framework.models import StrictModel, invalid_defaults
+
+    class Ordered(StrictModel):  # a validator that reads another field, required and given
+        lo: float
+        hi: float = 2.0
+
+        @field_validator("hi")
+        @classmethod
+        def _above(cls, v, info):
+            assert v >= info.data["lo"]
+            return v
+
+    assert _validate_params("e.toml", "p", Ordered, {"lo": 1.0}) == {"lo": 1.0, "hi": 2.0}
+    assert invalid_defaults(Ordered) == ()  # lo missing: the validator cannot run, nothing is claimed
+
+    class Aliased(StrictModel):
+        x: int = Field(5, validation_alias="xx")
+        unset: int = None  # a sentinel, left alone
+        z: int = Field(0, ge=1, validation_alias=AliasChoices("zz", "z"))
+
+    assert [(k, v) for k, v, _ in invalid_defaults(Aliased)] == [("zz", 0)]
+    assert invalid_defaults(Aliased, {"zz": 3}) == ()
+    with pytest.raises(ConfigError, match=r"p\.zz: the plugin's default 0 breaks its own declaration"):
+        _validate_params("e.toml", "p", Aliased, {})
+
+
+def test_hints_for_short_tuples_and_lists_of_tables_are_said_once_and_right():
+    from pydantic import Field, ValidationError
+
+    from mtjo_bench.framework.config import format_validation_error
+    from mtjo_bench.framework.models import StrictModel
+
+    class Sub(StrictModel):
+        a: float = 1.0
+
+    class M(StrictModel):
+        pos: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="position")
+        subs: list[Sub] = []
+
+    def msg(raw):
+        with pytest.raises(ValidationError) as info:
+            M.model_validate(raw)
+        return format_validation_error("f.toml", "", info.value, M)
+
+    assert msg({"pos": [1.0]}) == "f.toml: pos: give exactly 3 items (position); got [1.0] (1 item(s)), " \
+                                  "e.g. pos = [0.0, 0.0, 0.0]"
+    assert "Give a table with the keys" not in msg({"subs": [5]})  # an element: not the list's own example
+    with pytest.raises(ValidationError) as info:
+        M.model_validate(5)
+    assert format_validation_error("f.toml", "", info.value, M).startswith("f.toml: <top level>: ")

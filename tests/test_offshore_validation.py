@@ -227,3 +227,10 @@ def test_an_island_narrower_than_the_sample_spacing_is_noted(tmp_path):
     assert "raise samples to" in notes[0]
     need = int(notes[0].split("raise samples to ")[1].split()[0])
     assert not [n for n in _load(tmp_path, env, fleet, extra=f", samples = {need}").notes if "wide at" in n]
+
+
+
+def test_no_island_note_at_sea_level_altitudes(tmp_path):
+    env, fleet = _base()
+    exp = _load(tmp_path, env, fleet, extra=", altitude = [0.0, 6.0]")  # no division by zero, no note
+    assert not [n for n in exp.notes if "wide at altitude" in n]

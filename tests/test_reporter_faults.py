@@ -8,6 +8,7 @@ import pytest
 
 from mtjo_bench.framework import cli as cli_mod
 from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.errors import StoreError
 from mtjo_bench.framework.executors import SerialExecutor
 from mtjo_bench.framework.experiment import run_experiment
 from mtjo_bench.framework.hookspec import hookimpl
@@ -39,6 +40,9 @@ FAULTY = {
     "rep_item": _reporter("rep_item", returns=lambda d: [_good(d)[0], 42]),
 }
 GOOD = _reporter("rep_good", returns=_good)
+FAULTY["rep_exit"] = _reporter("rep_exit", raises=SystemExit(0))
+FAULTY["rep_gen"] = _reporter("rep_gen", returns=lambda d: (p for p in _good(d)))  # any iterable of paths
+FAULTY["rep_store"] = _reporter("rep_store", raises=StoreError("results.sqlite: the database is damaged"))
 
 
 class Plugin:
@@ -63,6 +67,7 @@ def folder_and_host(tmp_path, host_with, monkeypatch):
     # a str is a path, not a list of them (iterating it would give characters)
     ("rep_str", "TypeError: build() returned str '"),
     ("rep_item", "TypeError: build() returned a list holding int 42; every item must be the path"),
+    ("rep_exit", "SystemExit: "),  # a plugin calling sys.exit must not end the command silently
 ])
 def test_a_faulty_reporter_fails_alone_with_one_line(folder_and_host, name, says):
     folder, _ = folder_and_host
@@ -106,3 +111,16 @@ def test_without_on_failure_the_first_fault_is_raised_after_the_others(folder_an
     with pytest.raises(RuntimeError, match="the plugin's own fault"):
         build_reports(folder, ["rep_raise", "rep_good"], host=host)
     assert (folder / "good.md").exists()
+
+
+def test_a_return_value_error_names_no_framework_line_and_an_iterable_is_fine(folder_and_host):
+    folder, _ = folder_and_host
+    res = cli_here("report", folder, "--reporter", "rep_none")
+    assert "(in _written" not in res.stderr and "report.py" not in res.stderr
+    assert cli_here("report", folder, "--reporter", "rep_gen").returncode == 0
+
+
+def test_a_damaged_store_is_the_folders_fault_not_the_reporters(folder_and_host):
+    folder, _ = folder_and_host
+    res = cli_here("report", folder, "--reporter", "rep_store", "--reporter", "rep_good")
+    assert res.returncode == 2 and res.stderr.strip() == "mtjo-bench: error: results.sqlite: the database is damaged"

@@ -154,6 +154,8 @@ def test_an_outcome_the_pairs_cannot_reach_is_too_few_pairs_not_no_difference(n,
     runs = _runs({"A": [float(v) + 1.0 for v in range(n)], "B": [float(v) for v in range(n)]})
     w = stats.wilcoxon_table(runs, "A", alpha=0.05).iloc[0]
     assert w["p"] == pytest.approx(2 / 2 ** n) and w["outcome"] == outcome
+    if outcome == "too few pairs":  # neither test finds anything: they do not disagree
+        assert w["ranksum_outcome"] == "not significant" and not bool(w["disagree"])
     noisy = _runs({"A": [1.0, 5.0, 2.0, 8.0, 3.0, 9.0, 4.0], "B": [2.0, 4.0, 3.0, 7.0, 4.0, 8.0, 5.0]})
     assert stats.wilcoxon_table(noisy, "A", alpha=0.05).iloc[0]["outcome"] == "not significant"
 

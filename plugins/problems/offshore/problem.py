@@ -141,6 +141,8 @@ def sampling_notes(environment: Mapping[str, Any], fleet: Fleet, samples: int, z
     where ``w`` is below the spacing of a UAV's samples along its straight line, a path
     can cross it between two samples and count as clear of the terrain.
     """
+    if z_low <= 0.0:  # at or below sea level a Gaussian island has no edge: nothing to step over
+        return []
     peaks = EnvironmentSpec.model_validate(dict(environment)).terrain.peaks
     notes = []
     for k, pk in enumerate(peaks):
