@@ -332,19 +332,20 @@ def _candidates(X: Any, d: int) -> np.ndarray:
     if A.ndim != 2 or A.shape[1] != d:
         raise ValueError(f"ctx.evaluate: X has shape {np.shape(X)}; this agent's candidates are rows of {d} "
                          f"decision variables: give an array of shape (n, {d}); called from {_caller()}")
-    _refuse_nonfinite(A, "ctx.evaluate: X has {kind} entries", f"candidates must be finite; called from {_caller()}")
+    _refuse_nonfinite(A, "ctx.evaluate: X has {kind} entries", lambda: f"candidates must be finite; called from {_caller()}")
     return A
 
 
-def _refuse_nonfinite(A: np.ndarray, what: str, then: str) -> None:
+def _refuse_nonfinite(A: np.ndarray, what: str, then: str | Callable[[], str]) -> None:
     """Raise ValueError if (n, d) ``A`` has NaN or infinite entries: ``what`` (with ``{kind}``),
-    the rows affected, ``then``."""
+    the rows affected, ``then`` (a callable is called only then: finding the caller is slow)."""
     bad = ~np.isfinite(A)
-    if bad.any():
-        rows = np.flatnonzero(bad.any(axis=1))
-        kind = "NaN" if np.isnan(A).any() else "infinite"
-        raise ValueError(f"{what.format(kind=kind)} in {rows.size} of {A.shape[0]} rows (first: row "
-                         f"{int(rows[0])}); {then}")
+    if not bad.any():
+        return
+    rows = np.flatnonzero(bad.any(axis=1))
+    kind = "NaN" if np.isnan(A).any() else "infinite"
+    raise ValueError(f"{what.format(kind=kind)} in {rows.size} of {A.shape[0]} rows (first: row "
+                     f"{int(rows[0])}); {then() if callable(then) else then}")
 
 
 def _hook_output(s: Strategy, hook: str, out: Any, shape: tuple[int, ...]) -> np.ndarray:

@@ -65,3 +65,14 @@ def test_one_row_may_still_be_given_as_a_vector():
     before = ctx.evaluations
     ev = ctx.evaluate(np.zeros(5))
     assert ev.X.shape == (1, 5) and np.isfinite(ev.fitness[0]) and ctx.evaluations == before + 1
+
+
+def test_the_caller_is_looked_up_only_for_an_error(monkeypatch):
+    from mtjo_bench.framework import loop
+
+    def slow(*args):  # walking the stack costs 80 us: a run calls ctx.evaluate hundreds of times
+        raise AssertionError("_caller() was called for a good batch")
+
+    monkeypatch.setattr(loop, "_caller", slow)
+    ctx, _ = make_state(_sphere(), 6)
+    ctx.evaluate(np.zeros((3, 5)))
