@@ -36,11 +36,25 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
 
     summary = summary_table(runs)
     totals = run_totals(runs)
+    # labels that name the same configuration (a sweep's default value, say) have the same run
+    # keys: they are ranked once, under the first label, and share its rank
+    alias: dict[tuple[str, str, str], str] = {}
+    if "key" in runs.columns:
+        for (exp, prob), grp in runs.groupby(CASE, sort=False):
+            first: dict[frozenset, str] = {}
+            for lab, g in grp.sort_values("position", kind="stable").groupby("label", sort=False):
+                orig = first.setdefault(frozenset(g["key"]), lab)
+                if orig != lab:
+                    alias[(exp, prob, lab)] = orig
     ranks: dict[tuple[str, str, str], float] = {}
     for (exp, prob), grp in totals.groupby(CASE, sort=False):
+        grp = grp[[(exp, prob, lab) not in alias for lab in grp["label"]]]
         order, r, _dropped = block_ranks(grp)
         if len(r) >= 2 or (len(order) == 1 and len(r)):
             ranks.update({(exp, prob, lab): float(v) for lab, v in zip(order, r.mean(axis=0))})
+    for (exp, prob, lab), orig in alias.items():
+        if (exp, prob, orig) in ranks:
+            ranks[(exp, prob, lab)] = ranks[(exp, prob, orig)]
     rows = []
     for rec in summary.itertuples(index=False):
         key = (rec.experiment, rec.problem, rec.label)
@@ -73,20 +87,27 @@ def print_results(table: "pd.DataFrame", console: "Console") -> None:
             t.add_column(col, justify=justify, no_wrap=col != "algorithm",
                          overflow="fold" if col == "algorithm" else "ellipsis",  # labels are shown whole
                          min_width=12 if col == "algorithm" else None)
-        best_mean = np.nanmin(grp["mean"].to_numpy(float)) if grp["mean"].notna().any() else None
-        best_rank = np.nanmin(grp["rank"].to_numpy(float)) if grp["rank"].notna().any() else None
-        for r in grp.itertuples(index=False):
+        # bold: the one row with the fewest infinite runs and, among those, the lowest mean, and
+        # the one lowest average rank; nothing when rows tie (every run alike, say)
+        order = [(int(r.infinite), float("inf") if math.isnan(r.mean) else float(r.mean)) for r in grp.itertuples()]
+        lead = min(order) if order else None
+        best_mean = lead if lead is not None and order.count(lead) == 1 and math.isfinite(lead[1]) else None
+        ranked = [float(v) for v in grp["rank"] if not math.isnan(v)]
+        best_rank = min(ranked) if ranked and ranked.count(min(ranked)) == 1 else None
+        for r, key in zip(grp.itertuples(index=False), order):
             runs = f"{r.runs}" + (f" (+{r.failed} failed)" if r.failed else "")
             mean = _num(r.mean) + (f" ({r.infinite} inf)" if r.infinite else "")
-            mean = f"[bold]{mean}[/bold]" if best_mean is not None and r.mean == best_mean else mean
+            mean = f"[bold]{mean}[/bold]" if best_mean is not None and key == best_mean else mean
             rank = "-" if math.isnan(r.rank) else f"{r.rank:.2f}"
             rank = f"[bold]{rank}[/bold]" if best_rank is not None and r.rank == best_rank else rank
             feas = "-" if math.isnan(r.feasible_rate) else f"{100 * r.feasible_rate:.0f} %"
             t.add_row(escape(r.label), runs, mean, _num(r.median), _num(r.best), feas, rank)
         console.print(t)
     console.print("mean and median over the finite run totals (inf counted apart); best = lowest total; "
-                  "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best)",
-                  style="dim")
+                  "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best; a "
+                  "label with another's configuration shares its rank); bold = the single lowest mean among the "
+                  "fewest infinite runs and the single lowest rank: a description, not a test "
+                  "(mtjo-bench report DIR --reporter full has the tests)", style="dim")
 
 
 def show_folder(folder: str | Path, console: "Console", experiment: str | None = None) -> int:

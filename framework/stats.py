@@ -27,6 +27,7 @@ from scipy import stats
 
 __all__ = [
     "CASE", "finite_mean_std", "run_totals", "summary_table", "describe_costs", "signed_rank_test", "WilcoxonResult",
+    "paired_direction",
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
     "rank_sum_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
@@ -293,20 +294,39 @@ def _paired(totals: pd.DataFrame, a: str, b: str) -> tuple[np.ndarray, np.ndarra
     return total[in_a][both], total[in_b][where_b], int(len(np.union1d(ra, rb)) - both.sum())
 
 
-def _outcome(p: float, alpha: float, a12: float, n_pairs: int | None) -> str:
-    """A test's outcome: "better"/"worse" (significant; direction from A12), else "not
-    significant", or "too few pairs" when ``n_pairs`` non-zero pairs cannot reach ``alpha``
-    at all (the exact signed-rank test's smallest p is 2 / 2^n).  A non-significant test
-    is never "no difference": that needs an equivalence margin (``verdicts``)."""
+def paired_direction(res: "WilcoxonResult") -> int:
+    """The side a signed-rank test's pairs favour: -1 when x costs less (T+ below its null
+    mean n(n+1)/4), +1 when y does, 0 when neither."""
+    centre = res.n * (res.n + 1) / 4.0
+    return -1 if res.statistic < centre else 1 if res.statistic > centre else 0
+
+
+def _outcome(p: float, alpha: float, a12: float, n_pairs: int | None, direction: int | None = None,
+             floor: float | None = None) -> str:
+    """A test's outcome for "reference against other".
+
+    "better"/"worse" when significant and the direction is clear: A12 (> 0.5: the
+    reference costs less) and, for the paired test, the side its pairs favour
+    (``direction``, :func:`paired_direction`) must agree; "mixed" when they do not
+    (the ranks of the differences point one way, the probability of a lower cost the
+    other).  Else "not significant", or "too few pairs" when no p of the family can
+    reach ``alpha``: ``floor`` is the smallest p the family's Holm correction can give
+    (m 2 / 2^n for m tests of at most n pairs), and a single test's own smallest exact p
+    is 2 / 2^n.  A non-significant test is never "no difference": that needs an
+    equivalence margin (``verdicts``).
+    """
     if p < alpha:
-        return "better" if a12 > 0.5 else "worse"
-    if n_pairs is not None and 2.0 / 2.0 ** n_pairs >= alpha:
+        side = "better" if a12 > 0.5 else "worse" if a12 < 0.5 else None
+        if side is None or direction is not None and direction != (-1 if side == "better" else 1):
+            return "mixed"
+        return side
+    if n_pairs is not None and (2.0 / 2.0 ** n_pairs >= alpha or (floor is not None and floor >= alpha)):
         return "too few pairs"
     return "not significant"
 
 
 def _finding(outcome: str) -> str | None:
-    return outcome if outcome in ("better", "worse") else None
+    return outcome if outcome in ("better", "worse", "mixed") else None
 
 
 def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: float = 0.05) -> pd.DataFrame:
@@ -315,8 +335,9 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
     Columns: experiment, problem, reference, other, n_pairs (non-zero differences
     used), zeros, dropped (pairs missing a side, e.g. a failed run), ref_median,
     other_median, T_plus (ranks of ref - other > 0), p, p_holm (Holm over the others
-    within the case), a12 (= A12(other, ref): probability that a reference run costs
-    less; 0.5 is no effect), magnitude, outcome ("better"/"worse" when p_holm < alpha,
+    within the case), a12 (= A12(other, ref) on the pairs the test uses: probability that a
+    reference run costs less; 0.5 is no effect), magnitude, outcome ("better"/"worse" when
+    p_holm < alpha and the pairs and A12 agree on the direction, "mixed" when they do not,
     else "not significant", or "too few pairs" when no p can reach alpha: :func:`_outcome`).
 
     The signed-rank test is primary (runs are paired by common random numbers);
@@ -339,22 +360,25 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
             res = signed_rank_test(x, y)
             xa = grp.loc[grp["label"] == ref, "total"].to_numpy(float)
             ya = grp.loc[grp["label"] == other, "total"].to_numpy(float)
-            a = vargha_delaney_a12(ya, xa)
+            a = vargha_delaney_a12(y, x)  # on the pairs the test uses (a run whose partner failed is out)
             rs = rank_sum_test(xa, ya)
             case_rows.append({
                 "experiment": exp, "problem": prob, "reference": ref, "other": other,
                 "n_pairs": res.n, "zeros": res.zeros, "dropped": dropped,
                 "ref_median": float(np.median(xa)), "other_median": float(np.median(ya)),
                 "T_plus": res.statistic, "p": res.pvalue, "method": res.method, "a12": a,
-                "magnitude": a12_magnitude(a), "p_ranksum": rs,
+                "magnitude": a12_magnitude(a), "p_ranksum": rs, "_direction": paired_direction(res),
+                "_a12_all": vargha_delaney_a12(ya, xa),
             })
         adj = holm([r["p"] for r in case_rows])
         adj_rs = holm([r["p_ranksum"] for r in case_rows])
+        most = max((r["n_pairs"] for r in case_rows), default=0)
+        floor = len(case_rows) * 2.0 / 2.0 ** most  # Holm's smallest p over the case's tests
         for r, ph, phr in zip(case_rows, adj, adj_rs):
             r["p_holm"] = float(ph)
-            r["outcome"] = _outcome(ph, alpha, r["a12"], r["n_pairs"])
+            r["outcome"] = _outcome(ph, alpha, r["a12"], r["n_pairs"], r.pop("_direction"), floor)
             r["p_ranksum_holm"] = float(phr)
-            r["ranksum_outcome"] = _outcome(phr, alpha, r["a12"], None)
+            r["ranksum_outcome"] = _outcome(phr, alpha, r.pop("_a12_all"), None)  # its own estimand: all runs
             # the tests disagree when one finds a difference the other does not (or the other way round);
             # "too few pairs" and "not significant" are both no finding
             r["disagree"] = _finding(r["outcome"]) != _finding(r["ranksum_outcome"])

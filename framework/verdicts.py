@@ -6,8 +6,9 @@ ahead of its verdicts).  Three kinds of claim:
 
 * **"A costs less than B"** (:func:`judge_better`): *reproduced* when the two-sided
   Wilcoxon signed-rank test on the runs paired by common random numbers, Holm-corrected
-  over the claim's family, has p < alpha and A12 favours A; *contradicted* when it is
-  significant the other way, or when the interval of A12 lies inside the equivalence
+  over the claim's family, has p < alpha and both A12 and the paired differences favour
+  A; *contradicted* when it is significant the other way (both pointing to B), or when
+  the interval of A12 lies inside the equivalence
   margin ``0.5 +/- margin`` (no practically relevant difference, so A is not better);
   *inconclusive* otherwise.
 * **"A and B do not differ"** (:func:`judge_same`): *reproduced* when the A12 interval
@@ -73,9 +74,11 @@ class DecisionRule:
         return [
             f"'A costs less than B': reproduced if the two-sided Wilcoxon signed-rank test of the per-run total "
             f"costs, paired by run (common random numbers), Holm-corrected over the claim's family, gives "
-            f"p < {a:g} and A12 (the probability that a run of A costs less than one of B) is above 0.5; "
-            f"contradicted if it gives p < {a:g} with A12 below 0.5, or if the {lvl} bootstrap interval of A12 "
-            f"lies inside [{lo:g}, {hi:g}] (equivalent: no practically relevant difference); inconclusive otherwise.",
+            f"p < {a:g}, A12 (the probability that a run of A costs less than one of B) is above 0.5 and the paired "
+            f"differences favour A (their signed-rank sum T+ of A - B below its null mean n(n+1)/4); contradicted "
+            f"if it gives p < {a:g} with A12 below 0.5 and the pairs favouring B, or if the {lvl} bootstrap "
+            f"interval of A12 lies inside [{lo:g}, {hi:g}] (equivalent: no practically relevant difference); "
+            "inconclusive otherwise (a significant test whose pairs and A12 point different ways included).",
             f"'A and B do not differ': reproduced if the {lvl} bootstrap interval of A12 lies inside "
             f"[{lo:g}, {hi:g}]; contradicted if the Holm-corrected test gives p < {a:g} and A12 lies outside that "
             "margin; inconclusive otherwise. A non-significant test alone never counts as 'no difference'.",
@@ -90,10 +93,17 @@ class DecisionRule:
         ]
 
 
-def judge_better(p_holm: float, a12: float, a12_interval: tuple[float, float], rule: DecisionRule) -> str:
-    """Verdict on "A costs less than B"; ``a12`` = A12(B, A) (> 0.5 favours A)."""
+def judge_better(p_holm: float, a12: float, a12_interval: tuple[float, float], rule: DecisionRule,
+                 direction: int | None = None) -> str:
+    """Verdict on "A costs less than B"; ``a12`` = A12(B, A) (> 0.5 favours A); ``direction``
+    the side the paired test's differences favour (-1: A, +1: B; :func:`stats.paired_direction`),
+    which must agree with A12 for a significant test to decide."""
     if p_holm < rule.alpha:
-        return "reproduced" if a12 > 0.5 else "contradicted" if a12 < 0.5 else "inconclusive"
+        if a12 > 0.5 and direction in (None, -1):
+            return "reproduced"
+        if a12 < 0.5 and direction in (None, 1):
+            return "contradicted"
+        return "inconclusive"
     if _inside(a12_interval, rule.margin):
         return "contradicted"
     return "inconclusive"
@@ -139,10 +149,12 @@ def better_family(pairs: Sequence[tuple[np.ndarray, np.ndarray]], rule: Decision
         res = stats.signed_rank_test(x, y)
         a = stats.vargha_delaney_a12(y, x)
         lo, hi = stats.a12_ci(y, x, level=rule.equivalence_level, resamples=rule.resamples, seed=rule.seed)
-        out.append({"n": int(x.size), "p": res.pvalue, "a12": a, "a12_lo": lo, "a12_hi": hi})
+        out.append({"n": int(x.size), "p": res.pvalue, "a12": a, "a12_lo": lo, "a12_hi": hi,
+                    "direction": stats.paired_direction(res)})
     adj = stats.holm([float(r["p"]) for r in out])
     for r, ph in zip(out, adj):
         r["p_holm"] = float(ph)
         r["verdict"] = ("inconclusive" if r["n"] < rule.min_pairs else
-                        judge_better(float(ph), float(r["a12"]), (float(r["a12_lo"]), float(r["a12_hi"])), rule))
+                        judge_better(float(ph), float(r["a12"]), (float(r["a12_lo"]), float(r["a12_hi"])), rule,
+                                     r.get("direction")))
     return out

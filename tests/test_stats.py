@@ -160,6 +160,34 @@ def test_an_outcome_the_pairs_cannot_reach_is_too_few_pairs_not_no_difference(n,
     assert stats.wilcoxon_table(noisy, "A", alpha=0.05).iloc[0]["outcome"] == "not significant"
 
 
+def test_outcome_direction_comes_from_the_pairs_and_a12_together():
+    ref = [float(v) for v in range(10, 201, 10)]
+    other = [v + 1.0 for v in ref]
+    other[-1] = 55.0  # the reference is lower in 19 of 20 pairs; A12 over the pairs is 0.4875
+    w = stats.wilcoxon_table(_runs({"R": ref, "O": other}), "R", alpha=0.05).iloc[0]
+    assert w["p_holm"] < 0.05 and w["a12"] < 0.5 and w["outcome"] == "mixed"
+
+
+def test_a12_uses_the_pairs_the_test_uses():
+    # O fails on the reference's five hardest runs and costs more on every other pair
+    ref = [float(v) for v in range(1, 21)]
+    other = [v + 0.5 for v in ref]
+    runs = _runs({"R": ref, "O": other}, failed={"O": [15, 16, 17, 18, 19]})
+    w = stats.wilcoxon_table(runs, "R", alpha=0.05).iloc[0]
+    assert w["n_pairs"] == 15 and w["dropped"] == 5
+    assert w["a12"] > 0.5 and w["outcome"] == "better"  # over all runs A12 would be below 0.5
+
+
+def test_too_few_pairs_counts_the_holm_family():
+    # 6 pairs: a single test could reach p = 0.031, but Holm over 7 rivals cannot go below 0.22
+    rng = np.random.default_rng(4)
+    values = {"R": [float(v) for v in range(6)]}
+    for k in range(7):
+        values[f"O{k}"] = [v + float(rng.normal(0, 1)) for v in values["R"]]
+    w = stats.wilcoxon_table(_runs(values), "R", alpha=0.05)
+    assert (w["n_pairs"] <= 6).all() and set(w["outcome"]) == {"too few pairs"}
+
+
 def test_rank_sum_ranks_infinite_worst():
     assert stats.rank_sum_test([1.0, 2.0, 3.0], [1.0, 2.0, 3.0]) == pytest.approx(1.0)
     assert stats.rank_sum_test([5.0, 5.0], [5.0, 5.0]) == 1.0

@@ -84,3 +84,16 @@ def test_the_rule_is_stated_with_its_numbers():
 def test_bad_rules_are_refused(kw, match):
     with pytest.raises(ValueError, match=match):
         V.DecisionRule(**kw)
+
+
+def test_a_significant_test_whose_pairs_and_a12_disagree_decides_nothing():
+    # A lower than B in 19 of 20 pairs (signed-rank p about 2e-4), yet A12 = 0.4875: one huge
+    # pair of B is lower than most of A's runs. The ranks of the differences favour A, A12 favours B.
+    x = np.arange(10.0, 201.0, 10.0)
+    y = x + 1.0
+    y[-1] = 55.0
+    (r,) = V.better_family([(x, y)], RULE)
+    assert r["p_holm"] < 0.05 and r["a12"] < 0.5 and r["direction"] == -1
+    assert r["verdict"] == "inconclusive"  # was "contradicted": the direction came from A12 alone
+    assert V.judge_better(0.01, 0.7, (0.6, 0.8), RULE, direction=1) == "inconclusive"
+    assert V.judge_better(0.01, 0.7, (0.6, 0.8), RULE, direction=-1) == "reproduced"
