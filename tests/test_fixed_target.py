@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from mtjo_bench.framework.cli import main
+from mtjo_bench.plugins.reporters.fixed_target import _fmt  # the tables' own number format
 from mtjo_bench.plugins.reporters.fixed_target import (
     TARGETS, ecdf, ert_table, fixed_budget_table, pairwise_verdicts, run_auc, runtimes,
 )
@@ -91,3 +92,51 @@ def test_reporter_writes_markdown_and_png_only(tmp_path):
     assert "f01 Sphere 2-D" in md and "sphere 2-D" in md
     ert = pd.read_csv(folder / "ert.csv")
     assert len(ert) == 3 * 2 * 51  # 3 functions x 2 algorithms x 51 targets
+
+
+def _ert_cells(md: str, target: str) -> dict[tuple[str, str], str]:
+    """The cells of one "ERT / dim" table of fixed_target.md: (function, label) -> text."""
+    block = md.split(f"### ERT / dim to reach f - f_opt <= {target} (successes/trials)")[1].split("###")[0]
+    lines = [line for line in block.splitlines() if line.startswith("|")]
+    head = [c.strip() for c in lines[0].strip("|").split("|")]
+    out = {}
+    for line in lines[2:]:
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        out.update({(cells[0], lab): cell for lab, cell in zip(head[1:], cells[1:])})
+    return out
+
+
+def test_each_ert_table_shows_its_own_target_and_each_functions_own_trials(tmp_path):
+    cfg = tmp_path / "e.toml"
+    cfg.write_text('name = "ft2"\nruns = 2\nseed = 3\npopulation = 8\nbudget = { evaluations = 1200 }\n'
+                   'reporters = ["fixed_target"]\n'
+                   '[[problems]]\nname = "sphere"\nparams = { dim = [2, 3], instance = [1, 2] }\n'
+                   '[[problems]]\nname = "rastrigin"\nparams = { dim = 2 }\n'
+                   '[[algorithms]]\nlabel = "CMA-ES"\noptimizer = "cmaes"\n'
+                   '[[algorithms]]\nlabel = "RS"\noptimizer = "random_search"\n')
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
+    md = (out / "fixed_target" / "fixed_target.md").read_text()
+    ert = pd.read_csv(out / "fixed_target" / "ert.csv")
+    for target, shown in ((1e-8, "1e-08"), (0.1, "0.1")):
+        cells = _ert_cells(md, shown)
+        rows = ert[np.isclose(ert["target"], target, rtol=1e-9, atol=0.0)]
+        assert len(rows) == len(cells) > 0
+        for r in rows.itertuples():
+            text = cells[(r.group, r.label)]
+            assert text.endswith(f"({r.successes}/{r.trials})"), (r, text)  # this function's trials
+            # the value of this target, not an average with 1.6e-8's
+            assert text.split(" (")[0] == _fmt(r.ert / r.dim), (r, text)
+    assert {int(t) for t in ert["trials"]} == {2, 4}  # 2 runs x 2 instances for sphere, 2 runs for rastrigin
+
+
+def test_one_algorithm_gets_the_report_without_verdicts(tmp_path):
+    cfg = tmp_path / "e.toml"
+    cfg.write_text('name = "solo"\nruns = 2\nseed = 2\npopulation = 8\nbudget = { evaluations = 200 }\n'
+                   'reporters = ["fixed_target"]\n'
+                   '[[problems]]\nname = "sphere"\nparams = { dim = 2 }\n'
+                   '[[algorithms]]\nlabel = "TJO"\noptimizer = "tjo"\n')
+    out = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
+    md = (out / "fixed_target" / "fixed_target.md").read_text()
+    assert "One algorithm: nothing to compare." in md and "### ERT / dim" in md

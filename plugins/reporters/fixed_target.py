@@ -338,9 +338,10 @@ class FixedTargetReport(Reporter):
                       "`mean_auc`: mean area under the per-run ECDF (1 = every target at the first evaluation); "
                       "`targets_reached`: fraction of (run, target) pairs reached within the budget.", "",
                       _md(summary), ""]
-            v = verdicts[verdicts["experiment"] == exp]
-            parts += ["### Pairwise verdicts (area under the ECDF)", "",
-                      _md(v[["a", "b", "n", "mean_a", "mean_b", "p_holm", "verdict"]]), ""]
+            v = verdicts[verdicts["experiment"] == exp] if "experiment" in verdicts.columns else verdicts
+            parts += ["### Pairwise verdicts (area under the ECDF)", ""]
+            parts += ([_md(v[["a", "b", "n", "mean_a", "mean_b", "p_holm", "verdict"]]), ""] if len(v) else
+                      ["One algorithm: nothing to compare.", ""])
             per = ecdf(r_exp, ["group", "label"])
             written.append(_save_png(ecdf_grid_figure(per, labels, f"{exp}: ECDF per function"),
                                      folder / f"{_slug(exp)}_ecdf_per_function.png"))
@@ -348,14 +349,16 @@ class FixedTargetReport(Reporter):
                       f"![ECDF per function]({_slug(exp)}_ecdf_per_function.png)", ""]
             e_exp = ert[ert["experiment"] == exp]
             for tgt in self.SHOWN:
-                sel = e_exp[np.isclose(e_exp["target"], tgt)]
+                # relative match only: np.isclose's default atol (1e-8) would take 1e-8 and 1.6e-8 as one
+                # target, and the pivot would average them
+                sel = e_exp[np.isclose(e_exp["target"], tgt, rtol=1e-9, atol=0.0)]
                 wide = sel.assign(v=sel["ert"] / sel["dim"]).pivot_table(
                     index="group", columns="label", values="v", sort=False)[labels].reset_index()
                 succ = sel.pivot_table(index="group", columns="label", values="successes", sort=False)[labels]
-                trials = int(sel["trials"].max())
+                tri = sel.pivot_table(index="group", columns="label", values="trials", sort=False)[labels]
                 cells = wide.copy()
-                for lab in labels:
-                    cells[lab] = [f"{_fmt(x)} ({int(s)}/{trials})" for x, s in zip(wide[lab], succ[lab])]
+                for lab in labels:  # each function's own trials (functions may have different instances)
+                    cells[lab] = [f"{_fmt(x)} ({int(s)}/{int(t)})" for x, s, t in zip(wide[lab], succ[lab], tri[lab])]
                 parts += [f"### ERT / dim to reach f - f_opt <= {tgt:g} (successes/trials)", "", _md(cells), ""]
             fb = fixed_budget_table(t_exp)
             fb = fb[fb["experiment"] == exp].drop(columns=["experiment"])
