@@ -141,6 +141,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
         for r in args.reporter:
             if r not in reporters:
                 raise ConfigError(f"--reporter: {reporters.unknown_message(r)}")
+    if args.html and not args.no_report:  # checked now, not after the runs
+        from .report import DEFAULT_REPORTERS, _check_html
+
+        wanted = list(args.reporter or dict.fromkeys(r for e in exps for r in e.reporters)) or list(DEFAULT_REPORTERS)
+        _check_html([(n, host.reporters.get(n).obj) for n in wanted], host)
     if len(exps) > 1 and not args.out:
         raise ConfigError("--out: several experiment files go into one results folder; give --out DIR")
     names = [e.name for e in exps]

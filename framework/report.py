@@ -8,7 +8,7 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, ClassVar, NamedTuple
 
-from .errors import MtjoError
+from .errors import ConfigError, MtjoError
 from .models import StrictModel
 
 if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built
@@ -152,6 +152,14 @@ def _failure(name: str, e: BaseException, folder: Path, locate: bool = True) -> 
     return ReporterFailure(name, f"reporter {name!r} failed: {type(e).__name__}: {first}{where}{kept}", text)
 
 
+def _check_html(classes: list[tuple[str, Any]], host: "PluginHost") -> None:
+    """Refuse ``html`` when none of the reporters writes HTML (it would silently do nothing)."""
+    if not any("html" in cls.formats for _, cls in classes):
+        can = [e.name for e in host.reporters.entries() if "html" in getattr(e.obj, "formats", ())]
+        raise ConfigError(f"--html: none of the reporters {[n for n, _ in classes]} writes HTML; those that do: "
+                          f"{', '.join(can) or 'none'}: add --reporter {can[0] if can else 'NAME'}")
+
+
 def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None, *,
                   host: "PluginHost", on_reporter: Callable[[str], None] | None = None,
                   html: bool = False, jobs: int | None = None,
@@ -183,6 +191,8 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
                         wanted.append(n)
             names = wanted or list(DEFAULT_REPORTERS)
         classes = [(n, host.reporters.get(n).obj) for n in names]  # unknown names fail before any work
+        if html:
+            _check_html(classes, host)
         written: list[Path] = []
         first: BaseException | None = None
         for n, cls in classes:

@@ -670,6 +670,9 @@ class ResultStore:
         if experiment is not None:
             q += " WHERE v.experiment = ?"
             args = (experiment,)
+        # the runs frame's order: the same stored runs give the same frame (and export) whichever
+        # executor stored them, in whatever order they finished
+        q += " ORDER BY v.experiment, v.position, r.run_index, h.agent"
         cols = ["experiment", "problem", "position", "label", "run", "agent",
                 "iteration", "evaluations", "best_fitness", "best_violation"]
         # plain rows, not a frame of the JSON texts: a string column of every history

@@ -22,7 +22,7 @@ QUICK = os.environ.get("MTJO_QUICK", "") == "1"
 KEY = ["label", "problem", "run"]
 
 
-def _stored(folder) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
+def _stored(folder) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     with ResultStore(folder, create=False) as store:
         runs = store.runs_frame()[KEY + ["agent", "status", "fitness", "violation", "evaluations",
                                          "total_evaluations", "iterations"]]
@@ -34,7 +34,7 @@ def _stored(folder) -> tuple[pd.DataFrame, pd.DataFrame, pd.DataFrame]:
     det = det[KEY + ["best_x", "strategy_stats", "summary"]]
     return (runs.sort_values(KEY + ["agent"]).reset_index(drop=True),
             hist.sort_values(KEY + ["agent", "iteration"]).reset_index(drop=True),
-            det.sort_values(KEY).reset_index(drop=True))
+            det.sort_values(KEY).reset_index(drop=True), hist)
 
 
 @pytest.mark.slow
@@ -52,10 +52,12 @@ def test_serial_process_and_dask_store_bit_identical_results(root, tmp_path):
         summary = run_experiment(exp, tmp_path / name, executor=ex)
         assert summary.ok == summary.total == len(exp.problems) * len(exp.variants) * exp.runs
         frames[name] = _stored(tmp_path / name)
-    ref_runs, ref_hist, ref_det = frames["serial"]
+    ref_runs, ref_hist, ref_det, ref_raw = frames["serial"]
     assert len(ref_hist) == summary.total * (exp.budget.iterations + 1)
     for name in ("process", "dask"):
-        runs, hist, det = frames[name]
+        runs, hist, det, raw = frames[name]
+        # in the same order too, whatever order the runs finished in (what export writes)
+        pd.testing.assert_frame_equal(raw.reset_index(drop=True), ref_raw.reset_index(drop=True), check_exact=True)
         # exact equality: check_exact and no tolerance, NaN only where NaN
         pd.testing.assert_frame_equal(runs, ref_runs, check_exact=True)
         pd.testing.assert_frame_equal(hist, ref_hist, check_exact=True)

@@ -124,3 +124,17 @@ def test_a_damaged_store_is_the_folders_fault_not_the_reporters(folder_and_host)
     folder, _ = folder_and_host
     res = cli_here("report", folder, "--reporter", "rep_store", "--reporter", "rep_good")
     assert res.returncode == 2 and res.stderr.strip() == "mtjo-bench: error: results.sqlite: the database is damaged"
+
+
+def test_html_asked_of_reporters_that_write_none_is_refused_before_any_work(folder_and_host, tmp_path):
+    folder, _ = folder_and_host
+    res = cli_here("report", folder, "--reporter", "rep_good", "--html")
+    assert res.returncode == 2 and not (folder / "good.md").exists()
+    assert res.stderr.strip().startswith("mtjo-bench: error: --html: none of the reporters ['rep_good'] writes HTML")
+    assert "add --reporter full" in res.stderr
+    exp = tmp_path / "e.toml"
+    exp.write_text('name = "h"\nruns = 1\nseed = 1\npopulation = 6\nbudget = { iterations = 2 }\n'
+                   '[problem]\nname = "sphere"\nparams = { dim = 2 }\n'
+                   '[[algorithms]]\nlabel = "RS"\noptimizer = "random_search"\n', encoding="utf-8")
+    res = cli_here("run", exp, "--out", tmp_path / "h", "--html", "--quiet")
+    assert res.returncode == 2 and not (tmp_path / "h").exists()  # before any run
