@@ -95,6 +95,18 @@ def test_headlines_come_from_the_statistics(folder):
     assert re.search(rf"{re.escape(means.idxmin())} in \d of 2 \([^)]*sphere", head)
 
 
+def test_the_mean_headline_names_no_winner_where_rows_tie_and_counts_failures_as_infinite():
+    rep = FullReport(host=HOST)
+    rep.headlines = []
+    summary = pd.DataFrame({
+        "problem": ["flat", "flat", "needle", "needle"], "label": ["A", "B", "A", "B"],
+        "mean": [1.0, 1.0, 5.0, 2.0], "infinite": [0, 0, 1, 0], "failed": [0, 0, 0, 9]})
+    rep._best_mean_headline("e", summary)
+    (line,) = rep.headlines
+    # flat: every row alike; needle: B's 9 failed runs weigh more than A's one infinite run
+    assert line.endswith("A in 1 of 2 (needle); tied in 1 of 2 (flat).") and "not a test" in line, line
+
+
 def test_ablation_table_values(folder):
     t = pd.read_csv(folder / "report" / "tables" / "ablation_sphere_sphere_ablation.csv")
     assert list(t["Variant"]) == ["TJO", "TJO+G", "TJO+G+M", "MTJO"]

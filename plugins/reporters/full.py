@@ -389,13 +389,23 @@ class FullReport(Reporter):
         if summary["label"].nunique() < 2:
             return
         wins: dict[str, list[str]] = {}
+        tied: list[str] = []
         for prob, g in cases:
-            g = g.assign(_mean=g["mean"].fillna(np.inf)).sort_values(["infinite", "failed", "_mean"], kind="stable")
-            wins.setdefault(g.iloc[0]["label"], []).append(str(prob))
+            # a failed run counts as an infinite one: neither has a cost to average
+            g = g.assign(_mean=g["mean"].fillna(np.inf), _bad=g["infinite"] + g["failed"])
+            g = g.sort_values(["_bad", "_mean"], kind="stable")
+            lead = g.iloc[0]
+            if len(g) > 1 and (g.iloc[1]["_bad"], g.iloc[1]["_mean"]) == (lead["_bad"], lead["_mean"]):
+                tied.append(str(prob))  # no single lowest mean to name
+                continue
+            wins.setdefault(lead["label"], []).append(str(prob))
         n = len(cases)
         ranked = sorted(wins.items(), key=lambda kv: -len(kv[1]))
         text = "; ".join(f"{lab} in {len(p)} of {n} ({', '.join(p)})" for lab, p in ranked)
-        self.headlines.append(f"{exp}: lowest mean total cost (fewest infinite runs first): {text}.")
+        if tied:
+            text += ("; " if text else "") + f"tied in {len(tied)} of {n} ({', '.join(tied)})"
+        self.headlines.append(f"{exp}: lowest mean total cost (fewest infinite or failed runs first; a description "
+                              f"of these runs, not a test): {text}.")
 
     def _wilcoxon_headline(self, exp: str, wtab: pd.DataFrame) -> None:
         for ref, g in wtab.groupby("reference", sort=False):
@@ -463,8 +473,15 @@ class FullReport(Reporter):
                           f"{prob}: average ranks; bars join algorithms closer than the Nemenyi critical difference",
                           F.rank_figure, fr)
                 best = fr.ranks.idxmin()
-                self.headlines.append(f"{exp} / {prob}: best Friedman average rank {best} ({fr.ranks[best]:.2f}); "
-                                      f"Friedman p = {T.fmt(fr.pvalue)} over {fr.blocks} runs.")
+                lowest = fr.ranks[fr.ranks == fr.ranks[best]].index.tolist()
+                who = (f"lowest average rank {best} ({fr.ranks[best]:.2f})" if len(lowest) == 1 else
+                       f"lowest average rank shared by {', '.join(map(str, lowest))} ({fr.ranks[best]:.2f})")
+                if fr.pvalue < self.alpha:
+                    self.headlines.append(f"{exp} / {prob}: the average ranks differ (Friedman p = {T.fmt(fr.pvalue)} "
+                                          f"over {fr.blocks} runs); {who}.")
+                else:
+                    self.headlines.append(f"{exp} / {prob}: the average ranks do not differ significantly (Friedman "
+                                          f"p = {T.fmt(fr.pvalue)} over {fr.blocks} runs); {who}, not a finding.")
         doc.blocks += shown.blocks
         activity = strategy_activity(details)
         if not activity.empty:
@@ -504,8 +521,12 @@ class FullReport(Reporter):
         f = table.frame.set_index("Variant")
         full = max(sets, key=lambda v: len(sets[v]))
         imp = f.at[full, f"Improvement over {base} (%)"]
+        med = totals.groupby("label")["total"].median()
         self.headlines.append(f"{exp} / {prob} (ablation): mean total cost {T.fmt(f.at[base, 'Mean'])} for {base}, "
-                              f"{T.fmt(f.at[full, 'Mean'])} for {full}: {T.fmt(imp)} % improvement over {base}.")
+                              f"{T.fmt(f.at[full, 'Mean'])} for {full} ({T.fmt(abs(imp))} % "
+                              f"{'lower' if imp >= 0 else 'higher'} mean; medians "
+                              f"{T.fmt(float(med.get(base, np.nan)))} and {T.fmt(float(med.get(full, np.nan)))}); "
+                              "whether the difference is significant is in the Wilcoxon tables.")
         if not history.empty:
             budget = stats.base_budget(history, base)
             at = stats.best_at_evaluations(history, budget)
@@ -534,4 +555,6 @@ class FullReport(Reporter):
             g = g.assign(_m=g["mean"].fillna(np.inf)).sort_values(["infinite", "_m"], kind="stable")
             b = g[g["base"]]
             base_txt = f"; base setting {b.iloc[0]['setting']}" if len(b) else ""
-            self.headlines.append(f"{exp} / {prob} (sensitivity): {p} is best at {g.iloc[0]['setting']}{base_txt}.")
+            self.headlines.append(f"{exp} / {prob} (sensitivity): {p}: lowest mean total cost at "
+                                  f"{g.iloc[0]['setting']}{base_txt} (a description; the tests are in the Wilcoxon "
+                                  "table).")
