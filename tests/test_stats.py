@@ -264,10 +264,15 @@ def test_robust_summary_medians_iqr_rates_and_paired_differences():
     r = stats.robust_summary(runs, "R", resamples=500).set_index("label")
     assert r.at["R", "median"] == pytest.approx(2.5) and r.at["R", "iqr"] == pytest.approx(1.5)
     assert r.at["R", "feasible_rate"] == pytest.approx(0.8) and r.at["R", "infinite"] == 1
-    assert r.at["R", "mean_lo"] <= 2.5 <= r.at["R", "mean_hi"]
     assert r.at["B", "pairs"] == 4 and r.at["B", "diff_mean"] == pytest.approx(1.0)
-    assert (r.at["B", "diff_lo"], r.at["B", "diff_hi"]) == (1.0, 1.0)  # every paired difference is 1
     assert math.isnan(r.at["R", "diff_mean"])
+    # 4 or 5 values: no interval (a percentile bootstrap there covers well below its level)
+    assert all(math.isnan(r.at[lab, c]) for lab in "RB" for c in ("mean_lo", "mean_hi"))
+    assert math.isnan(r.at["B", "diff_lo"]) and math.isnan(r.at["B", "diff_hi"])
+    runs = _runs({"R": [float(v) for v in range(1, 13)] + [np.inf], "B": [float(v) + 1 for v in range(1, 14)]})
+    r = stats.robust_summary(runs, "R", resamples=500).set_index("label")
+    assert r.at["R", "mean_lo"] <= 6.5 <= r.at["R", "mean_hi"]
+    assert (r.at["B", "diff_lo"], r.at["B", "diff_hi"]) == (1.0, 1.0)  # every paired difference is 1
 
 
 def test_best_at_evaluations_reads_each_run_at_a_common_count():

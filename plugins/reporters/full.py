@@ -417,8 +417,12 @@ class FullReport(Reporter):
             floor = 2.0 / 2 ** int(g["n_pairs"].max()) if g["n_pairs"].max() > 0 else 1.0
             caveat = (f" With at most {int(g['n_pairs'].max())} non-zero pairs the smallest attainable exact p is "
                       f"{T.fmt(floor)}, so no difference can reach alpha = {self.alpha}." if floor >= self.alpha else "")
+            m = int(g["other"].nunique())
+            chance = (f" Holm corrects within each problem; over the {n} problems, about {n * m * self.alpha:.2g} of "
+                      f"these {n * m} tests would come out significant by chance if nothing differed."
+                      if n > 1 else "")
             self.headlines.append(f"{exp}: {ref} against the others (Wilcoxon, Holm-corrected, {n} problem(s)): "
-                                  + "; ".join(parts) + "." + caveat)
+                                  + "; ".join(parts) + "." + caveat + chance)
 
     def _case(self, doc: Document, exp: str, prob: str, runs: pd.DataFrame, history: Callable[[], pd.DataFrame],
               details: pd.DataFrame, wtab: pd.DataFrame) -> None:

@@ -205,9 +205,12 @@ def robust_table(robust: pd.DataFrame, key: str, title: str) -> Table:
         f"paired mean diff. to {ref}": f["diff_mean"],
         "diff. 95% CI": [fmt_interval(a, b) for a, b in zip(f["diff_lo"], f["diff_hi"])], "pairs": f["pairs"],
     })
-    note = (f"Finite per-run totals. Intervals: percentile bootstrap (seeded; the intervals of scipy.stats.bootstrap). Paired "
+    note = (f"Finite per-run totals. Intervals: percentile bootstrap (seeded; the intervals of scipy.stats.bootstrap), "
+            f"n/a below {S.MIN_INTERVAL_N} values; on heavy-tailed costs they cover less than 95 % even above "
+            "(about 78 % at 10 and 86 % at 30 lognormal values): read them as rough. Paired "
             f"difference = algorithm minus {ref} over runs with the same index where both are finite (> 0: {ref} "
-            "costs less). Feasible rate: share of runs feasible for every agent.")
+            "costs less; a run infinite on either side is left out, so the infinite counts must be read beside "
+            "it). Feasible rate: share of runs feasible for every agent.")
     return Table(key, title, frame, note)
 
 
