@@ -234,3 +234,9 @@ def test_no_island_note_at_sea_level_altitudes(tmp_path):
     env, fleet = _base()
     exp = _load(tmp_path, env, fleet, extra=", altitude = [0.0, 6.0]")  # no division by zero, no note
     assert not [n for n in exp.notes if "wide at altitude" in n]
+
+
+def test_key_points_below_sea_level_are_refused(tmp_path):
+    env, fleet = _base()
+    msg = _error(tmp_path, env, fleet, extra=", altitude = [-1, 6]")
+    assert "altitude = [-1.0, 6.0]: z_low must be >= 0 km" in msg and "e.g. altitude = [0.5, 6]" in msg

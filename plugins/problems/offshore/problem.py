@@ -72,6 +72,9 @@ class OffshoreParams(ProblemParams):
         lo, hi = self.altitude
         if not lo < hi:
             raise ValueError(f"altitude = {[lo, hi]}: need z_low < z_high (km), e.g. altitude = [0.5, 10]")
+        if lo < 0:
+            raise ValueError(f"altitude = {[lo, hi]}: z_low must be >= 0 km (sea level: key points fly above the "
+                             "sea), e.g. altitude = [0.5, 6]")
         if self.samples < self.key_points + 2:
             raise ValueError(
                 f"samples = {self.samples} is below key_points + 2 = {self.key_points + 2}; "
