@@ -261,3 +261,17 @@ def test_reporters_hold_no_name_of_the_paper():
     found = [f"{src.name}: {n}" for src in sources for n in sorted(names)
              if re.search(rf"(?<![\w+-]){re.escape(n)}(?![\w+-])", src.read_text(encoding="utf-8"))]
     assert found == []
+
+
+def test_a_claim_on_runs_two_experiments_share_is_counted_once():
+    from mtjo_bench.plugins.reporters.claims import Claim
+    from mtjo_bench.plugins.reporters.paper import _once
+
+    ev = "median 1 vs 2; signed-rank p = 0.01, Holm p = {} (m = {}), A12 = 0.6 [0.5, 0.7], 30 pairs"
+    claims = [Claim("paper", "f = 0.1", "S2", "G costs less than T", "Table 14", "reproduced", ev.format(0.04, 4)),
+              Claim("paper", "f = 1.0", "S2", "G costs less than T", "Table 14", "inconclusive", ev.format(0.06, 4)),
+              Claim("equal", "f = 1.0", "S2", "G costs less than T", "Table 14", "reproduced", ev.format(0.02, 2)),
+              Claim("paper", "f = 1.0", "B", "G costs less than T", "Table 14", "reproduced", ev.format(0.04, 4))]
+    out = _once(claims)
+    assert [c.counted for c in out] == [True, False, True, True]  # other protocol, other case: their own
+    assert out[1].evidence.endswith("(the same runs and numbers as under f = 0.1: counted there)")

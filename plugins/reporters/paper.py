@@ -16,6 +16,8 @@ folder, if present, is included at the end of the section.
 
 from __future__ import annotations
 
+import dataclasses
+
 import tomllib
 from pathlib import Path
 from typing import Any
@@ -28,7 +30,7 @@ from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.framework.verdicts import VERDICTS, DecisionRule, better_family
 
 from . import tables as T
-from .claims import NOT_A_CLAIM, ExperimentPlan, ablation_claims, comparison_claims, sensitivity_claims
+from .claims import NOT_A_CLAIM, Claim, ExperimentPlan, ablation_claims, comparison_claims, sensitivity_claims
 from .document import Document
 from .full import FullReport, _slug
 from .options import PUBLISHED_DIR, PaperOptions
@@ -70,6 +72,31 @@ def _aliases(store: ResultStore, exp: str) -> dict[str, str]:
     return {r.label: first.setdefault(r.config_hash, r.label) for r in v.itertuples()}
 
 
+def _once(claims: list[Claim]) -> list[Claim]:
+    """The claims with each piece of evidence counted once.
+
+    Two experiments can hold the same runs (an ablation run at two settings of one
+    strategy parameter shares its variants without that strategy): the same claim on the same case and protocol, with the
+    same evidence (its Holm-corrected p aside, which depends on the family), is then
+    listed under both settings but counted only under the first; the repeat says so.
+    """
+    import re
+
+    seen: dict[tuple[str, str, str, str], str] = {}
+    out = []
+    for c in claims:
+        # the runs' own numbers: a Holm-corrected p depends on the family the claim sits in
+        key = (c.protocol, c.case, c.claim, re.sub(r"Holm p = [^,(]*\(m = \d+\), ", "", c.evidence))
+        if c.counted and key in seen:
+            first = seen[key] or "the default setting"
+            c = dataclasses.replace(c, counted=False, evidence=f"{c.evidence} (the same runs and numbers as under "
+                                                              f"{first}: counted there)")
+        elif c.counted:
+            seen[key] = c.setting
+        out.append(c)
+    return out
+
+
 class PaperReport(FullReport):
     """The full report plus the comparison with a published paper, claim by claim."""
 
@@ -104,7 +131,7 @@ class PaperReport(FullReport):
                 claims += ablation_claims(plan, er, published)
             else:
                 claims += sensitivity_claims(plan, er, published, _aliases(store, plan.name))
-        frame = pd.DataFrame([c.__dict__ for c in claims])
+        frame = pd.DataFrame([c.__dict__ for c in _once(claims)])
         if len(frame):
             self._verdict_sections(doc, frame)
         for plan in plans:
