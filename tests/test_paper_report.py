@@ -275,3 +275,20 @@ def test_a_claim_on_runs_two_experiments_share_is_counted_once():
     out = _once(claims)
     assert [c.counted for c in out] == [True, False, True, True]  # other protocol, other case: their own
     assert out[1].evidence.endswith("(the same runs and numbers as under f = 0.1: counted there)")
+
+
+def test_a_claim_says_how_many_runs_lost_their_partner():
+    import pandas as pd
+
+    from mtjo_bench.framework.verdicts import DecisionRule
+    from mtjo_bench.plugins.reporters.claims import ExperimentPlan, _family_claims
+
+    plan = ExperimentPlan("e", "comparison", "paper", "", {}, {}, DecisionRule(resamples=200))
+    runs = list(range(12))
+    totals = pd.DataFrame({"label": ["A"] * 12 + ["B"] * 9, "run": runs + runs[:9],
+                           "total": [float(r) for r in runs] + [float(r) + 1 for r in runs[:9]]})
+    (claim,) = _family_claims(plan, "S", [("A", "B")], totals, lambda a, b: f"{a} costs less than {b}", "T")
+    assert "9 pairs (3 run(s) without a partner, e.g. a failed run, left out)" in claim.evidence
+    full = totals[totals["run"] < 9]
+    (claim,) = _family_claims(plan, "S", [("A", "B")], full, lambda a, b: f"{a} costs less than {b}", "T")
+    assert "without a partner" not in claim.evidence

@@ -98,13 +98,16 @@ def _family_claims(plan: ExperimentPlan, case: str, pairs: list[tuple[str, str]]
                    note: Callable[[str, str], str] | None = None) -> list[Claim]:
     """One "first costs less than second" claim per pair, Holm over the pairs."""
     pairs = [(a, b) for a, b in pairs if (totals["label"] == a).any() and (totals["label"] == b).any()]
-    fam = better_family([_pair(totals, a, b) for a, b in pairs], plan.rule)
+    samples = [stats.paired_samples(totals, a, b) for a, b in pairs]
+    fam = better_family([(x, y) for x, y, _ in samples], plan.rule)
     out = []
-    for (a, b), r in zip(pairs, fam):
+    for (a, b), r, (_, _, dropped) in zip(pairs, fam, samples):
         counted = claimed(a, b) if claimed is not None else True
         ev = (f"median {T.fmt(float(_totals(totals, a).median()))} vs {T.fmt(float(_totals(totals, b).median()))}; "
               f"signed-rank p = {T.fmt(r['p'])}, Holm p = {T.fmt(r['p_holm'])} (m = {len(pairs)}), "
               f"A12 = {T.fmt(r['a12'])} [{T.fmt(r['a12_lo'])}, {T.fmt(r['a12_hi'])}], {r['n']} pairs")
+        if dropped:  # a failed run leaves its partner out: not at random if failures hit the hard seeds
+            ev += f" ({dropped} run(s) without a partner, e.g. a failed run, left out)"
         if note is not None:
             ev += "; " + note(a, b)
         out.append(Claim(plan.protocol, plan.setting, case, text(a, b), source,
