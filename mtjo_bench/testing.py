@@ -270,7 +270,22 @@ def check_strategy(name: str, host: PluginHost | None = None, optimizer: str | N
             return [CheckResult(name, "strategy", "host optimizer", False,
                                 f"no registered optimizer offers the hook points {sorted(scls.requires)}")]
         optimizer = "tjo" if "tjo" in fits else fits[0]
-    results = _run_checks(name, "strategy", _search_checks(lambda: _instances(host, optimizer, [name])))
+    make = lambda: _instances(host, optimizer, [name])  # noqa: E731
+    checks = _search_checks(make)
+
+    def storable() -> str:
+        from .framework.values import UnstorableValue, plain
+
+        out = _run(make, _Recorder(), Budget(iterations=8))
+        stats = out.agents[0].strategy_stats.get(name, {})
+        try:
+            plain(stats, f"strategy {name!r} stats")
+        except UnstorableValue as e:
+            raise _Fail(f"{e} (every run would fail when it is stored)") from None
+        return f"stats {sorted(stats)[:6]} storable" if stats else "no stats recorded"
+
+    checks["storable"] = storable
+    results = _run_checks(name, "strategy", checks)
     return [CheckResult(r.plugin, r.kind, r.check, r.passed, f"{r.detail} (on {optimizer})") for r in results]
 
 

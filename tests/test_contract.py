@@ -31,7 +31,7 @@ def test_optimizer_keeps_the_contract(name):
 
 @pytest.mark.parametrize("name", HOST.strategies.names())
 def test_strategy_keeps_the_contract(name):
-    _assert_all_passed(check_strategy(name), SEARCH_CHECKS)
+    _assert_all_passed(check_strategy(name), SEARCH_CHECKS | {"storable"})
 
 
 @pytest.mark.parametrize("name", HOST.problems.names())

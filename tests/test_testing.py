@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mtjo_bench import Evaluation, Optimizer, OptimizerParams, Problem, ProblemParams, hookimpl
+from mtjo_bench import Evaluation, Optimizer, OptimizerParams, Problem, ProblemParams, Strategy, hookimpl
 from mtjo_bench.framework.errors import PluginError
 from mtjo_bench.framework.registry import build_host
 from mtjo_bench.testing import assert_plugin, check_optimizer, check_plugin, check_problem
@@ -76,11 +76,35 @@ class _NegativeViolation(_Unvectorized):
         return Evaluation(f, -np.ones(len(X)))
 
 
+class _ObjectStats(Strategy):
+    """Records a value no results store can hold."""
+
+    name = "object_stats"
+
+    def end_of_iteration(self, state, ctx):
+        self.stats["handle"] = object()
+
+
+class _ArrayStats(Strategy):
+    """Records what the store converts (a short array, a string)."""
+
+    name = "array_stats"
+
+    def end_of_iteration(self, state, ctx):
+        self.stats["recent"] = np.array([state.best_f, state.best_f])
+        self.stats["mode"] = "fast"
+
+
 class _Plugin:
     @hookimpl
     def mtjo_register_optimizers(self, registry):
         for cls in (_Greedy, _Unseeded, _Frozen, _Crashing):
             registry.add(cls)
+
+    @hookimpl
+    def mtjo_register_strategies(self, registry):
+        registry.add(_ObjectStats)
+        registry.add(_ArrayStats)
 
     @hookimpl
     def mtjo_register_problems(self, registry):
@@ -142,3 +166,13 @@ def test_a_reporter_has_no_checks(host):
     assert check_plugin("markdown", host) == []
     with pytest.raises(AssertionError, match="no contract checks"):
         assert_plugin("markdown", host)
+
+
+def test_strategy_stats_a_run_could_not_store_fail_the_storable_check(host):
+    from mtjo_bench.testing import check_strategy
+
+    bad = {r.check: r for r in check_strategy("object_stats", host)}
+    assert not bad["storable"].passed and "stats['handle']" in bad["storable"].detail
+    assert all(r.passed for c, r in bad.items() if c != "storable")
+    good = {r.check: r for r in check_strategy("array_stats", host)}
+    assert good["storable"].passed and "['mode', 'recent']" in good["storable"].detail
