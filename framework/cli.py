@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import threading
 import warnings
@@ -239,10 +240,14 @@ def _error_line(text: str, limit: int = 300) -> str:
     """
     import re
 
+    group = "Exception Group Traceback" in (text or "")  # margins only an exception group's text has
     lines = []
     for line in (text or "").strip().splitlines():
-        line = re.sub(r"^ *[|+] ?", "", line) if re.match(r"^ *[|+]( |-|$)", line) else line
-        if line.strip() and not re.fullmatch(r"[-+]+[- \d+.]*", line.strip()):
+        if group:
+            line = re.sub(r"^ *[|+] ?", "", line) if re.match(r"^ *[|+]( |-|$)", line) else line
+            if re.fullmatch(r"[-+]+[- \d+.]*", line.strip()):
+                continue  # a separator between sub-exceptions
+        if line.strip():
             lines.append(line)
     if not lines:
         return "failed"
@@ -318,8 +323,6 @@ def _print_reports(paths: list[Path]) -> None:
     if docs and len(paths) > len(docs):
         print(f"        (+{len(paths) - len(docs)} figure and table files beside them)")
     elif paths and not docs:  # a reporter writing only data files (CSV, ...): say where they are
-        import os
-
         where = Path(os.path.commonpath([p.resolve().parent for p in paths]))
         print(f"report: {len(paths)} file(s) in {where}" if len(paths) > 1 else f"report: {paths[0]}")
 
@@ -631,6 +634,21 @@ def _on_sigterm(signum, frame) -> None:
     raise _Terminated
 
 
+def _default_sigterm_in_child() -> None:
+    """A forked child (a figure pool's worker, the archive rebuild) gets SIGTERM's default
+    back: ``Pool.terminate`` ends it with SIGTERM, which must not raise in it."""
+    import signal
+
+    if signal.getsignal(signal.SIGTERM) is _on_sigterm:
+        try:
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        except ValueError:  # pragma: no cover - not the child's main thread
+            pass
+
+
+_AT_FORK: list[bool] = []
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
@@ -647,7 +665,12 @@ def main(argv: list[str] | None = None) -> int:
     import signal
 
     previous = None
-    if threading.current_thread() is threading.main_thread():  # a signal handler needs the main thread
+    # a handler needs the main thread; a caller's SIG_IGN (or a handler set from C) is left alone
+    if threading.current_thread() is threading.main_thread() and \
+            signal.getsignal(signal.SIGTERM) not in (signal.SIG_IGN, None):
+        if not _AT_FORK and hasattr(os, "register_at_fork"):
+            os.register_at_fork(after_in_child=_default_sigterm_in_child)
+            _AT_FORK.append(True)
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.command != "export":  # export reads the store only; every other command needs plugins

@@ -97,6 +97,14 @@ def _pool(ctx, workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_exit_with_parent)
 
 
+def _stop_workers(pool: ProcessPoolExecutor) -> None:
+    """End a pool's workers now (an interrupted command does not wait for the runs in flight;
+    they are not stored, and a resume runs them again)."""
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        if proc.is_alive():
+            proc.terminate()
+
+
 def _died(spec: RunSpec, detail: str) -> RunResult:
     return RunResult(spec=spec, status="failed", error=f"worker process died while executing this run ({detail})")
 
@@ -143,6 +151,9 @@ class ProcessExecutor(Executor):
                 if broken:
                     suspects.extend(futures.values())
                     futures.clear()
+        except (KeyboardInterrupt, SystemExit):
+            _stop_workers(pool)  # Ctrl-C or SIGTERM of this process alone: runs in flight are not awaited
+            raise
         finally:
             # if the consumer stops early, runs not yet started are dropped
             pool.shutdown(wait=True, cancel_futures=True)
@@ -165,6 +176,10 @@ class ProcessExecutor(Executor):
                     res = RunResult(spec=spec, status="failed", error=f"worker could not return this run's result: "
                                                           f"{type(e).__name__}: {e}")
                 yield res
+        except (KeyboardInterrupt, SystemExit):
+            if pool is not None:
+                _stop_workers(pool)
+            raise
         finally:
             if pool is not None:
                 pool.shutdown(wait=True, cancel_futures=True)

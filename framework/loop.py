@@ -399,6 +399,8 @@ def _initial_state(problem: Problem, agent: int, population: int, rng: np.random
         if X.shape != (population, lo.shape[0]):
             raise ValueError(f"problem {problem.name!r}: initial_population returned shape {X.shape}, "
                              f"expected {(population, lo.shape[0])}")
+        _refuse_nonfinite(X, f"problem {problem.name!r}: initial_population returned {{kind}} positions",
+                          "the run is failed rather than started from them")
         X = np.clip(X, lo, hi)
     unset = np.full(population, np.inf)
     return SearchState(

@@ -182,8 +182,9 @@ def invalid_defaults(model: type[BaseModel], given: Mapping[str, Any] | None = N
         if field.default is PydanticUndefined and field.default_factory is None:
             continue
         key = _input_key(field, name)
-        if key in given or name in given:
-            continue
+        choices = getattr(field.validation_alias, "choices", None) or ()
+        if {key, name, field.alias, *(c for c in choices if isinstance(c, str))} & set(given):
+            continue  # given under one of its names
         value = field.get_default(call_default_factory=True)
         if value is None:
             continue

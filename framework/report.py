@@ -8,7 +8,7 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, ClassVar, NamedTuple
 
-from .errors import ConfigError, MtjoError
+from .errors import ConfigError, StoreError
 from .models import StrictModel
 
 if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built
@@ -205,8 +205,8 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
                 out = rep.build(store, Path(folder))
                 returned = True
                 written.extend(_written(n, out))
-            except MtjoError:
-                raise  # the folder or the input is at fault (a damaged store, say), not this reporter
+            except StoreError:
+                raise  # the folder is at fault (a damaged results database), not this reporter
             except (Exception, SystemExit) as e:  # one reporter's fault: recorded, and the others still build
                 failure = _failure(n, e, Path(folder), locate=not returned)  # a bad return: no framework line
                 if on_failure is not None:

@@ -30,7 +30,8 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
 
     Columns: experiment, problem, label, runs, failed, mean, median, best,
     feasible_rate (0..1, NaN without a finished run), rank (average Friedman rank;
-    NaN with fewer than two complete runs).
+    NaN with fewer than two complete runs), same_as (the first label with the same
+    configuration, i.e. the same run keys; empty for a label of its own).
     """
     import pandas as pd
 
@@ -63,10 +64,10 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
             "failed": rec.failed, "mean": rec.mean, "median": rec.median, "best": rec.min,
             "infinite": rec.infinite,
             "feasible_rate": rec.feasible / rec.runs if rec.runs else float("nan"),
-            "rank": ranks.get(key, float("nan")),
+            "rank": ranks.get(key, float("nan")), "same_as": alias.get(key, ""),
         })
     return pd.DataFrame(rows, columns=["experiment", "problem", "label", "runs", "failed", "mean", "median",
-                                       "best", "infinite", "feasible_rate", "rank"])
+                                       "best", "infinite", "feasible_rate", "rank", "same_as"])
 
 
 def _num(v: float) -> str:
@@ -89,10 +90,13 @@ def print_results(table: "pd.DataFrame", console: "Console") -> None:
                          min_width=12 if col == "algorithm" else None)
         # bold: the one row with the fewest infinite runs and, among those, the lowest mean, and
         # the one lowest average rank; nothing when rows tie (every run alike, say)
+        # a label with another's configuration (same_as) is that label's runs again: not a second row in a tie
+        same = grp["same_as"] if "same_as" in grp.columns else [""] * len(grp)
         order = [(int(r.infinite), float("inf") if math.isnan(r.mean) else float(r.mean)) for r in grp.itertuples()]
-        lead = min(order) if order else None
-        best_mean = lead if lead is not None and order.count(lead) == 1 and math.isfinite(lead[1]) else None
-        ranked = [float(v) for v in grp["rank"] if not math.isnan(v)]
+        own = [k for k, s in zip(order, same) if not s]
+        lead = min(own) if own else None
+        best_mean = lead if lead is not None and own.count(lead) == 1 and math.isfinite(lead[1]) else None
+        ranked = [float(v) for v, s in zip(grp["rank"], same) if not math.isnan(v) and not s]
         best_rank = min(ranked) if ranked and ranked.count(min(ranked)) == 1 else None
         for r, key in zip(grp.itertuples(index=False), order):
             runs = f"{r.runs}" + (f" (+{r.failed} failed)" if r.failed else "")

@@ -278,6 +278,8 @@ def vargha_delaney_a12(x: Sequence[float], y: Sequence[float]) -> float:
 
 def a12_magnitude(a: float) -> str:
     """Vargha and Delaney's labels on |A - 0.5|: <0.06 negligible, <0.14 small, <0.21 medium, else large."""
+    if not np.isfinite(a):
+        return "n/a"
     e = abs(a - 0.5)
     return "negligible" if e < 0.06 else "small" if e < 0.14 else "medium" if e < 0.21 else "large"
 
@@ -360,7 +362,8 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
             res = signed_rank_test(x, y)
             xa = grp.loc[grp["label"] == ref, "total"].to_numpy(float)
             ya = grp.loc[grp["label"] == other, "total"].to_numpy(float)
-            a = vargha_delaney_a12(y, x)  # on the pairs the test uses (a run whose partner failed is out)
+            # on the pairs the test uses (a run whose partner failed is out); none: no effect size
+            a = vargha_delaney_a12(y, x) if x.size else float("nan")
             rs = rank_sum_test(xa, ya)
             case_rows.append({
                 "experiment": exp, "problem": prob, "reference": ref, "other": other,

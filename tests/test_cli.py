@@ -251,3 +251,26 @@ def test_sigterm_is_one_line_and_exit_143(monkeypatch, capsys):
     assert capsys.readouterr().err == ("mtjo-bench: terminated (SIGTERM); finished runs are stored, "
                                        "rerun the same command to resume\n")
     assert signal.getsignal(signal.SIGTERM) is before  # restored for whoever called main
+
+
+def test_show_bolds_a_leader_whose_configuration_another_label_repeats():
+    import pandas as pd
+    from rich.console import Console
+
+    from mtjo_bench.framework.show import print_results, results_table
+
+    rows = []
+    for pos, (lab, vals, keys) in enumerate([("base", [1.0, 2.0, 3.0], "k"), ("x=1 (default)", [1.0, 2.0, 3.0], "k"),
+                                             ("x=2", [5.0, 6.0, 7.0], "j")]):
+        for r, v in enumerate(vals):
+            rows.append({"experiment": "e", "problem": "p", "position": pos, "label": lab, "run": r, "key": f"{keys}{r}",
+                         "status": "ok", "agent": 0, "fitness": v, "feasible": True, "total_evaluations": 10,
+                         "wall_time": 0.1})
+    table = results_table(pd.DataFrame(rows))
+    assert list(table["same_as"]) == ["", "base", ""] and list(table["rank"]) == [1.0, 1.0, 2.0]
+    console = Console(width=120, record=True, force_terminal=True, color_system="standard")
+    print_results(table, console)
+    lines = console.export_text(styles=True).splitlines()
+    bold = "\x1b[1m"
+    assert bold in next(line for line in lines if "base" in line and "default" not in line)
+    assert bold not in next(line for line in lines if "x=2" in line)

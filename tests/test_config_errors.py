@@ -430,6 +430,11 @@ def test_a_failed_run_is_named_by_its_exception_not_by_the_last_line_of_the_trac
     except ValueError:
         text = traceback.format_exc()
     assert _error_line(text) == 'ValueError: one File "x.py", line 3 three'
+    try:
+        raise ValueError("diff:\n- a\n+ b\n| table | row |\n-1.5")  # margins of a message, not of a group
+    except ValueError:
+        text = traceback.format_exc()
+    assert _error_line(text) == "ValueError: diff: - a + b | table | row | -1.5"
     assert _error_line("") == "failed"
 
 
@@ -480,7 +485,7 @@ def test_defaults_are_judged_only_where_they_can_be():
         z: int = Field(0, ge=1, validation_alias=AliasChoices("zz", "z"))
 
     assert [(k, v) for k, v, _ in invalid_defaults(Aliased)] == [("zz", 0)]
-    assert invalid_defaults(Aliased, {"zz": 3}) == ()
+    assert invalid_defaults(Aliased, {"zz": 3}) == () == invalid_defaults(Aliased, {"z": 3})  # either name
     with pytest.raises(ConfigError, match=r"p\.zz: the plugin's default 0 breaks its own declaration"):
         _validate_params("e.toml", "p", Aliased, {})
 

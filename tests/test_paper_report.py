@@ -267,13 +267,18 @@ def test_a_claim_on_runs_two_experiments_share_is_counted_once():
     from mtjo_bench.plugins.reporters.claims import Claim
     from mtjo_bench.plugins.reporters.paper import _once
 
-    ev = "median 1 vs 2; signed-rank p = 0.01, Holm p = {} (m = {}), A12 = 0.6 [0.5, 0.7], 30 pairs"
-    claims = [Claim("paper", "f = 0.1", "S2", "G costs less than T", "Table 14", "reproduced", ev.format(0.04, 4)),
-              Claim("paper", "f = 1.0", "S2", "G costs less than T", "Table 14", "inconclusive", ev.format(0.06, 4)),
-              Claim("equal", "f = 1.0", "S2", "G costs less than T", "Table 14", "reproduced", ev.format(0.02, 2)),
-              Claim("paper", "f = 1.0", "B", "G costs less than T", "Table 14", "reproduced", ev.format(0.04, 4))]
+    ev = "median 0 vs 0; signed-rank p = 1, Holm p = 1 (m = 4), A12 = 0.5 [0.5, 0.5], 10 pairs"
+    same = (("g0", "g1"), ("t0", "t1"))
+    claims = [Claim("paper", "f = 0.1", "S2", "G costs less than T", "Table 14", "inconclusive", ev, True, same),
+              Claim("paper", "f = 1.0", "S2", "G costs less than T", "Table 14", "inconclusive", ev, True, same),
+              Claim("equal", "f = 1.0", "S2", "G costs less than T", "Table 14", "inconclusive", ev, True, same),
+              Claim("paper", "f = 1.0", "B", "G costs less than T", "Table 14", "inconclusive", ev, True, same),
+              # the same words on other runs (every run at the optimum, say): its own evidence
+              Claim("paper", "f = 2.0", "S2", "G costs less than T", "Table 14", "inconclusive", ev, True,
+                    (("g9",), ("t9",))),
+              Claim("paper", "f = 3.0", "S2", "G costs less than T", "Table 14", "inconclusive", ev)]  # runs unknown
     out = _once(claims)
-    assert [c.counted for c in out] == [True, False, True, True]  # other protocol, other case: their own
+    assert [c.counted for c in out] == [True, False, True, True, True, True]  # other protocol, case, runs: own
     assert out[1].evidence.endswith("(the same runs and numbers as under f = 0.1: counted there)")
 
 

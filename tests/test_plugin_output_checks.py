@@ -76,3 +76,18 @@ def test_the_caller_is_looked_up_only_for_an_error(monkeypatch):
     monkeypatch.setattr(loop, "_caller", slow)
     ctx, _ = make_state(_sphere(), 6)
     ctx.evaluate(np.zeros((3, 5)))
+
+
+def test_a_nan_initial_population_is_the_problems_fault():
+    from mtjo_bench.framework.loop import _initial_state
+
+    problem = _sphere()
+
+    def nan_rows(n, agent, rng):
+        X = np.zeros((n, 5))
+        X[2, 1] = np.nan
+        return X
+
+    problem.initial_population = nan_rows
+    with pytest.raises(ValueError, match=r"^problem 'sphere': initial_population returned NaN positions in 1 of 6 "):
+        _initial_state(problem, 0, 6, np.random.default_rng(0))

@@ -520,3 +520,10 @@ def test_codes_are_numpys_unique_with_inverse(values):
     want_u, want_i = np.unique(values, return_inverse=True)
     np.testing.assert_array_equal(uniq, want_u)
     np.testing.assert_array_equal(inverse, want_i.ravel())
+
+
+def test_two_labels_without_a_common_run_get_no_effect_size_and_no_finding():
+    runs = _runs({"A": [1.0, 2, 3, 4, 5, 6], "B": [2.0, 3, 4, 5, 6, 7]}, failed={"A": [3, 4, 5], "B": [0, 1, 2]})
+    w = stats.wilcoxon_table(runs, "A").iloc[0]
+    assert w["n_pairs"] == 0 and np.isnan(w["a12"]) and w["magnitude"] == "n/a"
+    assert w["outcome"] == "too few pairs"

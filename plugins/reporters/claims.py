@@ -40,6 +40,9 @@ class Claim:
     verdict: str  # "reproduced" | "contradicted" | "inconclusive" | NOT_A_CLAIM
     evidence: str
     counted: bool = True
+    #: the run keys of the two samples compared (when known): the same claim on the same runs
+    #: in two experiments is one piece of evidence (``paper._once``); not shown
+    runs: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -95,7 +98,8 @@ def _mean(a, axis=-1):
 
 def _family_claims(plan: ExperimentPlan, case: str, pairs: list[tuple[str, str]], totals: pd.DataFrame,
                    text: Callable[[str, str], str], source: str, claimed: Callable[[str, str], bool] | None = None,
-                   note: Callable[[str, str], str] | None = None) -> list[Claim]:
+                   note: Callable[[str, str], str] | None = None,
+                   keys: Mapping[str, frozenset] | None = None) -> list[Claim]:
     """One "first costs less than second" claim per pair, Holm over the pairs."""
     pairs = [(a, b) for a, b in pairs if (totals["label"] == a).any() and (totals["label"] == b).any()]
     samples = [stats.paired_samples(totals, a, b) for a, b in pairs]
@@ -110,8 +114,9 @@ def _family_claims(plan: ExperimentPlan, case: str, pairs: list[tuple[str, str]]
             ev += f" ({dropped} run(s) without a partner, e.g. a failed run, left out)"
         if note is not None:
             ev += "; " + note(a, b)
+        runs = (tuple(sorted(keys[a])), tuple(sorted(keys[b]))) if keys and a in keys and b in keys else ()
         out.append(Claim(plan.protocol, plan.setting, case, text(a, b), source,
-                         r["verdict"] if counted else NOT_A_CLAIM, ev, counted))
+                         r["verdict"] if counted else NOT_A_CLAIM, ev, counted, runs))
     return out
 
 
@@ -196,10 +201,11 @@ def ablation_claims(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[st
             steps.append((present[-1], present[0]))
         names = {plan.label(v): v for v in present}
         mean = dict(zip(variants, pub["mean"]))
+        keys = ({lab: frozenset(g["key"]) for lab, g in cr.groupby("label")} if "key" in cr.columns else None)
         claims += _family_claims(
             plan, case, [(plan.label(a), plan.label(b)) for a, b in steps], totals,
             lambda a, b: f"{names[a]} costs less than {names[b]}", pub["table"],
-            note=lambda a, b: f"paper means {T.fmt(mean[names[a]])} vs {T.fmt(mean[names[b]])}")
+            note=lambda a, b: f"paper means {T.fmt(mean[names[a]])} vs {T.fmt(mean[names[b]])}", keys=keys)
         std = dict(zip(variants, pub["std"]))
         for before, after in zip(present, present[1:]):
             if std[after] < 0.5 * std[before]:  # the steps the paper reports as a sharp cut in std

@@ -413,13 +413,16 @@ class FullReport(Reporter):
             parts = []
             for other, go in g.groupby("other", sort=False):
                 b, w = int((go["outcome"] == "better").sum()), int((go["outcome"] == "worse").sum())
-                parts.append(f"{other}: better in {b}, worse in {w} of {len(go)}")
-            floor = 2.0 / 2 ** int(g["n_pairs"].max()) if g["n_pairs"].max() > 0 else 1.0
-            caveat = (f" With at most {int(g['n_pairs'].max())} non-zero pairs the smallest attainable exact p is "
-                      f"{T.fmt(floor)}, so no difference can reach alpha = {self.alpha}." if floor >= self.alpha else "")
-            m = int(g["other"].nunique())
-            chance = (f" Holm corrects within each problem; over the {n} problems, about {n * m * self.alpha:.2g} of "
-                      f"these {n * m} tests would come out significant by chance if nothing differed."
+                mixed = int((go["outcome"] == "mixed").sum())
+                parts.append(f"{other}: better in {b}, worse in {w}" + (f", mixed in {mixed}" if mixed else "")
+                             + f" of {len(go)}")
+            # the smallest p Holm can give in each problem: m tests of at most n non-zero pairs
+            floors = [len(gp) * 2.0 / 2.0 ** int(gp["n_pairs"].max()) for _, gp in g.groupby("problem", sort=False)]
+            caveat = (f" With at most {int(g['n_pairs'].max())} non-zero pairs and Holm over the rivals of a "
+                      f"problem, the smallest attainable p is {T.fmt(min(floors))}, so no difference can reach "
+                      f"alpha = {self.alpha}." if min(floors) >= self.alpha else "")
+            chance = (f" Holm holds the chance of any false finding to alpha within each problem; over the {n} "
+                      f"problems, up to about {n * self.alpha:.2g} of them could show one by chance."
                       if n > 1 else "")
             self.headlines.append(f"{exp}: {ref} against the others (Wilcoxon, Holm-corrected, {n} problem(s)): "
                                   + "; ".join(parts) + "." + caveat + chance)
@@ -525,10 +528,12 @@ class FullReport(Reporter):
         f = table.frame.set_index("Variant")
         full = max(sets, key=lambda v: len(sets[v]))
         imp = f.at[full, f"Improvement over {base} (%)"]
-        med = totals.groupby("label")["total"].median()
+        finite = totals[np.isfinite(totals["total"].to_numpy(float))]
+        med = finite.groupby("label")["total"].median()  # over finite totals, as in the tables
         self.headlines.append(f"{exp} / {prob} (ablation): mean total cost {T.fmt(f.at[base, 'Mean'])} for {base}, "
-                              f"{T.fmt(f.at[full, 'Mean'])} for {full} ({T.fmt(abs(imp))} % "
-                              f"{'lower' if imp >= 0 else 'higher'} mean; medians "
+                              f"{T.fmt(f.at[full, 'Mean'])} for {full} ("
+                              + (f"{T.fmt(abs(imp))} % {'lower' if imp >= 0 else 'higher'} mean; "
+                                 if np.isfinite(imp) else "") + "medians "
                               f"{T.fmt(float(med.get(base, np.nan)))} and {T.fmt(float(med.get(full, np.nan)))}); "
                               "whether the difference is significant is in the Wilcoxon tables.")
         if not history.empty:
@@ -559,6 +564,8 @@ class FullReport(Reporter):
             g = g.assign(_m=g["mean"].fillna(np.inf)).sort_values(["infinite", "_m"], kind="stable")
             b = g[g["base"]]
             base_txt = f"; base setting {b.iloc[0]['setting']}" if len(b) else ""
-            self.headlines.append(f"{exp} / {prob} (sensitivity): {p}: lowest mean total cost at "
-                                  f"{g.iloc[0]['setting']}{base_txt} (a description; the tests are in the Wilcoxon "
-                                  "table).")
+            lead = list(zip(g["infinite"].head(2), g["_m"].head(2)))
+            where = (f"tied between {g.iloc[0]['setting']} and {g.iloc[1]['setting']}" if len(lead) == 2
+                     and lead[0] == lead[1] else f"at {g.iloc[0]['setting']}")
+            self.headlines.append(f"{exp} / {prob} (sensitivity): {p}: lowest mean total cost {where}{base_txt} "
+                                  "(a description; the tests are in the Wilcoxon table).")

@@ -76,17 +76,18 @@ def _once(claims: list[Claim]) -> list[Claim]:
     """The claims with each piece of evidence counted once.
 
     Two experiments can hold the same runs (an ablation run at two settings of one
-    strategy parameter shares its variants without that strategy): the same claim on the same case and protocol, with the
-    same evidence (its Holm-corrected p aside, which depends on the family), is then
-    listed under both settings but counted only under the first; the repeat says so.
+    strategy parameter shares its variants without that strategy): the same claim on the
+    same case and protocol, on the same runs (their run keys), is then listed under both
+    settings but counted only under the first; the repeat says so.  A claim whose runs
+    are not recorded is always counted.
     """
-    import re
-
-    seen: dict[tuple[str, str, str, str], str] = {}
+    seen: dict[tuple, str] = {}
     out = []
     for c in claims:
-        # the runs' own numbers: a Holm-corrected p depends on the family the claim sits in
-        key = (c.protocol, c.case, c.claim, re.sub(r"Holm p = [^,(]*\(m = \d+\), ", "", c.evidence))
+        if not c.runs:  # the runs compared are not known: never taken for another claim's
+            out.append(c)
+            continue
+        key = (c.protocol, c.case, c.claim, c.runs)
         if c.counted and key in seen:
             first = seen[key] or "the default setting"
             c = dataclasses.replace(c, counted=False, evidence=f"{c.evidence} (the same runs and numbers as under "
@@ -131,7 +132,7 @@ class PaperReport(FullReport):
                 claims += ablation_claims(plan, er, published)
             else:
                 claims += sensitivity_claims(plan, er, published, _aliases(store, plan.name))
-        frame = pd.DataFrame([c.__dict__ for c in _once(claims)])
+        frame = pd.DataFrame([c.__dict__ for c in _once(claims)]).drop(columns=["runs"], errors="ignore")
         if len(frame):
             self._verdict_sections(doc, frame)
         for plan in plans:

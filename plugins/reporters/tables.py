@@ -147,11 +147,12 @@ def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> T
             "T_plus", "p", "p_holm", "a12", "magnitude", "outcome", "p_ranksum_holm", "ranksum_outcome", "disagree"]
     note = ("Signed-rank test on runs paired by run index (common random numbers), primary. n_pairs: non-zero "
             "differences used; zeros: tied pairs dropped; dropped: pairs missing a run. a12 = probability that a "
-            "run of the reference costs less than one of the other (0.5: no effect). outcome uses p_holm < alpha; "
-            "'not significant' is not 'no difference', and 'too few pairs' means the n_pairs non-zero pairs cannot "
-            "reach alpha at all (the exact test's smallest p is 2 / 2^n). "
-            "Robustness column: the unpaired rank-sum test on the same runs, Holm-corrected the same way; "
-            "disagree = the two outcomes differ.")
+            "run of the reference costs less than one of the other, on the pairs the test uses (0.5: no effect). "
+            "outcome: better/worse when p_holm < alpha and A12 and the paired differences point the same way, "
+            "'mixed' when they do not; 'not significant' is not 'no difference', and 'too few pairs' means the "
+            "problem's tests cannot reach alpha at all (the exact test's smallest p is 2 / 2^n, times the number "
+            "of tests under Holm). Robustness column: the unpaired rank-sum test on all runs, Holm-corrected the "
+            "same way; disagree = one test finds a difference the other does not.")
     return Table(key, "Wilcoxon signed-rank test, details with Holm correction and A12 effect size",
                  wtab[cols].reset_index(drop=True), note)
 
