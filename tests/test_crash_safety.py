@@ -246,6 +246,35 @@ def test_sigterm_of_the_cli_stops_cleanly_then_resume_stores_every_run_once(tmp_
     assert len(counts) == 2 * 2 * KILL_RUNS and set(counts.values()) == {1} and integrity(db) == "ok"
 
 
+def test_an_interrupted_pool_ends_its_workers_instead_of_waiting_for_their_runs(monkeypatch):
+    from mtjo_bench.framework import executors
+
+    raw = {"name": "endless", "runs": 2, "seed": 1, "population": 10, "budget": {"iterations": 10_000_000},
+           "problem": {"name": "sphere", "params": {"dim": 3}},
+           "algorithms": [{"label": "RS", "optimizer": "random_search"}]}
+    specs = expand_runs(resolve_experiment(raw, host=HOST))
+    stopped = []
+
+    def stop(pool):
+        stopped.extend(pool._processes.values())
+        real_stop(pool)
+
+    real_stop = executors._stop_workers
+    monkeypatch.setattr(executors, "_stop_workers", stop)
+    previous = signal.signal(signal.SIGALRM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
+    try:
+        signal.setitimer(signal.ITIMER_REAL, 3.0)  # Ctrl-C (or SIGTERM) while both runs are in flight
+        with pytest.raises(KeyboardInterrupt):
+            list(executors.ProcessExecutor(jobs=2).map(specs))
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    assert len(stopped) == 2
+    for proc in stopped:  # ended by the executor, not left to finish a 10-million-iteration run
+        proc.join(timeout=HANG_GUARD)
+        assert proc.exitcode == -signal.SIGTERM
+
+
 # ---------------------------------------------------------------- a worker that dies
 CRASH_MODULE = '''
 """Test plugin: random sampling that can end its own process."""
