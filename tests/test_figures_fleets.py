@@ -107,3 +107,13 @@ def test_boxplots_wrap_at_four_per_row_with_one_axis_rule():
     assert {ax.get_yscale() for ax in shown} == {"log"}  # one rule: the outlier panel decides for all
     w, h = fig.get_size_inches()
     assert w / h < 2.0  # a grid, not one long row
+
+
+def test_more_uavs_than_colours_are_told_apart_by_their_line_style():
+    p, paths = _fleet_problem(16)
+    fig = F.top_view_figure(p.environment, {"A": paths}, p.fleet)
+    lines = {ln.get_label(): ln for ln in fig.axes[0].lines if ln.get_label().startswith("Kestrel")}
+    assert len(lines) == 16
+    styles = {(ln.get_color(), ln.get_linestyle()) for ln in lines.values()}
+    assert len(styles) == 16  # the 15th and 16th reuse colours 1 and 2, dashed
+    assert lines["Kestrel A"].get_linestyle() == "-" and lines["Kestrel O"].get_linestyle() == "--"

@@ -51,6 +51,13 @@ def _colour(i: int) -> str:
     return _COLOURS[i % len(_COLOURS)]
 
 
+def _dashes(i: int) -> str:
+    """The line style of series ``i``: solid for the first round of :data:`_COLOURS`, then
+    dashed, dotted and dash-dotted, so a fleet of more than 14 UAVs (or as many curves)
+    never draws two series alike."""
+    return ("-", "--", ":", "-.")[(i // len(_COLOURS)) % 4]
+
+
 def save_figure(fig: Figure, stem: str | Path, dpi: int = 90, svg: bool = False) -> list[Path]:
     """Write ``stem.png`` (and ``stem.svg`` with ``svg``).
 
@@ -384,7 +391,7 @@ def convergence_figure(bands: pd.DataFrame, axis: str = "iteration", title: str 
     for i, lab in enumerate(_labels_in_order(bands)):
         b = bands[bands["label"] == lab]
         med = b["median"].to_numpy(float)
-        ax.plot(b["x"], np.where(np.isfinite(med), med, np.nan), color=_colour(i), label=lab, lw=1.6)
+        ax.plot(b["x"], np.where(np.isfinite(med), med, np.nan), color=_colour(i), ls=_dashes(i), label=lab, lw=1.6)
         lo = b["lo"].to_numpy(float)
         hi = b["hi"].to_numpy(float)
         ok = np.isfinite(lo) & np.isfinite(hi)
@@ -611,7 +618,7 @@ def paths_3d_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
             _sphere(ax, np.asarray(zone.centre, float), zone.radius, zmax=top * 1.1)
         for i, p in enumerate(ps):
             p = np.asarray(p, float)
-            ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(i), lw=2, label=names[i])
+            ax.plot(p[:, 0], p[:, 1], p[:, 2], color=_colour(i), ls=_dashes(i), lw=2, label=names[i])
             ax.scatter(*p[0], color=_colour(i), marker="^", s=30)
             ax.scatter(*p[-1], color=_colour(i), marker="*", s=60)
         (x0, x1), (y0, y1) = environment.extent
@@ -643,7 +650,7 @@ def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
         _ends_top(ax, fleet)
         for i, p in enumerate(ps):
             p = np.asarray(p, float)
-            ax.plot(p[:, 0], p[:, 1], color=_colour(i), lw=1.8, label=names[i])
+            ax.plot(p[:, 0], p[:, 1], color=_colour(i), ls=_dashes(i), lw=1.8, label=names[i])
         ax.set_aspect("equal")
         ax.set_title(label, fontsize=9)
         ax.set_xlabel("x (km)", fontsize=8)
@@ -703,7 +710,7 @@ def distance_figure(series: Mapping[str, Mapping[str, tuple[np.ndarray, np.ndarr
 
 def _pair_curves(ax, pairs, lim) -> None:
     for i, (pair, (t, d)) in enumerate(pairs.items()):
-        ax.plot(t, d, color=_colour(i), lw=1.5, label=pair)
+        ax.plot(t, d, color=_colour(i), ls=_dashes(i), lw=1.5, label=pair)
     shared = len(set(lim.values())) == 1
     for i, pair in enumerate(list(pairs)[:1] if shared else pairs):
         lo, hi = lim[pair]
