@@ -483,12 +483,14 @@ class FullReport(Reporter):
                 lowest = fr.ranks[fr.ranks == fr.ranks[best]].index.tolist()
                 who = (f"lowest average rank {best} ({fr.ranks[best]:.2f})" if len(lowest) == 1 else
                        f"lowest average rank shared by {', '.join(map(str, lowest))} ({fr.ranks[best]:.2f})")
+                rough = (f" (the chi-square approximation of the Friedman p is rough with {fr.blocks} runs; "
+                         "10 or more are advised)" if fr.blocks < 10 else "")
                 if fr.pvalue < self.alpha:
                     self.headlines.append(f"{exp} / {prob}: the average ranks differ (Friedman p = {T.fmt(fr.pvalue)} "
-                                          f"over {fr.blocks} runs); {who}.")
+                                          f"over {fr.blocks} runs{rough}); {who}.")
                 else:
                     self.headlines.append(f"{exp} / {prob}: the average ranks do not differ significantly (Friedman "
-                                          f"p = {T.fmt(fr.pvalue)} over {fr.blocks} runs); {who}, not a finding.")
+                                          f"p = {T.fmt(fr.pvalue)} over {fr.blocks} runs{rough}); {who}, not a finding.")
         doc.blocks += shown.blocks
         activity = strategy_activity(details)
         if not activity.empty:
