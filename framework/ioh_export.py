@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import MtjoError
+from .report import UniqueNames
 from .store import ResultStore
 
 __all__ = ["IOHExport", "export_ioh"]
@@ -82,17 +83,9 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
                         "(the IOHprofiler format needs f over evaluations); run a bbob or test-function experiment first")
     files = 0
     n_runs = 0
-    # one folder per algorithm: names that clean up to the same folder name get _2, _3, ...
-    folders: dict[str, str] = {}
-    for label, _, _ in table:
-        if label not in folders:
-            base = stem = _slug(label)
-            k = 2
-            while stem in folders.values():
-                stem, k = f"{base}_{k}", k + 1
-            folders[label] = stem
+    folders = UniqueNames(_slug)  # one folder per algorithm: names that clean up alike get _2, _3, ...
     for (label, fid, fname), by_dim in table.items():
-        alg_dir = target / folders[label]
+        alg_dir = target / folders(label)
         data_dir = alg_dir / f"data_f{fid}_{fname}"
         data_dir.mkdir(parents=True, exist_ok=True)
         scenarios = []

@@ -15,7 +15,7 @@ if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a
     from .registry import PluginHost
     from .store import ResultStore
 
-__all__ = ["Reporter", "ReporterOptions", "ReporterFailure", "build_reports", "DEFAULT_REPORTERS",
+__all__ = ["Reporter", "ReporterOptions", "ReporterFailure", "UniqueNames", "build_reports", "DEFAULT_REPORTERS",
            "FAILED_REPORTERS_DIR", "markdown_cell", "markdown_table"]
 
 #: reporters `mtjo-bench run` and `mtjo-bench report` use unless told otherwise
@@ -32,6 +32,27 @@ class ReporterFailure(NamedTuple):
     message: str
     #: the whole traceback (also in ``FAILED_REPORTERS_DIR/<name>.txt`` of the folder)
     traceback: str
+
+
+class UniqueNames:
+    """File or folder names, one per owner, unique however ``slug`` folds the owners' parts.
+
+    A slug folds case and punctuation, so two owners such as the labels "Sphere A" and
+    "sphere-a" (or "a/b" and "a_b") would share a name and one would overwrite the other's
+    files.  The first owner of a name keeps it; a different owner gets ``_2``, ``_3``, ...
+    in the order the names are asked for (deterministic for a store).
+    """
+
+    def __init__(self, slug: Callable[..., str]) -> None:
+        self._slug = slug
+        self._owner: dict[str, tuple[str, ...]] = {}
+
+    def __call__(self, *parts: str) -> str:
+        base = name = self._slug(*parts)
+        k = 2
+        while self._owner.setdefault(name, parts) != parts:
+            name, k = f"{base}_{k}", k + 1
+        return name
 
 
 def markdown_cell(text: object) -> str:

@@ -32,7 +32,7 @@ import pandas as pd
 
 from mtjo_bench.framework import stats
 from mtjo_bench.framework.registry import PluginHost
-from mtjo_bench.framework.report import Reporter
+from mtjo_bench.framework.report import Reporter, UniqueNames
 from mtjo_bench.framework.runconfig import AlgorithmConfig
 from mtjo_bench.framework.store import ResultStore
 
@@ -48,26 +48,6 @@ __all__ = ["FullReport", "FullOptions", "ablation_plan", "sensitivity_rows", "st
 
 def _slug(*parts: str) -> str:
     return re.sub(r"[^A-Za-z0-9]+", "_", "_".join(parts)).strip("_").lower()[:90]
-
-
-class FileStems:
-    """File stems unique within one report.
-
-    ``_slug`` folds case and punctuation, so two labels such as "Sphere A" and
-    "sphere-a" would share a figure or table file and one section would show the
-    other's figures.  The first owner of a stem keeps it; a different owner gets
-    ``_2``, ``_3``, ... in the order the report is built (deterministic for a store).
-    """
-
-    def __init__(self) -> None:
-        self._owner: dict[str, tuple[str, ...]] = {}
-
-    def __call__(self, *parts: str) -> str:
-        base = stem = _slug(*parts)
-        k = 2
-        while self._owner.setdefault(stem, parts) != parts:
-            stem, k = f"{base}_{k}", k + 1
-        return stem
 
 
 def ablation_plan(variant_cfgs: dict[str, AlgorithmConfig], base: str | None = None) -> tuple[str, dict[str, tuple[str, ...]], list[str]]:
@@ -278,7 +258,7 @@ class FullReport(Reporter):
     def _build(self, store: ResultStore, root: Path) -> list[Path]:
         self._paths_shown: dict[str, str] = {}  # problem -> the experiment that shows its best paths
         self.headlines: list[str] = []
-        self._stem = FileStems()
+        self._stem = UniqueNames(_slug)  # "Sphere A" and "sphere-a" must not share a figure file
         body = Document("body")
         runs = store.runs_frame()
         if runs.empty:
