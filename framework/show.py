@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .stats import CASE, block_ranks, run_totals, summary_table
+from .stats import CASE, block_ranks, first_alike, run_totals, summary_table
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -42,11 +42,9 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
     alias: dict[tuple[str, str, str], str] = {}
     if "key" in runs.columns:
         for (exp, prob), grp in runs.groupby(CASE, sort=False):
-            first: dict[frozenset, str] = {}
-            for lab, g in grp.sort_values("position", kind="stable").groupby("label", sort=False):
-                orig = first.setdefault(frozenset(g["key"]), lab)
-                if orig != lab:
-                    alias[(exp, prob, lab)] = orig
+            labels = grp.sort_values("position", kind="stable").groupby("label", sort=False)
+            same = first_alike((lab, frozenset(g["key"])) for lab, g in labels)
+            alias.update({(exp, prob, lab): orig for lab, orig in same.items() if orig != lab})
     ranks: dict[tuple[str, str, str], float] = {}
     for (exp, prob), grp in totals.groupby(CASE, sort=False):
         grp = grp[[(exp, prob, lab) not in alias for lab in grp["label"]]]

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Hashable, Iterable, Sequence
 
 import numpy as np
 import pandas as pd
@@ -27,7 +27,7 @@ from scipy import stats
 
 __all__ = [
     "CASE", "finite_mean_std", "run_totals", "summary_table", "describe_costs", "signed_rank_test", "WilcoxonResult",
-    "paired_direction",
+    "paired_direction", "first_alike",
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
     "rank_sum_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
@@ -294,6 +294,14 @@ def _paired(totals: pd.DataFrame, a: str, b: str) -> tuple[np.ndarray, np.ndarra
     both = np.isin(ra, rb)
     where_b = pd.Index(rb).get_indexer(ra[both])
     return total[in_a][both], total[in_b][where_b], int(len(np.union1d(ra, rb)) - both.sum())
+
+
+def first_alike(pairs: Iterable[tuple[str, Hashable]]) -> dict[str, str]:
+    """Each label of ``(label, key)`` pairs -> the first label, in the order given, with the
+    same key (itself when none came before): labels that name one configuration (the same
+    config hash, the same run keys) hold the same runs."""
+    first: dict[Hashable, str] = {}
+    return {lab: first.setdefault(key, lab) for lab, key in pairs}
 
 
 def paired_direction(res: "WilcoxonResult") -> int:

@@ -337,9 +337,7 @@ class FullReport(Reporter):
             self.headlines.append(f"{exp}: runs with an infinite (infeasible) total cost: {parts}.")
         # labels that name the same configuration (e.g. a sweep's default value) share their
         # runs: the tests and figures count such runs once, under the first label
-        first: dict[str, str] = {}
-        aliases = {lab: first.setdefault(h, lab) for lab, h in hashes.items()}
-        aliases = {lab: orig for lab, orig in aliases.items() if lab != orig}
+        aliases = {lab: orig for lab, orig in stats.first_alike(hashes.items()).items() if lab != orig}
         if aliases:
             doc.text("Same configuration, same runs, analysed once under the first label: "
                      + "; ".join(f"{lab} = {orig}" for lab, orig in aliases.items()) + ".")

@@ -68,8 +68,7 @@ def _aliases(store: ResultStore, exp: str) -> dict[str, str]:
     """Label -> the first label with the same configuration (labels of one configuration share runs)."""
     v = store.variants_frame()
     v = v[v["experiment"] == exp].drop_duplicates("label").sort_values("position", kind="stable")
-    first: dict[str, str] = {}
-    return {r.label: first.setdefault(r.config_hash, r.label) for r in v.itertuples()}
+    return stats.first_alike(zip(v["label"], v["config_hash"]))
 
 
 def _once(claims: list[Claim]) -> list[Claim]:
