@@ -700,6 +700,21 @@ def _fmt(v: Any) -> str:
     return "[" + ",".join(_fmt(x) for x in v) + "]" if isinstance(v, list) else str(v)
 
 
+def sweep_setting(cfg: AlgorithmConfig, dotted: str) -> str | None:
+    """The value a resolved configuration has at a sweep's parameter path (the paths
+    :func:`_set_path` writes), formatted as in sweep labels; ``None`` where it has none."""
+    parts = dotted.split(".")
+    if parts == ["population"]:
+        value: Any = cfg.population
+    elif parts[0] == "params" and len(parts) == 2:
+        value = cfg.params.get(parts[1])
+    elif parts[0] == "strategies" and len(parts) == 3:
+        value = dict(cfg.strategies).get(parts[1], {}).get(parts[2])
+    else:
+        return None
+    return None if value is None else _fmt(value)
+
+
 def _expand_sweep(source: str, si: int, sw: SweepEntry, base: AlgorithmEntry, population: int,
                   host: PluginHost) -> list[Variant]:
     base_strategies = [n for n, _ in _resolve_algorithm(source, "sweeps base", base, population, host).strategies]

@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from mtjo_bench.framework import stats
+from mtjo_bench.framework.config import sweep_setting
 from mtjo_bench.framework.registry import PluginHost
 from mtjo_bench.framework.report import Reporter, UniqueNames
 from mtjo_bench.framework.runconfig import AlgorithmConfig
@@ -63,24 +64,6 @@ def ablation_plan(variant_cfgs: dict[str, AlgorithmConfig], base: str | None = N
         base = min(sets, key=lambda lab: len(sets[lab]))  # dicts keep position order: first of the fewest
     order = [n for n in max(sets.values(), key=len)]
     return base, sets, order
-
-
-def _setting_of(cfg: AlgorithmConfig, path: str) -> str | None:
-    """The value a resolved configuration has at a sweep's parameter path, formatted as in sweep labels."""
-    parts = path.split(".")
-    if parts == ["population"]:
-        value: Any = cfg.population
-    elif parts[0] == "params" and len(parts) == 2:
-        value = cfg.params.get(parts[1])
-    elif parts[0] == "strategies" and len(parts) == 3:
-        value = dict(cfg.strategies).get(parts[1], {}).get(parts[2])
-    else:
-        return None
-
-    def fmt(v: Any) -> str:
-        return "[" + ",".join(fmt(x) for x in v) + "]" if isinstance(v, list) else str(v)
-
-    return None if value is None else fmt(value)
 
 
 def _as_float(text: str) -> float | None:
@@ -129,7 +112,7 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
         kept = base in hashes and cfgs is not None and base in cfgs and (totals["label"] == base).any()
         for pname, group in found_rows.items():  # in the order of the variants, as before
             if kept and group and not any(r["base"] for r in group):
-                values = [_setting_of(cfgs[base], p) for p in (params if grid else [pname])]
+                values = [sweep_setting(cfgs[base], p) for p in (params if grid else [pname])]
                 if all(v is not None for v in values):
                     setting = ",".join(f"{p}={v}" for p, v in zip(params, values)) if grid else values[0]
                     mean, std, inf = stats_of(base)
