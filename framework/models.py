@@ -147,17 +147,12 @@ class StrictModel(BaseModel):
         return value
 
 
-def _input_key(field: Any, name: str) -> str:
-    """The key a field is given under in input: its validation alias, alias, else its name."""
+def _input_names(field: Any, name: str) -> list[str]:
+    """The keys a field may be given under in input, the one pydantic reads first first:
+    its validation alias (each plain name of an ``AliasChoices``), its alias, its name."""
     alias = field.validation_alias
-    if isinstance(alias, str):
-        return alias
-    choices = getattr(alias, "choices", None)  # AliasChoices: the first plain name
-    if choices:
-        first = next((c for c in choices if isinstance(c, str)), None)
-        if first is not None:
-            return first
-    return field.alias or name
+    names = [alias] if isinstance(alias, str) else [c for c in getattr(alias, "choices", None) or () if isinstance(c, str)]
+    return list(dict.fromkeys([*names, *([field.alias] if field.alias else []), name]))
 
 
 def invalid_defaults(model: type[BaseModel], given: Mapping[str, Any] | None = None
@@ -177,19 +172,17 @@ def invalid_defaults(model: type[BaseModel], given: Mapping[str, Any] | None = N
 
     given = dict(given or {})
     trial = dict(given)
-    defaults: dict[str, tuple[str, Any]] = {}
+    defaults: dict[str, Any] = {}  # by the key an input file writes
     for name, field in model.model_fields.items():
         if field.default is PydanticUndefined and field.default_factory is None:
             continue
-        key = _input_key(field, name)
-        choices = getattr(field.validation_alias, "choices", None) or ()
-        if {key, name, field.alias, *(c for c in choices if isinstance(c, str))} & set(given):
+        names = _input_names(field, name)
+        if set(names) & set(given):
             continue  # given under one of its names
         value = field.get_default(call_default_factory=True)
         if value is None:
             continue
-        trial[key] = value
-        defaults[key] = (key, value)  # named as an input file writes it
+        trial[names[0]] = defaults[names[0]] = value
     if not defaults:
         return ()
     try:
@@ -199,7 +192,7 @@ def invalid_defaults(model: type[BaseModel], given: Mapping[str, Any] | None = N
         for err in e.errors():
             key = err["loc"][0] if err["loc"] else None
             if key in defaults and key not in out:
-                out[key] = (*defaults[key], err["msg"])
+                out[key] = (key, defaults[key], err["msg"])
         return tuple(out.values())
     except Exception:  # noqa: BLE001 - a validator that cannot run this way: nothing to say about defaults
         return ()
