@@ -646,7 +646,8 @@ def _default_sigterm_in_child() -> None:
             pass
 
 
-_AT_FORK: list[bool] = []
+if hasattr(os, "register_at_fork"):  # it acts only while main() has its handler in place
+    os.register_at_fork(after_in_child=_default_sigterm_in_child)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -668,9 +669,6 @@ def main(argv: list[str] | None = None) -> int:
     # a handler needs the main thread; a caller's SIG_IGN (or a handler set from C) is left alone
     if threading.current_thread() is threading.main_thread() and \
             signal.getsignal(signal.SIGTERM) not in (signal.SIG_IGN, None):
-        if not _AT_FORK and hasattr(os, "register_at_fork"):
-            os.register_at_fork(after_in_child=_default_sigterm_in_child)
-            _AT_FORK.append(True)
         previous = signal.signal(signal.SIGTERM, _on_sigterm)
     try:
         if args.command != "export":  # export reads the store only; every other command needs plugins
