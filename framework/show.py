@@ -118,15 +118,13 @@ def show_folder(folder: str | Path, console: "Console", experiment: str | None =
 
     with ResultStore(folder, create=False) as store:
         runs = store.runs_frame(experiment)
+        names = store.experiments() if runs.empty and experiment is not None else None
     if runs.empty:
-        if experiment is not None:
-            with ResultStore(folder, create=False) as store:
-                names = store.experiments()
-            if experiment not in names:
-                from .errors import ConfigError
+        if names is not None and experiment not in names:
+            from .errors import ConfigError
 
-                raise ConfigError(f"--experiment {experiment!r}: no such experiment in {folder}; stored: "
-                                  f"{', '.join(names) or 'none'}")
+            raise ConfigError(f"--experiment {experiment!r}: no such experiment in {folder}; stored: "
+                              f"{', '.join(names) or 'none'}")
         console.print(f"{folder}: no stored runs" + (f" for experiment {experiment!r}" if experiment else ""),
                       markup=False)
         return 0
