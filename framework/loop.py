@@ -348,19 +348,26 @@ def _refuse_nonfinite(A: np.ndarray, what: str, then: str | Callable[[], str]) -
                      f"{int(rows[0])}); {then() if callable(then) else then}")
 
 
+def _returned_array(call: str, out: Any, shape: tuple[int, ...], must: str, why: str) -> np.ndarray:
+    """What plugin ``call`` returned, as a float array of ``shape``, else an error naming the
+    call: ``must`` says what it must return instead of None, ``why`` why the shape is that."""
+    if out is None:
+        raise TypeError(f"{call} returned None; it must return {must}")
+    try:
+        A = np.asarray(out, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise TypeError(f"{call} returned {type(out).__name__}, not an array of shape {shape} ({e})") from None
+    if A.shape != shape:
+        raise ValueError(f"{call} returned shape {A.shape}, expected {shape} ({why})")
+    return A
+
+
 def _hook_output(s: Strategy, hook: str, out: Any, shape: tuple[int, ...]) -> np.ndarray:
     """A strategy's guidance output if it has the shape it was given and is finite, else an
     error naming the strategy (not the optimizer that asked for the guidance)."""
     where = f"strategy {s.name!r}: {hook}()"
-    if out is None:
-        raise TypeError(f"{where} returned None; it must return an array of shape {shape}")
-    try:
-        A = np.asarray(out, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise TypeError(f"{where} returned {type(out).__name__}, not an array of shape {shape} ({e})") from None
-    if A.shape != shape:
-        raise ValueError(f"{where} returned shape {A.shape}, expected {shape} (the shape it was given)")
-    if not np.isfinite(A).all():
+    A = _returned_array(where, out, shape, f"an array of shape {shape}", "the shape it was given")
+    if not np.isfinite(A).all():  # a centre is one point, not rows: said without row counts
         kind = "NaN" if np.isnan(A).any() else "infinite"
         raise ValueError(f"{where} returned {kind} values; the run is failed rather than searched with them")
     return A
@@ -369,16 +376,9 @@ def _hook_output(s: Strategy, hook: str, out: Any, shape: tuple[int, ...]) -> np
 def _checked(opt: Optimizer, X: Any, st: SearchState, t: int) -> np.ndarray:
     """``X`` if it is an (n, d) array of finite positions, else an error naming the optimizer."""
     where = f"optimizer {opt.name!r} (iteration {t})"
-    if X is None:
-        raise TypeError(f"{where}: step() returned None; it must return the new positions, "
-                        f"an array of shape {st.X.shape}, or an Evaluated")
-    try:
-        A = np.asarray(X, dtype=float)
-    except (TypeError, ValueError) as e:
-        raise TypeError(f"{where}: step() returned {type(X).__name__}, not an array of shape {st.X.shape} ({e})") from None
-    if A.shape != st.X.shape:
-        raise ValueError(f"{where}: step() returned shape {A.shape}, expected {st.X.shape} "
-                         "(one row per individual, one column per decision variable)")
+    A = _returned_array(f"{where}: step()", X, st.X.shape,
+                        f"the new positions, an array of shape {st.X.shape}, or an Evaluated",
+                        "one row per individual, one column per decision variable")
     _refuse_nonfinite(A, f"{where}: step() returned {{kind}} positions", "the run is failed rather than stored with them")
     return A
 
