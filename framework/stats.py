@@ -363,6 +363,7 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
             continue
         ref = pick_reference(labels, reference if reference in labels else None)
         case_rows = []
+        sides = []  # per row: the side the pairs favour, and A12 over all runs (the rank-sum test's)
         for other in labels:
             if other == ref:
                 continue
@@ -378,18 +379,18 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
                 "n_pairs": res.n, "zeros": res.zeros, "dropped": dropped,
                 "ref_median": float(np.median(xa)), "other_median": float(np.median(ya)),
                 "T_plus": res.statistic, "p": res.pvalue, "method": res.method, "a12": a,
-                "magnitude": a12_magnitude(a), "p_ranksum": rs, "_direction": paired_direction(res),
-                "_a12_all": vargha_delaney_a12(ya, xa),
+                "magnitude": a12_magnitude(a), "p_ranksum": rs,
             })
+            sides.append((paired_direction(res), vargha_delaney_a12(ya, xa)))
         adj = holm([r["p"] for r in case_rows])
         adj_rs = holm([r["p_ranksum"] for r in case_rows])
         most = max((r["n_pairs"] for r in case_rows), default=0)
         floor = len(case_rows) * 2.0 / 2.0 ** most  # Holm's smallest p over the case's tests
-        for r, ph, phr in zip(case_rows, adj, adj_rs):
+        for r, ph, phr, (direction, a12_all) in zip(case_rows, adj, adj_rs, sides):
             r["p_holm"] = float(ph)
-            r["outcome"] = _outcome(ph, alpha, r["a12"], r["n_pairs"], r.pop("_direction"), floor)
+            r["outcome"] = _outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor)
             r["p_ranksum_holm"] = float(phr)
-            r["ranksum_outcome"] = _outcome(phr, alpha, r.pop("_a12_all"), None)  # its own estimand: all runs
+            r["ranksum_outcome"] = _outcome(phr, alpha, a12_all, None)  # its own estimand: all runs
             # the tests disagree when one finds a difference the other does not (or the other way round);
             # "too few pairs" and "not significant" are both no finding
             r["disagree"] = _finding(r["outcome"]) != _finding(r["ranksum_outcome"])
