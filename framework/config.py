@@ -263,12 +263,13 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
         elif e["type"] == "missing" and loc and isinstance(loc[-1], int):  # an array too short for its tuple
             if loc[:-1] not in said:
                 said.add(loc[:-1])
-                lines.append(f"{where(loc[:-1])}: {_length_hint(model, loc[:-1], e.get('input'))}")
+                tuple_field = _field_of(model, loc[:-1]) if model is not None else None
+                lines.append(f"{where(loc[:-1])}: {_length_hint(tuple_field, loc[:-1], e.get('input'))}")
         elif e["type"] == "missing":
             what = f" ({field.description})" if field is not None and field.description else ""
             lines.append(f"{where(loc)}: required field is missing{what}. Add it.")
-        elif e["type"] in ("too_short", "too_long") and _fixed_length(_field_of(model, loc)) is not None:
-            lines.append(f"{where(loc)}: {_length_hint(model, loc, e.get('input'))}")
+        elif e["type"] in ("too_short", "too_long") and _fixed_length(field) is not None:
+            lines.append(f"{where(loc)}: {_length_hint(field, loc, e.get('input'))}")
         else:
             got = _shown(e.get("input"))
             value_error = e["type"] == "value_error"
@@ -296,9 +297,9 @@ def _fixed_length(field: Any) -> int | None:
     return None
 
 
-def _length_hint(model: type[BaseModel] | None, loc: Sequence[Any], value: Any) -> str:
-    """A tuple given with the wrong number of items: how many it takes, and an example."""
-    field = _field_of(model, loc) if model is not None else None
+def _length_hint(field: Any, loc: Sequence[Any], value: Any) -> str:
+    """A tuple (``field``, at ``loc``) given with the wrong number of items: how many it takes,
+    and an example."""
     n = _fixed_length(field)
     name = next((str(p) for p in reversed(loc) if isinstance(p, str)), "value")
     count = f"{len(value)} item(s)" if isinstance(value, (list, tuple)) else "not an array"
