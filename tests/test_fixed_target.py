@@ -72,17 +72,25 @@ def test_verdicts_follow_the_stated_rule():
     assert v[("A", "C")] == "no significant difference"
 
 
-def test_reporter_writes_markdown_and_png_only(tmp_path):
+CMAES_AND_RS = ('[[algorithms]]\nlabel = "CMA-ES"\noptimizer = "cmaes"\n'
+                '[[algorithms]]\nlabel = "RS"\noptimizer = "random_search"\n')
+
+
+def _run_fixed_target(tmp_path, head: str, body: str):
+    """Run the experiment ``head`` (name, runs, seed, budget) + ``body`` (problems, algorithms)
+    with the fixed_target reporter; its report folder."""
     cfg = tmp_path / "e.toml"
-    cfg.write_text('name = "ft"\nruns = 2\nseed = 2\npopulation = 8\nbudget = { evaluations = 160 }\n'
-                   'reporters = ["fixed_target"]\n'
-                   '[[problems]]\nname = "bbob"\nparams = { function = [1, 2], instance = [1, 2], dim = 2 }\n'
-                   '[[problems]]\nname = "sphere"\nparams = { dim = 2 }\n'
-                   '[[algorithms]]\nlabel = "CMA-ES"\noptimizer = "cmaes"\n'
-                   '[[algorithms]]\nlabel = "RS"\noptimizer = "random_search"\n')
+    cfg.write_text(head + 'population = 8\nreporters = ["fixed_target"]\n' + body)
     out = tmp_path / "out"
     assert main(["run", str(cfg), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
-    folder = out / "fixed_target"
+    return out / "fixed_target"
+
+
+def test_reporter_writes_markdown_and_png_only(tmp_path):
+    folder = _run_fixed_target(
+        tmp_path, 'name = "ft"\nruns = 2\nseed = 2\nbudget = { evaluations = 160 }\n',
+        '[[problems]]\nname = "bbob"\nparams = { function = [1, 2], instance = [1, 2], dim = 2 }\n'
+        '[[problems]]\nname = "sphere"\nparams = { dim = 2 }\n' + CMAES_AND_RS)
     files = sorted(p.name for p in folder.iterdir())
     assert files == ["ert.csv", "fixed_target.md", "ft_ecdf.png", "ft_ecdf_per_function.png"]
     md = (folder / "fixed_target.md").read_text()
@@ -107,17 +115,12 @@ def _ert_cells(md: str, target: str) -> dict[tuple[str, str], str]:
 
 
 def test_each_ert_table_shows_its_own_target_and_each_functions_own_trials(tmp_path):
-    cfg = tmp_path / "e.toml"
-    cfg.write_text('name = "ft2"\nruns = 2\nseed = 3\npopulation = 8\nbudget = { evaluations = 1200 }\n'
-                   'reporters = ["fixed_target"]\n'
-                   '[[problems]]\nname = "sphere"\nparams = { dim = [2, 3], instance = [1, 2] }\n'
-                   '[[problems]]\nname = "rastrigin"\nparams = { dim = 2 }\n'
-                   '[[algorithms]]\nlabel = "CMA-ES"\noptimizer = "cmaes"\n'
-                   '[[algorithms]]\nlabel = "RS"\noptimizer = "random_search"\n')
-    out = tmp_path / "out"
-    assert main(["run", str(cfg), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
-    md = (out / "fixed_target" / "fixed_target.md").read_text()
-    ert = pd.read_csv(out / "fixed_target" / "ert.csv")
+    folder = _run_fixed_target(
+        tmp_path, 'name = "ft2"\nruns = 2\nseed = 3\nbudget = { evaluations = 1200 }\n',
+        '[[problems]]\nname = "sphere"\nparams = { dim = [2, 3], instance = [1, 2] }\n'
+        '[[problems]]\nname = "rastrigin"\nparams = { dim = 2 }\n' + CMAES_AND_RS)
+    md = (folder / "fixed_target.md").read_text()
+    ert = pd.read_csv(folder / "ert.csv")
     for target, shown in ((1e-8, "1e-08"), (0.1, "0.1")):
         cells = _ert_cells(md, shown)
         rows = ert[np.isclose(ert["target"], target, rtol=1e-9, atol=0.0)]
@@ -131,12 +134,8 @@ def test_each_ert_table_shows_its_own_target_and_each_functions_own_trials(tmp_p
 
 
 def test_one_algorithm_gets_the_report_without_verdicts(tmp_path):
-    cfg = tmp_path / "e.toml"
-    cfg.write_text('name = "solo"\nruns = 2\nseed = 2\npopulation = 8\nbudget = { evaluations = 200 }\n'
-                   'reporters = ["fixed_target"]\n'
-                   '[[problems]]\nname = "sphere"\nparams = { dim = 2 }\n'
-                   '[[algorithms]]\nlabel = "TJO"\noptimizer = "tjo"\n')
-    out = tmp_path / "out"
-    assert main(["run", str(cfg), "--out", str(out), "--jobs", "1", "--quiet"]) == 0
-    md = (out / "fixed_target" / "fixed_target.md").read_text()
+    folder = _run_fixed_target(
+        tmp_path, 'name = "solo"\nruns = 2\nseed = 2\nbudget = { evaluations = 200 }\n',
+        '[[problems]]\nname = "sphere"\nparams = { dim = 2 }\n[[algorithms]]\nlabel = "TJO"\noptimizer = "tjo"\n')
+    md = (folder / "fixed_target.md").read_text()
     assert "One algorithm: nothing to compare." in md and "### ERT / dim" in md
