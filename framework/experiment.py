@@ -101,7 +101,7 @@ def run_experiment(
         results = executor.map(pending)
         try:
             for i, res in enumerate(results, start=1):
-                store.write(res)
+                res = store.write(res)  # what was stored: a result it cannot encode is stored failed
                 if res.status == "ok":
                     ok += 1
                 else:

@@ -484,8 +484,12 @@ class ResultStore:
         except sqlite3.DatabaseError:  # noqa: S110 - a stale claim is taken over by the next run anyway
             pass
 
-    def write(self, res: RunResult) -> None:
-        """Store one finished run (and its history) in one transaction."""
+    def write(self, res: RunResult) -> RunResult:
+        """Store one finished run (and its history) in one transaction; return what was stored.
+
+        That is ``res`` itself, or a failed result keeping its progress when ``res`` holds a
+        value JSON cannot encode.
+        """
         s: RunSpec = res.spec
         try:
             row = RunRecord.from_result(res)
@@ -493,14 +497,16 @@ class ResultStore:
         except (TypeError, ValueError) as e:
             # execute_run makes plugin output plain; what still cannot be encoded fails
             # this run only (stored with the reason), never the experiment
-            res = RunResult(spec=s, status="failed", error=f"result cannot be stored: {e}", version=res.version)
+            res = RunResult(spec=s, status="failed", error=f"result cannot be stored: {e}", iterations=res.iterations,
+                            evaluations=res.evaluations, wall_time=res.wall_time, progress_known=True,
+                            version=res.version)
             row, histories = RunRecord.from_result(res), []
         try:
             with self.conn:
                 cur = self.conn.execute("SELECT status FROM runs WHERE key=?", (s.key,)).fetchone()
                 if cur is not None and cur[0] == "ok":
                     self.conn.execute("DELETE FROM claims WHERE key=? AND owner=?", (s.key, self._owner))
-                    return  # never overwrite or duplicate a finished run
+                    return res  # never overwrite or duplicate a finished run
                 self.conn.execute("DELETE FROM runs WHERE key=?", (s.key,))
                 self.conn.execute("DELETE FROM histories WHERE key=?", (s.key,))
                 self.conn.execute(_INSERT_RUN, dataclasses.asdict(row))
@@ -513,6 +519,7 @@ class ResultStore:
                 "Runs stored before it are kept; free space or fix the folder, then rerun the same "
                 "command to resume."
             ) from None
+        return res
 
     # ------------------------------------------------------------ reading
     def experiments(self) -> list[str]:

@@ -292,3 +292,25 @@ def test_a_run_whose_output_cannot_be_stored_records_its_iterations(tmp_path, ho
     row = ResultStore(tmp_path).runs_frame().iloc[0]
     assert row["status"] == "failed" and "cannot be stored" in row["error"]
     assert row["iterations"] == 5  # every iteration ran; only the output was refused
+
+
+class _Unencodable(Executor):
+    """Serial executor whose results carry a value JSON cannot hold (as a faulty executor plugin might)."""
+
+    def map(self, specs):
+        for res in SerialExecutor(host=HOST).map(specs):
+            res.agents[0]["components"] = {"odd": object()}
+            yield res
+
+
+def test_the_store_keeps_the_progress_of_a_result_it_cannot_encode(tmp_path):
+    seen = []
+    summary = run_experiment(resolve_experiment(small_experiment(runs=1), host=HOST), tmp_path,
+                             executor=_Unencodable(), on_result=lambda res, i, n: seen.append(res))
+    # counted and reported as what was stored, not as the ok result the executor gave
+    assert summary.failed == 2 and summary.ok == 0 and [r.status for r in seen] == ["failed", "failed"]
+    assert all(r.progress_known and r.iterations == 5 for r in seen)
+    rows = ResultStore(tmp_path).runs_frame()
+    assert (rows["status"] == "failed").all() and rows["error"].str.contains("result cannot be stored").all()
+    # the run itself completed: its iterations and evaluations are kept beside the reason
+    assert (rows["iterations"] == 5).all() and (rows["total_evaluations"] > 0).all()
