@@ -239,8 +239,10 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
         if e["type"] == "extra_forbidden":
             parent = tuple(e["loc"][:-1])
             names = [str(m[-1]) for m in missing if m[:-1] == parent and m not in renamed.values()]
-            close = difflib.get_close_matches(str(e["loc"][-1]), names, n=1)
-            if close:
+            # paired only when no other key of that level is closer ('sweep' is 'sweeps', not a missing 'seed')
+            known = _parent_fields(model, parent) if model is not None else []
+            close = difflib.get_close_matches(str(e["loc"][-1]), list(dict.fromkeys([*names, *known])), n=1)
+            if close and close[0] in names:
                 renamed[tuple(e["loc"])] = (*parent, close[0])
     lines = []
     said: set[tuple] = set()  # a tuple two items short is one error per missing item: said once

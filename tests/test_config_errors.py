@@ -276,6 +276,16 @@ def test_a_misspelled_key_gets_the_key_it_was_meant_to_be():
     assert "Remove or rename it." in _err(small_experiment(zzz=1))  # nothing close: no guess
 
 
+def test_an_unknown_key_is_not_paired_with_a_missing_key_when_another_key_is_closer():
+    raw = small_experiment()
+    del raw["seed"]
+    raw["sweep"] = {"base": "T"}  # meant [[sweeps]]; 'seed' is missing and close too, but not the closest
+    msg = _err(raw)
+    assert "seed: required field is missing" in msg
+    assert "sweep: unknown key; allowed keys here:" in msg and "Rename it to 'sweeps' or remove it." in msg
+    assert "Rename 'sweep' to 'seed'" not in msg
+
+
 def test_pydantic_messages_come_with_their_fix():
     from pydantic import Field, ValidationError
 
