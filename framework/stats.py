@@ -30,7 +30,7 @@ __all__ = [
     "paired_direction", "first_alike",
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
-    "rank_sum_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
+    "rank_sum_test", "paired_mean_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
     "best_at_evaluations",
 ]
 
@@ -241,6 +241,42 @@ def signed_rank_test(x: Sequence[float], y: Sequence[float], exact_max_n: int = 
     var = n * (n + 1) * (2 * n + 1) / 24.0 - (counts**3 - counts).sum() / 48.0
     z = (abs(t_plus - mean) - 0.5) / math.sqrt(var)
     return WilcoxonResult(t_plus, float(min(1.0, 2 * stats.norm.sf(max(z, 0.0)))), n, zeros, "normal")
+
+
+def paired_mean_test(x: Sequence[float], y: Sequence[float], *, permutations: int = 20_000, seed: int = 0,
+                     exact_max_n: int = 16) -> float:
+    """Two-sided p of the paired permutation (Fisher-Pitman) test of ``mean(y - x) = 0``.
+
+    Under the null each pair's two values are exchangeable, so every difference keeps
+    its size and takes either sign; the p-value is the share of sign patterns whose
+    difference sum is at least as far from 0 as the observed one.  For
+    ``n <= exact_max_n`` all ``2**n`` patterns are counted (``scipy.stats.permutation_test``
+    with ``permutation_type="samples"`` gives the same p); above, ``permutations``
+    random patterns from a Generator seeded with ``seed``, with ``p = (1 + k) / (1 +
+    permutations)`` (never 0, a valid p-value).  The values must be finite.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    if x.shape != y.shape or x.ndim != 1:
+        raise ValueError(f"paired samples must be 1-D and of equal length; got shapes {x.shape} and {y.shape}")
+    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+        raise ValueError("paired_mean_test: the values must be finite (drop failed or infinite runs first)")
+    d = y - x
+    n = d.size
+    if n == 0 or not d.any():
+        return 1.0
+    observed = abs(math.fsum(d))
+    # a pattern's sum equal to the observed one up to rounding counts as reaching it
+    reach = observed - 1e-12 * float(np.abs(d).sum())
+    if n <= exact_max_n:
+        signs = 1 - 2 * ((np.arange(2**n)[:, None] >> np.arange(n)) & 1)
+        return float(np.mean(np.abs(signs @ d) >= reach))
+    if int(permutations) < 1:
+        raise ValueError(f"paired_mean_test: permutations must be a positive integer, not {permutations!r}")
+    rng = np.random.default_rng(seed)
+    signs = 1 - 2 * rng.integers(0, 2, (int(permutations), n))
+    k = int(np.count_nonzero(np.abs(signs @ d) >= reach))
+    return (1 + k) / (1 + int(permutations))
 
 
 def holm(pvalues: Sequence[float]) -> np.ndarray:

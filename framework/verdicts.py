@@ -15,14 +15,25 @@ ahead of its verdicts).  Three kinds of claim:
   lies inside the margin; *contradicted* when the test is significant and the A12
   point estimate is outside the margin; *inconclusive* otherwise.  "No significant
   difference" alone is never read as "no difference".
-* **"A's statistic is lower than B's"** for a statistic without a test, e.g. the
-  standard deviation or the mean (:func:`judge_interval`): *reproduced* when the
-  bootstrap interval of (B's - A's) lies above 0, *contradicted* when it lies below
-  0, *inconclusive* when it contains 0.
+* **"A's mean is lower than B's"** (:func:`judge_mean`): the paired permutation test
+  of the mean difference (:func:`stats.paired_mean_test`), Bonferroni over the claim's
+  family: *reproduced* when p < alpha / m and B's mean is the higher, *contradicted*
+  when p < alpha / m and A's is, *inconclusive* otherwise.
+* **"A's standard deviation is lower than B's"**, a statistic without an exact test
+  (:func:`judge_interval`): *reproduced* when the bootstrap interval of (B's - A's)
+  lies above 0, *contradicted* when it lies below 0, *inconclusive* when it contains 0.
 
 The A12 interval is a percentile bootstrap interval at level ``1 - 2 alpha`` (the
 interval form of two one-sided tests at alpha); difference intervals are at
 ``1 - alpha / m`` for a family of m claims (Bonferroni).
+
+The mean claims were judged by a percentile interval too, until its error was measured
+under the null (``tools/claims_calibration.py``; figures in docs/reports.md): on skewed
+costs it finds a difference several times more often than its level says, while the
+permutation test's rate is the nominal one by construction.  The standard deviation has
+no such test (a permutation test of it rejects far too often as soon as the two
+distributions differ in shape), so it keeps the interval, and the rule text says how
+weak that is.
 """
 
 from __future__ import annotations
@@ -34,7 +45,7 @@ import numpy as np
 
 from . import stats
 
-__all__ = ["DecisionRule", "VERDICTS", "judge_better", "judge_same", "judge_interval", "better_family"]
+__all__ = ["DecisionRule", "VERDICTS", "judge_better", "judge_same", "judge_mean", "judge_interval", "better_family"]
 
 #: the three verdicts, in the order reports count them
 VERDICTS = ("reproduced", "contradicted", "inconclusive")
@@ -51,6 +62,8 @@ class DecisionRule:
     #: fewer paired runs than this make a claim inconclusive whatever the numbers (a percentile
     #: bootstrap of a handful of runs is far too narrow)
     min_pairs: int = 10
+    #: random sign patterns of the mean claims' permutation test (all of them up to 16 pairs)
+    permutations: int = 20_000
 
     def __post_init__(self) -> None:
         if not 0.0 < self.alpha < 0.5:
@@ -61,6 +74,8 @@ class DecisionRule:
             raise ValueError(f"resamples must be at least 100, got {self.resamples}")
         if self.min_pairs < 2:
             raise ValueError(f"min_pairs must be at least 2, got {self.min_pairs}")
+        if self.permutations < 1000:
+            raise ValueError(f"permutations must be at least 1000, got {self.permutations}")
 
     @property
     def equivalence_level(self) -> float:
@@ -82,9 +97,16 @@ class DecisionRule:
             f"'A and B do not differ': reproduced if the {lvl} bootstrap interval of A12 lies inside "
             f"[{lo:g}, {hi:g}]; contradicted if the Holm-corrected test gives p < {a:g} and A12 lies outside that "
             "margin; inconclusive otherwise. A non-significant test alone never counts as 'no difference'.",
-            f"'A's standard deviation (or mean) is lower than B's': reproduced if the paired percentile bootstrap "
+            f"'A's mean cost is lower than B's': reproduced if the two-sided paired permutation test of the mean "
+            f"difference (each pair's two runs exchangeable under the null: every sign pattern of the differences, "
+            f"or {self.permutations} random ones above 16 pairs) gives p < {a:g}/m for a family of m such claims and "
+            f"B's mean is the higher; contradicted if p < {a:g}/m and A's mean is the higher; inconclusive otherwise.",
+            f"'A's standard deviation is lower than B's': reproduced if the paired percentile bootstrap "
             f"interval of B's minus A's, at level 1 - {a:g}/m for a family of m such claims, lies above 0; "
-            "contradicted if it lies below 0; inconclusive if it contains 0.",
+            "contradicted if it lies below 0; inconclusive if it contains 0. No exact test exists for it, and this "
+            "interval is too narrow on skewed costs at these run counts (it finds a difference between two samples "
+            "of one distribution several times more often than its level says; measured in docs/reports.md): a "
+            "standard-deviation verdict is weaker evidence than the others.",
             f"Bootstrap: percentile method, {self.resamples} resamples from a numpy Generator seeded with "
             f"{self.seed}, drawn as scipy.stats.bootstrap draws them (the same intervals).",
             f"A claim with fewer than {self.min_pairs} paired runs is inconclusive whatever its numbers.",
@@ -116,6 +138,17 @@ def judge_same(p_holm: float, a12: float, a12_interval: tuple[float, float], rul
     if p_holm < rule.alpha and abs(a12 - 0.5) > rule.margin:
         return "contradicted"
     return "inconclusive"
+
+
+def judge_mean(p: float, difference: float, m: int, n: int | None = None, rule: DecisionRule | None = None) -> str:
+    """Verdict on "A's mean is lower than B's" from the permutation p of the paired mean
+    ``difference`` (B's - A's) over ``n`` pairs, in a Bonferroni family of ``m`` claims."""
+    rule = rule if rule is not None else DecisionRule()
+    if n is not None and n < rule.min_pairs:
+        return "inconclusive"
+    if not (np.isfinite(p) and np.isfinite(difference)) or p >= rule.alpha / max(1, int(m)):
+        return "inconclusive"
+    return "reproduced" if difference > 0 else "contradicted" if difference < 0 else "inconclusive"
 
 
 def judge_interval(interval: tuple[float, float], n: int | None = None, rule: DecisionRule | None = None) -> str:

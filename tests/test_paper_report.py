@@ -95,6 +95,7 @@ def test_rules_come_before_verdicts_and_counts_are_per_protocol(paper_store):
     assert md.index("Under the paper's protocol (equal iterations):") < md.index("Under equal evaluations:")
     head = md.split("## Comparison with the published results")[0]
     assert "Replication, under the paper's protocol" in head and "Replication, under equal evaluations" in head
+    assert "Standard-deviation claims, tallied apart (their rule does not keep its level):" in head
     assert "Second one." in md
     assert not any(p.suffix in (".html", ".svg") for p in files)  # built on request only (html=True)
     assert "2UAV-S1: the paper's Tables 5 and 6 beside this replication; the paper's protocol" in md
@@ -108,7 +109,14 @@ def test_claims_are_one_comparison_each_with_a_verdict_of_the_rule(paper_store):
     paper = pd.read_csv(out / "report" / "tables" / "paper_claims.csv")
     fe = pd.read_csv(out / "report" / "tables" / "paper_claims_equal_evaluations.csv")
     assert set(paper["verdict"]) <= set(VERDICTS) | {NOT_A_CLAIM}
-    assert (paper.loc[~paper["counted"], "verdict"] == NOT_A_CLAIM).all()
+    assert set(paper["counted"]) <= {"yes", "no", "apart"}
+    assert (paper.loc[paper["counted"] == "no", "verdict"] == NOT_A_CLAIM).all()
+    # the standard-deviation claims are judged but tallied apart; the mean claims by the permutation test
+    spread = paper["claim"].str.contains("standard deviation")
+    assert spread.any() and (paper.loc[spread, "counted"] == "apart").all()
+    assert (paper.loc[~spread, "counted"] != "apart").all()
+    means = paper[paper["claim"].str.contains("mean cost is lower")]
+    assert len(means) and means["evidence"].str.contains("permutation p = ").all()
     wil = paper[paper["source"] == "Table 13"]
     assert sorted(wil["claim"]) == ["MTJO costs less than TJO (Wilcoxon)", "MTJO costs less than WOA (Wilcoxon)"]
     assert {"TJO+G costs less than TJO", "TJO+G+M costs less than TJO+G", "MTJO costs less than TJO+G+M",
@@ -297,3 +305,21 @@ def test_a_claim_says_how_many_runs_lost_their_partner():
     full = totals[totals["run"] < 9]
     (claim,) = _family_claims(plan, "S", [("A", "B")], full, lambda a, b: f"{a} costs less than {b}", "T")
     assert "without a partner" not in claim.evidence
+
+
+def test_mean_claims_use_the_permutation_test_and_std_claims_are_apart():
+    import numpy as np
+
+    from mtjo_bench.framework.verdicts import DecisionRule
+    from mtjo_bench.plugins.reporters.claims import _mean_claim
+
+    rule = DecisionRule(resamples=200)
+    x = np.arange(1.0, 13.0)
+    verdict, d, p, n = _mean_claim(x, x + 2.0, 4, rule)  # every pair 2 higher: exact p = 2 / 4096
+    assert (verdict, d, n) == ("reproduced", 2.0, 12) and p == 2 / 4096
+    assert _mean_claim(x + 2.0, x, 4, rule)[0] == "contradicted"
+    assert _mean_claim(x, x + 2.0, 1000, rule)[0] == "inconclusive"  # p above 0.05 / 1000
+    assert _mean_claim(x[:9], x[:9] + 2.0, 4, rule)[0] == "inconclusive"  # fewer than 10 pairs
+    y = x + 2.0
+    y[0] = np.inf  # an infinite run leaves its pair out
+    assert _mean_claim(x, y, 4, rule)[3] == 11

@@ -527,3 +527,46 @@ def test_two_labels_without_a_common_run_get_no_effect_size_and_no_finding():
     w = stats.wilcoxon_table(runs, "A").iloc[0]
     assert w["n_pairs"] == 0 and np.isnan(w["a12"]) and w["magnitude"] == "n/a"
     assert w["outcome"] == "too few pairs"
+
+
+@pytest.mark.parametrize("n", [2, 5, 9, 16])
+def test_paired_mean_test_is_scipys_exact_permutation_test(n):
+    from scipy import stats as sps
+
+    rng = np.random.default_rng(n)
+    x, y = rng.lognormal(size=n), rng.lognormal(size=n) + 0.4
+    want = sps.permutation_test((x, y), lambda a, b, axis=-1: np.mean(b - a, axis=axis), permutation_type="samples",
+                                n_resamples=np.inf, vectorized=True).pvalue
+    assert stats.paired_mean_test(x, y) == pytest.approx(want, rel=1e-12)
+
+
+def test_paired_mean_test_above_the_exact_size_is_seeded_and_never_zero():
+    rng = np.random.default_rng(3)
+    x = rng.lognormal(size=40)
+    y = x + 1.0  # every pattern but the observed one (and its mirror) is closer to 0
+    p = stats.paired_mean_test(x, y, permutations=5000, seed=1)
+    assert p == pytest.approx(1 / 5001)
+    z = x + rng.normal(0, 1, 40)
+    assert stats.paired_mean_test(x, z, seed=2) == stats.paired_mean_test(x, z, seed=2)
+    assert 0 < stats.paired_mean_test(x, z, seed=2) <= 1
+    assert stats.paired_mean_test(x, x) == 1.0  # no difference at all
+    with pytest.raises(ValueError, match="finite"):
+        stats.paired_mean_test([1.0, np.inf], [2.0, 3.0])
+
+
+def test_paired_mean_test_keeps_its_level_where_the_percentile_interval_does_not():
+    # two samples of one skewed distribution: the rule's level 1 - 0.05/4 (1.25 % two-sided)
+    rng = np.random.default_rng(11)
+    level, reps, n = 1 - 0.05 / 4, 400, 10
+
+    def mean_diff(a, b, axis=-1):
+        return np.mean(b, axis=axis) - np.mean(a, axis=axis)
+
+    perm = boot = 0
+    for r in range(reps):
+        a, b = rng.lognormal(0, 1, n), rng.lognormal(0, 1, n)
+        perm += stats.paired_mean_test(a, b) < 1 - level
+        lo, hi = stats.bootstrap_ci((a, b), mean_diff, paired=True, level=level, resamples=1000, seed=r)
+        boot += lo > 0 or hi < 0
+    assert perm <= 12  # at most 3 %: the exact test's rate is 1.25 % (5 of 400 expected)
+    assert boot > perm  # the interval it replaced finds more differences that are not there

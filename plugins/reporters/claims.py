@@ -13,14 +13,14 @@ listed with this replication's outcome and ``counted = False``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 import numpy as np
 import pandas as pd
 
 from mtjo_bench.framework import stats
-from mtjo_bench.framework.verdicts import DecisionRule, better_family, judge_interval
+from mtjo_bench.framework.verdicts import DecisionRule, better_family, judge_interval, judge_mean
 
 from . import tables as T
 
@@ -43,6 +43,9 @@ class Claim:
     #: the run keys of the two samples compared (when known): the same claim on the same runs
     #: in two experiments is one piece of evidence (``paper._once``); not shown
     runs: tuple = ()
+    #: judged by a rule that does not keep its level (the standard-deviation claims): listed
+    #: with its outcome, tallied apart from the other verdicts
+    apart: bool = field(default=False, kw_only=True)
 
 
 @dataclass(frozen=True)
@@ -88,12 +91,25 @@ def _interval_claim(x: np.ndarray, y: np.ndarray, statistic: Callable, level: fl
     return judge_interval(ci, int(xs.size), rule), float(diff(xs, ys)), ci, int(xs.size)
 
 
+def _mean_claim(x: np.ndarray, y: np.ndarray, m: int, rule: DecisionRule) -> tuple[str, float, float, int]:
+    """Verdict on "x's mean is lower than y's" from the paired permutation test over finite pairs,
+    in a Bonferroni family of ``m``: (verdict, mean of y - x, p, pairs)."""
+    ok = np.isfinite(x) & np.isfinite(y)
+    xs, ys = x[ok], y[ok]
+    if xs.size < 2:
+        return "inconclusive", np.nan, np.nan, int(xs.size)
+    p = stats.paired_mean_test(xs, ys, permutations=rule.permutations, seed=rule.seed)
+    d = float(np.mean(ys - xs))
+    return judge_mean(p, d, m, int(xs.size), rule), d, p, int(xs.size)
+
+
 def _std(a, axis=-1):
     return np.std(a, axis=axis, ddof=1)
 
 
-def _mean(a, axis=-1):
-    return np.mean(a, axis=axis)
+def _run_keys(keys: Mapping[str, frozenset] | None, a: str, b: str) -> tuple:
+    """The run keys of labels ``a`` and ``b`` (:attr:`Claim.runs`), or () when not known."""
+    return (tuple(sorted(keys[a])), tuple(sorted(keys[b]))) if keys and a in keys and b in keys else ()
 
 
 def _family_claims(plan: ExperimentPlan, case: str, pairs: list[tuple[str, str]], totals: pd.DataFrame,
@@ -114,7 +130,7 @@ def _family_claims(plan: ExperimentPlan, case: str, pairs: list[tuple[str, str]]
             ev += f" ({dropped} run(s) without a partner, e.g. a failed run, left out)"
         if note is not None:
             ev += "; " + note(a, b)
-        runs = (tuple(sorted(keys[a])), tuple(sorted(keys[b]))) if keys and a in keys and b in keys else ()
+        runs = _run_keys(keys, a, b)
         out.append(Claim(plan.protocol, plan.setting, case, text(a, b), source,
                          r["verdict"] if counted else NOT_A_CLAIM, ev, counted, runs))
     return out
@@ -147,14 +163,13 @@ def comparison_claims(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.Data
             claimed=lambda a, b: published_p[by_label[b]] < alpha,
             note=lambda a, b: f"paper p = {T.fmt(published_p[by_label[b]])}")
         # lower mean total cost than each rival (Tables 5/7/9/11), Bonferroni over the rivals
-        level = 1.0 - alpha / len(rivals)
         for a in rivals:
             x, y = _pair(totals, me, plan.label(a))
-            verdict, d, ci, n = _interval_claim(x, y, _mean, level, plan.rule)
+            verdict, d, p, n = _mean_claim(x, y, len(rivals), plan.rule)
             claims.append(Claim(plan.protocol, plan.setting, case, f"{proposed}'s mean cost is lower than {a}'s",
                                 pub["tables"], verdict,
-                                f"paired mean difference {a} - {proposed} = {T.fmt(d)}, "
-                                f"{100 * level:.4g} % CI [{T.fmt(ci[0])}, {T.fmt(ci[1])}], {n} finite pairs"))
+                                f"paired mean difference {a} - {proposed} = {T.fmt(d)}, permutation p = {T.fmt(p)} "
+                                f"(threshold {T.fmt(alpha / len(rivals))}, m = {len(rivals)}), {n} finite pairs"))
         # lower standard deviation than the rivals the paper names
         std_rivals = [a for a in published.get("std_rivals", []) if a in rivals]
         if std_rivals:
@@ -165,7 +180,7 @@ def comparison_claims(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.Data
                 claims.append(Claim(plan.protocol, plan.setting, case,
                                     f"{proposed}'s standard deviation is lower than {a}'s", pub["tables"], verdict,
                                     f"std {a} - std {proposed} = {T.fmt(d)}, {100 * level:.4g} % CI "
-                                    f"[{T.fmt(ci[0])}, {T.fmt(ci[1])}], {n} finite pairs"))
+                                    f"[{T.fmt(ci[0])}, {T.fmt(ci[1])}], {n} finite pairs", apart=True))
         # synchronized flight time, over every run (the paper shows the best run only)
         times = flight_times(details[details["problem"] == case])
         if not times.empty:
@@ -215,7 +230,8 @@ def ablation_claims(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[st
                                     f"{after}'s standard deviation is lower than {before}'s", pub["table"], verdict,
                                     f"std {before} - std {after} = {T.fmt(d)}, {100 * (1 - plan.rule.alpha):.4g} % CI "
                                     f"[{T.fmt(ci[0])}, {T.fmt(ci[1])}], {n} finite pairs "
-                                    f"(paper {T.fmt(std[before])} -> {T.fmt(std[after])})"))
+                                    f"(paper {T.fmt(std[before])} -> {T.fmt(std[after])})", apart=True,
+                                    runs=_run_keys(keys, plan.label(after), plan.label(before))))
     return claims
 
 

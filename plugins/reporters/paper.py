@@ -156,8 +156,9 @@ class PaperReport(FullReport):
     def _verdict_sections(self, doc: Document, frame: pd.DataFrame) -> None:
         lines = []
         for proto, title in PROTOCOL_TITLES.items():
-            f = frame[(frame["protocol"] == proto) & frame["counted"]]
-            if f.empty:
+            f = frame[(frame["protocol"] == proto) & frame["counted"] & ~frame["apart"]]
+            spread = frame[(frame["protocol"] == proto) & frame["counted"] & frame["apart"]]
+            if f.empty and spread.empty:
                 continue
             counts = ", ".join(f"{int((f['verdict'] == v).sum())} {v}" for v in VERDICTS)
             by_setting = ""
@@ -165,7 +166,12 @@ class PaperReport(FullReport):
                 by_setting = " (" + "; ".join(
                     f"{s or 'default setting'}: " + ", ".join(f"{int((g['verdict'] == v).sum())} {v}" for v in VERDICTS)
                     for s, g in f.groupby("setting", sort=False)) + ")"
-            lines.append(f"Under {title}: {counts} of {len(f)} claims{by_setting}.")
+            line = f"Under {title}: {counts} of {len(f)} claims{by_setting}."
+            if len(spread):
+                line += (f" Standard-deviation claims, tallied apart (their rule does not keep its level): "
+                         + ", ".join(f"{int((spread['verdict'] == v).sum())} {v}" for v in VERDICTS)
+                         + f" of {len(spread)}.")
+            lines.append(line)
         doc.heading("Verdicts per protocol", 3)
         doc.bullets(lines)
         for k, line in enumerate(lines):
@@ -175,10 +181,12 @@ class PaperReport(FullReport):
             if f.empty:
                 continue
             key = "paper_claims" if proto == "paper" else f"paper_claims_{_slug(proto)}"
-            self._tab(doc, T.Table(key, f"The paper's claims under {title}, one comparison each",
-                                   f.drop(columns=["protocol"]).reset_index(drop=True),
+            shown = f.drop(columns=["protocol", "apart"]).reset_index(drop=True)
+            shown["counted"] = [("apart" if a else "yes") if c else "no" for c, a in zip(f["counted"], f["apart"])]
+            self._tab(doc, T.Table(key, f"The paper's claims under {title}, one comparison each", shown,
                                    f"verdict by the decision rules above; '{NOT_A_CLAIM}': the paper found no "
-                                   "significant difference there, which asserts nothing; it is not counted."))
+                                   "significant difference there, which asserts nothing; it is not counted; "
+                                   "counted 'apart': a standard-deviation claim, tallied on its own."))
 
     # ------------------------------------------------------------------ where the gain comes from
     def _gain_section(self, doc: Document, plan: ExperimentPlan, store: ResultStore, runs: pd.DataFrame,
