@@ -39,11 +39,20 @@ CASE = ["experiment", "problem"]
 
 
 # ------------------------------------------------------------------ descriptive
+#: comparison rules under which any feasible result beats every infeasible one
+FEASIBILITY_FIRST_RULES = frozenset({"feasibility_first", "epsilon"})
+
+
 def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
     """One row per successful run: ``total`` = sum of the agents' costs (inf if any is inf).
 
-    Columns: experiment, problem, position, label, run, total, feasible, evaluations,
-    wall_time.  Failed runs are not included (see :func:`summary_table`).
+    A run under a rule that ranks feasibility first (``comparison`` in
+    :data:`FEASIBILITY_FIRST_RULES`; the epsilon rule's level ends at 0) that ends
+    infeasible has ``total = inf``: under its own experiment's rule it lost to every
+    feasible run whatever its cost, so every statistic ranks it with the infinite ones
+    (and no mean includes it).  Columns: experiment, problem, position, label, run,
+    total, feasible, evaluations, wall_time.  Failed runs are not included (see
+    :func:`summary_table`).
     """
     ok = runs[runs["status"] == "ok"]
     keys = ["experiment", "problem", "position", "label", "run"]
@@ -66,6 +75,9 @@ def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
     # groupby sum can differ from this in the last bit (its own summation order)
     cols["total"] = np.bincount(group, weights=np.where(np.isnan(fitness), 0.0, fitness), minlength=n).astype(float)
     cols["feasible"] = np.bincount(group, weights=~ok["feasible"].to_numpy(bool), minlength=n) == 0
+    if "comparison" in ok.columns:
+        ranks_feasibility_first = ok["comparison"].isin(FEASIBILITY_FIRST_RULES).to_numpy()[first]
+        cols["total"] = np.where(ranks_feasibility_first & ~cols["feasible"], np.inf, cols["total"])
     cols["evaluations"] = ok["total_evaluations"].to_numpy()[first]
     cols["wall_time"] = wall_first
     return pd.DataFrame(cols)

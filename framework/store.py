@@ -606,21 +606,27 @@ class ResultStore:
 
         Columns: experiment, problem, label, run, key, status, error, agent,
         agent_name, fitness, violation, feasible, evaluations, total_evaluations,
-        iterations, wall_time, seed, version, and one ``c_<component>`` column per
-        cost component.  Failed runs appear once with ``agent = -1`` and NaN values.
+        iterations, wall_time, seed, version, comparison (the run's comparison rule), and
+        one ``c_<component>`` column per cost component.  Failed runs appear once with
+        ``agent = -1`` and NaN values.
         """
         return self._frame(self._read_runs_frame, experiment)
 
     def _read_runs_frame(self, experiment: str | None) -> pd.DataFrame:
         base = self._joined(experiment)
         rows: list[dict[str, Any]] = []
+        rules: dict[Any, str] = {}  # a variant's configuration text -> its comparison rule, decoded once
         for rec in base.itertuples(index=False):
+            if rec.config_json not in rules:
+                cfg = self._decode("variants", rec.key, rec.config_json)
+                rules[rec.config_json] = str(cfg.get("comparison", "")) if isinstance(cfg, dict) else ""
             common = {
                 "experiment": rec.experiment, "problem": rec.problem, "label": rec.label,
                 "position": rec.position, "run": int(rec.run_index), "key": rec.key,
                 "status": rec.status, "error": rec.error, "iterations": rec.iterations,
                 "total_evaluations": rec.evaluations, "wall_time": rec.wall_time,
                 "seed": f"{rec.seed_entropy}/{rec.spawn_key}", "version": rec.version,
+                "comparison": rules[rec.config_json],
             }
             agents = rec.agents
             if agents is None:

@@ -570,3 +570,32 @@ def test_paired_mean_test_keeps_its_level_where_the_percentile_interval_does_not
         boot += lo > 0 or hi < 0
     assert perm <= 12  # at most 3 %: the exact test's rate is 1.25 % (5 of 400 expected)
     assert boot > perm  # the interval it replaced finds more differences that are not there
+
+
+@pytest.mark.parametrize("rule, infeasible_total", [("fitness", 1.0), ("feasibility_first", np.inf),
+                                                    ("epsilon", np.inf)])
+def test_an_infeasible_run_counts_as_infinite_under_a_rule_that_ranks_feasibility_first(rule, infeasible_total):
+    # a problem whose fitness leaves its penalty out: run 0 of A is cheap but infeasible
+    runs = _runs({"A": [1.0, 5.0, 6.0], "B": [4.0, 4.5, 5.5]})
+    runs.loc[(runs["label"] == "A") & (runs["run"] == 0), "feasible"] = False
+    runs["comparison"] = rule
+    totals = stats.run_totals(runs)
+    assert totals.loc[(totals["label"] == "A") & (totals["run"] == 0), "total"].item() == infeasible_total
+    ranks = stats.friedman_test(totals).ranks
+    # under the experiment's own rule the infeasible run loses its block; under fitness it wins it
+    assert ranks["A"] == (pytest.approx(2.0) if rule != "fitness" else pytest.approx(5 / 3))
+
+
+def test_the_runs_frame_carries_each_runs_comparison_rule(tmp_path):
+    from conftest import small_experiment
+
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.executors import SerialExecutor
+    from mtjo_bench.framework.experiment import run_experiment
+    from mtjo_bench.framework.registry import get_host
+    from mtjo_bench.framework.store import ResultStore
+
+    host = get_host()
+    run_experiment(resolve_experiment(small_experiment(runs=1, comparison="feasibility_first"), host=host),
+                   tmp_path, executor=SerialExecutor(host=host))
+    assert set(ResultStore(tmp_path).runs_frame()["comparison"]) == {"feasibility_first"}

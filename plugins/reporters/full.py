@@ -263,7 +263,8 @@ class FullReport(Reporter):
         doc.heading("Headline findings")
         doc.bullets(self.headlines)
         doc.text("Costs are the best fitness per run; a run's total is the sum over its agents. Runs with an infinite "
-                 "cost (infeasible) are counted, never averaged; rank-based tests rank them worst. "
+                 "total (a cost the problem could not score, or, under a comparison rule that ranks feasibility "
+                 "first, a run that ended infeasible) are counted, never averaged; rank-based tests rank them worst. "
                  "Significance: two-sided, at each experiment's alpha ([analysis] alpha), Holm-corrected within "
                  "each case. The signed-rank test (runs paired by common random numbers) is primary; the rank-sum "
                  "test is a robustness column, and a disagreement between them is flagged.")
@@ -317,7 +318,7 @@ class FullReport(Reporter):
         inf = summary[summary["infinite"] > 0]
         if len(inf):
             parts = ", ".join(f"{r.label} on {r.problem}: {r.infinite} of {r.runs}" for r in inf.itertuples())
-            self.headlines.append(f"{exp}: runs with an infinite (infeasible) total cost: {parts}.")
+            self.headlines.append(f"{exp}: runs with an infinite total cost (unscorable, or infeasible under a feasibility-first rule): {parts}.")
         # labels that name the same configuration (e.g. a sweep's default value) share their
         # runs: the tests and figures count such runs once, under the first label
         aliases = {lab: orig for lab, orig in stats.first_alike(hashes.items()).items() if lab != orig}
