@@ -278,7 +278,9 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
             # a validator's own message names the values it refused; a whole table is not repeated
             tail = "" if value_error and ("got " in e["msg"] or isinstance(e.get("input"), Mapping)) else f"; got {got}"
             hint = _hint(e, field)
-            lines.append(f"{where(loc)}: {e['msg']}{tail}{hint}")
+            # a validator's message is the fix itself: pydantic's "Value error, " before it is noise
+            msg = e["msg"].removeprefix("Value error, ") if value_error else e["msg"]
+            lines.append(f"{where(loc)}: {msg}{tail}{hint}")
     return "\n".join(lines)
 
 

@@ -55,8 +55,8 @@ def test_lists_of_functions_instances_and_dims_expand_and_runs_store_the_optimum
 @pytest.mark.parametrize(("params", "field", "words"), [
     ({"function": 25}, "function", ["25", "1-24"]),
     ({"function": "spehre"}, "function", ["nearest: Sphere"]),
-    ({"instance": 0}, "instance", ["instance 0", "instance >= 1"]),
-    ({"dim": 1}, "dim", ["dim 1", "at least 2", "dim >= 2"]),
+    ({"instance": 0}, "instance", ["got 0", "Legal range: 1 <= instance <= 2147483647"]),
+    ({"dim": 1}, "dim", ["got 1", "Legal range: 2 <= dim <= 10000"]),
 ])
 def test_bad_input_is_one_line_naming_field_value_and_fix(params, field, words):
     with pytest.raises(ConfigError) as e:
@@ -136,4 +136,4 @@ def test_an_instance_id_beyond_32_bits_is_refused_in_one_line():
     with pytest.raises(ConfigError) as info:
         resolve_experiment(raw, source="e.toml", host=get_host())
     msg = str(info.value)
-    assert "\n" not in msg and "instance" in msg and "Use 1 <= instance <= 2147483647" in msg
+    assert "\n" not in msg and "instance" in msg and "Legal range: 1 <= instance <= 2147483647" in msg

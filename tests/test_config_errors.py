@@ -524,3 +524,12 @@ def test_hints_for_short_tuples_and_lists_of_tables_are_said_once_and_right():
     with pytest.raises(ValidationError) as info:
         M.model_validate(5)
     assert format_validation_error("f.toml", "", info.value, M).startswith("f.toml: <top level>: ")
+
+
+def test_a_validators_message_comes_without_pydantics_prefix_and_bbob_ranges_are_declared():
+    raw = small_experiment()
+    raw["problem"] = {"name": "bbob", "params": {"function": "Lunacek", "dim": 1}}
+    msg = _err(raw)
+    assert "problem.params.function: 'Lunacek' is not a BBOB function name (nearest: LunacekBiRastrigin)" in msg
+    assert "Value error" not in msg
+    assert "problem.params.dim: Input should be greater than or equal to 2; got 1. Legal range: 2 <= dim <= 10000" in msg

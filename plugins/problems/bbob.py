@@ -45,9 +45,11 @@ BBOB_FUNCTIONS: dict[int, str] = {
 
 
 class BBOBParams(ProblemParams):
-    function: int = Field(1, description="BBOB function id, 1-24 (1 Sphere ... 24 Lunacek bi-Rastrigin)")
-    instance: int = Field(1, description="instance id >= 1: each one moves and rotates the function differently")
-    dim: int = Field(5, description="number of decision variables, >= 2")
+    function: int = Field(1, ge=1, le=24, description="BBOB function id 1-24, or its name as ioh spells it, any case "
+                                                       "(1 \"Sphere\" ... 24 \"LunacekBiRastrigin\")")
+    instance: int = Field(1, ge=1, le=2**31 - 1,
+                          description="instance id: each one moves and rotates the function differently")
+    dim: int = Field(5, ge=2, le=10_000, description="number of decision variables")
 
     @field_validator("function", mode="before")
     @classmethod
@@ -61,25 +63,6 @@ class BBOBParams(ProblemParams):
             return hit
         if isinstance(v, bool) or not isinstance(v, int) or v not in BBOB_FUNCTIONS:
             raise ValueError(f"function {v!r} is not a BBOB function id; the suite has ids 1-24. Use one of 1-24")
-        return v
-
-    @field_validator("instance")
-    @classmethod
-    def _instance(cls, v: int) -> int:
-        if v < 1:
-            raise ValueError(f"instance {v} does not exist; BBOB instances are numbered from 1. Use instance >= 1")
-        if v > 2**31 - 1:
-            raise ValueError(f"instance {v} is too large: IOHexperimenter takes 32-bit instance ids. "
-                             f"Use 1 <= instance <= {2**31 - 1}")
-        return v
-
-    @field_validator("dim")
-    @classmethod
-    def _dim(cls, v: int) -> int:
-        if v < 2:
-            raise ValueError(f"dim {v} is too small: BBOB functions need at least 2 variables. Use dim >= 2")
-        if v > 10_000:
-            raise ValueError(f"dim {v} is too large for the rotation matrices (at most 10000). Use dim <= 10000")
         return v
 
 
