@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["MtjoError", "ConfigError", "PluginError", "StoreError"]
+__all__ = ["MtjoError", "ConfigError", "PluginError", "StoreError", "StateWriteError"]
 
 
 class MtjoError(Exception):
@@ -19,3 +19,12 @@ class PluginError(MtjoError):
 
 class StoreError(MtjoError):
     """The results store cannot be opened or written."""
+
+
+class StateWriteError(MtjoError):
+    """A plugin wrote to the framework's part of the search state (``docs/hooks.md``).
+
+    Raised when a field of :class:`~mtjo_bench.framework.optimizer.SearchState` other than
+    ``memory`` is assigned; the run loop re-raises it, and an in-place write to one of the
+    state's read-only arrays, naming the plugin, and the run fails.
+    """

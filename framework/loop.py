@@ -19,14 +19,17 @@ Budget semantics (documented in ``docs/config.md``):
 
 from __future__ import annotations
 
+import re
 import time
+import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
-from .optimizer import Evaluated, Optimizer, SearchState, Strategy
+from .errors import StateWriteError
+from .optimizer import Evaluated, Optimizer, SearchState, Strategy, framework_set
 from .problem import Evaluation, Problem
 from .runconfig import (
     COMPARISONS, BoundHandling, Budget, Comparator, ComparisonRule, EpsilonLevel, EpsilonSchedule, comparator_of,
@@ -172,7 +175,7 @@ class Context:
                 np.concatenate([ev.violation, np.full(pad, np.inf)]),
                 {k: np.concatenate([c, np.full(pad, np.nan)]) for k, c in ev.components.items()},
             )
-        self.state.evaluations = self.evaluations
+        _set(self.state, "evaluations", self.evaluations)
         return Evaluated(X, ev, evaluated)
 
     def _record(self, ev: Evaluation) -> None:
@@ -202,14 +205,21 @@ class Context:
 
     # -- hook point "guidance" -----------------------------------------
     def guidance_centre(self, centre: np.ndarray) -> np.ndarray:
-        for s in self.strategies:
-            centre = _hook_output(s, "guidance_centre", s.guidance_centre(self.state, self, centre), np.shape(centre))
-        return centre
+        return self._through_strategies("guidance_centre", centre, "return the new centre instead")
 
     def guidance_points(self, guides: np.ndarray) -> np.ndarray:
+        return self._through_strategies("guidance_points", guides, "return the new guides instead")
+
+    def _through_strategies(self, hook: str, value: np.ndarray, fix: str) -> np.ndarray:
+        """``value`` passed through every strategy's ``hook``; each output is checked and blamed on its strategy."""
         for s in self.strategies:
-            guides = _hook_output(s, "guidance_points", s.guidance_points(self.state, self, guides), np.shape(guides))
-        return guides
+            try:
+                out = getattr(s, hook)(self.state, self, value)
+            except (ValueError, StateWriteError) as e:
+                _blame(e, f"strategy {s.name!r}", f"{hook}() (iteration {self.state.t})", fix)
+                raise
+            value = _hook_output(s, hook, out, np.shape(value))
+        return value
 
     # -- replacing individuals -----------------------------------------
     def accept(self, index: np.ndarray, cand: Evaluated, *, force: bool = False) -> np.ndarray:
@@ -229,9 +239,9 @@ class Context:
             )
         if take.any():
             rows = index[take]
-            st.X[rows] = cand.X[take]
-            st.fitness[rows] = cand.fitness[take]
-            st.violation[rows] = cand.violation[take]
+            st.X.base[rows] = cand.X[take]  # .base: the framework's writable array behind the read-only view
+            st.fitness.base[rows] = cand.fitness[take]
+            st.violation.base[rows] = cand.violation[take]
             _refresh_bests(st, rows, self.comparison)
         return take
 
@@ -250,9 +260,9 @@ class Context:
         take = np.asarray(cand.evaluated, dtype=bool).copy()
         if take.any():
             rows = index[take]
-            st.X[rows] = cand.X[take]
-            st.fitness[rows] = cand.fitness[take]
-            st.violation[rows] = cand.violation[take]
+            st.X.base[rows] = cand.X[take]
+            st.fitness.base[rows] = cand.fitness[take]
+            st.violation.base[rows] = cand.violation[take]
             _refresh_bests(st, rows, self.comparison, force=True)
         return take
 
@@ -263,16 +273,18 @@ def _refresh_bests(st: SearchState, rows: np.ndarray, rule: Comparator | str, fo
     imp = (np.ones(rows.shape, dtype=bool) if force else
            rule.better(st.fitness[rows], st.violation[rows], st.pbest_f[rows], st.pbest_v[rows]))
     r = rows[imp]
-    st.pbest_X[r] = st.X[r]
-    st.pbest_f[r] = st.fitness[r]
-    st.pbest_v[r] = st.violation[r]
-    st.ind_stall[r] = -1  # reset; incremented to 0 at the end of the iteration
+    st.pbest_X.base[r] = st.X[r]  # .base: the writable arrays behind the read-only views plugins see
+    st.pbest_f.base[r] = st.fitness[r]
+    st.pbest_v.base[r] = st.violation[r]
+    st.ind_stall.base[r] = -1  # reset; incremented to 0 at the end of the iteration
     if r.size:
         j = r[rule.ranking(st.pbest_f[r], st.pbest_v[r])[0]]
         if rule.better(st.pbest_f[j], st.pbest_v[j], st.best_f, st.best_v):
-            st.best_x = st.pbest_X[j].copy()
-            st.best_f = float(st.pbest_f[j])
-            st.best_v = float(st.pbest_v[j])
+            best_x = st.pbest_X[j].copy()  # replaced, never written: a plugin's old reference keeps its value
+            best_x.setflags(write=False)
+            _set(st, "best_x", best_x)
+            _set(st, "best_f", float(st.pbest_f[j]))
+            _set(st, "best_v", float(st.pbest_v[j]))
 
 
 @dataclass(kw_only=True)
@@ -310,10 +322,40 @@ class RunOutcome:
         return int(sum(a.evaluations for a in self.agents))
 
 
+#: a plain attribute write that skips SearchState's guard: the framework's own writes of its fields
+_set = object.__setattr__
+_OPTIMIZER_FIX = "return new positions from step() instead and keep private state in state.memory"
+_STRATEGY_FIX = "change rows through ctx.accept() or ctx.restart() instead and keep private state on the strategy"
+_ARRAY_FIELD = re.compile(r"\.(X|fitness|violation|pbest_X|pbest_f|pbest_v|ind_stall|best_x|lower|upper)\b")
+_FRAMEWORK_DIR = str(Path(__file__).resolve().parent)
+_NUMPY_DIR = str(Path(np.__file__).resolve().parent)
+
+
+def _blame(e: Exception, who: str, where: str, fix: str) -> None:
+    """Raise :class:`StateWriteError` naming plugin ``who`` if ``e`` is a write to the framework's
+    state (a field assigned, or a read-only array written in place); else return (``e`` is not
+    such a write, or an inner plugin call already named its plugin)."""
+    if getattr(e, "blamed", False):
+        return
+    if isinstance(e, StateWriteError):
+        what = f"assigned {e.args[0].split(' ')[0]}"  # "state.best_f belongs to the framework"
+    elif str(e).endswith("is read-only"):  # numpy's words for a write to a read-only array
+        what = "wrote in place to a read-only array"
+    else:
+        return
+    frame = next((f for f in reversed(traceback.extract_tb(e.__traceback__))
+                  if not f.filename.startswith((_FRAMEWORK_DIR, _NUMPY_DIR))), None)
+    at = f" at {Path(frame.filename).name}:{frame.lineno}" if frame is not None else ""
+    if not isinstance(e, StateWriteError):
+        field = _ARRAY_FIELD.search(frame.line or "") if frame is not None else None
+        what = f"wrote to state.{field.group(1)} in place" if field else f"{what} (the state's arrays are read-only)"
+    err = StateWriteError(f"{who} {what} in {where}{at}; the state belongs to the framework: {fix}")
+    err.blamed = True
+    raise err from e
+
+
 def _caller() -> str:
     """Where the plugin that called into the context is: its function, file and line."""
-    import traceback
-
     here = __file__
     for frame in reversed(traceback.extract_stack()[:-1]):
         if frame.filename != here:
@@ -419,20 +461,20 @@ def _evaluate_initial(ctx: Context, schedule: EpsilonSchedule | None = None) -> 
     """
     st = ctx.state
     init = ctx.evaluate(st.X)
-    st.X = init.X
-    st.fitness = init.fitness.copy()
-    st.violation = init.violation.copy()
+    framework_set(st, "X", init.X)  # each a fresh read-only view (framework_set copies)
+    framework_set(st, "fitness", init.fitness)
+    framework_set(st, "violation", init.violation)
     # personal bests start "unset" so that _refresh_bests takes every evaluated row
     # and sets the global best from the initial population
-    st.pbest_X = st.X.copy()
-    st.pbest_f = np.full(st.n, np.inf)
-    st.pbest_v = np.full(st.n, np.inf)
+    framework_set(st, "pbest_X", st.X)
+    framework_set(st, "pbest_f", np.full(st.n, np.inf))
+    framework_set(st, "pbest_v", np.full(st.n, np.inf))
     eps0 = 0.0
     if schedule is not None:
         eps0 = schedule.initial(st.violation)
-        st.comparison = schedule.level(eps0, 0.0)
+        _set(st, "comparison", schedule.level(eps0, 0.0))
     _refresh_bests(st, np.arange(st.n), st.comparison)
-    st.ind_stall[:] = 0
+    st.ind_stall.base[:] = 0
     return eps0
 
 
@@ -527,10 +569,19 @@ class Search:
             ))
         for i, (ctx, st) in enumerate(zip(self.contexts, self.states)):
             self._eps0[i] = _evaluate_initial(ctx, self.comparison.epsilon)
-            self.team[i] = st.best_x.copy()
-            self.optimizers[i].setup(st, ctx)
+            self.team[i] = st.best_x  # read-only and replaced, never written: shared without a copy
+            opt = self.optimizers[i]
+            try:
+                opt.setup(st, ctx)
+            except (ValueError, StateWriteError) as e:
+                _blame(e, f"optimizer {opt.name!r}", "setup()", _OPTIMIZER_FIX)
+                raise
             for s in self.strategies[i]:
-                s.setup(st, ctx)
+                try:
+                    s.setup(st, ctx)
+                except (ValueError, StateWriteError) as e:
+                    _blame(e, f"strategy {s.name!r}", "setup()", _STRATEGY_FIX)
+                    raise
             self._histories[i].append((0, ctx.evaluations, st.best_f, st.best_v))
 
     def active_agents(self) -> list[int]:
@@ -555,25 +606,38 @@ class Search:
         t, T, E = self.t, self.budget.iterations, self.budget.evaluations
         for i in active:
             ctx, st, opt = self.contexts[i], self.states[i], self.optimizers[i]
-            st.t = t
+            _set(st, "t", t)
             frac_t = t / T if T is not None else 0.0
             frac_e = ctx.evaluations / E if E is not None else 0.0
-            st.progress = float(min(1.0, max(frac_t, frac_e)))
+            _set(st, "progress", float(min(1.0, max(frac_t, frac_e))))
             if self.comparison.epsilon is not None:
-                st.comparison = self.comparison.epsilon.level(self._eps0[i], st.progress)
+                _set(st, "comparison", self.comparison.epsilon.level(self._eps0[i], st.progress))
             best_before = (st.best_f, st.best_v)
-            out = opt.step(st, ctx)
+            try:  # costs nothing unless it raises
+                out = opt.step(st, ctx)
+            except (ValueError, StateWriteError) as e:
+                _blame(e, f"optimizer {opt.name!r}", f"step() (iteration {t})", _OPTIMIZER_FIX)
+                raise
             cand = out if isinstance(out, Evaluated) else ctx._evaluate(_checked(opt, out, st, t))
             _checked(opt, cand.X, st, t)
             ctx.accept(np.arange(st.n), cand, force=opt.selection == "replace")
             for s in self.strategies[i]:
-                s.after_update(st, ctx)
+                try:
+                    s.after_update(st, ctx)
+                except (ValueError, StateWriteError) as e:
+                    _blame(e, f"strategy {s.name!r}", f"after_update() (iteration {t})", _STRATEGY_FIX)
+                    raise
             for s in self.strategies[i]:
-                s.end_of_iteration(st, ctx)
+                try:
+                    s.end_of_iteration(st, ctx)
+                except (ValueError, StateWriteError) as e:
+                    _blame(e, f"strategy {s.name!r}", f"end_of_iteration() (iteration {t})", _STRATEGY_FIX)
+                    raise
             improved = st.comparison.better(st.best_f, st.best_v, best_before[0], best_before[1])
-            st.stall = 0 if improved else st.stall + 1
-            st.ind_stall += 1
-            self.team[i] = st.best_x.copy()
+            _set(st, "stall", 0 if improved else st.stall + 1)
+            stalls = st.ind_stall.base  # the writable array behind the read-only view
+            stalls += 1
+            self.team[i] = st.best_x
             self._histories[i].append((t, ctx.evaluations, st.best_f, st.best_v))
         return True
 

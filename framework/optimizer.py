@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 import numpy as np
 
+from .errors import StateWriteError
 from .models import StrictModel
 from .problem import Evaluation
 from .runconfig import Comparator, ComparisonRule, comparator_of
@@ -35,12 +36,15 @@ if TYPE_CHECKING:  # pragma: no cover
 
 __all__ = [
     "FRAMEWORK_HOOKS",
+    "FRAMEWORK_OWNED",
     "Evaluated",
     "Optimizer",
     "OptimizerParams",
     "SearchState",
     "Strategy",
     "StrategyParams",
+    "StateWriteError",
+    "framework_set",
 ]
 
 #: hook points every optimizer offers, because the framework calls them
@@ -122,6 +126,10 @@ class SearchState:
 
     Plugins read every field and draw from ``rng``; only ``memory`` is theirs to write.
     Rows change through ``Context.accept`` and ``Context.restart`` (``docs/hooks.md``).
+    The framework enforces it: the arrays are read-only (an in-place write raises
+    ``ValueError: ... is read-only``) and assigning a field other than ``memory`` raises
+    :class:`StateWriteError`; the run loop turns either into a failed run naming the plugin.
+    The framework itself writes through :func:`framework_set` and an array's ``.base``.
     """
 
     X: np.ndarray
@@ -146,6 +154,14 @@ class SearchState:
 
     def __post_init__(self) -> None:
         self.comparison = comparator_of(self.comparison)  # a rule's name is accepted too
+        for name in _ROW_ARRAYS + _FIXED_ARRAYS:
+            framework_set(self, name, getattr(self, name))
+        object.__setattr__(self, "_sealed", True)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in FRAMEWORK_OWNED and self.__dict__.get("_sealed", False):
+            raise StateWriteError(f"state.{name} belongs to the framework")
+        object.__setattr__(self, name, value)
 
     @property
     def n(self) -> int:
@@ -163,6 +179,33 @@ class SearchState:
     def best_index(self) -> int:
         """Row of the best current member under :attr:`comparison` (the first on ties)."""
         return int(self.comparison.ranking(self.fitness, self.violation)[0])
+
+
+#: arrays the framework updates row by row (through the writable ``.base`` of the view plugins see)
+_ROW_ARRAYS = ("X", "fitness", "violation", "pbest_X", "pbest_f", "pbest_v", "ind_stall")
+#: arrays the framework replaces rather than writes (read-only, no writable base)
+_FIXED_ARRAYS = ("best_x", "lower", "upper")
+#: the fields of :class:`SearchState` only the framework assigns (everything but ``memory``)
+FRAMEWORK_OWNED: frozenset[str] = frozenset(
+    _ROW_ARRAYS + _FIXED_ARRAYS + ("best_f", "best_v", "rng", "t", "progress", "stall", "evaluations", "comparison"))
+
+
+def framework_set(st: SearchState, name: str, value: Any) -> None:
+    """Assign field ``name`` of ``st`` as the framework: arrays are handed to plugins read-only.
+
+    A row array becomes a read-only view of a fresh copy, which the framework writes through
+    the view's ``.base`` (``st.X.base[rows] = ...``: no copy, no flag flip per write); ``best_x``,
+    ``lower`` and ``upper`` become read-only copies.  Hot scalars may be set with
+    ``object.__setattr__`` directly.
+    """
+    if name in _ROW_ARRAYS:
+        owner = np.array(value, dtype=int if name == "ind_stall" else float)  # a copy: owns its data
+        value = owner.view()
+        value.setflags(write=False)
+    elif name in _FIXED_ARRAYS:
+        value = np.array(value, dtype=float)
+        value.setflags(write=False)
+    object.__setattr__(st, name, value)
 
 
 class Optimizer(ABC):

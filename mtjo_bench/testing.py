@@ -28,7 +28,9 @@ Optimizers and presets are run by the framework's loop on a small recording prob
                  ``feasibility_first`` (Deb's rule) on a problem whose cheaper half is
                  infeasible, the final best is feasible and (violation, fitness) never worsens;
 ``inf/nan``      half the space scoring ``inf`` or ``NaN`` does not crash the run and a
-                 finite best is kept.
+                 finite best is kept;
+``state``        the plugins write nothing of the framework's :class:`SearchState` (no field
+                 but ``memory`` assigned, no array written in place: they are read-only).
 
 A strategy is checked the same way, attached to the first registered optimizer that
 offers every hook point it needs (``tjo`` when it qualifies).
@@ -52,7 +54,7 @@ import numpy as np
 from pydantic import BaseModel, ValidationError
 
 from .framework.config import format_validation_error, resolve_experiment
-from .framework.errors import ConfigError, MtjoError
+from .framework.errors import ConfigError, MtjoError, StateWriteError
 from .framework.models import invalid_defaults
 from .framework.loop import Budget, run_search
 from .framework.optimizer import FRAMEWORK_HOOKS
@@ -232,8 +234,15 @@ def _search_checks(make: Callable[[], tuple[Any, list[Any]]]) -> dict[str, Calla
             _expect(bool(np.isfinite(f)), f"{poison}: half the space is finite, yet the best is {f}")
         return "half the space inf or NaN: a finite best kept"
 
+    def state() -> str:
+        try:
+            out = _run(make, _Recorder(), Budget(iterations=8))
+        except StateWriteError as e:  # the loop names the plugin, the field and the line
+            raise _Fail(str(e)) from None
+        return f"{out.iterations} iterations without writing the framework's state"
+
     return {"shape": shape, "bounds": bounds, "counting": counting, "determinism": determinism,
-            "comparison": comparison, "inf/nan": inf_nan}
+            "comparison": comparison, "inf/nan": inf_nan, "state": state}
 
 
 def _run_checks(plugin: str, kind: str, checks: Mapping[str, Callable[[], str]]) -> list[CheckResult]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from mtjo_bench.framework.loop import Context, _evaluate_initial, _initial_state
+from mtjo_bench.framework.optimizer import framework_set
 from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
 
@@ -16,7 +17,7 @@ def make_state(problem: Problem, n: int, seed: int = 0, strategies=(), X: np.nda
     ctx = Context(problem=problem, agent=0, state=st, team=[], max_evaluations=max_evaluations,
                   strategies=strategies, rng=rng)
     if X is not None:
-        st.X = np.asarray(X, dtype=float).copy()
+        framework_set(st, "X", X)
     _evaluate_initial(ctx)
     return ctx, st
 

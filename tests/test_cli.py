@@ -127,7 +127,7 @@ def test_version_scenarios_describe_and_check():
     full = cli_here("describe", "full", "--width", "160").stdout  # a reporter's settings are its options
     assert re.search(r"^options", full, re.M) and "bootstrap_resamples" in full
     chk = cli_here("check", "tjo", "--width", "160")
-    assert "tjo: 7 of 7 checks passed" in chk.stdout
+    assert "tjo: 8 of 8 checks passed" in chk.stdout
     for check in ("shape", "bounds", "counting", "determinism", "comparison"):
         assert re.search(rf"│ {check}\s+│ pass", chk.stdout), check
 
@@ -202,7 +202,7 @@ def test_readme_plugin_example_installs_lists_and_runs(example_plugin, tmp_path)
     assert "6 run(s) done, 0 failed" in out.stdout  # worker processes discovered the plugin too
     # the README's last step: the contract checks, from the CLI and from the plugin's own test
     checked = env.run("check", "gaussian_es", "--width", "160")
-    assert "gaussian_es: 7 of 7 checks passed" in checked.stdout, checked.stdout
+    assert "gaussian_es: 8 of 8 checks passed" in checked.stdout, checked.stdout
     own = subprocess.run([env.python, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist",
                           "test_mtjo_example_plugin.py"], cwd=folder, capture_output=True, text=True,
                          timeout=1800)

@@ -14,7 +14,7 @@ from mtjo_bench.testing import check_optimizer, check_problem, check_strategy
 HOST = get_host()
 OPTIMIZERS = HOST.optimizers.names()
 
-SEARCH_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison", "inf/nan"}
+SEARCH_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison", "inf/nan", "state"}
 PROBLEM_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison"}
 
 

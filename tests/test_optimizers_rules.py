@@ -222,7 +222,7 @@ def test_fto_unfiltered_mixing_is_the_solution_domain_move(comparison):
     state = hand_state(X, f, -5, 5, seed=12, progress=0.0, comparison=comparison)
     # the two fittest rows are infeasible: under feasibility first they are no elite
     fittest = np.argsort(f, kind="stable")[:2]
-    state.violation[fittest] = 1.0
+    state.violation.base[fittest] = 1.0  # as the framework writes (the view plugins see is read-only)
     ctx = hand_context(problem("sphere", d), state)
     got = optimizer("fto", kappa_start=1.0, kappa_end=1.0, alpha0=0.0, elite_ratio=0.25).step(state, ctx)
     rng = np.random.default_rng(12)

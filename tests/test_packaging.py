@@ -105,7 +105,7 @@ def test_installed_wheel_resolves_builtins_by_name_outside_the_checkout(wheel_en
     assert "experiment 'demo'" in env.run("validate", "demo", cwd=work).stdout
     scen = env.run("scenarios", cwd=work).stdout
     assert "scenario1" in scen and "two_uav" in scen and str(env.root) in scen.replace("\n", "")
-    assert "7 of 7 checks passed" in env.run("check", "tjo", cwd=work).stdout
+    assert "8 of 8 checks passed" in env.run("check", "tjo", cwd=work).stdout
 
 
 @pytest.mark.slow

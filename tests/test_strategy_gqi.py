@@ -7,6 +7,7 @@ import pytest
 
 from _strategy_util import make_state
 from mtjo_bench.framework.loop import Budget, run_search
+from mtjo_bench.framework.optimizer import framework_set
 from mtjo_bench.framework.registry import get_host
 from mtjo_bench.plugins.optimizers.tjo import TJO, TJOParams
 from mtjo_bench.plugins.strategies.gqi import GQI, GQIParams, gqi_point, interp
@@ -90,7 +91,7 @@ def test_rejects_a_worse_point_and_leaves_the_population_alone():
     X = np.array([[0.0, 0.0, 0.0], [1.0, -2.0, 3.0], [-1.5, 2.5, -0.5]])
     strat = GQI(GQIParams())
     ctx, st = make_state(_sphere(), 3, X=X, strategies=[strat])
-    st.stall = 10
+    framework_set(st, "stall", 10)
     before = (st.X.copy(), st.fitness.copy(), st.best_f)
     strat.end_of_iteration(st, ctx)
     assert strat.stats["triggers"] == 1
@@ -103,7 +104,7 @@ def test_accepts_a_strictly_better_point_on_the_worst_row():
     X = np.array([[1.0, 1.0, 1.0], [-1.1, -1.1, -1.1], [2.0, 2.0, 2.0]])
     strat = GQI(GQIParams())
     ctx, st = make_state(_sphere(), 3, X=X, strategies=[strat])
-    st.progress = 0.9  # late stage
+    framework_set(st, "progress", 0.9)  # late stage
     f = st.fitness.copy()
     expected = gqi_point(X[0], X[1], X[2], f[0], f[1], f[2], st.lower, st.upper, np.random.default_rng(0))
     strat.end_of_iteration(st, ctx)
@@ -119,7 +120,8 @@ def test_not_triggered_early_and_unstalled():
     strat = GQI(GQIParams())
     ctx, st = make_state(_sphere(), 10, strategies=[strat])
     strat.setup(st, ctx)
-    st.stall, st.progress = 4, 0.7  # this iteration makes 5 stalled ones: not > 5
+    framework_set(st, "stall", 4)  # this iteration makes 5 stalled ones: not > 5
+    framework_set(st, "progress", 0.7)
     strat.end_of_iteration(st, ctx)
     assert strat.stats == {} and ctx.evaluations == 10
 
@@ -129,16 +131,17 @@ def test_stall_trigger_counts_the_iteration_now_ending():
     strat = GQI(GQIParams())
     ctx, st = make_state(_sphere(), 10, strategies=[strat])
     strat.setup(st, ctx)
-    st.progress = 0.3
-    st.stall = 5  # five stalled iterations before this one, and this one stalls too
+    framework_set(st, "progress", 0.3)
+    framework_set(st, "stall", 5)  # five stalled iterations before this one, and this one stalls too
     strat.end_of_iteration(st, ctx)
     assert strat.stats["triggers"] == 1
     # the best improved during this iteration: the counter is 0, whatever state.stall says
     strat2 = GQI(GQIParams())
     ctx2, st2 = make_state(_sphere(), 10, strategies=[strat2])
     strat2.setup(st2, ctx2)
-    st2.progress, st2.stall = 0.3, 8
-    st2.best_f -= 1.0
+    framework_set(st2, "progress", 0.3)
+    framework_set(st2, "stall", 8)
+    framework_set(st2, "best_f", st2.best_f - 1.0)
     strat2.end_of_iteration(st2, ctx2)
     assert strat2.stats == {} and ctx2.evaluations == 10
     assert strat2.stall_count(st2, ctx2) == 9  # next iteration compares with the new best

@@ -8,7 +8,7 @@ from pydantic import ValidationError
 
 from _strategy_util import BlockSphere, make_state
 from mtjo_bench.framework.loop import Budget, run_search
-from mtjo_bench.framework.optimizer import Strategy, StrategyParams
+from mtjo_bench.framework.optimizer import Strategy, StrategyParams, framework_set
 from mtjo_bench.framework.registry import get_host
 from mtjo_bench.plugins.optimizers.tjo import TJO, TJOParams
 from mtjo_bench.plugins.strategies.risk_guidance import RiskGuidance, RiskGuidanceParams
@@ -28,7 +28,7 @@ def _clustered():
 def test_opposition_points_away_from_the_high_risk_centre():
     g = RiskGuidance(RiskGuidanceParams())
     ctx, st = make_state(_sphere(), 8, X=_clustered(), strategies=[g])
-    st.progress = 0.5
+    framework_set(st, "progress", 0.5)
     x_h = g.high_risk_centre(st, "fitness")
     np.testing.assert_allclose(x_h, [51.0, 59.0])
     centre = g.guidance_centre(st, ctx, st.best_x.copy())
@@ -45,7 +45,7 @@ def test_opposition_points_away_from_the_high_risk_centre():
 def test_corrected_guidance_moves_each_point_by_chi_times_mean_span_towards_x_g():
     g = RiskGuidance(RiskGuidanceParams(w_dir=0.18))
     ctx, st = make_state(_sphere(), 8, X=_clustered(), strategies=[g])
-    st.progress = 0.25
+    framework_set(st, "progress", 0.25)
     g.guidance_centre(st, ctx, st.best_x.copy())
     x_g = g.x_g
     B0 = np.zeros_like(st.X)
@@ -62,7 +62,8 @@ def test_tjo_guidance_is_the_original_one_plus_the_eq21_correction():
     """B_i = B0_i + chi D_bar e_i with B0_i = (1 - eta) s_i + eta o, o the unmodified best."""
     g = RiskGuidance(RiskGuidanceParams())
     ctx, st = make_state(_sphere(), 8, X=_clustered(), strategies=[g])
-    st.progress = eta = 0.4
+    eta = 0.4
+    framework_set(st, "progress", eta)
     seen = {}
 
     class Probe(Strategy):
@@ -129,7 +130,7 @@ def test_run_records_the_decay_and_bound():
 def test_infinite_fitness_rows_are_the_highest_risk():
     g = RiskGuidance(RiskGuidanceParams(high_risk_ratio=0.25))
     ctx, st = make_state(_sphere(), 8, X=_clustered(), strategies=[g])
-    st.fitness[[2, 3]] = np.inf
+    st.fitness.base[[2, 3]] = np.inf  # as the framework writes: through the read-only view's base
     x_h = g.high_risk_centre(st, "fitness")
     np.testing.assert_allclose(x_h, st.X[[2, 3]].mean(axis=0))
     centre = g.guidance_centre(st, ctx, st.best_x.copy())

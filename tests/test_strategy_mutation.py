@@ -113,7 +113,7 @@ def test_selection_uses_feasibility_first_in_the_strategy(monkeypatch):
         return type(ev)(f, v, {})
 
     monkeypatch.setattr(ctx.problem, "evaluate", rigged)
-    st.violation[:] = 5.0  # everyone infeasible, so a feasible candidate is accepted
+    st.violation.base[:] = 5.0  # everyone infeasible, so a feasible candidate is accepted (.base: as the framework writes)
     gm.after_update(st, ctx)
     assert gm.last_selection
     rows = list(gm.last_selection)

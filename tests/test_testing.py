@@ -143,7 +143,7 @@ def test_a_crashing_rule_fails_with_its_cause(host):
     results = check_optimizer("crashing_opt", host)
     assert results and not any(r.passed for r in results)
     assert all("RuntimeError: boom" in r.detail for r in results)
-    with pytest.raises(AssertionError, match="6 of 7 contract checks failed"):  # its defaults are fine
+    with pytest.raises(AssertionError, match="7 of 8 contract checks failed"):  # its defaults are fine
         assert_plugin("crashing_opt", host)
 
 

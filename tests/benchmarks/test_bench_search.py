@@ -17,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from _offshore_util import scenario  # noqa: E402
 from mtjo_bench.framework.loop import Budget, Context, _evaluate_initial, _initial_state, run_search  # noqa: E402
-from mtjo_bench.framework.optimizer import Evaluated  # noqa: E402
+from mtjo_bench.framework.optimizer import Evaluated, framework_set  # noqa: E402
 from mtjo_bench.framework.registry import Preset, get_host  # noqa: E402
 
 N = 100
@@ -52,7 +52,8 @@ def _iteration(name: str, extra: tuple[str, ...] = (), fleet: str = "two_uav"):
     opt.setup(st, ctx)
     for s in strats:
         s.setup(st, ctx)
-    st.t, st.progress = 50, 0.5
+    framework_set(st, "t", 50)
+    framework_set(st, "progress", 0.5)
 
     def one() -> int:
         out = opt.step(st, ctx)
@@ -62,7 +63,8 @@ def _iteration(name: str, extra: tuple[str, ...] = (), fleet: str = "two_uav"):
             s.after_update(st, ctx)
         for s in strats:
             s.end_of_iteration(st, ctx)
-        st.ind_stall += 1
+        stalls = st.ind_stall.base  # as the loop does: the view plugins see is read-only
+        stalls += 1
         return ctx.evaluations
 
     return one, st
