@@ -157,11 +157,8 @@ class Context:
         evaluated[:allowed] = True
         if allowed > 0:
             team = self.team if self.problem.n_agents > 1 else None
-            ev = self.problem.evaluate(X[:allowed], agent=self.agent, team=team)
-            if len(ev) != allowed:
-                raise ValueError(
-                    f"problem {self.problem.name!r} returned {len(ev)} rows for {allowed} candidates"
-                )
+            ev = _problem_output(self.problem, self.problem.evaluate(X[:allowed], agent=self.agent, team=team),
+                                 allowed)
             if self.trace is not None:
                 self._record(ev)
             self.evaluations += allowed
@@ -402,6 +399,23 @@ def _returned_array(call: str, out: Any, shape: tuple[int, ...], must: str, why:
     if A.shape != shape:
         raise ValueError(f"{call} returned shape {A.shape}, expected {shape} ({why})")
     return A
+
+
+def _problem_output(problem: Problem, ev: Any, n: int) -> Evaluation:
+    """What ``problem.evaluate`` returned for ``n`` rows if it is an :class:`Evaluation` of ``n``
+    rows with violations >= 0 (NaN already counts as ``+inf``), else an error naming the problem."""
+    if not isinstance(ev, Evaluation):
+        raise TypeError(f"problem {problem.name!r}: evaluate() returned {type(ev).__name__}; it must return "
+                        f"an Evaluation(fitness, violation, components) of {n} rows")
+    if len(ev) != n:
+        raise ValueError(f"problem {problem.name!r} returned {len(ev)} rows for {n} candidates")
+    negative = ev.violation < 0
+    if negative.any():
+        rows = np.flatnonzero(negative)
+        raise ValueError(f"problem {problem.name!r}: evaluate() returned negative violations in {rows.size} of {n} "
+                         f"rows (first: row {int(rows[0])}, {ev.violation[rows[0]]:g}); a violation is >= 0, "
+                         "0 meaning feasible: return max(0, g) summed over the constraints g <= 0")
+    return ev
 
 
 def _hook_output(s: Strategy, hook: str, out: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -647,7 +661,8 @@ class Search:
         m, team = self.problem.n_agents, self.team
         agents: list[AgentOutcome] = []
         for i in range(m):
-            ev = self.problem.evaluate(team[i][None, :], agent=i, team=team if m > 1 else None)
+            ev = _problem_output(self.problem, self.problem.evaluate(team[i][None, :], agent=i,
+                                                                     team=team if m > 1 else None), 1)
             agents.append(
                 AgentOutcome(
                     best_x=team[i].copy(),

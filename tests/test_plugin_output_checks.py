@@ -91,3 +91,46 @@ def test_a_nan_initial_population_is_the_problems_fault():
     problem.initial_population = nan_rows
     with pytest.raises(ValueError, match=r"^problem 'sphere': initial_population returned NaN positions in 1 of 6 "):
         _initial_state(problem, 0, 6, np.random.default_rng(0))
+
+
+class _NegativeWhereX0Positive:
+    """A sphere whose rows with x0 > 0 report violation -5 (a constraint g <= 0 returned as is)."""
+
+    def __init__(self, inner, value=-5.0, returns=None):
+        self.inner, self.value, self.returns = inner, value, returns
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+    def evaluate(self, X, agent=0, team=None):
+        ev = self.inner.evaluate(X, agent, team)
+        if self.returns is not None:
+            return self.returns(ev)
+        return type(ev)(ev.fitness, np.where(X[:, 0] > 0, self.value, 0.0), {})
+
+
+def test_negative_violations_fail_the_run_naming_the_problem():
+    rs = HOST.optimizers.get("random_search").obj
+    with pytest.raises(ValueError) as info:
+        run_search(_NegativeWhereX0Positive(_sphere()), [rs(rs.Params())], [[]], Budget(iterations=3), 8,
+                   [np.random.default_rng(0)])
+    msg = str(info.value)
+    assert msg.startswith("problem 'sphere': evaluate() returned negative violations in "), msg
+    assert "of 8 rows (first: row " in msg and ", -5); a violation is >= 0, 0 meaning feasible" in msg, msg
+
+
+def test_a_problem_returning_no_evaluation_is_named():
+    rs = HOST.optimizers.get("random_search").obj
+    prob = _NegativeWhereX0Positive(_sphere(), returns=lambda ev: (ev.fitness, ev.violation))
+    with pytest.raises(TypeError, match=r"^problem 'sphere': evaluate\(\) returned tuple; it must return an "
+                                        r"Evaluation\(fitness, violation, components\) of 8 rows$"):
+        run_search(prob, [rs(rs.Params())], [[]], Budget(iterations=3), 8, [np.random.default_rng(0)])
+
+
+def test_zero_and_nan_violations_are_still_accepted():
+    """NaN counts as +inf (Evaluation does that), -0.0 is not negative: neither is refused."""
+    rs = HOST.optimizers.get("random_search").obj
+    for value in (-0.0, np.nan):
+        out = run_search(_NegativeWhereX0Positive(_sphere(), value=value), [rs(rs.Params())], [[]],
+                         Budget(iterations=3), 8, [np.random.default_rng(0)])
+        assert out.iterations == 3
