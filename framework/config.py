@@ -28,6 +28,7 @@ from pydantic import BaseModel, Field, ValidationError, model_validator
 from .errors import ConfigError, MtjoError
 from .models import StrictModel, fits, invalid_defaults
 from .optimizer import FRAMEWORK_HOOKS
+from .problem import bounds_error
 from .registry import PluginHost, Preset
 from .runconfig import (
     AlgorithmConfig, BoundHandling, Budget, ComparisonName, ComparisonRule, EpsilonSchedule, ProblemConfig, RunConfig,
@@ -784,6 +785,9 @@ def _check_sizes(source: str, problems: Sequence[ProblemSetup], variants: Sequen
         cls = host.problems.get(p.name).obj
         try:
             prob = cls.from_params(p.params)
+            bad = next(filter(None, (bounds_error(prob, a) for a in range(prob.n_agents))), None)
+            if bad is not None:  # refused before any run: every run would search an empty or unbounded box
+                raise ConfigError(bad if p.label == p.name else f"problem {p.name!r}: {bad}")
             dims = sum(prob.dimension(a) for a in range(prob.n_agents))
         except MtjoError as e:
             raise ConfigError(f"{source}: problem {p.label!r}: {e}") from None

@@ -30,7 +30,7 @@ import numpy as np
 
 from .errors import StateWriteError
 from .optimizer import Evaluated, Optimizer, SearchState, Strategy, framework_set
-from .problem import Evaluation, Problem
+from .problem import Evaluation, Problem, bounds_error
 from .runconfig import (
     COMPARISONS, BoundHandling, Budget, Comparator, ComparisonRule, EpsilonLevel, EpsilonSchedule, comparator_of,
 )
@@ -446,6 +446,9 @@ def _initial_state(problem: Problem, agent: int, population: int, rng: np.random
     ``problem.initial_population`` draws it, or, when that gives None, the framework
     samples uniformly in the bounds.
     """
+    bad = bounds_error(problem, agent)
+    if bad is not None:  # validation refuses these; a Search built by hand is refused here
+        raise ValueError(f"problem {problem.name!r}: {bad}")
     lo, hi = (np.asarray(b, dtype=float) for b in problem.bounds(agent))
     X = problem.initial_population(population, agent, rng)
     if X is None:  # the default: uniform in the bounds

@@ -20,7 +20,7 @@ import numpy as np
 from .errors import ConfigError
 from .models import StrictModel
 
-__all__ = ["Evaluation", "Problem", "ProblemParams", "BlockInfo"]
+__all__ = ["Evaluation", "Problem", "ProblemParams", "BlockInfo", "bounds_error"]
 
 
 class ProblemParams(StrictModel):
@@ -216,3 +216,28 @@ class Problem(ABC):
         per-pair feasibility check here; the default is empty.
         """
         return {}
+
+
+def bounds_error(problem: Problem, agent: int = 0) -> str | None:
+    """Why ``problem.bounds(agent)`` cannot be searched in, in words naming the bad entries (the
+    caller names the problem), or None.
+
+    The bounds must be two finite float arrays of one shape ``(d,)``, ``d >= 1``, with
+    ``lower < upper`` everywhere (an empty interval leaves nothing to search).
+    """
+    where = f"bounds(agent={agent})"
+    fix = (f"every lower bound must be finite and below its upper bound: fix the problem's parameters or "
+           f"{type(problem).__module__}.{type(problem).__qualname__}.bounds")
+    out = problem.bounds(agent)
+    try:
+        lo, hi = (np.asarray(b, dtype=float) for b in out)
+    except (TypeError, ValueError) as e:
+        return f"{where} returned {type(out).__name__}, not two arrays (lower, upper) ({e}); {fix}"
+    if lo.ndim != 1 or lo.shape != hi.shape or lo.size == 0:
+        return f"{where}: lower and upper have shapes {lo.shape} and {hi.shape}, expected one shape (d,), d >= 1; {fix}"
+    bad = np.flatnonzero(~(np.isfinite(lo) & np.isfinite(hi) & (lo < hi)))
+    if bad.size:
+        j = int(bad[0])
+        return (f"{where}: lower[{j}] = {lo[j]:g}, upper[{j}] = {hi[j]:g} ({bad.size} of {lo.size} coordinates "
+                f"like this); {fix}")
+    return None

@@ -58,7 +58,7 @@ from .framework.errors import ConfigError, MtjoError, StateWriteError
 from .framework.models import invalid_defaults
 from .framework.loop import Budget, run_search
 from .framework.optimizer import FRAMEWORK_HOOKS
-from .framework.problem import Evaluation, Problem, ProblemParams
+from .framework.problem import Evaluation, Problem, ProblemParams, bounds_error
 from .framework.registry import KINDS, PluginHost, Preset, get_host
 from .framework.runs import expand_runs
 
@@ -327,12 +327,9 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
     def bounds() -> str:
         dims = []
         for a in agents:
-            lo, hi = problem.bounds(a)
-            lo, hi = np.asarray(lo), np.asarray(hi)
-            _expect(lo.ndim == 1 and lo.shape == hi.shape and lo.size >= 1,
-                    f"agent {a}: bounds must be two (d,) arrays, got shapes {lo.shape} and {hi.shape}")
-            _expect(bool(np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)),
-                    f"agent {a}: bounds must be finite with lower < upper")
+            bad = bounds_error(problem, a)
+            _expect(bad is None, str(bad))
+            lo = np.asarray(problem.bounds(a)[0])
             _expect(problem.dimension(a) == lo.size, f"agent {a}: dimension() = {problem.dimension(a)} "
                     f"but the bounds have {lo.size} entries")
             dims.append(lo.size)
