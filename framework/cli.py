@@ -532,13 +532,16 @@ def _cmd_check(args: argparse.Namespace) -> int:
     table = Table(title=f"contract checks of {args.name}", title_justify="left")
     for col in ("kind", "check", "verdict", "detail"):
         table.add_column(col, overflow="fold", no_wrap=col in ("kind", "check", "verdict"))
+    colour = {"pass": "green", "FAIL": "red", "not exercised": "yellow"}
     for r in results:
-        table.add_row(escape(r.kind), escape(r.check), "[green]pass[/green]" if r.passed else "[red]FAIL[/red]",
+        table.add_row(escape(r.kind), escape(r.check), f"[{colour[r.verdict]}]{r.verdict}[/{colour[r.verdict]}]",
                       escape(r.detail))
     console.print(table)
     failed = sum(not r.passed for r in results)
-    console.print(f"{args.name}: {len(results) - failed} of {len(results)} checks passed", highlight=False,
-                  markup=False)
+    open_ = [r.check for r in results if r.verdict == "not exercised"]
+    idle = f"; not exercised: {', '.join(open_)} (neither passed nor failed)" if open_ else ""
+    console.print(f"{args.name}: {len(results) - failed - len(open_)} of {len(results)} checks passed{idle}",
+                  highlight=False, markup=False)
     return 1 if failed else 0
 
 

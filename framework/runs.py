@@ -30,7 +30,7 @@ from .registry import PluginHost
 from .runconfig import RunConfig
 from .values import UnstorableValue, plain
 
-__all__ = ["RunSpec", "RunResult", "expand_runs", "execute_run", "config_hash", "package_version"]
+__all__ = ["RunSpec", "RunResult", "expand_runs", "execute_run", "config_hash", "package_version", "storable"]
 
 
 def package_version() -> str:
@@ -194,7 +194,7 @@ def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
         return RunResult(spec=spec, status="failed", error=traceback.format_exc(), iterations=reached[0],
                          progress_known=True, version=version)
     try:
-        agents, summary = _storable(spec, problem, outcome)
+        agents, summary = storable(spec.config.problem.name, problem, outcome)
     except UnstorableValue as e:
         return RunResult(spec=spec, status="failed", error=f"{e} (run not stored as ok)",
                          iterations=outcome.iterations, evaluations=outcome.evaluations, progress_known=True,
@@ -206,9 +206,9 @@ def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
     )
 
 
-def _storable(spec: RunSpec, problem, outcome) -> tuple[list[dict[str, Any]], dict[str, Any]]:
-    """Plugin output as plain JSON-able values, or :class:`UnstorableValue` naming plugin and key."""
-    pname = spec.config.problem.name
+def storable(pname: str, problem, outcome) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+    """The per-agent records and the summary of ``outcome`` (a run of problem ``pname``) as plain
+    JSON-able values, or :class:`UnstorableValue` naming plugin and key (``mtjo-bench check`` asks too)."""
     names = problem.agent_names()
     agents = []
     for i, a in enumerate(outcome.agents):

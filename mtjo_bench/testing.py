@@ -39,14 +39,18 @@ A problem is built from ``params`` (default: its class's ``example_params`` if i
 them, else its parameter model's defaults) and checked for: valid ``bounds`` per agent
 (``shape``/``bounds``), ``Evaluation`` arrays of shape ``(n,)`` (``shape``), equal results
 batch-wise and row-wise and on a repeated call (``determinism``), non-negative violations
-(``comparison``), and a short seeded search on it that counts its evaluations exactly
-(``counting``).
+(``comparison``), a short seeded search on it that counts its evaluations exactly
+(``counting``), and a result the store can hold: ``describe()`` a dict of plain values,
+``agent_names()`` and the cost components storable (``storable``).
+
+A check that finds nothing to judge is neither passed nor failed: its
+:attr:`CheckResult.verdict` is ``"not exercised"`` (a strategy that recorded no stats).
 """
 
 from __future__ import annotations
 
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -67,17 +71,32 @@ __all__ = ["CheckResult", "check_plugin", "assert_plugin", "check_optimizer", "c
 
 @dataclass(frozen=True)
 class CheckResult:
-    """The verdict of one check on one plugin."""
+    """The verdict of one check on one plugin.
+
+    ``passed`` is False for a failure only.  ``exercised`` is False when the check found
+    nothing of the plugin's to judge (a strategy that recorded no stats leaves "storable"
+    open): neither a pass nor a failure, :attr:`verdict` says so.
+    """
 
     plugin: str
     kind: str
     check: str
     passed: bool
     detail: str
+    exercised: bool = True
+
+    @property
+    def verdict(self) -> str:
+        """``"pass"``, ``"FAIL"`` or ``"not exercised"``."""
+        return "FAIL" if not self.passed else "pass" if self.exercised else "not exercised"
 
 
 class _Fail(AssertionError):
     pass
+
+
+class _NotExercised(Exception):
+    """Raised by a check that found nothing to judge; its message says what was tried."""
 
 
 def _expect(cond: bool, msg: str) -> None:
@@ -95,20 +114,22 @@ class _Recorder(Problem):
 
     ``poison`` scores the half with ``x0`` below the batch median ``inf`` or ``NaN``;
     ``constrained`` makes ``x0 < 0`` infeasible (violation ``-x0``) and cheaper there,
-    so a rule that ignores violations would pick an infeasible best.
+    so a rule that ignores violations would pick an infeasible best; ``flat`` scores
+    every row 1 (the search stalls from its first iteration).
     """
 
     name = "contract_recorder"
     Params = _DimParams
 
     def __init__(self, params: _DimParams = _DimParams(), poison: str | None = None,
-                 constrained: bool = False) -> None:
+                 constrained: bool = False, flat: bool = False) -> None:
         super().__init__(params)
         self.lo = np.linspace(-3.0, -1.0, params.dim)
         self.hi = np.linspace(2.0, 7.0, params.dim)
         self.batches: list[np.ndarray] = []
         self.poison = poison
         self.constrained = constrained
+        self.flat = flat
 
     @property
     def rows(self) -> int:
@@ -125,6 +146,8 @@ class _Recorder(Problem):
         if self.constrained and X.ndim == 2:
             v = np.maximum(0.0, -X[:, 0])
             f = f - 10.0 * (X[:, 0] < 0)
+        if self.flat:  # a plateau: the best never improves, so every stall-triggered branch fires
+            f = np.ones_like(f)
         if self.poison is not None and X.ndim == 2:
             bad = X[:, 0] < np.median(X[:, 0])
             f = np.where(bad, np.inf if self.poison == "inf" else np.nan, f)
@@ -252,6 +275,8 @@ def _run_checks(plugin: str, kind: str, checks: Mapping[str, Callable[[], str]])
             out.append(CheckResult(plugin, kind, name, True, fn()))
         except _Fail as e:
             out.append(CheckResult(plugin, kind, name, False, str(e)))
+        except _NotExercised as e:
+            out.append(CheckResult(plugin, kind, name, True, str(e), exercised=False))
         except Exception as e:  # a plugin's fault is that check's verdict, reported with its cause
             last = traceback.format_exception_only(type(e), e)[-1].strip()
             out.append(CheckResult(plugin, kind, name, False, f"raised {last}"))
@@ -285,17 +310,23 @@ def check_strategy(name: str, host: PluginHost | None = None, optimizer: str | N
     def storable() -> str:
         from .framework.values import UnstorableValue, plain
 
-        out = _run(make, _Recorder(), Budget(iterations=8))
-        stats = out.agents[0].strategy_stats.get(name, {})
-        try:
-            plain(stats, f"strategy {name!r} stats")
-        except UnstorableValue as e:
-            raise _Fail(f"{e} (every run would fail when it is stored)") from None
-        return f"stats {sorted(stats)[:6]} storable" if stats else "no stats recorded"
+        seen: set[str] = set()
+        for problem, iterations in ((_Recorder(), 8), (_Recorder(flat=True), 30)):  # a plateau: stalls fire
+            out = _run(make, problem, Budget(iterations=iterations))
+            stats = out.agents[0].strategy_stats.get(name, {})
+            try:
+                plain(stats, f"strategy {name!r} stats")
+            except UnstorableValue as e:
+                raise _Fail(f"{e} (every run would fail when it is stored)") from None
+            seen |= set(stats)
+        if not seen:
+            raise _NotExercised("no stats recorded in 8 iterations on a sphere and 30 on a plateau: "
+                                "nothing to store was checked")
+        return f"stats {sorted(seen)[:6]} storable"
 
     checks["storable"] = storable
     results = _run_checks(name, "strategy", checks)
-    return [CheckResult(r.plugin, r.kind, r.check, r.passed, f"{r.detail} (on {optimizer})") for r in results]
+    return [replace(r, detail=f"{r.detail} (on {optimizer})") for r in results]
 
 
 def check_problem(name: str, params: Mapping[str, Any] | None = None,
@@ -385,8 +416,21 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
         _expect(seen[0] >= reported, f"the problem scored {seen[0]} rows, fewer than the {reported} counted")
         return f"a {budget}-evaluation search per agent counted exactly"
 
+    def storable() -> str:
+        from .framework.runs import storable as stored_form
+        from .framework.values import UnstorableValue
+
+        opt, _ = _instances(host, "random_search")
+        out = run_search(problem, [opt] * problem.n_agents, [[] for _ in agents], Budget(iterations=2), 6,
+                         [np.random.default_rng(11 + a) for a in agents])
+        try:
+            _, summary = stored_form(name, problem, out)
+        except UnstorableValue as e:
+            raise _Fail(f"{e} (every run would fail when it is stored)") from None
+        return f"describe(), agent_names() and components storable (summary keys {sorted(summary)[:6]})"
+
     return _run_checks(name, "problem", {"bounds": bounds, "shape": shape, "determinism": determinism,
-                                         "comparison": comparison, "counting": counting})
+                                         "comparison": comparison, "counting": counting, "storable": storable})
 
 
 def check_plugin(name: str, host: PluginHost | None = None,
@@ -422,7 +466,7 @@ def assert_plugin(name: str, host: PluginHost | None = None, params: Mapping[str
     results = check_plugin(name, host, params)
     if not results:
         raise AssertionError(f"{name!r} has no contract checks (reporters are not checked)")
-    failed = [r for r in results if not r.passed]
+    failed = [r for r in results if not r.passed]  # a check not exercised is no failure
     if failed:
         raise AssertionError(f"{name}: {len(failed)} of {len(results)} contract checks failed:\n" +
                              "\n".join(f"  {r.kind} {r.check}: {r.detail}" for r in failed))

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -95,6 +97,40 @@ class _ArrayStats(Strategy):
         self.stats["mode"] = "fast"
 
 
+class _Silent(Strategy):
+    """Records stats only when stalled for 1000 iterations: never, in a check."""
+
+    name = "silent_stats"
+
+    def end_of_iteration(self, state, ctx):
+        if state.stall > 1000:
+            self.stats["late"] = 1.0
+
+
+class _StalledStats(Strategy):
+    """Records an unstorable value only once the best has stalled for 5 iterations."""
+
+    name = "stalled_stats"
+
+    def end_of_iteration(self, state, ctx):
+        if state.stall >= 5:
+            self.stats["when"] = {1, 2}
+
+
+class _Described(_Unvectorized):
+    """A correct problem whose describe() returns ``type(self).summary``."""
+
+    name = "described"
+    summary: object = None
+
+    def evaluate(self, X, agent=0, team=None):
+        f = np.sum(np.asarray(X) ** 2, axis=1)
+        return Evaluation(f, np.zeros(len(X)))
+
+    def describe(self, team):
+        return type(self).summary
+
+
 class _Plugin:
     @hookimpl
     def mtjo_register_optimizers(self, registry):
@@ -103,13 +139,13 @@ class _Plugin:
 
     @hookimpl
     def mtjo_register_strategies(self, registry):
-        registry.add(_ObjectStats)
-        registry.add(_ArrayStats)
+        for cls in (_ObjectStats, _ArrayStats, _Silent, _StalledStats):
+            registry.add(cls)
 
     @hookimpl
     def mtjo_register_problems(self, registry):
-        registry.add(_Unvectorized)
-        registry.add(_NegativeViolation)
+        for cls in (_Unvectorized, _NegativeViolation, _Described):
+            registry.add(cls)
 
 
 @pytest.fixture(scope="module")
@@ -176,3 +212,48 @@ def test_strategy_stats_a_run_could_not_store_fail_the_storable_check(host):
     assert all(r.passed for c, r in bad.items() if c != "storable")
     good = {r.check: r for r in check_strategy("array_stats", host)}
     assert good["storable"].passed and "['mode', 'recent']" in good["storable"].detail
+
+
+def test_a_strategy_that_recorded_nothing_leaves_storable_not_exercised(host, capsys):
+    from mtjo_bench.testing import check_strategy
+
+    r = {r.check: r for r in check_strategy("silent_stats", host)}["storable"]
+    assert (r.verdict, r.passed, r.exercised) == ("not exercised", True, False)
+    assert r.detail.startswith("no stats recorded in 8 iterations on a sphere and 30 on a plateau")
+    assert_plugin("silent_stats", host)  # not a failure
+
+
+def test_stats_recorded_only_when_stalled_are_checked_on_a_plateau(host):
+    from mtjo_bench.testing import check_strategy
+
+    r = {r.check: r for r in check_strategy("stalled_stats", host)}["storable"]
+    assert r.verdict == "FAIL" and "stats['when']" in r.detail
+
+
+@pytest.mark.parametrize("summary, says", [
+    (None, "describe(): returned NoneType, expected a dict"),
+    ([1, 2, 3], "describe(): returned list, expected a dict"),
+    ({"tags": {1, 2}}, "describe()['tags']: value of type builtins.set cannot be stored"),
+])
+def test_a_describe_no_run_could_store_fails_the_storable_check(host, monkeypatch, summary, says):
+    monkeypatch.setattr(_Described, "summary", summary)
+    r = {r.check: r for r in check_problem("described", host=host)}
+    assert not r["storable"].passed and says in r["storable"].detail, r["storable"].detail
+    assert all(v.passed for k, v in r.items() if k != "storable")
+
+
+def test_a_storable_describe_passes(host, monkeypatch):
+    monkeypatch.setattr(_Described, "summary", {"length": np.float64(2.0), "ok": [True]})
+    assert {r.check: r for r in check_problem("described", host=host)}["storable"].verdict == "pass"
+
+
+def test_check_prints_a_check_not_exercised_apart_and_exits_0(host, monkeypatch):
+    from mtjo_bench.framework import cli
+
+    from _inproc import cli_here
+
+    monkeypatch.setattr(cli, "_host", lambda: host)
+    out = cli_here("check", "silent_stats", "--width", "200")
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert re.search(r"│ storable\s+│ not exercised │ no stats recorded", out.stdout), out.stdout
+    assert "silent_stats: 8 of 9 checks passed; not exercised: storable (neither passed nor failed)" in out.stdout
