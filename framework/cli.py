@@ -184,9 +184,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
             def on_result(res, i: int, n: int) -> None:
                 if res.status != "ok":
-                    last = _error_line(res.error)
-                    after = f" (after {res.iterations} complete iteration(s))" if res.progress_known else ""
-                    failures.append(f"{res.spec.experiment}: {res.spec.label} run {res.spec.run_index}: {last}{after}")
+                    failures.append(_failure_line(res))
                 progress.update(task, completed=i)
 
             executor = make_executor(args.executor, host=host, jobs=args.jobs, scheduler=args.scheduler)
@@ -226,6 +224,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     show_folder(out, console)
     _print_report_failures(report_failures)
     return 1 if failed_total or report_failures else 0
+
+
+def _failure_line(res) -> str:
+    """One failed run (a plugin's fault or its time limit) as one line: experiment, variant,
+    problem and run index, then the error."""
+    after = f" (after {res.iterations} complete iteration(s))" if res.progress_known else ""
+    spec = res.spec
+    return f"{spec.experiment}: {spec.label} on {spec.problem_label} run {spec.run_index}: {_error_line(res.error)}{after}"
 
 
 def _error_line(text: str, limit: int = 300) -> str:
