@@ -42,6 +42,8 @@ __all__ = [
     "load_experiment",
     "resolve_experiment",
     "format_validation_error",
+    "refuse_invalid_defaults",
+    "invalid_default_messages",
     "AnalysisModel",
     "ROLES",
 ]
@@ -310,7 +312,7 @@ def _length_hint(field: Any, loc: Sequence[Any], value: Any) -> str:
     if n is None:
         return f"wrong number of items; got {_shown(value)} ({count}){what}"
     example = ""
-    if field is not None and not field.is_required() and _scalars(field.default):
+    if _legal_default(field) and _scalars(field.default):
         example = f", e.g. {name} = {_toml(field.default)}"
     return f"give exactly {n} items{what}; got {_shown(value)} ({count}){example}"
 
@@ -337,7 +339,7 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
         example = kind[1]
         if where or (e["loc"] and isinstance(e["loc"][-1], int)):  # an element of an array
             example = f"[{example}, ...]"
-        elif field is not None and not field.is_required() and _scalars(field.default):
+        elif _legal_default(field) and _scalars(field.default):
             example = _toml(field.default)
         table = _model_itself(getattr(field, "annotation", None)) if e["type"] in ("dict_type", "model_type") else None
         if table is not None and table.model_fields and not where and not (e["loc"] and isinstance(e["loc"][-1], int)):
@@ -345,7 +347,7 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
             return f". Give a table with the keys {', '.join(keys)}, e.g. {name} = {{ {keys[0]} = ... }}"
         return f". Give {kind[0]}{quoted}, e.g. {name} = {example}"
     if e["type"] == "finite_number":
-        default = (f", e.g. {name} = {_toml(field.default)}" if field is not None and not field.is_required()
+        default = (f", e.g. {name} = {_toml(field.default)}" if _legal_default(field)
                    and isinstance(field.default, (int, float)) and not isinstance(field.default, bool) else "")
         return f". Give a finite number (nan and inf are not allowed here){default}"
     if e["type"] == "too_short":
@@ -366,9 +368,24 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
         upper = next((f" {s} {bounds[s]}" for s in ("<", "<=") if s in bounds), "")
         legal = f"{lower}{name}{upper}"
         default = (f", e.g. {name} = {_toml(field.default)}"
-                   if not field.is_required() and isinstance(field.default, (int, float)) else "")
+                   if _legal_default(field) and isinstance(field.default, (int, float)) else "")
         return f". Legal range: {legal}{default}"
     return ""
+
+
+def _legal_default(field: Any) -> bool:
+    """Whether ``field`` has a default that passes its own declaration: only such a default is
+    shown as an example of a legal value (a plugin's default can break its declared range)."""
+    if field is None or field.is_required() or field.default_factory is not None:
+        return False
+    from pydantic import TypeAdapter
+
+    try:
+        ann = typing.Annotated[(field.annotation, *field.metadata)] if field.metadata else field.annotation
+        TypeAdapter(ann).validate_python(field.default)
+    except ValidationError:
+        return False
+    return True
 
 
 def _scalars(value: Any) -> bool:
@@ -469,11 +486,32 @@ def _validate_params(source: str, path: str, model: type[BaseModel], params: Map
         out = model.model_validate(dict(params)).model_dump(mode="json")
     except ValidationError as e:
         raise ConfigError(format_validation_error(source, path, e, model)) from None
-    for name, value, reason in invalid_defaults(model, params):  # pydantic never validates defaults
-        where = f"{path}.{name}" if path else name
-        raise ConfigError(f"{source}: {where}: the plugin's default {value!r} breaks its own declaration "
-                          f"({reason}); give {name} a legal value here, or fix the default in "
-                          f"{model.__module__}.{model.__qualname__}")
+    refuse_invalid_defaults(source, path, model, params)
+    return out
+
+
+def refuse_invalid_defaults(source: str, path: str, model: type[BaseModel], given: Mapping[str, Any]) -> None:
+    """Raise :class:`ConfigError` if a default of ``model`` that ``given`` leaves in force breaks
+    its own declaration (pydantic never validates defaults): the field, the default, the reason,
+    and the two fixes (the optimizer's, strategy's, problem's or reporter's alike)."""
+    for message in invalid_default_messages(model, given, "here"):
+        where = f"{path}.{message[0]}" if path else message[0]
+        raise ConfigError(f"{source}: {where}: {message[1]}")
+
+
+def invalid_default_messages(model: type[BaseModel], given: Mapping[str, Any] | None,
+                             here: str) -> list[tuple[str, str]]:
+    """``(key, message)`` per default of ``model`` that breaks its own declaration; ``here`` says
+    where a legal value could be given instead (``"here"``, ``"with --params"``)."""
+    from .docgen import field_constraints
+
+    fields = {k: f for n, f in model.model_fields.items() for k in (n, f.alias) if k}
+    out = []
+    for name, value, reason in invalid_defaults(model, given):
+        legal = field_constraints(fields[name]) if name in fields else ""
+        legal = f"; legal: {name} {legal}" if legal else ""
+        out.append((name, f"the plugin's default {value!r} breaks its own declaration ({reason}{legal}); give "
+                          f"{name} a legal value {here}, or fix the default in {model.__module__}.{model.__qualname__}"))
     return out
 
 
@@ -509,6 +547,9 @@ def resolve_experiment(
         if r not in host.reporters:
             raise ConfigError(f"{source}: reporters[{i}]: {host.reporters.unknown_message(r)}")
     options = _resolve_report_options(exp, source, host)
+    for r in exp.reporters:  # options left at their defaults are checked too: a bad one fails the report
+        if r not in exp.report_options:
+            refuse_invalid_defaults(source, f"report_options.{r}", host.reporters.get(r).obj.Options, {})
     problems = _resolve_problems(exp, source, base_dir or Path("."), host)
     labels = [a.label for a in exp.algorithms]
     dup = sorted({x for x in labels if labels.count(x) > 1})
@@ -604,6 +645,7 @@ def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: Pl
                 raise ConfigError(format_validation_error(source, f"{prefix(i)}.params", e, cls.Params)) from None
             except MtjoError as e:
                 raise ConfigError(f"{source}: {prefix(i)}.params: {e}") from None
+            refuse_invalid_defaults(source, f"{prefix(i)}.params", cls.Params, raw)
             out.append(ProblemSetup(label=(pe.label or pe.name) + suffix, name=pe.name, params=params))
     plabels = [p.label for p in out]
     if len(set(plabels)) != len(plabels):
@@ -793,7 +835,8 @@ def _check_sizes(source: str, problems: Sequence[ProblemSetup], variants: Sequen
             raise ConfigError(f"{source}: problem {p.label!r}: {e}") from None
         except Exception as e:  # noqa: BLE001 - a plugin's fault, reported as where it happens
             first = str(e).strip().splitlines()[0] if str(e).strip() else ""
-            raise ConfigError(f"{source}: problem {p.label!r}: problem {p.name!r} cannot be built from its "
+            which = "" if p.label == p.name else f" (problem {p.name!r})"
+            raise ConfigError(f"{source}: problem {p.label!r}{which} cannot be built from its "
                               f"parameters ({type(e).__name__}: {first})") from None
         if memory is None:
             continue

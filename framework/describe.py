@@ -103,6 +103,10 @@ def describe(name: str, console: "Console", host: PluginHost) -> None:
             model, heading = getattr(obj, "Options", None), "options"
         if model is not None and model.model_fields:
             console.print(_params_table(heading, model))
+            from .config import invalid_default_messages
+
+            for key, why in invalid_default_messages(model, {}, "in the experiment file"):
+                console.print(f"  warning: {key}: {why}", highlight=False, markup=False, soft_wrap=True)
         else:
             console.print(f"  {heading}: none")
         refs = _references(obj)

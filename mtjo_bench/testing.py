@@ -57,7 +57,7 @@ import numpy as np
 
 from pydantic import BaseModel, ValidationError
 
-from .framework.config import format_validation_error, resolve_experiment
+from .framework.config import format_validation_error, invalid_default_messages, resolve_experiment
 from .framework.errors import ConfigError, MtjoError, StateWriteError
 from .framework.models import invalid_defaults
 from .framework.loop import Budget, run_search
@@ -335,6 +335,10 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
     host = _host(host)
     cls = host.problems.get(name).obj
     raw = dict(params if params is not None else getattr(cls, "example_params", {}) or {})
+    bad = invalid_default_messages(cls.Params, raw, "with --params")
+    if bad:  # the plugin's fault, not the params': a verdict, like any other
+        return [CheckResult(name, "problem", "construction", False, f"{name} cannot be built from params {raw!r}: "
+                            + "; ".join(f"{key}: {why}" for key, why in bad))]
     try:
         problem = cls.from_params(cls.resolve_params(raw))
     except MtjoError:
