@@ -14,8 +14,8 @@ from mtjo_bench.testing import check_optimizer, check_problem, check_strategy
 HOST = get_host()
 OPTIMIZERS = HOST.optimizers.names()
 
-SEARCH_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison", "inf/nan"}
-PROBLEM_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison"}
+SEARCH_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison", "inf/nan", "state"}
+PROBLEM_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison", "storable"}
 
 
 def _assert_all_passed(results, expected):
