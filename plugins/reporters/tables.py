@@ -42,7 +42,7 @@ def fmt(v: Any) -> str:
     if isinstance(v, (int, np.integer)):
         return str(int(v))
     if isinstance(v, (float, np.floating)):
-        v = float(v)
+        v = float(v) + 0.0  # -0.0 prints as 0
         if math.isnan(v):
             return "n/a"
         if math.isinf(v):
@@ -171,19 +171,25 @@ def friedman_table(result, key: str, title: str) -> Table:
 def ablation_table(totals: pd.DataFrame, strategies: Mapping[str, Sequence[str]], all_strategies: Sequence[str],
                    base: str, key: str, title: str) -> Table:
     """Table 14: per variant, a yes/no column per strategy, mean, std and improvement of the
-    mean over the base variant (%), from finite totals; infinite runs are counted."""
+    mean over the base variant (%), from finite totals; infinite runs are counted.
+
+    The improvement is ``100 (mean(base) - mean(variant)) / |mean(base)|``: positive when the
+    variant's mean is lower, whatever the sign of the base's mean (a BBOB function with a
+    negative optimum); the base's own row is 0, NaN when the base mean is 0 or NaN."""
     rows = []
     stats = {}
     for lab in strategies:
         v = totals.loc[totals["label"] == lab, "total"].to_numpy(float)
         stats[lab] = (*S.finite_mean_std(v), int(np.isinf(v).sum()))
     base_mean = stats[base][0]
+    usable = math.isfinite(base_mean) and base_mean != 0
     for lab, used in strategies.items():
         mean, std, inf = stats[lab]
+        imp = (0.0 if lab == base else 100.0 * (base_mean - mean) / abs(base_mean)) if usable else np.nan
         rows.append({"Variant": lab, **{s: ("yes" if s in used else "no") for s in all_strategies}, "Mean": mean,
-                     "Std": std, "Infinite runs": inf,
-                     f"Improvement over {base} (%)": 100.0 * (base_mean - mean) / base_mean if base_mean else np.nan})
-    note = "Mean and Std of finite per-run totals; improvement = (mean(base) - mean(variant)) / mean(base)."
+                     "Std": std, "Infinite runs": inf, f"Improvement over {base} (%)": imp})
+    note = ("Mean and Std of finite per-run totals; improvement = (mean(base) - mean(variant)) / |mean(base)| "
+            "(> 0: the variant's mean is lower, also where costs are negative).")
     return Table(key, title, pd.DataFrame(rows), note)
 
 
