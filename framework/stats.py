@@ -31,7 +31,7 @@ __all__ = [
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
     "rank_sum_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
-    "best_at_evaluations",
+    "best_at_evaluations", "case_reference", "NO_FINISHED_RUN",
 ]
 
 #: columns that identify one comparison case (a problem inside an experiment)
@@ -153,6 +153,36 @@ def pick_reference(labels: Sequence[str], reference: str | None = None) -> str:
             raise ValueError(f"reference algorithm {reference!r} is not among the labels {labels}")
         return reference
     return labels[0]
+
+
+#: the outcome of a comparison with a label none of whose runs finished
+NO_FINISHED_RUN = "no finished run: not tested"
+
+
+def case_reference(labels: Sequence[str], finished: Iterable[str], reference: str | None = None) -> tuple[str, str]:
+    """The reference of one case and, when it is not the one asked for, why.
+
+    ``labels`` are the case's labels in the experiment's order (failed ones included),
+    ``finished`` those with at least one finished run.  The reference is ``reference``
+    (else the first label) when it has a finished run; otherwise the first label that
+    has one, and the second value says so ("reference X has no finished run: compared
+    against Y instead"); it is empty when nothing was replaced.
+    """
+    labels, done = list(labels), set(finished)
+    usable = [lab for lab in labels if lab in done]
+    if not usable:
+        raise ValueError(f"no label of {labels} has a finished run to serve as the reference")
+    wanted = reference if reference is not None else labels[0]
+    if wanted in done:
+        return wanted, ""
+    why = "has no finished run" if wanted in labels else "is not among the labels"
+    what = "reference" if reference is not None else "first label (the default reference)"
+    return usable[0], f"{what} {wanted} {why}: compared against {usable[0]} instead"
+
+
+def _case_labels(runs: pd.DataFrame) -> list[str]:
+    """One case's labels in the experiment's order, those without a finished run included."""
+    return list(dict.fromkeys(runs.sort_values("position", kind="stable")["label"]))
 
 
 def best_runs(totals: pd.DataFrame) -> pd.DataFrame:
@@ -350,6 +380,11 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
     p_holm < alpha and the pairs and A12 agree on the direction, "mixed" when they do not,
     else "not significant", or "too few pairs" when no p can reach alpha: :func:`_outcome`).
 
+    A label whose every run failed gets a row with :data:`NO_FINISHED_RUN` as its
+    outcomes, NaN statistics, and is not counted in Holm's family.  The reference is
+    :func:`case_reference`'s: when the one asked for has no finished run in a case,
+    another stands in and ``reference_note`` says so (empty otherwise).
+
     The signed-rank test is primary (runs are paired by common random numbers);
     the rank-sum test on the same runs, unpaired, is a robustness column:
     p_ranksum, p_ranksum_holm, ranksum_outcome, and ``disagree`` (True when the
@@ -357,20 +392,31 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
     """
     totals = run_totals(runs)
     rows = []
-    for (exp, prob), grp in totals.groupby(CASE, sort=False):
-        labels = list(dict.fromkeys(grp.sort_values("position")["label"]))
-        if len(labels) < 2:
+    for (exp, prob), case in runs.groupby(CASE, sort=False):
+        labels = _case_labels(case)
+        grp = totals[(totals["experiment"] == exp) & (totals["problem"] == prob)]
+        if len(labels) < 2 or grp.empty:
             continue
-        ref = pick_reference(labels, reference if reference in labels else None)
+        ref, why = case_reference(labels, grp["label"], reference)
         case_rows = []
         sides = []  # per row: the side the pairs favour, and A12 over all runs (the rank-sum test's)
         for other in labels:
             if other == ref:
                 continue
-            x, y, dropped = _paired(grp, ref, other)
-            res = signed_rank_test(x, y)
             xa = grp.loc[grp["label"] == ref, "total"].to_numpy(float)
             ya = grp.loc[grp["label"] == other, "total"].to_numpy(float)
+            if ya.size == 0:  # every run of it failed: listed, never tested, not in Holm's family
+                case_rows.append({
+                    "experiment": exp, "problem": prob, "reference": ref, "other": other, "n_pairs": 0,
+                    "zeros": 0, "dropped": int(case.loc[case["label"].isin([ref, other]), "run"].nunique()),
+                    "ref_median": float(np.median(xa)), "other_median": float("nan"), "T_plus": float("nan"),
+                    "p": float("nan"), "method": "", "a12": float("nan"), "magnitude": "n/a",
+                    "p_ranksum": float("nan"), "reference_note": why,
+                })
+                sides.append(None)
+                continue
+            x, y, dropped = _paired(grp, ref, other)
+            res = signed_rank_test(x, y)
             # on the pairs the test uses (a run whose partner failed is out); none: no effect size
             a = vargha_delaney_a12(y, x) if x.size else float("nan")
             rs = rank_sum_test(xa, ya)
@@ -379,17 +425,23 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
                 "n_pairs": res.n, "zeros": res.zeros, "dropped": dropped,
                 "ref_median": float(np.median(xa)), "other_median": float(np.median(ya)),
                 "T_plus": res.statistic, "p": res.pvalue, "method": res.method, "a12": a,
-                "magnitude": a12_magnitude(a), "p_ranksum": rs,
+                "magnitude": a12_magnitude(a), "p_ranksum": rs, "reference_note": why,
             })
             sides.append((paired_direction(res), vargha_delaney_a12(ya, xa)))
         adj = holm([r["p"] for r in case_rows])
         adj_rs = holm([r["p_ranksum"] for r in case_rows])
-        most = max((r["n_pairs"] for r in case_rows), default=0)
-        floor = len(case_rows) * 2.0 / 2.0 ** most  # Holm's smallest p over the case's tests
-        for r, ph, phr, (direction, a12_all) in zip(case_rows, adj, adj_rs, sides):
+        tested = [r for r, side in zip(case_rows, sides) if side is not None]
+        most = max((r["n_pairs"] for r in tested), default=0)
+        floor = len(tested) * 2.0 / 2.0 ** most  # Holm's smallest p over the case's tests
+        for r, ph, phr, side in zip(case_rows, adj, adj_rs, sides):
             r["p_holm"] = float(ph)
-            r["outcome"] = _outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor)
             r["p_ranksum_holm"] = float(phr)
+            if side is None:
+                r["outcome"] = r["ranksum_outcome"] = NO_FINISHED_RUN
+                r["disagree"] = False
+                continue
+            direction, a12_all = side
+            r["outcome"] = _outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor)
             r["ranksum_outcome"] = _outcome(phr, alpha, a12_all, None)  # its own estimand: all runs
             # the tests disagree when one finds a difference the other does not (or the other way round);
             # "too few pairs" and "not significant" are both no finding
@@ -397,7 +449,7 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
         rows += case_rows
     cols = ["experiment", "problem", "reference", "other", "n_pairs", "zeros", "dropped", "ref_median",
             "other_median", "T_plus", "p", "p_holm", "method", "a12", "magnitude", "outcome", "p_ranksum",
-            "p_ranksum_holm", "ranksum_outcome", "disagree"]
+            "p_ranksum_holm", "ranksum_outcome", "disagree", "reference_note"]
     return pd.DataFrame(rows, columns=cols)
 
 
@@ -762,13 +814,18 @@ def robust_summary(runs: pd.DataFrame, reference: str | None = None, *, level: f
     (mean of label - reference over those pairs; > 0: the reference costs less),
     diff_lo, diff_hi (paired bootstrap interval).  Quantiles use the finite totals.
     Every bootstrap uses a Generator seeded with ``seed``; an interval of fewer than
-    :data:`MIN_INTERVAL_N` values is NaN (not computed).
+    :data:`MIN_INTERVAL_N` values is NaN (not computed).  A label without a finished run
+    has a row with ``runs = 0``; ``reference_note`` is :func:`case_reference`'s (empty
+    when the reference asked for is the one used).
     """
     totals = run_totals(runs)
     rows = []
-    for (exp, prob), grp in totals.groupby(CASE, sort=False):
-        labels = list(dict.fromkeys(grp.sort_values("position", kind="stable")["label"]))
-        ref = pick_reference(labels, reference if reference in labels else None)
+    for (exp, prob), case in runs.groupby(CASE, sort=False):
+        grp = totals[(totals["experiment"] == exp) & (totals["problem"] == prob)]
+        if grp.empty:
+            continue
+        labels = _case_labels(case)
+        ref, why = case_reference(labels, grp["label"], reference)
         for lab in labels:
             g = grp[grp["label"] == lab]
             v = g["total"].to_numpy(float)
@@ -781,7 +838,7 @@ def robust_summary(runs: pd.DataFrame, reference: str | None = None, *, level: f
                    "infinite": int(np.isinf(v).sum()), "mean": float(fin.mean()) if fin.size else np.nan,
                    "std": float(fin.std(ddof=1)) if fin.size > 1 else np.nan, "median": float(q50),
                    "q25": float(q25), "q75": float(q75), "iqr": float(q75 - q25), "mean_lo": m_lo, "mean_hi": m_hi,
-                   "reference": ref}
+                   "reference": ref, "reference_note": why}
             if lab == ref:
                 row.update(pairs=np.nan, diff_mean=np.nan, diff_lo=np.nan, diff_hi=np.nan)
             else:
@@ -794,7 +851,8 @@ def robust_summary(runs: pd.DataFrame, reference: str | None = None, *, level: f
                            diff_lo=d_lo, diff_hi=d_hi)
             rows.append(row)
     cols = ["experiment", "problem", "label", "runs", "feasible_rate", "infinite", "mean", "std", "median", "q25",
-            "q75", "iqr", "mean_lo", "mean_hi", "reference", "pairs", "diff_mean", "diff_lo", "diff_hi"]
+            "q75", "iqr", "mean_lo", "mean_hi", "reference", "pairs", "diff_mean", "diff_lo", "diff_hi",
+            "reference_note"]
     return pd.DataFrame(rows, columns=cols)
 
 

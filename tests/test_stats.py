@@ -527,3 +527,28 @@ def test_two_labels_without_a_common_run_get_no_effect_size_and_no_finding():
     w = stats.wilcoxon_table(runs, "A").iloc[0]
     assert w["n_pairs"] == 0 and np.isnan(w["a12"]) and w["magnitude"] == "n/a"
     assert w["outcome"] == "too few pairs"
+
+
+def test_a_reference_without_a_finished_run_is_replaced_and_the_replacement_said():
+    runs = _runs({"A": [1.0, 2, 3, 4, 5, 6], "R": [1.0] * 6, "B": [2.0, 3, 4, 5, 6, 7]},
+                 failed={"R": list(range(6))})
+    w = stats.wilcoxon_table(runs, "R").set_index("other")
+    assert set(w["reference"]) == {"A"}
+    assert set(w["reference_note"]) == {"reference R has no finished run: compared against A instead"}
+    r = stats.robust_summary(runs, "R", resamples=50)
+    assert set(r["reference"]) == {"A"} and set(r["reference_note"]) == set(w["reference_note"])
+    assert stats.case_reference(["A", "B"], ["A", "B"], "B") == ("B", "")
+    assert stats.case_reference(["A", "B"], ["B"]) == (
+        "B", "first label (the default reference) A has no finished run: compared against B instead")
+
+
+def test_a_label_whose_every_run_failed_is_listed_not_tested_and_left_out_of_holm():
+    runs = _runs({"A": [1.0, 2, 3, 4, 5, 6], "Dead": [1.0] * 6, "B": [2.0, 3, 4, 5, 6, 7]},
+                 failed={"Dead": list(range(6))})
+    w = stats.wilcoxon_table(runs, "A").set_index("other")
+    assert list(w.index) == ["Dead", "B"]
+    assert w.at["Dead", "outcome"] == stats.NO_FINISHED_RUN and math.isnan(w.at["Dead", "p"])
+    assert w.at["Dead", "dropped"] == 6 and not w.at["Dead", "disagree"]
+    assert w.at["B", "p_holm"] == pytest.approx(w.at["B", "p"])  # a family of one test
+    r = stats.robust_summary(runs, "A", resamples=50).set_index("label")
+    assert r.at["Dead", "runs"] == 0 and r.at["Dead", "pairs"] == 0

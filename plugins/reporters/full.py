@@ -326,7 +326,12 @@ class FullReport(Reporter):
                      + "; ".join(f"{lab} = {orig}" for lab, orig in aliases.items()) + ".")
         uniq = runs[~runs["label"].isin(list(aliases))]
         self._best_mean_headline(exp, stats.summary_table(uniq))
-        self.reference = analysis["reference"]
+        # a reference that names another label's configuration is compared under that label
+        declared = analysis["reference"]
+        self.reference = aliases.get(declared, declared)
+        if self.reference != declared:
+            doc.text(f"The reference {declared} has the configuration of {self.reference}: it is compared as "
+                     f"{self.reference}.")
         wtab = stats.wilcoxon_table(uniq, self.reference, self.alpha)
         plan = ablation_plan(cfgs, analysis.get("base")) if analysis["role"] == "ablation" else None
         for prob in dict.fromkeys(runs.sort_values("position")["problem"]):
@@ -373,20 +378,26 @@ class FullReport(Reporter):
             n = g["problem"].nunique()
             parts = []
             for other, go in g.groupby("other", sort=False):
+                untested = int((go["outcome"] == stats.NO_FINISHED_RUN).sum())
+                if untested == len(go):
+                    parts.append(f"{other}: {stats.NO_FINISHED_RUN}")
+                    continue
                 b, w = int((go["outcome"] == "better").sum()), int((go["outcome"] == "worse").sum())
                 mixed = int((go["outcome"] == "mixed").sum())
                 parts.append(f"{other}: better in {b}, worse in {w}" + (f", mixed in {mixed}" if mixed else "")
-                             + f" of {len(go)}")
+                             + f" of {len(go)}" + (f" (not tested in {untested}: no finished run)" if untested else ""))
             # the smallest p Holm can give in each problem: m tests of at most n non-zero pairs
-            floors = [len(gp) * 2.0 / 2.0 ** int(gp["n_pairs"].max()) for _, gp in g.groupby("problem", sort=False)]
-            caveat = (f" With at most {int(g['n_pairs'].max())} non-zero pairs and Holm over the rivals of a "
+            tested = g[g["outcome"] != stats.NO_FINISHED_RUN]
+            floors = [len(gp) * 2.0 / 2.0 ** int(gp["n_pairs"].max())
+                      for _, gp in tested.groupby("problem", sort=False)]
+            caveat = (f" With at most {int(tested['n_pairs'].max())} non-zero pairs and Holm over the rivals of a "
                       f"problem, the smallest attainable p is {T.fmt(min(floors))}, so no difference can reach "
-                      f"alpha = {self.alpha}." if min(floors) >= self.alpha else "")
+                      f"alpha = {self.alpha}." if floors and min(floors) >= self.alpha else "")
             chance = (f" Holm holds the chance of any false finding to alpha within each problem; over the {n} "
                       f"problems, up to about {n * self.alpha:.2g} of them could show one by chance."
                       if n > 1 else "")
             self.headlines.append(f"{exp}: {ref} against the others (Wilcoxon, Holm-corrected, {n} problem(s)): "
-                                  + "; ".join(parts) + "." + caveat + chance)
+                                  + "; ".join(parts) + "." + T.reference_notes(g) + caveat + chance)
 
     def _case(self, doc: Document, exp: str, prob: str, runs: pd.DataFrame, history: Callable[[], pd.DataFrame],
               details: pd.DataFrame, wtab: pd.DataFrame) -> None:

@@ -21,7 +21,7 @@ from mtjo_bench.framework.report import markdown_table
 __all__ = [
     "Table", "fmt", "to_markdown", "to_latex", "write_table", "agent_stats_table", "path_table",
     "wilcoxon_pvalue_table", "wilcoxon_detail_table", "friedman_table", "ablation_table",
-    "sensitivity_table", "robust_table", "equal_evaluations_table", "fmt_interval",
+    "sensitivity_table", "robust_table", "equal_evaluations_table", "fmt_interval", "reference_notes",
 ]
 
 
@@ -138,7 +138,9 @@ def wilcoxon_pvalue_table(wtab: pd.DataFrame, key: str = "wilcoxon_p", column: s
         rows.append({"experiment": exp, "problem": prob, **{o: gi.at[o, column] if o in gi.index else np.nan for o in others}})
     kind = "Holm-adjusted p-values" if column == "p_holm" else "p-values"
     note = (f"Two-sided Wilcoxon signed-rank {kind} of {ref} against each algorithm on the per-run total cost, "
-            "paired by run index (exact for up to 50 non-zero pairs).")
+            "paired by run index (exact for up to 50 non-zero pairs)."
+            + (" n/a: not tested (no finished run)." if (wtab["outcome"] == S.NO_FINISHED_RUN).any() else "")
+            + reference_notes(wtab))
     return Table(key, f"Wilcoxon signed-rank test {kind}: {ref} against the other algorithms", pd.DataFrame(rows), note)
 
 
@@ -152,9 +154,20 @@ def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> T
             "'mixed' when they do not; 'not significant' is not 'no difference', and 'too few pairs' means the "
             "problem's tests cannot reach alpha at all (the exact test's smallest p is 2 / 2^n, times the number "
             "of tests under Holm). Robustness column: the unpaired rank-sum test on all runs, Holm-corrected the "
-            "same way; disagree = one test finds a difference the other does not.")
+            "same way; disagree = one test finds a difference the other does not."
+            + (f" '{S.NO_FINISHED_RUN}': every run of the other failed; it is not in Holm's family."
+               if (wtab["outcome"] == S.NO_FINISHED_RUN).any() else "") + reference_notes(wtab))
     return Table(key, "Wilcoxon signed-rank test, details with Holm correction and A12 effect size",
                  wtab[cols].reset_index(drop=True), note)
+
+
+def reference_notes(frame: pd.DataFrame) -> str:
+    """" In <problem>: reference X has no finished run: compared against Y instead." for each
+    case of a Wilcoxon table or robust summary whose reference was replaced ("" when none was)."""
+    if "reference_note" not in frame.columns:
+        return ""
+    notes = frame.loc[frame["reference_note"].astype(bool), ["problem", "reference_note"]].drop_duplicates()
+    return "".join(f" In {r.problem}: {r.reference_note}." for r in notes.itertuples())
 
 
 def friedman_table(result, key: str, title: str) -> Table:
@@ -217,7 +230,7 @@ def robust_table(robust: pd.DataFrame, key: str, title: str) -> Table:
             "(about 78 % at 10 and 86 % at 30 lognormal values): read them as rough. Paired "
             f"difference = algorithm minus {ref} over runs with the same index where both are finite (> 0: {ref} "
             "costs less; a run infinite on either side is left out, so the infinite counts must be read beside "
-            "it). Feasible rate: share of runs feasible for every agent.")
+            "it). Feasible rate: share of runs feasible for every agent." + reference_notes(f))
     return Table(key, title, frame, note)
 
 

@@ -1,0 +1,84 @@
+"""The full report of experiments with labels whose runs fail, and with a reference that is
+another label's configuration: nothing is dropped or replaced without the report saying so."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from mtjo_bench.framework.config import resolve_experiment
+from mtjo_bench.framework.executors import SerialExecutor
+from mtjo_bench.framework.experiment import run_experiment
+from mtjo_bench.framework.hookspec import hookimpl
+from mtjo_bench.framework.optimizer import Optimizer
+from mtjo_bench.framework.registry import build_host
+from mtjo_bench.framework.report import build_reports
+
+from test_experiment_store import Boom  # fails the runs whose first sampled coordinate is positive
+
+pytestmark = pytest.mark.xdist_group("report_failures")
+
+
+class Dead(Optimizer):
+    """Fails every run at its first step."""
+
+    name = "dead"
+
+    def step(self, state, ctx):
+        raise RuntimeError("fails on purpose")
+
+
+class Plugin:
+    @hookimpl
+    def mtjo_register_optimizers(self, registry):
+        registry.add(Dead)
+        registry.add(Boom)
+
+
+BASE = {"seed": 11, "population": 10, "budget": {"iterations": 5}, "runs": 8,
+        "problems": [{"name": "sphere", "params": {"dim": 4}}]}
+TJO = {"label": "TJO", "optimizer": "tjo"}
+RS = {"label": "RS", "optimizer": "random_search"}
+DEAD = {"label": "Dead", "optimizer": "dead"}
+EXPERIMENTS = [
+    {**BASE, "name": "fail", "algorithms": [RS, DEAD, {"label": "Flaky", "optimizer": "boom"}, TJO]},
+    {**BASE, "name": "failref", "analysis": {"reference": "Dead"}, "algorithms": [RS, DEAD, TJO]},
+    {**BASE, "name": "sameref", "analysis": {"reference": "Alias"},
+     "algorithms": [RS, {"label": "G", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]},
+                    {"label": "Alias", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]}, TJO]},
+]
+
+
+@pytest.fixture(scope="module")
+def folder(tmp_path_factory) -> tuple[Path, str]:
+    host = build_host(plugins=(Plugin(),))
+    out = tmp_path_factory.mktemp("failures")
+    for raw in EXPERIMENTS:
+        run_experiment(resolve_experiment(raw, host=host), out, executor=SerialExecutor(host=host))
+    build_reports(out, ["full"], host=host)
+    return out, (out / "report" / "report.md").read_text(encoding="utf-8")
+
+
+def _table(folder: Path, stem: str) -> pd.DataFrame:
+    return pd.read_csv(folder / "report" / "tables" / f"{stem}.csv")
+
+
+def test_a_reference_with_no_finished_run_is_replaced_and_the_report_says_so(folder):
+    out, md = folder
+    w = _table(out, "failref_sphere_wilcoxon")
+    assert set(w["reference"]) == {"RS"}
+    said = "reference Dead has no finished run: compared against RS instead"
+    head = md.split("## Experiment")[0]
+    assert said in head.split("failref: RS against the others")[1].split("\n")[0]
+    section = md.split("### failref: sphere")[1].split("### failref: Wilcoxon")[0]
+    assert section.count(said) == 2  # the robust table's note and the Wilcoxon table's
+
+
+def test_a_reference_that_is_another_labels_configuration_is_compared_under_that_label(folder):
+    out, md = folder
+    w = _table(out, "sameref_sphere_wilcoxon")
+    assert set(w["reference"]) == {"G"} and set(w["other"]) == {"RS", "TJO"}
+    assert "The reference Alias has the configuration of G: it is compared as G." in md
+    assert "sameref: G against the others" in md.split("## Experiment")[0]
