@@ -30,3 +30,36 @@ def test_ablation_improvement_is_positive_for_a_lower_mean_when_costs_are_negati
 
 def test_fmt_prints_negative_zero_as_zero():
     assert T.fmt(-0.0) == "0.0000" and T.fmt(np.float64(-0.0)) == "0.0000"
+
+
+def _runs(values: dict[str, list[float]], failed: dict[str, list[int]] | None = None,
+          problem: str = "p") -> pd.DataFrame:
+    rows = []
+    for pos, (lab, vals) in enumerate(values.items()):
+        for r, v in enumerate(vals):
+            bad = r in (failed or {}).get(lab, [])
+            rows.append({"experiment": "e", "problem": problem, "position": pos, "label": lab, "run": r,
+                         "status": "failed" if bad else "ok", "agent": -1 if bad else 0,
+                         "agent_name": "" if bad else "UAV-1", "fitness": np.nan if bad else v,
+                         "feasible": (not bad) and math.isfinite(v), "total_evaluations": 10, "wall_time": 0.1})
+    return pd.DataFrame(rows)
+
+
+def test_the_proposed_algorithms_claims_are_inconclusive_not_gone_when_every_run_of_it_failed():
+    from mtjo_bench.framework.verdicts import DecisionRule
+    from mtjo_bench.plugins.reporters.claims import NOT_A_CLAIM, ExperimentPlan, comparison_claims
+
+    runs = _runs({"P": [1.0] * 12, "R1": [2.0] * 12, "R2": [3.0] * 12}, failed={"P": list(range(12))})
+    details = pd.DataFrame({"problem": "p", "status": runs["status"], "label": runs["label"], "run": runs["run"],
+                            "position": runs["position"], "summary": [{}] * len(runs)})
+    published = {"algorithms": ["P", "R1", "R2"], "proposed": "P", "std_rivals": ["R2"],
+                 "cases": {"p": {"wilcoxon": [0.001, 0.2], "tables": "Table 5"}}}
+    plan = ExperimentPlan("e", "comparison", "paper", "", {}, {}, DecisionRule())
+    claims = comparison_claims(plan, runs, details, published)
+    got = [(c.claim, c.verdict, c.counted) for c in claims]
+    assert got == [("P costs less than R1 (Wilcoxon)", "inconclusive", True),
+                   ("P costs less than R2 (Wilcoxon)", NOT_A_CLAIM, False),
+                   ("P's mean cost is lower than R1's", "inconclusive", True),
+                   ("P's mean cost is lower than R2's", "inconclusive", True),
+                   ("P's standard deviation is lower than R2's", "inconclusive", True)]
+    assert all("no finished run of P (12 run(s), all failed)" in c.evidence for c in claims)

@@ -131,8 +131,12 @@ def comparison_claims(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.Data
     claims: list[Claim] = []
     for case_name, pub in published["cases"].items():
         case = plan.case(case_name)
-        cr = runs[(runs["problem"] == case) & (runs["status"] == "ok")]
-        if cr.empty or not (cr["label"] == me).any():
+        every = runs[runs["problem"] == case]
+        cr = every[every["status"] == "ok"]
+        if not (cr["label"] == me).any():
+            if (every["label"] == me).any():  # it ran and every run failed: its claims stay, inconclusive
+                claims += _unfinished_claims(plan, case, pub, published, every,
+                                             not flight_times(details[details["problem"] == case]).empty)
             continue
         totals = stats.run_totals(cr)
         rivals = [a for a in algs if a != proposed and (totals["label"] == plan.label(a)).any()]
@@ -173,6 +177,32 @@ def comparison_claims(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.Data
                 plan, case, [(me, plan.label(a)) for a in rivals], times,
                 lambda a, b: f"{proposed}'s synchronized flight time is shorter than {by_label[b]}'s",
                 pub["tables"] + " (flight time)")
+    return claims
+
+
+def _unfinished_claims(plan: ExperimentPlan, case: str, pub: Mapping[str, Any], published: dict[str, Any],
+                       runs: pd.DataFrame, timed: bool) -> list[Claim]:
+    """The claims of :func:`comparison_claims` on one case where the proposed algorithm has no
+    finished run: each listed "inconclusive", its evidence the failed-run count (the flight-time
+    claims when the case's finished runs record a flight time: ``timed``)."""
+    algs, proposed = published["algorithms"], published["proposed"]
+    me = plan.label(proposed)
+    failed = runs.loc[runs["label"] == me, "run"].nunique()
+    rivals = [a for a in algs if a != proposed and (runs["label"] == plan.label(a)).any()]
+    published_p = dict(zip([a for a in algs if a != proposed], pub["wilcoxon"]))
+    ev = f"no finished run of {proposed} ({failed} run(s), all failed): not tested"
+    claims = []
+    for a in rivals:
+        counted = published_p[a] < plan.rule.alpha
+        claims.append(Claim(plan.protocol, plan.setting, case, f"{proposed} costs less than {a} (Wilcoxon)",
+                            "Table 13", "inconclusive" if counted else NOT_A_CLAIM,
+                            f"{ev}; paper p = {T.fmt(published_p[a])}", counted))
+    claims += [Claim(plan.protocol, plan.setting, case, f"{proposed}'s mean cost is lower than {a}'s", pub["tables"],
+                     "inconclusive", ev) for a in rivals]
+    claims += [Claim(plan.protocol, plan.setting, case, f"{proposed}'s standard deviation is lower than {a}'s",
+                     pub["tables"], "inconclusive", ev) for a in published.get("std_rivals", []) if a in rivals]
+    claims += [Claim(plan.protocol, plan.setting, case, f"{proposed}'s synchronized flight time is shorter than "
+                     f"{a}'s", pub["tables"] + " (flight time)", "inconclusive", ev) for a in rivals if timed]
     return claims
 
 
