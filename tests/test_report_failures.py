@@ -45,6 +45,8 @@ DEAD = {"label": "Dead", "optimizer": "dead"}
 EXPERIMENTS = [
     {**BASE, "name": "fail", "algorithms": [RS, DEAD, {"label": "Flaky", "optimizer": "boom"}, TJO]},
     {**BASE, "name": "failref", "analysis": {"reference": "Dead"}, "algorithms": [RS, DEAD, TJO]},
+    {**BASE, "name": "ablation_fail", "runs": 3, "analysis": {"role": "ablation", "base": "Dead"},
+     "algorithms": [DEAD, {"label": "TJO+G", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]}]},
     {**BASE, "name": "sameref", "analysis": {"reference": "Alias"},
      "algorithms": [RS, {"label": "G", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]},
                     {"label": "Alias", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]}, TJO]},
@@ -82,3 +84,12 @@ def test_a_reference_that_is_another_labels_configuration_is_compared_under_that
     assert set(w["reference"]) == {"G"} and set(w["other"]) == {"RS", "TJO"}
     assert "The reference Alias has the configuration of G: it is compared as G." in md
     assert "sameref: G against the others" in md.split("## Experiment")[0]
+
+
+def test_an_ablation_whose_base_has_no_finished_run_builds_and_says_so(folder):
+    out, md = folder
+    said = "the ablation base Dead has no finished run: no improvement over it and no comparison at its evaluations"
+    assert f"ablation_fail / sphere (ablation): {said}." in md.split("## Experiment")[0]
+    assert "The" + said[3:] + "." in md.split("#### ablation_fail: sphere: ablation")[1]
+    t = _table(out, "ablation_fail_sphere_ablation")
+    assert t["Improvement over Dead (%)"].isna().all()

@@ -501,6 +501,24 @@ class FullReport(Reporter):
                   F.ablation_figure, totals, list(sets))
         f = table.frame.set_index("Variant")
         full = max(sets, key=lambda v: len(sets[v]))
+        if not (totals["label"] == base).any():  # every run of the base failed: nothing to measure against
+            said = (f"the ablation base {base} has no finished run: no improvement over it and no comparison at "
+                    "its evaluations")
+            doc.text(said[0].upper() + said[1:] + ".")
+            self.headlines.append(f"{exp} / {prob} (ablation): {said}.")
+        else:
+            self._ablation_against_base(doc, exp, prob, totals, base, full, f, history)
+        eff = strategy_efficiency(details)
+        if not eff.empty:
+            self._tab(doc, T.Table(self._stem(exp, prob, "strategy_efficiency"),
+                                   f"{exp} / {prob}: where the evaluations go and what they buy", eff,
+                                   "Per run, summed over agents, from the strategies' counters: evaluations spent, "
+                                   "rows accepted, iterations in which the strategy improved an agent's best; "
+                                   "improvements per 1,000 evaluations = 1,000 x all improvements / all evaluations."))
+
+    def _ablation_against_base(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, base: str, full: str,
+                               f: pd.DataFrame, history: pd.DataFrame) -> None:
+        """The ablation headline (the full variant against the base) and every variant at the base's evaluations."""
         imp = f.at[full, f"Improvement over {base} (%)"]
         finite = totals[np.isfinite(totals["total"].to_numpy(float))]
         med = finite.groupby("label")["total"].median()  # over finite totals, as in the tables
@@ -516,13 +534,6 @@ class FullReport(Reporter):
             table = T.equal_evaluations_table(totals, at, base, budget, self._stem(exp, prob, "equal_evaluations"),
                                               f"{exp} / {prob}: every variant at {base}'s evaluations")
             self._tab(doc, table)
-        eff = strategy_efficiency(details)
-        if not eff.empty:
-            self._tab(doc, T.Table(self._stem(exp, prob, "strategy_efficiency"),
-                                   f"{exp} / {prob}: where the evaluations go and what they buy", eff,
-                                   "Per run, summed over agents, from the strategies' counters: evaluations spent, "
-                                   "rows accepted, iterations in which the strategy improved an agent's best; "
-                                   "improvements per 1,000 evaluations = 1,000 x all improvements / all evaluations."))
 
     def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,
                      hashes: dict[str, str], cfgs: dict[str, AlgorithmConfig]) -> None:
