@@ -93,3 +93,23 @@ def test_an_ablation_whose_base_has_no_finished_run_builds_and_says_so(folder):
     assert "The" + said[3:] + "." in md.split("#### ablation_fail: sphere: ablation")[1]
     t = _table(out, "ablation_fail_sphere_ablation")
     assert t["Improvement over Dead (%)"].isna().all()
+
+
+def test_a_label_whose_every_run_failed_stays_in_the_tables_with_its_failures(folder):
+    out, md = folder
+    stats_table = _table(out, "fail_sphere_agent_stats").set_index("Result")
+    assert list(stats_table.columns[1:]) == ["RS", "Dead", "Flaky", "TJO"]
+    failed = stats_table.loc["Failed runs"]
+    assert int(failed["Dead"]) == 8 and int(failed["RS"]) == 0 and 0 < int(failed["Flaky"]) < 8
+    section = md.split("### fail: sphere")[1].split("### fail: Wilcoxon")[0]
+    assert "Dead: no finished run: not tested." in section
+    w = _table(out, "fail_sphere_wilcoxon").set_index("other")
+    assert w.at["Dead", "outcome"] == "no finished run: not tested"
+    head = md.split("## Experiment")[0]
+    assert "Dead: no finished run: not tested" in head.split("fail: RS against the others")[1].split("\n")[0]
+    assert f"(Dead 8 of 8, Flaky {int(failed['Flaky'])} of 8)" in head
+    assert "Left out: Dead (no finished run)." in section  # the Friedman table's note
+    assert "left out: Dead (no finished run)" in head.split("fail / sphere: the average ranks")[1].split("\n")[0]
+    # failref: RS, Dead and TJO; two labels with a finished run are too few for Friedman, and it says why
+    assert ("Friedman test not computed: 2 label(s) with a finished run, 3 needed; left out: Dead (no finished "
+            "run).") in md.split("### failref: sphere")[1]

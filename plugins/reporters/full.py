@@ -312,7 +312,10 @@ class FullReport(Reporter):
                                summary.drop(columns=["experiment"]), "Statistics of finite per-run totals."))
         failed = int((runs["status"] != "ok").sum())
         if failed:
-            self.headlines.append(f"{exp}: {failed} run(s) failed; they are left out of every statistic "
+            per = summary.groupby("label", sort=False)[["failed", "runs"]].sum()
+            who = ", ".join(f"{lab} {int(r.failed)} of {int(r.failed + r.runs)}"
+                            for lab, r in per[per["failed"] > 0].iterrows())
+            self.headlines.append(f"{exp}: {failed} run(s) failed ({who}); they are left out of every statistic "
                                   "(their tracebacks are in the store).")
         inf = summary[summary["infinite"] > 0]
         if len(inf):
@@ -403,8 +406,11 @@ class FullReport(Reporter):
               details: pd.DataFrame, wtab: pd.DataFrame) -> None:
         doc.heading(f"{exp}: {prob}", 3)
         desc = stats.describe_costs(runs)
+        order = runs.sort_values("position", kind="stable")
+        failed = {lab: int(g.loc[g["status"] != "ok", "run"].nunique()) for lab, g in order.groupby("label", sort=False)}
         self._tab(doc, T.agent_stats_table(desc, self._stem(exp, prob, "agent_stats"),
-                                           f"{exp} / {prob}: statistics of the best cost per agent and algorithm"))
+                                           f"{exp} / {prob}: statistics of the best cost per agent and algorithm",
+                                           failed))
         if (runs["status"] == "ok").any():
             self._fig(doc, self._stem(exp, prob, "boxplot"),
                       f"{prob}: best cost per algorithm (boxes over finite runs, triangles = means)",
@@ -441,28 +447,8 @@ class FullReport(Reporter):
                          + "; ".join(f"{r.reference} vs {r.other} (signed-rank {r.outcome}, Holm p = "
                                      f"{T.fmt(r.p_holm)}; rank-sum {r.ranksum_outcome}, Holm p = "
                                      f"{T.fmt(r.p_ranksum_holm)})" for r in flagged.itertuples()) + ".")
-        if totals["label"].nunique() >= 3:
-            try:
-                fr = stats.friedman_test(totals, self.alpha)
-            except ValueError as e:
-                doc.text(f"Friedman test not computed: {e}.")
-            else:
-                self._tab(doc, T.friedman_table(fr, self._stem(exp, prob, "friedman"), f"{exp} / {prob}: Friedman average ranks"))
-                self._fig(doc, self._stem(exp, prob, "ranks"),
-                          f"{prob}: average ranks; bars join algorithms closer than the Nemenyi critical difference",
-                          F.rank_figure, fr)
-                best = fr.ranks.idxmin()
-                lowest = fr.ranks[fr.ranks == fr.ranks[best]].index.tolist()
-                who = (f"lowest average rank {best} ({fr.ranks[best]:.2f})" if len(lowest) == 1 else
-                       f"lowest average rank shared by {', '.join(map(str, lowest))} ({fr.ranks[best]:.2f})")
-                rough = (f" (the chi-square approximation of the Friedman p is rough with {fr.blocks} runs; "
-                         "10 or more are advised)" if fr.blocks < 10 else "")
-                if fr.pvalue < self.alpha:
-                    self.headlines.append(f"{exp} / {prob}: the average ranks differ (Friedman p = {T.fmt(fr.pvalue)} "
-                                          f"over {fr.blocks} runs{rough}); {who}.")
-                else:
-                    self.headlines.append(f"{exp} / {prob}: the average ranks do not differ significantly (Friedman "
-                                          f"p = {T.fmt(fr.pvalue)} over {fr.blocks} runs{rough}); {who}, not a finding.")
+        self._friedman(doc, exp, prob, totals, [lab for lab in failed if not (totals["label"] == lab).any()],
+                       len(failed))
         doc.blocks += shown.blocks
         activity = strategy_activity(details)
         if not activity.empty:
@@ -470,6 +456,38 @@ class FullReport(Reporter):
                                    activity, "Mean per run and agent of each counter a strategy recorded "
                                    "(evaluations: candidates it evaluated, charged to the budget; accepted: "
                                    "candidates that replaced an individual or the best)."))
+
+    def _friedman(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, unfinished: list[str],
+                  n_labels: int) -> None:
+        """The Friedman test over the labels with a finished run (``unfinished`` are left out, and said)."""
+        left_out = f"; left out: {', '.join(unfinished)} (no finished run)" if unfinished else ""
+        finished = totals["label"].nunique()
+        if finished < 3:
+            if n_labels >= 3:
+                doc.text(f"Friedman test not computed: {finished} label(s) with a finished run, 3 needed{left_out}.")
+            return
+        try:
+            fr = stats.friedman_test(totals, self.alpha)
+        except ValueError as e:
+            doc.text(f"Friedman test not computed: {e}{left_out}.")
+            return
+        self._tab(doc, T.friedman_table(fr, self._stem(exp, prob, "friedman"), f"{exp} / {prob}: Friedman average ranks",
+                                        unfinished))
+        self._fig(doc, self._stem(exp, prob, "ranks"),
+                  f"{prob}: average ranks; bars join algorithms closer than the Nemenyi critical difference",
+                  F.rank_figure, fr)
+        best = fr.ranks.idxmin()
+        lowest = fr.ranks[fr.ranks == fr.ranks[best]].index.tolist()
+        who = (f"lowest average rank {best} ({fr.ranks[best]:.2f})" if len(lowest) == 1 else
+               f"lowest average rank shared by {', '.join(map(str, lowest))} ({fr.ranks[best]:.2f})")
+        rough = (f" (the chi-square approximation of the Friedman p is rough with {fr.blocks} runs; "
+                 "10 or more are advised)" if fr.blocks < 10 else "")
+        if fr.pvalue < self.alpha:
+            self.headlines.append(f"{exp} / {prob}: the average ranks differ (Friedman p = {T.fmt(fr.pvalue)} "
+                                  f"over {fr.blocks} runs{rough}{left_out}); {who}.")
+        else:
+            self.headlines.append(f"{exp} / {prob}: the average ranks do not differ significantly (Friedman "
+                                  f"p = {T.fmt(fr.pvalue)} over {fr.blocks} runs{rough}{left_out}); {who}, not a finding.")
 
     def _paths(self, doc: Document, exp: str, prob: str, pdata) -> None:
         env, fleet = pdata.environment, pdata.fleet

@@ -95,10 +95,16 @@ def write_table(table: Table, folder: str | Path) -> list[Path]:
 
 
 # ------------------------------------------------------------------ builders
-def agent_stats_table(desc: pd.DataFrame, key: str, title: str) -> Table:
+def agent_stats_table(desc: pd.DataFrame, key: str, title: str, failed: Mapping[str, int] | None = None) -> Table:
     """Tables 5/7/9/11: per agent (and total) Mean and Std per algorithm, with feasible and
-    infinite run counts.  ``desc`` is :func:`mtjo_bench.framework.stats.describe_costs` for one case."""
+    infinite run counts.  ``desc`` is :func:`mtjo_bench.framework.stats.describe_costs` for one case.
+
+    ``failed`` (label -> failed runs, in the experiment's order) adds a "Failed runs" row when
+    a run failed, and a column for each label without a finished run (its statistics n/a)."""
     labels = list(dict.fromkeys(desc.sort_values("position", kind="stable")["label"]))
+    failed = dict(failed or {})
+    if any(failed.values()):
+        labels = list(dict.fromkeys([*failed, *labels]))
     agents = list(dict.fromkeys(desc.sort_values("agent", key=lambda s: s.where(s >= 0, 10**9))["agent_name"]))
     if len(agents) == 2 and "total" in agents:  # single agent: its row is the total
         agents = ["total"]
@@ -109,6 +115,11 @@ def agent_stats_table(desc: pd.DataFrame, key: str, title: str) -> Table:
             rows.append({"No": a, "Result": stat, **{lab: sub.at[lab, col] if lab in sub.index else np.nan for lab in labels}})
     note = ("Mean and Std of the finite best costs over the runs; runs with an infinite cost are counted "
             "in 'Infinite runs' and left out of Mean and Std.")
+    if any(failed.values()):
+        rows.append({"No": "runs", "Result": "Failed runs", **{lab: int(failed.get(lab, 0)) for lab in labels}})
+        unfinished = [lab for lab in labels if lab not in set(desc["label"])]
+        note += " Failed runs are left out of every statistic." + "".join(
+            f" {lab}: {S.NO_FINISHED_RUN}." for lab in unfinished)
     return Table(key, title, pd.DataFrame(rows, dtype=object), note)
 
 
@@ -170,14 +181,16 @@ def reference_notes(frame: pd.DataFrame) -> str:
     return "".join(f" In {r.problem}: {r.reference_note}." for r in notes.itertuples())
 
 
-def friedman_table(result, key: str, title: str) -> Table:
-    """Average Friedman ranks with the Nemenyi p-value of each algorithm against the best-ranked."""
+def friedman_table(result, key: str, title: str, left_out: Sequence[str] = ()) -> Table:
+    """Average Friedman ranks with the Nemenyi p-value of each algorithm against the best-ranked;
+    ``left_out`` are the labels without a finished run, named in the note."""
     best = result.ranks.idxmin()
     frame = pd.DataFrame({"algorithm": result.ranks.index, "average rank": result.ranks.to_numpy(),
                           f"Nemenyi p vs {best}": [result.posthoc.at[lab, best] for lab in result.ranks.index]})
     frame = frame.sort_values("average rank", kind="stable").reset_index(drop=True)
     note = (f"Friedman chi-square = {result.statistic:.4f}, p = {fmt(result.pvalue)}, over {result.blocks} complete runs "
-            f"({result.dropped} incomplete dropped); Nemenyi critical difference {result.cd:.3f} at alpha = {result.alpha}.")
+            f"({result.dropped} incomplete dropped); Nemenyi critical difference {result.cd:.3f} at alpha = {result.alpha}."
+            + (f" Left out: {', '.join(left_out)} (no finished run)." if left_out else ""))
     return Table(key, title, frame, note)
 
 
