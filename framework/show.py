@@ -74,6 +74,11 @@ def _num(v: float) -> str:
     return f"{v:.6g}" if abs(v) < 1e6 else f"{v:.4e}"
 
 
+def _single(ordered: list, printed) -> bool:
+    """Whether the first of ``ordered`` (ascending) leads alone as printed: the runner-up prints differently."""
+    return len(ordered) == 1 or printed(ordered[0]) != printed(ordered[1])
+
+
 def print_results(table: "pd.DataFrame", console: "Console") -> None:
     """One rich table per problem; the best mean and the best rank in bold."""
     from rich.markup import escape
@@ -86,16 +91,18 @@ def print_results(table: "pd.DataFrame", console: "Console") -> None:
             t.add_column(col, justify=justify, no_wrap=col != "algorithm",
                          overflow="fold" if col == "algorithm" else "ellipsis",  # labels are shown whole
                          min_width=12 if col == "algorithm" else None)
-        # bold: the one row with the fewest infinite runs and, among those, the lowest mean, and
-        # the one lowest average rank; nothing when rows tie (every run alike, say)
+        # bold: the one row with the fewest infinite or failed runs (neither has a cost to average, as in
+        # the full report's headline) and, among those, the lowest mean, and the one lowest average rank;
+        # nothing when rows tie as printed (every run alike, or means equal to the digits shown)
         # a label with another's configuration (same_as) is that label's runs again: not a second row in a tie
         same = grp["same_as"] if "same_as" in grp.columns else [""] * len(grp)
-        order = [(int(r.infinite), float("inf") if math.isnan(r.mean) else float(r.mean)) for r in grp.itertuples()]
-        own = [k for k, s in zip(order, same) if not s]
-        lead = min(own) if own else None
-        best_mean = lead if lead is not None and own.count(lead) == 1 and math.isfinite(lead[1]) else None
-        ranked = [float(v) for v, s in zip(grp["rank"], same) if not math.isnan(v) and not s]
-        best_rank = min(ranked) if ranked and ranked.count(min(ranked)) == 1 else None
+        order = [(int(r.infinite) + int(r.failed), float("inf") if math.isnan(r.mean) else float(r.mean))
+                 for r in grp.itertuples()]
+        own = sorted(k for k, s in zip(order, same) if not s)
+        best_mean = own[0] if own and math.isfinite(own[0][1]) and _single(own, lambda k: (k[0], _num(k[1]))) \
+            else None
+        ranked = sorted(float(v) for v, s in zip(grp["rank"], same) if not math.isnan(v) and not s)
+        best_rank = ranked[0] if ranked and _single(ranked, lambda v: f"{v:.2f}") else None
         for r, key in zip(grp.itertuples(index=False), order):
             runs = f"{r.runs}" + (f" (+{r.failed} failed)" if r.failed else "")
             mean = _num(r.mean) + (f" ({r.infinite} inf)" if r.infinite else "")
@@ -108,7 +115,7 @@ def print_results(table: "pd.DataFrame", console: "Console") -> None:
     console.print("mean and median over the finite run totals (inf counted apart); best = lowest total; "
                   "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best; a "
                   "label with another's configuration shares its rank); bold = the single lowest mean among the "
-                  "fewest infinite runs and the single lowest rank: a description, not a test "
+                  "fewest infinite or failed runs and the single lowest rank, as printed: a description, not a test "
                   "(mtjo-bench report DIR --reporter full has the tests)", style="dim")
 
 

@@ -274,3 +274,38 @@ def test_show_bolds_a_leader_whose_configuration_another_label_repeats():
     bold = "\x1b[1m"
     assert bold in next(line for line in lines if "base" in line and "default" not in line)
     assert bold not in next(line for line in lines if "x=2" in line)
+
+
+def _show_mean_cells(values: dict[str, list[float]], failed: dict[str, int] | None = None) -> dict[str, str]:
+    """Per label, the mean cell ``show`` prints (with its styles) for one problem of the given per-run costs."""
+    import pandas as pd
+    from rich.console import Console
+
+    from mtjo_bench.framework.show import print_results, results_table
+
+    rows = []
+    for pos, (lab, vals) in enumerate(values.items()):
+        for r, v in enumerate(vals):
+            rows.append({"experiment": "e", "problem": "p", "position": pos, "label": lab, "run": r, "key": f"{lab}{r}",
+                         "status": "ok", "agent": 0, "fitness": v, "feasible": True, "total_evaluations": 10,
+                         "wall_time": 0.1})
+        for r in range(len(vals), len(vals) + (failed or {}).get(lab, 0)):
+            rows.append({"experiment": "e", "problem": "p", "position": pos, "label": lab, "run": r, "key": f"{lab}{r}",
+                         "status": "failed", "agent": -1, "fitness": float("nan"), "feasible": False,
+                         "total_evaluations": 0, "wall_time": 0.1})
+    console = Console(width=140, record=True, force_terminal=True, color_system="standard")
+    print_results(results_table(pd.DataFrame(rows)), console)
+    cells = [line.split("\u2502") for line in console.export_text(styles=True).splitlines() if "\u2502" in line]
+    return {lab: cell[3] for lab in values for cell in cells if lab in cell[1]}  # algorithm, runs, mean, ...
+
+
+def test_show_counts_failed_runs_like_infinite_ones_when_it_picks_the_leader():
+    mean = _show_mean_cells({"mostly_failed": [0.0] * 3, "steady": [5.0, 6.0, 7.0] * 4, "worse": [8.0, 9.0, 10.0] * 4},
+                            failed={"mostly_failed": 9})
+    bold = "\x1b[1m"
+    assert bold not in mean["mostly_failed"] and bold in mean["steady"] and bold not in mean["worse"]
+
+
+def test_show_bolds_no_mean_when_the_leader_and_the_runner_up_print_the_same():
+    mean = _show_mean_cells({"a": [1.0000001, 1.0000001], "b": [1.0000002, 1.0000002], "c": [3.0, 3.0]})
+    assert not any("\x1b[1m" in cell for cell in mean.values()), mean
