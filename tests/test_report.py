@@ -98,6 +98,13 @@ def test_headlines_come_from_the_statistics(folder):
     assert re.search(rf"{re.escape(means.idxmin())} in \d of 2 \([^)]*sphere", head)
 
 
+def test_friedman_over_several_problems_says_how_many_could_differ_by_chance(folder):
+    head = (folder / "report" / "report.md").read_text(encoding="utf-8").split("## Experiment")[0]
+    assert ("compare: 2 Friedman tests, one per problem, each at alpha = 0.05: over the 2 problems, up to about 0.1 "
+            "of them could show a difference by chance.") in head
+    assert "ablation_sphere: 1 Friedman tests" not in head and "ablation_sphere: 2 Friedman" not in head
+
+
 def test_the_mean_headline_names_no_winner_where_rows_tie_and_counts_failures_as_infinite():
     rep = FullReport(host=HOST)
     rep.headlines = []

@@ -63,3 +63,15 @@ def test_the_proposed_algorithms_claims_are_inconclusive_not_gone_when_every_run
                    ("P's mean cost is lower than R2's", "inconclusive", True),
                    ("P's standard deviation is lower than R2's", "inconclusive", True)]
     assert all("no finished run of P (12 run(s), all failed)" in c.evidence for c in claims)
+
+
+def test_the_friedman_headline_says_what_the_post_hoc_finds_of_the_lowest_rank():
+    from mtjo_bench.framework import stats
+    from mtjo_bench.plugins.reporters.full import _posthoc_text
+
+    labels = ["A", "B", "C"]
+    post = pd.DataFrame([[1.0, 0.4, 0.01], [0.4, 1.0, 0.2], [0.01, 0.2, 1.0]], index=labels, columns=labels)
+    fr = stats.FriedmanResult(9.0, 0.01, pd.Series([1.2, 1.9, 2.9], index=labels), post, 0.9, 20, 0, 0.05)
+    assert _posthoc_text(fr, "A") == "; by the Nemenyi post-hoc A ranks lower than C and is not found different from B"
+    post.loc["A", "C"] = post.loc["C", "A"] = 0.3
+    assert _posthoc_text(fr, "A") == "; the Nemenyi post-hoc finds A not different from any other (B, C)"

@@ -190,6 +190,18 @@ def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
                         columns=cols)
 
 
+def _posthoc_text(fr: stats.FriedmanResult, best: str) -> str:
+    """"; by the Nemenyi post-hoc X ranks lower than A and is not found different from B": what the
+    lowest average rank means pair by pair, at the test's alpha."""
+    others = fr.ranks.drop(best).sort_values(kind="stable").index
+    lower = [lab for lab in others if fr.posthoc.at[best, lab] < fr.alpha]
+    same = [lab for lab in others if lab not in lower]
+    if not lower:
+        return f"; the Nemenyi post-hoc finds {best} not different from any other ({', '.join(same)})"
+    return (f"; by the Nemenyi post-hoc {best} ranks lower than {', '.join(lower)}"
+            + (f" and is not found different from {', '.join(same)}" if same else ""))
+
+
 def _experiment_history(history: Callable[[], pd.DataFrame], exp: str) -> pd.DataFrame:
     h = history()
     return h[h["experiment"] == exp]
@@ -337,6 +349,7 @@ class FullReport(Reporter):
                      f"{self.reference}.")
         wtab = stats.wilcoxon_table(uniq, self.reference, self.alpha)
         plan = ablation_plan(cfgs, analysis.get("base")) if analysis["role"] == "ablation" else None
+        self._friedman_tests = 0
         for prob in dict.fromkeys(runs.sort_values("position")["problem"]):
             case_history = cache(partial(_case_history, history, list(aliases), prob))
             case_details = details[~details["label"].isin(list(aliases)) & (details["problem"] == prob)]
@@ -347,6 +360,11 @@ class FullReport(Reporter):
                 self._ablation(doc, exp, prob, totals, plan, case_history(), case_details)
             if analysis["role"] == "sensitivity" and raw.get("sweeps"):
                 self._sensitivity(doc, exp, prob, raw, totals, hashes, cfgs)
+        if self._friedman_tests > 1:
+            k = self._friedman_tests
+            self.headlines.append(f"{exp}: {k} Friedman tests, one per problem, each at alpha = {self.alpha}: over the "
+                                  f"{k} problems, up to about {k * self.alpha:.2g} of them could show a difference by "
+                                  "chance.")
         if len(wtab):
             self._wilcoxon_headline(exp, wtab)
             doc.heading(f"{exp}: Wilcoxon signed-rank tests over all problems", 3)
@@ -482,9 +500,11 @@ class FullReport(Reporter):
                f"lowest average rank shared by {', '.join(map(str, lowest))} ({fr.ranks[best]:.2f})")
         rough = (f" (the chi-square approximation of the Friedman p is rough with {fr.blocks} runs; "
                  "10 or more are advised)" if fr.blocks < 10 else "")
+        self._friedman_tests += 1
         if fr.pvalue < self.alpha:
             self.headlines.append(f"{exp} / {prob}: the average ranks differ (Friedman p = {T.fmt(fr.pvalue)} "
-                                  f"over {fr.blocks} runs{rough}{left_out}); {who}.")
+                                  f"over {fr.blocks} runs{rough}{left_out}); {who}"
+                                  + (_posthoc_text(fr, best) if len(lowest) == 1 else "") + ".")
         else:
             self.headlines.append(f"{exp} / {prob}: the average ranks do not differ significantly (Friedman "
                                   f"p = {T.fmt(fr.pvalue)} over {fr.blocks} runs{rough}{left_out}); {who}, not a finding.")
