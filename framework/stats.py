@@ -31,7 +31,7 @@ __all__ = [
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
     "rank_sum_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
-    "best_at_evaluations", "case_reference", "NO_FINISHED_RUN",
+    "best_at_evaluations", "case_reference", "NO_FINISHED_RUN", "ALL_TIED",
 ]
 
 #: columns that identify one comparison case (a problem inside an experiment)
@@ -157,6 +157,8 @@ def pick_reference(labels: Sequence[str], reference: str | None = None) -> str:
 
 #: the outcome of a comparison with a label none of whose runs finished
 NO_FINISHED_RUN = "no finished run: not tested"
+#: the outcome of a signed-rank test whose every pair is tied (every difference 0: nothing to rank)
+ALL_TIED = "all pairs tied"
 
 
 def case_reference(labels: Sequence[str], finished: Iterable[str], reference: str | None = None) -> tuple[str, str]:
@@ -380,6 +382,7 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
     p_holm < alpha and the pairs and A12 agree on the direction, "mixed" when they do not,
     else "not significant", or "too few pairs" when no p can reach alpha: :func:`_outcome`).
 
+    A test whose every pair is tied (every difference 0) has the outcome :data:`ALL_TIED`.
     A label whose every run failed gets a row with :data:`NO_FINISHED_RUN` as its
     outcomes, NaN statistics, and is not counted in Holm's family.  The reference is
     :func:`case_reference`'s: when the one asked for has no finished run in a case,
@@ -432,7 +435,7 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
         adj_rs = holm([r["p_ranksum"] for r in case_rows])
         tested = [r for r, side in zip(case_rows, sides) if side is not None]
         most = max((r["n_pairs"] for r in tested), default=0)
-        floor = len(tested) * 2.0 / 2.0 ** most  # Holm's smallest p over the case's tests
+        floor = min(1.0, len(tested) * 2.0 / 2.0 ** most)  # Holm's smallest p over the case's tests
         for r, ph, phr, side in zip(case_rows, adj, adj_rs, sides):
             r["p_holm"] = float(ph)
             r["p_ranksum_holm"] = float(phr)
@@ -441,7 +444,8 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
                 r["disagree"] = False
                 continue
             direction, a12_all = side
-            r["outcome"] = _outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor)
+            r["outcome"] = (ALL_TIED if r["n_pairs"] == 0 and r["zeros"] > 0
+                            else _outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor))
             r["ranksum_outcome"] = _outcome(phr, alpha, a12_all, None)  # its own estimand: all runs
             # the tests disagree when one finds a difference the other does not (or the other way round);
             # "too few pairs" and "not significant" are both no finding

@@ -75,3 +75,27 @@ def test_the_friedman_headline_says_what_the_post_hoc_finds_of_the_lowest_rank()
     assert _posthoc_text(fr, "A") == "; by the Nemenyi post-hoc A ranks lower than C and is not found different from B"
     post.loc["A", "C"] = post.loc["C", "A"] = 0.3
     assert _posthoc_text(fr, "A") == "; the Nemenyi post-hoc finds A not different from any other (B, C)"
+
+
+def _wilcoxon_headline(values_per_problem: dict[str, dict[str, list[float]]]) -> str:
+    from mtjo_bench.framework import stats
+    from mtjo_bench.framework.registry import get_host
+    from mtjo_bench.plugins.reporters.full import FullReport
+
+    runs = pd.concat([_runs(v, problem=p) for p, v in values_per_problem.items()], ignore_index=True)
+    rep = FullReport(host=get_host())
+    rep.headlines, rep.alpha = [], 0.05
+    rep._wilcoxon_headline("e", stats.wilcoxon_table(runs, "A"))
+    (line,) = rep.headlines
+    return line
+
+
+def test_the_smallest_attainable_p_is_at_most_1_and_all_tied_pairs_say_so():
+    one_run = _wilcoxon_headline({p: {"A": [1.0], "B": [2.0], "C": [3.0]} for p in ("p1", "p2")})
+    assert "the smallest attainable p is 1.0000, so no difference can reach alpha = 0.05." in one_run
+    assert "by chance" not in one_run
+    tied = _wilcoxon_headline({p: {"A": [1.0, 2.0], "B": [1.0, 2.0]} for p in ("p1", "p2")})
+    assert tied.endswith("B: better in 0, worse in 0 of 2 (all pairs tied in 2). Every pair of runs is tied "
+                         "(every difference 0): no test had anything to rank."), tied
+    many = {p: {"A": [float(v) for v in range(12)], "B": [v + 0.5 for v in range(12)]} for p in ("p1", "p2", "p3")}
+    assert "over the 3 problems, up to about 0.15 of them could show one by chance." in _wilcoxon_headline(many)

@@ -552,3 +552,12 @@ def test_a_label_whose_every_run_failed_is_listed_not_tested_and_left_out_of_hol
     assert w.at["B", "p_holm"] == pytest.approx(w.at["B", "p"])  # a family of one test
     r = stats.robust_summary(runs, "A", resamples=50).set_index("label")
     assert r.at["Dead", "runs"] == 0 and r.at["Dead", "pairs"] == 0
+
+
+def test_a_test_whose_every_pair_is_tied_is_all_pairs_tied_not_too_few_pairs():
+    runs = _runs({"A": [1.0, 2, 3, 4, 5, 6], "B": [1.0, 2, 3, 4, 5, 6], "C": [2.0, 3, 4, 5, 6, 7]})
+    w = stats.wilcoxon_table(runs, "A").set_index("other")
+    assert w.at["B", "outcome"] == stats.ALL_TIED and w.at["B", "zeros"] == 6
+    assert w.at["C", "outcome"] == "too few pairs"  # 6 pairs, Holm over 2: 2 x 2 / 64 = 0.0625
+    one = stats.wilcoxon_table(_runs({"A": [1.0], "B": [2.0], "C": [3.0]}), "A")
+    assert set(one["outcome"]) == {"too few pairs"}

@@ -400,23 +400,31 @@ class FullReport(Reporter):
             parts = []
             for other, go in g.groupby("other", sort=False):
                 untested = int((go["outcome"] == stats.NO_FINISHED_RUN).sum())
+                tied = int((go["outcome"] == stats.ALL_TIED).sum())
                 if untested == len(go):
                     parts.append(f"{other}: {stats.NO_FINISHED_RUN}")
                     continue
                 b, w = int((go["outcome"] == "better").sum()), int((go["outcome"] == "worse").sum())
                 mixed = int((go["outcome"] == "mixed").sum())
                 parts.append(f"{other}: better in {b}, worse in {w}" + (f", mixed in {mixed}" if mixed else "")
-                             + f" of {len(go)}" + (f" (not tested in {untested}: no finished run)" if untested else ""))
-            # the smallest p Holm can give in each problem: m tests of at most n non-zero pairs
-            tested = g[g["outcome"] != stats.NO_FINISHED_RUN]
-            floors = [len(gp) * 2.0 / 2.0 ** int(gp["n_pairs"].max())
-                      for _, gp in tested.groupby("problem", sort=False)]
-            caveat = (f" With at most {int(tested['n_pairs'].max())} non-zero pairs and Holm over the rivals of a "
-                      f"problem, the smallest attainable p is {T.fmt(min(floors))}, so no difference can reach "
-                      f"alpha = {self.alpha}." if floors and min(floors) >= self.alpha else "")
-            chance = (f" Holm holds the chance of any false finding to alpha within each problem; over the {n} "
-                      f"problems, up to about {n * self.alpha:.2g} of them could show one by chance."
-                      if n > 1 else "")
+                             + f" of {len(go)}" + (f" (not tested in {untested}: no finished run)" if untested else "")
+                             + (f" (all pairs tied in {tied})" if tied else ""))
+            # the smallest p Holm can give in each problem (m tests of at most n non-zero pairs, at most 1), over
+            # the problems with a pair to rank; a test whose pairs are all tied is in Holm's family (p = 1)
+            family = g[g["outcome"] != stats.NO_FINISHED_RUN]
+            floors = {prob: min(1.0, len(gp) * 2.0 / 2.0 ** int(gp["n_pairs"].max()))
+                      for prob, gp in family.groupby("problem", sort=False) if gp["n_pairs"].max() > 0}
+            reachable = bool(floors) and min(floors.values()) < self.alpha
+            caveat = ""
+            if floors and not reachable:
+                caveat = (f" With at most {int(family['n_pairs'].max())} non-zero pairs and Holm over the rivals of a "
+                          f"problem, the smallest attainable p is {T.fmt(min(floors.values()))}, so no difference can "
+                          f"reach alpha = {self.alpha}.")
+            elif not floors and (g["outcome"] == stats.ALL_TIED).any():
+                caveat = " Every pair of runs is tied (every difference 0): no test had anything to rank."
+            chance = (f" Holm holds the chance of any false finding to alpha within each problem; over the "
+                      f"{len(floors)} problems, up to about {len(floors) * self.alpha:.2g} of them could show one by "
+                      "chance." if reachable and len(floors) > 1 else "")
             self.headlines.append(f"{exp}: {ref} against the others (Wilcoxon, Holm-corrected, {n} problem(s)): "
                                   + "; ".join(parts) + "." + T.reference_notes(g) + caveat + chance)
 

@@ -167,7 +167,9 @@ def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> T
             "of tests under Holm). Robustness column: the unpaired rank-sum test on all runs, Holm-corrected the "
             "same way; disagree = one test finds a difference the other does not."
             + (f" '{S.NO_FINISHED_RUN}': every run of the other failed; it is not in Holm's family."
-               if (wtab["outcome"] == S.NO_FINISHED_RUN).any() else "") + reference_notes(wtab))
+               if (wtab["outcome"] == S.NO_FINISHED_RUN).any() else "")
+            + (f" '{S.ALL_TIED}': every paired difference is 0, so there is nothing to rank (not a finding of "
+               "equality either)." if (wtab["outcome"] == S.ALL_TIED).any() else "") + reference_notes(wtab))
     return Table(key, "Wilcoxon signed-rank test, details with Holm correction and A12 effect size",
                  wtab[cols].reset_index(drop=True), note)
 
