@@ -99,3 +99,18 @@ def test_the_smallest_attainable_p_is_at_most_1_and_all_tied_pairs_say_so():
                          "(every difference 0): no test had anything to rank."), tied
     many = {p: {"A": [float(v) for v in range(12)], "B": [v + 0.5 for v in range(12)]} for p in ("p1", "p2", "p3")}
     assert "over the 3 problems, up to about 0.15 of them could show one by chance." in _wilcoxon_headline(many)
+
+
+def test_the_wilcoxon_medians_say_they_are_of_all_runs_where_the_other_tables_use_finite_ones():
+    from mtjo_bench.framework import stats
+    from mtjo_bench.plugins.reporters.claims import _family_claims, ExperimentPlan
+    from mtjo_bench.framework.verdicts import DecisionRule
+
+    runs = _runs({"A": [1.0, 2.0, np.inf, np.inf, np.inf], "B": [3.0, 4.0, 5.0, 6.0, 7.0]})
+    t = T.wilcoxon_detail_table(stats.wilcoxon_table(runs, "A"))
+    assert t.frame.at[0, "ref_median (all runs, inf worst)"] == np.inf
+    assert "Medians here are over all runs, inf worst" in t.note
+    assert stats.summary_table(runs).at[0, "median"] == 1.5  # the overview's: finite runs
+    plan = ExperimentPlan("e", "comparison", "paper", "", {}, {}, DecisionRule())
+    (claim,) = _family_claims(plan, "p", [("A", "B")], stats.run_totals(runs), lambda a, b: "A < B", "T")
+    assert claim.evidence.startswith("median (all runs, inf worst) inf vs 5.0000;")

@@ -107,7 +107,8 @@ def _family_claims(plan: ExperimentPlan, case: str, pairs: list[tuple[str, str]]
     out = []
     for (a, b), r, (_, _, dropped) in zip(pairs, fam, samples):
         counted = claimed(a, b) if claimed is not None else True
-        ev = (f"median {T.fmt(float(_totals(totals, a).median()))} vs {T.fmt(float(_totals(totals, b).median()))}; "
+        ev = (f"median ({T.ALL_RUNS}) {T.fmt(float(_totals(totals, a).median()))} vs "
+              f"{T.fmt(float(_totals(totals, b).median()))}; "
               f"signed-rank p = {T.fmt(r['p'])}, Holm p = {T.fmt(r['p_holm'])} (m = {len(pairs)}), "
               f"A12 = {T.fmt(r['a12'])} [{T.fmt(r['a12_lo'])}, {T.fmt(r['a12_hi'])}], {r['n']} pairs")
         if dropped:  # a failed run leaves its partner out: not at random if failures hit the hard seeds

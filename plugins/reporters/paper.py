@@ -205,17 +205,18 @@ class PaperReport(FullReport):
             fam = better_family([stats.paired_samples(totals, top, b)[:2] for b in against], plan.rule)
             ev = totals.groupby("label")["evaluations"].mean()
             tt = totals[totals["label"] == top]["total"]
-            sentences = [f"{top} spends {ev[top]:,.0f} evaluations per run (median {T.fmt(tt.median())}, mean "
-                         f"{T.fmt(_fmean(tt))})"]
+            sentences = [f"{top} spends {ev[top]:,.0f} evaluations per run (median of {T.ALL_RUNS} "
+                         f"{T.fmt(tt.median())}, mean of finite runs {T.fmt(_fmean(tt))})"]
             for b, r in zip(against, fam):
                 tb = totals[totals["label"] == b]["total"]
                 rows.append({"case": case, "variant": top, "against": b, "evaluations per run (variant)": ev[top],
-                             "evaluations per run (against)": ev[b], "median (variant)": tt.median(),
-                             "median (against)": tb.median(), "mean (variant)": _fmean(tt), "mean (against)": _fmean(tb),
+                             "evaluations per run (against)": ev[b], f"median, {T.ALL_RUNS} (variant)": tt.median(),
+                             f"median, {T.ALL_RUNS} (against)": tb.median(), "finite mean (variant)": _fmean(tt),
+                             "finite mean (against)": _fmean(tb),
                              "p": r["p"], "p_holm": r["p_holm"], "A12": r["a12"],
                              "A12 CI": f"[{T.fmt(r['a12_lo'])}, {T.fmt(r['a12_hi'])}]", "verdict": r["verdict"]})
-                sentences.append(f"against {b} ({ev[b]:,.0f} evaluations per run, median {T.fmt(tb.median())}, mean "
-                                 f"{T.fmt(_fmean(tb))}) Holm p = {T.fmt(r['p_holm'])}, A12 = {T.fmt(r['a12'])}: "
+                sentences.append(f"against {b} ({ev[b]:,.0f} evaluations per run, median {T.fmt(tb.median())}, "
+                                 f"finite mean {T.fmt(_fmean(tb))}) Holm p = {T.fmt(r['p_holm'])}, A12 = {T.fmt(r['a12'])}: "
                                  f"'{top} costs less than {b}' is {r['verdict']}")
             if not h.empty and (h["label"] == base).any():
                 budget = stats.base_budget(h, base)

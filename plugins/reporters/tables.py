@@ -21,7 +21,7 @@ from mtjo_bench.framework.report import markdown_table
 __all__ = [
     "Table", "fmt", "to_markdown", "to_latex", "write_table", "agent_stats_table", "path_table",
     "wilcoxon_pvalue_table", "wilcoxon_detail_table", "friedman_table", "ablation_table",
-    "sensitivity_table", "robust_table", "equal_evaluations_table", "fmt_interval", "reference_notes",
+    "sensitivity_table", "robust_table", "equal_evaluations_table", "fmt_interval", "reference_notes", "ALL_RUNS",
 ]
 
 
@@ -155,6 +155,10 @@ def wilcoxon_pvalue_table(wtab: pd.DataFrame, key: str = "wilcoxon_p", column: s
     return Table(key, f"Wilcoxon signed-rank test {kind}: {ref} against the other algorithms", pd.DataFrame(rows), note)
 
 
+#: the sample a rank-based median is of: every finished run, an infinite one counted as the worst
+ALL_RUNS = "all runs, inf worst"
+
+
 def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> Table:
     cols = ["problem", "reference", "other", "n_pairs", "zeros", "dropped", "ref_median", "other_median",
             "T_plus", "p", "p_holm", "a12", "magnitude", "outcome", "p_ranksum_holm", "ranksum_outcome", "disagree"]
@@ -170,8 +174,12 @@ def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> T
                if (wtab["outcome"] == S.NO_FINISHED_RUN).any() else "")
             + (f" '{S.ALL_TIED}': every paired difference is 0, so there is nothing to rank (not a finding of "
                "equality either)." if (wtab["outcome"] == S.ALL_TIED).any() else "") + reference_notes(wtab))
+    note += (f" Medians here are over {ALL_RUNS} (as the tests rank them); the other tables' medians are over the "
+             "finite runs only.")
+    frame = wtab[cols].rename(columns={"ref_median": f"ref_median ({ALL_RUNS})",
+                                       "other_median": f"other_median ({ALL_RUNS})"})
     return Table(key, "Wilcoxon signed-rank test, details with Holm correction and A12 effect size",
-                 wtab[cols].reset_index(drop=True), note)
+                 frame.reset_index(drop=True), note)
 
 
 def reference_notes(frame: pd.DataFrame) -> str:
