@@ -69,7 +69,18 @@ def test_verdicts_follow_the_stated_rule():
     t["position"] = t["label"].map({"A": 0, "B": 1, "C": 2})
     v = pairwise_verdicts(run_auc(runtimes(t))).set_index(["a", "b"])["verdict"]
     assert v[("A", "B")] == "better" and v[("B", "C")] == "worse"
-    assert v[("A", "C")] == "no significant difference"
+    assert v[("A", "C")] == "all pairs tied"  # C's runs are A's: every difference 0
+    few = pairwise_verdicts(run_auc(runtimes(t[t["problem"].isin(["f#0", "f#1", "f#2"])])))
+    assert set(few.set_index(["a", "b"])["verdict"]) == {"too few pairs", "all pairs tied"}  # 3 pairs: p >= 0.25
+    mixed = []  # 30 problems, B three times slower than A on half of them and faster on the other half
+    for k in range(30):
+        ev = np.sort(rng.integers(2, 50, 4))
+        er = [10.0, 1.0, 1e-2, 1e-4]
+        slow, fast = ("A", "B") if k % 2 else ("B", "A")
+        mixed += [(fast, f"f#{k}", 0, 200, [1, *ev], [1e3, *er]), (slow, f"f#{k}", 0, 200, [1, *(ev * 3)], [1e3, *er])]
+    m = _traces(mixed)
+    m["position"] = m["label"].map({"A": 0, "B": 1})
+    assert pairwise_verdicts(run_auc(runtimes(m))).iloc[0]["verdict"] == "no significant difference"
 
 
 CMAES_AND_RS = ('[[algorithms]]\nlabel = "CMA-ES"\noptimizer = "cmaes"\n'
@@ -139,3 +150,14 @@ def test_one_algorithm_gets_the_report_without_verdicts(tmp_path):
         '[[problems]]\nname = "sphere"\nparams = { dim = 2 }\n[[algorithms]]\nlabel = "TJO"\noptimizer = "tjo"\n')
     md = (folder / "fixed_target.md").read_text()
     assert "One algorithm: nothing to compare." in md and "### ERT / dim" in md
+
+
+def test_labels_with_one_configuration_are_tested_once(tmp_path):
+    folder = _run_fixed_target(
+        tmp_path, 'name = "twins"\nruns = 3\nseed = 2\nbudget = { evaluations = 160 }\n',
+        '[[problems]]\nname = "sphere"\nparams = { dim = 2 }\n' + CMAES_AND_RS
+        + '[[algorithms]]\nlabel = "RS-copy"\noptimizer = "random_search"\n')
+    md = (folder / "fixed_target.md").read_text()
+    assert "analysed once under the first label: RS-copy = RS (twins)." in md
+    verdicts = md.split("### Pairwise verdicts")[1].split("###")[0]
+    assert "RS-copy" not in verdicts and "| CMA-ES | RS | 3 |" in verdicts and "too few pairs" in verdicts

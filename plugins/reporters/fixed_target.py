@@ -22,7 +22,11 @@ area under its own ECDF (the mean over the log grid of the fraction of the 51 ta
 reached; 1 = every target at the first evaluation), paired by problem and run index
 between two algorithms; two-sided Wilcoxon signed-rank test, Holm-corrected over all
 pairs of algorithms of one experiment, ``alpha = 0.01``: "better" / "worse" when
-significant, "no significant difference" otherwise.
+significant, "all pairs tied" when every paired difference is 0, "too few pairs" when
+no test of the family can reach alpha (too few non-zero pairs), "no significant
+difference" otherwise.  Labels with the same
+configuration (the same config hash) hold the same runs: they are analysed once, under
+the first label.
 
 Compute (pure functions of DataFrames), render (functions returning a ``Figure``) and
 the reporter that writes ``fixed_target/fixed_target.md`` with PNG figures and
@@ -40,7 +44,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from mtjo_bench.framework.report import Reporter, markdown_table
-from mtjo_bench.framework.stats import holm, signed_rank_test
+from mtjo_bench.framework.stats import ALL_TIED, first_alike, holm, signed_rank_test
 from mtjo_bench.framework.store import ResultStore
 
 __all__ = [
@@ -184,8 +188,11 @@ def fixed_budget_table(traces: pd.DataFrame, fractions: tuple[float, ...] = (0.1
 def pairwise_verdicts(auc: pd.DataFrame, alpha: float = ALPHA) -> pd.DataFrame:
     """Every pair of algorithms of each experiment, by the rule in the module docstring.
 
-    Columns: experiment, a, b, n, median_a, median_b, p, p_holm, verdict (for ``a``
-    against ``b``).
+    Columns: experiment, a, b, n, median_a, median_b, p, nonzero (non-zero differences the
+    test ranks), p_holm, verdict (for ``a`` against ``b``): "all pairs tied" where every
+    difference is 0, "too few pairs" where the
+    family's tests cannot reach ``alpha`` at all (2 / 2^n per test, times the family's size
+    under Holm), else "no significant difference" when not significant.
     """
     rows = []
     for exp, g in auc.groupby("experiment", sort=False):
@@ -199,11 +206,17 @@ def pairwise_verdicts(auc: pd.DataFrame, alpha: float = ALPHA) -> pd.DataFrame:
                 pairs.append({"experiment": exp, "a": a, "b": b, "n": len(both),
                               "median_a": float(both[a].median()), "median_b": float(both[b].median()),
                               "mean_a": float(both[a].mean()), "mean_b": float(both[b].mean()),
-                              "p": res.pvalue, "diff": float((both[a] - both[b]).median())})
+                              "p": res.pvalue, "nonzero": res.n, "diff": float((both[a] - both[b]).median())})
         adj = holm([p["p"] for p in pairs])
+        # the smallest p Holm can give over the family: m tests of at most n non-zero pairs (2 / 2^n each)
+        floor = min(1.0, len(pairs) * 2.0 / 2.0 ** max((p["nonzero"] for p in pairs), default=0))
         for p, q in zip(pairs, adj):
             if q < alpha:
                 verdict = "better" if p["mean_a"] > p["mean_b"] else "worse"
+            elif p["n"] and not p["nonzero"]:
+                verdict = ALL_TIED  # every difference 0: nothing to rank
+            elif floor >= alpha or 2.0 / 2.0 ** p["nonzero"] >= alpha:
+                verdict = "too few pairs"
             else:
                 verdict = "no significant difference"
             rows.append({**p, "p_holm": float(q), "verdict": verdict})
@@ -297,6 +310,15 @@ class FixedTargetReport(Reporter):
         folder.mkdir(parents=True, exist_ok=True)
         traces = error_traces(store.run_details())
         parts = ["# Fixed-target analysis", ""]
+        # labels that name one configuration hold the same runs: tested once, under the first label
+        variants = store.variants_frame().drop_duplicates(["experiment", "label"]).sort_values("position",
+                                                                                              kind="stable")
+        aliases = {(exp, lab): orig for exp, v in variants.groupby("experiment", sort=False)
+                   for lab, orig in first_alike(zip(v["label"], v["config_hash"])).items() if lab != orig}
+        if aliases:
+            parts += ["Same configuration, same runs, analysed once under the first label: "
+                      + "; ".join(f"{lab} = {orig} ({exp})" for (exp, lab), orig in aliases.items()) + ".", ""]
+            traces = traces[[(e, lab) not in aliases for e, lab in zip(traces["experiment"], traces["label"])]]
         written: list[Path] = []
         if traces.empty:
             parts.append("No finished run of a problem with a known optimum: nothing to analyse.")
@@ -310,7 +332,8 @@ class FixedTargetReport(Reporter):
             "run) per successful run, divided by `dim` in the tables below.", "",
             f"Rule for every verdict (fixed before the numbers): per run, the area under its ECDF; paired by "
             f"problem and run; two-sided Wilcoxon signed-rank test, Holm-corrected over all pairs of one "
-            f"experiment, alpha = {ALPHA}.", ""]
+            f"experiment, alpha = {ALPHA}; 'too few pairs': the family's tests cannot reach alpha with so few "
+            "non-zero pairs (2 / 2^n per test, times the number of tests under Holm).", ""]
         rt = runtimes(traces)
         auc = run_auc(rt)
         verdicts = pairwise_verdicts(auc)
