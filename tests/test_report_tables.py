@@ -114,3 +114,11 @@ def test_the_wilcoxon_medians_say_they_are_of_all_runs_where_the_other_tables_us
     plan = ExperimentPlan("e", "comparison", "paper", "", {}, {}, DecisionRule())
     (claim,) = _family_claims(plan, "p", [("A", "B")], stats.run_totals(runs), lambda a, b: "A < B", "T")
     assert claim.evidence.startswith("median (all runs, inf worst) inf vs 5.0000;")
+
+
+def test_the_robust_tables_pairs_print_as_integers():
+    from mtjo_bench.framework import stats
+
+    runs = _runs({"A": [1.0, 2.0, 3.0], "B": [2.0, 3.0, np.inf]})
+    t = T.robust_table(stats.robust_summary(runs, "A", resamples=20), "k", "t")
+    assert [T.fmt(v) for v in t.frame["pairs"]] == ["n/a", "2"]

@@ -246,7 +246,10 @@ def robust_table(robust: pd.DataFrame, key: str, title: str) -> Table:
         "mean": f["mean"], "mean 95% CI": [fmt_interval(a, b) for a, b in zip(f["mean_lo"], f["mean_hi"])],
         "std": f["std"], "median": f["median"], "IQR": f["iqr"], "q25": f["q25"], "q75": f["q75"],
         f"paired mean diff. to {ref}": f["diff_mean"],
-        "diff. 95% CI": [fmt_interval(a, b) for a, b in zip(f["diff_lo"], f["diff_hi"])], "pairs": f["pairs"],
+        "diff. 95% CI": [fmt_interval(a, b) for a, b in zip(f["diff_lo"], f["diff_hi"])],
+        # a count: printed as an integer (the reference's own row has none)
+        "pairs": pd.Series([np.nan if np.isnan(v) else int(v) for v in f["pairs"].to_numpy(float)], dtype=object,
+                           index=f.index),
     })
     note = (f"Finite per-run totals. Intervals: percentile bootstrap (seeded; the intervals of scipy.stats.bootstrap), "
             f"n/a below {S.MIN_INTERVAL_N} values; on heavy-tailed costs they cover less than 95 % even above "
