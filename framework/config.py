@@ -40,6 +40,7 @@ __all__ = [
     "ProblemSetup",
     "load_experiment",
     "resolve_experiment",
+    "algorithm_of",
     "format_validation_error",
     "AnalysisModel",
     "ROLES",
@@ -627,6 +628,17 @@ def _expand_problem(source: str, path: str, cls: Any, params: Mapping[str, Any])
         raw = {**params, **{k: v for (k, _), v in zip(axes, combo)}}
         out.append(("[" + ",".join(f"{k}={_fmt(v)}" for (k, _), v in zip(axes, combo)) + "]", raw))
     return out
+
+
+def algorithm_of(raw: Mapping[str, Any], label: str, *, host: PluginHost) -> AlgorithmConfig | None:
+    """The resolved configuration of the ``[[algorithms]]`` entry ``label`` of an experiment
+    table (``raw``, as stored), also when a sweep did not keep it (``keep_base = false``);
+    None when no entry has that label."""
+    exp = ExperimentFile.model_validate(dict(raw))
+    entry = next((a for a in exp.algorithms if a.label == label), None)
+    if entry is None:
+        return None
+    return _resolve_algorithm("<stored experiment>", "algorithms", entry, exp.population, host).algorithm
 
 
 def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: int, host: PluginHost) -> Variant:

@@ -161,6 +161,19 @@ def test_the_base_setting_is_in_the_table_when_no_swept_value_equals_it(tmp_path
     assert base["mean"].iloc[0] == pytest.approx(totals.mean())
 
 
+def test_a_grid_setting_equal_to_a_base_that_was_not_run_is_marked_base(tmp_path):
+    raw = {**BASE, "name": "sens3", "runs": 2, "problems": [{"name": "sphere", "params": {"dim": 3}}],
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"}],
+           "sweeps": [{"base": "TJO", "mode": "grid", "keep_base": False,
+                       "parameters": {"params.adjust_threshold": [0.5, 0.8], "population": [10, 14]}}]}
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    build_reports(tmp_path, ["full"], host=HOST)
+    t = pd.read_csv(tmp_path / "report" / "tables" / "sens3_sphere_sensitivity.csv", dtype={"setting": str})
+    assert "TJO" not in set(t["label"]) and len(t) == 4  # the base itself was not run
+    # TJO's default adjust_threshold is 0.5, and its population the experiment's 10
+    assert list(t.loc[t["base"], "label"]) == ["TJO[params.adjust_threshold=0.5,population=10]"]
+
+
 def test_ablation_plan_takes_the_declared_base_else_the_fewest_strategies():
     def cfg(opt, *names):
         return AlgorithmConfig(optimizer=opt, params={}, strategies=tuple((n, {}) for n in names), population=10)

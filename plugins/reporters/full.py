@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from mtjo_bench.framework import stats
-from mtjo_bench.framework.config import sweep_setting
+from mtjo_bench.framework.config import algorithm_of, sweep_setting
 from mtjo_bench.framework.registry import PluginHost
 from mtjo_bench.framework.report import Reporter, UniqueNames
 from mtjo_bench.framework.runconfig import AlgorithmConfig
@@ -74,11 +74,14 @@ def _as_float(text: str) -> float | None:
 
 
 def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str, str],
-                     cfgs: dict[str, AlgorithmConfig] | None = None) -> pd.DataFrame:
+                     cfgs: dict[str, AlgorithmConfig] | None = None,
+                     unrun: dict[str, AlgorithmConfig] | None = None) -> pd.DataFrame:
     """Rows (parameter, setting, label, mean, std, infinite, base) of every sweep of one case.
 
     The base configuration appears once per parameter, at its own setting (``base``
-    True): as the swept label that has its configuration, or, when its value is not
+    True): as the swept label that has its configuration (the base's config hash, or,
+    for a base that was not run (``keep_base = false``), its configuration in ``unrun``
+    equal to the label's in ``cfgs``), or, when its value is not
     among the swept ones (and the base is kept: ``keep_base``), as the base label itself,
     its setting read from ``cfgs`` and placed in numeric order among ascending settings.
     """
@@ -106,9 +109,11 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
                     continue
                 pname, setting = found[0], inner[len(found[0]) + 1:]
             mean, std, inf = stats_of(lab)
+            same = (hashes[base] == hashes[lab] if base in hashes else
+                    base in (unrun or {}) and lab in (cfgs or {}) and cfgs[lab].as_dict() == unrun[base].as_dict())
             found_rows.setdefault(pname, []).append(
                 {"parameter": pname, "setting": setting, "label": lab, "mean": mean, "std": std,
-                 "infinite": inf, "base": hashes.get(base) == hashes[lab]})
+                 "infinite": inf, "base": same})
         kept = base in hashes and cfgs is not None and base in cfgs and (totals["label"] == base).any()
         for pname, group in found_rows.items():  # in the order of the variants, as before
             if kept and group and not any(r["base"] for r in group):
@@ -583,7 +588,10 @@ class FullReport(Reporter):
 
     def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,
                      hashes: dict[str, str], cfgs: dict[str, AlgorithmConfig]) -> None:
-        rows = sensitivity_rows(raw, totals, hashes, cfgs)
+        # a sweep base that was not run (keep_base = false) is still the configuration a swept setting may equal
+        unrun = {sw["base"] for sw in raw.get("sweeps", [])} - set(cfgs)
+        bases = {lab: cfg for lab in unrun if (cfg := algorithm_of(raw, lab, host=self.host)) is not None}
+        rows = sensitivity_rows(raw, totals, hashes, cfgs, bases)
         if rows.empty:
             return
         doc.heading(f"{exp}: {prob}: parameter sensitivity", 4)
