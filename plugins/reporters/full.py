@@ -31,7 +31,7 @@ import numpy as np
 import pandas as pd
 
 from mtjo_bench.framework import stats
-from mtjo_bench.framework.config import sweep_setting
+from mtjo_bench.framework.config import algorithm_of, sweep_setting
 from mtjo_bench.framework.registry import PluginHost
 from mtjo_bench.framework.report import Reporter, UniqueNames
 from mtjo_bench.framework.runconfig import AlgorithmConfig
@@ -74,11 +74,14 @@ def _as_float(text: str) -> float | None:
 
 
 def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str, str],
-                     cfgs: dict[str, AlgorithmConfig] | None = None) -> pd.DataFrame:
+                     cfgs: dict[str, AlgorithmConfig] | None = None,
+                     unrun: dict[str, AlgorithmConfig] | None = None) -> pd.DataFrame:
     """Rows (parameter, setting, label, mean, std, infinite, base) of every sweep of one case.
 
     The base configuration appears once per parameter, at its own setting (``base``
-    True): as the swept label that has its configuration, or, when its value is not
+    True): as the swept label that has its configuration (the base's config hash, or,
+    for a base that was not run (``keep_base = false``), its configuration in ``unrun``
+    equal to the label's in ``cfgs``), or, when its value is not
     among the swept ones (and the base is kept: ``keep_base``), as the base label itself,
     its setting read from ``cfgs`` and placed in numeric order among ascending settings.
     """
@@ -106,9 +109,11 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
                     continue
                 pname, setting = found[0], inner[len(found[0]) + 1:]
             mean, std, inf = stats_of(lab)
+            same = (hashes[base] == hashes[lab] if base in hashes else
+                    base in (unrun or {}) and lab in (cfgs or {}) and cfgs[lab].as_dict() == unrun[base].as_dict())
             found_rows.setdefault(pname, []).append(
                 {"parameter": pname, "setting": setting, "label": lab, "mean": mean, "std": std,
-                 "infinite": inf, "base": hashes.get(base) == hashes[lab]})
+                 "infinite": inf, "base": same})
         kept = base in hashes and cfgs is not None and base in cfgs and (totals["label"] == base).any()
         for pname, group in found_rows.items():  # in the order of the variants, as before
             if kept and group and not any(r["base"] for r in group):
@@ -188,6 +193,18 @@ def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
                          "evaluations per run": out["ev"], "accepted per run": out["acc"],
                          "best improved per run": out["imp"], "improvements per 1,000 evaluations": per_k},
                         columns=cols)
+
+
+def _posthoc_text(fr: stats.FriedmanResult, best: str) -> str:
+    """"; by the Nemenyi post-hoc X ranks lower than A and is not found different from B": what the
+    lowest average rank means pair by pair, at the test's alpha."""
+    others = fr.ranks.drop(best).sort_values(kind="stable").index
+    lower = [lab for lab in others if fr.posthoc.at[best, lab] < fr.alpha]
+    same = [lab for lab in others if lab not in lower]
+    if not lower:
+        return f"; the Nemenyi post-hoc finds {best} not different from any other ({', '.join(same)})"
+    return (f"; by the Nemenyi post-hoc {best} ranks lower than {', '.join(lower)}"
+            + (f" and is not found different from {', '.join(same)}" if same else ""))
 
 
 def _experiment_history(history: Callable[[], pd.DataFrame], exp: str) -> pd.DataFrame:
@@ -313,7 +330,10 @@ class FullReport(Reporter):
                                summary.drop(columns=["experiment"]), "Statistics of finite per-run totals."))
         failed = int((runs["status"] != "ok").sum())
         if failed:
-            self.headlines.append(f"{exp}: {failed} run(s) failed; they are left out of every statistic "
+            per = summary.groupby("label", sort=False)[["failed", "runs"]].sum()
+            who = ", ".join(f"{lab} {int(r.failed)} of {int(r.failed + r.runs)}"
+                            for lab, r in per[per["failed"] > 0].iterrows())
+            self.headlines.append(f"{exp}: {failed} run(s) failed ({who}); they are left out of every statistic "
                                   "(their tracebacks are in the store).")
         inf = summary[summary["infinite"] > 0]
         if len(inf):
@@ -327,9 +347,15 @@ class FullReport(Reporter):
                      + "; ".join(f"{lab} = {orig}" for lab, orig in aliases.items()) + ".")
         uniq = runs[~runs["label"].isin(list(aliases))]
         self._best_mean_headline(exp, stats.summary_table(uniq))
-        self.reference = analysis["reference"]
+        # a reference that names another label's configuration is compared under that label
+        declared = analysis["reference"]
+        self.reference = aliases.get(declared, declared)
+        if self.reference != declared:
+            doc.text(f"The reference {declared} has the configuration of {self.reference}: it is compared as "
+                     f"{self.reference}.")
         wtab = stats.wilcoxon_table(uniq, self.reference, self.alpha)
         plan = ablation_plan(cfgs, analysis.get("base")) if analysis["role"] == "ablation" else None
+        self._friedman_tests = 0
         for prob in dict.fromkeys(runs.sort_values("position")["problem"]):
             case_history = cache(partial(_case_history, history, list(aliases), prob))
             case_details = details[~details["label"].isin(list(aliases)) & (details["problem"] == prob)]
@@ -340,6 +366,11 @@ class FullReport(Reporter):
                 self._ablation(doc, exp, prob, totals, plan, case_history(), case_details)
             if analysis["role"] == "sensitivity" and raw.get("sweeps"):
                 self._sensitivity(doc, exp, prob, raw, totals, hashes, cfgs)
+        if self._friedman_tests > 1:
+            k = self._friedman_tests
+            self.headlines.append(f"{exp}: {k} Friedman tests, one per problem, each at alpha = {self.alpha}: over the "
+                                  f"{k} problems, up to about {k * self.alpha:.2g} of them could show a difference by "
+                                  "chance.")
         if len(wtab):
             self._wilcoxon_headline(exp, wtab)
             doc.heading(f"{exp}: Wilcoxon signed-rank tests over all problems", 3)
@@ -374,27 +405,44 @@ class FullReport(Reporter):
             n = g["problem"].nunique()
             parts = []
             for other, go in g.groupby("other", sort=False):
+                untested = int((go["outcome"] == stats.NO_FINISHED_RUN).sum())
+                tied = int((go["outcome"] == stats.ALL_TIED).sum())
+                if untested == len(go):
+                    parts.append(f"{other}: {stats.NO_FINISHED_RUN}")
+                    continue
                 b, w = int((go["outcome"] == "better").sum()), int((go["outcome"] == "worse").sum())
                 mixed = int((go["outcome"] == "mixed").sum())
                 parts.append(f"{other}: better in {b}, worse in {w}" + (f", mixed in {mixed}" if mixed else "")
-                             + f" of {len(go)}")
-            # the smallest p Holm can give in each problem: m tests of at most n non-zero pairs
-            floors = [len(gp) * 2.0 / 2.0 ** int(gp["n_pairs"].max()) for _, gp in g.groupby("problem", sort=False)]
-            caveat = (f" With at most {int(g['n_pairs'].max())} non-zero pairs and Holm over the rivals of a "
-                      f"problem, the smallest attainable p is {T.fmt(min(floors))}, so no difference can reach "
-                      f"alpha = {self.alpha}." if min(floors) >= self.alpha else "")
-            chance = (f" Holm holds the chance of any false finding to alpha within each problem; over the {n} "
-                      f"problems, up to about {n * self.alpha:.2g} of them could show one by chance."
-                      if n > 1 else "")
+                             + f" of {len(go)}" + (f" (not tested in {untested}: no finished run)" if untested else "")
+                             + (f" (all pairs tied in {tied})" if tied else ""))
+            # the smallest p Holm can give in each problem (m tests of at most n non-zero pairs, at most 1), over
+            # the problems with a pair to rank; a test whose pairs are all tied is in Holm's family (p = 1)
+            family = g[g["outcome"] != stats.NO_FINISHED_RUN]
+            floors = {prob: min(1.0, len(gp) * 2.0 / 2.0 ** int(gp["n_pairs"].max()))
+                      for prob, gp in family.groupby("problem", sort=False) if gp["n_pairs"].max() > 0}
+            reachable = bool(floors) and min(floors.values()) < self.alpha
+            caveat = ""
+            if floors and not reachable:
+                caveat = (f" With at most {int(family['n_pairs'].max())} non-zero pairs and Holm over the rivals of a "
+                          f"problem, the smallest attainable p is {T.fmt(min(floors.values()))}, so no difference can "
+                          f"reach alpha = {self.alpha}.")
+            elif not floors and (g["outcome"] == stats.ALL_TIED).any():
+                caveat = " Every pair of runs is tied (every difference 0): no test had anything to rank."
+            chance = (f" Holm holds the chance of any false finding to alpha within each problem; over the "
+                      f"{len(floors)} problems, up to about {len(floors) * self.alpha:.2g} of them could show one by "
+                      "chance." if reachable and len(floors) > 1 else "")
             self.headlines.append(f"{exp}: {ref} against the others (Wilcoxon, Holm-corrected, {n} problem(s)): "
-                                  + "; ".join(parts) + "." + caveat + chance)
+                                  + "; ".join(parts) + "." + T.reference_notes(g) + caveat + chance)
 
     def _case(self, doc: Document, exp: str, prob: str, runs: pd.DataFrame, history: Callable[[], pd.DataFrame],
               details: pd.DataFrame, wtab: pd.DataFrame) -> None:
         doc.heading(f"{exp}: {prob}", 3)
         desc = stats.describe_costs(runs)
+        order = runs.sort_values("position", kind="stable")
+        failed = {lab: int(g.loc[g["status"] != "ok", "run"].nunique()) for lab, g in order.groupby("label", sort=False)}
         self._tab(doc, T.agent_stats_table(desc, self._stem(exp, prob, "agent_stats"),
-                                           f"{exp} / {prob}: statistics of the best cost per agent and algorithm"))
+                                           f"{exp} / {prob}: statistics of the best cost per agent and algorithm",
+                                           failed))
         if (runs["status"] == "ok").any():
             self._fig(doc, self._stem(exp, prob, "boxplot"),
                       f"{prob}: best cost per algorithm (boxes over finite runs, triangles = means)",
@@ -431,28 +479,8 @@ class FullReport(Reporter):
                          + "; ".join(f"{r.reference} vs {r.other} (signed-rank {r.outcome}, Holm p = "
                                      f"{T.fmt(r.p_holm)}; rank-sum {r.ranksum_outcome}, Holm p = "
                                      f"{T.fmt(r.p_ranksum_holm)})" for r in flagged.itertuples()) + ".")
-        if totals["label"].nunique() >= 3:
-            try:
-                fr = stats.friedman_test(totals, self.alpha)
-            except ValueError as e:
-                doc.text(f"Friedman test not computed: {e}.")
-            else:
-                self._tab(doc, T.friedman_table(fr, self._stem(exp, prob, "friedman"), f"{exp} / {prob}: Friedman average ranks"))
-                self._fig(doc, self._stem(exp, prob, "ranks"),
-                          f"{prob}: average ranks; bars join algorithms closer than the Nemenyi critical difference",
-                          F.rank_figure, fr)
-                best = fr.ranks.idxmin()
-                lowest = fr.ranks[fr.ranks == fr.ranks[best]].index.tolist()
-                who = (f"lowest average rank {best} ({fr.ranks[best]:.2f})" if len(lowest) == 1 else
-                       f"lowest average rank shared by {', '.join(map(str, lowest))} ({fr.ranks[best]:.2f})")
-                rough = (f" (the chi-square approximation of the Friedman p is rough with {fr.blocks} runs; "
-                         "10 or more are advised)" if fr.blocks < 10 else "")
-                if fr.pvalue < self.alpha:
-                    self.headlines.append(f"{exp} / {prob}: the average ranks differ (Friedman p = {T.fmt(fr.pvalue)} "
-                                          f"over {fr.blocks} runs{rough}); {who}.")
-                else:
-                    self.headlines.append(f"{exp} / {prob}: the average ranks do not differ significantly (Friedman "
-                                          f"p = {T.fmt(fr.pvalue)} over {fr.blocks} runs{rough}); {who}, not a finding.")
+        self._friedman(doc, exp, prob, totals, [lab for lab in failed if not (totals["label"] == lab).any()],
+                       len(failed))
         doc.blocks += shown.blocks
         activity = strategy_activity(details)
         if not activity.empty:
@@ -460,6 +488,40 @@ class FullReport(Reporter):
                                    activity, "Mean per run and agent of each counter a strategy recorded "
                                    "(evaluations: candidates it evaluated, charged to the budget; accepted: "
                                    "candidates that replaced an individual or the best)."))
+
+    def _friedman(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, unfinished: list[str],
+                  n_labels: int) -> None:
+        """The Friedman test over the labels with a finished run (``unfinished`` are left out, and said)."""
+        left_out = f"; left out: {', '.join(unfinished)} (no finished run)" if unfinished else ""
+        finished = totals["label"].nunique()
+        if finished < 3:
+            if n_labels >= 3:
+                doc.text(f"Friedman test not computed: {finished} label(s) with a finished run, 3 needed{left_out}.")
+            return
+        try:
+            fr = stats.friedman_test(totals, self.alpha)
+        except ValueError as e:
+            doc.text(f"Friedman test not computed: {e}{left_out}.")
+            return
+        self._tab(doc, T.friedman_table(fr, self._stem(exp, prob, "friedman"), f"{exp} / {prob}: Friedman average ranks",
+                                        unfinished))
+        self._fig(doc, self._stem(exp, prob, "ranks"),
+                  f"{prob}: average ranks; bars join algorithms closer than the Nemenyi critical difference",
+                  F.rank_figure, fr)
+        best = fr.ranks.idxmin()
+        lowest = fr.ranks[fr.ranks == fr.ranks[best]].index.tolist()
+        who = (f"lowest average rank {best} ({fr.ranks[best]:.2f})" if len(lowest) == 1 else
+               f"lowest average rank shared by {', '.join(map(str, lowest))} ({fr.ranks[best]:.2f})")
+        rough = (f" (the chi-square approximation of the Friedman p is rough with {fr.blocks} runs; "
+                 "10 or more are advised)" if fr.blocks < 10 else "")
+        self._friedman_tests += 1
+        if fr.pvalue < self.alpha:
+            self.headlines.append(f"{exp} / {prob}: the average ranks differ (Friedman p = {T.fmt(fr.pvalue)} "
+                                  f"over {fr.blocks} runs{rough}{left_out}); {who}"
+                                  + (_posthoc_text(fr, best) if len(lowest) == 1 else "") + ".")
+        else:
+            self.headlines.append(f"{exp} / {prob}: the average ranks do not differ significantly (Friedman "
+                                  f"p = {T.fmt(fr.pvalue)} over {fr.blocks} runs{rough}{left_out}); {who}, not a finding.")
 
     def _paths(self, doc: Document, exp: str, prob: str, pdata) -> None:
         env, fleet = pdata.environment, pdata.fleet
@@ -491,6 +553,24 @@ class FullReport(Reporter):
                   F.ablation_figure, totals, list(sets))
         f = table.frame.set_index("Variant")
         full = max(sets, key=lambda v: len(sets[v]))
+        if not (totals["label"] == base).any():  # every run of the base failed: nothing to measure against
+            said = (f"the ablation base {base} has no finished run: no improvement over it and no comparison at "
+                    "its evaluations")
+            doc.text(said[0].upper() + said[1:] + ".")
+            self.headlines.append(f"{exp} / {prob} (ablation): {said}.")
+        else:
+            self._ablation_against_base(doc, exp, prob, totals, base, full, f, history)
+        eff = strategy_efficiency(details)
+        if not eff.empty:
+            self._tab(doc, T.Table(self._stem(exp, prob, "strategy_efficiency"),
+                                   f"{exp} / {prob}: where the evaluations go and what they buy", eff,
+                                   "Per run, summed over agents, from the strategies' counters: evaluations spent, "
+                                   "rows accepted, iterations in which the strategy improved an agent's best; "
+                                   "improvements per 1,000 evaluations = 1,000 x all improvements / all evaluations."))
+
+    def _ablation_against_base(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, base: str, full: str,
+                               f: pd.DataFrame, history: pd.DataFrame) -> None:
+        """The ablation headline (the full variant against the base) and every variant at the base's evaluations."""
         imp = f.at[full, f"Improvement over {base} (%)"]
         finite = totals[np.isfinite(totals["total"].to_numpy(float))]
         med = finite.groupby("label")["total"].median()  # over finite totals, as in the tables
@@ -506,17 +586,13 @@ class FullReport(Reporter):
             table = T.equal_evaluations_table(totals, at, base, budget, self._stem(exp, prob, "equal_evaluations"),
                                               f"{exp} / {prob}: every variant at {base}'s evaluations")
             self._tab(doc, table)
-        eff = strategy_efficiency(details)
-        if not eff.empty:
-            self._tab(doc, T.Table(self._stem(exp, prob, "strategy_efficiency"),
-                                   f"{exp} / {prob}: where the evaluations go and what they buy", eff,
-                                   "Per run, summed over agents, from the strategies' counters: evaluations spent, "
-                                   "rows accepted, iterations in which the strategy improved an agent's best; "
-                                   "improvements per 1,000 evaluations = 1,000 x all improvements / all evaluations."))
 
     def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,
                      hashes: dict[str, str], cfgs: dict[str, AlgorithmConfig]) -> None:
-        rows = sensitivity_rows(raw, totals, hashes, cfgs)
+        # a sweep base that was not run (keep_base = false) is still the configuration a swept setting may equal
+        unrun = {sw["base"] for sw in raw.get("sweeps", [])} - set(cfgs)
+        bases = {lab: cfg for lab in unrun if (cfg := algorithm_of(raw, lab, host=self.host)) is not None}
+        rows = sensitivity_rows(raw, totals, hashes, cfgs, bases)
         if rows.empty:
             return
         doc.heading(f"{exp}: {prob}: parameter sensitivity", 4)

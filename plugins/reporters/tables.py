@@ -21,7 +21,7 @@ from mtjo_bench.framework.report import markdown_table
 __all__ = [
     "Table", "fmt", "to_markdown", "to_latex", "write_table", "agent_stats_table", "path_table",
     "wilcoxon_pvalue_table", "wilcoxon_detail_table", "friedman_table", "ablation_table",
-    "sensitivity_table", "robust_table", "equal_evaluations_table", "fmt_interval",
+    "sensitivity_table", "robust_table", "equal_evaluations_table", "fmt_interval", "reference_notes", "ALL_RUNS",
 ]
 
 
@@ -42,7 +42,7 @@ def fmt(v: Any) -> str:
     if isinstance(v, (int, np.integer)):
         return str(int(v))
     if isinstance(v, (float, np.floating)):
-        v = float(v)
+        v = float(v) + 0.0  # -0.0 prints as 0
         if math.isnan(v):
             return "n/a"
         if math.isinf(v):
@@ -95,10 +95,16 @@ def write_table(table: Table, folder: str | Path) -> list[Path]:
 
 
 # ------------------------------------------------------------------ builders
-def agent_stats_table(desc: pd.DataFrame, key: str, title: str) -> Table:
+def agent_stats_table(desc: pd.DataFrame, key: str, title: str, failed: Mapping[str, int] | None = None) -> Table:
     """Tables 5/7/9/11: per agent (and total) Mean and Std per algorithm, with feasible and
-    infinite run counts.  ``desc`` is :func:`mtjo_bench.framework.stats.describe_costs` for one case."""
+    infinite run counts.  ``desc`` is :func:`mtjo_bench.framework.stats.describe_costs` for one case.
+
+    ``failed`` (label -> failed runs, in the experiment's order) adds a "Failed runs" row when
+    a run failed, and a column for each label without a finished run (its statistics n/a)."""
     labels = list(dict.fromkeys(desc.sort_values("position", kind="stable")["label"]))
+    failed = dict(failed or {})
+    if any(failed.values()):
+        labels = list(dict.fromkeys([*failed, *labels]))
     agents = list(dict.fromkeys(desc.sort_values("agent", key=lambda s: s.where(s >= 0, 10**9))["agent_name"]))
     if len(agents) == 2 and "total" in agents:  # single agent: its row is the total
         agents = ["total"]
@@ -109,6 +115,11 @@ def agent_stats_table(desc: pd.DataFrame, key: str, title: str) -> Table:
             rows.append({"No": a, "Result": stat, **{lab: sub.at[lab, col] if lab in sub.index else np.nan for lab in labels}})
     note = ("Mean and Std of the finite best costs over the runs; runs with an infinite cost are counted "
             "in 'Infinite runs' and left out of Mean and Std.")
+    if any(failed.values()):
+        rows.append({"No": "runs", "Result": "Failed runs", **{lab: int(failed.get(lab, 0)) for lab in labels}})
+        unfinished = [lab for lab in labels if lab not in set(desc["label"])]
+        note += " Failed runs are left out of every statistic." + "".join(
+            f" {lab}: {S.NO_FINISHED_RUN}." for lab in unfinished)
     return Table(key, title, pd.DataFrame(rows, dtype=object), note)
 
 
@@ -138,8 +149,14 @@ def wilcoxon_pvalue_table(wtab: pd.DataFrame, key: str = "wilcoxon_p", column: s
         rows.append({"experiment": exp, "problem": prob, **{o: gi.at[o, column] if o in gi.index else np.nan for o in others}})
     kind = "Holm-adjusted p-values" if column == "p_holm" else "p-values"
     note = (f"Two-sided Wilcoxon signed-rank {kind} of {ref} against each algorithm on the per-run total cost, "
-            "paired by run index (exact for up to 50 non-zero pairs).")
+            "paired by run index (exact for up to 50 non-zero pairs)."
+            + (" n/a: not tested (no finished run)." if (wtab["outcome"] == S.NO_FINISHED_RUN).any() else "")
+            + reference_notes(wtab))
     return Table(key, f"Wilcoxon signed-rank test {kind}: {ref} against the other algorithms", pd.DataFrame(rows), note)
+
+
+#: the sample a rank-based median is of: every finished run, an infinite one counted as the worst
+ALL_RUNS = "all runs, inf worst"
 
 
 def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> Table:
@@ -152,38 +169,63 @@ def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> T
             "'mixed' when they do not; 'not significant' is not 'no difference', and 'too few pairs' means the "
             "problem's tests cannot reach alpha at all (the exact test's smallest p is 2 / 2^n, times the number "
             "of tests under Holm). Robustness column: the unpaired rank-sum test on all runs, Holm-corrected the "
-            "same way; disagree = one test finds a difference the other does not.")
+            "same way; disagree = one test finds a difference the other does not."
+            + (f" '{S.NO_FINISHED_RUN}': every run of the other failed; it is not in Holm's family."
+               if (wtab["outcome"] == S.NO_FINISHED_RUN).any() else "")
+            + (f" '{S.ALL_TIED}': every paired difference is 0, so there is nothing to rank (not a finding of "
+               "equality either)." if (wtab["outcome"] == S.ALL_TIED).any() else "") + reference_notes(wtab))
+    note += (f" Medians here are over {ALL_RUNS} (as the tests rank them); the other tables' medians are over the "
+             "finite runs only.")
+    frame = wtab[cols].rename(columns={"ref_median": f"ref_median ({ALL_RUNS})",
+                                       "other_median": f"other_median ({ALL_RUNS})"})
     return Table(key, "Wilcoxon signed-rank test, details with Holm correction and A12 effect size",
-                 wtab[cols].reset_index(drop=True), note)
+                 frame.reset_index(drop=True), note)
 
 
-def friedman_table(result, key: str, title: str) -> Table:
-    """Average Friedman ranks with the Nemenyi p-value of each algorithm against the best-ranked."""
+def reference_notes(frame: pd.DataFrame) -> str:
+    """" In <problem>: reference X has no finished run: compared against Y instead." for each
+    case of a Wilcoxon table or robust summary whose reference was replaced ("" when none was)."""
+    if "reference_note" not in frame.columns:
+        return ""
+    notes = frame.loc[frame["reference_note"].astype(bool), ["problem", "reference_note"]].drop_duplicates()
+    return "".join(f" In {r.problem}: {r.reference_note}." for r in notes.itertuples())
+
+
+def friedman_table(result, key: str, title: str, left_out: Sequence[str] = ()) -> Table:
+    """Average Friedman ranks with the Nemenyi p-value of each algorithm against the best-ranked;
+    ``left_out`` are the labels without a finished run, named in the note."""
     best = result.ranks.idxmin()
     frame = pd.DataFrame({"algorithm": result.ranks.index, "average rank": result.ranks.to_numpy(),
                           f"Nemenyi p vs {best}": [result.posthoc.at[lab, best] for lab in result.ranks.index]})
     frame = frame.sort_values("average rank", kind="stable").reset_index(drop=True)
     note = (f"Friedman chi-square = {result.statistic:.4f}, p = {fmt(result.pvalue)}, over {result.blocks} complete runs "
-            f"({result.dropped} incomplete dropped); Nemenyi critical difference {result.cd:.3f} at alpha = {result.alpha}.")
+            f"({result.dropped} incomplete dropped); Nemenyi critical difference {result.cd:.3f} at alpha = {result.alpha}."
+            + (f" Left out: {', '.join(left_out)} (no finished run)." if left_out else ""))
     return Table(key, title, frame, note)
 
 
 def ablation_table(totals: pd.DataFrame, strategies: Mapping[str, Sequence[str]], all_strategies: Sequence[str],
                    base: str, key: str, title: str) -> Table:
     """Table 14: per variant, a yes/no column per strategy, mean, std and improvement of the
-    mean over the base variant (%), from finite totals; infinite runs are counted."""
+    mean over the base variant (%), from finite totals; infinite runs are counted.
+
+    The improvement is ``100 (mean(base) - mean(variant)) / |mean(base)|``: positive when the
+    variant's mean is lower, whatever the sign of the base's mean (a BBOB function with a
+    negative optimum); the base's own row is 0, NaN when the base mean is 0 or NaN."""
     rows = []
     stats = {}
     for lab in strategies:
         v = totals.loc[totals["label"] == lab, "total"].to_numpy(float)
         stats[lab] = (*S.finite_mean_std(v), int(np.isinf(v).sum()))
     base_mean = stats[base][0]
+    usable = math.isfinite(base_mean) and base_mean != 0
     for lab, used in strategies.items():
         mean, std, inf = stats[lab]
+        imp = (0.0 if lab == base else 100.0 * (base_mean - mean) / abs(base_mean)) if usable else np.nan
         rows.append({"Variant": lab, **{s: ("yes" if s in used else "no") for s in all_strategies}, "Mean": mean,
-                     "Std": std, "Infinite runs": inf,
-                     f"Improvement over {base} (%)": 100.0 * (base_mean - mean) / base_mean if base_mean else np.nan})
-    note = "Mean and Std of finite per-run totals; improvement = (mean(base) - mean(variant)) / mean(base)."
+                     "Std": std, "Infinite runs": inf, f"Improvement over {base} (%)": imp})
+    note = ("Mean and Std of finite per-run totals; improvement = (mean(base) - mean(variant)) / |mean(base)| "
+            "(> 0: the variant's mean is lower, also where costs are negative).")
     return Table(key, title, pd.DataFrame(rows), note)
 
 
@@ -204,14 +246,17 @@ def robust_table(robust: pd.DataFrame, key: str, title: str) -> Table:
         "mean": f["mean"], "mean 95% CI": [fmt_interval(a, b) for a, b in zip(f["mean_lo"], f["mean_hi"])],
         "std": f["std"], "median": f["median"], "IQR": f["iqr"], "q25": f["q25"], "q75": f["q75"],
         f"paired mean diff. to {ref}": f["diff_mean"],
-        "diff. 95% CI": [fmt_interval(a, b) for a, b in zip(f["diff_lo"], f["diff_hi"])], "pairs": f["pairs"],
+        "diff. 95% CI": [fmt_interval(a, b) for a, b in zip(f["diff_lo"], f["diff_hi"])],
+        # a count: printed as an integer (the reference's own row has none)
+        "pairs": pd.Series([np.nan if np.isnan(v) else int(v) for v in f["pairs"].to_numpy(float)], dtype=object,
+                           index=f.index),
     })
     note = (f"Finite per-run totals. Intervals: percentile bootstrap (seeded; the intervals of scipy.stats.bootstrap), "
             f"n/a below {S.MIN_INTERVAL_N} values; on heavy-tailed costs they cover less than 95 % even above "
             "(about 78 % at 10 and 86 % at 30 lognormal values): read them as rough. Paired "
             f"difference = algorithm minus {ref} over runs with the same index where both are finite (> 0: {ref} "
             "costs less; a run infinite on either side is left out, so the infinite counts must be read beside "
-            "it). Feasible rate: share of runs feasible for every agent.")
+            "it). Feasible rate: share of runs feasible for every agent." + reference_notes(f))
     return Table(key, title, frame, note)
 
 

@@ -1,0 +1,124 @@
+"""Report tables and headlines built from small hand-made frames: what they print in edge cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mtjo_bench.plugins.reporters import tables as T
+
+
+def _totals(values: dict[str, list[float]], problem: str = "p") -> pd.DataFrame:
+    rows = []
+    for pos, (lab, vals) in enumerate(values.items()):
+        for r, v in enumerate(vals):
+            rows.append({"experiment": "e", "problem": problem, "position": pos, "label": lab, "run": r,
+                         "total": v, "feasible": math.isfinite(v), "evaluations": 10, "wall_time": 0.1})
+    return pd.DataFrame(rows)
+
+
+def test_ablation_improvement_is_positive_for_a_lower_mean_when_costs_are_negative():
+    totals = _totals({"B": [-100.0, -100.0], "V": [-110.0, -110.0], "W": [-90.0, -90.0]})
+    t = T.ablation_table(totals, {"B": (), "V": ("g",), "W": ("g",)}, ["g"], "B", "k", "t")
+    imp = t.frame.set_index("Variant")["Improvement over B (%)"]
+    assert imp["V"] == pytest.approx(10.0) and imp["W"] == pytest.approx(-10.0)
+    assert T.fmt(imp["B"]) == "0.0000" and not str(T.to_markdown(t.frame)).count("-0.0000")
+
+
+def test_fmt_prints_negative_zero_as_zero():
+    assert T.fmt(-0.0) == "0.0000" and T.fmt(np.float64(-0.0)) == "0.0000"
+
+
+def _runs(values: dict[str, list[float]], failed: dict[str, list[int]] | None = None,
+          problem: str = "p") -> pd.DataFrame:
+    rows = []
+    for pos, (lab, vals) in enumerate(values.items()):
+        for r, v in enumerate(vals):
+            bad = r in (failed or {}).get(lab, [])
+            rows.append({"experiment": "e", "problem": problem, "position": pos, "label": lab, "run": r,
+                         "status": "failed" if bad else "ok", "agent": -1 if bad else 0,
+                         "agent_name": "" if bad else "UAV-1", "fitness": np.nan if bad else v,
+                         "feasible": (not bad) and math.isfinite(v), "total_evaluations": 10, "wall_time": 0.1})
+    return pd.DataFrame(rows)
+
+
+def test_the_proposed_algorithms_claims_are_inconclusive_not_gone_when_every_run_of_it_failed():
+    from mtjo_bench.framework.verdicts import DecisionRule
+    from mtjo_bench.plugins.reporters.claims import NOT_A_CLAIM, ExperimentPlan, comparison_claims
+
+    runs = _runs({"P": [1.0] * 12, "R1": [2.0] * 12, "R2": [3.0] * 12}, failed={"P": list(range(12))})
+    details = pd.DataFrame({"problem": "p", "status": runs["status"], "label": runs["label"], "run": runs["run"],
+                            "position": runs["position"], "summary": [{}] * len(runs)})
+    published = {"algorithms": ["P", "R1", "R2"], "proposed": "P", "std_rivals": ["R2"],
+                 "cases": {"p": {"wilcoxon": [0.001, 0.2], "tables": "Table 5"}}}
+    plan = ExperimentPlan("e", "comparison", "paper", "", {}, {}, DecisionRule())
+    claims = comparison_claims(plan, runs, details, published)
+    got = [(c.claim, c.verdict, c.counted) for c in claims]
+    assert got == [("P costs less than R1 (Wilcoxon)", "inconclusive", True),
+                   ("P costs less than R2 (Wilcoxon)", NOT_A_CLAIM, False),
+                   ("P's mean cost is lower than R1's", "inconclusive", True),
+                   ("P's mean cost is lower than R2's", "inconclusive", True),
+                   ("P's standard deviation is lower than R2's", "inconclusive", True)]
+    assert all("no finished run of P (12 run(s), all failed)" in c.evidence for c in claims)
+
+
+def test_the_friedman_headline_says_what_the_post_hoc_finds_of_the_lowest_rank():
+    from mtjo_bench.framework import stats
+    from mtjo_bench.plugins.reporters.full import _posthoc_text
+
+    labels = ["A", "B", "C"]
+    post = pd.DataFrame([[1.0, 0.4, 0.01], [0.4, 1.0, 0.2], [0.01, 0.2, 1.0]], index=labels, columns=labels)
+    fr = stats.FriedmanResult(9.0, 0.01, pd.Series([1.2, 1.9, 2.9], index=labels), post, 0.9, 20, 0, 0.05)
+    assert _posthoc_text(fr, "A") == "; by the Nemenyi post-hoc A ranks lower than C and is not found different from B"
+    post.loc["A", "C"] = post.loc["C", "A"] = 0.3
+    assert _posthoc_text(fr, "A") == "; the Nemenyi post-hoc finds A not different from any other (B, C)"
+
+
+def _wilcoxon_headline(values_per_problem: dict[str, dict[str, list[float]]]) -> str:
+    from mtjo_bench.framework import stats
+    from mtjo_bench.framework.registry import get_host
+    from mtjo_bench.plugins.reporters.full import FullReport
+
+    runs = pd.concat([_runs(v, problem=p) for p, v in values_per_problem.items()], ignore_index=True)
+    rep = FullReport(host=get_host())
+    rep.headlines, rep.alpha = [], 0.05
+    rep._wilcoxon_headline("e", stats.wilcoxon_table(runs, "A"))
+    (line,) = rep.headlines
+    return line
+
+
+def test_the_smallest_attainable_p_is_at_most_1_and_all_tied_pairs_say_so():
+    one_run = _wilcoxon_headline({p: {"A": [1.0], "B": [2.0], "C": [3.0]} for p in ("p1", "p2")})
+    assert "the smallest attainable p is 1.0000, so no difference can reach alpha = 0.05." in one_run
+    assert "by chance" not in one_run
+    tied = _wilcoxon_headline({p: {"A": [1.0, 2.0], "B": [1.0, 2.0]} for p in ("p1", "p2")})
+    assert tied.endswith("B: better in 0, worse in 0 of 2 (all pairs tied in 2). Every pair of runs is tied "
+                         "(every difference 0): no test had anything to rank."), tied
+    many = {p: {"A": [float(v) for v in range(12)], "B": [v + 0.5 for v in range(12)]} for p in ("p1", "p2", "p3")}
+    assert "over the 3 problems, up to about 0.15 of them could show one by chance." in _wilcoxon_headline(many)
+
+
+def test_the_wilcoxon_medians_say_they_are_of_all_runs_where_the_other_tables_use_finite_ones():
+    from mtjo_bench.framework import stats
+    from mtjo_bench.plugins.reporters.claims import _family_claims, ExperimentPlan
+    from mtjo_bench.framework.verdicts import DecisionRule
+
+    runs = _runs({"A": [1.0, 2.0, np.inf, np.inf, np.inf], "B": [3.0, 4.0, 5.0, 6.0, 7.0]})
+    t = T.wilcoxon_detail_table(stats.wilcoxon_table(runs, "A"))
+    assert t.frame.at[0, "ref_median (all runs, inf worst)"] == np.inf
+    assert "Medians here are over all runs, inf worst" in t.note
+    assert stats.summary_table(runs).at[0, "median"] == 1.5  # the overview's: finite runs
+    plan = ExperimentPlan("e", "comparison", "paper", "", {}, {}, DecisionRule())
+    (claim,) = _family_claims(plan, "p", [("A", "B")], stats.run_totals(runs), lambda a, b: "A < B", "T")
+    assert claim.evidence.startswith("median (all runs, inf worst) inf vs 5.0000;")
+
+
+def test_the_robust_tables_pairs_print_as_integers():
+    from mtjo_bench.framework import stats
+
+    runs = _runs({"A": [1.0, 2.0, 3.0], "B": [2.0, 3.0, np.inf]})
+    t = T.robust_table(stats.robust_summary(runs, "A", resamples=20), "k", "t")
+    assert [T.fmt(v) for v in t.frame["pairs"]] == ["n/a", "2"]
