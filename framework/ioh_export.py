@@ -72,11 +72,17 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
         dim = len(a["best_x"])
         trace = a["trace"]
         name = f"{rec.label} ({rec.experiment})" if rec.label in shared else rec.label
+        best = {"evals": int(trace[-1][0]), "y": float(trace[-1][1])}
+        # the trace holds the best feasible value: its own point, or the final best when that is
+        # feasible (then it is that point); a run stored before trace_x with an infeasible final
+        # best has no known point for it, and none is written
+        x = a.get("trace_x", a["best_x"] if float(a["violation"]) == 0.0 else None)
+        if x is not None:
+            best["x"] = [float(v) for v in x]
         table.setdefault((name, fid, fname), {}).setdefault(dim, []).append({
             "suite": suite, "experiment": rec.experiment, "problem": rec.problem, "run": int(rec.run),
             "instance": int(problem["params"].get("instance", 1)), "evals": int(a["evaluations"]),
-            "best": {"evals": int(trace[-1][0]), "x": [float(v) for v in a["best_x"]], "y": float(trace[-1][1])},
-            "trace": trace,
+            "best": best, "trace": trace,
         })
     if not table:
         raise MtjoError(f"{store.path}: no finished run of a problem with a known optimum to export "

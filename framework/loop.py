@@ -108,6 +108,8 @@ class Context:
         #: value evaluated so far; kept for problems with a known optimum (``None`` else)
         self.trace: list[tuple[int, float]] | None = [] if problem.optimum(agent) is not None else None
         self._trace_best = np.inf
+        #: the point of the trace's last value (the best feasible point evaluated so far)
+        self.trace_x: np.ndarray | None = None
 
     @property
     def comparison(self) -> Comparator:
@@ -160,7 +162,7 @@ class Context:
             ev = _problem_output(self.problem, self.problem.evaluate(X[:allowed], agent=self.agent, team=team),
                                  allowed)
             if self.trace is not None:
-                self._record(ev)
+                self._record(X[:allowed], ev)
             self.evaluations += allowed
         else:
             ev = Evaluation(np.empty(0), np.empty(0), {})
@@ -175,13 +177,17 @@ class Context:
         _set(self.state, "evaluations", self.evaluations)
         return Evaluated(X, ev, evaluated)
 
-    def _record(self, ev: Evaluation) -> None:
-        """Append the batch's improvements of the best feasible value to :attr:`trace`."""
+    def _record(self, X: np.ndarray, ev: Evaluation) -> None:
+        """Append the batch's improvements of the best feasible value to :attr:`trace`
+        (and keep the point of the last one in :attr:`trace_x`)."""
         f = np.where(ev.violation == 0, ev.fitness, np.inf)
         running = np.minimum.accumulate(np.minimum(f, self._trace_best))
         before = np.concatenate([[self._trace_best], running[:-1]])
-        for i in np.flatnonzero(running < before):
+        improved = np.flatnonzero(running < before)
+        for i in improved:
             self.trace.append((self.evaluations + int(i) + 1, float(running[i])))
+        if improved.size:
+            self.trace_x = np.array(X[improved[-1]], dtype=float)
         self._trace_best = float(running[-1])
 
     def better(self, f_new, v_new, f_old, v_old) -> np.ndarray:
@@ -299,6 +305,8 @@ class AgentOutcome:
     #: rows of (evaluation number, best feasible value so far) at every improvement, for
     #: problems with a known optimum (``None`` else); see :attr:`Context.trace`
     trace: np.ndarray | None = None
+    #: the point of the trace's last value (the best feasible point evaluated), with it
+    trace_x: np.ndarray | None = None
 
 
 @dataclass(kw_only=True)
@@ -677,6 +685,7 @@ class Search:
                     strategy_stats={s.name: dict(s.stats) for s in self.strategies[i]},
                     trace=(None if self.contexts[i].trace is None
                            else np.asarray(self.contexts[i].trace, dtype=float).reshape(-1, 2)),
+                    trace_x=self.contexts[i].trace_x,
                 )
             )
         return RunOutcome(agents=agents, iterations=self.t, wall_time=time.perf_counter() - self._start,

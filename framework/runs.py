@@ -227,6 +227,8 @@ def storable(pname: str, problem, outcome) -> tuple[list[dict[str, Any]], dict[s
         if f_opt is not None:  # the trace's values minus this are f - f_opt over evaluations
             agents[-1]["optimum"] = float(f_opt)
             agents[-1]["trace"] = a.trace.tolist()  # recorded by the framework: finite floats
+            if a.trace_x is not None:  # the trace's last point: the final best may be another (infeasible) one
+                agents[-1]["trace_x"] = a.trace_x.tolist()
     summary = plain(outcome.summary, f"problem {pname!r} describe()")
     if not isinstance(summary, dict):
         raise UnstorableValue(f"problem {pname!r} describe(): returned {type(summary).__name__}, expected a dict")

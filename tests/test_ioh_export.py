@@ -124,3 +124,54 @@ def test_labels_that_clean_up_alike_and_labels_of_two_experiments_keep_their_own
         found[meta.parent.name] = (info["algorithm"]["name"], sum(len(s["runs"]) for s in info["scenarios"]))
     assert found == {"a_b": ("a/b", 2), "a_b_one": ("a_b (one)", 2), "a_b_two": ("a_b (two)", 2),
                      "a_b_2": ("a b", 2)}  # "a b" cleans up to a_b too
+
+
+def test_the_exported_best_point_is_the_point_of_the_traced_value(tmp_path, host_with):
+    """Under the fitness rule the final best of a problem whose fitness leaves its constraint
+    out can be infeasible, while the trace holds the best feasible value: the exported point
+    must be that value's own point, not the final best."""
+    import json
+
+    from conftest import small_experiment
+
+    from mtjo_bench import Evaluation, Problem, ProblemParams, hookimpl
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.executors import SerialExecutor
+    from mtjo_bench.framework.experiment import run_experiment
+    from mtjo_bench.framework.ioh_export import export_ioh
+
+    class HalfPlaneSphere(Problem):
+        """Sphere on [-1, 1]^2, feasible where x0 >= 0.5 (the penalty is not in the fitness)."""
+
+        name = "half_plane_sphere"
+        Params = ProblemParams
+
+        def bounds(self, agent=0):
+            return np.full(2, -1.0), np.full(2, 1.0)
+
+        def evaluate(self, X, agent=0, team=None):
+            return Evaluation((X**2).sum(axis=1), np.maximum(0.0, 0.5 - X[:, 0]), {})
+
+        def optimum(self, agent=0):
+            return 0.25
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_problems(self, registry):
+            registry.add(HalfPlaneSphere)
+
+    host = host_with(Plugin())
+    raw = small_experiment(runs=2, problem={"name": "half_plane_sphere"})
+    run_experiment(resolve_experiment(raw, host=host), tmp_path / "out", executor=SerialExecutor(host=host))
+    with ResultStore(tmp_path / "out", create=False) as store:
+        export_ioh(store, tmp_path / "ioh")
+        agents = [r.agents[0] for r in store.run_details().itertuples()]
+    assert all(a["violation"] > 0 for a in agents)  # the final bests are infeasible: the case at issue
+    runs = [r for meta in sorted((tmp_path / "ioh").rglob("*.json"))
+            for r in json.loads(meta.read_text())["scenarios"][0]["runs"]]
+    assert len(runs) == len(agents) > 0
+    assert sorted(r["best"]["y"] for r in runs) == sorted(a["trace"][-1][1] for a in agents)
+    for r in runs:
+        x = np.asarray(r["best"]["x"])
+        assert x[0] >= 0.5 and (x**2).sum() == r["best"]["y"]  # a feasible point, whose value is the y
+        assert not any(np.array_equal(x, a["best_x"]) for a in agents)
