@@ -101,6 +101,14 @@ def test_the_smallest_attainable_p_is_at_most_1_and_all_tied_pairs_say_so():
     assert "over the 3 problems, up to about 0.15 of them could show one by chance." in _wilcoxon_headline(many)
 
 
+def test_a_significant_finding_with_a_negligible_effect_says_so():
+    spread = [float(v) for v in range(60)]
+    # B costs a hair more in every pair: signed-rank p ~ 1e-11, A12 ~ 0.505 (negligible); C costs 100 more
+    line = _wilcoxon_headline({"p": {"A": spread, "B": [v + 0.01 for v in spread], "C": [v + 100 for v in spread]}})
+    assert "B: better in 1 (1 of them with a negligible effect), worse in 0 of 1" in line, line
+    assert "C: better in 1, worse in 0 of 1" in line
+
+
 def test_the_wilcoxon_medians_say_they_are_of_all_runs_where_the_other_tables_use_finite_ones():
     from mtjo_bench.framework import stats
     from mtjo_bench.plugins.reporters.claims import _family_claims, ExperimentPlan

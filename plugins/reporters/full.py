@@ -412,7 +412,12 @@ class FullReport(Reporter):
                     continue
                 b, w = int((go["outcome"] == "better").sum()), int((go["outcome"] == "worse").sum())
                 mixed = int((go["outcome"] == "mixed").sum())
-                parts.append(f"{other}: better in {b}, worse in {w}" + (f", mixed in {mixed}" if mixed else "")
+                # a significant finding whose effect is negligible (A12 within 0.06 of 0.5) says so
+                small = {o: int(((go["outcome"] == o) & (go["magnitude"] == "negligible")).sum())
+                         for o in ("better", "worse")}
+                tiny = {o: f" ({k} of them with a negligible effect)" if k else "" for o, k in small.items()}
+                parts.append(f"{other}: better in {b}{tiny['better']}, worse in {w}{tiny['worse']}"
+                             + (f", mixed in {mixed}" if mixed else "")
                              + f" of {len(go)}" + (f" (not tested in {untested}: no finished run)" if untested else "")
                              + (f" (all pairs tied in {tied})" if tied else ""))
             # the smallest p Holm can give in each problem (m tests of at most n non-zero pairs, at most 1), over
