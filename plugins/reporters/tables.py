@@ -289,5 +289,6 @@ def equal_evaluations_table(totals: pd.DataFrame, at: pd.DataFrame, base: str, b
     note = (f"At {budget} evaluations per agent ({base}'s whole budget), the best-so-far total cost of each run, "
             f"paired by run with {base}'s final cost; A12 > 0.5: the variant costs less there. A variant that "
             "spends more than the base has had no more evaluations than the base at this point: its gain here is "
-            "the gain per evaluation, its gain in the final total includes the extra evaluations.")
+            "the gain per evaluation, its gain in the final total includes the extra evaluations. Medians are "
+            "over all runs, an infinite total ranked worst (as the test ranks it).")
     return Table(key, title, frame, note)
