@@ -29,7 +29,7 @@ from .errors import ConfigError, MtjoError
 from .models import StrictModel, fits, invalid_defaults
 from .optimizer import FRAMEWORK_HOOKS
 from .problem import bounds_error
-from .registry import PluginHost, Preset
+from .registry import PluginHost, Preset, plugin_versions
 from .runconfig import (
     AlgorithmConfig, BoundHandling, Budget, ComparisonName, ComparisonRule, EpsilonSchedule, ProblemConfig, RunConfig,
 )
@@ -152,6 +152,8 @@ class ProblemSetup:
     label: str
     name: str
     params: dict[str, Any]  # resolved, self-contained
+    #: distribution -> version of the problem's plugin package, unless built in (``registry.plugin_versions``)
+    plugins: dict[str, str] = dataclasses.field(default_factory=dict)
 
     @property
     def config(self) -> ProblemConfig:
@@ -170,6 +172,8 @@ class Variant:
     preset: str | None = None
     #: the algorithm's own budget (``[[algorithms]] budget``), else None: the experiment's
     budget: Budget | None = None
+    #: distribution -> version of the packages of its preset, optimizer and strategies, unless built in
+    plugins: dict[str, str] = dataclasses.field(default_factory=dict)
 
     @property
     def algorithm(self) -> AlgorithmConfig:
@@ -208,7 +212,8 @@ class ResolvedExperiment:
     def run_config(self, problem: ProblemSetup, variant: Variant) -> RunConfig:
         """The configuration of every run of ``variant`` on ``problem``."""
         return RunConfig(problem=problem.config, algorithm=variant.algorithm, budget=variant.budget or self.budget,
-                         comparison=self.comparison, bound_handling=self.bound_handling, seed=self.seed)
+                         comparison=self.comparison, bound_handling=self.bound_handling, seed=self.seed,
+                         plugins=dict(sorted({**problem.plugins, **variant.plugins}.items())))
 
 
 # ---------------------------------------------------------------- errors
@@ -649,7 +654,8 @@ def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: Pl
             except MtjoError as e:
                 raise ConfigError(f"{source}: {prefix(i)}.params: {e}") from None
             refuse_invalid_defaults(source, f"{prefix(i)}.params", cls.Params, raw)
-            out.append(ProblemSetup(label=(pe.label or pe.name) + suffix, name=pe.name, params=params))
+            out.append(ProblemSetup(label=(pe.label or pe.name) + suffix, name=pe.name, params=params,
+                                    plugins=plugin_versions([host.problems.get(pe.name)])))
     plabels = [p.label for p in out]
     if len(set(plabels)) != len(plabels):
         raise ConfigError(f"{source}: problems: give each problem a unique label (labels: {plabels})")
@@ -732,9 +738,12 @@ def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: in
         where = f"{path}.population" if a.population else "population"
         raise ConfigError(f"{source}: {where}: optimizer {opt_name!r} needs a population of at least "
                           f"{cls.min_population}, got {pop} (label {a.label!r}). Raise the population.")
+    used = [host.optimizers.get(a.optimizer), host.optimizers.get(opt_name),
+            *(host.strategies.get(n) for n, _ in resolved_s)]
     return Variant(label=a.label, optimizer=opt_name, params=params, strategies=tuple(resolved_s),
                    population=pop, preset=preset,
-                   budget=Budget(**a.budget.model_dump()) if a.budget is not None else None)
+                   budget=Budget(**a.budget.model_dump()) if a.budget is not None else None,
+                   plugins=plugin_versions(used))
 
 
 def _set_path(entry: dict[str, Any], dotted: str, value: Any) -> None:

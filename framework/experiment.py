@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-from .config import ResolvedExperiment
+from .config import ProblemSetup, ResolvedExperiment, Variant
 from .errors import StoreError
 from .executors import Executor
 from .runs import RunResult, RunSpec, expand_runs
@@ -40,11 +40,20 @@ def _variant_rows(specs: list[RunSpec]) -> list[VariantRecord]:
             for pos, ((prob, label), s) in enumerate(seen.items())]
 
 
+def _setup(obj: ProblemSetup | Variant) -> dict:
+    """A problem's or variant's stored form; its ``plugins`` only when there are any, so the stored
+    form of a built-in-only experiment is the one it had before plugin versions were recorded."""
+    d = dataclasses.asdict(obj)
+    if not d["plugins"]:
+        del d["plugins"]
+    return d
+
+
 def _stored_config(exp: ResolvedExperiment) -> dict:
     return {"raw": exp.raw, "reporters": list(exp.reporters), "analysis": exp.analysis,
             "report_options": exp.report_options, "runs": exp.runs, "seed": exp.seed, "budget": exp.budget.as_dict(),
-            "problems": [dataclasses.asdict(p) for p in exp.problems],
-            "variants": [dataclasses.asdict(v) for v in exp.variants]}
+            "problems": [_setup(p) for p in exp.problems],
+            "variants": [_setup(v) for v in exp.variants]}
 
 
 def register_experiment(store: ResultStore, exp: ResolvedExperiment, specs: list[RunSpec]) -> None:

@@ -17,7 +17,7 @@ import pluggy
 from . import hookspec
 from .errors import PluginError
 
-__all__ = ["BrokenPlugin", "Entry", "Preset", "Registry", "PluginHost", "get_host", "build_host"]
+__all__ = ["BrokenPlugin", "Entry", "Preset", "Registry", "PluginHost", "get_host", "build_host", "plugin_versions"]
 
 T = TypeVar("T")
 
@@ -25,6 +25,13 @@ KINDS = ("optimizer", "strategy", "problem", "reporter")
 
 #: what an uninstalled checkout (no entry points, so no plugins) is told
 NO_PLUGINS_HINT = "install mtjo-bench (pip install -e .)"
+#: the distribution of the framework and its built-in plugins (its version is stored with every run already)
+FRAMEWORK_DISTRIBUTION = "mtjo-bench"
+
+
+def _normalized(name: str) -> str:
+    """A distribution name in its canonical form (PEP 503: case, ``-``, ``_`` and ``.`` folded)."""
+    return "-".join(name.replace("_", "-").replace(".", "-").lower().split("-"))
 
 
 @dataclass(frozen=True)
@@ -41,6 +48,16 @@ class Entry(Generic[T]):
     def summary(self) -> str:
         doc = self.obj.doc if isinstance(self.obj, Preset) else (getattr(self.obj, "__doc__", None) or "")
         return doc.strip().splitlines()[0] if doc.strip() else ""
+
+    @property
+    def distribution(self) -> tuple[str, str] | None:
+        """``(name, version)`` of the installed distribution that registered this plugin, None
+        for mtjo-bench itself and for a plugin that came from no distribution (``"<not installed>"``,
+        registered directly, as tests do)."""
+        name, _, version = self.package.partition(" ")
+        if not version or name.startswith("<") or _normalized(name) == FRAMEWORK_DISTRIBUTION:
+            return None
+        return name, version
 
 
 @dataclass(frozen=True)
@@ -207,6 +224,13 @@ class PluginHost:
     def registry(self, kind: str) -> Registry:
         return {"optimizer": self.optimizers, "strategy": self.strategies,
                 "problem": self.problems, "reporter": self.reporters}[kind]
+
+
+def plugin_versions(entries: Iterable[Entry]) -> dict[str, str]:
+    """Distribution name -> version of the third-party plugins among ``entries`` (sorted by name);
+    built-in plugins and plugins from no distribution are left out (:attr:`Entry.distribution`)."""
+    found = dict(d for e in entries if (d := e.distribution) is not None)
+    return dict(sorted(found.items()))
 
 
 def build_host(*, entry_points: bool = True, plugins: Iterable[Any] = ()) -> PluginHost:

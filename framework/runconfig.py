@@ -7,7 +7,8 @@ a run is described by these frozen dataclasses, never by nested dicts:
 * :class:`ComparisonRule`: how two evaluated rows are compared and ranked;
 * :class:`ProblemConfig` and :class:`AlgorithmConfig`: what is built (plugin names and
   their resolved, JSON-able parameters);
-* :class:`RunConfig`: all of the above plus bound handling and the master seed.
+* :class:`RunConfig`: all of the above plus bound handling, the master seed and the
+  versions of the third-party plugin packages the run is built from.
 
 :meth:`RunConfig.as_dict` is the canonical JSON form: it is what is hashed into a
 run's key and stored in the results database, and :meth:`RunConfig.from_dict` reads
@@ -17,7 +18,7 @@ it back.  Plugin parameters stay dicts here: their types live in each plugin's
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, ClassVar, Literal, Mapping, get_args
 
 import numpy as np
@@ -231,12 +232,17 @@ class RunConfig:
     comparison: ComparisonRule
     bound_handling: BoundHandling
     seed: int
+    #: distribution name -> version of every plugin package the run is built from (its problem,
+    #: optimizer or preset, strategies) other than mtjo-bench itself; empty for built-ins only
+    plugins: dict[str, str] = field(default_factory=dict)
 
     def as_dict(self) -> dict[str, Any]:
         """The canonical JSON form: hashed into the run key and stored with every run.
 
-        Only ``"epsilon"`` runs carry an ``epsilon`` key, so the keys of the other
-        rules' runs are those they had before the epsilon rule existed.
+        Only ``"epsilon"`` runs carry an ``epsilon`` key, and only runs of third-party
+        plugins a ``plugins`` key, so the keys of the other runs are those they had
+        before either existed.  A new version of a plugin package therefore changes
+        the key of the runs that use it (a resumed experiment does not reuse them).
         """
         d = {
             "problem": self.problem.as_dict(),
@@ -248,6 +254,8 @@ class RunConfig:
         }
         if self.comparison.epsilon is not None:
             d["epsilon"] = self.comparison.epsilon.as_dict()
+        if self.plugins:
+            d["plugins"] = dict(sorted(self.plugins.items()))
         return d
 
     @classmethod
@@ -261,4 +269,5 @@ class RunConfig:
                 EpsilonSchedule(**d["epsilon"]) if d.get("epsilon") is not None else None)),
             bound_handling=d["bound_handling"],
             seed=int(d["seed"]),
+            plugins={str(k): str(v) for k, v in (d.get("plugins") or {}).items()},
         )
