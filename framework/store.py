@@ -161,23 +161,47 @@ def damaged_json_rows(conn: sqlite3.Connection) -> dict[str, set[str]]:
     return out
 
 
-def _changed_keys(old: Any, new: Any, prefix: str = "") -> list[str]:
-    """Dotted paths at which two plain JSON values differ (``description`` ignored)."""
+#: what a path present on one side only shows as its value on the other
+_ABSENT = object()
+
+
+def _changes(old: Any, new: Any, prefix: str = "", *, top: frozenset[str] = frozenset()) -> list[tuple[str, Any, Any]]:
+    """``(dotted path, old value, new value)`` where two plain JSON values differ; a key on one
+    side only has :data:`_ABSENT` on the other; top-level keys in ``top`` are ignored."""
     if isinstance(old, dict) and isinstance(new, dict):
         out = []
         for k in sorted(set(old) | set(new), key=str):
-            if not prefix and k in ("description", "reporters"):
+            if not prefix and k in top:
                 continue
             path = f"{prefix}.{k}" if prefix else str(k)
             if k not in old or k not in new:
-                out.append(path)
+                out.append((path, old.get(k, _ABSENT), new.get(k, _ABSENT)))
             else:
-                out += _changed_keys(old[k], new[k], path)
+                out += _changes(old[k], new[k], path)
         return out
     if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
-        return [p for i, (a, b) in enumerate(zip(old, new)) for p in _changed_keys(a, b, f"{prefix}[{i}]")]
+        return [c for i, (a, b) in enumerate(zip(old, new)) for c in _changes(a, b, f"{prefix}[{i}]")]
     same = old == new or (isinstance(old, float) and isinstance(new, float) and math.isnan(old) and math.isnan(new))
-    return [] if same else [prefix or "<top level>"]
+    return [] if same else [(prefix or "<top level>", old, new)]
+
+
+def _changed_keys(old: Any, new: Any) -> list[str]:
+    """Dotted paths at which two experiment tables differ (``description`` and ``reporters`` ignored)."""
+    return [p for p, _, _ in _changes(old, new, top=frozenset({"description", "reporters"}))]
+
+
+def _shown_value(v: Any, width: int = 24) -> str:
+    if v is _ABSENT:
+        return "absent"
+    text = v if isinstance(v, str) else dumps_strict(v)
+    return text if len(text) <= width else text[:width - 3] + "..."
+
+
+def describe_changes(old: Any, new: Any, most: int = 3) -> str:
+    """The first ``most`` differences of two run configurations, ``"path: old -> new"`` each, shortened."""
+    found = _changes(old, new)
+    text = ", ".join(f"{p}: {_shown_value(a)} -> {_shown_value(b)}" for p, a, b in found[:most])
+    return text + (f", and {len(found) - most} more" if len(found) > most else "")
 
 
 def _alive(host: str, pid: int) -> bool:
@@ -368,9 +392,14 @@ class ResultStore:
             return ""
         old_cfg = loads_strict(row[0])
         old_runs = int(old_cfg.get("runs", 0))
-        old = {(p, lab): h for p, lab, h in self.conn.execute(
-            "SELECT problem, label, config_hash FROM variants WHERE experiment=?", (name,))}
+        stored_cfg: dict[tuple[str, str], str] = {}
+        old: dict[tuple[str, str], str] = {}
+        for p, lab, h, cfg_json in self.conn.execute(
+                "SELECT problem, label, config_hash, config_json FROM variants WHERE experiment=?", (name,)):
+            old[(p, lab)], stored_cfg[(p, lab)] = h, cfg_json
+        variants = list(variants)
         new = {(v.problem, v.label): v.config_hash for v in variants}
+        new_cfg = {(v.problem, v.label): v.config for v in variants}
         claimed = self._live_claims()
 
         def stored(h: str, lo: int, hi: int) -> int:
@@ -388,7 +417,8 @@ class ResultStore:
             elif new[(p, lab)] != h:
                 if n:
                     hidden += n
-                    what.append(f"{lab!r} on {p!r} changed")
+                    detail = describe_changes(loads_strict(stored_cfg[(p, lab)]), new_cfg[(p, lab)].as_dict())
+                    what.append(f"{lab!r} on {p!r} changed" + (f" ({detail})" if detail else ""))
         if not hidden:
             return ""
         if config is not None:

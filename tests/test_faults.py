@@ -348,6 +348,55 @@ def test_5_changed_configuration_under_the_same_name_is_refused_store_untouched(
         assert len(store.runs_frame()) == 6
 
 
+def _walker(default: float):
+    """A directly registered optimizer ``walker`` whose parameter ``w`` defaults to ``default``."""
+    from mtjo_bench.framework.optimizer import OptimizerParams
+
+    class WalkerParams(OptimizerParams):
+        w: float = pydantic.Field(default, gt=0, description="step, as a fraction of the span")
+
+    class Walker(Optimizer):
+        name = "walker"
+        Params = WalkerParams
+        selection = "greedy"
+
+        def step(self, state, ctx):
+            return state.best_x + self.params.w * state.span * state.rng.normal(size=state.X.shape)
+
+    class Plugin:
+        @staticmethod
+        @hookimpl
+        def mtjo_register_optimizers(registry):
+            registry.add(Walker)
+
+    return build_host(plugins=[Plugin()])
+
+
+def test_5_a_changed_plugin_default_is_named_with_its_values_though_the_file_is_the_same(tmp_path):
+    raw = small_experiment(algorithms=[{"label": "W", "optimizer": "walker"}, {"label": "TJO", "optimizer": "tjo"}])
+    old = _walker(0.5)
+    run_experiment(resolve_experiment(raw, host=old), tmp_path, executor=SerialExecutor(host=old))
+    new = _walker(0.6)
+    with pytest.raises(StoreError) as err:
+        run_experiment(resolve_experiment(raw, host=new), tmp_path, executor=SerialExecutor(host=new))
+    line = str(err.value)
+    assert "another configuration ('W' on 'sphere' changed (algorithm.params.w: 0.5 -> 0.6));" in line, line
+    assert "fields" not in line and "would hide 3 stored run(s)" in line
+
+
+def test_5_the_changes_of_a_variant_are_shortened_and_counted():
+    from mtjo_bench.framework.store import describe_changes
+
+    old = {"seed": 1, "problem": {"params": {"path": "a" * 40}}, "algorithm": {"params": {"a": 1, "b": 2, "c": 3}}}
+    new = {"seed": 2, "problem": {"params": {"path": "b" * 40}}, "algorithm": {"params": {"a": 9, "b": 8}},
+           "plugins": {"p.q": "1.0"}}
+    assert describe_changes(old, new) == (f"algorithm.params.a: 1 -> 9, algorithm.params.b: 2 -> 8, "
+                                          f"algorithm.params.c: 3 -> absent, and 3 more")
+    assert describe_changes(old["problem"], new["problem"]) == f"params.path: {'a' * 21}... -> {'b' * 21}..."
+    assert describe_changes({}, {"plugins": {"p.q": "1.0"}}) == 'plugins: absent -> {"p.q":"1.0"}'
+    assert describe_changes(old, old) == ""
+
+
 def test_5_extending_an_experiment_is_not_a_change(tmp_path):
     run_experiment(resolve_experiment(small_experiment(runs=2), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     raw = small_experiment(runs=4)

@@ -157,7 +157,8 @@ def test_a_new_plugin_version_refuses_the_resume_naming_it_and_new_version_keeps
         run_experiment(bumped, out, executor=SerialExecutor(host=host))
     line = str(err.value)
     assert "\n" not in line and "experiment 'pv' is already stored" in line
-    assert "'Walk' on 'sphere' changed" in line and "'TJO+idle' on 'sphere' changed" in line, line
+    assert f"'Walk' on 'sphere' changed (plugins.{DIST}: 0.1.0 -> 0.2.0)" in line, line
+    assert f"'TJO+idle' on 'sphere' changed (plugins.{DIST}: 0.1.0 -> 0.2.0)" in line, line
     assert "'TJO' on" not in line and "would hide 4 stored run(s)" in line and "--new-version" in line
     with ResultStore(out, create=False) as store:
         assert len(store.runs_frame()) == 6  # refused: nothing was written
