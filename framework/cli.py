@@ -12,6 +12,7 @@ from typing import Any, Callable
 
 from pydantic import ValidationError
 
+from . import blame
 from .config import format_validation_error, toml_value
 from .errors import ConfigError, MtjoError, StoreError
 
@@ -228,10 +229,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
 def _failure_line(res) -> str:
     """One failed run (a plugin's fault or its time limit) as one line: experiment, variant,
-    problem and run index, then the error."""
+    problem and run index, then the error and the plugin's line that raised it."""
     after = f" (after {res.iterations} complete iteration(s))" if res.progress_known else ""
+    own = blame.plugin_frame(blame.frames_of_text(res.error))  # the plugin's own deepest line, if any
+    at = f" ({blame.where(own)})" if own is not None else ""
     spec = res.spec
-    return f"{spec.experiment}: {spec.label} on {spec.problem_label} run {spec.run_index}: {_error_line(res.error)}{after}"
+    return (f"{spec.experiment}: {spec.label} on {spec.problem_label} run {spec.run_index}: "
+            f"{_error_line(res.error)}{at}{after}")
 
 
 def _error_line(text: str, limit: int = 300) -> str:

@@ -28,6 +28,7 @@ from typing import Any, Callable, Sequence
 
 import numpy as np
 
+from . import blame
 from .errors import StateWriteError
 from .optimizer import Evaluated, Optimizer, SearchState, Strategy, framework_set
 from .problem import Evaluation, Problem, bounds_error
@@ -340,8 +341,9 @@ def _blame(e: Exception, who: str, where: str, fix: str) -> None:
         what = "wrote in place to a read-only array"
     else:
         return
-    frame = next((f for f in reversed(traceback.extract_tb(e.__traceback__))
-                  if not f.filename.startswith((_FRAMEWORK_DIR, _NUMPY_DIR))), None)
+    frames = traceback.extract_tb(e.__traceback__)  # the plugin's own line, else the last outside framework and numpy
+    frame = blame.plugin_frame(frames) or next(
+        (f for f in reversed(frames) if not f.filename.startswith((_FRAMEWORK_DIR, _NUMPY_DIR))), None)
     at = f" at {Path(frame.filename).name}:{frame.lineno}" if frame is not None else ""
     if not isinstance(e, StateWriteError):
         field = _ARRAY_FIELD.search(frame.line or "") if frame is not None else None

@@ -8,6 +8,7 @@ from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, ClassVar, NamedTuple
 
+from . import blame
 from .errors import ConfigError, StoreError
 from .models import StrictModel
 
@@ -155,13 +156,13 @@ def _written(name: str, out: Any) -> list[Path]:
 
 def _failure(name: str, e: BaseException, folder: Path, locate: bool = True) -> ReporterFailure:
     """Record a reporter's failure: its traceback in a file, and one line naming it (and, with
-    ``locate``, the function, file and line that raised)."""
+    ``locate``, the function, file and line of the reporter's code that raised: the deepest
+    frame outside the framework, the standard library and installed libraries)."""
     text = "".join(traceback.format_exception(e))
     frames = traceback.extract_tb(e.__traceback__) if locate else []
     where = ""
-    if frames:
-        last = frames[-1]
-        where = f" (in {last.name}, {Path(last.filename).name}:{last.lineno})"
+    if frames:  # the reporter's own deepest line, else (no such frame) the line that raised
+        where = f" ({blame.where(blame.plugin_frame(frames) or frames[-1])})"
     first = (str(e).strip().splitlines() or [""])[0]
     log = folder / FAILED_REPORTERS_DIR / f"{name}.txt"
     try:

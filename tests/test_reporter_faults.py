@@ -40,6 +40,15 @@ FAULTY = {
     "rep_item": _reporter("rep_item", returns=lambda d: [_good(d)[0], 42]),
 }
 GOOD = _reporter("rep_good", returns=_good)
+
+
+class PandasFault(Reporter):
+    """A reporter with a wrong column name: pandas raises, deep in its own code."""
+
+    name = "rep_pandas"
+
+    def build(self, store, out_dir: Path):
+        return store.runs_frame().groupby("algorithm").size()  # the column is "label"
 FAULTY["rep_exit"] = _reporter("rep_exit", raises=SystemExit(0))
 FAULTY["rep_gen"] = _reporter("rep_gen", returns=lambda d: (p for p in _good(d)))  # any iterable of paths
 FAULTY["rep_store"] = _reporter("rep_store", raises=StoreError("results.sqlite: the database is damaged"))
@@ -48,7 +57,7 @@ FAULTY["rep_store"] = _reporter("rep_store", raises=StoreError("results.sqlite: 
 class Plugin:
     @hookimpl
     def mtjo_register_reporters(self, registry):
-        for cls in (*FAULTY.values(), GOOD):
+        for cls in (*FAULTY.values(), GOOD, PandasFault):
             registry.add(cls)
 
 
@@ -80,6 +89,38 @@ def test_a_faulty_reporter_fails_alone_with_one_line(folder_and_host, name, says
     log = folder / FAILED_REPORTERS_DIR / f"{name}.txt"
     assert f"traceback in {log}" in lines[0] and "Traceback (most recent call last)" in log.read_text()
     assert "the other reporters were built; the exit code is 1" in lines[1]
+
+
+def test_a_fault_inside_a_library_call_names_the_reporters_own_line(folder_and_host):
+    import inspect
+
+    folder, _ = folder_and_host
+    res = cli_here("report", folder, "--reporter", "rep_pandas")
+    assert res.returncode == 1 and "Traceback" not in res.stderr, res.stderr
+    line = inspect.getsourcelines(PandasFault.build)[1] + 1
+    assert f"KeyError: 'algorithm' (in build, test_reporter_faults.py:{line}); traceback in" in res.stderr, res.stderr
+    assert "pandas" in (folder / FAILED_REPORTERS_DIR / "rep_pandas.txt").read_text()  # it did raise in pandas
+
+
+def test_only_plugin_code_is_blamed_and_without_any_the_last_frame_is_named(folder_and_host):
+    import json
+    import traceback
+
+    import pandas
+
+    from mtjo_bench.framework import blame, report
+    from mtjo_bench.plugins.reporters import markdown
+
+    assert blame.is_plugin_code(__file__) and blame.is_plugin_code(markdown.__file__)  # built-ins are plugins
+    assert not any(blame.is_plugin_code(f) for f in (report.__file__, pandas.__file__, json.__file__, "<string>"))
+    try:
+        json.loads("{")  # raises in the standard library, called from here
+    except ValueError as e:
+        frames = traceback.extract_tb(e.__traceback__)
+        assert blame.plugin_frame(frames).filename == __file__
+        assert blame.plugin_frame(frames[1:]) is None
+        failure = report._failure("r", e.with_traceback(e.__traceback__.tb_next), folder_and_host[0])
+    assert f"(in {frames[-1].name}, {Path(frames[-1].filename).name}:{frames[-1].lineno})" in failure.message
 
 
 def test_the_traceback_file_goes_when_the_reporter_builds_again(folder_and_host, monkeypatch):

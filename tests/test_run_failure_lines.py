@@ -3,6 +3,7 @@ problem and the run, and point at the plugin's own code."""
 
 from __future__ import annotations
 
+import inspect
 import time
 
 import numpy as np
@@ -34,11 +35,19 @@ class _Slow(_Raising):
         return Evaluation(np.sum(np.asarray(X) ** 2, axis=1), np.zeros(len(X)))
 
 
+class _Singular(_Raising):
+    name = "singular"
+
+    def evaluate(self, X, agent=0, team=None):
+        np.linalg.inv(np.zeros((2, 2)))  # raises inside numpy
+
+
 class _Plugin:
     @hookimpl
     def mtjo_register_problems(self, registry):
         registry.add(_Raising)
         registry.add(_Slow)
+        registry.add(_Singular)
 
 
 @pytest.fixture
@@ -60,7 +69,41 @@ def test_a_failed_run_line_names_the_problem(run_cli):
     assert res.returncode == 1
     lines = [line for line in res.stderr.splitlines() if line.startswith("  failed: ")]
     assert len(lines) == 1, res.stderr
-    assert lines[0].startswith("  failed: e: RS on bad model run 0: ValueError: the model is undefined here"), lines
+    line = inspect.getsourcelines(_Raising.evaluate)[1] + 1
+    assert lines[0].startswith("  failed: e: RS on bad model run 0: ValueError: the model is undefined here "
+                               f"(in evaluate, test_run_failure_lines.py:{line})"), lines
+
+
+def test_a_failed_run_line_names_the_plugins_line_not_the_librarys(run_cli):
+    res = run_cli('[[problems]]\nname = "singular"\n')
+    line = inspect.getsourcelines(_Singular.evaluate)[1] + 1
+    failed = next(x for x in res.stderr.splitlines() if x.startswith("  failed: "))
+    assert failed.startswith("  failed: e: RS on singular run 0: numpy.linalg.LinAlgError: Singular matrix "
+                             f"(in evaluate, test_run_failure_lines.py:{line})"), failed
+
+
+def test_the_frames_of_a_stored_traceback_are_read_back():
+    import traceback
+
+    from mtjo_bench.framework import blame
+
+    def inner():
+        raise KeyError("k")
+
+    try:
+        try:
+            inner()
+        except KeyError as e:
+            raise ValueError("outer") from e  # the last traceback is the outer one
+    except ValueError:
+        text = traceback.format_exc()
+    frames = blame.frames_of_text(text)
+    assert [f.name for f in frames] == ["test_the_frames_of_a_stored_traceback_are_read_back"]
+    assert blame.frames_of_text("the run timed out") == []
+    try:
+        raise ExceptionGroup("g", [ValueError("v")])
+    except ExceptionGroup:
+        assert blame.frames_of_text(traceback.format_exc())[-1].filename == __file__
 
 
 def test_a_timeout_line_names_the_problem(run_cli):

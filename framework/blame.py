@@ -1,0 +1,69 @@
+"""Which frame of a traceback is the plugin's own code.
+
+A failure line names the place a plugin author can fix: the deepest frame of the
+traceback in code that is neither the framework (``mtjo_bench.framework``), nor the
+standard library, nor an installed library (``site-packages``: numpy, pandas, ...).
+The built-in plugins count as plugin code wherever they are installed.  When a
+traceback has no such frame, callers fall back to what they named before.  The
+top package ``mtjo_bench`` (the contract checks of ``mtjo_bench.testing``) is the
+framework's too.
+"""
+
+from __future__ import annotations
+
+import re
+import sysconfig
+import traceback
+from pathlib import Path
+from typing import Iterable
+
+__all__ = ["is_plugin_code", "plugin_frame", "frames_of_text", "where"]
+
+_FRAMEWORK_DIR = Path(__file__).resolve().parent
+_BUILTIN_PLUGINS_DIR = _FRAMEWORK_DIR.parent / "plugins"
+#: the top package (mtjo_bench/__init__.py, testing.py) in a source checkout; installed, it holds the framework
+_PACKAGE_DIR = _FRAMEWORK_DIR.parent / "mtjo_bench"
+_LIBRARY_DIRS = tuple(dict.fromkeys(Path(p).resolve() for key in ("stdlib", "platstdlib")
+                                    if (p := sysconfig.get_paths().get(key))))
+_INSTALLED = ("site-packages", "dist-packages")
+
+
+def is_plugin_code(filename: str) -> bool:
+    """Whether ``filename`` holds plugin code (see the module docstring)."""
+    if not filename or filename.startswith("<"):  # "<string>", "<frozen runpy>", ...
+        return False
+    path = Path(filename).resolve()
+    if path.is_relative_to(_BUILTIN_PLUGINS_DIR):
+        return True
+    if path.is_relative_to(_FRAMEWORK_DIR) or path.is_relative_to(_PACKAGE_DIR) or any(path.is_relative_to(d) for d in _LIBRARY_DIRS):
+        return False
+    return not any(part in _INSTALLED for part in path.parts)
+
+
+def plugin_frame(frames: Iterable[traceback.FrameSummary]) -> traceback.FrameSummary | None:
+    """The deepest (last) of ``frames`` in plugin code, else None."""
+    return next((f for f in reversed(list(frames)) if is_plugin_code(f.filename)), None)
+
+
+_FRAME_LINE = re.compile(r'^[ |+]*File "(?P<file>[^"]+)", line (?P<line>\d+), in (?P<name>.+)$')
+
+
+def frames_of_text(text: str) -> list[traceback.FrameSummary]:
+    """The frames of the last traceback in a formatted traceback ``text`` (as stored with a failed run)."""
+    lines = (text or "").splitlines()
+    headers = [i for i, line in enumerate(lines) if "Traceback (most recent call last)" in line]
+    if not headers:
+        return []
+    out = []
+    for line in lines[headers[-1] + 1:]:
+        m = _FRAME_LINE.match(line)
+        if m:
+            out.append(traceback.FrameSummary(m["file"], int(m["line"]), m["name"].strip(), lookup_line=False))
+        elif line and not line[0].isspace():  # the exception line: the frames are over
+            break
+    return out
+
+
+def where(frame: traceback.FrameSummary) -> str:
+    """``"in NAME, FILE:LINE"`` for a failure line."""
+    return f"in {frame.name}, {Path(frame.filename).name}:{frame.lineno}"
