@@ -165,6 +165,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     _restore(out, console)
     failures: list[str] = []
     report_failures: list = []
+    started: list[str] = []  # the reporters that began to build
     progress = Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("runs"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
@@ -218,12 +219,15 @@ def _cmd_run(args: argparse.Namespace) -> int:
             for exp in exps:
                 reporters += [r for r in exp.reporters if r not in reporters]
         step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
-        _print_reports(build_reports(out, reporters, host=host, on_reporter=lambda n: console.print(
-            f"  reporter {n} ...", highlight=False, markup=False), html=args.html, jobs=args.jobs,
-            on_failure=report_failures.append))
+        def starting(name: str) -> None:
+            started.append(name)
+            console.print(f"  reporter {name} ...", highlight=False, markup=False)
+
+        _print_reports(build_reports(out, reporters, host=host, on_reporter=starting, html=args.html,
+                                     jobs=args.jobs, on_failure=report_failures.append))
     console.print()
     show_folder(out, console)
-    _print_report_failures(report_failures)
+    _print_report_failures(report_failures, started)
     return 1 if failed_total or report_failures else 0
 
 
@@ -269,12 +273,14 @@ def _error_line(text: str, limit: int = 300) -> str:
     return words if len(words) <= limit else words[:limit - 3] + "..."
 
 
-def _print_report_failures(failures: list) -> None:
-    """One line per failed reporter (the others were built), after everything else."""
+def _print_report_failures(failures: list, started: list[str]) -> None:
+    """One line per failed reporter, after everything else; that the others (of the reporters
+    ``started``) were built only when there were others."""
     for f in failures:
         print(f"  failed: {f.message}", file=sys.stderr)
     if failures:
-        print("  the other reporters were built; the exit code is 1", file=sys.stderr)
+        others = "the other reporters were built; " if len(set(started)) > len(failures) else ""
+        print(f"  {others}the exit code is 1", file=sys.stderr)
 
 
 def _print_notes(exps) -> None:
@@ -447,7 +453,10 @@ def _cmd_report(args: argparse.Namespace) -> int:
                 except Exception as e:
                     failed[name] = e
 
+    started: list[str] = []
+
     def starting(name: str) -> None:
+        started.append(name)
         if name in failed:
             raise failed[name]
 
@@ -455,7 +464,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     report_failures: list = []
     _print_reports(build_reports(args.dir, args.reporter or None, host=host, on_reporter=starting, html=args.html,
                                  jobs=args.jobs, on_failure=report_failures.append))
-    _print_report_failures(report_failures)
+    _print_report_failures(report_failures, started)
     return 1 if report_failures else 0
 
 

@@ -123,6 +123,15 @@ def test_only_plugin_code_is_blamed_and_without_any_the_last_frame_is_named(fold
     assert f"(in {frames[-1].name}, {Path(frames[-1].filename).name}:{frames[-1].lineno})" in failure.message
 
 
+def test_a_lone_failing_reporter_does_not_claim_that_others_were_built(folder_and_host):
+    folder, _ = folder_and_host
+    res = cli_here("report", folder, "--reporter", "rep_raise")
+    assert res.returncode == 1
+    assert res.stderr.splitlines()[-1] == "  the exit code is 1", res.stderr
+    both = cli_here("report", folder, "--reporter", "rep_raise", "--reporter", "rep_none")  # two, both failing
+    assert both.stderr.splitlines()[-1] == "  the exit code is 1" and "other reporters" not in both.stderr
+
+
 def test_the_traceback_file_goes_when_the_reporter_builds_again(folder_and_host, monkeypatch):
     folder, host = folder_and_host
     assert cli_here("report", folder, "--reporter", "rep_raise").returncode == 1
