@@ -2,15 +2,12 @@
 
 A name is looked up in every registry (optimizers, strategies, problems, reporters);
 a name several kinds use is described once per kind.  References are the plugin
-class's ``references`` attribute when it has one (a tuple of citations) and the first
-paragraph of its module's docstring, which is where this project's plugins cite
-the paper they follow.
+class's ``references`` attribute (a tuple of citations) when it declares one, and
+nothing else: a module docstring describes the module, it is no citation.
 """
 
 from __future__ import annotations
 
-import inspect
-import sys
 import textwrap
 from typing import TYPE_CHECKING, Any
 
@@ -47,12 +44,9 @@ def parameter_rows(model: Any) -> list[tuple[str, str, str, str, str]]:
 
 
 def _references(obj: Any) -> list[str]:
-    refs = [str(r) for r in getattr(obj, "references", ()) or ()]
-    module = sys.modules.get(getattr(obj, "__module__", ""), None)
-    doc = inspect.getdoc(module) if module is not None else None
-    if doc:
-        refs.append(" ".join(doc.split("\n\n")[0].split()))
-    return refs
+    """The citations ``obj`` declares (its ``references``: a tuple of strings, or one string)."""
+    refs = getattr(obj, "references", ()) or ()
+    return [refs] if isinstance(refs, str) else [str(r) for r in refs]
 
 
 def _params_table(title: str, model: Any, overrides: dict[str, Any] | None = None):

@@ -119,10 +119,10 @@ class SearchState:
     ind_stall : per individual, consecutive iterations without personal-best improvement
     evaluations : rows this agent has evaluated so far
     memory : private mutable state of the optimizer
-    comparison : the run's comparison rule (rank with ``loop.ranking``)
     rng : this agent's generator; the only source of randomness
-    comparison : the comparison in force: the run's ``ComparisonRule``, or under
-        ``"epsilon"`` the current ``EpsilonLevel`` (set by the framework each iteration)
+    comparison : the comparison in force (rank with ``loop.ranking``): the run's
+        ``ComparisonRule``, or under ``"epsilon"`` the current ``EpsilonLevel`` (set by
+        the framework each iteration)
 
     Plugins read every field and draw from ``rng``; only ``memory`` is theirs to write.
     Rows change through ``Context.accept`` and ``Context.restart`` (``docs/hooks.md``).

@@ -9,6 +9,8 @@ any process (workers included), because it never relies on import side effects.
 from __future__ import annotations
 
 import difflib
+import inspect
+import re
 from dataclasses import dataclass, field
 from typing import Any, Generic, Iterable, TypeVar
 
@@ -46,8 +48,10 @@ class Entry(Generic[T]):
 
     @property
     def summary(self) -> str:
+        """The first paragraph of the plugin's docstring as one line (a sentence wrapped over
+        several lines of source is not cut at the first line break)."""
         doc = self.obj.doc if isinstance(self.obj, Preset) else (getattr(self.obj, "__doc__", None) or "")
-        return doc.strip().splitlines()[0] if doc.strip() else ""
+        return " ".join(re.split(r"\n\s*\n", inspect.cleandoc(doc))[0].split())
 
     @property
     def distribution(self) -> tuple[str, str] | None:

@@ -132,6 +132,58 @@ def test_version_scenarios_describe_and_check():
         assert re.search(rf"│ {check}\s+│ pass", chk.stdout), check
 
 
+def test_describe_shows_declared_references_only_and_list_a_wrapped_sentence_whole(monkeypatch):
+    from mtjo_bench.framework import cli as cli_mod
+    from mtjo_bench.framework.hookspec import hookimpl
+    from mtjo_bench.framework.registry import build_host
+    from mtjo_bench.plugins.optimizers import RandomSearch
+
+    class Wrapped(RandomSearch):
+        """Samples uniformly inside the bounds like random search,
+        but must stay within a tenth of the span of the best.
+
+        A second paragraph that is no part of the summary."""
+
+        name = "wrapped_doc"
+
+    class Cited(RandomSearch):
+        """A plugin that cites its source."""
+
+        name = "cited"
+        references = ("A. Author, A method, J. Examples 1 (2000) 1-2",)
+
+    class Plugin:
+        @staticmethod
+        @hookimpl
+        def mtjo_register_optimizers(registry):
+            registry.add(Wrapped)
+            registry.add(Cited)
+
+    host = build_host(plugins=[Plugin()])
+    monkeypatch.setattr(cli_mod, "_host", lambda: host)
+    summary = "Samples uniformly inside the bounds like random search, but must stay within a tenth of the span of the best."
+    assert host.optimizers.get("wrapped_doc").summary == summary
+    listed = cli_here("list", "--width", "400").stdout
+    assert summary in listed and "second paragraph" not in listed, listed
+    # a module docstring is no reference: this test module's, or the built-in reporters' "Built-in reporters."
+    for name in ("wrapped_doc", "markdown", "pso"):
+        out = cli_here("describe", name, "--width", "160").stdout
+        assert "references:" not in out and "Built-in" not in out, out
+    cited = cli_here("describe", "cited", "--width", "160").stdout
+    assert re.search(r"references:\n +A\. Author, A method, J\. Examples 1 \(2000\) 1-2\n", cited), cited
+    hho = cli_here("describe", "hho", "--width", "160").stdout  # a built-in declares what its module cited
+    assert "references:" in hho and "Future Gener. Comput. Syst. 97 (2019) 849-872" in hho
+
+
+def test_the_search_state_documents_each_field_once():
+    from mtjo_bench.framework.optimizer import SearchState
+
+    fields = re.findall(r"^    (\w+(?:, \w+)*) : ", SearchState.__doc__, re.M)
+    names = [n for group in fields for n in group.split(", ")]
+    assert len(names) == len(set(names)), names
+    assert "comparison" in names and "rng" in names
+
+
 def test_list_reads_well_at_80_columns_when_piped():
     out = cli("list", "--width", "80").stdout
     assert "strategys" not in out and re.search(r"^strategies", out, re.M)

@@ -83,6 +83,7 @@ class HHO(Optimizer):
     """Harris hawks optimization with counted progressive rapid dives."""
 
     name = "hho"
+    references = ("Heidari et al., Harris hawks optimization (HHO), Future Gener. Comput. Syst. 97 (2019) 849-872",)
     Params = HHOParams
     selection = "replace"
 

@@ -70,6 +70,7 @@ class SSA(Optimizer):
     """Canonical salp swarm: leaders around the food source, followers average."""
 
     name = "ssa"
+    references = ("Mirjalili et al., Salp swarm algorithm (SSA), Adv. Eng. Softw. 114 (2017) 163-191",)
     Params = SSAParams
     selection = "replace"
 

@@ -65,6 +65,7 @@ class TJO(Optimizer):
     """Traffic Jam Optimizer (guidance, autonomous driving, self-adjustment, enforcement)."""
 
     name = "tjo"
+    references = ("the MTJO paper, Section 3.1 (the Traffic Jam Optimizer as it specifies it)",)
     Params = TJOParams
     hook_points = frozenset({"guidance"})
     selection = "greedy"

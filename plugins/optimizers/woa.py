@@ -42,6 +42,7 @@ class WOA(Optimizer):
     """Whale optimization: encircling, random search and bubble-net spiral."""
 
     name = "woa"
+    references = ("Mirjalili & Lewis, Whale optimization algorithm (WOA), Adv. Eng. Softw. 95 (2016) 51-67",)
     Params = WOAParams
     selection = "replace"
 

@@ -145,6 +145,7 @@ class GeometricMutation(Strategy):
     """Block-wise multiscale geometric mutation of risky or stalled control blocks (Eqs. 22-29)."""
 
     name = "geometric_mutation"
+    references = ("the MTJO paper, Eqs. 22-29 (geometric multiscale adaptive mutation)",)
     Params = GeometricMutationParams
     requires = frozenset({"after_update"})
 

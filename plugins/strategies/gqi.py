@@ -132,6 +132,7 @@ class GQI(Strategy):
     """GQI decision-vector reconfiguration of the best when stalled or late (Eqs. 30-33)."""
 
     name = "gqi"
+    references = ("the MTJO paper, Eqs. 30-33 (GQI reconfiguration)",)
     Params = GQIParams
     requires = frozenset({"end_of_iteration"})
 

@@ -52,6 +52,7 @@ class RiskGuidance(Strategy):
     """Risk-opposition guidance: pull guidance away from the worst individuals' centre (Eqs. 17-21)."""
 
     name = "risk_guidance"
+    references = ("the MTJO paper, Eqs. 17-21 (risk-opposition collaborative guidance)",)
     Params = RiskGuidanceParams
     requires = frozenset({"guidance"})
 

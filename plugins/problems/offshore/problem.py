@@ -300,6 +300,7 @@ class OffshoreUAV(Problem):
     """Risk-aware cooperative path planning of a UAV fleet over an offshore scenario."""
 
     name: ClassVar[str] = "offshore_uav"
+    references: ClassVar[tuple[str, ...]] = ("the MTJO paper, Sections 2 and 4 (the offshore model; the choices made here are in docs/offshore.md)",)
     Params: ClassVar[type[ProblemParams]] = OffshoreParams
     #: what `mtjo-bench check offshore_uav` builds when given no params (built-in names)
     example_params: ClassVar[dict[str, Any]] = {"environment": "scenario1", "fleet": "two_uav"}
