@@ -12,6 +12,7 @@ from typing import Any, Callable
 
 from pydantic import ValidationError
 
+from . import blame
 from .config import format_validation_error, toml_value
 from .errors import ConfigError, MtjoError, StoreError
 
@@ -164,6 +165,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     _restore(out, console)
     failures: list[str] = []
     report_failures: list = []
+    started: list[str] = []  # the reporters that began to build
     progress = Progress(
         TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
         TextColumn("runs"), TimeElapsedColumn(), TextColumn("ETA"), TimeRemainingColumn(),
@@ -217,21 +219,27 @@ def _cmd_run(args: argparse.Namespace) -> int:
             for exp in exps:
                 reporters += [r for r in exp.reporters if r not in reporters]
         step(3, f"building the report ({', '.join(reporters) or 'default reporters'})")
-        _print_reports(build_reports(out, reporters, host=host, on_reporter=lambda n: console.print(
-            f"  reporter {n} ...", highlight=False, markup=False), html=args.html, jobs=args.jobs,
-            on_failure=report_failures.append))
+        def starting(name: str) -> None:
+            started.append(name)
+            console.print(f"  reporter {name} ...", highlight=False, markup=False)
+
+        _print_reports(build_reports(out, reporters, host=host, on_reporter=starting, html=args.html,
+                                     jobs=args.jobs, on_failure=report_failures.append))
     console.print()
     show_folder(out, console)
-    _print_report_failures(report_failures)
+    _print_report_failures(report_failures, started)
     return 1 if failed_total or report_failures else 0
 
 
 def _failure_line(res) -> str:
     """One failed run (a plugin's fault or its time limit) as one line: experiment, variant,
-    problem and run index, then the error."""
+    problem and run index, then the error and the plugin's line that raised it."""
     after = f" (after {res.iterations} complete iteration(s))" if res.progress_known else ""
+    own = blame.plugin_frame(blame.frames_of_text(res.error))  # the plugin's own deepest line, if any
+    at = f" ({blame.where(own)})" if own is not None else ""
     spec = res.spec
-    return f"{spec.experiment}: {spec.label} on {spec.problem_label} run {spec.run_index}: {_error_line(res.error)}{after}"
+    return (f"{spec.experiment}: {spec.label} on {spec.problem_label} run {spec.run_index}: "
+            f"{_error_line(res.error)}{at}{after}")
 
 
 def _error_line(text: str, limit: int = 300) -> str:
@@ -265,12 +273,14 @@ def _error_line(text: str, limit: int = 300) -> str:
     return words if len(words) <= limit else words[:limit - 3] + "..."
 
 
-def _print_report_failures(failures: list) -> None:
-    """One line per failed reporter (the others were built), after everything else."""
+def _print_report_failures(failures: list, started: list[str]) -> None:
+    """One line per failed reporter, after everything else; that the others (of the reporters
+    ``started``) were built only when there were others."""
     for f in failures:
         print(f"  failed: {f.message}", file=sys.stderr)
     if failures:
-        print("  the other reporters were built; the exit code is 1", file=sys.stderr)
+        others = "the other reporters were built; " if len(set(started)) > len(failures) else ""
+        print(f"  {others}the exit code is 1", file=sys.stderr)
 
 
 def _print_notes(exps) -> None:
@@ -443,7 +453,10 @@ def _cmd_report(args: argparse.Namespace) -> int:
                 except Exception as e:
                     failed[name] = e
 
+    started: list[str] = []
+
     def starting(name: str) -> None:
+        started.append(name)
         if name in failed:
             raise failed[name]
 
@@ -451,7 +464,7 @@ def _cmd_report(args: argparse.Namespace) -> int:
     report_failures: list = []
     _print_reports(build_reports(args.dir, args.reporter or None, host=host, on_reporter=starting, html=args.html,
                                  jobs=args.jobs, on_failure=report_failures.append))
-    _print_report_failures(report_failures)
+    _print_report_failures(report_failures, started)
     return 1 if report_failures else 0
 
 
