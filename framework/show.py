@@ -29,9 +29,11 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
     """One row per (experiment, problem, label), in the experiment file's order.
 
     Columns: experiment, problem, label, runs, failed, mean, median, best,
-    feasible_rate (0..1, NaN without a finished run), rank (average Friedman rank;
-    NaN with fewer than two complete runs), same_as (the first label with the same
-    configuration, i.e. the same run keys; empty for a label of its own).
+    best_error (best minus the known optimum, summed over agents: ``f - f_opt`` of the
+    best run; NaN where the problem knows no optimum), feasible_rate (0..1, NaN without
+    a finished run), rank (average Friedman rank; NaN with fewer than two complete
+    runs), same_as (the first label with the same configuration, i.e. the same run
+    keys; empty for a label of its own).
     """
     import pandas as pd
 
@@ -54,18 +56,32 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
     for (exp, prob, lab), orig in alias.items():
         if (exp, prob, orig) in ranks:
             ranks[(exp, prob, lab)] = ranks[(exp, prob, orig)]
+    errors = _best_errors(runs, totals)
     rows = []
     for rec in summary.itertuples(index=False):
         key = (rec.experiment, rec.problem, rec.label)
         rows.append({
             "experiment": rec.experiment, "problem": rec.problem, "label": rec.label, "runs": rec.runs,
             "failed": rec.failed, "mean": rec.mean, "median": rec.median, "best": rec.min,
-            "infinite": rec.infinite,
+            "best_error": errors.get(key, float("nan")), "infinite": rec.infinite,
             "feasible_rate": rec.feasible / rec.runs if rec.runs else float("nan"),
             "rank": ranks.get(key, float("nan")), "same_as": alias.get(key, ""),
         })
     return pd.DataFrame(rows, columns=["experiment", "problem", "label", "runs", "failed", "mean", "median",
-                                       "best", "infinite", "feasible_rate", "rank", "same_as"])
+                                       "best", "best_error", "infinite", "feasible_rate", "rank", "same_as"])
+
+
+def _best_errors(runs: "pd.DataFrame", totals: "pd.DataFrame") -> dict[tuple[str, str, str], float]:
+    """Per (experiment, problem, label) whose finished runs all know their optimum: the
+    lowest total minus the optima summed over agents (``f - f_opt``, >= 0)."""
+    if "optimum" not in runs.columns:
+        return {}
+    ok = runs[runs["status"] == "ok"]
+    keys = ["experiment", "problem", "label", "run"]
+    opt = ok.groupby(keys, sort=False)["optimum"].agg(lambda v: v.sum() if v.notna().all() else float("nan"))
+    t = totals.set_index(keys)["total"]
+    err = (t - opt.reindex(t.index)).groupby(level=[0, 1, 2], sort=False)
+    return {k: float(g.min()) for k, g in err if g.notna().all()}
 
 
 def _num(v: float) -> str:
@@ -86,8 +102,12 @@ def print_results(table: "pd.DataFrame", console: "Console") -> None:
 
     for (exp, prob), grp in table.groupby(["experiment", "problem"], sort=False):
         t = Table(title=escape(f"{exp}: {prob}"), title_justify="left")
+        with_error = bool(grp["best_error"].notna().any()) if "best_error" in grp.columns else False
+        # where the problem knows its optimum the best run is shown as its distance to it (f - f_opt), the
+        # measure of the BBOB literature; the mean and median stay raw costs
+        best_col = "best - f_opt" if with_error else "best"
         for col, justify in (("algorithm", "left"), ("runs", "right"), ("mean", "right"), ("median", "right"),
-                             ("best", "right"), ("feasible", "right"), ("rank", "right")):
+                             (best_col, "right"), ("feasible", "right"), ("rank", "right")):
             t.add_column(col, justify=justify, no_wrap=col != "algorithm",
                          overflow="fold" if col == "algorithm" else "ellipsis",  # labels are shown whole
                          min_width=12 if col == "algorithm" else None)
@@ -110,9 +130,11 @@ def print_results(table: "pd.DataFrame", console: "Console") -> None:
             rank = "-" if math.isnan(r.rank) else f"{r.rank:.2f}"
             rank = f"[bold]{rank}[/bold]" if best_rank is not None and r.rank == best_rank else rank
             feas = "-" if math.isnan(r.feasible_rate) else f"{100 * r.feasible_rate:.0f} %"
-            t.add_row(escape(r.label), runs, mean, _num(r.median), _num(r.best), feas, rank)
+            best = _num(r.best_error if with_error else r.best)
+            t.add_row(escape(r.label), runs, mean, _num(r.median), best, feas, rank)
         console.print(t)
     console.print("mean and median over the finite run totals (inf counted apart); best = lowest total; "
+                  "best - f_opt (in place of best where the problem knows its optimum) = the best run's distance to it; "
                   "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best; a "
                   "label with another's configuration shares its rank); bold = the single lowest mean among the "
                   "fewest infinite or failed runs and the single lowest rank, as printed: a description, not a test "

@@ -636,7 +636,8 @@ class ResultStore:
 
         Columns: experiment, problem, label, run, key, status, error, agent,
         agent_name, fitness, violation, feasible, evaluations, total_evaluations,
-        iterations, wall_time, seed, version, comparison (the run's comparison rule), and
+        iterations, wall_time, seed, version, comparison (the run's comparison rule),
+        optimum (the agent's known optimal value, NaN where the problem knows none), and
         one ``c_<component>`` column per cost component.  Failed runs appear once with
         ``agent = -1`` and NaN values.
         """
@@ -663,14 +664,15 @@ class ResultStore:
                 continue
             if rec.status != "ok" or not agents:
                 rows.append({**common, "agent": -1, "agent_name": "", "fitness": float("nan"),
-                             "violation": float("nan"), "feasible": False, "evaluations": float("nan")})
+                             "violation": float("nan"), "feasible": False, "evaluations": float("nan"),
+                             "optimum": float("nan")})
                 continue
             for a in agents:
                 fit = float(a["fitness"])
                 viol = float(a["violation"])
                 row = {**common, "agent": a["agent"], "agent_name": a["name"], "fitness": fit,
                        "violation": viol, "feasible": bool(math.isfinite(fit) and viol == 0.0),
-                       "evaluations": a["evaluations"]}
+                       "evaluations": a["evaluations"], "optimum": float(a.get("optimum", math.nan))}
                 for k, c in a["components"].items():
                     row[f"c_{k}"] = float(c)
                 rows.append(row)

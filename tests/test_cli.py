@@ -64,7 +64,8 @@ def test_run_quick_writes_store_and_report_then_resumes(tmp_path, monkeypatch):
     for prob in ("sphere", "rastrigin", "rosenbrock"):
         assert f"quick: {prob}" in shown
     header = next(line for line in shown.splitlines() if "algorithm" in line)
-    assert re.findall(r"\w+", header) == ["algorithm", "runs", "mean", "median", "best", "feasible", "rank"]
+    # the test functions know their optimum: the best run is shown as its distance to it
+    assert re.findall(r"\w+", header) == ["algorithm", "runs", "mean", "median", "best", "f_opt", "feasible", "rank"]
     row = next(line for line in shown.splitlines() if "│ TJO" in line)
     cells = [c.strip() for c in row.strip("│ ").split("│")]
     assert cells[1] == "5" and cells[5] == "100 %" and 1.0 <= float(cells[6]) <= 3.0, row
@@ -88,6 +89,13 @@ def test_results_table_statistics_match_the_summary():
     assert t.loc["B", "mean"] == 6.0 and t.loc["B", "feasible_rate"] == 1.0
     # ranks per run: run 0 A wins, run 1 B wins, run 2 B wins (inf is worst)
     assert t.loc["A", "rank"] == pytest.approx(5 / 3) and t.loc["B", "rank"] == pytest.approx(4 / 3)
+    assert t["best_error"].isna().all()  # no optimum known
+    runs["optimum"] = 0.5  # per agent: f_opt of a run is 1.0
+    t = results_table(runs).set_index("label")
+    assert t.loc["A", "best_error"] == 1.0 and t.loc["B", "best_error"] == 1.0
+    runs.loc[runs["label"] == "B", "optimum"] = float("nan")  # one agent without: no error for that label
+    t = results_table(runs).set_index("label")
+    assert t.loc["A", "best_error"] == 1.0 and pd.isna(t.loc["B", "best_error"])
 
 
 def test_labels_with_brackets_are_printed_whole_not_read_as_markup():
