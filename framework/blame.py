@@ -3,7 +3,8 @@
 A failure line names the place a plugin author can fix: the deepest frame of the
 traceback in code that is neither the framework (``mtjo_bench.framework``), nor the
 standard library, nor an installed library (``site-packages``: numpy, pandas, ...).
-The built-in plugins count as plugin code wherever they are installed.  When a
+The built-in plugins, and the modules the ``mtjo_bench`` entry points name (a third-party
+plugin installed into site-packages), count as plugin code wherever they are installed.  When a
 traceback has no such frame, callers fall back to what they named before.  The
 top package ``mtjo_bench`` (the contract checks of ``mtjo_bench.testing``) is the
 framework's too.
@@ -11,9 +12,12 @@ framework's too.
 
 from __future__ import annotations
 
+import functools
+import importlib.util
 import re
 import sysconfig
 import traceback
+from importlib import metadata
 from pathlib import Path
 from typing import Iterable
 
@@ -28,12 +32,36 @@ _LIBRARY_DIRS = tuple(dict.fromkeys(Path(p).resolve() for key in ("stdlib", "pla
 _INSTALLED = ("site-packages", "dist-packages")
 
 
+@functools.cache
+def _installed_plugin_roots() -> tuple[Path, ...]:
+    """Where the top-level modules of the ``mtjo_bench`` entry points live (a package's folder,
+    a module's file): a plugin installed into site-packages is plugin code there too."""
+    roots = []
+    for ep in metadata.entry_points(group="mtjo_bench"):
+        top = ep.value.split(":")[0].strip().split(".")[0]
+        if top == "mtjo_bench":
+            continue
+        try:
+            spec = importlib.util.find_spec(top)  # a top-level name: found, not imported
+        except (ImportError, ValueError):
+            continue
+        if spec is None:
+            continue
+        if spec.submodule_search_locations:
+            roots += [Path(p).resolve() for p in spec.submodule_search_locations]
+        elif spec.origin and not spec.origin.startswith("<"):
+            roots.append(Path(spec.origin).resolve())
+    return tuple(dict.fromkeys(roots))
+
+
 def is_plugin_code(filename: str) -> bool:
     """Whether ``filename`` holds plugin code (see the module docstring)."""
     if not filename or filename.startswith("<"):  # "<string>", "<frozen runpy>", ...
         return False
     path = Path(filename).resolve()
     if path.is_relative_to(_BUILTIN_PLUGINS_DIR):
+        return True
+    if any(path == root or path.is_relative_to(root) for root in _installed_plugin_roots()):
         return True
     if path.is_relative_to(_FRAMEWORK_DIR) or path.is_relative_to(_PACKAGE_DIR) or any(path.is_relative_to(d) for d in _LIBRARY_DIRS):
         return False

@@ -188,3 +188,27 @@ def test_html_asked_of_reporters_that_write_none_is_refused_before_any_work(fold
                    '[[algorithms]]\nlabel = "RS"\noptimizer = "random_search"\n', encoding="utf-8")
     res = cli_here("run", exp, "--out", tmp_path / "h", "--html", "--quiet")
     assert res.returncode == 2 and not (tmp_path / "h").exists()  # before any run
+
+
+def test_a_plugin_installed_into_site_packages_is_plugin_code(tmp_path, monkeypatch):
+    import importlib
+
+    from mtjo_bench.framework import blame
+
+    site = tmp_path / "site-packages"
+    (site / "third_party_plugin").mkdir(parents=True)
+    (site / "third_party_plugin" / "__init__.py").write_text("", encoding="utf-8")
+    (site / "some_library.py").write_text("", encoding="utf-8")
+    info = site / "third_party_plugin-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: third-party-plugin\nVersion: 1.0\n", encoding="utf-8")
+    (info / "entry_points.txt").write_text("[mtjo_bench]\nthird = third_party_plugin.plugin\n", encoding="utf-8")
+    monkeypatch.syspath_prepend(str(site))
+    importlib.invalidate_caches()
+    blame._installed_plugin_roots.cache_clear()
+    try:
+        # the entry point's package is the plugin's own code; another module beside it is a library
+        assert blame.is_plugin_code(str(site / "third_party_plugin" / "plugin.py"))
+        assert not blame.is_plugin_code(str(site / "some_library.py"))
+    finally:
+        blame._installed_plugin_roots.cache_clear()
