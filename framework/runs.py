@@ -173,7 +173,12 @@ def _time_limit(seconds: float | None) -> Iterator[Callable[[int], None] | None]
 
 
 def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
-    """Execute one run with ``host``'s plugins; a plugin that raises gives a ``failed`` result, never an exception."""
+    """Execute one run with ``host``'s plugins; a plugin that raises gives a ``failed`` result, never an exception.
+
+    That holds for ``SystemExit`` (a plugin calling ``sys.exit()``) and any other
+    ``BaseException`` too; only ``KeyboardInterrupt`` (Ctrl-C, and SIGTERM through the
+    CLI's handler) passes through, to stop the experiment as an interruption.
+    """
     version = package_version()
     reached = [0]  # iterations completed, stored with a failed run
     try:
@@ -190,7 +195,9 @@ def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
                 problem, optimizers, strategies, cfg.budget, cfg.algorithm.population, rngs,
                 comparison=cfg.comparison, bound_handling=cfg.bound_handling, on_iteration=on_iteration,
             )
-    except Exception:  # noqa: BLE001 - a plugin's failure is data: stored with its traceback
+    except (KeyboardInterrupt, GeneratorExit):  # Ctrl-C and SIGTERM (cli._Terminated) stop the experiment
+        raise
+    except BaseException:  # noqa: BLE001 - a plugin's failure is data, sys.exit() included: stored with its traceback
         return RunResult(spec=spec, status="failed", error=traceback.format_exc(), iterations=reached[0],
                          progress_known=True, version=version)
     try:

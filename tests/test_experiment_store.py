@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import sqlite3
+import sys
 
 import numpy as np
 import pytest
@@ -314,3 +315,45 @@ def test_the_store_keeps_the_progress_of_a_result_it_cannot_encode(tmp_path):
     assert (rows["status"] == "failed").all() and rows["error"].str.contains("result cannot be stored").all()
     # the run itself completed: its iterations and evaluations are kept beside the reason
     assert (rows["iterations"] == 5).all() and (rows["total_evaluations"] > 0).all()
+
+
+class _Stop(BaseException):
+    """A BaseException of a plugin's own (not an Exception)."""
+
+
+@pytest.mark.parametrize("fault", [lambda: sys.exit(0), lambda: sys.exit(3), lambda: (_ for _ in ()).throw(_Stop())])
+def test_a_plugin_that_exits_or_raises_a_base_exception_fails_its_own_runs_only(tmp_path, host_with, fault):
+    class Exiting(Optimizer):
+        name = "exiting"
+        Params = OptimizerParams
+
+        def step(self, state, ctx):
+            if state.t == 2:
+                fault()
+            return state.X.copy()
+
+    host = host_with(_registering(Exiting))
+    raw = small_experiment(runs=2)
+    raw["algorithms"].insert(0, {"label": "X", "optimizer": "exiting"})  # first: the others must still run
+    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+    runs = ResultStore(tmp_path).runs_frame()
+    assert summary.ok + summary.failed == len(runs["key"].unique()) == 6
+    assert set(runs.loc[runs["status"] == "failed", "label"]) == {"X"}
+    assert (runs.loc[runs["label"] != "X", "status"] == "ok").all()
+    errors = runs.loc[runs["label"] == "X", "error"]
+    assert errors.str.contains("SystemExit|_Stop").all(), errors.tolist()
+
+
+def test_ctrl_c_inside_a_run_still_stops_the_experiment(tmp_path, host_with):
+    class Interrupted(Optimizer):
+        name = "interrupted"
+        Params = OptimizerParams
+
+        def step(self, state, ctx):
+            raise KeyboardInterrupt
+
+    host = host_with(_registering(Interrupted))
+    raw = small_experiment(runs=1)
+    raw["algorithms"].insert(0, {"label": "I", "optimizer": "interrupted"})
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
