@@ -57,6 +57,7 @@ from pathlib import Path
 from typing import Any, Iterator
 
 from .errors import StoreError
+from .locks import folder_lock
 from .store import _SCHEMA, DB_NAME, SCHEMA_VERSION, ResultStore, damaged_json_rows
 
 __all__ = ["ARCHIVE_NAME", "LEGACY_ARCHIVE_NAME", "archive_path", "archive_digits", "write_archive", "load_archive",
@@ -359,7 +360,10 @@ def restore_if_needed(folder: str | Path) -> int | None:
     """
     folder = Path(folder)
     if has_archive(folder) and not (folder / DB_NAME).exists():
-        return load_archive(folder)
+        # two commands on a fresh clone rebuild it once: the second waits, then finds the database
+        with folder_lock(folder):
+            if not (folder / DB_NAME).exists():
+                return load_archive(folder)
     return None
 
 

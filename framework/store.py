@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from .errors import StoreError
+from .locks import folder_lock
 from .runconfig import RunConfig
 from .runs import RunResult, RunSpec
 from .values import dumps_strict, loads_strict
@@ -249,6 +250,18 @@ class ResultStore:
         #: damage found when opening (``salvage`` only): missing tables, integrity-check failures
         self.problems: list[str] = []
         self._owner = f"{platform.node()}:{os.getpid()}:{secrets.token_hex(4)}"
+        if create:
+            try:
+                self.folder.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise StoreError(f"cannot create output folder {self.folder}: {e.strerror}. Choose a writable --out folder.") from None
+        if not self.folder.is_dir():
+            raise StoreError(f"{self.path}: no results database here (run `mtjo-bench run CONFIG --out {self.folder}` first)")
+        # one process at a time creates a database: another one started with it waits, then opens it complete
+        with folder_lock(self.folder):
+            self._open(create)
+
+    def _open(self, create: bool) -> None:
         exists = self.path.exists()
         if not create and not exists:
             raise StoreError(f"{self.path}: no results database here (run `mtjo-bench run CONFIG --out {self.folder}` first)")
@@ -256,10 +269,6 @@ class ResultStore:
             raise StoreError(f"{self.path}: the file is empty (0 bytes): it holds no runs, perhaps a truncated copy. "
                              "Restore it from a backup, or delete it to start afresh; it was not modified.")
         if create:
-            try:
-                self.folder.mkdir(parents=True, exist_ok=True)
-            except OSError as e:
-                raise StoreError(f"cannot create output folder {self.folder}: {e.strerror}. Choose a writable --out folder.") from None
             if not os.access(self.folder, os.W_OK):
                 raise StoreError(f"output folder {self.folder} is not writable. Choose a writable --out folder or fix its permissions.")
             if exists and not os.access(self.path, os.W_OK):
@@ -286,6 +295,11 @@ class ResultStore:
             self.conn.executescript(_CLAIMS)
         except sqlite3.DatabaseError as e:
             self.conn.close()
+            if not exists:  # a database this call began (a full disk): not left behind half made, or empty
+                for leftover in (self.path, *(self.path.with_name(self.path.name + x) for x in ("-journal", "-wal", "-shm"))):
+                    leftover.unlink(missing_ok=True)
+                raise StoreError(f"{self.path}: cannot create the results database ({e}); nothing was stored. "
+                                 "Free space or fix the folder, then rerun the same command.") from None
             raise StoreError(f"{self.path}: cannot open the results database ({e}). "
                              "Point --out at an empty folder or at a folder written by mtjo-bench.") from None
 

@@ -510,3 +510,36 @@ def test_without_fork_the_rebuild_runs_in_a_thread(committed, tmp_path, capsys, 
     monkeypatch.setattr(multiprocessing, "get_all_start_methods", lambda: ["spawn"])
     assert main(["report", str(folder)]) == 0
     assert "rebuilt results.sqlite" in capsys.readouterr().out and (folder / "report" / "report.md").is_file()
+
+
+def test_a_rebuild_waits_for_the_folders_lock_so_two_commands_rebuild_it_once(committed, tmp_path):
+    """Two commands on a fresh clone: the one that comes second waits for the first's rebuild
+    (held here by the test), then finds the database; neither builds it beside the other."""
+    import subprocess
+    import sys
+    import time
+
+    from mtjo_bench.framework.locks import folder_lock
+
+    _, out = committed
+    clone = tmp_path / "clone"
+    clone.mkdir()
+    shutil.copy(out / ARCHIVE_NAME, clone)
+    with folder_lock(clone):
+        proc = subprocess.Popen([sys.executable, "-m", "mtjo_bench.framework.cli", "export", str(clone)],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(3.0)
+        assert proc.poll() is None and not (clone / "results.sqlite").exists()  # waiting, nothing built
+        assert not list(clone.glob("results.sqlite*"))
+    stdout, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    assert "rebuilt results.sqlite" in stdout and (clone / "runs.csv").is_file()
+
+
+def test_a_database_whose_creation_fails_is_not_left_behind(tmp_path, monkeypatch):
+    from mtjo_bench.framework import store
+
+    monkeypatch.setattr(store, "_SCHEMA", "CREATE TABLE broken (;")  # fails as a full disk would, mid-creation
+    with pytest.raises(StoreError, match="cannot create the results database .*nothing was stored"):
+        ResultStore(tmp_path / "new")
+    assert list((tmp_path / "new").iterdir()) == []  # no 0-byte file to refuse the folder for ever
