@@ -205,8 +205,14 @@ def describe_changes(old: Any, new: Any, most: int = 3) -> str:
     return text + (f", and {len(found) - most} more" if len(found) > most else "")
 
 
-def _alive(host: str, pid: int) -> bool:
-    """Whether the claiming process may still run (a process on another host is assumed alive)."""
+def _alive(host: str, pid: int, claimed: float | None = None) -> bool:
+    """Whether the process that made a claim at time ``claimed`` may still run.
+
+    A process on another host is assumed alive.  On this host a claim's process is dead
+    when no process has its pid, when it is a zombie (killed, not yet reaped), or when the
+    process with that pid started after the claim was made (the pid was reused: a
+    container whose CLI is PID 1 every time, say; this process itself then).
+    """
     if host != platform.node():
         return True
     try:
@@ -215,7 +221,26 @@ def _alive(host: str, pid: int) -> bool:
         return False
     except PermissionError:
         return True
-    return True
+    started, state = _process_start(pid)
+    if state == "Z":
+        return False
+    return not (claimed is not None and started is not None and started > claimed + 2.0)  # /proc: 1 s steps
+
+
+def _process_start(pid: int) -> tuple[float | None, str | None]:
+    """When process ``pid`` started (epoch seconds) and its state letter, from /proc (Linux);
+    (None, None) where /proc does not say."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+        boot = next(float(line.split()[1]) for line in Path("/proc/stat").read_text().splitlines()
+                    if line.startswith("btime "))
+    except (OSError, StopIteration, ValueError, IndexError):
+        return None, None
+    fields = stat[stat.rindex(")") + 2:].split()  # after "pid (comm) ": state is field 3, starttime field 22
+    try:
+        return boot + int(fields[19]) / os.sysconf("SC_CLK_TCK"), fields[0]
+    except (IndexError, ValueError, OSError):
+        return None, fields[0] if fields else None
 
 
 def _copy_on_write() -> bool:
@@ -479,11 +504,11 @@ class ResultStore:
         """key -> (config hash, run index, owner) of runs another live process is computing."""
         out = {}
         try:
-            rows = self.conn.execute("SELECT key, config_hash, run_index, owner, host, pid FROM claims").fetchall()
+            rows = self.conn.execute("SELECT key, config_hash, run_index, owner, host, pid, claimed FROM claims").fetchall()
         except sqlite3.OperationalError:  # read-only store written before claims existed
             return out
-        for key, h, idx, owner, host, pid in rows:
-            if owner != self._owner and _alive(host, pid):
+        for key, h, idx, owner, host, pid, claimed in rows:
+            if owner != self._owner and _alive(host, pid, claimed):
                 out[key] = (h, int(idx), f"pid {pid} on {host}")
         return out
 

@@ -816,3 +816,29 @@ def test_9_timeout_s_does_not_change_run_keys():
     plain_keys = [s.key for s in expand_runs(resolve_experiment(small_experiment(), host=HOST))]
     limited = expand_runs(resolve_experiment(small_experiment(timeout_s=30), host=HOST))
     assert [s.key for s in limited] == plain_keys and {s.timeout_s for s in limited} == {30.0}
+
+
+def test_7_a_claim_of_a_reused_zombie_or_later_started_pid_is_dead():
+    import time
+
+    from mtjo_bench.framework.store import _alive
+
+    here = platform.node()
+    # our own pid in a claim made before this process started: the pid was reused (a container's PID 1)
+    assert not _alive(here, os.getpid(), time.time() - 24 * 3600 * 365)
+    assert _alive(here, os.getpid(), time.time())  # made by this process (another store of it): alive
+    assert _alive("another-host", 1, time.time())  # another host cannot be checked: assumed alive
+    child = subprocess.Popen(["sleep", "30"])
+    try:
+        assert _alive(here, child.pid, time.time())  # started before its claim, running
+        assert not _alive(here, child.pid, time.time() - 3600)  # started after the claim: another process
+    finally:
+        child.kill()
+    for _ in range(200):  # killed, not reaped: a zombie until wait()
+        if Path(f"/proc/{child.pid}/stat").read_text().split(") ")[1].startswith("Z"):
+            break
+        time.sleep(0.01)
+    try:
+        assert not _alive(here, child.pid, time.time())
+    finally:
+        child.wait()
