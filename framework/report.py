@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, Callable, ClassVar, NamedTuple
 
 from . import blame
 from .errors import ConfigError, StoreError
+from .locks import folder_lock
 from .models import StrictModel
 
 if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a report is built
@@ -199,7 +200,22 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
     ``FAILED_REPORTERS_DIR/<name>.txt`` in ``folder`` (removed when it next builds), and
     ``on_failure`` gets a :class:`ReporterFailure`; without ``on_failure`` the first
     failure's exception is raised once every reporter has had its turn.
+
+    Two reports of one folder (two ``report`` commands, or one beside a ``run`` that builds
+    its own) do not write its files at once: the second waits for the folder's lock.
     """
+    if not Path(folder).is_dir():  # the store says what is missing
+        return _build_reports(folder, names, host=host, on_reporter=on_reporter, html=html, jobs=jobs,
+                              on_failure=on_failure)
+    with folder_lock(folder):
+        return _build_reports(folder, names, host=host, on_reporter=on_reporter, html=html, jobs=jobs,
+                              on_failure=on_failure)
+
+
+def _build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None, *, host: "PluginHost",
+                   on_reporter: Callable[[str], None] | None, html: bool, jobs: int | None,
+                   on_failure: Callable[[ReporterFailure], None] | None) -> list[Path]:
+    """:func:`build_reports` under the folder's lock."""
     from .archive import archived_view
     from .store import ResultStore
 

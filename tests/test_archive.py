@@ -543,3 +543,25 @@ def test_a_database_whose_creation_fails_is_not_left_behind(tmp_path, monkeypatc
     with pytest.raises(StoreError, match="cannot create the results database .*nothing was stored"):
         ResultStore(tmp_path / "new")
     assert list((tmp_path / "new").iterdir()) == []  # no 0-byte file to refuse the folder for ever
+
+
+def test_two_reports_of_one_folder_take_turns(committed, tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    from mtjo_bench.framework.locks import folder_lock
+
+    _, out = committed
+    folder = tmp_path / "f"
+    shutil.copytree(out, folder)
+    shutil.rmtree(folder / "report")
+    (folder / "summary.md").unlink()
+    with folder_lock(folder):  # another report of the folder is being built
+        proc = subprocess.Popen([sys.executable, "-m", "mtjo_bench.framework.cli", "report", str(folder),
+                                 "--reporter", "markdown"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        time.sleep(3.0)
+        assert proc.poll() is None and not (folder / "summary.md").exists()  # it waits its turn
+    _, stderr = proc.communicate(timeout=300)
+    assert proc.returncode == 0, stderr
+    assert (folder / "summary.md").is_file()
