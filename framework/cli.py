@@ -133,7 +133,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # validate every file and option before any run starts (and before the store is opened)
     if args.scheduler is not None and args.executor != "dask":
         raise ConfigError(f"--scheduler {args.scheduler}: a scheduler address is used only with --executor dask "
-                          f"(got --executor {args.executor}); add --executor dask or drop --scheduler")
+                          + (f"(got --executor {args.executor})" if args.executor else "(no --executor given)")
+                          + "; add --executor dask or drop --scheduler")
     step(1, f"validating {len(args.config)} experiment file(s)")
     host = _host()
     exps = [load_experiment(c, host=host) for c in args.config]
@@ -475,6 +476,10 @@ def _cmd_export(args: argparse.Namespace) -> int:
     if args.format == "ioh":
         from .ioh_export import export_ioh
 
+        to = Path(args.to) if args.to else None
+        if to is not None and (to.exists() and not to.is_dir() or any(p.exists() and not p.is_dir() for p in to.parents)):
+            raise ConfigError(f"--to {args.to}: not a folder (a file has that name or holds it); give a folder "
+                              "to write the IOHprofiler files into (it is created if missing)")
         with ResultStore(args.dir, create=False) as store:
             done = export_ioh(store, args.to or Path(args.dir) / "ioh", args.experiment)
         print(f"wrote {done.runs} runs in IOHprofiler format ({done.files} files) to {done.folder}"

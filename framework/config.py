@@ -40,6 +40,7 @@ __all__ = [
     "Variant",
     "ProblemSetup",
     "load_experiment",
+    "read_toml",
     "resolve_experiment",
     "algorithm_of",
     "format_validation_error",
@@ -533,13 +534,26 @@ def load_experiment(path: str | Path, *, host: PluginHost) -> ResolvedExperiment
     from .library import experiment_path
 
     p = experiment_path(path)  # a file, else a built-in name such as "demo"
+    return resolve_experiment(read_toml(p), source=str(p), base_dir=p.parent, host=host)
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """The TOML file ``path`` as a dict; :class:`ConfigError` in one line for a file that is not UTF-8
+    TOML (a byte-order mark, and nesting too deep to read, named as such)."""
     try:
-        raw = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as e:
-        raise ConfigError(f"{p}: not valid TOML: {e}") from None
+        text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as e:
-        raise ConfigError(f"{p}: not UTF-8 text: {e}") from None
-    return resolve_experiment(raw, source=str(p), base_dir=p.parent, host=host)
+        raise ConfigError(f"{path}: not UTF-8 text: {e}") from None
+    if text.startswith("\ufeff"):
+        raise ConfigError(f"{path}: the file starts with a byte-order mark (U+FEFF), which TOML does not allow; "
+                          "save it as UTF-8 without BOM")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(f"{path}: not valid TOML: {e}") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: arrays or tables nested too deeply to read; an experiment needs a few "
+                          "levels at most") from None
 
 
 def resolve_experiment(

@@ -842,3 +842,26 @@ def test_7_a_claim_of_a_reused_zombie_or_later_started_pid_is_dead():
         assert not _alive(here, child.pid, time.time())
     finally:
         child.wait()
+
+
+@pytest.mark.parametrize("content, expect", [
+    ("a = " + "[" * 3000 + "]" * 3000 + "\n", "nested too deeply to read"),
+    ("\ufeffname = 'x'\n", "starts with a byte-order mark (U+FEFF)"),
+], ids=["deep-nesting", "bom"])
+def test_12_an_unreadable_toml_file_is_one_line(tmp_path, content, expect):
+    cfg = tmp_path / "e.toml"
+    cfg.write_text(content, encoding="utf-8")
+    assert expect in one_line_error(cli_here("validate", str(cfg)))
+
+
+def test_12_export_to_a_file_and_a_stray_scheduler_are_one_line(tmp_path):
+    cfg = write_toml(tmp_path / "t.toml", name="t")
+    out = tmp_path / "out"
+    assert cli_here("run", str(cfg), "--out", str(out), "--executor", "serial", "--quiet", "--no-report").returncode == 0
+    a_file = tmp_path / "file.txt"
+    a_file.write_text("x")
+    for to in (a_file, a_file / "below"):
+        line = one_line_error(cli_here("export", str(out), "--format", "ioh", "--to", str(to)))
+        assert f"--to {to}: not a folder" in line
+    line = one_line_error(cli_here("run", str(cfg), "--out", str(out), "--scheduler", "x:1"))
+    assert "(no --executor given)" in line

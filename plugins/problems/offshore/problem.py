@@ -8,13 +8,12 @@ against point k.  The reference of every parameter and CHOOSE decision is
 
 from __future__ import annotations
 
-import tomllib
 from typing import Any, ClassVar, Literal, Mapping, Sequence
 
 import numpy as np
 from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
 
-from mtjo_bench.framework.config import format_validation_error
+from mtjo_bench.framework.config import format_validation_error, read_toml
 from mtjo_bench.framework.errors import ConfigError
 from mtjo_bench.framework.library import data_file
 from mtjo_bench.framework.models import StrictModel
@@ -286,9 +285,9 @@ def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) ->
         raise ConfigError(f"{key}: give a TOML file path (string) or an inline table, got {value!r}")
     path = data_file(key, value, base_dir)  # a path, else a built-in name such as "scenario1"
     try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise ConfigError(f"{key} = {value!r}: {path} is not valid UTF-8 TOML: {e}") from None
+        data = read_toml(path)
+    except ConfigError as e:
+        raise ConfigError(f"{key} = {value!r}: {e}") from None
     try:
         spec.model_validate(data)
     except ValidationError as e:
