@@ -227,6 +227,22 @@ def _alive(host: str, pid: int, claimed: float | None = None) -> bool:
     return not (claimed is not None and started is not None and started > claimed + 2.0)  # /proc: 1 s steps
 
 
+def _writable(folder: Path) -> bool:
+    """Whether files can be made in ``folder`` (``os.access`` says yes to root even where an
+    immutable attribute or a read-only mount says no: this tries)."""
+    if not os.access(folder, os.W_OK):
+        return False
+    if not hasattr(os, "geteuid") or os.geteuid() != 0:  # for other users os.access tells the truth
+        return True
+    probe = folder / f".mtjo-write-probe-{os.getpid()}"
+    try:
+        probe.touch()
+    except OSError:
+        return False
+    probe.unlink(missing_ok=True)
+    return True
+
+
 def _process_start(pid: int) -> tuple[float | None, str | None]:
     """When process ``pid`` started (epoch seconds) and its state letter, from /proc (Linux);
     (None, None) where /proc does not say."""
@@ -301,7 +317,7 @@ class ResultStore:
         # nothing below writes to an existing file before _inspect has passed: a refused file
         # is left byte-identical (a read-write connection, unlike a read-only one, removes the
         # -wal / -shm files it opened when it closes)
-        self.conn = self._connect()
+        self.conn = self._connect(create)
         if exists:
             try:
                 self._inspect()
@@ -328,8 +344,14 @@ class ResultStore:
             raise StoreError(f"{self.path}: cannot open the results database ({e}). "
                              "Point --out at an empty folder or at a folder written by mtjo-bench.") from None
 
-    def _connect(self) -> sqlite3.Connection:
+    def _connect(self, create: bool = True) -> sqlite3.Connection:
+        wal = self.path.with_name(self.path.name + "-wal")
         try:
+            if not create and not _writable(self.folder) and not (wal.exists() and wal.stat().st_size):
+                # a read-only folder (a shared mount, an archive of results): SQLite cannot make the -shm file
+                # a WAL database is read with, so the file is opened as immutable; with no pending -wal
+                # content nothing is hidden by that
+                return sqlite3.connect(f"{self.path.resolve().as_uri()}?immutable=1", uri=True, timeout=30.0)
             return sqlite3.connect(self.path, timeout=30.0)
         except sqlite3.Error as e:
             raise StoreError(f"{self.path}: cannot open the results database ({e}). "

@@ -865,3 +865,25 @@ def test_12_export_to_a_file_and_a_stray_scheduler_are_one_line(tmp_path):
         assert f"--to {to}: not a folder" in line
     line = one_line_error(cli_here("run", str(cfg), "--out", str(out), "--scheduler", "x:1"))
     assert "(no --executor given)" in line
+
+
+def test_8_a_read_only_results_folder_can_be_read(tmp_path):
+    cfg = write_toml(tmp_path / "t.toml", name="t")
+    out = tmp_path / "out"
+    assert cli_here("run", str(cfg), "--out", str(out), "--executor", "serial", "--quiet", "--no-report").returncode == 0
+    made_read_only = subprocess.run(["chattr", "+i", str(out)], capture_output=True).returncode == 0
+    if not made_read_only:  # chattr needs root and a file system that has the attribute
+        os.chmod(out, 0o555)
+        if os.access(out, os.W_OK):
+            pytest.skip("cannot make a folder read-only here (root without chattr)")
+    try:
+        shown = cli_here("show", str(out))
+        assert shown.returncode == 0 and "t: sphere" in shown.stdout, shown.stderr
+        csv = tmp_path / "runs.csv"
+        assert cli_here("export", str(out), "--csv", str(csv)).returncode == 0 and csv.is_file()
+    finally:
+        if made_read_only:
+            subprocess.run(["chattr", "-i", str(out)], check=True)
+        else:
+            os.chmod(out, 0o755)
+    assert sorted(p.name for p in out.iterdir()) == ["results.sqlite"]  # nothing left in it
