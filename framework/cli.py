@@ -191,6 +191,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 progress.update(task, completed=i)
 
             executor = make_executor(args.executor, host=host, jobs=args.jobs, scheduler=args.scheduler)
+            if args.scheduler is not None:  # an unreachable scheduler is refused before the store is touched
+                executor.connect()
             summary = run_experiment(exp, out, executor=executor, on_result=on_result, on_start=on_start,
                                      new_version=args.new_version)
             failed_total += summary.failed

@@ -95,11 +95,21 @@ class DaskExecutor(Executor):
             self._client = d.Client(self._cluster, set_as_default=False)
         else:
             try:
+                # an address Dask cannot parse is refused before a Client exists (a failed one spends a minute
+                # closing itself when it is collected)
+                from distributed.comm.addressing import parse_address
+                from distributed.comm.registry import get_backend
+
+                get_backend(parse_address(self.scheduler)[0])
                 self._client = d.Client(self.scheduler, set_as_default=False, timeout=self.connect_timeout)
-            except OSError as e:
+            except (OSError, ValueError, TypeError) as e:  # unreachable, or an address Dask cannot parse
                 raise ConfigError(f"--scheduler {self.scheduler}: cannot connect to the Dask scheduler "
                                   f"({e}). Start it with `dask scheduler` and check the address.") from None
         return self._client
+
+    def connect(self) -> None:
+        """Connect to the scheduler now (``ConfigError`` when it cannot be reached), not at the first run."""
+        self._connect()
 
     def _local_cluster(self, d: Any) -> Any:
         try:

@@ -887,3 +887,16 @@ def test_8_a_read_only_results_folder_can_be_read(tmp_path):
         else:
             os.chmod(out, 0o755)
     assert sorted(p.name for p in out.iterdir()) == ["results.sqlite"]  # nothing left in it
+
+
+def test_13_a_scheduler_that_cannot_be_reached_changes_nothing_stored(tmp_path):
+    pytest.importorskip("distributed")
+    out = tmp_path / "out"
+    assert cli_here("run", str(write_toml(tmp_path / "a.toml")), "--out", str(out), "--executor", "serial",
+                    "--quiet", "--no-report").returncode == 0
+    before = sha(out / "results.sqlite")
+    edited = write_toml(tmp_path / "b.toml", runs=5)  # more runs: it would be registered anew
+    line = one_line_error(cli_here("run", str(edited), "--out", str(out), "--executor", "dask",
+                                   "--scheduler", "garbage://x:1"))
+    assert "--scheduler garbage://x:1: cannot connect to the Dask scheduler (unknown address scheme" in line
+    assert sha(out / "results.sqlite") == before  # the experiment was not registered before connecting
