@@ -249,7 +249,12 @@ def write_archive(folder: str | Path, history_digits: Any = _KEEP) -> Path:
     """
     folder = Path(folder)
     target = folder / ARCHIVE_NAME
-    kept = archive_digits(folder)
+    try:
+        kept = archive_digits(folder)
+    except StoreError:
+        # an unreadable archive (empty, truncated) beside the database it is written from: the
+        # database holds every run, so the archive is written anew from it (lossless, its digits unknown)
+        kept = None
     digits = kept if history_digits is _KEEP else history_digits
     if digits is not None and not (DIGITS_RANGE[0] <= int(digits) <= DIGITS_RANGE[1]):
         raise StoreError(f"history_digits = {digits} is out of range: use {DIGITS_RANGE[0]}-{DIGITS_RANGE[1]} "

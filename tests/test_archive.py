@@ -565,3 +565,14 @@ def test_two_reports_of_one_folder_take_turns(committed, tmp_path):
     _, stderr = proc.communicate(timeout=300)
     assert proc.returncode == 0, stderr
     assert (folder / "summary.md").is_file()
+
+
+@pytest.mark.parametrize("damage", [b"", b"\xfd7zXZ\x00 truncated"], ids=["empty", "truncated"])
+def test_a_damaged_archive_beside_its_database_is_written_anew_from_it(committed, tmp_path, damage):
+    cfgs, out = committed
+    folder = tmp_path / "f"
+    shutil.copytree(out, folder)
+    (folder / ARCHIVE_NAME).write_bytes(damage)
+    assert main(["run", *map(str, cfgs), "--out", str(folder), "--executor", "serial", "--quiet", "--no-report",
+                 "--archive"]) == 0
+    assert (folder / ARCHIVE_NAME).read_bytes() == (out / ARCHIVE_NAME).read_bytes()  # the same content again
