@@ -49,6 +49,7 @@ import hashlib
 import json
 import lzma
 import math
+import os
 import shutil
 import sqlite3
 import tempfile
@@ -424,6 +425,24 @@ def is_unchanged_copy(folder: str | Path) -> bool:
             and row[0] == hashlib.sha256(src.read_bytes()).hexdigest())
 
 
+_VIEW_PREFIX = "mtjo-archived-"
+
+
+def _remove_stale_views() -> None:
+    """Remove the temporary views left by processes that died (kill -9 during a report): their
+    folder names carry the pid of the process that made them."""
+    for old in Path(tempfile.gettempdir()).glob(f"{_VIEW_PREFIX}*-*"):
+        pid = old.name[len(_VIEW_PREFIX):].split("-", 1)[0]
+        if not pid.isdigit():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            shutil.rmtree(old, ignore_errors=True)
+        except PermissionError:  # another user's process, alive
+            pass
+
+
 @contextmanager
 def archived_view(folder: str | Path) -> Iterator[Path]:
     """A folder holding the results as ``folder``'s archive has them: ``folder`` itself when
@@ -436,7 +455,8 @@ def archived_view(folder: str | Path) -> Iterator[Path]:
     if not has_archive(folder) or not (folder / DB_NAME).exists() or is_unchanged_copy(folder):
         yield folder
         return
-    tmp = Path(tempfile.mkdtemp(prefix="mtjo-archived-"))
+    _remove_stale_views()
+    tmp = Path(tempfile.mkdtemp(prefix=f"{_VIEW_PREFIX}{os.getpid()}-"))
     try:
         src = archive_path(folder)
         assert src is not None

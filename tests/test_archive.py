@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import lzma
+import os
 import shutil
 from pathlib import Path
 
@@ -576,3 +577,30 @@ def test_a_damaged_archive_beside_its_database_is_written_anew_from_it(committed
     assert main(["run", *map(str, cfgs), "--out", str(folder), "--executor", "serial", "--quiet", "--no-report",
                  "--archive"]) == 0
     assert (folder / ARCHIVE_NAME).read_bytes() == (out / ARCHIVE_NAME).read_bytes()  # the same content again
+
+
+def test_a_view_left_by_a_dead_process_is_removed_by_the_next(committed, tmp_path, monkeypatch):
+    import subprocess
+    import sys
+    import tempfile
+
+    from mtjo_bench.framework import archive
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    (tmp_path / "tmp").mkdir()
+    dead = int(subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True,
+                              text=True).stdout)
+    stale = tmp_path / "tmp" / f"mtjo-archived-{dead}-abc"
+    alive = tmp_path / "tmp" / f"mtjo-archived-{os.getpid()}-def"
+    for d in (stale, alive):
+        d.mkdir()
+        (d / "results.sqlite").write_bytes(b"x")
+    _, out = committed
+    folder = tmp_path / "f"
+    shutil.copytree(out, folder)
+    with ResultStore(folder) as store:  # a change: the database is no longer a copy of the archive
+        store.conn.execute("UPDATE runs SET wall_time = wall_time + 1")
+        store.conn.commit()
+    with archive.archived_view(folder) as view:
+        assert view != folder and view.parent == tmp_path / "tmp"
+    assert not stale.exists() and alive.exists()  # a live process's view is left alone
