@@ -724,6 +724,13 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
+        if argv is None and threading.current_thread() is threading.main_thread():
+            # the console script: its work is done and the exit code is chosen; a signal in the
+            # interpreter's last moments (flushing, tearing modules down) must not replace that code
+            # with a death by signal or a traceback
+            for sig in (signal.SIGTERM, signal.SIGINT):
+                if signal.getsignal(sig) is not None:
+                    signal.signal(sig, signal.SIG_IGN)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -313,6 +313,27 @@ def test_sigterm_is_one_line_and_exit_143(monkeypatch, capsys):
     assert signal.getsignal(signal.SIGTERM) is before  # restored for whoever called main
 
 
+def test_the_console_script_ignores_signals_once_its_exit_code_is_chosen(monkeypatch):
+    """A SIGTERM or Ctrl-C in the interpreter's last moments, after the command finished, must
+    not turn its exit code into a death by signal: main() called as the console script (no
+    argv) leaves both ignored; called with argv (by a program or a test), it leaves them alone."""
+    import signal
+    import sys
+
+    from mtjo_bench.framework import cli
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        monkeypatch.setattr(sys, "argv", ["mtjo-bench", "scenarios", "--width", "100"])
+        assert cli.main(["scenarios", "--width", "100"]) == 0
+        assert {s: signal.getsignal(s) for s in before} == before
+        assert cli.main() == 0
+        assert signal.getsignal(signal.SIGTERM) is signal.SIG_IGN and signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+    finally:
+        for s, h in before.items():
+            signal.signal(s, h)
+
+
 def test_show_bolds_a_leader_whose_configuration_another_label_repeats():
     import pandas as pd
     from rich.console import Console
