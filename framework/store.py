@@ -292,6 +292,9 @@ class ResultStore:
         self.problems: list[str] = []
         self._owner = f"{platform.node()}:{os.getpid()}:{secrets.token_hex(4)}"
         if create:
+            if self.folder.is_symlink() and not self.folder.exists():
+                raise StoreError(f"output folder {self.folder} is a symbolic link to {os.readlink(self.folder)}, which "
+                                 "does not exist; create that folder or point --out elsewhere")
             try:
                 self.folder.mkdir(parents=True, exist_ok=True)
             except OSError as e:

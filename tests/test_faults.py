@@ -900,3 +900,12 @@ def test_13_a_scheduler_that_cannot_be_reached_changes_nothing_stored(tmp_path):
                                    "--scheduler", "garbage://x:1"))
     assert "--scheduler garbage://x:1: cannot connect to the Dask scheduler (unknown address scheme" in line
     assert sha(out / "results.sqlite") == before  # the experiment was not registered before connecting
+
+
+def test_17_a_dangling_symlink_out_says_where_it_points(tmp_path):
+    link = tmp_path / "out"
+    link.symlink_to(tmp_path / "missing")
+    line = one_line_error(cli_here("run", str(write_toml(tmp_path / "a.toml")), "--out", str(link),
+                                   "--executor", "serial", "--quiet", "--no-report"))
+    assert f"is a symbolic link to {tmp_path / 'missing'}, which does not exist" in line
+    assert not (tmp_path / "missing").exists()
