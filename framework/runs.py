@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import signal
 import threading
 import time
@@ -177,8 +178,20 @@ def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
 
     That holds for ``SystemExit`` (a plugin calling ``sys.exit()``) and any other
     ``BaseException`` too; only ``KeyboardInterrupt`` (Ctrl-C, and SIGTERM through the
-    CLI's handler) passes through, to stop the experiment as an interruption.
+    CLI's handler) passes through, to stop the experiment as an interruption.  A plugin
+    that changes the working folder has it changed back after its run (the results
+    folder may be a relative path).
     """
+    cwd = os.getcwd()
+    try:
+        return _execute_run(spec, host)
+    finally:
+        if os.getcwd() != cwd:
+            os.chdir(cwd)
+
+
+def _execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
+    """:func:`execute_run` in the working folder it was called in."""
     version = package_version()
     reached = [0]  # iterations completed, stored with a failed run
     try:

@@ -357,3 +357,24 @@ def test_ctrl_c_inside_a_run_still_stops_the_experiment(tmp_path, host_with):
     raw["algorithms"].insert(0, {"label": "I", "optimizer": "interrupted"})
     with pytest.raises(KeyboardInterrupt):
         run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+
+
+def test_a_plugin_that_changes_the_working_folder_has_it_changed_back(tmp_path, host_with, monkeypatch):
+    import os
+
+    class Wanderer(Optimizer):
+        name = "wanderer"
+        Params = OptimizerParams
+
+        def step(self, state, ctx):
+            os.chdir(tmp_path / "elsewhere")
+            return state.X.copy()
+
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.chdir(tmp_path)
+    host = host_with(_registering(Wanderer))
+    raw = small_experiment(runs=1)
+    raw["algorithms"] = [{"label": "W", "optimizer": "wanderer"}, {"label": "T", "optimizer": "tjo"}]
+    summary = run_experiment(resolve_experiment(raw, host=host), "out", executor=SerialExecutor(host=host))
+    assert summary.ok == 2 and os.getcwd() == str(tmp_path)
+    assert (tmp_path / "out" / "results.sqlite").is_file() and not (tmp_path / "elsewhere" / "out").exists()
