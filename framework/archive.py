@@ -55,7 +55,7 @@ import sqlite3
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator
 
 from .errors import StoreError
 from .locks import folder_lock
@@ -443,13 +443,23 @@ def _remove_stale_views() -> None:
             pass
 
 
+def _run_counts(db: Path) -> tuple[int, int]:
+    """(runs, finished runs) in the database ``db``."""
+    with sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True) as conn:
+        n, ok = conn.execute("SELECT COUNT(*), COALESCE(SUM(status = 'ok'), 0) FROM runs").fetchone()
+    return int(n), int(ok)
+
+
 @contextmanager
-def archived_view(folder: str | Path) -> Iterator[Path]:
+def archived_view(folder: str | Path,
+                  on_stale: Callable[[tuple[int, int], tuple[int, int]], None] | None = None) -> Iterator[Path]:
     """A folder holding the results as ``folder``'s archive has them: ``folder`` itself when
     it has no archive (or only the archive), or when its database is an unchanged rebuild
     of the archive (:func:`is_unchanged_copy`), else a temporary folder with a database
     rebuilt from the archive (removed afterwards).  Reports of an archived folder read
     from it, so they equal what a fresh clone rebuilds from the committed archive.
+    ``on_stale((runs, finished), (runs, finished))`` is called when the folder's database
+    and its archive hold different numbers of runs (the database first).
     """
     folder = Path(folder)
     if not has_archive(folder) or not (folder / DB_NAME).exists() or is_unchanged_copy(folder):
@@ -462,6 +472,13 @@ def archived_view(folder: str | Path) -> Iterator[Path]:
         assert src is not None
         shutil.copy2(src, tmp / src.name)
         load_archive(tmp)
+        if on_stale is not None:  # the folder's database moved on (an interrupted run): the caller says so
+            try:
+                here, archived = _run_counts(folder / DB_NAME), _run_counts(tmp / DB_NAME)
+            except sqlite3.Error:  # the folder's own database is read and judged by the store
+                here = archived = (0, 0)
+            if here != archived:
+                on_stale(here, archived)
         yield tmp
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

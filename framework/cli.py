@@ -465,8 +465,17 @@ def _cmd_report(args: argparse.Namespace) -> int:
 
     _restore(args.dir, while_restoring=prepare)
     report_failures: list = []
+
+    def stale(here: tuple[int, int], archived: tuple[int, int]) -> None:
+        from .archive import ARCHIVE_NAME
+
+        print(f"warning: {args.dir}: its database holds {here[0]} runs ({here[1]} finished), its archive "
+              f"{ARCHIVE_NAME} {archived[0]} ({archived[1]} finished): the report is built from the archive (what a "
+              "clone rebuilds), while show and export read the database. Rerun the run command with --archive "
+              "to bring the archive up to date.", file=sys.stderr)
+
     _print_reports(build_reports(args.dir, args.reporter or None, host=host, on_reporter=starting, html=args.html,
-                                 jobs=args.jobs, on_failure=report_failures.append))
+                                 jobs=args.jobs, on_failure=report_failures.append, on_stale=stale))
     _print_report_failures(report_failures, started)
     return 1 if report_failures else 0
 

@@ -186,14 +186,16 @@ def _check_html(classes: list[tuple[str, Any]], host: "PluginHost") -> None:
 def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None = None, *,
                   host: "PluginHost", on_reporter: Callable[[str], None] | None = None,
                   html: bool = False, jobs: int | None = None,
-                  on_failure: Callable[[ReporterFailure], None] | None = None) -> list[Path]:
+                  on_failure: Callable[[ReporterFailure], None] | None = None,
+                  on_stale: Callable[[tuple[int, int], tuple[int, int]], None] | None = None) -> list[Path]:
     """Run the reporters ``names`` of ``host`` (default: those the stored experiments name) on ``folder``.
 
     ``on_reporter(name)`` is called as each reporter starts; ``html`` asks the reporters
     that can (``"html" in formats``) for their HTML page and SVG figures too; ``jobs``
     is the number of processes a reporter may draw figures in (default: all cores).
     A folder with a results archive is reported from the archive's content
-    (:func:`~mtjo_bench.framework.archive.archived_view`).
+    (:func:`~mtjo_bench.framework.archive.archived_view`; ``on_stale`` is called when the
+    folder's database holds other runs than its archive).
 
     A reporter that raises (or whose ``build`` does not return a list of paths) fails
     alone: the others still build.  Its traceback is written to
@@ -206,20 +208,21 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
     """
     if not Path(folder).is_dir():  # the store says what is missing
         return _build_reports(folder, names, host=host, on_reporter=on_reporter, html=html, jobs=jobs,
-                              on_failure=on_failure)
+                              on_failure=on_failure, on_stale=on_stale)
     with folder_lock(folder):
         return _build_reports(folder, names, host=host, on_reporter=on_reporter, html=html, jobs=jobs,
-                              on_failure=on_failure)
+                              on_failure=on_failure, on_stale=on_stale)
 
 
 def _build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None, *, host: "PluginHost",
                    on_reporter: Callable[[str], None] | None, html: bool, jobs: int | None,
-                   on_failure: Callable[[ReporterFailure], None] | None) -> list[Path]:
+                   on_failure: Callable[[ReporterFailure], None] | None,
+                   on_stale: Callable[[tuple[int, int], tuple[int, int]], None] | None = None) -> list[Path]:
     """:func:`build_reports` under the folder's lock."""
     from .archive import archived_view
     from .store import ResultStore
 
-    with archived_view(folder) as source, ResultStore(source, create=False) as store:
+    with archived_view(folder, on_stale) as source, ResultStore(source, create=False) as store:
         if not names:
             # the reporters named by the stored experiments, in order, else the defaults
             wanted: list[str] = []

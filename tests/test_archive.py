@@ -604,3 +604,18 @@ def test_a_view_left_by_a_dead_process_is_removed_by_the_next(committed, tmp_pat
     with archive.archived_view(folder) as view:
         assert view != folder and view.parent == tmp_path / "tmp"
     assert not stale.exists() and alive.exists()  # a live process's view is left alone
+
+
+def test_a_report_says_when_the_database_has_moved_on_from_the_archive(committed, tmp_path, capsys):
+    _, out = committed
+    folder = tmp_path / "f"
+    shutil.copytree(out, folder)
+    assert main(["report", str(folder), "--reporter", "markdown"]) == 0
+    assert "warning:" not in capsys.readouterr().err  # the database and the archive agree
+    with ResultStore(folder) as store:  # an interrupted run: runs stored, the archive not rewritten
+        store.conn.execute("DELETE FROM runs WHERE run_index = 0")
+        store.conn.commit()
+    assert main(["report", str(folder), "--reporter", "markdown"]) == 0
+    err = capsys.readouterr().err
+    assert "its database holds 20 runs (20 finished), its archive results.jsonl.xz 24 (24 finished)" in err, err
+    assert "the report is built from the archive" in err
