@@ -471,7 +471,10 @@ def archived_view(folder: str | Path,
         src = archive_path(folder)
         assert src is not None
         shutil.copy2(src, tmp / src.name)
-        load_archive(tmp)
+        try:
+            load_archive(tmp)
+        except StoreError as e:  # name the user's file, not the temporary copy it was read from
+            raise StoreError(str(e).replace(str(tmp / src.name), str(src)).replace(str(tmp), str(folder))) from None
         if on_stale is not None:  # the folder's database moved on (an interrupted run): the caller says so
             try:
                 here, archived = _run_counts(folder / DB_NAME), _run_counts(tmp / DB_NAME)

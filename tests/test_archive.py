@@ -619,3 +619,16 @@ def test_a_report_says_when_the_database_has_moved_on_from_the_archive(committed
     err = capsys.readouterr().err
     assert "its database holds 20 runs (20 finished), its archive results.jsonl.xz 24 (24 finished)" in err, err
     assert "the report is built from the archive" in err
+
+
+def test_a_damaged_archive_beside_a_database_is_named_as_the_users_file(committed, tmp_path, capsys):
+    _, out = committed
+    folder = tmp_path / "f"
+    shutil.copytree(out, folder)
+    with ResultStore(folder) as store:  # not a copy of the archive: the report rebuilds a view from it
+        store.conn.execute("UPDATE runs SET wall_time = wall_time + 1")
+        store.conn.commit()
+    (folder / ARCHIVE_NAME).write_bytes(b"not xz")
+    assert main(["report", str(folder), "--reporter", "markdown"]) == 2
+    err = capsys.readouterr().err
+    assert str(folder / ARCHIVE_NAME) in err and "mtjo-archived-" not in err, err
