@@ -154,6 +154,8 @@ class Context:
     def _evaluate(self, X: np.ndarray) -> Evaluated:
         """:meth:`evaluate` of an (n, d) array already checked (the loop's own, from ``_checked``)."""
         X = self.repair(X)
+        if not X.flags.writeable:  # the read-only state itself (nothing was repaired): a problem may write its input
+            X = X.copy()
         n = X.shape[0]
         allowed = n if self.remaining is None else min(n, self.remaining)
         evaluated = np.zeros(n, dtype=bool)
@@ -674,7 +676,8 @@ class Search:
         m, team = self.problem.n_agents, self.team
         agents: list[AgentOutcome] = []
         for i in range(m):
-            ev = _problem_output(self.problem, self.problem.evaluate(team[i][None, :], agent=i,
+            # a copy: the best is read-only, and a problem may write its input
+            ev = _problem_output(self.problem, self.problem.evaluate(np.array(team[i][None, :]), agent=i,
                                                                      team=team if m > 1 else None), 1)
             agents.append(
                 AgentOutcome(

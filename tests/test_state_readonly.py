@@ -188,3 +188,49 @@ def test_check_reports_a_write_to_the_state(monkeypatch):
     monkeypatch.setattr(_StrategyWriter, "hook", "end_of_iteration")
     verdicts = {r.check: r for r in check_strategy("state_writing_strategy", host)}
     assert not verdicts["state"].passed and "strategy 'state_writing_strategy' wrote to state.X" in verdicts["state"].detail
+
+
+def test_a_problem_that_writes_its_input_in_place_works_whatever_the_optimizer_returns(tmp_path, host_with):
+    """An optimizer may return the read-only state itself (no move this iteration); the problem
+    then still gets an array it may clip in place, as a problem written from the README might."""
+    from conftest import small_experiment
+
+    from mtjo_bench import Evaluation, Optimizer, OptimizerParams, Problem, ProblemParams, hookimpl
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.executors import SerialExecutor
+    from mtjo_bench.framework.experiment import run_experiment
+    from mtjo_bench.framework.store import ResultStore
+
+    class Clipping(Problem):
+        name = "clipping_sphere"
+        Params = ProblemParams
+
+        def bounds(self, agent=0):
+            return np.full(3, -1.0), np.full(3, 1.0)
+
+        def evaluate(self, X, agent=0, team=None):
+            X[X < -0.5] = -0.5  # in place, on its own input
+            return Evaluation((X**2).sum(axis=1), np.zeros(len(X)), {})
+
+    class Still(Optimizer):
+        name = "still"
+        Params = OptimizerParams
+
+        def step(self, state, ctx):
+            return state.X  # the state itself, read-only
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_problems(self, registry):
+            registry.add(Clipping)
+
+        @hookimpl
+        def mtjo_register_optimizers(self, registry):
+            registry.add(Still)
+
+    host = host_with(Plugin())
+    raw = small_experiment(runs=1, problem={"name": "clipping_sphere"},
+                           algorithms=[{"label": "S", "optimizer": "still"}], bound_handling="random")
+    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+    runs = ResultStore(tmp_path).runs_frame()
+    assert summary.failed == 0 and (runs["status"] == "ok").all(), runs["error"].tolist()
