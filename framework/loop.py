@@ -219,11 +219,7 @@ class Context:
     def _through_strategies(self, hook: str, value: np.ndarray, fix: str) -> np.ndarray:
         """``value`` passed through every strategy's ``hook``; each output is checked and blamed on its strategy."""
         for s in self.strategies:
-            try:
-                out = getattr(s, hook)(self.state, self, value)
-            except (ValueError, StateWriteError) as e:
-                _blame(e, f"strategy {s.name!r}", f"{hook}() (iteration {self.state.t})", fix)
-                raise
+            out = _call_plugin("strategy", s, hook, self.state.t, fix, self.state, self, value)
             value = _hook_output(s, hook, out, np.shape(value))
         return value
 
@@ -337,6 +333,16 @@ _STRATEGY_FIX = "change rows through ctx.accept() or ctx.restart() instead and k
 _ARRAY_FIELD = re.compile(r"\.(X|fitness|violation|pbest_X|pbest_f|pbest_v|ind_stall|best_x|lower|upper)\b")
 _FRAMEWORK_DIR = str(Path(__file__).resolve().parent)
 _NUMPY_DIR = str(Path(np.__file__).resolve().parent)
+
+
+def _call_plugin(kind: str, plugin: Optimizer | Strategy, hook: str, t: int | None, fix: str, *args: Any) -> Any:
+    """``plugin.hook(*args)``; a write to the framework's state inside it is re-raised naming the
+    plugin, the hook and the iteration ``t`` (:func:`_blame`; the names are built only then)."""
+    try:
+        return getattr(plugin, hook)(*args)
+    except (ValueError, StateWriteError) as e:
+        _blame(e, f"{kind} {plugin.name!r}", f"{hook}()" + (f" (iteration {t})" if t is not None else ""), fix)
+        raise
 
 
 def _blame(e: Exception, who: str, where: str, fix: str) -> None:
@@ -600,17 +606,9 @@ class Search:
             self._eps0[i] = _evaluate_initial(ctx, self.comparison.epsilon)
             self.team[i] = st.best_x  # read-only and replaced, never written: shared without a copy
             opt = self.optimizers[i]
-            try:
-                opt.setup(st, ctx)
-            except (ValueError, StateWriteError) as e:
-                _blame(e, f"optimizer {opt.name!r}", "setup()", _OPTIMIZER_FIX)
-                raise
+            _call_plugin("optimizer", opt, "setup", None, _OPTIMIZER_FIX, st, ctx)
             for s in self.strategies[i]:
-                try:
-                    s.setup(st, ctx)
-                except (ValueError, StateWriteError) as e:
-                    _blame(e, f"strategy {s.name!r}", "setup()", _STRATEGY_FIX)
-                    raise
+                _call_plugin("strategy", s, "setup", None, _STRATEGY_FIX, st, ctx)
             self._histories[i].append((0, ctx.evaluations, st.best_f, st.best_v))
 
     def active_agents(self) -> list[int]:
@@ -642,26 +640,14 @@ class Search:
             if self.comparison.epsilon is not None:
                 _set(st, "comparison", self.comparison.epsilon.level(self._eps0[i], st.progress))
             best_before = (st.best_f, st.best_v)
-            try:  # costs nothing unless it raises
-                out = opt.step(st, ctx)
-            except (ValueError, StateWriteError) as e:
-                _blame(e, f"optimizer {opt.name!r}", f"step() (iteration {t})", _OPTIMIZER_FIX)
-                raise
+            out = _call_plugin("optimizer", opt, "step", t, _OPTIMIZER_FIX, st, ctx)
             cand = out if isinstance(out, Evaluated) else ctx._evaluate(_checked(opt, out, st, t))
             _checked(opt, cand.X, st, t)
             ctx.accept(np.arange(st.n), cand, force=opt.selection == "replace")
             for s in self.strategies[i]:
-                try:
-                    s.after_update(st, ctx)
-                except (ValueError, StateWriteError) as e:
-                    _blame(e, f"strategy {s.name!r}", f"after_update() (iteration {t})", _STRATEGY_FIX)
-                    raise
+                _call_plugin("strategy", s, "after_update", t, _STRATEGY_FIX, st, ctx)
             for s in self.strategies[i]:
-                try:
-                    s.end_of_iteration(st, ctx)
-                except (ValueError, StateWriteError) as e:
-                    _blame(e, f"strategy {s.name!r}", f"end_of_iteration() (iteration {t})", _STRATEGY_FIX)
-                    raise
+                _call_plugin("strategy", s, "end_of_iteration", t, _STRATEGY_FIX, st, ctx)
             improved = st.comparison.better(st.best_f, st.best_v, best_before[0], best_before[1])
             _set(st, "stall", 0 if improved else st.stall + 1)
             stalls = st.ind_stall.base  # the writable array behind the read-only view
