@@ -282,14 +282,14 @@ def write_archive(folder: str | Path, history_digits: Any = _KEEP) -> Path:
     return target
 
 
-def load_archive(folder: str | Path) -> int:
-    """Build ``folder/results.sqlite`` from the folder's archive (:func:`archive_path`);
-    return the number of runs.
+def load_archive(folder: str | Path, archive: Path | None = None) -> int:
+    """Build ``folder/results.sqlite`` from the folder's archive (:func:`archive_path`), or
+    from the archive file ``archive`` where it is; return the number of runs.
 
     Refuses to touch an existing database.
     """
     folder = Path(folder)
-    src, db = archive_path(folder), folder / DB_NAME
+    src, db = archive if archive is not None else archive_path(folder), folder / DB_NAME
     if src is None:
         raise StoreError(f"{folder}: no results archive ({ARCHIVE_NAME}) to rebuild the database from")
     if db.exists():
@@ -470,11 +470,7 @@ def archived_view(folder: str | Path,
     try:
         src = archive_path(folder)
         assert src is not None
-        shutil.copy2(src, tmp / src.name)
-        try:
-            load_archive(tmp)
-        except StoreError as e:  # name the user's file, not the temporary copy it was read from
-            raise StoreError(str(e).replace(str(tmp / src.name), str(src)).replace(str(tmp), str(folder))) from None
+        load_archive(tmp, src)  # read where it is: a damaged archive is named as the user's file
         if on_stale is not None:  # the folder's database moved on (an interrupted run): the caller says so
             try:
                 here, archived = _run_counts(folder / DB_NAME), _run_counts(tmp / DB_NAME)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import traceback
 from abc import ABC, abstractmethod
@@ -206,23 +207,12 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
     Two reports of one folder (two ``report`` commands, or one beside a ``run`` that builds
     its own) do not write its files at once: the second waits for the folder's lock.
     """
-    if not Path(folder).is_dir():  # the store says what is missing
-        return _build_reports(folder, names, host=host, on_reporter=on_reporter, html=html, jobs=jobs,
-                              on_failure=on_failure, on_stale=on_stale)
-    with folder_lock(folder):
-        return _build_reports(folder, names, host=host, on_reporter=on_reporter, html=html, jobs=jobs,
-                              on_failure=on_failure, on_stale=on_stale)
-
-
-def _build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None, *, host: "PluginHost",
-                   on_reporter: Callable[[str], None] | None, html: bool, jobs: int | None,
-                   on_failure: Callable[[ReporterFailure], None] | None,
-                   on_stale: Callable[[tuple[int, int], tuple[int, int]], None] | None = None) -> list[Path]:
-    """:func:`build_reports` under the folder's lock."""
     from .archive import archived_view
     from .store import ResultStore
 
-    with archived_view(folder, on_stale) as source, ResultStore(source, create=False) as store:
+    # a missing folder is left to the store to name
+    lock = folder_lock(folder) if Path(folder).is_dir() else contextlib.nullcontext()
+    with lock, archived_view(folder, on_stale) as source, ResultStore(source, create=False) as store:
         if not names:
             # the reporters named by the stored experiments, in order, else the defaults
             wanted: list[str] = []
