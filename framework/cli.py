@@ -488,7 +488,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
         from .ioh_export import export_ioh
 
         to = Path(args.to) if args.to else None
-        if to is not None and (to.exists() and not to.is_dir() or any(p.exists() and not p.is_dir() for p in to.parents)):
+        if to is not None and any(p.exists() and not p.is_dir() for p in (to, *to.parents)):
             raise ConfigError(f"--to {args.to}: not a folder (a file has that name or holds it); give a folder "
                               "to write the IOHprofiler files into (it is created if missing)")
         with ResultStore(args.dir, create=False) as store:
