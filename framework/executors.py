@@ -15,6 +15,7 @@ import multiprocessing as mp
 import multiprocessing.connection
 import os
 import threading
+import time
 from abc import ABC, abstractmethod
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -97,12 +98,78 @@ def _pool(ctx, workers: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_exit_with_parent)
 
 
+# how long a worker gets to end after SIGTERM before it is killed (it only has to exit)
+_TERMINATE_GRACE = 5.0
+
+
+def _dead(procs, timeout: float | None = 0) -> list:
+    """The sentinels of the processes of ``procs`` that have ended, waiting up to ``timeout``
+    seconds (``None``: until all have) for all of them to end."""
+    sentinels = [p.sentinel for p in procs]
+    deadline = None if timeout is None else time.monotonic() + timeout
+    while True:
+        ready = mp.connection.wait(sentinels, timeout=0)
+        if len(ready) == len(sentinels) or (deadline is not None and time.monotonic() >= deadline):
+            return ready
+        mp.connection.wait([s for s in sentinels if s not in ready],
+                           timeout=None if deadline is None else max(0.0, deadline - time.monotonic()))
+
+
 def _stop_workers(pool: ProcessPoolExecutor) -> None:
     """End a pool's workers now (an interrupted command does not wait for the runs in flight;
-    they are not stored, and a resume runs them again)."""
-    for proc in list(getattr(pool, "_processes", {}).values()):
-        if proc.is_alive():
+    they are not stored, and a resume runs them again).
+
+    A worker can be ended between the length header and the body of a large result.
+    The pool's reader thread then waits for the rest, and the pool cannot shut down: the
+    parent holds a write end of the result pipe itself, so the pipe never reaches its
+    end.  Once the workers are gone, that write end is closed: the reader gets
+    end-of-file, takes the pool as broken and ends.
+    """
+    procs = list((getattr(pool, "_processes", None) or {}).values())
+    # the sentinels tell who has ended without reaping (the pool's own thread reaps its workers)
+    ended = _dead(procs)
+    for proc in procs:
+        if proc.sentinel not in ended:
             proc.terminate()
+    if len(_dead(procs, _TERMINATE_GRACE)) < len(procs):
+        for proc in procs:
+            if proc.sentinel not in _dead([proc]):  # a plugin may have made it ignore SIGTERM
+                proc.kill()
+        _dead(procs, None)
+    results = getattr(pool, "_result_queue", None)
+    if results is not None:
+        results._writer.close()  # unused in the parent: workers write results, the parent reads
+
+
+# how often a waiting pool is checked for a dead worker whose death it has not noticed
+_POLL = 1.0
+# how long a worker may be dead before the pool counts as stuck (it notices at once
+# when it can: a death it does not see within this time is a reader stuck in a result)
+_STUCK_AFTER = 5.0
+
+
+def _wait_done(pool: ProcessPoolExecutor, futures) -> set[Future]:
+    """Wait until one of ``futures`` is done, as :func:`concurrent.futures.wait` does.
+
+    A worker killed from outside (the OOM killer, ``kill -9``) between the header and the
+    body of a result leaves the pool's reader waiting for the rest, and the pool never
+    learns of the death.  A worker that stays dead for ``_STUCK_AFTER`` seconds without
+    the pool breaking is taken as that case: the others are stopped and the pipe is
+    closed (:func:`_stop_workers`), the pool breaks, and the runs in flight are retried
+    one at a time, as after any worker death.
+    """
+    dead_since: float | None = None
+    while True:
+        done, _ = wait(futures, timeout=_POLL, return_when=FIRST_COMPLETED)
+        if done:
+            return done
+        if not _dead(list((getattr(pool, "_processes", None) or {}).values())):
+            dead_since = None
+        elif dead_since is None:
+            dead_since = time.monotonic()
+        elif time.monotonic() - dead_since > _STUCK_AFTER:
+            _stop_workers(pool)
+            dead_since = None
 
 
 def _died(spec: RunSpec, detail: str) -> RunResult:
@@ -134,7 +201,7 @@ class ProcessExecutor(Executor):
         try:
             futures: dict[Future, RunSpec] = {pool.submit(execute_in_worker, s): s for s in pending}
             while futures:
-                done, _ = wait(futures, return_when=FIRST_COMPLETED)
+                done = _wait_done(pool, futures)
                 broken = False
                 for f in done:
                     spec = futures.pop(f)
@@ -167,7 +234,9 @@ class ProcessExecutor(Executor):
                 if pool is None:
                     pool = _pool(self._ctx, 1)
                 try:
-                    res = pool.submit(execute_in_worker, spec).result()
+                    future = pool.submit(execute_in_worker, spec)
+                    _wait_done(pool, [future])
+                    res = future.result()
                 except BrokenProcessPool as e:
                     res = _died(spec, str(e) or type(e).__name__)
                     pool.shutdown(wait=True)

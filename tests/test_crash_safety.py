@@ -275,6 +275,115 @@ def test_an_interrupted_pool_ends_its_workers_instead_of_waiting_for_their_runs(
         assert proc.exitcode == -signal.SIGTERM
 
 
+def _write_half_a_result() -> None:
+    """In a pool worker: write the length header of a 1 MiB result and a few bytes of its
+    body into the pool's result pipe (found in the frame of the pool's worker loop)."""
+    import struct
+    frame = sys._getframe()
+    while "result_queue" not in frame.f_locals:
+        frame = frame.f_back
+    os.write(frame.f_locals["result_queue"]._writer.fileno(), struct.pack("!i", 1 << 20) + b"part of a result")
+
+
+def _forked_pool(monkeypatch, stand_in, runs: int):
+    """A one-worker process executor whose workers fork from this process and run
+    ``stand_in`` in place of the worker entry point, and the specs of ``runs`` runs."""
+    import multiprocessing as mp
+
+    from mtjo_bench.framework import executors
+
+    monkeypatch.setattr(executors, "execute_in_worker", stand_in)
+    raw = {"name": "cut", "runs": runs, "seed": 1, "population": 10, "budget": {"iterations": 10},
+           "problem": {"name": "sphere", "params": {"dim": 3}},
+           "algorithms": [{"label": "RS", "optimizer": "random_search"}]}
+    ex = executors.ProcessExecutor(jobs=1)
+    ex._ctx = mp.get_context("fork")
+    return ex, expand_runs(resolve_experiment(raw, host=HOST))
+
+
+def _half_sent_result(spec):
+    """Stand-in for the worker's entry point: write the length header of a result and part
+    of its body into the pool's result pipe, then never finish, like a worker ended between
+    the two writes of a large result."""
+    _write_half_a_result()
+    Path(os.environ["MTJO_TEST_MARKER"]).touch()
+    time.sleep(HANG_GUARD)
+
+
+def _dies_mid_result(spec):
+    """Stand-in for the worker's entry point: run 0 ends its worker between the header and
+    the body of its result (as the OOM killer can), the others run as usual."""
+    if spec.run_index != 0:
+        return execute_run(spec, get_host())
+    _write_half_a_result()
+    os._exit(1)
+
+
+def test_a_worker_that_dies_mid_result_fails_its_run_and_the_others_go_on(monkeypatch):
+    """Without a check of its own, the pool never learns of this death: its reader waits
+    for the rest of the result, and the experiment hangs."""
+    import threading
+
+    from mtjo_bench.framework import executors
+
+    monkeypatch.setattr(executors, "_STUCK_AFTER", 0.5)
+    monkeypatch.setattr(executors, "_POLL", 0.1)
+    ex, specs = _forked_pool(monkeypatch, _dies_mid_result, runs=3)
+    results = []
+    consumer = threading.Thread(target=lambda: results.extend(ex.map(specs)), daemon=True)
+    consumer.start()
+    consumer.join(120.0)  # a hang guard, not a speed check: this takes about a second
+    assert not consumer.is_alive(), "the pool never noticed the worker that died mid-result"
+    by_index = {r.spec.run_index: r for r in results}
+    assert sorted(by_index) == [0, 1, 2] and len(results) == 3
+    assert by_index[0].status == "failed" and "worker process died" in by_index[0].error
+    assert by_index[1].status == by_index[2].status == "ok"
+
+
+def test_an_interrupted_pool_whose_worker_was_cut_off_mid_result_still_shuts_down(tmp_path, monkeypatch):
+    """SIGTERM can end a worker between the header and the body of its result: the pool's
+    reader then waits for bytes that never come, and a plain shutdown waits for it forever
+    (the CLI hung at exit after SIGTERM)."""
+    import threading
+
+    from mtjo_bench.framework import executors
+
+    marker = tmp_path / "half-sent"
+    monkeypatch.setenv("MTJO_TEST_MARKER", str(marker))
+    pools = []
+    real_pool = executors._pool
+    monkeypatch.setattr(executors, "_pool", lambda ctx, n: pools.append(real_pool(ctx, n)) or pools[-1])
+    ex, specs = _forked_pool(monkeypatch, _half_sent_result, runs=1)
+    returned = threading.Event()
+    hung, workers = [], []
+
+    def interrupt_then_watch():
+        deadline = time.monotonic() + HANG_GUARD
+        while not marker.exists() and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(0.5)  # the pool's reader is now blocked inside the half-sent result
+        workers.extend(pools[0]._processes.values())
+        signal.setitimer(signal.ITIMER_REAL, 0.01)  # Ctrl-C, delivered to the main thread
+        if not returned.wait(120.0):  # a hang guard, not a speed check: shutting down takes < 1 s
+            hung.append(True)
+            pools[0]._result_queue._writer.close()  # release the hang so that the test can fail
+
+    previous = signal.signal(signal.SIGALRM, lambda *a: (_ for _ in ()).throw(KeyboardInterrupt()))
+    watcher = threading.Thread(target=interrupt_then_watch, daemon=True)
+    try:
+        watcher.start()
+        with pytest.raises(KeyboardInterrupt):
+            list(ex.map(specs))
+        returned.set()
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+        returned.set()
+        watcher.join()
+    assert not hung, "the interrupted pool could not shut down: its reader waits for the rest of a result"
+    assert len(workers) == 1 and workers[0].exitcode == -signal.SIGTERM  # ended, not awaited
+
+
 # ---------------------------------------------------------------- a worker that dies
 CRASH_MODULE = '''
 """Test plugin: random sampling that can end its own process."""
