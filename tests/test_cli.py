@@ -258,17 +258,23 @@ def test_readme_plugin_example_installs_lists_and_runs(example_plugin, tmp_path)
     folder, env = example_plugin
     listed = env.run("list", "--width", "220").stdout
     assert re.search(r"gaussian_es\s+│\s+mtjo-example-plugin 0\.1\.0", listed), listed
+    assert re.search(r"spring_design\s+│\s+mtjo-example-plugin 0\.1\.0", listed), listed
     out = env.run("run", folder / "experiment.toml", "--out", tmp_path / "r", "--jobs", "2", "--quiet")
     assert "6 run(s) done, 0 failed" in out.stdout  # worker processes discovered the plugin too
     # the README's last step: the contract checks, from the CLI and from the plugin's own test
     checked = env.run("check", "gaussian_es", "--width", "160")
     assert "gaussian_es: 8 of 8 checks passed" in checked.stdout, checked.stdout
+    checked = env.run("check", "spring_design", "--width", "160")  # the package's problem
+    assert "spring_design: 7 of 7 checks passed" in checked.stdout, checked.stdout
+    spring = env.run("run", folder / "spring.toml", "--out", tmp_path / "s", "--jobs", "2", "--quiet")
+    assert "30 run(s) done, 0 failed" in spring.stdout
     own = subprocess.run([env.python, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist",
                           "test_mtjo_example_plugin.py"], cwd=folder, capture_output=True, text=True,
                          timeout=1800)
-    assert own.returncode == 0 and "1 passed" in own.stdout, own.stdout + own.stderr
+    assert own.returncode == 0 and "2 passed" in own.stdout, own.stdout + own.stderr
     # the running environment was not touched
-    assert "gaussian_es" not in cli("list", "--width", "220").stdout
+    assert "gaussian_es" not in (listed_here := cli("list", "--width", "220").stdout)
+    assert "spring_design" not in listed_here
 
 
 def test_readme_shows_the_example_plugin_verbatim():
