@@ -10,40 +10,36 @@ executors, store, statistics); everything concrete in :mod:`mtjo_bench.plugins`.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
 
-from .framework import (
-    BlockInfo,
-    Budget,
-    ComparisonRule,
-    ConfigError,
-    Context,
-    Evaluated,
-    Evaluation,
-    ExtendedFloat,
-    FiniteFloat,
-    MtjoError,
-    Optimizer,
-    OptimizerParams,
-    PluginError,
-    Problem,
-    ProblemParams,
-    Reporter,
-    ReporterOptions,
-    Search,
-    SearchState,
-    StoreError,
-    Strategy,
-    StrategyParams,
-    StrictModel,
-    hookimpl,
-    run_search,
-)
-
-try:
-    __version__ = version("mtjo-bench")
-except PackageNotFoundError:  # a checkout that is not installed
-    __version__ = "0+unknown"
+if TYPE_CHECKING:
+    from .framework import (
+        BlockInfo,
+        Budget,
+        ComparisonRule,
+        ConfigError,
+        Context,
+        Evaluated,
+        Evaluation,
+        ExtendedFloat,
+        FiniteFloat,
+        MtjoError,
+        Optimizer,
+        OptimizerParams,
+        PluginError,
+        Problem,
+        ProblemParams,
+        Reporter,
+        ReporterOptions,
+        Search,
+        SearchState,
+        StoreError,
+        Strategy,
+        StrategyParams,
+        StrictModel,
+        hookimpl,
+        run_search,
+    )
 
 __all__ = [
     "BlockInfo", "Budget", "ComparisonRule", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
@@ -52,3 +48,30 @@ __all__ = [
     "ReporterOptions", "Search", "SearchState", "StoreError", "Strategy", "StrategyParams", "StrictModel", "__version__", "hookimpl",
     "run_search",
 ]
+#: the names above re-exported from :mod:`mtjo_bench.framework`, imported on first use
+#: (PEP 562): ``import mtjo_bench`` stays cheap, so that the console script starts without
+#: the framework and turns a Ctrl-C during its imports into one line (:mod:`mtjo_bench._console`)
+_API = frozenset(__all__) - {"__version__"}
+
+
+def __getattr__(name: str) -> Any:
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            value = version("mtjo-bench")
+        except PackageNotFoundError:  # a checkout that is not installed
+            value = "0+unknown"
+        globals()[name] = value
+        return value
+    if name in _API:
+        from . import framework
+
+        value = getattr(framework, name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'mtjo_bench' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | _API | {"__version__"})

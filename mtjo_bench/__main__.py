@@ -1,5 +1,5 @@
 """``python -m mtjo_bench`` runs the command-line interface."""
 
-from mtjo_bench.framework.cli import main
+from mtjo_bench._console import main
 
 raise SystemExit(main())

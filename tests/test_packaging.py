@@ -40,6 +40,45 @@ def test_the_installed_namespace_is_mtjo_bench():
     assert optimizers.__name__ == "mtjo_bench.plugins.optimizers"
 
 
+def test_importing_the_top_package_loads_no_framework_until_a_name_is_used():
+    """The console script imports ``mtjo_bench`` first; kept light, a Ctrl-C that early is one
+    line (``mtjo_bench._console``), and the API names still resolve on first use."""
+    import subprocess
+    import sys
+
+    code = ("import sys, mtjo_bench\n"
+            "assert not [m for m in sys.modules if m.startswith('mtjo_bench.')], sorted(sys.modules)\n"
+            "from mtjo_bench import *\n"
+            "assert Optimizer is sys.modules['mtjo_bench.framework'].Optimizer\n"
+            "assert set(mtjo_bench.__all__) <= set(dir(mtjo_bench))\n"
+            "print(mtjo_bench.__version__)\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0 and res.stdout.strip() == mtjo_bench.__version__, res.stderr
+    with pytest.raises(AttributeError, match="no attribute 'Optimiser'"):
+        mtjo_bench.Optimiser  # noqa: B018 - a misspelt name is an AttributeError, as without lazy loading
+
+
+def test_a_ctrl_c_while_the_console_script_imports_is_one_line_and_exit_130():
+    import subprocess
+    import sys
+
+    code = ("import sys\n"
+            "class Interrupt:\n"
+            "    def find_spec(self, name, path=None, target=None):\n"
+            "        if name == 'mtjo_bench.framework.cli':\n"
+            "            raise KeyboardInterrupt\n"
+            "sys.meta_path.insert(0, Interrupt())\n"
+            "from mtjo_bench._console import main\n"
+            "sys.exit(main())\n")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert (res.returncode, res.stderr) == (130, "mtjo-bench: interrupted while starting; nothing was done\n")
+
+
+def test_the_console_script_is_the_guarded_entry_point():
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    assert cfg["project"]["scripts"] == {"mtjo-bench": "mtjo_bench._console:main"}
+
+
 # ------------------------------------------------------------------ the built wheel
 # building the wheel and a venv for it costs about 10 s of CPU: these run with the long
 # tests (`pytest -m slow`, in .ci/run, which also installs the wheel with its dependencies)
