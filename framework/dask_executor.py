@@ -14,8 +14,11 @@ and recorded as a failed run, while the other runs go on.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import secrets
+import signal
+import threading
 from typing import Any, Iterable, Iterator
 
 from .errors import ConfigError
@@ -26,6 +29,31 @@ __all__ = ["DaskExecutor"]
 
 _MISSING = ("--executor dask needs dask.distributed, which is not installed: "
             "pip install 'mtjo-bench[dask]' (or pip install 'dask[distributed]')")
+
+
+@contextlib.contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Hold SIGINT back from this thread, and from every thread and process started meanwhile.
+
+    A terminal's Ctrl-C goes to the whole process group, the local cluster's worker
+    processes included, and each of them printed its own traceback.  The signal mask is
+    inherited by threads and (through fork and exec) processes: the cluster's event-loop
+    thread starts inside this block, and the worker processes it starts, now or when a
+    nanny restarts one, never receive SIGINT.  This process does: a Ctrl-C that comes
+    meanwhile waits and is delivered when the block ends, and the command stops as usual.
+    """
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    from multiprocessing import resource_tracker
+
+    # started now, not by the cluster: starting it unblocks SIGINT in the thread that does
+    resource_tracker.ensure_running()
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _import_distributed() -> Any:
@@ -113,14 +141,15 @@ class DaskExecutor(Executor):
 
     def _local_cluster(self, d: Any) -> Any:
         try:
-            return d.LocalCluster(
-                n_workers=self.jobs, threads_per_worker=1, processes=True,
-                host="127.0.0.1", scheduler_port=0, dashboard_address=None,
-                worker_dashboard_address=None,
-                # no dashboard; the scheduler's small HTTP endpoint (health,
-                # metrics) on a random loopback port instead of the fixed 8787
-                scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
-            )
+            with _sigint_held():
+                return d.LocalCluster(
+                    n_workers=self.jobs, threads_per_worker=1, processes=True,
+                    host="127.0.0.1", scheduler_port=0, dashboard_address=None,
+                    worker_dashboard_address=None,
+                    # no dashboard; the scheduler's small HTTP endpoint (health,
+                    # metrics) on a random loopback port instead of the fixed 8787
+                    scheduler_kwargs={"dashboard": False, "dashboard_address": "127.0.0.1:0"},
+                )
         except (RuntimeError, OSError) as e:  # a worker process failed to start, no free port
             raise ConfigError(f"--executor dask: cannot start a local Dask cluster of {self.jobs} "
                               f"worker(s) on 127.0.0.1 ({e}). Try fewer --jobs or --executor process.") from None

@@ -22,6 +22,7 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -210,9 +211,10 @@ def test_sigkill_of_process_group_then_resume_stores_every_run_once(tmp_path):
     _kill_and_resume(tmp_path, "process", ("--jobs", "2"), group=True)
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("executor", ["serial", "process"])
-def test_sigterm_of_the_cli_stops_cleanly_then_resume_stores_every_run_once(tmp_path, executor):
+def _signal_mid_run_then_resume(tmp_path: Path, executor: str, send: Callable[[int], None]) -> tuple[int, str]:
+    """Start a long experiment in its own session, ``send(pid)`` once 3 runs are stored, wait for
+    the CLI and its workers to end, resume, and check that every run is stored exactly once.
+    The stopped CLI's exit code and stderr."""
     cfg = write_config(tmp_path / "big.toml", runs=KILL_RUNS, iterations=KILL_ITERS, problems=("sphere", "rastrigin"))
     out = tmp_path / "out"
     db = out / DB_NAME
@@ -225,16 +227,13 @@ def test_sigterm_of_the_cli_stops_cleanly_then_resume_stores_every_run_once(tmp_
             assert proc.poll() is None, f"finished before it could be stopped: {proc.stderr.read()}"
             assert time.monotonic() < deadline, "no run was stored in time"
             time.sleep(0.02)
-        os.kill(proc.pid, signal.SIGTERM)  # the CLI alone, as a service manager does
+        send(proc.pid)
         err = proc.communicate(timeout=HANG_GUARD)[1]
     finally:
         if proc.poll() is None:
-            proc.kill()
+            os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    assert proc.returncode == 143, err
-    assert err.strip().splitlines() == ["mtjo-bench: terminated (SIGTERM); finished runs are stored, rerun the "
-                                        "same command to resume"], err
-    deadline = time.monotonic() + 10
+    deadline = time.monotonic() + 30
     while survivors := live_group_members(proc.pid):  # its workers went with it
         assert time.monotonic() < deadline, f"workers survived: {survivors}"
         time.sleep(0.1)
@@ -244,6 +243,31 @@ def test_sigterm_of_the_cli_stops_cleanly_then_resume_stores_every_run_once(tmp_
     assert f"{before} already stored" in res.stdout
     counts = per_key_counts(db)
     assert len(counts) == 2 * 2 * KILL_RUNS and set(counts.values()) == {1} and integrity(db) == "ok"
+    return proc.returncode, err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("executor", ["serial", "process"])
+def test_sigterm_of_the_cli_stops_cleanly_then_resume_stores_every_run_once(tmp_path, executor):
+    # the CLI alone, as a service manager does
+    code, err = _signal_mid_run_then_resume(tmp_path, executor, lambda pid: os.kill(pid, signal.SIGTERM))
+    assert code == 143, err
+    assert err.strip().splitlines() == ["mtjo-bench: terminated (SIGTERM); finished runs are stored, rerun the "
+                                        "same command to resume"], err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("executor", ["process", "dask"])
+def test_ctrl_c_in_a_terminal_is_one_line_from_the_whole_process_group(tmp_path, executor):
+    """A terminal's Ctrl-C goes to every process of the foreground group: the CLI and its
+    workers (the Dask cluster's too).  Only the CLI answers: no worker's traceback."""
+    if executor == "dask":
+        pytest.importorskip("distributed")
+    code, err = _signal_mid_run_then_resume(tmp_path, executor, lambda pid: os.killpg(pid, signal.SIGINT))
+    assert code == 130, err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert err.strip().splitlines()[-1] == ("mtjo-bench: interrupted; finished runs are stored, rerun the same "
+                                           "command to resume"), err
 
 
 def test_an_interrupted_pool_ends_its_workers_instead_of_waiting_for_their_runs(monkeypatch):

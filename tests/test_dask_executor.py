@@ -90,3 +90,37 @@ def test_unreachable_scheduler_gives_clear_error():
     with pytest.raises(ConfigError, match=r"--scheduler tcp://127.0.0.1:9: cannot connect"):
         ex._connect()
     ex.close()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads the signal mask from /proc")
+def test_processes_the_local_cluster_starts_never_receive_a_terminals_ctrl_c():
+    """Threads started while the local cluster starts, and the processes they start, keep
+    SIGINT blocked, even after one of them starts multiprocessing's resource tracker (which
+    unblocks SIGINT in the thread that starts it); the main thread gets its mask back."""
+    import subprocess
+
+    code = """if True:
+        import signal, subprocess, threading
+        from multiprocessing import resource_tracker
+        from mtjo_bench.framework.dask_executor import _sigint_held
+
+        def child_blocks_sigint():
+            status = subprocess.run(["cat", "/proc/self/status"], capture_output=True, text=True).stdout
+            mask = int([l for l in status.splitlines() if l.startswith("SigBlk")][0].split()[1], 16)
+            return bool(mask & (1 << (signal.SIGINT - 1)))
+
+        seen = []
+        def cluster_thread():  # what the cluster's event-loop thread does: start the tracker, then workers
+            resource_tracker.ensure_running()
+            seen.append(child_blocks_sigint())
+
+        with _sigint_held():
+            t = threading.Thread(target=cluster_thread)
+            t.start()
+            t.join()
+        print(seen[0], signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, set()))
+    """
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split() == ["True", "False"]
+
