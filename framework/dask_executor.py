@@ -21,7 +21,7 @@ import signal
 import threading
 from typing import Any, Iterable, Iterator
 
-from .errors import ConfigError
+from .errors import ConfigError, ExecutorError
 from .executors import Executor, _died, execute_in_worker
 from .runs import RunResult, RunSpec
 
@@ -54,6 +54,21 @@ def _sigint_held() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+@contextlib.contextmanager
+def _quiet(*loggers: str) -> Iterator[None]:
+    """Let the named loggers pass only critical messages meanwhile."""
+    import logging
+
+    levels = {name: logging.getLogger(name).level for name in loggers}
+    try:
+        for name in loggers:
+            logging.getLogger(name).setLevel(logging.CRITICAL)
+        yield
+    finally:
+        for name, level in levels.items():
+            logging.getLogger(name).setLevel(level)
 
 
 def _import_distributed() -> Any:
@@ -103,6 +118,7 @@ class DaskExecutor(Executor):
         # keys are derived from run keys; the token keeps two clients of one
         # shared scheduler from colliding on a stale task of the same key
         self._token = secrets.token_hex(4)
+        self._lost = False  # the connection to the scheduler was lost
 
     # ------------------------------------------------------------ lifecycle
     def _connect(self) -> Any:
@@ -156,7 +172,13 @@ class DaskExecutor(Executor):
 
     def close(self) -> None:
         if self._client is not None:
-            self._client.close()
+            if self._lost:
+                # closing cancels the client's attempts to reconnect, and Dask logs each cancelled
+                # attempt as an error with its traceback: the one line about the loss says it all
+                with _quiet("distributed.client", "distributed.utils"):
+                    self._client.close()
+            else:
+                self._client.close()
             self._client = None
         if self._cluster is not None:
             self._cluster.close()
@@ -179,7 +201,8 @@ class DaskExecutor(Executor):
                 yield self._result(fut, spec)
                 fut.release()
         finally:
-            if futures:  # the consumer stopped early (interrupt, store error)
+            # the consumer stopped early (interrupt, store error); a lost scheduler has dropped them already
+            if futures and client.status == "running":
                 client.cancel(list(futures))
 
     def _result(self, fut: Any, spec: RunSpec) -> RunResult:
@@ -190,7 +213,15 @@ class DaskExecutor(Executor):
         except self._distributed.KilledWorker as exc:
             return _died(spec, f"Dask gave the task up after it killed {exc.allowed_failures + 1} "
                                f"workers, last {exc.last_worker.address}")
+        except self._distributed.utils.CancelledError as exc:  # FutureCancelledError since 2024.x
+            # nobody here cancelled it (that happens only after the consumer stopped): the task
+            # was dropped by the scheduler, or with the connection to it, and never ran to an end
+            self._lost = True
+            where = f"at {self.scheduler}" if self.scheduler else "of the local cluster"
+            raise ExecutorError(f"--executor dask: lost the Dask scheduler {where} ({getattr(exc, 'reason', exc)}); "
+                                "every finished run is stored and the others are still pending. Restart the "
+                                "scheduler (or give another --scheduler) and rerun the same command to resume") from None
         except Exception as exc:  # noqa: BLE001 - recorded as the run's error
             # execute_run turns every plugin exception into a failed result, so what
-            # arrives here is infrastructure (unpicklable result, cancelled task)
+            # arrives here is infrastructure (an unpicklable result)
             return RunResult(spec=spec, status="failed", error=f"Dask task failed: {type(exc).__name__}: {exc}")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["MtjoError", "ConfigError", "PluginError", "StoreError", "StateWriteError"]
+__all__ = ["MtjoError", "ConfigError", "PluginError", "StoreError", "StateWriteError", "ExecutorError"]
 
 
 class MtjoError(Exception):
@@ -28,3 +28,12 @@ class StateWriteError(MtjoError):
     ``memory`` is assigned; the run loop re-raises it, and an in-place write to one of the
     state's read-only arrays, naming the plugin, and the run fails.
     """
+
+
+class ExecutorError(MtjoError):
+    """The executor lost what runs the tasks (the Dask scheduler): the experiment stops.
+
+    The runs it had not finished are not the runs' fault and are not stored as failed:
+    they stay pending, and rerunning the same command computes them.
+    """
+

@@ -211,14 +211,16 @@ def test_sigkill_of_process_group_then_resume_stores_every_run_once(tmp_path):
     _kill_and_resume(tmp_path, "process", ("--jobs", "2"), group=True)
 
 
-def _signal_mid_run_then_resume(tmp_path: Path, executor: str, send: Callable[[int], None]) -> tuple[int, str]:
+def _signal_mid_run_then_resume(tmp_path: Path, executor: str, send: Callable[[int], None],
+                                extra: tuple[str, ...] = ("--jobs", "2"),
+                                before_resume: Callable[[Path], None] | None = None) -> tuple[int, str]:
     """Start a long experiment in its own session, ``send(pid)`` once 3 runs are stored, wait for
-    the CLI and its workers to end, resume, and check that every run is stored exactly once.
-    The stopped CLI's exit code and stderr."""
+    the CLI and its workers to end, call ``before_resume(db)``, resume, and check that every run
+    is stored exactly once.  The stopped CLI's exit code and stderr."""
     cfg = write_config(tmp_path / "big.toml", runs=KILL_RUNS, iterations=KILL_ITERS, problems=("sphere", "rastrigin"))
     out = tmp_path / "out"
     db = out / DB_NAME
-    cmd = run_cmd(cfg, out, executor, "--jobs", "2")
+    cmd = run_cmd(cfg, out, executor, *extra)
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     deadline = time.monotonic() + HANG_GUARD
@@ -237,6 +239,8 @@ def _signal_mid_run_then_resume(tmp_path: Path, executor: str, send: Callable[[i
     while survivors := live_group_members(proc.pid):  # its workers went with it
         assert time.monotonic() < deadline, f"workers survived: {survivors}"
         time.sleep(0.1)
+    if before_resume is not None:
+        before_resume(db)
     before = sum(per_key_counts(db).values())
     res = subprocess.run(cmd, capture_output=True, text=True, timeout=HANG_GUARD)
     assert res.returncode == 0, res.stderr
@@ -268,6 +272,59 @@ def test_ctrl_c_in_a_terminal_is_one_line_from_the_whole_process_group(tmp_path,
     assert "Traceback" not in err and "KeyboardInterrupt" not in err, err
     assert err.strip().splitlines()[-1] == ("mtjo-bench: interrupted; finished runs are stored, rerun the same "
                                            "command to resume"), err
+
+
+def _free_port() -> int:
+    import socket
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _dask_cluster(address: str, port: int) -> list[subprocess.Popen]:
+    """A Dask scheduler on ``port`` and two single-threaded workers, each in its own session."""
+    sched = subprocess.Popen([PY, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port", str(port),
+                              "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                             start_new_session=True)
+    worker = subprocess.Popen([PY, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1", "--nworkers", "2",
+                               "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                              start_new_session=True)
+    return [sched, worker]
+
+
+def _end(procs: list[subprocess.Popen]) -> None:
+    for proc in procs:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+
+
+@pytest.mark.slow
+def test_a_lost_dask_scheduler_stops_the_experiment_in_one_line_and_fails_no_run(tmp_path):
+    """The runs the scheduler took with it are nobody's fault: they stay pending (not stored as
+    failed, which the report would count against their optimizer), and a rerun computes them."""
+    pytest.importorskip("distributed")
+    port = _free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    cluster = _dask_cluster(address, port)
+
+    def restart(db: Path) -> None:
+        with sqlite3.connect(db) as con:
+            statuses = dict(con.execute("SELECT status, COUNT(*) FROM runs GROUP BY status").fetchall())
+        assert set(statuses) == {"ok"} and statuses["ok"] < 2 * 2 * KILL_RUNS, statuses
+        _end(cluster)
+        cluster[:] = _dask_cluster(address, port)  # restarted where it was
+
+    try:
+        code, err = _signal_mid_run_then_resume(tmp_path, "dask", lambda pid: os.killpg(cluster[0].pid, signal.SIGKILL),
+                                                extra=("--scheduler", address), before_resume=restart)
+    finally:
+        _end(cluster)
+    assert code == 2, err
+    assert err.splitlines() == [f"mtjo-bench: error: --executor dask: lost the Dask scheduler at {address} "
+                                "(scheduler-connection-lost); every finished run is stored and the others are "
+                                "still pending. Restart the scheduler (or give another --scheduler) and rerun "
+                                "the same command to resume"], err
 
 
 def test_an_interrupted_pool_ends_its_workers_instead_of_waiting_for_their_runs(monkeypatch):
