@@ -21,7 +21,7 @@ from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wai
 from concurrent.futures.process import BrokenProcessPool
 from typing import Iterable, Iterator
 
-from .errors import ConfigError
+from .errors import ConfigError, ExecutorError
 from .registry import PluginHost, get_host
 from .runs import RunResult, RunSpec, execute_run
 
@@ -172,6 +172,19 @@ def _wait_done(pool: ProcessPoolExecutor, futures) -> set[Future]:
             dead_since = None
 
 
+class _WorkerStartFailed(Exception):
+    """A worker process could not be started: its forkserver died, or a fork found no memory."""
+
+
+def _submit(pool: ProcessPoolExecutor, spec: RunSpec) -> Future:
+    """``pool.submit`` for one run; submitting may start a worker, and a start that fails is
+    :class:`_WorkerStartFailed` (not the run's fault: the run is retried in a fresh pool)."""
+    try:
+        return pool.submit(execute_in_worker, spec)
+    except (EOFError, OSError) as e:
+        raise _WorkerStartFailed(f"{type(e).__name__}: {e}") from None
+
+
 def _died(spec: RunSpec, detail: str) -> RunResult:
     return RunResult(spec=spec, status="failed", error=f"worker process died while executing this run ({detail})")
 
@@ -193,13 +206,39 @@ class ProcessExecutor(Executor):
         self._ctx = worker_context()
 
     def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
-        pending = list(specs)
-        if not pending:
-            return
+        """Every run in a pool of ``jobs`` workers.
+
+        A worker that cannot be started (its forkserver was killed: a new one is started with
+        the next pool) ends that pool without blaming a run; the runs not yet returned go to a
+        fresh pool.  Two such failures in a row, with no run returned between them, stop the
+        experiment (:class:`ExecutorError`): every finished run is stored, the others pending.
+        """
+        remaining: dict[str, list[RunSpec]] = {}
+        for s in specs:
+            remaining.setdefault(s.key, []).append(s)
+        failed_start: str | None = None
+        while remaining:
+            try:
+                for res in self._pooled([s for group in remaining.values() for s in group]):
+                    group = remaining[res.spec.key]
+                    group.pop()
+                    if not group:
+                        del remaining[res.spec.key]
+                    failed_start = None
+                    yield res
+                return
+            except _WorkerStartFailed as e:
+                if failed_start is not None:
+                    raise ExecutorError(f"--executor process: cannot start a worker process ({e}); every finished "
+                                        "run is stored and the others are still pending. Rerun the same command to "
+                                        "resume, or use --executor serial") from None
+                failed_start = str(e)
+
+    def _pooled(self, pending: list[RunSpec]) -> Iterator[RunResult]:
         suspects: list[RunSpec] = []
         pool = _pool(self._ctx, min(self.jobs, len(pending)))
         try:
-            futures: dict[Future, RunSpec] = {pool.submit(execute_in_worker, s): s for s in pending}
+            futures: dict[Future, RunSpec] = {_submit(pool, s): s for s in pending}
             while futures:
                 done = _wait_done(pool, futures)
                 broken = False
@@ -218,8 +257,10 @@ class ProcessExecutor(Executor):
                 if broken:
                     suspects.extend(futures.values())
                     futures.clear()
-        except (KeyboardInterrupt, SystemExit):
-            _stop_workers(pool)  # Ctrl-C or SIGTERM of this process alone: runs in flight are not awaited
+        except (KeyboardInterrupt, SystemExit, _WorkerStartFailed):
+            # Ctrl-C or SIGTERM of this process alone, or a pool that cannot start its workers:
+            # the runs in flight are not awaited
+            _stop_workers(pool)
             raise
         finally:
             # if the consumer stops early, runs not yet started are dropped
@@ -234,9 +275,11 @@ class ProcessExecutor(Executor):
                 if pool is None:
                     pool = _pool(self._ctx, 1)
                 try:
-                    future = pool.submit(execute_in_worker, spec)
+                    future = _submit(pool, spec)
                     _wait_done(pool, [future])
                     res = future.result()
+                except _WorkerStartFailed:
+                    raise
                 except BrokenProcessPool as e:
                     res = _died(spec, str(e) or type(e).__name__)
                     pool.shutdown(wait=True)
@@ -245,7 +288,7 @@ class ProcessExecutor(Executor):
                     res = RunResult(spec=spec, status="failed", error=f"worker could not return this run's result: "
                                                           f"{type(e).__name__}: {e}")
                 yield res
-        except (KeyboardInterrupt, SystemExit):
+        except (KeyboardInterrupt, SystemExit, _WorkerStartFailed):
             if pool is not None:
                 _stop_workers(pool)
             raise

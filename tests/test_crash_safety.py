@@ -327,6 +327,65 @@ def test_a_lost_dask_scheduler_stops_the_experiment_in_one_line_and_fails_no_run
                                 "the same command to resume"], err
 
 
+def _specs(runs: int, iterations: int = 30):
+    raw = {"name": "starts", "runs": runs, "seed": 1, "population": 10, "budget": {"iterations": iterations},
+           "problem": {"name": "sphere", "params": {"dim": 3}},
+           "algorithms": [{"label": "RS", "optimizer": "random_search"}]}
+    return expand_runs(resolve_experiment(raw, host=HOST))
+
+
+def _pools_that_cannot_start(monkeypatch, failing: int) -> list:
+    """Make the first ``failing`` pools fail to start their second worker, as when the forkserver
+    is killed after the first: the pool's own start call raises what the dead forkserver gives."""
+    from mtjo_bench.framework import executors
+
+    made = []
+    real_pool = executors._pool
+
+    def pool(ctx, n):
+        p = real_pool(ctx, n)
+        made.append(p)
+        if len(made) <= failing:
+            spawn, started = p._spawn_process, []
+
+            def spawn_once():
+                if started:
+                    raise EOFError("unexpected EOF")
+                started.append(True)
+                spawn()
+
+            p._spawn_process = spawn_once
+        return p
+
+    monkeypatch.setattr(executors, "_pool", pool)
+    return made
+
+
+def test_a_pool_that_cannot_start_a_worker_is_replaced_and_no_run_is_blamed(monkeypatch):
+    from mtjo_bench.framework import executors
+
+    made = _pools_that_cannot_start(monkeypatch, failing=1)
+    specs = _specs(runs=4)
+    results = list(executors.ProcessExecutor(jobs=2).map(specs))
+    assert len(made) == 2  # the broken pool, then a fresh one
+    assert sorted(r.spec.run_index for r in results) == [0, 1, 2, 3]  # each run once
+    assert all(r.status == "ok" for r in results), [r.error for r in results]
+    serial = {r.spec.key: r.histories for r in executors.SerialExecutor(host=HOST).map(specs)}
+    assert {r.spec.key: r.histories for r in results} == serial  # the same numbers as in one process
+
+
+def test_workers_that_cannot_be_started_twice_in_a_row_stop_the_experiment_in_one_line(monkeypatch):
+    from mtjo_bench.framework import executors
+    from mtjo_bench.framework.errors import ExecutorError
+
+    _pools_that_cannot_start(monkeypatch, failing=2)
+    with pytest.raises(ExecutorError) as err:
+        list(executors.ProcessExecutor(jobs=2).map(_specs(runs=4)))
+    assert str(err.value) == ("--executor process: cannot start a worker process (EOFError: unexpected EOF); every "
+                              "finished run is stored and the others are still pending. Rerun the same command to "
+                              "resume, or use --executor serial")
+
+
 def test_an_interrupted_pool_ends_its_workers_instead_of_waiting_for_their_runs(monkeypatch):
     from mtjo_bench.framework import executors
 
