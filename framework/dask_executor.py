@@ -216,12 +216,20 @@ class DaskExecutor(Executor):
         except self._distributed.utils.CancelledError as exc:  # FutureCancelledError since 2024.x
             # nobody here cancelled it (that happens only after the consumer stopped): the task
             # was dropped by the scheduler, or with the connection to it, and never ran to an end
-            self._lost = True
-            where = f"at {self.scheduler}" if self.scheduler else "of the local cluster"
-            raise ExecutorError(f"--executor dask: lost the Dask scheduler {where} ({getattr(exc, 'reason', exc)}); "
-                                "every finished run is stored and the others are still pending. Restart the "
-                                "scheduler (or give another --scheduler) and rerun the same command to resume") from None
+            raise self._lost_scheduler(getattr(exc, "reason", exc)) from None
         except Exception as exc:  # noqa: BLE001 - recorded as the run's error
+            if isinstance(exc, OSError) or (self._client is not None and self._client.status != "running"):
+                # fetching the result failed with the connection (Dask's CommClosedError and
+                # timeouts are OSErrors): the loss can reach a finished task's fetch before it
+                # cancels the pending tasks
+                raise self._lost_scheduler(f"{type(exc).__name__}: {exc}") from None
             # execute_run turns every plugin exception into a failed result, so what
             # arrives here is infrastructure (an unpicklable result)
             return RunResult(spec=spec, status="failed", error=f"Dask task failed: {type(exc).__name__}: {exc}")
+
+    def _lost_scheduler(self, reason: Any) -> ExecutorError:
+        self._lost = True
+        where = f"at {self.scheduler}" if self.scheduler else "of the local cluster"
+        return ExecutorError(f"--executor dask: lost the Dask scheduler {where} ({reason}); every finished run is "
+                             "stored and the others are still pending. Restart the scheduler (or give another "
+                             "--scheduler) and rerun the same command to resume")

@@ -311,7 +311,8 @@ def test_a_lost_dask_scheduler_stops_the_experiment_in_one_line_and_fails_no_run
     def restart(db: Path) -> None:
         with sqlite3.connect(db) as con:
             statuses = dict(con.execute("SELECT status, COUNT(*) FROM runs GROUP BY status").fetchall())
-        assert set(statuses) == {"ok"} and statuses["ok"] < 2 * 2 * KILL_RUNS, statuses
+            errors = con.execute("SELECT error FROM runs WHERE status != 'ok'").fetchall()
+        assert set(statuses) == {"ok"} and statuses["ok"] < 2 * 2 * KILL_RUNS, (statuses, errors)
         _end(cluster)
         cluster[:] = _dask_cluster(address, port)  # restarted where it was
 
@@ -321,10 +322,11 @@ def test_a_lost_dask_scheduler_stops_the_experiment_in_one_line_and_fails_no_run
     finally:
         _end(cluster)
     assert code == 2, err
-    assert err.splitlines() == [f"mtjo-bench: error: --executor dask: lost the Dask scheduler at {address} "
-                                "(scheduler-connection-lost); every finished run is stored and the others are "
-                                "still pending. Restart the scheduler (or give another --scheduler) and rerun "
-                                "the same command to resume"], err
+    # the reason is Dask's: scheduler-connection-lost, or the error of a result fetch cut off
+    [line] = err.splitlines()
+    assert line.startswith(f"mtjo-bench: error: --executor dask: lost the Dask scheduler at {address} ("), err
+    assert line.endswith("); every finished run is stored and the others are still pending. Restart the scheduler "
+                         "(or give another --scheduler) and rerun the same command to resume"), err
 
 
 def _specs(runs: int, iterations: int = 30):
