@@ -15,6 +15,7 @@ and recorded as a failed run, while the other runs go on.
 from __future__ import annotations
 
 import contextlib
+import logging
 import os
 import secrets
 import signal
@@ -54,21 +55,6 @@ def _sigint_held() -> Iterator[None]:
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, previous)
-
-
-@contextlib.contextmanager
-def _quiet(*loggers: str) -> Iterator[None]:
-    """Let the named loggers pass only critical messages meanwhile."""
-    import logging
-
-    levels = {name: logging.getLogger(name).level for name in loggers}
-    try:
-        for name in loggers:
-            logging.getLogger(name).setLevel(logging.CRITICAL)
-        yield
-    finally:
-        for name, level in levels.items():
-            logging.getLogger(name).setLevel(level)
 
 
 def _import_distributed() -> Any:
@@ -118,7 +104,6 @@ class DaskExecutor(Executor):
         # keys are derived from run keys; the token keeps two clients of one
         # shared scheduler from colliding on a stale task of the same key
         self._token = secrets.token_hex(4)
-        self._lost = False  # the connection to the scheduler was lost
 
     # ------------------------------------------------------------ lifecycle
     def _connect(self) -> Any:
@@ -172,13 +157,7 @@ class DaskExecutor(Executor):
 
     def close(self) -> None:
         if self._client is not None:
-            if self._lost:
-                # closing cancels the client's attempts to reconnect, and Dask logs each cancelled
-                # attempt as an error with its traceback: the one line about the loss says it all
-                with _quiet("distributed.client", "distributed.utils"):
-                    self._client.close()
-            else:
-                self._client.close()
+            self._client.close()
             self._client = None
         if self._cluster is not None:
             self._cluster.close()
@@ -228,7 +207,11 @@ class DaskExecutor(Executor):
             return RunResult(spec=spec, status="failed", error=f"Dask task failed: {type(exc).__name__}: {exc}")
 
     def _lost_scheduler(self, reason: Any) -> ExecutorError:
-        self._lost = True
+        # closing the client cancels its attempts to reconnect, and Dask logs each cancelled
+        # attempt as an error with its traceback, some of them after close() has returned: the
+        # one line about the loss says it all, so the client's logging stays quiet from here on
+        for name in ("distributed.client", "distributed.utils"):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
         where = f"at {self.scheduler}" if self.scheduler else "of the local cluster"
         return ExecutorError(f"--executor dask: lost the Dask scheduler {where} ({reason}); every finished run is "
                              "stored and the others are still pending. Restart the scheduler (or give another "

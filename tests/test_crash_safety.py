@@ -323,6 +323,7 @@ def test_a_lost_dask_scheduler_stops_the_experiment_in_one_line_and_fails_no_run
         _end(cluster)
     assert code == 2, err
     # the reason is Dask's: scheduler-connection-lost, or the error of a result fetch cut off
+    assert len(err.splitlines()) == 1, err
     [line] = err.splitlines()
     assert line.startswith(f"mtjo-bench: error: --executor dask: lost the Dask scheduler at {address} ("), err
     assert line.endswith("); every finished run is stored and the others are still pending. Restart the scheduler "
