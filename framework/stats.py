@@ -588,6 +588,23 @@ def _quantile_inf(a: np.ndarray, q: float) -> np.ndarray:
     return np.where(np.isinf(a_hi), np.inf, out)
 
 
+def ranked_best(history: pd.DataFrame) -> np.ndarray:
+    """The history's ``best_fitness`` as the report ranks it: ``inf`` where the run's rule ranks
+    feasibility first (``comparison`` in :data:`FEASIBILITY_FIRST_RULES`) and the best so far
+    is infeasible (``best_violation > 0``), as :func:`run_totals` counts a run that ends so.
+
+    Under those rules any feasible point beats every infeasible one, whatever their
+    fitness: a finite penalised cost of an infeasible best would rank it (in medians,
+    curves and tests) as the rule never does.  A frame without the two columns is taken as is.
+    """
+    best = history["best_fitness"].to_numpy(float)
+    if "comparison" not in history.columns or "best_violation" not in history.columns:
+        return best
+    infeasible = (history["comparison"].isin(FEASIBILITY_FIRST_RULES).to_numpy()
+                  & (history["best_violation"].to_numpy(float) > 0))
+    return np.where(infeasible, np.inf, best) if infeasible.any() else best
+
+
 def _agent_slices(frame: pd.DataFrame, group: np.ndarray) -> tuple[np.ndarray, ...]:
     """``frame``'s records sorted by (group, agent, evaluations, iteration), and the
     ``[start, end)`` of each (group, agent) slice in that order.
@@ -600,7 +617,7 @@ def _agent_slices(frame: pd.DataFrame, group: np.ndarray) -> tuple[np.ndarray, .
     ev = frame["evaluations"].to_numpy()
     order = np.lexsort((frame["iteration"].to_numpy(), ev, agent, group))
     group, agent, ev = group[order], agent[order], ev[order]
-    bf = frame["best_fitness"].to_numpy(float)[order]
+    bf = ranked_best(frame)[order]
     starts = np.r_[0, np.flatnonzero((group[1:] != group[:-1]) | (agent[1:] != agent[:-1])) + 1]
     ends = np.r_[starts[1:], group.size]
     return order, group, ev, bf, starts, ends
@@ -652,7 +669,7 @@ def _best_per_iteration(g: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     run lacks an agent that the group's other runs have.  Iterations and (run, agent)
     pairs with no non-NaN record are left out.
     """
-    bf = g["best_fitness"].to_numpy(float)
+    bf = ranked_best(g)
     keep = ~np.isnan(bf)
     it, run, agent, bf = (g["iteration"].to_numpy()[keep], g["run"].to_numpy()[keep],
                           g["agent"].to_numpy()[keep], bf[keep])

@@ -769,12 +769,14 @@ class ResultStore:
         return base[intact].reset_index(drop=True).rename(columns={"run_index": "run"})
 
     def history_frame(self, experiment: str | None = None) -> pd.DataFrame:
-        """One row per (run, agent, iteration): iteration, evaluations, best_fitness, best_violation."""
+        """One row per (run, agent, iteration): iteration, evaluations, best_fitness, best_violation,
+        and comparison (the run's comparison rule, as in :meth:`runs_frame`)."""
         return self._frame(self._read_history_frame, experiment)
 
     def _read_history_frame(self, experiment: str | None) -> pd.DataFrame:
-        q = ("SELECT v.experiment, v.problem, v.label, v.position, r.run_index, h.key, h.agent, h.history_json "
-             "FROM variants v JOIN runs r ON r.config_hash = v.config_hash JOIN histories h ON h.key = r.key")
+        q = ("SELECT v.experiment, v.problem, v.label, v.position, r.run_index, h.key, h.agent, h.history_json, "
+             "v.config_json FROM variants v JOIN runs r ON r.config_hash = v.config_hash "
+             "JOIN histories h ON h.key = r.key")
         args: tuple = ()
         if experiment is not None:
             q += " WHERE v.experiment = ?"
@@ -783,7 +785,7 @@ class ResultStore:
         # executor stored them, in whatever order they finished
         q += " ORDER BY v.experiment, v.position, r.run_index, h.agent"
         cols = ["experiment", "problem", "position", "label", "run", "agent",
-                "iteration", "evaluations", "best_fitness", "best_violation"]
+                "iteration", "evaluations", "best_fitness", "best_violation", "comparison"]
         # plain rows, not a frame of the JSON texts: a string column of every history
         # cost more than decoding them; the run limits as in _wanted
         limits = self._run_limits()
@@ -792,23 +794,28 @@ class ResultStore:
         except sqlite3.DatabaseError as e:
             raise self._unreadable(e) from None
         blocks, owners = [], []
-        for exp, prob, label, position, run, key, agent, text in rows:
+        rules: dict[str, str] = {}  # a variant's configuration text -> its comparison rule, decoded once
+        for exp, prob, label, position, run, key, agent, text, config_json in rows:
             if exp not in limits or not run < limits[exp]:
                 continue
             hist = self._decode("histories", key, text)
             if hist is None or not len(hist):
                 continue
+            if config_json not in rules:
+                cfg = self._decode("variants", key, config_json)
+                rules[config_json] = str(cfg.get("comparison", "")) if isinstance(cfg, dict) else ""
             blocks.append(np.asarray(hist, dtype=float).reshape(-1, 4))
-            owners.append((exp, prob, position, label, run, agent))
+            owners.append((exp, prob, position, label, run, agent, rules[config_json]))
         if not blocks:
             return pd.DataFrame(columns=cols)
         # one array for every (run, agent) history, the run's columns repeated alongside:
         # a DataFrame per history would cost most of a big report's loading time
         values = np.concatenate(blocks)
         rep = np.repeat(np.arange(len(blocks)), [len(b) for b in blocks])
-        meta = pd.DataFrame(owners, columns=cols[:6])
-        out = {c: (meta[c].array.take(rep) if c in ("experiment", "problem", "label") else meta[c].to_numpy()[rep])
-               for c in cols[:6]}
+        meta = pd.DataFrame(owners, columns=cols[:6] + ["comparison"])
+        out = {c: (meta[c].array.take(rep) if c in ("experiment", "problem", "label", "comparison")
+                   else meta[c].to_numpy()[rep])
+               for c in cols[:6] + ["comparison"]}
         out["iteration"] = values[:, 0].astype(int)
         out["evaluations"] = values[:, 1].astype(int)
         out["best_fitness"] = values[:, 2]

@@ -586,7 +586,7 @@ def test_an_infeasible_run_counts_as_infinite_under_a_rule_that_ranks_feasibilit
     assert ranks["A"] == (pytest.approx(2.0) if rule != "fitness" else pytest.approx(5 / 3))
 
 
-def test_the_runs_frame_carries_each_runs_comparison_rule(tmp_path):
+def test_the_runs_and_history_frames_carry_each_runs_comparison_rule(tmp_path):
     from conftest import small_experiment
 
     from mtjo_bench.framework.config import resolve_experiment
@@ -598,7 +598,36 @@ def test_the_runs_frame_carries_each_runs_comparison_rule(tmp_path):
     host = get_host()
     run_experiment(resolve_experiment(small_experiment(runs=1, comparison="feasibility_first"), host=host),
                    tmp_path, executor=SerialExecutor(host=host))
-    assert set(ResultStore(tmp_path).runs_frame()["comparison"]) == {"feasibility_first"}
+    store = ResultStore(tmp_path)
+    assert set(store.runs_frame()["comparison"]) == set(store.history_frame()["comparison"]) == {"feasibility_first"}
+
+
+def _history(rule: str) -> pd.DataFrame:
+    """Two runs of one label, one agent, three iterations of 10 evaluations.  Run 0's best is
+    infeasible (cheap, penalty left out of its fitness) until iteration 2; run 1 is feasible."""
+    rows = []
+    for run, records in enumerate([[(5.0, 0.3), (4.0, 0.1), (9.0, 0.0)], [(12.0, 0.0), (11.0, 0.0), (10.0, 0.0)]]):
+        for it, (f, v) in enumerate(records):
+            rows.append({"experiment": "e", "problem": "p", "position": 0, "label": "A", "run": run, "agent": 0,
+                         "iteration": it, "evaluations": 10 * (it + 1), "best_fitness": f, "best_violation": v,
+                         "comparison": rule})
+    return pd.DataFrame(rows)
+
+
+@pytest.mark.parametrize("rule", ["fitness", "feasibility_first", "epsilon"])
+def test_history_statistics_rank_an_infeasible_best_as_the_runs_rule_does(rule):
+    history = _history(rule)
+    bands = stats.convergence_bands(history)
+    at_20 = stats.best_at_evaluations(history, 20).set_index("run")["total"]
+    if rule == "fitness":  # the penalised fitness is what the rule ranks
+        assert bands["median"].tolist() == [8.5, 7.5, 9.5] and at_20.tolist() == [4.0, 11.0]
+        assert bands["infinite"].tolist() == [0, 0, 0]
+    else:  # an infeasible best so far is worse than any feasible one: infinite, as run_totals counts it
+        assert bands["median"].tolist() == [np.inf, np.inf, 9.5] and at_20.tolist() == [np.inf, 11.0]
+        assert bands["infinite"].tolist() == [1, 1, 0]
+        # the best-so-far curve of a run never rises: 5 -> 4 -> 9 did under the penalised fitness
+        ev = stats.convergence_bands(history[history["run"] == 0], axis="evaluations", grid_points=3)
+        assert ev["median"].tolist() == [np.inf, np.inf, 9.0]
 
 
 def test_a_reference_without_a_finished_run_is_replaced_and_the_replacement_said():
