@@ -602,7 +602,7 @@ def test_the_runs_and_history_frames_carry_each_runs_comparison_rule(tmp_path):
     assert set(store.runs_frame()["comparison"]) == set(store.history_frame()["comparison"]) == {"feasibility_first"}
 
 
-def _history(rule: str) -> pd.DataFrame:
+def _rule_history(rule: str) -> pd.DataFrame:
     """Two runs of one label, one agent, three iterations of 10 evaluations.  Run 0's best is
     infeasible (cheap, penalty left out of its fitness) until iteration 2; run 1 is feasible."""
     rows = []
@@ -616,7 +616,7 @@ def _history(rule: str) -> pd.DataFrame:
 
 @pytest.mark.parametrize("rule", ["fitness", "feasibility_first", "epsilon"])
 def test_history_statistics_rank_an_infeasible_best_as_the_runs_rule_does(rule):
-    history = _history(rule)
+    history = _rule_history(rule)
     bands = stats.convergence_bands(history)
     at_20 = stats.best_at_evaluations(history, 20).set_index("run")["total"]
     if rule == "fitness":  # the penalised fitness is what the rule ranks
