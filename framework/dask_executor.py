@@ -120,7 +120,7 @@ class DaskExecutor(Executor):
             # only the run it was executing is counted as suspicious
             with dask.config.set({"distributed.scheduler.allowed-failures": allowed,
                                   "distributed.scheduler.worker-saturation": 1.0}):
-                self._cluster = self._local_cluster(d)
+                self._local_cluster(d)  # sets self._cluster
             self._client = d.Client(self._cluster, set_as_default=False)
         else:
             try:
@@ -140,10 +140,11 @@ class DaskExecutor(Executor):
         """Connect to the scheduler now (``ConfigError`` when it cannot be reached), not at the first run."""
         self._connect()
 
-    def _local_cluster(self, d: Any) -> Any:
+    def _local_cluster(self, d: Any) -> None:
+        """Start the local cluster into ``self._cluster``."""
         try:
-            with _sigint_held():
-                return d.LocalCluster(
+            with _sigint_held():  # kept inside: a Ctrl-C held back meanwhile arrives as the block ends
+                self._cluster = d.LocalCluster(
                     n_workers=self.jobs, threads_per_worker=1, processes=True,
                     host="127.0.0.1", scheduler_port=0, dashboard_address=None,
                     worker_dashboard_address=None,
@@ -197,7 +198,9 @@ class DaskExecutor(Executor):
             # was dropped by the scheduler, or with the connection to it, and never ran to an end
             raise self._lost_scheduler(getattr(exc, "reason", exc)) from None
         except Exception as exc:  # noqa: BLE001 - recorded as the run's error
-            if isinstance(exc, OSError) or (self._client is not None and self._client.status != "running"):
+            raised_in_task = getattr(fut, "status", None) == "error"  # the task itself raised, on a worker
+            if not raised_in_task and (isinstance(exc, OSError) or
+                                       (self._client is not None and self._client.status != "running")):
                 # fetching the result failed with the connection (Dask's CommClosedError and
                 # timeouts are OSErrors): the loss can reach a finished task's fetch before it
                 # cancels the pending tasks

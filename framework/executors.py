@@ -14,6 +14,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import multiprocessing.connection
 import os
+import signal
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -100,6 +101,10 @@ def _pool(ctx, workers: int) -> ProcessPoolExecutor:
 
 # how long a worker gets to end after SIGTERM before it is killed (it only has to exit)
 _TERMINATE_GRACE = 5.0
+# the pause before a pool replaces one whose workers could not be started
+_RESTART_PAUSE = 0.5
+# how long a forkserver that broke the pool may take to become a process that can be waited for
+_FORKSERVER_EXIT_WAIT = 0.5
 
 
 def _dead(procs, timeout: float | None = 0) -> list:
@@ -126,19 +131,21 @@ def _stop_workers(pool: ProcessPoolExecutor) -> None:
     end-of-file, takes the pool as broken and ends.
     """
     procs = list((getattr(pool, "_processes", None) or {}).values())
-    # the sentinels tell who has ended without reaping (the pool's own thread reaps its workers)
-    ended = _dead(procs)
-    for proc in procs:
-        if proc.sentinel not in ended:
-            proc.terminate()
-    if len(_dead(procs, _TERMINATE_GRACE)) < len(procs):
+    try:
+        # the sentinels tell who has ended without reaping (the pool's own thread reaps its workers)
+        ended = _dead(procs)
         for proc in procs:
-            if proc.sentinel not in _dead([proc]):  # a plugin may have made it ignore SIGTERM
-                proc.kill()
-        _dead(procs, None)
-    results = getattr(pool, "_result_queue", None)
-    if results is not None:
-        results._writer.close()  # unused in the parent: workers write results, the parent reads
+            if proc.sentinel not in ended:
+                proc.terminate()
+        if len(_dead(procs, _TERMINATE_GRACE)) < len(procs):
+            for proc in procs:
+                if proc.sentinel not in _dead([proc]):  # a plugin may have made it ignore SIGTERM
+                    proc.kill()
+            _dead(procs, None)
+    finally:  # also when a second Ctrl-C cuts the grace period short
+        results = getattr(pool, "_result_queue", None)
+        if results is not None:
+            results._writer.close()  # unused in the parent: workers write results, the parent reads
 
 
 # how often a waiting pool is checked for a dead worker whose death it has not noticed
@@ -146,6 +153,35 @@ _POLL = 1.0
 # how long a worker may be dead before the pool counts as stuck (it notices at once
 # when it can: a death it does not see within this time is a reader stuck in a result)
 _STUCK_AFTER = 5.0
+
+
+def _end_pipe_holders(pool: ProcessPoolExecutor) -> None:
+    """Kill the processes other than this one that hold the pool's result pipe open.
+
+    Once the workers are gone, such a process is one a plugin started in a worker without
+    ``exec`` (a fork) and left running: it inherited the pipe, so the pool's reader never
+    reaches its end.  Found through ``/proc`` (Linux); elsewhere nothing is done.
+    """
+    results = getattr(pool, "_result_queue", None)
+    if results is None or results._reader.closed:
+        return
+    try:
+        pipe = os.readlink(f"/proc/self/fd/{results._reader.fileno()}")
+    except OSError:
+        return
+    me = os.getpid()
+    for name in os.listdir("/proc"):
+        if not name.isdigit() or int(name) == me:
+            continue
+        try:
+            held = any(os.readlink(f"/proc/{name}/fd/{fd}") == pipe for fd in os.listdir(f"/proc/{name}/fd"))
+        except OSError:  # gone, or not ours to look at
+            continue
+        if held:
+            try:
+                os.kill(int(name), signal.SIGKILL)
+            except OSError:  # gone meanwhile
+                pass
 
 
 def _wait_done(pool: ProcessPoolExecutor, futures) -> set[Future]:
@@ -159,6 +195,7 @@ def _wait_done(pool: ProcessPoolExecutor, futures) -> set[Future]:
     one at a time, as after any worker death.
     """
     dead_since: float | None = None
+    stopped = False
     while True:
         done, _ = wait(futures, timeout=_POLL, return_when=FIRST_COMPLETED)
         if done:
@@ -168,7 +205,11 @@ def _wait_done(pool: ProcessPoolExecutor, futures) -> set[Future]:
         elif dead_since is None:
             dead_since = time.monotonic()
         elif time.monotonic() - dead_since > _STUCK_AFTER:
-            _stop_workers(pool)
+            if stopped:  # the pipe has a writer besides the workers: a process one of them started
+                _end_pipe_holders(pool)
+            else:
+                _stop_workers(pool)
+                stopped = True
             dead_since = None
 
 
@@ -183,6 +224,32 @@ def _submit(pool: ProcessPoolExecutor, spec: RunSpec) -> Future:
         return pool.submit(execute_in_worker, spec)
     except (EOFError, OSError) as e:
         raise _WorkerStartFailed(f"{type(e).__name__}: {e}") from None
+
+
+def _forkserver_gone(ctx) -> bool:
+    """Whether the forkserver that starts ``ctx``'s workers has ended (its workers then all end
+    with it, and no run is to blame).  Looked at without reaping it: the next pool's start
+    reaps it and starts a new one."""
+    if ctx.get_start_method() != "forkserver":
+        return False
+    from multiprocessing import forkserver
+
+    pid = getattr(forkserver._forkserver, "_forkserver_pid", None)
+    if pid is None:
+        return False
+    # a killed forkserver closes its pipes (which breaks the pool) a moment before it can be
+    # waited for: look again for a while before taking it as alive (a worker's own death
+    # costs that while, once per break)
+    deadline = time.monotonic() + _FORKSERVER_EXIT_WAIT
+    while True:
+        try:
+            if os.waitid(os.P_PID, pid, os.WEXITED | os.WNOHANG | os.WNOWAIT) is not None:
+                return True
+        except ChildProcessError:  # reaped already
+            return True
+        if time.monotonic() >= deadline:
+            return False
+        time.sleep(0.02)
 
 
 def _died(spec: RunSpec, detail: str) -> RunResult:
@@ -208,40 +275,69 @@ class ProcessExecutor(Executor):
     def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
         """Every run in a pool of ``jobs`` workers.
 
-        A worker that cannot be started (its forkserver was killed: a new one is started with
-        the next pool) ends that pool without blaming a run; the runs not yet returned go to a
-        fresh pool.  Two such failures in a row, with no run returned between them, stop the
-        experiment (:class:`ExecutorError`): every finished run is stored, the others pending.
+        A pool that breaks is replaced: the runs it had in flight are retried one at a time
+        (:meth:`_isolated`), the runs it had not started go to a fresh pool.  A worker that
+        cannot be started, or a forkserver that died (taking every worker with it), blames no
+        run: the runs not yet returned go to a fresh pool (and a fresh forkserver).  Two
+        rounds in a row that return no run stop the experiment (:class:`ExecutorError`):
+        every finished run is stored, the others pending.
         """
         remaining: dict[str, list[RunSpec]] = {}
         for s in specs:
             remaining.setdefault(s.key, []).append(s)
-        failed_start: str | None = None
+        idle: str | None = None  # why the last round returned no run
         while remaining:
+            results = self._pooled([s for group in remaining.values() for s in group])
+            returned = False
+            why = "its workers died before they took a run"
             try:
-                for res in self._pooled([s for group in remaining.values() for s in group]):
+                for res in results:
                     group = remaining[res.spec.key]
                     group.pop()
                     if not group:
                         del remaining[res.spec.key]
-                    failed_start = None
+                    returned = True
                     yield res
-                return
             except _WorkerStartFailed as e:
-                if failed_start is not None:
-                    raise ExecutorError(f"--executor process: cannot start a worker process ({e}); every finished "
-                                        "run is stored and the others are still pending. Rerun the same command to "
-                                        "resume, or use --executor serial") from None
-                failed_start = str(e)
+                why = str(e)
+                time.sleep(_RESTART_PAUSE)  # a forkserver just killed may not be reapable yet
+            finally:
+                results.close()  # the consumer stopped early: end the pool now, not when collected
+            if returned or not remaining:
+                idle = None
+                continue
+            if idle is not None:
+                raise ExecutorError(f"--executor process: cannot start a worker process ({why}); every finished "
+                                    "run is stored and the others are still pending. Rerun the same command to "
+                                    "resume, or use --executor serial")
+            idle = why
 
     def _pooled(self, pending: list[RunSpec]) -> Iterator[RunResult]:
+        """Run ``pending`` in one pool until it breaks, keeping ``jobs + 1`` runs submitted at a
+        time (a break then makes at most that many suspects); after a break, the suspects one
+        at a time, and the runs never submitted are left to :meth:`map`."""
         suspects: list[RunSpec] = []
+        todo = iter(pending)
         pool = _pool(self._ctx, min(self.jobs, len(pending)))
         try:
-            futures: dict[Future, RunSpec] = {_submit(pool, s): s for s in pending}
+            futures: dict[Future, RunSpec] = {}
+            broken = False
+
+            def top_up() -> bool:
+                """Submit runs until ``jobs + 1`` are in flight; False when the pool broke meanwhile."""
+                while len(futures) < self.jobs + 1:
+                    spec = next(todo, None)
+                    if spec is None:
+                        return True
+                    try:
+                        futures[_submit(pool, spec)] = spec
+                    except BrokenProcessPool:  # a worker died as this run was submitted: it never started
+                        return False
+                return True
+
+            broken = not top_up()
             while futures:
                 done = _wait_done(pool, futures)
-                broken = False
                 for f in done:
                     spec = futures.pop(f)
                     try:
@@ -257,18 +353,22 @@ class ProcessExecutor(Executor):
                 if broken:
                     suspects.extend(futures.values())
                     futures.clear()
-        except (KeyboardInterrupt, SystemExit, _WorkerStartFailed):
-            # Ctrl-C or SIGTERM of this process alone, or a pool that cannot start its workers:
-            # the runs in flight are not awaited
+                elif not top_up():
+                    broken = True
+            if broken and _forkserver_gone(self._ctx):
+                raise _WorkerStartFailed("the forkserver that starts the workers died")
+        except (KeyboardInterrupt, SystemExit, GeneratorExit, _WorkerStartFailed):
+            # Ctrl-C or SIGTERM of this process alone, a consumer that stopped, or a pool that
+            # cannot start its workers: the runs in flight are not awaited
             _stop_workers(pool)
             raise
         finally:
-            # if the consumer stops early, runs not yet started are dropped
             pool.shutdown(wait=True, cancel_futures=True)
         yield from self._isolated(suspects)
 
     def _isolated(self, specs: list[RunSpec]) -> Iterator[RunResult]:
-        """One run at a time in a one-worker pool, so a break is the fault of that run."""
+        """One run at a time in a one-worker pool, so a break is the fault of that run
+        (unless the forkserver died with it)."""
         pool: ProcessPoolExecutor | None = None
         try:
             for spec in specs:
@@ -281,6 +381,8 @@ class ProcessExecutor(Executor):
                 except _WorkerStartFailed:
                     raise
                 except BrokenProcessPool as e:
+                    if _forkserver_gone(self._ctx):
+                        raise _WorkerStartFailed("the forkserver that starts the workers died") from None
                     res = _died(spec, str(e) or type(e).__name__)
                     pool.shutdown(wait=True)
                     pool = None  # the next run gets a fresh worker
@@ -288,7 +390,7 @@ class ProcessExecutor(Executor):
                     res = RunResult(spec=spec, status="failed", error=f"worker could not return this run's result: "
                                                           f"{type(e).__name__}: {e}")
                 yield res
-        except (KeyboardInterrupt, SystemExit, _WorkerStartFailed):
+        except (KeyboardInterrupt, SystemExit, GeneratorExit, _WorkerStartFailed):
             if pool is not None:
                 _stop_workers(pool)
             raise

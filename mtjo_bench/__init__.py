@@ -41,6 +41,8 @@ if TYPE_CHECKING:
         run_search,
     )
 
+    __version__: str
+
 __all__ = [
     "BlockInfo", "Budget", "ComparisonRule", "ConfigError", "Context", "Evaluated", "Evaluation", "ExtendedFloat",
     "FiniteFloat", "MtjoError",
@@ -54,7 +56,13 @@ __all__ = [
 _API = frozenset(__all__) - {"__version__"}
 
 
-def __getattr__(name: str) -> Any:
+def _lazy(name: str) -> Any:
+    """An attribute of the package on first use: a re-exported name, ``__version__``, or one
+    of the subpackages (``mtjo_bench.framework.stats`` works after a bare ``import mtjo_bench``)."""
+    if name in ("framework", "plugins", "scenarios"):
+        import importlib
+
+        return importlib.import_module(f"{__name__}.{name}")
     if name == "__version__":
         from importlib.metadata import PackageNotFoundError, version
 
@@ -71,6 +79,10 @@ def __getattr__(name: str) -> Any:
         globals()[name] = value
         return value
     raise AttributeError(f"module 'mtjo_bench' has no attribute {name!r}")
+
+
+if not TYPE_CHECKING:  # type checkers see the imports above, so a misspelt name stays an error
+    __getattr__ = _lazy
 
 
 def __dir__() -> list[str]:

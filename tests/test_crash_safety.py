@@ -389,6 +389,100 @@ def test_workers_that_cannot_be_started_twice_in_a_row_stop_the_experiment_in_on
                               "resume, or use --executor serial")
 
 
+def _record_isolated(monkeypatch) -> list:
+    """The runs the process executor retries one at a time (as suspects of a break), as they come."""
+    from mtjo_bench.framework import executors
+
+    alone = []
+    real_isolated = executors.ProcessExecutor._isolated
+
+    def isolated(self, specs):
+        alone.extend(specs)
+        yield from real_isolated(self, specs)
+
+    monkeypatch.setattr(executors.ProcessExecutor, "_isolated", isolated)
+    return alone
+
+
+def _run_0_dies_at_once(spec):
+    """Stand-in for the worker's entry point: run 0 ends its worker at once, the others run."""
+    if spec.run_index == 0:
+        os._exit(1)
+    return execute_run(spec, get_host())
+
+
+def test_a_break_retries_alone_only_the_runs_in_flight_and_the_rest_go_on_in_a_full_pool(monkeypatch):
+    """Runs are submitted ``jobs + 1`` at a time: a worker that dies makes at most that many
+    suspects, and a run submitted after the death (the pool broke while submitting) is neither
+    blamed nor lost."""
+    from mtjo_bench.framework import executors
+
+    ex, specs = _forked_pool(monkeypatch, _run_0_dies_at_once, runs=200)
+    ex.jobs = 2
+    alone = _record_isolated(monkeypatch)
+    results = list(ex.map(specs))
+    assert sorted(r.spec.run_index for r in results) == list(range(200))  # each run once
+    assert [r.spec.run_index for r in results if r.status != "ok"] == [0]
+    assert 0 in {s.run_index for s in alone} and len(alone) <= ex.jobs + 1, len(alone)
+
+
+def _sleeps_unless_run_0(spec):
+    """Stand-in for the worker's entry point: run 0 returns at once, the others sleep long."""
+    if spec.run_index == 0:
+        return execute_run(spec, get_host())
+    time.sleep(120)
+    return execute_run(spec, get_host())
+
+
+def test_a_consumer_that_stops_early_ends_the_runs_in_flight_instead_of_awaiting_them(monkeypatch):
+    """A store error, or a Ctrl-C while the result is being stored, closes the executor's
+    generator: the pool's workers are ended then, not after their runs (120 s here)."""
+    from mtjo_bench.framework import executors
+
+    pools = []
+    real_pool = executors._pool
+    monkeypatch.setattr(executors, "_pool", lambda ctx, n: pools.append(real_pool(ctx, n)) or pools[-1])
+    ex, specs = _forked_pool(monkeypatch, _sleeps_unless_run_0, runs=3)
+    ex.jobs = 3
+    gen = ex.map(specs)
+    assert next(gen).spec.run_index == 0
+    workers = list(pools[0]._processes.values())
+    gen.close()
+    assert workers and all(w.exitcode == -signal.SIGTERM for w in workers), [w.exitcode for w in workers]
+
+
+def test_a_forkserver_killed_mid_run_blames_no_run(monkeypatch):
+    """The workers' forkserver reports their exits: when it dies, every worker counts as dead
+    and the pool breaks.  No run is at fault: the runs go to a fresh pool (and forkserver)."""
+    from multiprocessing import forkserver
+
+    from mtjo_bench.framework import executors
+
+    pools = []
+    real_pool = executors._pool
+    monkeypatch.setattr(executors, "_pool", lambda ctx, n: pools.append(real_pool(ctx, n)) or pools[-1])
+    alone = _record_isolated(monkeypatch)
+    specs = _specs(runs=2, iterations=60_000)  # a few seconds each
+    ex = executors.ProcessExecutor(jobs=2)  # the real forkserver
+    results = []
+
+    def kill_the_forkserver():
+        deadline = time.monotonic() + HANG_GUARD
+        while not (pools and pools[0]._processes and len(pools[0]._processes) == 2):
+            assert time.monotonic() < deadline
+            time.sleep(0.01)
+        time.sleep(0.5)  # both runs under way
+        os.kill(forkserver._forkserver._forkserver_pid, signal.SIGKILL)
+
+    import threading
+    killer = threading.Thread(target=kill_the_forkserver, daemon=True)
+    killer.start()
+    results = list(ex.map(specs))
+    killer.join()
+    assert len(pools) >= 2 and not alone  # a fresh pool, nobody retried as a suspect
+    assert sorted(r.spec.run_index for r in results) == [0, 1] and all(r.status == "ok" for r in results)
+
+
 def test_an_interrupted_pool_ends_its_workers_instead_of_waiting_for_their_runs(monkeypatch):
     from mtjo_bench.framework import executors
 
@@ -481,6 +575,38 @@ def test_a_worker_that_dies_mid_result_fails_its_run_and_the_others_go_on(monkey
     assert sorted(by_index) == [0, 1, 2] and len(results) == 3
     assert by_index[0].status == "failed" and "worker process died" in by_index[0].error
     assert by_index[1].status == by_index[2].status == "ok"
+
+
+def _dies_mid_result_leaving_a_fork(spec):
+    """Like :func:`_dies_mid_result`, but first forks a child (a plugin's helper forked without
+    exec) that inherits the pool's result pipe and outlives the worker."""
+    if spec.run_index != 0:
+        return execute_run(spec, get_host())
+    if os.fork() == 0:
+        time.sleep(HANG_GUARD)
+        os._exit(0)
+    _write_half_a_result()
+    os._exit(1)
+
+
+def test_a_process_left_holding_the_result_pipe_is_ended_so_the_pool_can_break(monkeypatch):
+    import threading
+
+    from mtjo_bench.framework import executors
+
+    monkeypatch.setattr(executors, "_STUCK_AFTER", 0.5)
+    monkeypatch.setattr(executors, "_POLL", 0.1)
+    ex, specs = _forked_pool(monkeypatch, _dies_mid_result_leaving_a_fork, runs=2)
+    # the forkserver's workers, as in a real run: a forked worker's death cannot be seen at all while
+    # the child holds its sentinel too (the forkserver reports its workers' exits itself); the worker
+    # imports the stand-in from this module
+    ex._ctx = executors.worker_context()
+    results = []
+    consumer = threading.Thread(target=lambda: results.extend(ex.map(specs)), daemon=True)
+    consumer.start()
+    consumer.join(120.0)  # a hang guard, not a speed check: this takes a few seconds
+    assert not consumer.is_alive(), "the pool waited for a pipe that the worker's child held open"
+    assert sorted((r.spec.run_index, r.status) for r in results) == [(0, "failed"), (1, "ok")]
 
 
 def test_an_interrupted_pool_whose_worker_was_cut_off_mid_result_still_shuts_down(tmp_path, monkeypatch):

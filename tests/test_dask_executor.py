@@ -124,3 +124,35 @@ def test_processes_the_local_cluster_starts_never_receive_a_terminals_ctrl_c():
     assert res.returncode == 0, res.stderr
     assert res.stdout.split() == ["True", "False"]
 
+
+@pytest.mark.parametrize("status, lost", [("error", False), ("finished", True), ("lost", True)])
+def test_an_oserror_is_the_runs_failure_only_when_its_task_raised_it(status, lost, monkeypatch):
+    """A task that raised (``FileNotFoundError`` in a plugin, say) is that run's failure; the
+    same error from fetching a result (the connection went) is the lost scheduler."""
+    pytest.importorskip("distributed")
+    from mtjo_bench.framework.dask_executor import DaskExecutor
+    from mtjo_bench.framework.errors import ExecutorError
+    from mtjo_bench.framework.runs import expand_runs
+    from mtjo_bench.framework.config import resolve_experiment
+
+    class Future:
+        def __init__(self):
+            self.status = status
+
+        def result(self):
+            raise FileNotFoundError(2, "No such file or directory", "/gone")
+
+    raw = {"name": "e", "runs": 1, "seed": 1, "population": 4, "budget": {"iterations": 2},
+           "problem": {"name": "sphere", "params": {"dim": 2}}, "algorithms": [{"label": "RS", "optimizer": "random_search"}]}
+    spec = expand_runs(resolve_experiment(raw, host=HOST))[0]
+    ex = DaskExecutor(jobs=1)
+    import logging
+    for name in ("distributed.client", "distributed.utils"):  # a lost scheduler quietens them: undone after
+        monkeypatch.setattr(logging.getLogger(name), "level", logging.getLogger(name).level)
+    if lost:
+        with pytest.raises(ExecutorError, match="lost the Dask scheduler of the local cluster"):
+            ex._result(Future(), spec)
+    else:
+        res = ex._result(Future(), spec)
+        assert res.status == "failed" and "FileNotFoundError" in res.error
+

@@ -54,6 +54,9 @@ def test_importing_the_top_package_loads_no_framework_until_a_name_is_used():
             "print(mtjo_bench.__version__)\n")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600)
     assert res.returncode == 0 and res.stdout.strip() == mtjo_bench.__version__, res.stderr
+    res = subprocess.run([sys.executable, "-c", "import mtjo_bench; print(mtjo_bench.framework.loop.__name__)"],
+                         capture_output=True, text=True, timeout=600)
+    assert res.stdout.strip() == "mtjo_bench.framework.loop", res.stderr  # the subpackages on first use too
     with pytest.raises(AttributeError, match="no attribute 'Optimiser'"):
         mtjo_bench.Optimiser  # noqa: B018 - a misspelt name is an AttributeError, as without lazy loading
 
