@@ -130,3 +130,23 @@ def test_the_robust_tables_pairs_print_as_integers():
     runs = _runs({"A": [1.0, 2.0, 3.0], "B": [2.0, 3.0, np.inf]})
     t = T.robust_table(stats.robust_summary(runs, "A", resamples=20), "k", "t")
     assert [T.fmt(v) for v in t.frame["pairs"]] == ["n/a", "2"]
+
+
+def test_the_path_table_gives_no_flight_time_where_the_arrival_windows_do_not_intersect():
+    """A common arrival time needs every UAV within its speed range: where the windows do not
+    intersect, the latest earliest arrival would have a UAV fly below its minimum speed."""
+    from mtjo_bench.plugins.reporters.tables import path_table, to_markdown
+
+    summaries = {
+        "A": {"names": ["u1", "u2"], "lengths": [10.0, 12.0], "arrival_time": 0.5, "windows_intersect": True,
+              "arrival_window": [0.5, 0.6]},
+        "B": {"names": ["u1", "u2"], "lengths": [10.0, 30.0], "arrival_time": 0.7, "windows_intersect": False,
+              "arrival_window": [0.7, 0.65]},
+    }
+    table = path_table(summaries, "paths", "best paths")
+    times = table.frame[table.frame["Result"] == "Flight time (h)"]
+    assert times["A"].tolist() == [0.5, 0.5] and times["B"].isna().all()
+    assert "B: no synchronized arrival: the UAVs' arrival windows do not intersect (latest earliest arrival " \
+           "0.7000 h > earliest latest arrival 0.6500 h)" in table.note
+    assert "A:" not in table.note
+    assert "n/a" in to_markdown(table.frame)

@@ -30,7 +30,7 @@ class PathData:
     paths: dict[str, list[np.ndarray]] = field(default_factory=dict)
     #: label -> pair name -> (time in h, distance in km)
     distances: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = field(default_factory=dict)
-    #: label -> {"names", "lengths", "arrival_time"} of the best run
+    #: label -> {"names", "lengths", "arrival_time", "windows_intersect", "arrival_window"} of the best run
     summaries: dict[str, dict[str, Any]] = field(default_factory=dict)
     #: pair name -> (safety, communication) distance limits of that pair
     limits: dict[str, tuple[float, float]] = field(default_factory=dict)
@@ -84,7 +84,10 @@ def path_data(details: pd.DataFrame, totals: pd.DataFrame, problems: Registry) -
         if "uavs" in summary and "arrival_time" in summary:
             t_arr = float(summary["arrival_time"])
             data.summaries[rec.label] = {"names": names, "lengths": [float(u["length"]) for u in summary["uavs"]],
-                                         "arrival_time": t_arr}
+                                         "arrival_time": t_arr,
+                                         # older stores lack the two: their windows were taken to intersect
+                                         "windows_intersect": bool(summary.get("windows_intersect", True)),
+                                         "arrival_window": summary.get("arrival_window")}
             if len(paths) > 1:
                 data.distances[rec.label] = distance_series(paths, names, t_arr)
     return data

@@ -129,11 +129,20 @@ def path_table(summaries: Mapping[str, Mapping[str, Any]], key: str, title: str)
     ``names``, ``lengths`` and ``arrival_time``."""
     labels = list(summaries)
     names = next(iter(summaries.values()))["names"] if summaries else []
+    # no common arrival time exists where the windows [length / v_max, length / v_min] do not
+    # intersect: the latest earliest arrival would need a UAV below its minimum speed
+    synced = {lab: bool(summaries[lab].get("windows_intersect", True)) for lab in labels}
     rows = []
     for i, name in enumerate(names):
         rows.append({"No": name, "Result": "Path length (km)", **{lab: float(summaries[lab]["lengths"][i]) for lab in labels}})
-        rows.append({"No": name, "Result": "Flight time (h)", **{lab: float(summaries[lab]["arrival_time"]) for lab in labels}})
+        rows.append({"No": name, "Result": "Flight time (h)",
+                     **{lab: float(summaries[lab]["arrival_time"]) if synced[lab] else np.nan for lab in labels}})
     note = "Best run = the run with the lowest total cost (feasible runs first). Flight times are equal across UAVs by the synchronized-arrival rule."
+    for lab in labels:
+        if not synced[lab]:
+            lo, hi = (summaries[lab].get("arrival_window") or [np.nan, np.nan])
+            note += (f" {lab}: no synchronized arrival: the UAVs' arrival windows do not intersect (latest earliest "
+                     f"arrival {lo:.4f} h > earliest latest arrival {hi:.4f} h), so its flight times are n/a.")
     return Table(key, title, pd.DataFrame(rows), note)
 
 
