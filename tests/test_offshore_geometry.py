@@ -96,6 +96,31 @@ def test_path_below_terrain_is_infinite_and_infeasible():
     assert any("terrain" in f and "UAV-1" in f for f in d["failures"])
 
 
+def test_an_island_between_two_samples_passes_the_cost_but_not_the_final_check():
+    """The cost tests the terrain at the path samples (Eq. 46, as in the paper); the final check
+    of ``describe`` also tests the straight flight between them, which crosses a narrow island
+    standing midway between two samples."""
+    fleet = {"uavs": [{"start": [0, 0, 2], "goal": [98, 0, 2]}]}  # samples every 2 km along y = 0
+    # a 3 km peak of spread 0.15 km at x = 49 (midway between the samples at 48 and 50): at
+    # altitude 2 it is sqrt(ln 1.5) * 0.3 = 0.19 km wide; the samples' own clearance is 2 km
+    env = {"terrain": {"peaks": [{"centre": [49, 0], "height": 3, "spread": [0.15, 0.15]}]}}
+    prob = inline(env, fleet, samples=50)
+    x = straight(prob, 0)
+    ev = prob.evaluate(x[None], 0, None)
+    assert ev.violation[0] == 0 and ev.components["terrain"][0] == 0  # every sample is clear
+    d = prob.describe([x])
+    uav = d["uavs"][0]
+    assert uav["checks"]["terrain"] is True and uav["min_clearance"] == pytest.approx(2.0, abs=1e-6)
+    assert uav["checks"]["terrain_between_samples"] is False
+    assert uav["min_clearance_between_samples"] < -0.9  # near the 3 km summit, tested every 50 m
+    assert d["feasible"] is False
+    assert any("between two of its samples" in f for f in d["failures"])
+    # without the island, the flight between the samples is as clear as the samples
+    clear = inline({}, fleet, samples=50).describe([x])["uavs"][0]
+    assert clear["checks"]["terrain_between_samples"] is True
+    assert clear["min_clearance_between_samples"] == pytest.approx(2.0, abs=1e-9)
+
+
 def test_synchronized_arrival_time_is_longest_path_over_vmax():
     prob = scenario("scenario1", "three_uav")
     rng = np.random.default_rng(2)

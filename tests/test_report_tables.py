@@ -149,4 +149,7 @@ def test_the_path_table_gives_no_flight_time_where_the_arrival_windows_do_not_in
     assert "B: no synchronized arrival: the UAVs' arrival windows do not intersect (latest earliest arrival " \
            "0.7000 h > earliest latest arrival 0.6500 h)" in table.note
     assert "A:" not in table.note
+    summaries["A"]["terrain_between"] = ["u2"]
+    assert ("A: the straight flight between two path samples of u2 meets the terrain"
+            in path_table(summaries, "paths", "best paths").note)
     assert "n/a" in to_markdown(table.frame)

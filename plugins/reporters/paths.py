@@ -87,7 +87,10 @@ def path_data(details: pd.DataFrame, totals: pd.DataFrame, problems: Registry) -
                                          "arrival_time": t_arr,
                                          # older stores lack the two: their windows were taken to intersect
                                          "windows_intersect": bool(summary.get("windows_intersect", True)),
-                                         "arrival_window": summary.get("arrival_window")}
+                                         "arrival_window": summary.get("arrival_window"),
+                                         # the UAVs whose flight between two samples meets the terrain
+                                         "terrain_between": [u["name"] for u in summary["uavs"]
+                                                             if not u.get("checks", {}).get("terrain_between_samples", True)]}
             if len(paths) > 1:
                 data.distances[rec.label] = distance_series(paths, names, t_arr)
     return data

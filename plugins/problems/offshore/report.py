@@ -14,11 +14,32 @@ if TYPE_CHECKING:
 __all__ = ["describe_team"]
 
 
+#: the horizontal spacing (km) at which the straight flight between two path samples is tested
+#: against the terrain, and the most points tested per segment
+BETWEEN_SPACING = 0.05
+BETWEEN_MAX_POINTS = 4000
+
+
+def _clearance_between_samples(env: Any, path: np.ndarray) -> float:
+    """The least clearance (km) above the terrain of the straight flight between consecutive
+    samples of ``path`` (M, 3), tested every ``BETWEEN_SPACING`` km horizontally: the path
+    flown is the polyline through the samples (its length is what the cost counts), and an
+    island narrower than a segment can stand between two samples that both clear it."""
+    a, b = path[:-1], path[1:]
+    horizontal = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
+    n = int(np.clip(np.ceil(horizontal.max() / BETWEEN_SPACING), 1, BETWEEN_MAX_POINTS)) if len(a) else 1
+    t = np.linspace(0.0, 1.0, n + 1)  # the samples themselves included: the least of both
+    pts = a[:, None, :] + (b - a)[:, None, :] * t[None, :, None]
+    return float((pts[..., 2] - env.terrain.height(pts[..., 0], pts[..., 1])).min())
+
+
 def describe_team(problem: "OffshoreUAV", team: Sequence[np.ndarray]) -> dict[str, Any]:
     """JSON-able report: lengths, time windows, pair distances, feasibility (the path samples
     themselves are not stored: they decode from the best decision vectors).
 
-    Checks per UAV: ``terrain`` (every sample strictly above the terrain), ``zones``
+    Checks per UAV: ``terrain`` (every sample strictly above the terrain),
+    ``terrain_between_samples`` (so is the straight flight between them, tested every
+    ``BETWEEN_SPACING`` km: stricter than the cost, which tests the samples only), ``zones``
     (no inserted sample strictly inside a zone), ``turn`` and ``climb`` (limits).
     Per pair: ``distance_min`` and ``distance_max`` over all time indices.  Fleet:
     ``time_window`` (the arrival windows intersect).  ``failures`` lists every failed
@@ -33,6 +54,7 @@ def describe_team(problem: "OffshoreUAV", team: Sequence[np.ndarray]) -> dict[st
         length = float(seg_len.sum())
         lo, hi = u.window(length)
         clear = P[0, :, 2] - env.terrain.height(P[0, :, 0], P[0, :, 1])
+        between = _clearance_between_samples(env, P[0])
         entered: list[int] = []
         if len(env.zones):
             depth = env.zones.depth(enc.decode_zone_samples(x)[0])  # (S, J)
@@ -41,12 +63,16 @@ def describe_team(problem: "OffshoreUAV", team: Sequence[np.ndarray]) -> dict[st
         max_climb = float(np.abs(climb).max())
         checks = {
             "terrain": bool(clear.min() > 0),
+            "terrain_between_samples": bool(between > 0),
             "zones": bool(not entered),
             "turn": bool(max_turn <= u.max_turn + 1e-12),
             "climb": bool(max_climb <= u.max_climb + 1e-12),
         }
         reasons = {
             "terrain": f"{u.name}: path at or below the terrain (min clearance {clear.min():.3f} km)",
+            "terrain_between_samples": (f"{u.name}: path at or below the terrain between two of its samples (min "
+                                        f"clearance {between:.3f} km on the straight flight between them; the cost "
+                                        "tests the samples only, as in the paper)"),
             "zones": f"{u.name}: path enters restricted zone(s) {entered}",
             "turn": f"{u.name}: heading change {np.rad2deg(max_turn):.1f} deg exceeds {np.rad2deg(u.max_turn):.1f} deg",
             "climb": f"{u.name}: climb angle {np.rad2deg(max_climb):.1f} deg exceeds {np.rad2deg(u.max_climb):.1f} deg",
@@ -57,7 +83,8 @@ def describe_team(problem: "OffshoreUAV", team: Sequence[np.ndarray]) -> dict[st
         windows.append((float(lo), float(hi)))
         uavs.append({
             "name": u.name, "length": length, "time_window": [float(lo), float(hi)],
-            "min_clearance": float(clear.min()), "zones_entered": entered,
+            "min_clearance": float(clear.min()), "min_clearance_between_samples": between,
+            "zones_entered": entered,
             "max_turn_deg": float(np.rad2deg(max_turn)), "max_climb_deg": float(np.rad2deg(max_climb)),
             "checks": checks, "feasible": bool(all(checks.values())),
         })
