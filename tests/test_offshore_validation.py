@@ -175,7 +175,39 @@ def test_non_positive_radius(tmp_path, where):
         field = "environment.wind.vortices[0].radius"
     msg = _error(tmp_path, env, fleet)
     assert "env.toml" in msg and field in msg
-    assert "must be > 0" in msg and "e.g." in msg
+    assert "must lie in [0.001, 10000] km" in msg and "e.g." in msg
+
+
+@pytest.mark.parametrize("where, value, says", [
+    ("core", 1e-200, "core must lie in [0.001, 1000] (units of radius), got 1e-200"),
+    ("intensity", 1e308, "intensity must lie in [-1e+06, 1e+06] km^2/h, got 1e+308"),
+    ("zone_risk", 1e300, "risk must lie in [1e-06, 1e+06], got 1e+300"),
+    ("peak_height", 1e-300, "height must lie in [0.001, 100] km, got 1e-300"),
+    ("zone_centre", 1e300, "every coordinate must lie within +-1e+06 km"),
+    ("speed", 1e-300, "both speeds must lie in [0.01, 100000] km/h"),
+    ("goal", 1e300, "every coordinate must lie within +-1e+06 km"),
+])
+def test_sizes_beyond_any_sea_are_refused_before_they_overflow(tmp_path, where, value, says):
+    """Values that passed "> 0" but divided by zero, overflowed to NaN wind costs or printed
+    arrival times of 300 digits: one line with the legal range instead."""
+    env, fleet = _base()
+    if where == "core":
+        env["wind"]["vortices"][0]["core"] = value
+    elif where == "intensity":
+        env["wind"]["vortices"][0]["intensity"] = value
+    elif where == "zone_risk":
+        env["zones"][0]["risk"] = value
+    elif where == "peak_height":
+        env["terrain"]["peaks"][0]["height"] = value
+    elif where == "zone_centre":
+        env["zones"][0]["centre"] = [value, 0, 0]
+    elif where == "speed":
+        fleet["uavs"][0]["speed"] = [value, value]
+    else:
+        fleet["uavs"][0]["goal"] = [value, 50, 5]
+    msg = _error(tmp_path, env, fleet)
+    assert says in msg and ("e.g." in msg or "place it on the map" in msg), msg
+    assert len(msg.splitlines()) == 1
 
 
 def test_nan_is_refused(tmp_path):

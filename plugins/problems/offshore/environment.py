@@ -42,15 +42,33 @@ class _Spec(StrictModel):
     """Base of the environment specs: strict types, unknown keys refused."""
 
 
-def _positive(field: str, example: str):
-    """A validator refusing values <= 0 with the legal range and an example fix."""
+#: the legal ranges of the environment's sizes (CHOOSE, ``docs/offshore.md``): wide enough for
+#: any sea and any obstacle, narrow enough that no cost overflows, divides by zero or loses
+#: every digit (a core of 1e-200 divided by zero; an intensity of 1e308 gave NaN wind costs)
+LENGTH_RANGE = (1e-3, 1e4)   # km: vortex radius, zone radius, peak spreads
+CORE_RANGE = (1e-3, 1e3)     # dimensionless, in units of the vortex radius
+HEIGHT_RANGE = (1e-3, 100.0)  # km: peak height
+RISK_RANGE = (1e-6, 1e6)     # zone risk coefficient
+INTENSITY_MAX = 1e6          # km^2/h: |vortex circulation|
+COORDINATE_MAX = 1e6         # km: |x|, |y|, |z| of any centre
+
+
+def _within(field: str, lo: float, hi: float, unit: str, example: str):
+    """A validator refusing values outside ``[lo, hi]`` with the legal range and an example fix."""
 
     def check(cls, v: float) -> float:
-        if v <= 0:
-            raise ValueError(f"{field} must be > 0, got {v}; give a positive value, e.g. {field} = {example}")
+        if not lo <= v <= hi:
+            raise ValueError(f"{field} must lie in [{lo:g}, {hi:g}]{unit}, got {v:g}; e.g. {field} = {example}")
         return v
 
     return field_validator(field)(classmethod(check))
+
+
+def _centre(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+    if max(abs(c) for c in v) > COORDINATE_MAX:
+        raise ValueError(f"centre = {[float(c) for c in v]}: every coordinate must lie within "
+                         f"+-{COORDINATE_MAX:g} km; place it on the map")
+    return v
 
 
 class VortexSpec(_Spec):
@@ -59,8 +77,17 @@ class VortexSpec(_Spec):
     radius: float = Field(3.0, description="vortex radius r_bar in km (normalises r), > 0")
     core: float = Field(5.0, description="core parameter zeta (dimensionless, in units of r_bar), > 0")
 
-    _radius = _positive("radius", "3")
-    _core = _positive("core", "5")
+    _radius = _within("radius", *LENGTH_RANGE, " km", "3")
+    _core = _within("core", *CORE_RANGE, " (units of radius)", "5")
+    _at = field_validator("centre")(classmethod(_centre))
+
+    @field_validator("intensity")
+    @classmethod
+    def _strength(cls, v: float) -> float:
+        if abs(v) > INTENSITY_MAX:
+            raise ValueError(f"intensity must lie in [-{INTENSITY_MAX:g}, {INTENSITY_MAX:g}] km^2/h, got {v:g}; "
+                             "e.g. intensity = 100")
+        return v
 
 
 class WindSpec(_Spec):
@@ -72,8 +99,9 @@ class ZoneSpec(_Spec):
     radius: float = Field(description="sphere radius in km, > 0")
     risk: float = Field(description="risk coefficient l_j, > 0")
 
-    _radius = _positive("radius", "10")
-    _risk = _positive("risk", "10")
+    _radius = _within("radius", *LENGTH_RANGE, " km", "10")
+    _risk = _within("risk", *RISK_RANGE, "", "10")
+    _at = field_validator("centre")(classmethod(_centre))
 
 
 class PeakSpec(_Spec):
@@ -81,13 +109,16 @@ class PeakSpec(_Spec):
     height: float = Field(description="peak height h_i in km, > 0")
     spread: tuple[float, float] = Field(description="Gaussian widths (x_s, y_s) in km, each > 0")
 
-    _height = _positive("height", "3")
+    _height = _within("height", *HEIGHT_RANGE, " km", "3")
+    _at = field_validator("centre")(classmethod(_centre))
 
     @field_validator("spread")
     @classmethod
     def _widths(cls, v: tuple[float, float]) -> tuple[float, float]:
-        if min(v) <= 0:
-            raise ValueError(f"spread must be > 0 in both widths (km), got {list(v)}; give two positive widths, e.g. spread = [6, 6]")
+        lo, hi = LENGTH_RANGE
+        if not all(lo <= w <= hi for w in v):
+            raise ValueError(f"spread must lie in [{lo:g}, {hi:g}] km in both widths, got {[float(w) for w in v]}; "
+                             "e.g. spread = [6, 6]")
         return v
 
 
@@ -106,6 +137,9 @@ class EnvironmentSpec(_Spec):
     @classmethod
     def _ordered(cls, v):
         for name, (lo, hi) in zip("xy", v):
+            if max(abs(lo), abs(hi)) > COORDINATE_MAX:
+                raise ValueError(f"extent: {name} range [{lo:g}, {hi:g}] must lie within +-{COORDINATE_MAX:g} km; "
+                                 "e.g. [[0, 100], [0, 100]]")
             if not lo < hi:
                 raise ValueError(f"extent: {name}_min ({lo}) must be below {name}_max ({hi}); e.g. [[0, 100], [0, 100]]")
         return v

@@ -20,6 +20,11 @@ from mtjo_bench.framework.models import StrictModel
 
 __all__ = ["UAVSpec", "FleetSpec", "UAV", "Fleet"]
 
+#: legal ranges (CHOOSE, ``docs/offshore.md``): a speed of 1e-300 km/h gave arrival times of 300 digits
+SPEED_RANGE = (1e-2, 1e5)  # km/h
+COORDINATE_MAX = 1e6       # km
+DISTANCE_MAX = 1e6         # km: communication distance
+
 
 class UAVSpec(StrictModel):
     name: str | None = Field(None, description="display name (default 'UAV-<i>')")
@@ -38,7 +43,17 @@ class UAVSpec(StrictModel):
             raise ValueError(
                 f"speed = {list(self.speed)}: need 0 < v_min <= v_max (km/h); "
                 f"swap or fix the values, e.g. speed = [40, 60]")
+        if not (SPEED_RANGE[0] <= vmin and vmax <= SPEED_RANGE[1]):
+            raise ValueError(f"speed = {[float(v) for v in self.speed]}: both speeds must lie in "
+                             f"[{SPEED_RANGE[0]:g}, {SPEED_RANGE[1]:g}] km/h; e.g. speed = [40, 60]")
+        for what, point in (("start", self.start), ("goal", self.goal)):
+            if max(abs(c) for c in point) > COORDINATE_MAX:
+                raise ValueError(f"{what} = {[float(c) for c in point]}: every coordinate must lie within "
+                                 f"+-{COORDINATE_MAX:g} km; place it on the map")
         dmin, dmax = self.distance
+        if dmax > DISTANCE_MAX:
+            raise ValueError(f"distance = {[float(d) for d in self.distance]}: the communication distance must be at "
+                             f"most {DISTANCE_MAX:g} km; e.g. distance = [3, 40]")
         if dmin < 0 or dmin > dmax or dmax <= 0:
             raise ValueError(
                 f"distance = {list(self.distance)}: the safety distance must lie in [0, communication "

@@ -28,6 +28,10 @@ from .generator import InstanceOptions, generate_instance
 __all__ = ["OffshoreUAV", "OffshoreParams", "Weights", "warm_kernel"]
 
 
+#: the highest key-point altitude allowed (km; CHOOSE, docs/offshore.md): 1e300 overflowed the costs
+ALTITUDE_MAX = 1000.0
+
+
 class Weights(StrictModel):
     w1: float = Field(2.0, ge=0, description="weight of the path length Cl")
     w2: float = Field(20.0, ge=0, description="weight of the length-scaled zone risk Cl * Cr")
@@ -44,7 +48,7 @@ class OffshoreParams(ProblemParams):
     samples: int = Field(50, ge=3, le=100_000, description="path samples M on the spline, start and goal included")
     zone_samples: int = Field(10, ge=1, le=1000, description="zone-test samples per segment (fractions 0, 1/s, ...)")
     weights: Weights = Field(default_factory=Weights, description="w1..w6 of Eq. 37")
-    lateral_bound: float = Field(30.0, gt=0, description="y' of a key point lies in [-b, b] km")
+    lateral_bound: float = Field(30.0, gt=0, le=1e4, description="y' of a key point lies in [-b, b] km")
     altitude: tuple[float, float] = Field((0.5, 6.0), description="world altitude range [z_low, z_high] of the key points, km")
     climb_cost: Literal["change", "angle", "both"] = Field(
         "both", description="climb part of Cs: 'change' counts |phi_j - phi_j-1| beyond the limit (Eq. 39 as "
@@ -74,6 +78,8 @@ class OffshoreParams(ProblemParams):
         if lo < 0:
             raise ValueError(f"altitude = {[lo, hi]}: z_low must be >= 0 km (sea level: key points fly above the "
                              "sea), e.g. altitude = [0.5, 6]")
+        if hi > ALTITUDE_MAX:
+            raise ValueError(f"altitude = {[lo, hi]}: z_high must be at most {ALTITUDE_MAX:g} km, e.g. altitude = [0.5, 6]")
         if self.samples < self.key_points + 2:
             raise ValueError(
                 f"samples = {self.samples} is below key_points + 2 = {self.key_points + 2}; "
