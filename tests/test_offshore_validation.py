@@ -272,3 +272,26 @@ def test_key_points_below_sea_level_are_refused(tmp_path):
     env, fleet = _base()
     msg = _error(tmp_path, env, fleet, extra=", altitude = [-1, 6]")
     assert "altitude = [-1.0, 6.0]: z_low must be >= 0 km" in msg and "e.g. altitude = [0.5, 6]" in msg
+
+
+def test_obstacles_that_cannot_matter_where_they_are_are_noted():
+    """A zone far off the map or wholly under the sea is valid but most likely a typo: noted."""
+    from _offshore_util import SCEN
+
+    from mtjo_bench.plugins.problems.offshore import OffshoreUAV
+
+    def notes(env):
+        return OffshoreUAV.notes(OffshoreUAV.resolve_params({"environment": env, "fleet": "two_uav"}, SCEN))
+
+    far = {"zones": [{"centre": [500, 500, 0], "radius": 5, "risk": 1}],
+           "terrain": {"peaks": [{"centre": [-400, 50], "height": 3, "spread": [5, 5]}]},
+           "wind": {"vortices": [{"centre": [50, 900], "intensity": 100}]}}
+    said = notes(far)
+    assert len(said) == 3 and all("lies wholly outside [[-30, 130], [-30, 130]] km" in n for n in said), said
+    assert said[0].startswith("zones[0]") and said[1].startswith("terrain.peaks[0]") and said[2].startswith("wind.vortices[0]")
+    under = notes({"zones": [{"centre": [50, 50, -20], "radius": 5, "risk": 1}]})
+    assert under == ["zones[0] (centre [50.0, 50.0, -20.0], radius 5 km) lies wholly below sea level, where no path "
+                     "flies: it has no effect; check its centre's z"]
+    # just off the map, within a path's reach: no note; the built-in scenarios: none
+    assert notes({"zones": [{"centre": [115, 50, 0], "radius": 5, "risk": 1}]}) == []
+    assert notes("scenario1") == notes("scenario2") == []

@@ -170,6 +170,43 @@ def sampling_notes(environment: Mapping[str, Any], fleet: Fleet, samples: int, z
     return notes
 
 
+def placement_notes(environment: Mapping[str, Any], fleet: Fleet, lateral_bound: float) -> list[str]:
+    """Warnings: obstacles that cannot matter where they are.
+
+    A zone, island or vortex wholly outside the map extent and every start and goal, widened
+    by ``lateral_bound`` (how far a path can swing off its start-goal line), or a zone wholly
+    below sea level (key points fly at or above it), is most likely a typo in its centre.
+    """
+    spec = EnvironmentSpec.model_validate(dict(environment))
+    (x0, x1), (y0, y1) = spec.extent
+    ends = np.array([p for u in fleet for p in (u.start, u.goal)], dtype=float)
+    x0, x1 = min(x0, ends[:, 0].min()) - lateral_bound, max(x1, ends[:, 0].max()) + lateral_bound
+    y0, y1 = min(y0, ends[:, 1].min()) - lateral_bound, max(y1, ends[:, 1].max()) + lateral_bound
+
+    def outside(cx: float, cy: float, reach: float) -> bool:
+        return cx + reach < x0 or cx - reach > x1 or cy + reach < y0 or cy - reach > y1
+
+    where = (f"outside [[{x0:g}, {x1:g}], [{y0:g}, {y1:g}]] km (the map and every start and goal, widened by "
+             f"the lateral bound {lateral_bound:g} km)")
+    notes = []
+    for j, z in enumerate(spec.zones):
+        if outside(z.centre[0], z.centre[1], z.radius):
+            notes.append(f"zones[{j}] (centre {list(z.centre)}, radius {z.radius:g} km) lies wholly {where}: "
+                         "no path comes near it; check its centre")
+        elif z.centre[2] + z.radius <= 0.0:
+            notes.append(f"zones[{j}] (centre {list(z.centre)}, radius {z.radius:g} km) lies wholly below sea level, "
+                         "where no path flies: it has no effect; check its centre's z")
+    for k, pk in enumerate(spec.terrain.peaks):
+        if outside(pk.centre[0], pk.centre[1], 3.0 * max(pk.spread)):
+            notes.append(f"terrain.peaks[{k}] (centre {list(pk.centre)}) lies wholly {where}: "
+                         "no path comes near it; check its centre")
+    for k, v in enumerate(spec.wind.vortices):
+        if outside(v.centre[0], v.centre[1], 3.0 * v.radius * v.core):
+            notes.append(f"wind.vortices[{k}] (centre {list(v.centre)}) lies wholly {where}: "
+                         "its wind hardly reaches the paths; check its centre")
+    return notes
+
+
 def window_notes(fleet: Fleet) -> list[str]:
     """Warnings: UAVs whose straight flight cannot meet the fleet's latest earliest arrival."""
     notes = []
@@ -365,7 +402,9 @@ class OffshoreUAV(Problem):
         fields = cls.Params.model_fields
         samples = int(resolved.get("samples", fields["samples"].default))
         z_low = float(resolved.get("altitude", fields["altitude"].default)[0])
-        return window_notes(fleet) + sampling_notes(resolved["environment"], fleet, samples, z_low)
+        return (window_notes(fleet) + sampling_notes(resolved["environment"], fleet, samples, z_low)
+                + placement_notes(resolved["environment"], fleet,
+                                  float(resolved.get("lateral_bound", fields["lateral_bound"].default))))
 
     @classmethod
     def generate(cls, options: Mapping[str, Any]) -> dict[str, str]:
