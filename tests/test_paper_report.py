@@ -323,3 +323,16 @@ def test_mean_claims_use_the_permutation_test_and_std_claims_are_apart():
     y = x + 2.0
     y[0] = np.inf  # an infinite run leaves its pair out
     assert _mean_claim(x, y, 4, rule)[3] == 11
+
+
+def test_the_paper_reporter_asked_for_by_name_on_a_folder_that_does_not_name_it_says_so(tmp_path, capsys):
+    from conftest import small_experiment
+
+    run_experiment(resolve_experiment(small_experiment(runs=2), host=HOST), tmp_path,
+                   executor=SerialExecutor(host=HOST))
+    build_reports(tmp_path, ["paper"], host=HOST)
+    report = (tmp_path / "report" / "report.md").read_text()
+    assert "Comparison with the published results" in report and "Not built: no stored experiment names the " \
+        "paper reporter" in report
+    err = capsys.readouterr().err
+    assert err.count("warning: reporter paper: no stored experiment names the paper reporter") == 1

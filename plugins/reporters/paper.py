@@ -17,6 +17,7 @@ folder, if present, is included at the end of the section.
 from __future__ import annotations
 
 import dataclasses
+import sys
 
 import tomllib
 from pathlib import Path
@@ -106,7 +107,14 @@ class PaperReport(FullReport):
     def preamble(self, doc: Document, store: ResultStore) -> None:
         runs = store.runs_frame()
         plans = experiment_plans(self, store)
-        if runs.empty or not plans:
+        if runs.empty:
+            return
+        if not plans:  # asked for by name (--reporter paper) on a folder whose experiments do not name it
+            why = ("no stored experiment names the paper reporter (reporters = [..., \"paper\"] with an [analysis] "
+                   "role and [report_options.paper])")
+            doc.heading("Comparison with the published results", 2)
+            doc.text(f"Not built: {why}. The sections below are the full report's.")
+            sys.stderr.write(f"warning: reporter paper: {why}; the report holds the full report's sections only\n")
             return
         details = store.run_details()
         history = store.history_frame()
