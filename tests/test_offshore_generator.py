@@ -217,3 +217,13 @@ def test_cli_array_values_in_toml_or_comma_form(tmp_path):
         assert main(["generate", "--uavs", "3", "--seed", "1", "--speed-low", text, "--out", str(out)]) == 0
         cert = tomllib.loads((out / "certificate.toml").read_text())
         assert cert["options"]["speed_low"] == [39.0, 41.0]
+
+
+def test_an_unknown_generator_option_is_offered_the_sizes_too():
+    """key_points, samples and zone_samples are options of the generator as well: a misspelt one
+    is offered its right name, and the list of known options names them."""
+    with pytest.raises(ConfigError) as err:
+        OffshoreUAV.generate({"uavs": 3, "seed": 1, "keypoints": 5})
+    msg = str(err.value)
+    assert "generate: keypoints: unknown key" in msg and "Rename it to 'key_points' or remove it." in msg
+    assert all(k in msg.split("allowed keys here: ")[1] for k in ("key_points", "samples", "zone_samples"))

@@ -418,8 +418,10 @@ class OffshoreUAV(Problem):
         try:
             o = InstanceOptions.model_validate(opts)
         except ValidationError as e:  # with the model: unknown options get the list of the known ones
-            raise ConfigError("; ".join(format_validation_error("generate", "", e, InstanceOptions).split("\n"))) \
-                from None
+            # the sizes are options too (taken out above): an unknown option is offered them as well
+            known = create_model("GenerateOptions", __base__=InstanceOptions,
+                                 **{k: (int | None, None) for k in _SIZES})
+            raise ConfigError("; ".join(format_validation_error("generate", "", e, known).split("\n"))) from None
         return write_instance(generate_instance(o, **sizes))
 
     def initial_population(self, n: int, agent: int, rng: np.random.Generator) -> np.ndarray | None:
