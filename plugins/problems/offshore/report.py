@@ -27,10 +27,13 @@ def _clearance_between_samples(env: Any, path: np.ndarray) -> float:
     island narrower than a segment can stand between two samples that both clear it."""
     a, b = path[:-1], path[1:]
     horizontal = np.hypot(b[:, 0] - a[:, 0], b[:, 1] - a[:, 1])
-    n = int(np.clip(np.ceil(horizontal.max() / BETWEEN_SPACING), 1, BETWEEN_MAX_POINTS)) if len(a) else 1
-    t = np.linspace(0.0, 1.0, n + 1)  # the samples themselves included: the least of both
-    pts = a[:, None, :] + (b - a)[:, None, :] * t[None, :, None]
-    return float((pts[..., 2] - env.terrain.height(pts[..., 0], pts[..., 1])).min())
+    # per segment, its own number of steps: the points tested follow the path's length
+    steps = np.clip(np.ceil(horizontal / BETWEEN_SPACING).astype(int), 1, BETWEEN_MAX_POINTS)
+    seg = np.repeat(np.arange(len(a)), steps + 1)  # both ends included: the samples too
+    first = np.repeat(np.cumsum(steps + 1) - (steps + 1), steps + 1)
+    t = (np.arange(seg.size) - first) / steps[seg]
+    pts = a[seg] + (b - a)[seg] * t[:, None]
+    return float((pts[:, 2] - env.terrain.height(pts[:, 0], pts[:, 1])).min())
 
 
 def describe_team(problem: "OffshoreUAV", team: Sequence[np.ndarray]) -> dict[str, Any]:
