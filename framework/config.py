@@ -282,6 +282,10 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
             lines.append(f"{where(loc)}: required field is missing{what}. Add it.")
         elif e["type"] in ("too_short", "too_long") and _fixed_length(field) is not None:
             lines.append(f"{where(loc)}: {_length_hint(field, loc, e.get('input'))}")
+        elif e["type"] == "string_pattern_mismatch" and field is not None and field.description:
+            # the rule in words (the field's description), not the regular expression
+            lines.append(f"{where(loc)}: {_shown(e.get('input'))} is not allowed: {field.description}"
+                         f"{_pattern_fix(loc, e.get('input'), (e.get('ctx') or {}).get('pattern', ''))}")
         else:
             got = _shown(e.get("input"))
             value_error = e["type"] == "value_error"
@@ -292,6 +296,16 @@ def format_validation_error(source: str, prefix: str, err: ValidationError, mode
             msg = e["msg"].removeprefix("Value error, ") if value_error else e["msg"]
             lines.append(f"{where(loc)}: {msg}{tail}{hint}")
     return "\n".join(lines)
+
+
+def _pattern_fix(loc: Sequence[Any], value: Any, pattern: str) -> str:
+    """``; e.g. name = "..."``: the value with what the pattern refuses taken out, where that fits."""
+    if isinstance(value, str) and pattern:
+        for candidate in (re.sub(r"[^A-Za-z0-9_.\-]", "", value).lstrip(".-"),
+                          re.sub(r"[^A-Za-z0-9_]", "_", value).strip("_")):
+            if candidate and re.fullmatch(pattern, candidate):
+                return f"; rename it, e.g. {loc[-1]} = \"{candidate}\""
+    return "; rename it"
 
 
 def _shown(value: Any) -> str:

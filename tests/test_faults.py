@@ -687,10 +687,16 @@ def test_3_workers_and_resource_tracker_exit_when_the_cli_is_killed(tmp_path):
 
 
 # ---------------------------------------------------------------- 10: report and CLI details
-@pytest.mark.parametrize("name", ["..", ".", ".hidden", "-x"])
-def test_10_a_name_that_is_not_a_plain_folder_name_is_refused(name):
-    with pytest.raises(ConfigError, match=r"name: String should match pattern"):
+@pytest.mark.parametrize("name, fix", [("..", "; rename it"), (".", "; rename it"),
+                                       (".hidden", '; rename it, e.g. name = "hidden"'),
+                                       ("-x", '; rename it, e.g. name = "x"'),
+                                       ("../evil", '; rename it, e.g. name = "evil"')])
+def test_10_a_name_that_is_not_a_plain_folder_name_is_refused(name, fix):
+    # the rule in words, not the regular expression, and a name that passes it where there is one
+    with pytest.raises(ConfigError) as err:
         resolve_experiment(small_experiment(name=name), host=HOST)
+    assert str(err.value) == (f"<config>: name: {name!r} is not allowed: a plain folder name: letters, digits, "
+                              f"_ . - (not starting with . or -){fix}")
 
 
 def test_10_cli_options_are_checked_before_any_run_and_store_untouched(tmp_path):
