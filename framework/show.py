@@ -95,11 +95,18 @@ def _single(ordered: list, printed) -> bool:
     return len(ordered) == 1 or printed(ordered[0]) != printed(ordered[1])
 
 
-def print_results(table: "pd.DataFrame", console: "Console") -> None:
-    """One rich table per problem; the best mean and the best rank in bold."""
+def print_results(table: "pd.DataFrame", console: "Console",
+                  expected: "dict[tuple[str, str, str], int] | None" = None) -> None:
+    """One rich table per problem; the best mean and the best rank in bold.
+
+    ``expected`` ((experiment, problem, label) -> the runs its experiment asks for) marks
+    what is not stored yet (an interrupted or running experiment): ``k/N`` runs, a row for
+    a label with none, a line for a problem with none."""
     from rich.markup import escape
     from rich.table import Table
 
+    expected = dict(expected or {})
+    incomplete = False
     for (exp, prob), grp in table.groupby(["experiment", "problem"], sort=False):
         t = Table(title=escape(f"{exp}: {prob}"), title_justify="left")
         with_error = bool(grp["best_error"].notna().any()) if "best_error" in grp.columns else False
@@ -124,7 +131,10 @@ def print_results(table: "pd.DataFrame", console: "Console") -> None:
         ranked = sorted(float(v) for v, s in zip(grp["rank"], same) if not math.isnan(v) and not s)
         best_rank = ranked[0] if ranked and _single(ranked, lambda v: f"{v:.2f}") else None
         for r, key in zip(grp.itertuples(index=False), order):
-            runs = f"{r.runs}" + (f" (+{r.failed} failed)" if r.failed else "")
+            want = expected.pop((exp, prob, r.label), None)
+            short = want is not None and r.runs + r.failed < want
+            incomplete |= short
+            runs = (f"{r.runs}/{want}" if short else f"{r.runs}") + (f" (+{r.failed} failed)" if r.failed else "")
             mean = _num(r.mean) + (f" ({r.infinite} inf)" if r.infinite else "")
             mean = f"[bold]{mean}[/bold]" if best_mean is not None and key == best_mean else mean
             rank = "-" if math.isnan(r.rank) else f"{r.rank:.2f}"
@@ -132,7 +142,22 @@ def print_results(table: "pd.DataFrame", console: "Console") -> None:
             feas = "-" if math.isnan(r.feasible_rate) else f"{100 * r.feasible_rate:.0f} %"
             best = _num(r.best_error if with_error else r.best)
             t.add_row(escape(r.label), runs, mean, _num(r.median), best, feas, rank)
+        for (e, pr, lab), want in list(expected.items()):
+            if (e, pr) == (exp, prob):  # a label of this problem with no run stored yet
+                del expected[(e, pr, lab)]
+                incomplete = True
+                t.add_row(escape(lab), f"0/{want}", "-", "-", "-", "-", "-")
         console.print(t)
+    missing: dict[tuple[str, str], list[int]] = {}
+    for (exp, prob, _lab), want in expected.items():  # problems with no run stored at all
+        missing.setdefault((exp, prob), []).append(want)
+    for (exp, prob), wants in missing.items():
+        incomplete = True
+        console.print(f"{exp}: {prob}: no run stored yet ({len(wants)} label(s), {max(wants)} run(s) each)",
+                      markup=False)
+    if incomplete:
+        console.print("k/N = k of the N runs the experiment asks for are stored: it was interrupted or is still "
+                      "running; rerun the same command to finish it", style="dim")
     console.print("mean and median over the finite run totals (inf counted apart); best = lowest total; "
                   "best - f_opt (in place of best where the problem knows its optimum) = the best run's distance to it; "
                   "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best; a "
@@ -148,6 +173,14 @@ def show_folder(folder: str | Path, console: "Console", experiment: str | None =
     with ResultStore(folder, create=False) as store:
         runs = store.runs_frame(experiment)
         names = store.experiments() if runs.empty and experiment is not None else None
+        expected: dict[tuple[str, str, str], int] = {}
+        if not runs.empty:
+            shown = set(runs["experiment"])
+            variants = store.variants_frame()
+            for exp in shown:
+                n = int(store.experiment_config(exp).get("runs", 0))
+                for v in variants[variants["experiment"] == exp].itertuples(index=False):
+                    expected[(exp, v.problem, v.label)] = n
     if runs.empty:
         if names is not None and experiment not in names:
             from .errors import ConfigError
@@ -158,5 +191,5 @@ def show_folder(folder: str | Path, console: "Console", experiment: str | None =
                       markup=False)
         return 0
     table = results_table(runs)
-    print_results(table, console)
+    print_results(table, console, expected)
     return len(table)

@@ -396,3 +396,42 @@ def test_show_counts_failed_runs_like_infinite_ones_when_it_picks_the_leader():
 def test_show_bolds_no_mean_when_the_leader_and_the_runner_up_print_the_same():
     mean = _show_mean_cells({"a": [1.0000001, 1.0000001], "b": [1.0000002, 1.0000002], "c": [3.0, 3.0]})
     assert not any("\x1b[1m" in cell for cell in mean.values()), mean
+
+
+def test_show_marks_what_an_interrupted_experiment_has_not_stored_yet(tmp_path):
+    """After an interrupt, a label with some of its runs shows k/N, a label with none a row of
+    its own, a problem with none a line: the ranking over the complete blocks is not all there is."""
+    import sqlite3
+
+    from rich.console import Console
+
+    from conftest import small_experiment
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.executors import SerialExecutor
+    from mtjo_bench.framework.experiment import run_experiment
+    from mtjo_bench.framework.registry import get_host
+    from mtjo_bench.framework.show import show_folder
+    from mtjo_bench.framework.store import DB_NAME
+
+    host = get_host()
+    raw = small_experiment(runs=3, problem=None, problems=[{"name": "sphere", "params": {"dim": 3}},
+                                                           {"name": "rastrigin", "params": {"dim": 3}}])
+    del raw["problem"]
+    run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+
+    def shown() -> str:
+        console = Console(width=160, record=True, color_system=None)
+        show_folder(tmp_path, console)
+        return console.export_text()
+
+    complete = shown()
+    assert "/3" not in complete and "k/N" not in complete and "no run stored yet" not in complete
+    with sqlite3.connect(tmp_path / DB_NAME) as con:  # what an interrupt leaves: some runs not stored
+        hashes = dict(con.execute("SELECT problem || ':' || label, config_hash FROM variants").fetchall())
+        con.execute("DELETE FROM runs WHERE config_hash = ? AND run_index = 2", (hashes["sphere:TJO"],))
+        con.execute("DELETE FROM runs WHERE config_hash = ?", (hashes["sphere:RS"],))
+        con.execute("DELETE FROM runs WHERE config_hash IN (?, ?)", (hashes["rastrigin:TJO"], hashes["rastrigin:RS"]))
+    text = shown()
+    assert re.search(r"TJO\s+│\s+2/3 ", text) and re.search(r"RS\s+│\s+0/3 ", text), text
+    assert "t: rastrigin: no run stored yet (2 label(s), 3 run(s) each)" in text
+    assert "k/N = k of the N runs the experiment asks for are stored" in text
