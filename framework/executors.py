@@ -319,9 +319,9 @@ class ProcessExecutor(Executor):
         suspects: list[RunSpec] = []
         todo = iter(pending)
         pool = _pool(self._ctx, min(self.jobs, len(pending)))
+        broken = False
         try:
             futures: dict[Future, RunSpec] = {}
-            broken = False
 
             def top_up() -> bool:
                 """Submit runs until ``jobs + 1`` are in flight; False when the pool broke meanwhile."""
@@ -363,6 +363,8 @@ class ProcessExecutor(Executor):
             _stop_workers(pool)
             raise
         finally:
+            if broken:  # the pool ends its workers with SIGTERM and joins them: one that ignores it is killed
+                _stop_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)
         yield from self._isolated(suspects)
 
@@ -384,6 +386,7 @@ class ProcessExecutor(Executor):
                     if _forkserver_gone(self._ctx):
                         raise _WorkerStartFailed("the forkserver that starts the workers died") from None
                     res = _died(spec, str(e) or type(e).__name__)
+                    _stop_workers(pool)
                     pool.shutdown(wait=True)
                     pool = None  # the next run gets a fresh worker
                 except Exception as e:  # noqa: BLE001 - e.g. a result that cannot be pickled back

@@ -426,6 +426,36 @@ def test_a_break_retries_alone_only_the_runs_in_flight_and_the_rest_go_on_in_a_f
     assert 0 in {s.run_index for s in alone} and len(alone) <= ex.jobs + 1, len(alone)
 
 
+def _run_0_dies_and_run_1_first_ignores_sigterm(spec):
+    """Stand-in for the worker's entry point: run 0 ends its worker at once; run 1, the first
+    time (a marker file says when), ignores SIGTERM and sleeps long, then runs as usual."""
+    if spec.run_index == 0:
+        time.sleep(0.5)  # run 1 is under way, SIGTERM ignored, when this worker dies
+        os._exit(1)
+    marker = Path(os.environ["MTJO_TEST_MARKER"])
+    if not marker.exists():
+        marker.touch()
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        time.sleep(HANG_GUARD)
+    return execute_run(spec, get_host())
+
+
+def test_a_broken_pool_kills_a_worker_that_ignores_sigterm_instead_of_waiting_for_it(tmp_path, monkeypatch):
+    """The pool ends its other workers with SIGTERM when one dies, and joins them: a plugin that
+    ignores SIGTERM would hold the experiment until its run ends."""
+    import threading
+
+    monkeypatch.setenv("MTJO_TEST_MARKER", str(tmp_path / "ignored-once"))
+    ex, specs = _forked_pool(monkeypatch, _run_0_dies_and_run_1_first_ignores_sigterm, runs=2)
+    ex.jobs = 2
+    results = []
+    consumer = threading.Thread(target=lambda: results.extend(ex.map(specs)), daemon=True)
+    consumer.start()
+    consumer.join(120.0)  # a hang guard, not a speed check: this takes about 6 s (5 s of grace)
+    assert not consumer.is_alive(), "the broken pool waited for a worker that ignores SIGTERM"
+    assert sorted((r.spec.run_index, r.status) for r in results) == [(0, "failed"), (1, "ok")]
+
+
 def _sleeps_unless_run_0(spec):
     """Stand-in for the worker's entry point: run 0 returns at once, the others sleep long."""
     if spec.run_index == 0:
