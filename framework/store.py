@@ -695,6 +695,14 @@ class ResultStore:
         base["agents"] = [self._decode("runs", k, t) for k, t in zip(base["key"], base.pop("agents_json"))]
         return base
 
+    def _comparison_rule(self, rules: dict[Any, str], key: str, config_json: Any) -> str:
+        """The comparison rule of a variant's configuration text, decoded once per text into
+        ``rules`` ("" where the text is damaged: :meth:`_decode` counts it)."""
+        if config_json not in rules:
+            cfg = self._decode("variants", key, config_json)
+            rules[config_json] = str(cfg.get("comparison", "")) if isinstance(cfg, dict) else ""
+        return rules[config_json]
+
     def runs_frame(self, experiment: str | None = None) -> pd.DataFrame:
         """Tidy frame: one row per (experiment, problem, label, run, agent).
 
@@ -710,18 +718,15 @@ class ResultStore:
     def _read_runs_frame(self, experiment: str | None) -> pd.DataFrame:
         base = self._joined(experiment)
         rows: list[dict[str, Any]] = []
-        rules: dict[Any, str] = {}  # a variant's configuration text -> its comparison rule, decoded once
+        rules: dict[Any, str] = {}
         for rec in base.itertuples(index=False):
-            if rec.config_json not in rules:
-                cfg = self._decode("variants", rec.key, rec.config_json)
-                rules[rec.config_json] = str(cfg.get("comparison", "")) if isinstance(cfg, dict) else ""
             common = {
                 "experiment": rec.experiment, "problem": rec.problem, "label": rec.label,
                 "position": rec.position, "run": int(rec.run_index), "key": rec.key,
                 "status": rec.status, "error": rec.error, "iterations": rec.iterations,
                 "total_evaluations": rec.evaluations, "wall_time": rec.wall_time,
                 "seed": f"{rec.seed_entropy}/{rec.spawn_key}", "version": rec.version,
-                "comparison": rules[rec.config_json],
+                "comparison": self._comparison_rule(rules, rec.key, rec.config_json),
             }
             agents = rec.agents
             if agents is None:
@@ -794,18 +799,15 @@ class ResultStore:
         except sqlite3.DatabaseError as e:
             raise self._unreadable(e) from None
         blocks, owners = [], []
-        rules: dict[str, str] = {}  # a variant's configuration text -> its comparison rule, decoded once
+        rules: dict[Any, str] = {}
         for exp, prob, label, position, run, key, agent, text, config_json in rows:
             if exp not in limits or not run < limits[exp]:
                 continue
             hist = self._decode("histories", key, text)
             if hist is None or not len(hist):
                 continue
-            if config_json not in rules:
-                cfg = self._decode("variants", key, config_json)
-                rules[config_json] = str(cfg.get("comparison", "")) if isinstance(cfg, dict) else ""
             blocks.append(np.asarray(hist, dtype=float).reshape(-1, 4))
-            owners.append((exp, prob, position, label, run, agent, rules[config_json]))
+            owners.append((exp, prob, position, label, run, agent, self._comparison_rule(rules, key, config_json)))
         if not blocks:
             return pd.DataFrame(columns=cols)
         # one array for every (run, agent) history, the run's columns repeated alongside:
