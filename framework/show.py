@@ -175,12 +175,11 @@ def show_folder(folder: str | Path, console: "Console", experiment: str | None =
         names = store.experiments() if runs.empty and experiment is not None else None
         expected: dict[tuple[str, str, str], int] = {}
         if not runs.empty:
+            limits = store._run_limits()  # the runs each experiment asks for, as the frames count them
             shown = set(runs["experiment"])
-            variants = store.variants_frame()
-            for exp in shown:
-                n = int(store.experiment_config(exp).get("runs", 0))
-                for v in variants[variants["experiment"] == exp].itertuples(index=False):
-                    expected[(exp, v.problem, v.label)] = n
+            for v in store.variants_frame().itertuples(index=False):
+                if v.experiment in shown:
+                    expected[(v.experiment, v.problem, v.label)] = limits.get(v.experiment, 0)
     if runs.empty:
         if names is not None and experiment not in names:
             from .errors import ConfigError
