@@ -252,8 +252,19 @@ def _forkserver_gone(ctx) -> bool:
         time.sleep(0.02)
 
 
+def _no_forkserver_to_blame(ctx) -> None:
+    """After a break: :class:`_WorkerStartFailed` when the forkserver died (no run is at fault)."""
+    if _forkserver_gone(ctx):
+        raise _WorkerStartFailed("the forkserver that starts the workers died")
+
+
 def _died(spec: RunSpec, detail: str) -> RunResult:
     return RunResult(spec=spec, status="failed", error=f"worker process died while executing this run ({detail})")
+
+
+def _unreturned(spec: RunSpec, e: Exception) -> RunResult:
+    return RunResult(spec=spec, status="failed", error=f"worker could not return this run's result: "
+                                                       f"{type(e).__name__}: {e}")
 
 
 class ProcessExecutor(Executor):
@@ -347,23 +358,24 @@ class ProcessExecutor(Executor):
                         broken = True
                         continue
                     except Exception as e:  # noqa: BLE001 - e.g. a result that cannot be pickled back
-                        res = RunResult(spec=spec, status="failed", error=f"worker could not return this run's result: "
-                                                              f"{type(e).__name__}: {e}")
+                        res = _unreturned(spec, e)
                     yield res
                 if broken:
                     suspects.extend(futures.values())
                     futures.clear()
                 elif not top_up():
                     broken = True
-            if broken and _forkserver_gone(self._ctx):
-                raise _WorkerStartFailed("the forkserver that starts the workers died")
+            if broken:
+                _no_forkserver_to_blame(self._ctx)
         except (KeyboardInterrupt, SystemExit, GeneratorExit, _WorkerStartFailed):
             # Ctrl-C or SIGTERM of this process alone, a consumer that stopped, or a pool that
             # cannot start its workers: the runs in flight are not awaited
-            _stop_workers(pool)
+            broken = True
             raise
         finally:
-            if broken:  # the pool ends its workers with SIGTERM and joins them: one that ignores it is killed
+            # ended, not awaited; after a break the pool ends its workers with SIGTERM and joins
+            # them, and one that ignores SIGTERM is killed here
+            if broken:
                 _stop_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)
         yield from self._isolated(suspects)
@@ -383,15 +395,13 @@ class ProcessExecutor(Executor):
                 except _WorkerStartFailed:
                     raise
                 except BrokenProcessPool as e:
-                    if _forkserver_gone(self._ctx):
-                        raise _WorkerStartFailed("the forkserver that starts the workers died") from None
+                    _no_forkserver_to_blame(self._ctx)
                     res = _died(spec, str(e) or type(e).__name__)
                     _stop_workers(pool)
                     pool.shutdown(wait=True)
                     pool = None  # the next run gets a fresh worker
                 except Exception as e:  # noqa: BLE001 - e.g. a result that cannot be pickled back
-                    res = RunResult(spec=spec, status="failed", error=f"worker could not return this run's result: "
-                                                          f"{type(e).__name__}: {e}")
+                    res = _unreturned(spec, e)
                 yield res
         except (KeyboardInterrupt, SystemExit, GeneratorExit, _WorkerStartFailed):
             if pool is not None:
