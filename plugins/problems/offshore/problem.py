@@ -141,7 +141,7 @@ def violation_scales(problem: "OffshoreUAV", agent: int) -> dict[str, tuple[floa
     }
 
 
-def sampling_notes(environment: Mapping[str, Any], fleet: Fleet, samples: int, z_low: float) -> list[str]:
+def sampling_notes(spec: EnvironmentSpec, fleet: Fleet, samples: int, z_low: float) -> list[str]:
     """Warnings: islands narrower than the spacing of the path samples.
 
     The terrain is tested at the path samples only.  An island is ``w = 2 s sqrt(ln(h / z_low))``
@@ -151,7 +151,7 @@ def sampling_notes(environment: Mapping[str, Any], fleet: Fleet, samples: int, z
     """
     if z_low <= 0.0:  # at or below sea level a Gaussian island has no edge: nothing to step over
         return []
-    peaks = EnvironmentSpec.model_validate(dict(environment)).terrain.peaks
+    peaks = spec.terrain.peaks
     notes = []
     for k, pk in enumerate(peaks):
         if pk.height <= z_low:
@@ -170,14 +170,13 @@ def sampling_notes(environment: Mapping[str, Any], fleet: Fleet, samples: int, z
     return notes
 
 
-def placement_notes(environment: Mapping[str, Any], fleet: Fleet, lateral_bound: float) -> list[str]:
+def placement_notes(spec: EnvironmentSpec, fleet: Fleet, lateral_bound: float) -> list[str]:
     """Warnings: obstacles that cannot matter where they are.
 
     A zone, island or vortex wholly outside the map extent and every start and goal, widened
     by ``lateral_bound`` (how far a path can swing off its start-goal line), or a zone wholly
     below sea level (key points fly at or above it), is most likely a typo in its centre.
     """
-    spec = EnvironmentSpec.model_validate(dict(environment))
     (x0, x1), (y0, y1) = spec.extent
     ends = np.array([p for u in fleet for p in (u.start, u.goal)], dtype=float)
     x0, x1 = min(x0, ends[:, 0].min()) - lateral_bound, max(x1, ends[:, 0].max()) + lateral_bound
@@ -397,14 +396,14 @@ class OffshoreUAV(Problem):
     @classmethod
     def notes(cls, resolved: Mapping[str, Any]) -> list[str]:
         """Validation warnings: arrival windows that need detours to intersect, islands that
-        path samples can step over."""
+        path samples can step over, obstacles that cannot matter where they are."""
         fleet = Fleet.from_spec(resolved["fleet"])
+        env = EnvironmentSpec.model_validate(dict(resolved["environment"]))
         fields = cls.Params.model_fields
         samples = int(resolved.get("samples", fields["samples"].default))
         z_low = float(resolved.get("altitude", fields["altitude"].default)[0])
-        return (window_notes(fleet) + sampling_notes(resolved["environment"], fleet, samples, z_low)
-                + placement_notes(resolved["environment"], fleet,
-                                  float(resolved.get("lateral_bound", fields["lateral_bound"].default))))
+        lateral = float(resolved.get("lateral_bound", fields["lateral_bound"].default))
+        return window_notes(fleet) + sampling_notes(env, fleet, samples, z_low) + placement_notes(env, fleet, lateral)
 
     @classmethod
     def generate(cls, options: Mapping[str, Any]) -> dict[str, str]:
