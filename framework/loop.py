@@ -421,12 +421,19 @@ def _returned_array(call: str, out: Any, shape: tuple[int, ...], must: str, why:
 
 def _problem_output(problem: Problem, ev: Any, n: int) -> Evaluation:
     """What ``problem.evaluate`` returned for ``n`` rows if it is an :class:`Evaluation` of ``n``
-    rows with violations >= 0 (NaN already counts as ``+inf``), else an error naming the problem."""
+    rows with no fitness of ``-inf`` and violations >= 0 (NaN already counts as ``+inf``), else an
+    error naming the problem."""
     if not isinstance(ev, Evaluation):
         raise TypeError(f"problem {problem.name!r}: evaluate() returned {type(ev).__name__}; it must return "
                         f"an Evaluation(fitness, violation, components) of {n} rows")
     if len(ev) != n:
         raise ValueError(f"problem {problem.name!r} returned {len(ev)} rows for {n} candidates")
+    unbounded = ev.fitness == -np.inf
+    if unbounded.any():  # no comparison, rank or mean can hold it honestly: -inf would win every one
+        rows = np.flatnonzero(unbounded)
+        raise ValueError(f"problem {problem.name!r}: evaluate() returned a fitness of -inf in {rows.size} of {n} "
+                         f"rows (first: row {int(rows[0])}); a fitness to minimise is finite, or +inf for a row "
+                         "that cannot be scored: return a finite value (bound the objective below)")
     negative = ev.violation < 0
     if negative.any():
         rows = np.flatnonzero(negative)

@@ -97,7 +97,7 @@ def _single(ordered: list, printed) -> bool:
 
 def print_results(table: "pd.DataFrame", console: "Console",
                   expected: "dict[tuple[str, str, str], int] | None" = None) -> None:
-    """One rich table per problem; the best mean and the best rank in bold.
+    """One rich table per problem; the best mean and the best rank in bold (see the legend printed).
 
     ``expected`` ((experiment, problem, label) -> the runs its experiment asks for) marks
     what is not stored yet (an interrupted or running experiment): ``k/N`` runs, a row for
@@ -128,7 +128,11 @@ def print_results(table: "pd.DataFrame", console: "Console",
         own = sorted(k for k, s in zip(order, same) if not s)
         best_mean = own[0] if own and math.isfinite(own[0][1]) and _single(own, lambda k: (k[0], _num(k[1]))) \
             else None
-        ranked = sorted(float(v) for v, s in zip(grp["rank"], same) if not math.isnan(v) and not s)
+        # the rank of a label with failed runs is over the blocks it finished only: like its mean, it
+        # cannot lead a label that failed fewer runs
+        fewest = min((int(f) for f, s in zip(grp["failed"], same) if not s), default=0)
+        ranked = sorted(float(v) for v, s, f in zip(grp["rank"], same, grp["failed"])
+                        if not math.isnan(v) and not s and int(f) == fewest)
         best_rank = ranked[0] if ranked and _single(ranked, lambda v: f"{v:.2f}") else None
         for r, key in zip(grp.itertuples(index=False), order):
             want = expected.pop((exp, prob, r.label), None)
@@ -162,7 +166,8 @@ def print_results(table: "pd.DataFrame", console: "Console",
                   "best - f_opt (in place of best where the problem knows its optimum) = the best run's distance to it; "
                   "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best; a "
                   "label with another's configuration shares its rank); bold = the single lowest mean among the "
-                  "fewest infinite or failed runs and the single lowest rank, as printed: a description, not a test "
+                  "fewest infinite or failed runs and the single lowest rank among the fewest failed runs, as printed: "
+                  "a description, not a test "
                   "(mtjo-bench report DIR --reporter full has the tests)", style="dim")
 
 

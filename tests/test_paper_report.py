@@ -347,3 +347,23 @@ def test_the_paper_reporter_asked_for_by_name_on_a_folder_that_does_not_name_it_
         "paper reporter" in report
     err = capsys.readouterr().err
     assert err.count("warning: reporter paper: no stored experiment names the paper reporter") == 1
+
+
+def test_a_counter_a_strategy_never_created_in_a_run_counts_zero_there():
+    import pandas as pd
+
+    from mtjo_bench.plugins.reporters.full import strategy_activity, strategy_efficiency
+
+    # a strategy creates a counter the first time it counts: four runs, it evaluated
+    # (and accepted) only in the first, and the second agent of each run has no strategy
+    def run(stats):
+        return [{"strategy_stats": {"gqi": stats}}, {"strategy_stats": {}}]
+
+    agents = [run({"triggers": 1, "evaluations": 2, "accepted": 1}), run({"triggers": 1, "identical_points": 1}),
+              run({"triggers": 1, "identical_points": 1}), run({"triggers": 1, "identical_points": 1})]
+    details = pd.DataFrame({"status": ["ok"] * 4, "position": [0] * 4, "label": ["Full"] * 4, "agents": agents})
+    act = strategy_activity(details).set_index("counter")["mean"]
+    assert act.to_dict() == {"accepted": 0.25, "evaluations": 0.5, "identical_points": 0.75, "triggers": 1.0}
+    eff = strategy_efficiency(details).iloc[0]
+    assert eff["runs"] == 4 and eff["evaluations per run"] == 0.5 and eff["accepted per run"] == 0.25
+    assert eff["best improved per run"] == 0.0

@@ -119,6 +119,17 @@ def test_negative_violations_fail_the_run_naming_the_problem():
     assert "of 8 rows (first: row " in msg and ", -5); a violation is >= 0, 0 meaning feasible" in msg, msg
 
 
+def test_a_fitness_of_minus_inf_fails_the_run_naming_the_problem():
+    rs = HOST.optimizers.get("random_search").obj
+    prob = _NegativeWhereX0Positive(_sphere(), returns=lambda ev: type(ev)(
+        np.where(np.arange(len(ev)) == 3, -np.inf, ev.fitness), ev.violation, {}))
+    with pytest.raises(ValueError) as info:
+        run_search(prob, [rs(rs.Params())], [[]], Budget(iterations=3), 8, [np.random.default_rng(0)])
+    msg = str(info.value)
+    assert msg.startswith("problem 'sphere': evaluate() returned a fitness of -inf in 1 of 8 rows (first: row 3); "), msg
+    assert "or +inf for a row that cannot be scored" in msg, msg
+
+
 def test_a_problem_returning_no_evaluation_is_named():
     rs = HOST.optimizers.get("random_search").obj
     prob = _NegativeWhereX0Positive(_sphere(), returns=lambda ev: (ev.fitness, ev.violation))

@@ -47,6 +47,9 @@ EXPERIMENTS = [
     {**BASE, "name": "failref", "analysis": {"reference": "Dead"}, "algorithms": [RS, DEAD, TJO]},
     {**BASE, "name": "ablation_fail", "runs": 3, "analysis": {"role": "ablation", "base": "Dead"},
      "algorithms": [DEAD, {"label": "TJO+G", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]}]},
+    {**BASE, "name": "sens_fail", "algorithms": [{"label": "Flaky", "optimizer": "boom"}],
+     "sweeps": [{"base": "Flaky", "parameters": {"population": [8, 12]}}]},
+    {**BASE, "name": "sens_dead", "runs": 2, "algorithms": [DEAD], "sweeps": [{"base": "Dead", "parameters": {"population": [8]}}]},
     {**BASE, "name": "sameref", "analysis": {"reference": "Alias"},
      "algorithms": [RS, {"label": "G", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]},
                     {"label": "Alias", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]}, TJO]},
@@ -109,7 +112,31 @@ def test_a_label_whose_every_run_failed_stays_in_the_tables_with_its_failures(fo
     assert "Dead: no finished run: not tested" in head.split("fail: RS against the others")[1].split("\n")[0]
     assert f"(Dead 8 of 8, Flaky {int(failed['Flaky'])} of 8)" in head
     assert "Left out: Dead (no finished run)." in section  # the Friedman table's note
-    assert "left out: Dead (no finished run)" in head.split("fail / sphere: the average ranks")[1].split("\n")[0]
+    friedman = head.split("fail / sphere: the average ranks")[1].split("\n")[0]
+    assert "left out: Dead (no finished run)" in friedman
+    # Flaky's rank is over the runs it finished: the headline says the others were left out for everyone
+    assert (f"the runs an algorithm failed are left out for every algorithm (failed: Flaky {int(failed['Flaky'])})"
+            in friedman), friedman
     # failref: RS, Dead and TJO; two labels with a finished run are too few for Friedman, and it says why
     assert ("Friedman test not computed: 2 label(s) with a finished run, 3 needed; left out: Dead (no finished "
             "run).") in md.split("### failref: sphere")[1]
+
+
+def test_the_sensitivity_table_counts_failed_runs_and_the_headline_ranks_them_with_the_infinite(folder):
+    out, md = folder
+    t = _table(out, "sens_fail_sphere_sensitivity").set_index("label")
+    from mtjo_bench.framework.store import ResultStore
+
+    with ResultStore(out, create=False) as store:
+        runs = store.runs_frame("sens_fail")
+    failed = runs[runs["status"] != "ok"].groupby("label")["run"].nunique()
+    assert list(t.columns) == ["parameter", "setting", "mean", "std", "infinite", "failed", "base"]
+    assert int(t["failed"].sum()) > 0  # boom fails the runs whose first sampled coordinate is positive
+    assert {lab: int(n) for lab, n in t["failed"].items()} == {lab: int(failed.get(lab, 0)) for lab in t.index}
+    head = md.split("## Experiment")[0]
+    line = head.split("sens_fail / sphere (sensitivity): population: ")[1].split("\n")[0]
+    assert line.startswith("fewest infinite or failed runs, then lowest mean total cost "), line
+    best = t.assign(bad=t["infinite"] + t["failed"]).sort_values(["bad", "mean"], kind="stable").iloc[0]
+    assert f" {best['setting']}" in line.split(";")[0], line
+    dead = head.split("sens_dead / sphere (sensitivity): population: ")[1].split("\n")[0]
+    assert dead.startswith("no setting has a finite mean total cost (every run infinite or failed)"), dead

@@ -76,8 +76,13 @@ def _as_float(text: str) -> float | None:
 
 def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str, str],
                      cfgs: dict[str, AlgorithmConfig] | None = None,
-                     unrun: dict[str, AlgorithmConfig] | None = None) -> pd.DataFrame:
-    """Rows (parameter, setting, label, mean, std, infinite, base) of every sweep of one case.
+                     unrun: dict[str, AlgorithmConfig] | None = None,
+                     failed: dict[str, int] | None = None) -> pd.DataFrame:
+    """Rows (parameter, setting, label, mean, std, infinite, failed, base) of every sweep of one case.
+
+    ``failed`` (label -> failed runs; none when omitted) is counted beside the infinite
+    runs: a failed run has no total in ``totals``, so mean, std and infinite are over the
+    finished runs only.
 
     The base configuration appears once per parameter, at its own setting (``base``
     True): as the swept label that has its configuration (the base's config hash, or,
@@ -88,10 +93,12 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
     """
     rows = []
 
-    def stats_of(lab: str) -> tuple[float, float, int]:
+    failed = failed or {}
+
+    def stats_of(lab: str) -> tuple[float, float, int, int]:
         v = totals.loc[totals["label"] == lab, "total"].to_numpy(float)
         mean, std = stats.finite_mean_std(v)
-        return mean, std, int(np.isinf(v).sum())
+        return mean, std, int(np.isinf(v).sum()), int(failed.get(lab, 0))
 
     for sw in raw.get("sweeps", []):
         base = sw["base"]
@@ -110,21 +117,21 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
             else:
                 pname = made[lab][0][0]
                 setting = lab[len(base) + len(pname) + 2:-1]
-            mean, std, inf = stats_of(lab)
+            mean, std, inf, fail = stats_of(lab)
             same = (hashes[base] == hashes[lab] if base in hashes else
                     base in (unrun or {}) and lab in (cfgs or {}) and cfgs[lab].as_dict() == unrun[base].as_dict())
             found_rows.setdefault(pname, []).append(
                 {"parameter": pname, "setting": setting, "label": lab, "mean": mean, "std": std,
-                 "infinite": inf, "base": same})
+                 "infinite": inf, "failed": fail, "base": same})
         kept = base in hashes and cfgs is not None and base in cfgs and (totals["label"] == base).any()
         for pname, group in found_rows.items():  # in the order of the variants, as before
             if kept and group and not any(r["base"] for r in group):
                 values = [sweep_setting(cfgs[base], p) for p in (params if grid else [pname])]
                 if all(v is not None for v in values):
                     setting = ",".join(f"{p}={v}" for p, v in zip(params, values)) if grid else values[0]
-                    mean, std, inf = stats_of(base)
+                    mean, std, inf, fail = stats_of(base)
                     row = {"parameter": pname, "setting": setting, "label": base, "mean": mean, "std": std,
-                           "infinite": inf, "base": True}
+                           "infinite": inf, "failed": fail, "base": True}
                     nums = [_as_float(r["setting"]) for r in group]
                     at = _as_float(setting)
                     where = len(group)
@@ -132,7 +139,7 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
                         where = sum(n < at for n in nums)
                     group.insert(where, row)
             rows.extend(group)
-    return pd.DataFrame(rows, columns=["parameter", "setting", "label", "mean", "std", "infinite", "base"])
+    return pd.DataFrame(rows, columns=["parameter", "setting", "label", "mean", "std", "infinite", "failed", "base"])
 
 
 def _number(value: Any) -> float | None:
@@ -140,20 +147,35 @@ def _number(value: Any) -> float | None:
     return float(value) if isinstance(value, (int, float)) else None
 
 
+def _strategy_records(details: pd.DataFrame):
+    """``(position, label, run, strategy, counters)`` of every agent of every finished run, once
+    per strategy attached to the agent (the loop stores a dict, maybe empty, for each)."""
+    for run, rec in enumerate(details[details["status"] == "ok"].itertuples(index=False)):
+        for agent in rec.agents:
+            for strategy, counters in agent.get("strategy_stats", {}).items():
+                yield rec.position, rec.label, run, strategy, counters
+
+
 def strategy_activity(details: pd.DataFrame) -> pd.DataFrame:
     """Mean per run and agent of every strategy counter, per label (rows: label, strategy, counter).
 
     A counter is a stat whose value is a number; stats holding strings, lists or dicts
-    (which a strategy may store) are left out.
+    (which a strategy may store) are left out.  A strategy creates a counter the first
+    time it counts, so an agent the strategy was attached to and whose stats lack a
+    counter that it holds elsewhere under the same label counted 0 of it: the mean is over
+    every such agent, not only over those where the counter was created.
     """
+    records = list(_strategy_records(details))
+    seen: dict[tuple, dict[str, None]] = {}
+    for position, label, _, strategy, counters in records:
+        names = seen.setdefault((position, label, strategy), {})
+        for counter, value in counters.items():
+            if _number(value) is not None:
+                names[counter] = None
     rows = []
-    for rec in details[details["status"] == "ok"].itertuples(index=False):
-        for agent in rec.agents:
-            for strategy, counters in agent.get("strategy_stats", {}).items():
-                for counter, value in counters.items():
-                    number = _number(value)
-                    if number is not None:
-                        rows.append((rec.position, rec.label, strategy, counter, number))
+    for position, label, _, strategy, counters in records:
+        for counter in seen[(position, label, strategy)]:
+            rows.append((position, label, strategy, counter, _number(counters.get(counter)) or 0.0))
     if not rows:
         return pd.DataFrame(columns=["label", "strategy", "counter", "mean"])
     frame = pd.DataFrame(rows, columns=["position", "label", "strategy", "counter", "value"])
@@ -166,21 +188,25 @@ def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
     improvements of an agent's best, and improvements of the best per 1,000 evaluations.
 
     From the counters ``evaluations``, ``accepted`` and ``best_improved`` the strategies
-    record (a non-number under one of those names counts as absent); a strategy without
-    an ``evaluations`` counter is left out (it spends none, or does not count what it spends).
+    record (a non-number under one of those names counts as absent); a strategy that has
+    an ``evaluations`` counter in no run of a label is left out for that label (it spends
+    none, or does not count what it spends).  Otherwise every run the strategy was attached
+    to counts, a counter it did not create there as 0 (a strategy creates a counter the
+    first time it counts).
     """
-    rows = []
-    for rec in details[details["status"] == "ok"].itertuples(index=False):
-        per: dict[str, dict[str, float]] = {}
-        for agent in rec.agents:
-            for strategy, counters in agent.get("strategy_stats", {}).items():
-                if _number(counters.get("evaluations")) is None:
-                    continue
-                acc = per.setdefault(strategy, {"evaluations": 0.0, "accepted": 0.0, "best_improved": 0.0})
-                for key in acc:
-                    acc[key] += _number(counters.get(key)) or 0.0
-        for strategy, acc in per.items():
-            rows.append({"position": rec.position, "label": rec.label, "strategy": strategy, **acc})
+    records = list(_strategy_records(details))
+    counted = {(position, label, strategy) for position, label, _, strategy, counters in records
+               if _number(counters.get("evaluations")) is not None}
+    per: dict[tuple, dict[str, float]] = {}
+    for position, label, run, strategy, counters in records:
+        if (position, label, strategy) not in counted:
+            continue
+        acc = per.setdefault((position, label, run, strategy),
+                             {"evaluations": 0.0, "accepted": 0.0, "best_improved": 0.0})
+        for key in acc:
+            acc[key] += _number(counters.get(key)) or 0.0
+    rows = [{"position": position, "label": label, "strategy": strategy, **acc}
+            for (position, label, _, strategy), acc in per.items()]
     cols = ["label", "strategy", "runs", "evaluations per run", "accepted per run", "best improved per run",
             "improvements per 1,000 evaluations"]
     if not rows:
@@ -410,7 +436,9 @@ class FullReport(Reporter):
             if plan is not None:
                 self._ablation(doc, exp, prob, totals, plan, case_history(), case_details)
             if analysis["role"] == "sensitivity" and raw.get("sweeps"):
-                self._sensitivity(doc, exp, prob, raw, totals, hashes, cfgs)
+                case = runs[runs["problem"] == prob]
+                failed = {lab: int(g.loc[g["status"] != "ok", "run"].nunique()) for lab, g in case.groupby("label")}
+                self._sensitivity(doc, exp, prob, raw, totals, hashes, cfgs, failed)
         if self._friedman_tests > 1:
             k = self._friedman_tests
             self.headlines.append(f"{exp}: {k} Friedman tests, one per problem, each at alpha = {self.alpha}: over the "
@@ -539,7 +567,7 @@ class FullReport(Reporter):
                                      f"{T.fmt(r.p_holm)}; rank-sum {r.ranksum_outcome}, Holm p = "
                                      f"{T.fmt(r.p_ranksum_holm)})" for r in flagged.itertuples()) + ".")
         self._friedman(doc, exp, prob, totals, [lab for lab in failed if not (totals["label"] == lab).any()],
-                       len(failed))
+                       failed)
         doc.blocks += shown.blocks
         activity = strategy_activity(details)
         if not activity.empty:
@@ -549,9 +577,15 @@ class FullReport(Reporter):
                                    "candidates that replaced an individual or the best)."))
 
     def _friedman(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, unfinished: list[str],
-                  n_labels: int) -> None:
-        """The Friedman test over the labels with a finished run (``unfinished`` are left out, and said)."""
+                  failed: dict[str, int]) -> None:
+        """The Friedman test over the labels with a finished run (``unfinished`` are left out, and said;
+        ``failed``: label -> its failed runs, whose blocks the test leaves out, and says so)."""
+        n_labels = len(failed)
         left_out = f"; left out: {', '.join(unfinished)} (no finished run)" if unfinished else ""
+        partly = [f"{lab} {n}" for lab, n in failed.items() if n and lab not in unfinished]
+        if partly:
+            left_out += (f"; the runs an algorithm failed are left out for every algorithm (failed: "
+                         f"{', '.join(partly)})")
         finished = totals["label"].nunique()
         if finished < 3:
             if n_labels >= 3:
@@ -654,11 +688,11 @@ class FullReport(Reporter):
             self._tab(doc, table)
 
     def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,
-                     hashes: dict[str, str], cfgs: dict[str, AlgorithmConfig]) -> None:
+                     hashes: dict[str, str], cfgs: dict[str, AlgorithmConfig], failed: dict[str, int]) -> None:
         # a sweep base that was not run (keep_base = false) is still the configuration a swept setting may equal
         unrun = {sw["base"] for sw in raw.get("sweeps", [])} - set(cfgs)
         bases = {lab: cfg for lab in unrun if (cfg := algorithm_of(raw, lab, host=self.host)) is not None}
-        rows = sensitivity_rows(raw, totals, hashes, cfgs, bases)
+        rows = sensitivity_rows(raw, totals, hashes, cfgs, bases, failed)
         if rows.empty:
             return
         doc.heading(f"{exp}: {prob}: parameter sensitivity", 4)
@@ -667,11 +701,19 @@ class FullReport(Reporter):
                   f"{prob}: mean +/- std of the total cost per setting (filled marker: base setting)",
                   F.sensitivity_figure, rows)
         for p, g in rows.groupby("parameter", sort=False):
-            g = g.assign(_m=g["mean"].fillna(np.inf)).sort_values(["infinite", "_m"], kind="stable")
+            # as the headline of the comparison: the fewest infinite or failed runs first, then the lowest mean
+            g = g.assign(_m=g["mean"].fillna(np.inf), _bad=g["infinite"] + g["failed"])
+            g = g.sort_values(["_bad", "_m"], kind="stable")
             b = g[g["base"]]
             base_txt = f"; base setting {b.iloc[0]['setting']}" if len(b) else ""
-            lead = list(zip(g["infinite"].head(2), g["_m"].head(2)))
+            lead = list(zip(g["_bad"].head(2), g["_m"].head(2)))
             where = (f"tied between {g.iloc[0]['setting']} and {g.iloc[1]['setting']}" if len(lead) == 2
                      and lead[0] == lead[1] else f"at {g.iloc[0]['setting']}")
-            self.headlines.append(f"{exp} / {prob} (sensitivity): {p}: lowest mean total cost {where}{base_txt} "
+            if not np.isfinite(lead[0][1]):
+                self.headlines.append(f"{exp} / {prob} (sensitivity): {p}: no setting has a finite mean total cost "
+                                      f"(every run infinite or failed){base_txt}.")
+                continue
+            rule = ("fewest infinite or failed runs, then lowest mean total cost" if (g["_bad"] > 0).any()
+                    else "lowest mean total cost")
+            self.headlines.append(f"{exp} / {prob} (sensitivity): {p}: {rule} {where}{base_txt} "
                                   "(a description; the tests are in the Wilcoxon table).")

@@ -243,9 +243,10 @@ def ablation_table(totals: pd.DataFrame, strategies: Mapping[str, Sequence[str]]
 
 
 def sensitivity_table(table: pd.DataFrame, key: str, title: str) -> Table:
-    """Table 15: parameter, setting, mean, std (and infinite-run count) of the total cost."""
-    cols = ["parameter", "setting", "label", "mean", "std", "infinite", "base"]
-    note = "The base configuration appears once per parameter at its own setting (base = yes)."
+    """Table 15: parameter, setting, mean, std (and infinite and failed run counts) of the total cost."""
+    cols = ["parameter", "setting", "label", "mean", "std", "infinite", "failed", "base"]
+    note = ("The base configuration appears once per parameter at its own setting (base = yes). Mean and std are "
+            "over the finite totals of the finished runs; infinite and failed runs are counted apart.")
     return Table(key, title, table[cols].reset_index(drop=True), note)
 
 
