@@ -363,8 +363,10 @@ def test_show_bolds_a_leader_whose_configuration_another_label_repeats():
     assert bold not in next(line for line in lines if "x=2" in line)
 
 
-def _show_mean_cells(values: dict[str, list[float]], failed: dict[str, int] | None = None) -> dict[str, str]:
-    """Per label, the mean cell ``show`` prints (with its styles) for one problem of the given per-run costs."""
+def _show_mean_cells(values: dict[str, list[float]], failed: dict[str, int] | None = None,
+                     column: int = 3) -> dict[str, str]:
+    """Per label, the mean cell (``column`` 7: the rank cell) ``show`` prints (with its styles) for one
+    problem of the given per-run costs."""
     import pandas as pd
     from rich.console import Console
 
@@ -383,7 +385,7 @@ def _show_mean_cells(values: dict[str, list[float]], failed: dict[str, int] | No
     console = Console(width=140, record=True, force_terminal=True, color_system="standard")
     print_results(results_table(pd.DataFrame(rows)), console)
     cells = [line.split("\u2502") for line in console.export_text(styles=True).splitlines() if "\u2502" in line]
-    return {lab: cell[3] for lab in values for cell in cells if lab in cell[1]}  # algorithm, runs, mean, ...
+    return {lab: cell[column] for lab in values for cell in cells if lab in cell[1]}  # algorithm, runs, mean, ...
 
 
 def test_show_counts_failed_runs_like_infinite_ones_when_it_picks_the_leader():
@@ -391,6 +393,15 @@ def test_show_counts_failed_runs_like_infinite_ones_when_it_picks_the_leader():
                             failed={"mostly_failed": 9})
     bold = "\x1b[1m"
     assert bold not in mean["mostly_failed"] and bold in mean["steady"] and bold not in mean["worse"]
+
+
+def test_show_bolds_no_rank_of_a_label_with_more_failed_runs_than_another():
+    # the rank of "flaky" is over the three runs it finished (where it is best): it cannot lead "steady"
+    values = {"flaky": [0.0] * 3, "steady": [5.0, 6.0, 7.0] * 4, "worse": [8.0, 9.0, 10.0] * 4}
+    rank = _show_mean_cells(values, failed={"flaky": 9}, column=7)
+    bold = "\x1b[1m"
+    assert "1.00" in rank["flaky"] and bold not in rank["flaky"], rank
+    assert bold in rank["steady"] and bold not in rank["worse"], rank
 
 
 def test_show_bolds_no_mean_when_the_leader_and_the_runner_up_print_the_same():

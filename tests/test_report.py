@@ -323,6 +323,26 @@ def test_an_interrupted_report_leaves_the_previous_one_whole(folder, tmp_path, m
     assert {f"figures/{p.name}" for p in (root / "figures").glob("*.png")} == linked
 
 
+def test_a_grid_whose_file_lists_its_parameters_out_of_alphabetical_order_keeps_its_rows(tmp_path):
+    # the store keeps the configuration with its keys sorted: the grid's labels follow the file
+    raw = {**BASE, "name": "grid_order", "runs": 2, "problems": [{"name": "sphere", "params": {"dim": 3}}],
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"}],
+           "sweeps": [{"base": "TJO", "mode": "grid",
+                       "parameters": {"population": [10, 14], "params.adjust_threshold": [0.2, 0.8]}}]}
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    build_reports(tmp_path, ["full"], host=HOST)
+    t = pd.read_csv(tmp_path / "report" / "tables" / "grid_order_sphere_sensitivity.csv", dtype={"setting": str})
+    assert set(t["parameter"]) == {"grid: population, params.adjust_threshold"}
+    assert list(t["label"]) == ["TJO[population=10,params.adjust_threshold=0.2]",
+                                "TJO[population=10,params.adjust_threshold=0.8]",
+                                "TJO[population=14,params.adjust_threshold=0.2]",
+                                "TJO[population=14,params.adjust_threshold=0.8]", "TJO"]
+    assert list(t["base"]) == [False] * 4 + [True]  # TJO's default adjust_threshold 0.5 is not swept
+    md = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    assert "grid_order: sphere: parameter sensitivity" in md
+    assert "grid_order / sphere (sensitivity): grid: population, params.adjust_threshold: " in md
+
+
 def test_a_grid_and_a_one_at_a_time_sweep_of_one_base_keep_their_own_rows():
     # each sweep's rows are the variants it made: the grid's group held the one-at-a-time
     # variants too, and the one-at-a-time groups read grid labels ("1.0,params.c2=1.0")

@@ -22,11 +22,12 @@ sections appear follows the store's content (rules in ``docs/reports.md``):
 
 from __future__ import annotations
 
+import itertools
 import re
 import shutil
 from functools import cache, partial
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Iterable
 
 import numpy as np
 import pandas as pd
@@ -102,9 +103,9 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
 
     for sw in raw.get("sweeps", []):
         base = sw["base"]
-        params = sw["parameters"]
         mode = sw.get("mode", "one_at_a_time")
         grid = mode == "grid"
+        params = _grid_order(base, sw["parameters"], hashes) if grid else sw["parameters"]
         found_rows: dict[str, list[dict[str, Any]]] = {}
         # the variants this sweep made (not every label that starts like them: a grid and a
         # one-at-a-time sweep of one base make labels of both shapes)
@@ -140,6 +141,26 @@ def sensitivity_rows(raw: dict[str, Any], totals: pd.DataFrame, hashes: dict[str
                     group.insert(where, row)
             rows.extend(group)
     return pd.DataFrame(rows, columns=["parameter", "setting", "label", "mean", "std", "infinite", "failed", "base"])
+
+
+def _grid_order(base: str, params: dict[str, list[Any]], labels: Iterable[str]) -> dict[str, list[Any]]:
+    """``params`` in the order of the experiment file, as the grid's variant labels hold it.
+
+    The store keeps a configuration as canonical JSON, keys sorted, so a stored sweep's
+    parameters come back alphabetical, while the labels of a grid's variants name them
+    in the file's order: the order (of at most 8 parameters) whose grid labels are all
+    among ``labels`` is the file's.  ``params`` as given when none is (no variant stored).
+    """
+    labels = set(labels)
+    if len(params) <= 8 and all(params.values()):
+        for order in itertools.permutations(params):
+            first = sweep_variants(base, {k: params[k][:1] for k in order}, "grid")[0][0]
+            if first not in labels:  # cheap: one label per order
+                continue
+            ordered = {k: params[k] for k in order}
+            if all(lab in labels for lab, _ in sweep_variants(base, ordered, "grid")):
+                return ordered
+    return params
 
 
 def _number(value: Any) -> float | None:
