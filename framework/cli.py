@@ -763,6 +763,9 @@ def _repeated_option(parser: argparse.ArgumentParser, command: str, argv: list[s
 
 
 def main(argv: list[str] | None = None) -> int:
+    # pydantic warns, in several lines, when it dumps a default that breaks its own field's type; every
+    # such default is said in one line (validate and run refuse it, describe and check warn of it)
+    warnings.filterwarnings("ignore", message="Pydantic serializer warnings", category=UserWarning)
     parser = build_parser()
     args, extra = parser.parse_known_args(argv)
     if extra and not getattr(args, "takes_extra", False):  # the command's own help lists what it takes

@@ -843,10 +843,16 @@ def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: in
         scls = host.strategies.get(sname).obj
         missing = set(scls.requires) - offered
         if missing:
+            needed = set(scls.requires)
+            able = [e.name for e in host.optimizers.entries() if isinstance(e.obj, type)
+                    and needed <= set(getattr(e.obj, "hook_points", ())) | set(FRAMEWORK_HOOKS)]
+            fix = (f"Use an optimizer that offers them ({', '.join(repr(n) for n in able[:3])}"
+                   f"{', ...' if len(able) > 3 else ''}) or drop the strategy" if able else
+                   "No registered optimizer offers them: drop the strategy, or install the package whose "
+                   "optimizer offers them")
             raise ConfigError(
                 f"{source}: {spath}: strategy {sname!r} needs hook point(s) {sorted(missing)}, "
-                f"which optimizer {opt_name!r} does not offer (it offers {sorted(offered)}). "
-                "Use an optimizer with that hook point (e.g. 'tjo') or drop the strategy."
+                f"which optimizer {opt_name!r} does not offer (it offers {sorted(offered)}). {fix}."
             )
         resolved_s.append((sname, _validate_params(source, f"{spath}.params", scls.Params, sparams)))
     pop = a.population or population

@@ -58,7 +58,13 @@ class SerialExecutor(Executor):
         self.host = host
 
     def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
+        warmed = False
         for spec in specs:
+            if not warmed:  # as a pool worker starts warm: the first run's wall time is not the JIT load
+                warmed = True
+                from .warm import warm_host
+
+                warm_host(self.host)
             yield execute_run(spec, self.host)
 
 

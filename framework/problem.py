@@ -61,7 +61,13 @@ class Evaluation:
         v = np.where(np.isnan(v), np.inf, v)
         object.__setattr__(self, "fitness", f)
         object.__setattr__(self, "violation", v)
-        comps = {k: np.asarray(c, dtype=float) for k, c in self.components.items()}
+        comps = {}
+        for k, c in self.components.items():
+            try:
+                comps[k] = np.asarray(c, dtype=float)
+            except (TypeError, ValueError) as e:
+                raise TypeError(f"Evaluation component {k!r} is not an array of numbers ({e}); give one number "
+                                "per row") from None
         for k, c in comps.items():
             if c.shape != f.shape:
                 raise ValueError(f"component {k!r} has shape {c.shape}, expected {f.shape}")

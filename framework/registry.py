@@ -19,7 +19,7 @@ import pluggy
 from . import hookspec
 from .errors import PluginError
 
-__all__ = ["BrokenPlugin", "Entry", "Preset", "Registry", "PluginHost", "get_host", "build_host", "plugin_versions"]
+__all__ = ["BrokenPlugin", "Entry", "Preset", "PluginContractError", "Registry", "contract_fault", "PluginHost", "get_host", "build_host", "plugin_versions"]
 
 T = TypeVar("T")
 
@@ -96,6 +96,60 @@ def _one_line(e: BaseException) -> str:
     return f"{type(e).__name__}: {text}" if text else type(e).__name__
 
 
+class PluginContractError(PluginError):
+    """A plugin class that breaks its kind's contract (no name, no ``step``, a ``Params`` that
+    is not strict, ...): its plugin is skipped as broken, the others work."""
+
+
+def _qualname(obj: Any) -> str:
+    return f"{getattr(obj, '__module__', '?')}.{getattr(obj, '__qualname__', type(obj).__name__)}"
+
+
+#: the methods a strategy implements for each hook point the framework knows (one is enough)
+STRATEGY_HOOK_METHODS = {"guidance": ("guidance_centre", "guidance_points"), "after_update": ("after_update",),
+                         "end_of_iteration": ("end_of_iteration",)}
+
+
+def contract_fault(kind: str, obj: Any) -> str | None:
+    """What makes ``obj`` unfit to register as a ``kind``, said as "<fault>: <fix>", or None.
+
+    Checked once, at registration, what would otherwise surface in every run, or never:
+    the base class, an implemented update rule, the strict ``Params``/``Options`` base that
+    refuses unknown keys and quoted numbers, an optimizer's ``selection``, and for a
+    strategy a method for each framework hook point it requires.
+    """
+    from .optimizer import Optimizer, OptimizerParams, Strategy, StrategyParams
+    from .problem import Problem, ProblemParams
+    from .report import Reporter, ReporterOptions
+
+    base, model, attr = {"optimizer": (Optimizer, OptimizerParams, "Params"),
+                         "strategy": (Strategy, StrategyParams, "Params"),
+                         "problem": (Problem, ProblemParams, "Params"),
+                         "reporter": (Reporter, ReporterOptions, "Options")}[kind]
+    lib = f"mtjo_bench.{base.__name__}"
+    if not (isinstance(obj, type) and issubclass(obj, base)):
+        return f"is not a subclass of {lib}: derive the class from it"
+    declared = getattr(obj, attr, None)
+    if not (isinstance(declared, type) and issubclass(declared, model)):
+        return (f"has {attr} = {declared!r}, not a subclass of mtjo_bench.{model.__name__}: derive {attr} from it "
+                "(its strict validation refuses unknown keys and values of the wrong type)")
+    if inspect.isabstract(obj):
+        missing = ", ".join(f"{m}()" for m in sorted(getattr(obj, "__abstractmethods__", ())))
+        return f"does not implement {missing}, which {lib} requires: define it in the class"
+    if kind == "optimizer" and obj.selection not in ("greedy", "replace"):
+        return f"has selection = {obj.selection!r}: use \"greedy\" or \"replace\""
+    if kind == "strategy":
+        requires = obj.requires
+        if isinstance(requires, str) or not all(isinstance(h, str) for h in requires):
+            return f"has requires = {requires!r}: give a set of hook point names, e.g. frozenset({{\"after_update\"}})"
+        for hook in sorted(requires):
+            methods = STRATEGY_HOOK_METHODS.get(hook, ())
+            if methods and all(getattr(obj, m) is getattr(Strategy, m) for m in methods):
+                return (f"requires hook point {hook!r} but does not define {' or '.join(f'{m}()' for m in methods)}"
+                        ", so it would never act: define it, or drop the hook point from requires")
+    return None
+
+
 class Registry(Generic[T]):
     """Name -> plugin class for one kind of plugin.
 
@@ -118,10 +172,14 @@ class Registry(Generic[T]):
         """Register ``obj`` under ``name`` (default: its ``name`` attribute)."""
         key = name or getattr(obj, "name", "")
         if not isinstance(key, str) or not key:
-            raise PluginError(
+            raise PluginContractError(
                 f"{self.kind} {obj!r} from plugin {self._current[0]!r} has no name: "
                 "set the class attribute `name = \"...\"`"
             )
+        fault = None if isinstance(obj, Preset) else contract_fault(self.kind, obj)
+        if fault:
+            raise PluginContractError(f"{self.kind} {key!r} ({_qualname(obj)}) from plugin {self._current[0]!r} "
+                                      f"{fault}")
         if key in self._entries:
             old = self._entries[key]
             raise PluginError(
@@ -211,14 +269,22 @@ class PluginHost:
                 registry._set_current(impl.plugin_name, package)
                 try:
                     impl.function(registry=registry)
+                except PluginContractError as e:  # a class unfit to register: its plugin is skipped
+                    self._skip(impl.plugin_name, package, str(e))
                 except PluginError:
                     raise  # a name claimed twice: an error naming both plugins
                 except Exception as e:  # noqa: BLE001 - a faulty plugin must not break the others
-                    self.broken.append(BrokenPlugin(impl.plugin_name, impl.plugin_name, package,
-                                                    f"{hook_name} raised {_one_line(e)}"))
+                    self._skip(impl.plugin_name, package, f"{hook_name} raised {_one_line(e)}")
             registry._set_current("<direct>", "<unknown>")
         for r in (self.optimizers, self.strategies, self.problems, self.reporters):
             r.broken = self.broken
+
+    def _skip(self, plugin: str, package: str, why: str) -> None:
+        """Mark ``plugin`` broken and take back what it registered (before it failed) in every registry."""
+        self.broken.append(BrokenPlugin(plugin, plugin, package, why))
+        for r in (self.optimizers, self.strategies, self.problems, self.reporters):
+            for name in [n for n, e in r._entries.items() if e.plugin == plugin]:
+                del r._entries[name]
 
     @property
     def empty(self) -> bool:

@@ -14,16 +14,22 @@ import sys
 
 from .registry import get_host
 
-__all__ = ["warm"]
+__all__ = ["warm", "warm_host"]
+
+
+def warm_host(host) -> None:
+    """Run the warm-up hooks of ``host``'s plugins in this process; a failure is a warning (the
+    runs then start cold: the first pays the loading in its wall time)."""
+    try:
+        host.pm.hook.mtjo_warm_up()
+    except Exception as e:  # noqa: BLE001 - a plugin's warm-up must not stop the runs
+        print(f"mtjo-bench: warning: warming up the plugins failed ({type(e).__name__}: {e}); "
+              "the first run starts cold", file=sys.stderr)
 
 
 def warm() -> None:
-    """Discover the plugins and run their warm-up hooks; a failure is a warning (workers then start cold)."""
-    try:
-        get_host().pm.hook.mtjo_warm_up()
-    except Exception as e:  # noqa: BLE001 - a plugin's warm-up must not stop the runs
-        print(f"mtjo-bench: warning: warming the worker processes failed ({type(e).__name__}: {e}); "
-              "each worker starts cold", file=sys.stderr)
+    """Discover the plugins and run their warm-up hooks (the fork server's, for its workers)."""
+    warm_host(get_host())
 
 
 if __name__ != "__main__":  # imported by the fork server (multiprocessing preload)

@@ -418,11 +418,16 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
         return "repeatable; batch and row-by-row agree"
 
     def comparison() -> str:
+        unscorable = 0
         for a in agents:
             ev = problem.evaluate(sample(a, 50), a, team())
             _expect(bool(np.all(ev.violation >= 0)), f"agent {a}: negative violations; 0 means feasible")
-            _expect(not np.any(np.isnan(ev.fitness)), f"agent {a}: NaN fitness left after Evaluation")
-        return "violations >= 0, no NaN"
+            _expect(not np.any(ev.fitness == -np.inf), f"agent {a}: a fitness of -inf (it would win every comparison); "
+                                                       "bound the objective below")
+            unscorable += int(np.sum(ev.fitness == np.inf))
+        # Evaluation reads NaN as +inf: said as a count, since a random sample may well hold unscorable rows
+        return (f"violations >= 0, no -inf fitness; {unscorable} of {50 * len(agents)} random rows unscorable "
+                "(+inf, NaN included)")
 
     def counting() -> str:
         opt, _ = _instances(host, "random_search")

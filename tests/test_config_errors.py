@@ -79,10 +79,18 @@ def test_strategy_hook_point_mismatch(host_with):
         name = "needs_guidance"
         requires = frozenset({"guidance"})
 
+        def guidance_centre(self, state, ctx, centre):
+            return centre
+
+    class NeedsOwnHook(Strategy):  # a hook point only a third-party optimizer could offer
+        name = "needs_own_hook"
+        requires = frozenset({"before_step"})
+
     class Plugin:
         @hookimpl
         def mtjo_register_strategies(self, registry):
             registry.add(NeedsGuidance)
+            registry.add(NeedsOwnHook)
 
     host = host_with(Plugin())
     raw = small_experiment()
@@ -92,6 +100,13 @@ def test_strategy_hook_point_mismatch(host_with):
     msg = str(info.value)
     assert "algorithms[0].strategies[0]" in msg and "needs hook point(s) ['guidance']" in msg
     assert "'random_search' does not offer" in msg
+    assert msg.endswith("Use an optimizer that offers them ('tjo') or drop the strategy."), msg
+    raw["algorithms"][0]["strategies"] = [{"name": "needs_own_hook"}]
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(raw, source="exp.toml", host=host)
+    msg = str(info.value)  # no optimizer to point to: it used to say "e.g. 'tjo'", which offers no such point
+    assert msg.endswith("No registered optimizer offers them: drop the strategy, or install the package whose "
+                        "optimizer offers them."), msg
 
 
 def test_unknown_strategy():

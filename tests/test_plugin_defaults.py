@@ -111,3 +111,35 @@ def test_describe_warns_of_the_default(host, monkeypatch):
         out = cli_here("describe", name, "--width", "200").stdout
         assert re.search(rf"^  warning: {key}: the plugin's default \S+ breaks its own declaration", out, re.M), out
     assert "warning" not in cli_here("describe", "tjo", "--width", "200").stdout
+
+
+class _WrongTypeParams(ProblemParams):
+    dim: int = 0.5  # a default of the wrong type: pydantic warns when it dumps it
+
+
+class _WrongType(_BadDefault):
+    name = "wrong_type_default"
+    Params = _WrongTypeParams
+
+
+def test_a_default_of_the_wrong_type_gets_the_one_line_without_pydantics_warning(tmp_path, monkeypatch):
+    import warnings
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_problems(self, registry):
+            registry.add(_WrongType)
+
+    wrong = build_host(plugins=[Plugin()])
+    monkeypatch.setattr(cli, "_host", lambda: wrong)
+    exp = tmp_path / "exp.toml"
+    exp.write_text('name = "w"\nseed = 1\nruns = 1\npopulation = 4\n[budget]\niterations = 2\n[problem]\n'
+                   'name = "wrong_type_default"\n[[algorithms]]\nlabel = "RS"\noptimizer = "random_search"\n')
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = cli_here("validate", exp)
+        described = cli_here("describe", "wrong_type_default", "--width", "200")
+    assert out.returncode == 2 and out.stderr.count("\n") == 1, out.stderr
+    assert "problem.params.dim: the plugin's default 0.5 breaks its own declaration" in out.stderr, out.stderr
+    assert "warning: dim: the plugin's default 0.5 breaks its own declaration" in described.stdout, described.stdout
+    assert not [w for w in caught if "serializer" in str(w.message)], [str(w.message) for w in caught]

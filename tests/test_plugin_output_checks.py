@@ -145,3 +145,10 @@ def test_zero_and_nan_violations_are_still_accepted():
         out = run_search(_NegativeWhereX0Positive(_sphere(), value=value), [rs(rs.Params())], [[]],
                          Budget(iterations=3), 8, [np.random.default_rng(0)])
         assert out.iterations == 3
+
+
+def test_a_component_that_is_not_numbers_is_named():
+    from mtjo_bench.framework.problem import Evaluation
+
+    with pytest.raises(TypeError, match=r"^Evaluation component 'sq' is not an array of numbers \(float\(\) argument"):
+        Evaluation(np.zeros(2), np.zeros(2), {"length": np.ones(2), "sq": [object(), object()]})

@@ -96,18 +96,107 @@ def test_presets_only_on_the_optimizer_registry():
         get_host().strategies.add_preset("x", optimizer="tjo")
 
 
-def test_a_plugin_class_without_a_name_is_rejected():
+def _nameless():
     class Nameless(Optimizer):
         def step(self, state, ctx):
             return state.X
+    return Nameless
 
-    class P:
+
+def _abstract():
+    class NoStep(Optimizer):
+        name = "no_step"
+    return NoStep
+
+
+def _loose_params():
+    from pydantic import BaseModel
+
+    class Loose(BaseModel):
+        sigma: float = 0.5
+
+    class LooseParams(Optimizer):
+        name = "loose_params"
+        Params = Loose
+
+        def step(self, state, ctx):
+            return state.X
+    return LooseParams
+
+
+def _bad_selection():
+    class Typo(Optimizer):
+        name = "typo_selection"
+        selection = "greedyy"
+
+        def step(self, state, ctx):
+            return state.X
+    return Typo
+
+
+def _no_hook_method():
+    class Idle(Strategy):
+        name = "idle"
+        requires = frozenset({"end_of_iteration"})
+
+        def end_of_iteraton(self, state, ctx):  # misspelled: never called
+            pass
+    return Idle
+
+
+def _not_a_strategy():
+    class Plain:
+        name = "plain"
+    return Plain
+
+
+@pytest.mark.parametrize("kind, make, fault", [
+    ("optimizers", _nameless, "has no name: set the class attribute `name = \"...\"`"),
+    ("optimizers", _abstract, "does not implement step(), which mtjo_bench.Optimizer requires: define it"),
+    ("optimizers", _loose_params, "has Params = <class "),
+    ("optimizers", _bad_selection, "has selection = 'greedyy': use \"greedy\" or \"replace\""),
+    ("strategies", _no_hook_method, "requires hook point 'end_of_iteration' but does not define end_of_iteration(), "
+                                    "so it would never act"),
+    ("strategies", _not_a_strategy, "is not a subclass of mtjo_bench.Strategy: derive the class from it"),
+])
+def test_a_class_that_breaks_its_contract_skips_its_plugin_with_one_line_and_the_others_work(kind, make, fault):
+    bad = make()
+
+    class Good(Optimizer):
+        name = "good_one"
+
+        def step(self, state, ctx):
+            return state.X
+
+    class P:  # the good class is registered first: it is taken back with its plugin
         @hookimpl
         def mtjo_register_optimizers(self, registry):
-            registry.add(Nameless)
+            registry.add(Good)
+            if kind == "optimizers":
+                registry.add(bad)
 
-    with pytest.raises(PluginError, match="has no name"):
-        build_host(entry_points=False, plugins=[P()])
+        @hookimpl
+        def mtjo_register_strategies(self, registry):
+            if kind == "strategies":
+                registry.add(bad)
+
+    host = build_host(plugins=[P()])
+    assert "good_one" not in host.optimizers and "tjo" in host.optimizers and "gqi" in host.strategies
+    (broken,) = [b for b in host.broken if b.error.count(fault)]
+    assert "\n" not in broken.message and broken.message.startswith("plugin "), broken.message
+    if fault.startswith("has Params"):
+        assert "not a subclass of mtjo_bench.OptimizerParams: derive Params from it" in broken.error
+
+
+def test_every_builtin_class_meets_its_contract():
+    from mtjo_bench.framework.registry import contract_fault
+
+    host = get_host()
+    for kind in ("optimizer", "strategy", "problem", "reporter"):
+        for e in host.registry(kind).entries():
+            if not isinstance(e.obj, Preset):
+                assert contract_fault(kind, e.obj) is None, e.name
+    assert not host.broken
 
 
 # ---------------------------------------------------------------- an uninstalled checkout

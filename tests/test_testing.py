@@ -95,6 +95,22 @@ class _NegativeViolation(_Unvectorized):
         return Evaluation(f, -np.ones(len(X)))
 
 
+class _MinusInf(_Unvectorized):
+    name = "minus_inf"
+
+    def evaluate(self, X, agent=0, team=None):
+        f = np.sum(np.asarray(X) ** 2, axis=1)
+        return Evaluation(np.where(np.asarray(X)[:, 0] < 0, -np.inf, f), np.zeros(len(f)))
+
+
+class _HalfNaN(_Unvectorized):
+    name = "half_nan"
+
+    def evaluate(self, X, agent=0, team=None):
+        f = np.sum(np.asarray(X) ** 2, axis=1)
+        return Evaluation(np.where(np.arange(len(f)) % 2 == 0, np.nan, f), np.zeros(len(f)))
+
+
 class _ObjectStats(Strategy):
     """Records a value no results store can hold."""
 
@@ -175,7 +191,7 @@ class _Plugin:
 
     @hookimpl
     def mtjo_register_problems(self, registry):
-        for cls in (_Unvectorized, _NegativeViolation, _Described):
+        for cls in (_Unvectorized, _NegativeViolation, _Described, _MinusInf, _HalfNaN):
             registry.add(cls)
 
 
@@ -235,6 +251,13 @@ def test_a_strategy_is_checked_with_the_params_given(host):
 def test_an_unvectorized_problem_fails_determinism(host):
     v = _verdicts(check_problem("unvectorized", host=host))
     assert v["determinism"] is False and v["shape"] is True and v["bounds"] is True
+
+
+def test_minus_inf_fails_the_comparison_check_and_unscorable_rows_are_counted(host):
+    verdicts = {r.check: r for r in check_problem("minus_inf", host=host)}
+    assert not verdicts["comparison"].passed and "a fitness of -inf" in verdicts["comparison"].detail
+    nan = {r.check: r for r in check_problem("half_nan", host=host)}["comparison"]
+    assert nan.passed and nan.detail.endswith("25 of 50 random rows unscorable (+inf, NaN included)"), nan.detail
 
 
 def test_negative_violations_fail_the_comparison_check(host):

@@ -44,7 +44,45 @@ def test_a_failing_warm_up_hook_is_a_warning_not_a_stop(capsys, monkeypatch):
     monkeypatch.setattr(warm, "get_host", lambda: Broken)
     warm.warm()
     err = capsys.readouterr().err
-    assert "warning: warming the worker processes failed (RuntimeError: no compiler here)" in err
+    assert "warning: warming up the plugins failed (RuntimeError: no compiler here); the first run starts cold" in err
+
+
+def test_the_serial_executor_warms_the_plugins_once_before_its_first_run(tmp_path):
+    # as a pool worker starts warm, the first serial run's wall time is not the kernel's loading
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.executors import SerialExecutor
+    from mtjo_bench.framework.experiment import run_experiment
+    from mtjo_bench.framework.hookspec import hookimpl
+    from mtjo_bench.framework.optimizer import Optimizer
+    from mtjo_bench.framework.registry import build_host
+
+    from conftest import small_experiment
+
+    seen = []
+
+    class Recorder(Optimizer):
+        name = "recorder"
+
+        def setup(self, state, ctx):
+            seen.append("run")
+
+        def step(self, state, ctx):
+            return state.X
+
+    class Plugin:
+        @hookimpl
+        def mtjo_warm_up(self):
+            seen.append("warm")
+
+        @hookimpl
+        def mtjo_register_optimizers(self, registry):
+            registry.add(Recorder)
+
+    host = build_host(plugins=[Plugin()])
+    raw = small_experiment(runs=3)
+    raw["algorithms"] = [{"label": "R", "optimizer": "recorder"}]
+    run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+    assert seen == ["warm", "run", "run", "run"]
 
 
 @pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(), reason="no forkserver here")

@@ -525,13 +525,22 @@ class OffshoreUAV(Problem):
 
 
 
+#: whether :func:`warm_kernel` ran in this process
+_warmed = False
+
+
 def warm_kernel() -> None:
     """Import numba and load every compiled kernel function a run uses (a compile on a
     machine whose cache is empty), by evaluating the built-in two-UAV case once.
 
-    The plugins' warm-up hook: a worker forked after it evaluates at once.  Runs the
-    serial kernel only, so numba starts no thread here.
+    The plugins' warm-up hook: a worker forked after it evaluates at once, and the serial
+    executor's first run does not pay the load in its wall time.  Runs the serial kernel
+    only, so numba starts no thread here.  Once per process: a second call returns at once.
     """
+    global _warmed
+    if _warmed:
+        return
+    _warmed = True
     problem = OffshoreUAV.from_params(OffshoreUAV.resolve_params({"environment": "scenario1", "fleet": "two_uav"}))
     team = [(lo + hi) / 2 for lo, hi in (problem.bounds(j) for j in range(problem.n_agents))]
     problem.evaluate(team[0][None, :], 0, team)
