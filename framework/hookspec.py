@@ -72,7 +72,9 @@ def mtjo_warm_up() -> None:
 
     Called once in the process from which the local pool's workers are forked (the
     ``forkserver`` start method, where the platform has it), so that every worker
-    starts with the work done.  Optional; it must not change any result, and what it
-    loads must be safe to use after a fork (no threads started).  An exception is
-    reported as a warning and the workers start cold.
+    starts with the work done, and by the serial executor before its first run (whose
+    wall time then holds no loading; a second call in a process should return at once).
+    Optional; it must not change any result, and what it loads must be safe to use
+    after a fork (no threads started).  An exception is reported as a warning and the
+    runs start cold.
     """
