@@ -103,6 +103,22 @@ def test_distance_figure_at_twelve_uavs_names_the_binding_pairs():
     assert box.y1 <= ax.get_window_extent(renderer).y0, (box, ax.get_window_extent(renderer))
 
 
+def test_the_envelope_of_pairs_with_their_own_limits_is_labelled_as_margins():
+    lims = [(3, 40), (3, 50), (4, 45), (2, 60), (3, 40)]
+    p, paths = _fleet_problem(5, limits=lims)
+    names = p.agent_names()
+    series = distance_series(paths, names, 1.5)
+    lim = {f"{names[i]}-{names[j]}": p.fleet.pair_limits(i, j) for i in range(5) for j in range(i + 1, 5)}
+    assert len(series) == 10 and len(set(lim.values())) > 1
+    ax = F.distance_figure({"A": series}, lim).axes[0]
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    margin = np.array([series[k][1] - lim[k][0] for k in series])  # distance minus the pair's safety distance
+    binding = list(series)[int(np.unravel_index(margin.argmin(), margin.shape)[0])]
+    assert legend[0] == f"safety margin, smallest of 10 pairs (binding: {binding}, {margin.min():.2f} km)", legend
+    assert legend[1].startswith("communication margin, smallest (binding: "), legend
+    assert ax.get_ylabel() == "margin to the pair's limit (km)"
+
+
 def test_boxplots_wrap_at_four_per_row_with_one_axis_rule():
     rng = np.random.default_rng(0)
     rows = []
@@ -131,3 +147,28 @@ def test_more_uavs_than_colours_are_told_apart_by_their_line_style():
     styles = {(ln.get_color(), ln.get_linestyle()) for ln in lines.values()}
     assert len(styles) == 16  # the 15th and 16th reuse colours 1 and 2, dashed
     assert lines["Kestrel A"].get_linestyle() == "-" and lines["Kestrel O"].get_linestyle() == "--"
+
+
+def test_boxplots_of_long_sweep_labels_keep_their_panels_and_separate_ticks():
+    import warnings
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    labels = [f"PSO[params.c1={a},params.c2={b}]" for a in (1.0, 1.5, 2.0) for b in (1.0, 2.0)] + ["PSO"]
+    rng = np.random.default_rng(1)
+    rows = [{"label": lab, "position": i, "run": r, "agent": a, "agent_name": f"UAV-{a + 1}",
+             "fitness": rng.uniform(100, 120), "status": "ok", "experiment": "e", "problem": "p", "feasible": True,
+             "total_evaluations": 10, "wall_time": 1.0}
+            for i, lab in enumerate(labels) for r in range(4) for a in range(2)]
+    fig = F.cost_boxplot(pd.DataFrame(rows))
+    canvas = FigureCanvasAgg(fig)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "constrained_layout not applied because axes sizes collapsed to zero"
+        canvas.draw()
+    renderer = canvas.get_renderer()
+    for ax in [ax for ax in fig.axes if ax.get_visible()]:
+        box = ax.get_window_extent(renderer)
+        assert box.height > 0.4 * fig.dpi * 4.2 and box.width > 0.8 * fig.dpi * 3.6, box  # not a thumbnail
+        ticks = [t.get_window_extent(renderer) for t in ax.get_xticklabels()]
+        assert len(ticks) == len(labels)
+        assert all(a.x1 <= b.x0 + 1 for a, b in zip(ticks, ticks[1:])), [(t.x0, t.x1) for t in ticks]

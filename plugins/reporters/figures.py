@@ -337,12 +337,30 @@ def _boxes(ax, samples: Sequence[np.ndarray], positions: Sequence[float], width:
     ax.autoscale_view()
 
 
+#: tick labels longer than this (characters) stand upright: slanted, they run into their neighbours
+UPRIGHT_TICKS = 14
+
+
+def _tick_room(names: Sequence[str], width: float, height: float) -> tuple[float, float]:
+    """``(width, height)`` in inches of a panel whose x ticks are ``names``: wide enough for
+    one tick every 0.42 in, tall enough for upright long labels (about 0.075 in a character
+    at 8 pt) beside a plotting area of the nominal height."""
+    longest = max((len(line) for n in names for line in str(n).split("\n")), default=0)
+    extra = 0.075 * longest if longest > UPRIGHT_TICKS else 0.0
+    return max(width, 0.42 * len(names) + 0.9), height + extra
+
+
+def _set_ticks(ax, positions, ticks: Sequence[str]) -> None:
+    upright = max((len(line) for t in ticks for line in str(t).split("\n")), default=0) > UPRIGHT_TICKS
+    ax.set_xticks(positions, ticks, rotation=90 if upright else 30, ha="center" if upright else "right", fontsize=8)
+
+
 def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: str, log: bool | None = None) -> None:
     finite = [g[np.isfinite(g)] for g in groups]
     ticks = [f"{n}\n({int(np.isinf(g).sum())} inf)" if np.isinf(g).any() else n for n, g in zip(names, groups)]
     pos = [i + 1 for i, f in enumerate(finite) if f.size]
     _boxes(ax, [f for f in finite if f.size], pos)
-    ax.set_xticks(range(1, len(names) + 1), ticks, rotation=30, ha="right", fontsize=8)
+    _set_ticks(ax, range(1, len(names) + 1), ticks)
     ax.set_xlim(0.4, len(names) + 0.6)
     if _log_rule(finite) if log is None else log:
         _log_y(ax)  # a few penalised runs would otherwise flatten every good box
@@ -364,7 +382,7 @@ def cost_boxplot(runs: pd.DataFrame, title: str = "") -> Figure:
     totals = run_totals(ok)
     panels = ([(a, ok[ok["agent_name"] == a], "fitness") for a in agents] if len(agents) > 1 else [])
     panels.append(("total" if len(agents) > 1 else "cost", totals, "total"))
-    fig, rows, cols = _panel_grid(len(panels), 3.6, 4.2)
+    fig, rows, cols = _panel_grid(len(panels), *_tick_room(labels, 3.6, 4.2))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     groups = [[frame.loc[frame["label"] == lab, col].to_numpy(float) for lab in labels] for _, frame, col in panels]
     log = _log_rule([g for gs in groups for g in gs])
@@ -418,14 +436,15 @@ def ablation_figure(totals: pd.DataFrame, order: Sequence[str] | None = None, ti
         raise ValueError("ablation_figure: no runs")
     labels = list(order) if order is not None else _labels_in_order(totals)
     groups = [totals.loc[totals["label"] == lab, "total"].to_numpy(float) for lab in labels]
-    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    w, h = _tick_room(labels, 5.0, 4.2)
+    fig = Figure(figsize=(2 * w, h), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     _finite_box(ax1, groups, labels, "total best cost")
     ax1.set_title("distribution")
     means, stds = (list(c) for c in zip(*(finite_mean_std(g) for g in groups)))
     x = np.arange(len(labels))
     ax2.bar(x, means, yerr=stds, capsize=4, color=[_colour(i) for i in range(len(labels))], alpha=0.8)
-    ax2.set_xticks(x, labels, rotation=30, ha="right", fontsize=8)
+    _set_ticks(ax2, x, labels)
     ax2.set_ylabel("mean +/- std of finite totals")
     ax2.set_title("mean and standard deviation")
     ax2.grid(axis="y", alpha=0.3)
@@ -759,8 +778,8 @@ def _pair_envelope(ax, pairs, lim) -> None:
     a = np.unravel_index(np.argmin(near), near.shape)[0]
     b = np.unravel_index(np.argmax(far), far.shape)[0] if shared else np.unravel_index(np.argmin(far), far.shape)[0]
     closest = near.min(0)
-    ax.plot(t, closest, color=_colour(0), lw=1.6,
-            label=f"closest of {len(names)} pairs (binding: {names[a]}, {near[a].min():.2f} km)")
+    what = f"closest of {len(names)} pairs" if shared else f"safety margin, smallest of {len(names)} pairs"
+    ax.plot(t, closest, color=_colour(0), lw=1.6, label=f"{what} (binding: {names[a]}, {near[a].min():.2f} km)")
     if shared:
         ax.plot(t, far.max(0), color=_colour(1), lw=1.6,
                 label=f"farthest pair (binding: {names[b]}, {far[b].max():.2f} km)")
