@@ -151,6 +151,39 @@ def test_open_sea_and_calm_draw_without_warnings_or_broken_scales(tmp_path):
     assert wind_ax.get_title().endswith("calm") and "no wind" in wind_ax.texts[0].get_text()
 
 
+@pytest.mark.parametrize("extent", [[[-12, 100], [0, 100]], [[0, 200], [0, 50]], [[0, 40], [0, 100]]])
+def test_top_view_titles_and_legend_stay_inside_a_figure_of_any_view_shape(extent):
+    # a wide view (a zone reaching past the map, say) had the layout push the titles out of the figure
+    import warnings
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    from mtjo_bench.plugins.problems.offshore.environment import Environment
+
+    env = Environment.from_spec({"extent": extent})
+    (x0, x1), (y0, y1) = extent
+    paths = [np.array([[x0 + 2, y0 + 2, 1.0], [x1 - 2, y1 - 2, 1.0]])]
+    for n in (1, 4, 6):
+        fig = F.top_view_figure(env, {f"A{k}": paths for k in range(n)})
+        canvas = FigureCanvasAgg(fig)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            canvas.draw()
+        r = canvas.get_renderer()
+        for ax in [ax for ax in fig.axes if ax.get_visible()]:
+            box = ax.title.get_window_extent(r)
+            assert 0 <= box.y0 and box.y1 <= fig.bbox.height + 0.5, (extent, n, box, fig.bbox)
+            assert ax.get_xlim() == (x0, x1) and ax.get_ylim() == (y0, y1)
+        assert fig.legends[0].get_window_extent(r).y0 >= 0
+
+
+def test_the_environment_figure_of_an_open_sea_without_zones_says_so():
+    from mtjo_bench.plugins.problems.offshore.environment import Environment
+
+    fig = F.environment_figure(Environment.from_spec({"extent": [[0, 60], [0, 60]]}))
+    assert fig.axes[0].get_title() == "open sea (no terrain), no restricted zone"
+
+
 def test_paths_3d_and_top_view(offshore, tmp_path):
     problem, paths = offshore
     _check(F.paths_3d_figure(problem.environment, paths, problem.fleet), tmp_path, "p3d")

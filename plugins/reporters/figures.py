@@ -596,7 +596,8 @@ def environment_figure(environment, fleet=None, altitude: float | None = None, t
     fig.colorbar(cs, ax=ax1, label="terrain height (km)")
     _zones_top(ax1, environment)
     _ends_top(ax1, fleet)
-    ax1.set_title("open sea (no terrain) and restricted zones" if flat else "terrain and restricted zones")
+    ground = "open sea (no terrain)" if flat else "terrain"
+    ax1.set_title(f"{ground} and restricted zones" if len(environment.zones) else f"{ground}, no restricted zone")
     Xq, Yq, _ = _grid(environment, 21, fleet)
     pts = np.stack([Xq.ravel(), Yq.ravel(), np.full(Xq.size, z)], axis=-1)
     V = np.asarray(environment.wind.velocity(pts), dtype=float)
@@ -681,11 +682,17 @@ def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
     if not paths:
         raise ValueError("top_view_figure: no paths")
     X, Y, Z = _grid(environment, 80, fleet, paths)
-    fig, rows, cols = _panel_grid(len(paths), 4.4, 4.0)
+    # equal-aspect panels: each panel's height follows the view's height-to-width ratio (a square
+    # view keeps 4.0 in), else the layout fitted a wide view by pushing the titles out of the figure
+    ratio = float(np.ptp(Y)) / max(float(np.ptp(X)), 1e-12)
+    fig, rows, cols = _panel_grid(len(paths), 4.4, 4.0 + 3.6 * (min(max(ratio, 0.25), 4.0) - 1.0))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     names = _names(fleet, max(len(ps) for ps in paths.values()))
     for ax, (label, ps) in zip(axes, paths.items()):
-        ax.contour(X, Y, Z, levels=10, cmap="terrain", linewidths=0.7)
+        if np.ptp(Z) > 0:  # open sea: no contour to draw (matplotlib warns of an empty set)
+            ax.contour(X, Y, Z, levels=10, cmap="terrain", linewidths=0.7)
+        ax.set_xlim(float(X.min()), float(X.max()))  # the view, whether or not contours were drawn
+        ax.set_ylim(float(Y.min()), float(Y.max()))
         _zones_top(ax, environment)
         _ends_top(ax, fleet)
         for i, p in enumerate(ps):
