@@ -161,3 +161,19 @@ def test_labels_with_one_configuration_are_tested_once(tmp_path):
     assert "analysed once under the first label: RS-copy = RS (twins)." in md
     verdicts = md.split("### Pairwise verdicts")[1].split("###")[0]
     assert "RS-copy" not in verdicts and "| CMA-ES | RS | 3 |" in verdicts and "too few pairs" in verdicts
+
+
+def test_a_significant_pair_whose_mean_and_ranks_disagree_is_mixed():
+    from mtjo_bench.plugins.reporters.fixed_target import pairwise_verdicts
+
+    # b's area is larger in 19 of 20 runs, by a little; a's is far larger in one: the mean favours a
+    b = np.full(20, 0.5)
+    a = b - 0.01
+    a[0] = 0.5 + 0.4
+    auc = pd.DataFrame([{"experiment": "e", "problem": "f", "run": r, "label": lab, "position": i, "auc": v}
+                        for i, (lab, vals) in enumerate((("A", a), ("B", b))) for r, v in enumerate(vals)])
+    (row,) = pairwise_verdicts(auc).itertuples()
+    assert row.mean_a > row.mean_b and row.p_holm < 0.01 and row.nonzero == 20
+    assert row.verdict == "mixed"
+    clear = auc.assign(auc=np.where(auc["label"] == "A", auc["auc"] + 0.2, auc["auc"]))
+    assert pairwise_verdicts(clear)["verdict"].tolist() == ["better"]

@@ -236,3 +236,11 @@ def test_a_generator_option_given_twice_is_one_line(tmp_path, capsys, argv):
     err = capsys.readouterr().err
     assert err == "mtjo-bench: error: generate: option --uavs is given twice (4 and 5); give it once\n"
     assert not (tmp_path / "g").exists()
+
+
+def test_the_files_header_counts_uavs_in_the_right_number():
+    from mtjo_bench.plugins.problems.offshore.generator import write_instance
+
+    one = write_instance(generate_instance({"uavs": 1, "seed": 2}))["fleet.toml"]
+    six = write_instance(generate_instance({"uavs": 6, "seed": 2}))["fleet.toml"]
+    assert "generated instance: 1 UAV, seed 2" in one and "generated instance: 6 UAVs, seed 2" in six

@@ -143,6 +143,25 @@ def test_a_problem_no_run_solved_feasibly_is_said_under_the_mean_headline():
                                      "is ranked by cost.")
 
 
+def test_a_problem_whose_every_run_is_unscorable_is_not_said_to_hold_penalties():
+    rep = FullReport(host=HOST)
+    rep.headlines = []
+    summary = pd.DataFrame({"problem": ["void", "void"], "label": ["A", "B"], "mean": [np.nan, np.nan],
+                            "infinite": [4, 4], "failed": [0, 0], "runs": [0, 0], "feasible": [0, 0]})
+    rep._best_mean_headline("e", summary)
+    assert rep.headlines[1] == ("e: no run of any algorithm found a feasible solution on 1 of 1 problem (void): "
+                                "every total there is infinite (the problem could not score any run), so nothing "
+                                "is ranked by cost."), rep.headlines
+
+
+def test_one_algorithm_gets_a_headline_saying_there_is_nothing_to_compare():
+    rep = FullReport(host=HOST)
+    rep.headlines = []
+    rep._best_mean_headline("e", pd.DataFrame({"problem": ["p"], "label": ["Solo"], "mean": [1.0], "infinite": [0],
+                                               "failed": [0], "runs": [3], "feasible": [3]}))
+    assert rep.headlines == ["e: one algorithm (Solo): nothing to compare; its results are in the tables below."]
+
+
 def test_ablation_table_values(folder):
     t = pd.read_csv(folder / "report" / "tables" / "ablation_sphere_sphere_ablation.csv")
     assert list(t["Variant"]) == ["TJO", "TJO+G", "TJO+G+M", "MTJO"]
@@ -410,3 +429,10 @@ def test_a_report_whose_move_into_place_fails_keeps_every_file_the_old_one_links
     linked = set(re.findall(r"\]\((figures/[^)]+\.png)\)", md))
     assert linked and all((root / f).is_file() for f in linked)
     assert (root / "figures" / "notes.txt").read_text() == "mine" and not (copy / ".report.partial").exists()
+
+
+def test_the_ablation_headline_says_the_same_mean_rather_than_zero_percent_lower():
+    from mtjo_bench.plugins.reporters.full import _change
+
+    assert _change(0.0) == "the same mean; " and _change(-0.0) == "the same mean; "
+    assert _change(12.34) == "12.3400 % lower mean; " and _change(-2.5) == "2.5000 % higher mean; "

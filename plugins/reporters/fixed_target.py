@@ -22,7 +22,8 @@ area under its own ECDF (the mean over the log grid of the fraction of the 51 ta
 reached; 1 = every target at the first evaluation), paired by problem and run index
 between two algorithms; two-sided Wilcoxon signed-rank test, Holm-corrected over all
 pairs of algorithms of one experiment, ``alpha = 0.01``: "better" / "worse" when
-significant, "all pairs tied" when every paired difference is 0, "too few pairs" when
+significant and the mean AUC and the side the signed ranks favour agree, "mixed" when
+significant and they do not, "all pairs tied" when every paired difference is 0, "too few pairs" when
 no test of the family can reach alpha (too few non-zero pairs), "no significant
 difference" otherwise.  Labels with the same
 configuration (the same config hash) hold the same runs: they are analysed once, under
@@ -44,7 +45,7 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from mtjo_bench.framework.report import Reporter, markdown_table
-from mtjo_bench.framework.stats import ALL_TIED, first_alike, holm, signed_rank_test
+from mtjo_bench.framework.stats import ALL_TIED, first_alike, holm, paired_direction, signed_rank_test
 from mtjo_bench.framework.store import ResultStore
 
 __all__ = [
@@ -206,21 +207,29 @@ def pairwise_verdicts(auc: pd.DataFrame, alpha: float = ALPHA) -> pd.DataFrame:
                 pairs.append({"experiment": exp, "a": a, "b": b, "n": len(both),
                               "median_a": float(both[a].median()), "median_b": float(both[b].median()),
                               "mean_a": float(both[a].mean()), "mean_b": float(both[b].mean()),
-                              "p": res.pvalue, "nonzero": res.n, "diff": float((both[a] - both[b]).median())})
+                              "p": res.pvalue, "nonzero": res.n, "diff": float((both[a] - both[b]).median()),
+                              # +1: the ranks favour a (a larger area than b), -1: b, 0: neither
+                              "side": paired_direction(res) if res.n else 0})
         adj = holm([p["p"] for p in pairs])
         # the smallest p Holm can give over the family: m tests of at most n non-zero pairs (2 / 2^n each)
         floor = min(1.0, len(pairs) * 2.0 / 2.0 ** max((p["nonzero"] for p in pairs), default=0))
         for p, q in zip(pairs, adj):
             if q < alpha:
-                verdict = "better" if p["mean_a"] > p["mean_b"] else "worse"
+                by_mean = 1 if p["mean_a"] > p["mean_b"] else -1 if p["mean_a"] < p["mean_b"] else 0
+                verdict = ("better" if by_mean > 0 else "worse") if by_mean and by_mean == p.pop("side") else "mixed"
             elif p["n"] and not p["nonzero"]:
                 verdict = ALL_TIED  # every difference 0: nothing to rank
             elif floor >= alpha or 2.0 / 2.0 ** p["nonzero"] >= alpha:
                 verdict = "too few pairs"
             else:
                 verdict = "no significant difference"
+            p.pop("side", None)
             rows.append({**p, "p_holm": float(q), "verdict": verdict})
     return pd.DataFrame(rows)
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 # ------------------------------------------------------------------ render
@@ -332,8 +341,10 @@ class FixedTargetReport(Reporter):
             "run) per successful run, divided by `dim` in the tables below.", "",
             f"Rule for every verdict (fixed before the numbers): per run, the area under its ECDF; paired by "
             f"problem and run; two-sided Wilcoxon signed-rank test, Holm-corrected over all pairs of one "
-            f"experiment, alpha = {ALPHA}; 'too few pairs': the family's tests cannot reach alpha with so few "
-            "non-zero pairs (2 / 2^n per test, times the number of tests under Holm).", ""]
+            f"experiment, alpha = {ALPHA}; 'better'/'worse' by the mean area where the signed ranks favour the "
+            "same side, 'mixed' where they do not; 'too few pairs': the family's tests cannot reach alpha with "
+            "so few non-zero pairs (n: pairs, nonzero: pairs that differ; 2 / 2^nonzero per test, times the "
+            "number of tests under Holm).", ""]
         rt = runtimes(traces)
         auc = run_auc(rt)
         verdicts = pairwise_verdicts(auc)
@@ -346,9 +357,9 @@ class FixedTargetReport(Reporter):
             dims = sorted(set(t_exp["dim"]))
             budget = int(t_exp["budget"].max())
             parts += [f"## {exp}", "",
-                      f"{t_exp['problem'].nunique()} problems ({t_exp['group'].nunique()} functions), "
-                      f"dimension {', '.join(map(str, dims))}, {len(labels)} algorithms, "
-                      f"{len(t_exp)} runs, budget up to {budget} evaluations.", ""]
+                      f"{_count(t_exp['problem'].nunique(), 'problem')} ({_count(t_exp['group'].nunique(), 'function')}), "
+                      f"dimension {', '.join(map(str, dims))}, {_count(len(labels), 'algorithm')}, "
+                      f"{_count(len(t_exp), 'run')}, budget up to {budget} evaluations.", ""]
             agg = ecdf(r_exp, ["label"])
             written.append(_save_png(ecdf_figure(agg, labels, f"{exp}: all problems"),
                                      folder / f"{_slug(exp)}_ecdf.png"))
@@ -363,7 +374,7 @@ class FixedTargetReport(Reporter):
                       _md(summary), ""]
             v = verdicts[verdicts["experiment"] == exp] if "experiment" in verdicts.columns else verdicts
             parts += ["### Pairwise verdicts (area under the ECDF)", ""]
-            parts += ([_md(v[["a", "b", "n", "mean_a", "mean_b", "p_holm", "verdict"]]), ""] if len(v) else
+            parts += ([_md(v[["a", "b", "n", "nonzero", "mean_a", "mean_b", "p_holm", "verdict"]]), ""] if len(v) else
                       ["One algorithm: nothing to compare.", ""])
             per = ecdf(r_exp, ["group", "label"])
             written.append(_save_png(ecdf_grid_figure(per, labels, f"{exp}: ECDF per function"),

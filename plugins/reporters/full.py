@@ -244,6 +244,14 @@ def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
                         columns=cols)
 
 
+def _change(percent: float) -> str:
+    """"12.3 % lower mean; ", or "the same mean; " where the two print alike."""
+    text = T.fmt(abs(percent))
+    if float(text) == 0.0:
+        return "the same mean; "
+    return f"{text} % {'lower' if percent > 0 else 'higher'} mean; "
+
+
 def _posthoc_text(fr: stats.FriedmanResult, best: str) -> str:
     """"; by the Nemenyi post-hoc X ranks lower than A and is not found different from B": what the
     lowest average rank means pair by pair, at the test's alpha."""
@@ -476,6 +484,9 @@ class FullReport(Reporter):
         infinite)."""
         cases = summary.groupby("problem", sort=False)
         if summary["label"].nunique() < 2:
+            if len(summary):
+                self.headlines.append(f"{exp}: one algorithm ({summary['label'].iloc[0]}): nothing to compare; its "
+                                      "results are in the tables below.")
             return
         wins: dict[str, list[str]] = {}
         tied: list[str] = []
@@ -498,10 +509,15 @@ class FullReport(Reporter):
         self.headlines.append(f"{exp}: fewest infinite or failed runs, then lowest mean total cost (a description "
                               f"of these runs, not a test): {text}.")
         if unsolved:
-            why = ("every total there is infinite under the experiment's rule, so nothing is ranked by cost"
-                   if feasibility_first else "the costs compared there include penalties, and the lowest is infeasible")
+            scored = {str(prob): int(g["runs"].sum()) > 0 for prob, g in cases}
+            if feasibility_first:
+                why = "every total there is infinite under the experiment's rule, so nothing is ranked by cost"
+            elif not any(scored[p] for p in unsolved):
+                why = "every total there is infinite (the problem could not score any run), so nothing is ranked by cost"
+            else:
+                why = "the costs compared there include penalties, and the lowest is infeasible"
             self.headlines.append(f"{exp}: no run of any algorithm found a feasible solution on {len(unsolved)} of {n} "
-                                  f"problems ({', '.join(unsolved)}): {why}.")
+                                  f"problem{'s' if n != 1 else ''} ({', '.join(unsolved)}): {why}.")
 
     def _wilcoxon_headline(self, exp: str, wtab: pd.DataFrame) -> None:
         for ref, g in wtab.groupby("reference", sort=False):
@@ -697,8 +713,7 @@ class FullReport(Reporter):
         med = finite.groupby("label")["total"].median()  # over finite totals, as in the tables
         self.headlines.append(f"{exp} / {prob} (ablation): mean total cost {T.fmt(f.at[base, 'Mean'])} for {base}, "
                               f"{T.fmt(f.at[full, 'Mean'])} for {full} ("
-                              + (f"{T.fmt(abs(imp))} % {'lower' if imp >= 0 else 'higher'} mean; "
-                                 if np.isfinite(imp) else "") + "medians "
+                              + (_change(imp) if np.isfinite(imp) else "") + "medians "
                               f"{T.fmt(float(med.get(base, np.nan)))} and {T.fmt(float(med.get(full, np.nan)))}); "
                               "whether the difference is significant is in the Wilcoxon tables.")
         if not history.empty:

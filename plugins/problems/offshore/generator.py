@@ -276,7 +276,7 @@ def to_toml(table: dict[str, Any], header: str = "", _prefix: str = "") -> str:
 def write_instance(inst: Instance) -> dict[str, str]:
     """File name -> TOML text: ``scenario.toml``, ``fleet.toml``, ``certificate.toml``."""
     o = inst.options
-    what = f"generated instance: {o.uavs} UAVs, seed {o.seed} (mtjo-bench generate)"
+    what = f"generated instance: {o.uavs} UAV{'s' if o.uavs != 1 else ''}, seed {o.seed} (mtjo-bench generate)"
     return {
         "scenario.toml": to_toml(inst.environment, header=what),
         "fleet.toml": to_toml(inst.fleet, header=what),
