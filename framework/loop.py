@@ -405,11 +405,19 @@ def _refuse_nonfinite(A: np.ndarray, what: str, then: str | Callable[[], str]) -
                      f"{int(rows[0])}); {then() if callable(then) else then}")
 
 
+#: numpy dtype kinds a plugin's array must not have (they convert to floats without an error)
+_NOT_NUMBERS = {"b": "booleans", "U": "strings", "S": "bytes", "c": "complex numbers"}
+
+
 def _returned_array(call: str, out: Any, shape: tuple[int, ...], must: str, why: str) -> np.ndarray:
     """What plugin ``call`` returned, as a float array of ``shape``, else an error naming the
     call: ``must`` says what it must return instead of None, ``why`` why the shape is that."""
     if out is None:
         raise TypeError(f"{call} returned None; it must return {must}")
+    kind = getattr(out, "dtype", None)
+    kind = kind.kind if kind is not None else np.asarray(out).dtype.kind if isinstance(out, (list, tuple)) else None
+    if kind in _NOT_NUMBERS:  # numpy would read "0.5" as 0.5, True as 1 and drop an imaginary part
+        raise TypeError(f"{call} returned {_NOT_NUMBERS[kind]}, not numbers; it must return {must} of floats")
     try:
         A = np.asarray(out, dtype=float)
     except (TypeError, ValueError) as e:

@@ -47,6 +47,11 @@ class Evaluation:
     components: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        for what, given in (("fitness", self.fitness), ("violation", self.violation)):
+            kind = np.asarray(given).dtype.kind
+            if kind in "USc":  # numpy would read "0.5" as 0.5 and drop an imaginary part without a word
+                raise TypeError(f"Evaluation.{what} holds {'complex numbers' if kind == 'c' else 'strings'}; give "
+                                "real numbers, one per row")
         f = np.asarray(self.fitness, dtype=float)
         if f.ndim != 1:
             raise ValueError(f"Evaluation.fitness must be 1-D (n,), got shape {f.shape}")

@@ -527,6 +527,8 @@ class FriedmanResult:
     blocks: int
     dropped: int
     alpha: float
+    #: how ``pvalue`` was found: "chi-square" or "permutation" (:data:`FRIEDMAN_PERMUTATION_BELOW`)
+    method: str = "chi-square"
 
 
 def critical_difference(k: int, n: int, alpha: float = 0.05) -> float:
@@ -550,12 +552,45 @@ def block_ranks(totals: pd.DataFrame) -> tuple[list[str], np.ndarray, int]:
     return order, ranks, int(len(wide) - len(complete))
 
 
+#: below this many blocks (runs) the Friedman p is a permutation p, not chi-square's
+FRIEDMAN_PERMUTATION_BELOW = 10
+#: resamples and seed of that permutation p (fixed: a report is a function of its results)
+FRIEDMAN_RESAMPLES = 20_000
+FRIEDMAN_SEED = 20260611
+
+
+def friedman_permutation_p(ranks: np.ndarray, resamples: int = FRIEDMAN_RESAMPLES,
+                           seed: int = FRIEDMAN_SEED) -> float:
+    """The Friedman p of within-block ranks ``ranks`` (n, k) by permutation: under the null
+    hypothesis every order of a block's ranks is as likely, so each resample shuffles every
+    block independently; p = (1 + resamples at least as extreme) / (1 + resamples).  The
+    tie correction is the same in every resample, so the sum of squared rank sums decides.
+    """
+    n, k = ranks.shape
+    rng = np.random.default_rng(seed)
+    observed = float((ranks.sum(axis=0) ** 2).sum())
+    hits = 0
+    chunk = max(1, 2_000_000 // max(n * k, 1))  # resamples per batch: bounded memory
+    done = 0
+    while done < resamples:
+        m = min(chunk, resamples - done)
+        order = np.argsort(rng.random((m, n, k)), axis=2)
+        shuffled = np.take_along_axis(np.broadcast_to(ranks, (m, n, k)), order, axis=2)
+        sums = (shuffled.sum(axis=1) ** 2).sum(axis=1)
+        hits += int((sums >= observed * (1.0 - 1e-12)).sum())
+        done += m
+    return (1.0 + hits) / (1.0 + resamples)
+
+
 def friedman_test(totals: pd.DataFrame, alpha: float = 0.05) -> FriedmanResult:
     """Friedman test of one case's per-run totals (``run_totals`` rows of one problem).
 
     Blocks are run indices present for every label; costs are ranked within a
     block (average ranks for ties, inf worst).  The statistic is the tie-corrected
-    chi-square form; p from chi-square with k - 1 degrees of freedom.
+    chi-square form; p from chi-square with k - 1 degrees of freedom from
+    :data:`FRIEDMAN_PERMUTATION_BELOW` blocks on, below by permutation
+    (:func:`friedman_permutation_p`: with few blocks the chi-square approximation can be
+    far off, either way).
     """
     order, ranks, dropped = block_ranks(totals)
     n, k = ranks.shape
@@ -566,13 +601,19 @@ def friedman_test(totals: pd.DataFrame, alpha: float = 0.05) -> FriedmanResult:
     ties = sum(((c**3 - c).sum()) for c in (np.unique(row, return_counts=True)[1] for row in ranks))
     denom = 1.0 - ties / (n * k * (k * k - 1))
     stat = 12.0 * ssr / (k * (k + 1)) / denom if denom > 0 else 0.0
-    p = float(stats.chi2.sf(stat, k - 1)) if denom > 0 else 1.0
+    method = "chi-square"
+    if denom <= 0:
+        p = 1.0
+    elif n < FRIEDMAN_PERMUTATION_BELOW:
+        p, method = friedman_permutation_p(ranks), "permutation"
+    else:
+        p = float(stats.chi2.sf(stat, k - 1))
     import scikit_posthocs as sp  # loaded on first use: it pulls in matplotlib.pyplot
 
     post = sp.posthoc_nemenyi_friedman(ranks)
     post.index = post.columns = order
     return FriedmanResult(float(stat), p, pd.Series(rbar, index=order, name="average rank"), post,
-                          critical_difference(k, n, alpha), n, dropped, alpha)
+                          critical_difference(k, n, alpha), n, dropped, alpha, method)
 
 
 # ------------------------------------------------------------------ convergence

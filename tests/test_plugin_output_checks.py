@@ -152,3 +152,28 @@ def test_a_component_that_is_not_numbers_is_named():
 
     with pytest.raises(TypeError, match=r"^Evaluation component 'sq' is not an array of numbers \(float\(\) argument"):
         Evaluation(np.zeros(2), np.zeros(2), {"length": np.ones(2), "sq": [object(), object()]})
+
+
+@pytest.mark.parametrize("value, kind", [(True, "booleans"), ("0.5", "strings"), (0.5 + 1j, "complex numbers")])
+def test_positions_that_are_not_real_numbers_fail_the_run_naming_the_optimizer(value, kind):
+    from mtjo_bench.framework.optimizer import Optimizer
+
+    class Odd(Optimizer):
+        name = "odd"
+
+        def step(self, state, ctx):
+            return np.full(state.X.shape, value)
+
+    with pytest.raises(TypeError) as info:
+        run_search(_sphere(), [Odd(Odd.Params())], [[]], Budget(iterations=3), 6, [np.random.default_rng(0)])
+    msg = str(info.value)
+    assert msg.startswith(f"optimizer 'odd' (iteration 1): step() returned {kind}, not numbers"), msg
+
+
+@pytest.mark.parametrize("fitness, kind", [(["1.5", "2"], "strings"), ([1 + 2j, 3.0], "complex numbers")])
+def test_an_evaluation_of_strings_or_complex_numbers_is_refused(fitness, kind):
+    from mtjo_bench.framework.problem import Evaluation
+
+    with pytest.raises(TypeError, match=rf"^Evaluation.fitness holds {kind}; give real numbers, one per row$"):
+        Evaluation(np.asarray(fitness), np.zeros(2))
+    Evaluation(np.zeros(2), np.array([True, False]))  # a boolean violation (1 = violated) is a number

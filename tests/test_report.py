@@ -94,9 +94,10 @@ def test_headlines_come_from_the_statistics(folder):
     head = md.split("## Experiment")[0]
     assert "compare: fewest infinite or failed runs, then lowest mean total cost" in head
     assert "MTJO against the others (Wilcoxon, Holm-corrected, 2 problem(s))" in head  # default reference
-    # 4 runs: the Friedman p's chi-square approximation is said to be rough
+    # 4 runs: the Friedman p is a permutation p, and the headline says so
     assert re.search(r"compare / sphere: the average ranks (differ|do not differ significantly) \(Friedman p = "
-                     r"\S+ over 4 runs \(the chi-square approximation of the Friedman p is rough with 4 runs", head)
+                     r"\S+ over 4 runs \(p by 20,000 within-run permutations: the chi-square approximation is poor "
+                     r"with fewer than 10 runs\)", head), head
     with ResultStore(folder, create=False) as s:
         runs = s.runs_frame("compare")
     sphere = runs[(runs["problem"] == "sphere") & (runs["status"] == "ok")]

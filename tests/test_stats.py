@@ -97,10 +97,33 @@ def test_friedman_average_ranks_tiny_table_with_inf():
     assert res.ranks.to_dict() == pytest.approx({"A": 1.5, "B": 1.5, "C": 3.0})
     ref = ss.friedmanchisquare([1, 2, 1], [2, 1, 1], [3, 3, 99])
     assert res.statistic == pytest.approx(ref.statistic)
-    assert res.pvalue == pytest.approx(ref.pvalue)
+    assert res.method == "permutation"  # 3 runs: the chi-square p is not used
     assert res.blocks == 3 and res.dropped == 0
     assert res.posthoc.loc["A", "B"] == pytest.approx(1.0)
     assert res.cd == pytest.approx(2.343 * math.sqrt(3 * 4 / 18), rel=1e-3)  # Demsar's q_0.05 for k = 3
+
+
+def test_the_friedman_p_of_few_runs_is_the_permutation_p_and_of_many_chi_squares():
+    # three runs with one order in every block: exactly 6 of the 6^3 equally likely shuffles are as extreme
+    t = _totals({"A": [1, 1, 1], "B": [2, 2, 2], "C": [3, 3, 3]})
+    res = stats.friedman_test(t)
+    assert res.method == "permutation" and res.pvalue == pytest.approx(6 / 216, abs=0.004)
+    assert stats.friedman_test(t).pvalue == res.pvalue  # seeded: a report is a function of its results
+    # two runs of five algorithms: the exact p enumerates the 120 orders of the second run
+    import itertools
+
+    first, second = [1.0, 2.0, 3.0, 4.0, 5.0], [2.0, 1.0, 3.0, 5.0, 4.0]
+    two = _totals({f"L{i}": [first[i], second[i]] for i in range(5)})
+    observed = sum((a + b) ** 2 for a, b in zip(first, second))
+    exact = np.mean([sum((a + b) ** 2 for a, b in zip(first, o)) >= observed for o in itertools.permutations(second)])
+    perm = stats.friedman_test(two)
+    chi = ss.friedmanchisquare(*[[a, b] for a, b in zip(first, second)])
+    assert perm.pvalue == pytest.approx(exact, abs=0.01) and abs(chi.pvalue - exact) > 0.05, (perm, chi, exact)
+    rng = np.random.default_rng(3)
+    many = _totals({lab: list(rng.normal(size=12) + shift) for lab, shift in (("A", 0), ("B", 0.5), ("C", 1))})
+    big = stats.friedman_test(many)
+    ref = ss.friedmanchisquare(*[many.loc[many["label"] == lab, "total"] for lab in "ABC"])
+    assert big.method == "chi-square" and big.pvalue == pytest.approx(ref.pvalue)
 
 
 def _runs(values: dict[str, list[float]], failed: dict[str, list[int]] | None = None) -> pd.DataFrame:

@@ -388,11 +388,31 @@ class FullReport(Reporter):
         doc.text("Costs are the best fitness per run; a run's total is the sum over its agents. Runs with an infinite "
                  "total (a cost the problem could not score, or, under a comparison rule that ranks feasibility "
                  "first, a run that ended infeasible) are counted, never averaged; rank-based tests rank them worst. "
+                 "Failed runs are counted and left out of every statistic. "
                  "Significance: two-sided, at each experiment's alpha ([analysis] alpha"
                  + (f": {levels}" if levels else "") + "), Holm-corrected within "
                  "each case. The signed-rank test (runs paired by common random numbers) is primary; the rank-sum "
                  "test is a robustness column, and a disagreement between them is flagged. Where the runs cannot "
                  "decide, the verdict says so (not significant is not no difference).")
+        doc.bullets([
+            "Leader of a case: the fewest infinite or failed runs, then the lowest mean of the finite totals; rows "
+            "that print alike are a tie. A description of the runs, not a test.",
+            "Pairwise verdict (the reference against each other algorithm): Wilcoxon signed-rank over the runs both "
+            "finished (exact p up to 50 non-zero pairs, else the normal approximation), Holm over the other "
+            "algorithms of the case. \"better\" or \"worse\" only when the Holm p is below alpha and the "
+            "side the signed ranks favour agrees with Vargha-Delaney's A12; \"mixed\" when they disagree; "
+            "\"all pairs tied\" when every difference is 0; \"too few pairs\" when no test of the family can "
+            "reach alpha (an exact p is at least 2 / 2^n for n non-zero pairs, times the family's size under "
+            "Holm); else \"not significant\".",
+            "Effect size: A12 (the probability that a reference run costs less; 0.5: no effect), labelled by "
+            "|A12 - 0.5|: below 0.06 negligible, below 0.14 small, below 0.21 medium, else large. A12 compares the "
+            "two sets of runs (unpaired); a significant finding whose effect is negligible says so.",
+            f"Average ranks: with three or more algorithms, the Friedman test over the runs every algorithm "
+            f"finished (ranks within a run, ties averaged, infinite last); its p from chi-square with "
+            f"{stats.FRIEDMAN_PERMUTATION_BELOW} or more runs, below by {stats.FRIEDMAN_RESAMPLES:,} seeded "
+            "within-run permutations; the Nemenyi post-hoc at the same alpha. One Friedman test per problem, not "
+            "corrected across problems: the headline gives their number.",
+        ])
 
     def preamble(self, doc: Document, store: ResultStore) -> None:
         """Sections placed after the headline findings, before the experiments (subclasses)."""
@@ -642,8 +662,8 @@ class FullReport(Reporter):
         lowest = fr.ranks[fr.ranks == fr.ranks[best]].index.tolist()
         who = (f"lowest average rank {best} ({fr.ranks[best]:.2f})" if len(lowest) == 1 else
                f"lowest average rank shared by {', '.join(map(str, lowest))} ({fr.ranks[best]:.2f})")
-        rough = (f" (the chi-square approximation of the Friedman p is rough with {fr.blocks} runs; "
-                 "10 or more are advised)" if fr.blocks < 10 else "")
+        rough = (f" (p by {stats.FRIEDMAN_RESAMPLES:,} within-run permutations: the chi-square approximation is "
+                 f"poor with fewer than {stats.FRIEDMAN_PERMUTATION_BELOW} runs)" if fr.method == "permutation" else "")
         self._friedman_tests += 1
         if fr.pvalue < self.alpha:
             self.headlines.append(f"{exp} / {prob}: the average ranks differ (Friedman p = {T.fmt(fr.pvalue)} "

@@ -211,7 +211,9 @@ def friedman_table(result, key: str, title: str, left_out: Sequence[str] = ()) -
     frame = pd.DataFrame({"algorithm": result.ranks.index, "average rank": result.ranks.to_numpy(),
                           f"Nemenyi p vs {best}": [result.posthoc.at[lab, best] for lab in result.ranks.index]})
     frame = frame.sort_values("average rank", kind="stable").reset_index(drop=True)
-    note = (f"Friedman chi-square = {result.statistic:.4f}, p = {fmt(result.pvalue)}, over {result.blocks} complete runs "
+    how = (f" (by {S.FRIEDMAN_RESAMPLES:,} within-run permutations, below {S.FRIEDMAN_PERMUTATION_BELOW} runs)"
+           if getattr(result, "method", "chi-square") == "permutation" else "")
+    note = (f"Friedman chi-square = {result.statistic:.4f}, p = {fmt(result.pvalue)}{how}, over {result.blocks} complete runs "
             f"({result.dropped} incomplete dropped); Nemenyi critical difference {result.cd:.3f} at alpha = {result.alpha}."
             + (f" Left out: {', '.join(left_out)} (no finished run)." if left_out else ""))
     return Table(key, title, frame, note)
