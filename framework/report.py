@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, ClassVar, NamedTuple
 
 from . import blame
-from .errors import ConfigError, StoreError
+from .errors import ConfigError, PluginError, StoreError
 from .locks import folder_lock
 from .models import StrictModel
 
@@ -213,19 +213,30 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
     # a missing folder is left to the store to name
     lock = folder_lock(folder) if Path(folder).is_dir() else contextlib.nullcontext()
     with lock, archived_view(folder, on_stale) as source, ResultStore(source, create=False) as store:
+        absent: dict[str, str] = {}  # reporter -> the experiment naming it, for reporters no plugin provides
         if not names:
             # the reporters named by the stored experiments, in order, else the defaults
             wanted: list[str] = []
             for exp in store.experiments():
                 for n in store.experiment_config(exp).get("reporters", DEFAULT_REPORTERS):
-                    if n not in wanted:
+                    if n not in wanted and n not in host.reporters:
+                        absent.setdefault(n, exp)
+                    elif n not in wanted:
                         wanted.append(n)
-            names = wanted or list(DEFAULT_REPORTERS)
-        classes = [(n, host.reporters.get(n).obj) for n in names]  # unknown names fail before any work
-        if html:
+            names = wanted or ([] if absent else list(DEFAULT_REPORTERS))
+        classes = [(n, host.reporters.get(n).obj) for n in names]  # names asked for: unknown ones fail before any work
+        if html and classes:
             _check_html(classes, host)
         written: list[Path] = []
         first: BaseException | None = None
+        for n, exp in absent.items():  # the experiment's others are built; this one fails alone
+            e = PluginError(f"{host.reporters.unknown_message(n)}; experiment {exp!r} names it and no installed "
+                            "plugin provides it: install the package that does, or build the others by name "
+                            "(--reporter NAME)")
+            if on_failure is not None:
+                on_failure(ReporterFailure(n, f"reporter {n!r} failed: {e}", str(e)))
+            elif first is None:
+                first = e
         for n, cls in classes:
             returned = False
             try:

@@ -73,15 +73,21 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
 
 def _best_errors(runs: "pd.DataFrame", totals: "pd.DataFrame") -> dict[tuple[str, str, str], float]:
     """Per (experiment, problem, label) whose finished runs all know their optimum: the
-    lowest total minus the optima summed over agents (``f - f_opt``, >= 0)."""
+    lowest total of a feasible run minus the optima summed over agents (``f - f_opt``, >= 0;
+    NaN without a feasible run: an infeasible point's fitness may lie below the optimum)."""
     if "optimum" not in runs.columns:
         return {}
     ok = runs[runs["status"] == "ok"]
     keys = ["experiment", "problem", "label", "run"]
     opt = ok.groupby(keys, sort=False)["optimum"].agg(lambda v: v.sum() if v.notna().all() else float("nan"))
-    t = totals.set_index(keys)["total"]
-    err = (t - opt.reindex(t.index)).groupby(level=[0, 1, 2], sort=False)
-    return {k: float(g.min()) for k, g in err if g.notna().all()}
+    t = totals.set_index(keys)
+    err = (t["total"] - opt.reindex(t.index)).where(t["feasible"].astype(bool), np.inf)
+    out = {}
+    for k, g in err.groupby(level=[0, 1, 2], sort=False):
+        if g.notna().all():
+            best = float(g.min())
+            out[k] = best if math.isfinite(best) else float("nan")
+    return out
 
 
 def _num(v: float) -> str:
@@ -163,7 +169,8 @@ def print_results(table: "pd.DataFrame", console: "Console",
         console.print("k/N = k of the N runs the experiment asks for are stored: it was interrupted or is still "
                       "running; rerun the same command to finish it", style="dim")
     console.print("mean and median over the finite run totals (inf counted apart); best = lowest total; "
-                  "best - f_opt (in place of best where the problem knows its optimum) = the best run's distance to it; "
+                  "best - f_opt (in place of best where the problem knows its optimum) = the best feasible run's distance to "
+                  "it (- without a feasible run); "
                   "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best; a "
                   "label with another's configuration shares its rank); bold = the single lowest mean among the "
                   "fewest infinite or failed runs and the single lowest rank among the fewest failed runs, as printed: "

@@ -497,6 +497,8 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
             direction, a12_all = side
             r["outcome"] = (ALL_TIED if r["n_pairs"] == 0 and r["zeros"] > 0
                             else _outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor))
+            if r["outcome"] == "too few pairs":  # a label from a pair or two would read as a finding
+                r["magnitude"] = "n/a"
             r["ranksum_outcome"] = _outcome(phr, alpha, a12_all, None)  # its own estimand: all runs
             # the tests disagree when one finds a difference the other does not (or the other way round);
             # "too few pairs" and "not significant" are both no finding

@@ -96,6 +96,13 @@ def test_results_table_statistics_match_the_summary():
     runs.loc[runs["label"] == "B", "optimum"] = float("nan")  # one agent without: no error for that label
     t = results_table(runs).set_index("label")
     assert t.loc["A", "best_error"] == 1.0 and pd.isna(t.loc["B", "best_error"])
+    # an infeasible run's penalised fitness may lie below the optimum: the error is of feasible runs only
+    runs["optimum"] = 1.5  # f_opt of a run is 3.0: A's best total 2.0 is from a feasible run in this copy...
+    runs.loc[(runs["label"] == "A") & (runs["run"] == 0), "feasible"] = False  # ...made infeasible here
+    t = results_table(runs).set_index("label")
+    assert t.loc["A", "best_error"] == 1.0 and t.loc["B", "best_error"] == -1.0  # A: run 1 (4 - 3); B: run 1
+    runs["feasible"] = False
+    assert results_table(runs)["best_error"].isna().all()  # no feasible run: no distance to the optimum
 
 
 def test_labels_with_brackets_are_printed_whole_not_read_as_markup():

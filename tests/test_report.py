@@ -437,3 +437,34 @@ def test_the_ablation_headline_says_the_same_mean_rather_than_zero_percent_lower
 
     assert _change(0.0) == "the same mean; " and _change(-0.0) == "the same mean; "
     assert _change(12.34) == "12.3400 % lower mean; " and _change(-2.5) == "2.5000 % higher mean; "
+
+
+def test_a_reporter_the_experiment_names_but_no_plugin_provides_fails_alone(tmp_path):
+    from mtjo_bench.framework.hookspec import hookimpl
+    from mtjo_bench.framework.registry import build_host
+    from mtjo_bench.framework.report import Reporter
+
+    class Extra(Reporter):
+        name = "extra_reporter"
+
+        def build(self, store, out_dir):
+            return []
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_reporters(self, registry):
+            registry.add(Extra)
+
+    with_extra = build_host(plugins=[Plugin()])
+    raw = {**BASE, "name": "gone", "runs": 2, "problem": {"name": "sphere", "params": {"dim": 3}},
+           "reporters": ["markdown", "extra_reporter"], "algorithms": [{"label": "RS", "optimizer": "random_search"}]}
+    run_experiment(resolve_experiment(raw, host=with_extra), tmp_path, executor=SerialExecutor(host=with_extra))
+    failures = []  # the plugin is uninstalled: the experiment's other reporter is still built
+    written = build_reports(tmp_path, host=HOST, on_failure=failures.append)
+    assert (tmp_path / "summary.md") in written
+    (f,) = failures
+    assert f.name == "extra_reporter" and f.message.startswith("reporter 'extra_reporter' failed: unknown reporter")
+    assert "experiment 'gone' names it and no installed plugin provides it" in f.message, f.message
+    assert main(["report", str(tmp_path)]) == 1  # said, not hidden: the command fails
+    with pytest.raises(Exception, match="unknown reporter 'extra_reporter'"):
+        build_reports(tmp_path, ["extra_reporter"], host=HOST)  # asked for by name: refused before any work

@@ -552,6 +552,12 @@ def test_two_labels_without_a_common_run_get_no_effect_size_and_no_finding():
     assert w["outcome"] == "too few pairs"
 
 
+def test_a_single_pair_gets_no_effect_size_label():
+    # one run each: A12 is 0 or 1, which "large" would present as a finding next to "too few pairs"
+    w = stats.wilcoxon_table(_runs({"A": [1.0], "B": [2.0]}), "A").iloc[0]
+    assert w["outcome"] == "too few pairs" and w["a12"] == 1.0 and w["magnitude"] == "n/a"
+
+
 @pytest.mark.parametrize("n", [2, 5, 9, 16])
 def test_paired_mean_test_is_scipys_exact_permutation_test(n):
     from scipy import stats as sps

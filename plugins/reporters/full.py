@@ -405,7 +405,8 @@ class FullReport(Reporter):
             "reach alpha (an exact p is at least 2 / 2^n for n non-zero pairs, times the family's size under "
             "Holm); else \"not significant\".",
             "Effect size: A12 (the probability that a reference run costs less; 0.5: no effect), labelled by "
-            "|A12 - 0.5|: below 0.06 negligible, below 0.14 small, below 0.21 medium, else large. A12 compares the "
+            "|A12 - 0.5|: below 0.06 negligible, below 0.14 small, below 0.21 medium, else large (n/a where there are "
+            "too few pairs). A12 compares the "
             "two sets of runs (unpaired); a significant finding whose effect is negligible says so.",
             f"Average ranks: with three or more algorithms, the Friedman test over the runs every algorithm "
             f"finished (ranks within a run, ties averaged, infinite last); its p from chi-square with "
