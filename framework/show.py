@@ -184,6 +184,7 @@ def show_folder(folder: str | Path, console: "Console", experiment: str | None =
 
     with ResultStore(folder, create=False) as store:
         runs = store.runs_frame(experiment)
+        order = {name: i for i, name in enumerate(store.experiments())}  # the reports' order, not the alphabet's
         names = store.experiments() if runs.empty and experiment is not None else None
         expected: dict[tuple[str, str, str], int] = {}
         if not runs.empty:
@@ -202,5 +203,6 @@ def show_folder(folder: str | Path, console: "Console", experiment: str | None =
                       markup=False)
         return 0
     table = results_table(runs)
+    table = table.iloc[table["experiment"].map(order).fillna(len(order)).argsort(kind="stable")]
     print_results(table, console, expected)
     return len(table)

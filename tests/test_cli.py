@@ -453,3 +453,27 @@ def test_show_marks_what_an_interrupted_experiment_has_not_stored_yet(tmp_path):
     assert re.search(r"TJO\s+│\s+2/3 ", text) and re.search(r"RS\s+│\s+0/3 ", text), text
     assert "t: rastrigin: no run stored yet (2 label(s), 3 run(s) each)" in text
     assert "k/N = k of the N runs the experiment asks for are stored" in text
+
+
+def test_show_lists_experiments_in_the_stores_order_as_the_report_does(tmp_path):
+    from rich.console import Console
+
+    from conftest import small_experiment
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.executors import SerialExecutor
+    from mtjo_bench.framework.experiment import run_experiment
+    from mtjo_bench.framework.registry import get_host
+    from mtjo_bench.framework.show import show_folder
+    from mtjo_bench.framework.store import ResultStore
+
+    host = get_host()
+    for name in ("zeta", "alpha"):  # run in this order: not the alphabet's
+        raw = small_experiment(runs=2)
+        raw["name"] = name
+        run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+    console = Console(width=160, record=True, color_system=None)
+    show_folder(tmp_path, console)
+    text = console.export_text()
+    with ResultStore(tmp_path, create=False) as store:
+        assert store.experiments() == ["zeta", "alpha"]
+    assert text.index("zeta: ") < text.index("alpha: "), text

@@ -106,6 +106,8 @@ def test_goal_inside_zone(tmp_path):
     env["zones"].append({"centre": [80, 65, 0], "radius": 7, "risk": 1})
     msg = _error(tmp_path, env, fleet)
     assert "fleet.uavs[1].goal" in msg and "inside restricted zone environment.zones[4]" in msg
+    # the values come from two files: the line names them
+    assert msg.endswith(f"(from environment = {tmp_path / 'env.toml'}; fleet = {tmp_path / 'fleet.toml'})"), msg
     assert "radius 7" in msg and "must be >= 7" in msg and "move the point" in msg
 
 

@@ -387,10 +387,19 @@ class OffshoreUAV(Problem):
         raw = dict(raw)
         if raw.get("generate") is not None:
             raw.update(_generated(raw))
+        files = {}
         for key, spec in (("environment", EnvironmentSpec), ("fleet", FleetSpec)):
             if key in raw:
+                if isinstance(raw[key], str):
+                    files[key] = str(data_file(key, raw[key], base_dir))
                 raw[key] = _load_section(key, raw[key], base_dir, spec)
-        out = cls.Params.model_validate(raw).model_dump(mode="json")
+        try:
+            out = cls.Params.model_validate(raw).model_dump(mode="json")
+        except ConfigError as e:  # a start in a zone, windows that cannot meet: name the files the values are in
+            if not files:
+                raise
+            where = "; ".join(f"{k} = {v}" for k, v in files.items())
+            raise ConfigError(f"{e} (from {where})") from None
         return {k: v for k, v in out.items() if not (k in _NEW_DEFAULTS and v == _NEW_DEFAULTS[k])}
 
     @classmethod
