@@ -491,6 +491,25 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 1 if report_failures else 0
 
 
+def _refuse_results_file(target: Path) -> None:
+    """Refuse a CSV target that would overwrite a results database or archive (this folder's or
+    another's): the runs in it would be lost."""
+    from .archive import ARCHIVE_NAME
+    from .store import DB_NAME
+
+    named = target.name in (DB_NAME, f"{DB_NAME}-wal", f"{DB_NAME}-shm", ARCHIVE_NAME)
+    sqlite = False
+    if target.is_file():
+        try:
+            with open(target, "rb") as f:
+                sqlite = f.read(16) == b"SQLite format 3\x00"
+        except OSError:
+            pass
+    if named or sqlite:
+        raise ConfigError(f"--csv {target}: that file holds stored results (a results database or archive), "
+                          "which the CSV would overwrite; give another file name, e.g. --csv runs.csv")
+
+
 def _stored_experiment(store, name: str | None) -> None:
     """Refuse ``--experiment NAME`` that ``store`` does not hold (None: every experiment)."""
     if name is not None and name not in store.experiments():
@@ -524,6 +543,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
               + (f"; left out {done.skipped} runs without a known optimum or not finished" if done.skipped else ""))
         return 0
     target = Path(args.csv) if args.csv else Path(args.dir) / f"{table}.csv"
+    _refuse_results_file(target)
     # salvage: read past damaged rows (skipped and counted) so intact runs can be saved
     with ResultStore(args.dir, create=False, salvage=True) as store:
         if not target.parent.is_dir():
@@ -532,9 +552,12 @@ def _cmd_export(args: argparse.Namespace) -> int:
         frame = {"runs": store.runs_frame, "history": store.history_frame}[table](args.experiment)
         damaged = {t: len(k) for t, k in store.damaged.items()}
         problems = list(store.problems)
-    try:
-        frame.to_csv(target, index=False)
+    partial = target.with_name(f".{target.name}.partial")
+    try:  # written beside, then moved into place: a full disk leaves no truncated CSV
+        frame.to_csv(partial, index=False)
+        os.replace(partial, target)
     except OSError as e:
+        partial.unlink(missing_ok=True)
         raise ConfigError(f"--csv {target}: cannot write ({e.strerror}); choose a writable path") from None
     print(f"wrote {len(frame)} rows to {target}")
     if damaged or problems:

@@ -17,6 +17,7 @@ import os
 import signal
 import threading
 import time
+import traceback
 from abc import ABC, abstractmethod
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -24,7 +25,7 @@ from typing import Iterable, Iterator
 
 from .errors import ConfigError, ExecutorError
 from .registry import PluginHost, get_host
-from .runs import RunResult, RunSpec, execute_run
+from .runs import RunResult, RunSpec, execute_run, package_version
 
 __all__ = ["Executor", "SerialExecutor", "ProcessExecutor", "make_executor", "execute_in_worker", "EXECUTORS"]
 
@@ -35,7 +36,17 @@ def execute_in_worker(spec: RunSpec) -> RunResult:
     The host is discovered through entry points once per process, so every plugin
     package must be installed where the worker runs.
     """
-    return execute_run(spec, get_host())
+    try:
+        return execute_run(spec, get_host())
+    except KeyboardInterrupt:
+        # a local pool worker ignores SIGINT (the parent stops it): a KeyboardInterrupt here was
+        # raised by a plugin, and fails this run, not the experiment.  Elsewhere (a Dask worker)
+        # it may be a real Ctrl-C, which goes on as an interruption
+        if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+            raise
+        return RunResult(spec=spec, status="failed", version=package_version(),
+                         error=traceback.format_exc() + "a plugin raised KeyboardInterrupt in a worker process, "
+                         "where no Ctrl-C arrives (the parent stops its workers): the run is failed")
 
 
 class Executor(ABC):
@@ -75,6 +86,9 @@ def _exit_with_parent() -> None:
     multiprocessing resource tracker) running.  The parent's sentinel becomes ready
     when it dies; a daemon thread waits on it and ends the worker at once.
     """
+    # Ctrl-C reaches the parent, which stops its workers; a worker that also took it would end its
+    # run with a KeyboardInterrupt the parent cannot tell from a plugin's
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent = mp.parent_process()
     if parent is None or parent.sentinel is None:
         return

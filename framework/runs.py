@@ -76,6 +76,20 @@ class RunSpec:
     timeout_s: float | None = None
 
 
+#: the longest error text stored with a failed run (a plugin may raise with megabytes of text)
+MAX_ERROR_CHARS = 100_000
+
+
+def storable_text(text: str) -> str:
+    """``text`` as the database can hold it: a lone surrogate (an undecodable file name, say) as
+    its backslash escape, and at most :data:`MAX_ERROR_CHARS` characters, the cut said."""
+    text = text.encode("utf-8", "backslashreplace").decode("utf-8")
+    if len(text) > MAX_ERROR_CHARS:
+        half = MAX_ERROR_CHARS // 2
+        text = f"{text[:half]}\n[... {len(text) - 2 * half:,} characters left out ...]\n{text[-half:]}"
+    return text
+
+
 @dataclass(frozen=True, kw_only=True)
 class RunResult:
     """What executing a :class:`RunSpec` gave: ``status`` "ok" with the agents' results, or "failed"."""
@@ -96,6 +110,9 @@ class RunResult:
     #: per agent: rows of (iteration, evaluations used, best fitness, best violation)
     histories: list[list[list[float]]] = field(default_factory=list)
     version: str = ""
+
+    def __post_init__(self) -> None:  # every consumer (the store, the terminal) can print and store it
+        object.__setattr__(self, "error", storable_text(self.error))
 
 
 def expand_runs(exp: ResolvedExperiment) -> list[RunSpec]:
@@ -219,6 +236,11 @@ def _execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
         return RunResult(spec=spec, status="failed", error=f"{e} (run not stored as ok)",
                          iterations=outcome.iterations, evaluations=outcome.evaluations, progress_known=True,
                          version=version)
+    except (KeyboardInterrupt, GeneratorExit):
+        raise
+    except BaseException:  # noqa: BLE001 - agent_names(), optimum() or describe() raised: this run's fault
+        return RunResult(spec=spec, status="failed", error=traceback.format_exc(), iterations=outcome.iterations,
+                         evaluations=outcome.evaluations, progress_known=True, version=version)
     return RunResult(
         spec=spec, status="ok", agents=agents, iterations=outcome.iterations, evaluations=outcome.evaluations,
         wall_time=outcome.wall_time, summary=summary,

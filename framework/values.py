@@ -59,7 +59,11 @@ class UnstorableValue(TypeError):
     """A plugin produced a value the store cannot hold; the message names plugin and key."""
 
 
-def plain(value: Any, where: str) -> Any:
+#: the deepest nesting of dicts and lists a stored value may have
+MAX_DEPTH = 32
+
+
+def plain(value: Any, where: str, _depth: int = 0) -> Any:
     """``value`` as plain JSON-able Python (dict / list / str / int / float / bool / None).
 
     numpy scalars and arrays of at most :data:`MAX_ARRAY_ITEMS` items are converted;
@@ -87,6 +91,9 @@ def plain(value: Any, where: str) -> Any:
             raise UnstorableValue(f"{where}: array of dtype {value.dtype} cannot be stored; "
                                   "return numbers (bool, int or float arrays)")
         return value.tolist()
+    if isinstance(value, (dict, list, tuple)) and _depth >= MAX_DEPTH:  # a self-nesting value, say
+        shown = where if len(where) <= 160 else where[:160] + "..."
+        raise UnstorableValue(f"{shown}: nested more than {MAX_DEPTH} levels deep; store a flatter summary of it")
     if isinstance(value, dict):
         out = {}
         for k, v in value.items():
@@ -95,10 +102,10 @@ def plain(value: Any, where: str) -> Any:
             if not isinstance(k, (str, int, float, bool)) or isinstance(k, float) and not math.isfinite(k):
                 raise UnstorableValue(f"{where}: key {k!r} of type {type(k).__name__} cannot be stored; "
                                       "use str keys")
-            out[str(k) if not isinstance(k, str) else k] = plain(v, f"{where}[{k!r}]")
+            out[str(k) if not isinstance(k, str) else k] = plain(v, f"{where}[{k!r}]", _depth + 1)
         return out
     if isinstance(value, (list, tuple)):
-        return [plain(v, f"{where}[{i}]") for i, v in enumerate(value)]
+        return [plain(v, f"{where}[{i}]", _depth + 1) for i, v in enumerate(value)]
     raise UnstorableValue(f"{where}: value of type {type(value).__module__}.{type(value).__qualname__} "
                           "cannot be stored; return numbers, strings, lists or dicts of them")
 

@@ -226,6 +226,30 @@ def test_2_plain_converts_and_refuses():
         plain({"k": object()}, "strategy 'g' stats")
     with pytest.raises(UnstorableValue, match="too large"):
         plain(np.zeros(200_001), "problem 'p' describe()")
+    deep: dict = {}
+    node = deep
+    for _ in range(5000):  # as deep as Python's recursion limit and more
+        node["a"] = {}
+        node = node["a"]
+    with pytest.raises(UnstorableValue, match=r"^problem 'p' describe\(\)\['a'\]\['a'\].*: nested more than 32 levels "
+                                              r"deep; store a flatter summary of it$"):
+        plain(deep, "problem 'p' describe()")
+
+
+def test_2_a_describe_nested_past_any_depth_fails_its_runs_only(tmp_path, host_with):
+    def deep(team):
+        out: dict = {}
+        node = out
+        for _ in range(5000):
+            node["a"] = {}
+            node = node["a"]
+        return out
+
+    host = host_with(NumpyStatsPlugin(deep))
+    summary = run_experiment(_np_experiment(host), tmp_path, executor=SerialExecutor(host=host))
+    assert (summary.ok, summary.failed) == (0, 6)  # a RecursionError stopped the experiment, storing nothing
+    runs = ResultStore(tmp_path, create=False).runs_frame()
+    assert all("nested more than 32 levels deep" in e for e in runs["error"])
 
 
 # ---------------------------------------------------------------- 8: bad numbers from optimizers
@@ -264,6 +288,28 @@ def test_8_bad_optimizer_output_fails_the_run_naming_optimizer_and_iteration(tmp
     last_lines = [e.strip().splitlines()[-1] for e in bad["error"]]
     assert all("optimizer 'badstep'" in ln for ln in last_lines)
     assert all(re.search(expect, ln) for ln in last_lines), last_lines
+
+
+def _raise_odd_text(state):
+    if state.t == 2:
+        raise ValueError("cannot open b'\\xff.toml' as \udc80.toml " + "x" * 300_000)
+    return state.X.copy()
+
+
+def test_8_an_error_text_with_a_lone_surrogate_or_megabytes_fails_its_run_only(tmp_path, host_with):
+    from mtjo_bench.framework.runs import MAX_ERROR_CHARS
+
+    host = host_with(BadStepPlugin(_raise_odd_text))
+    raw = small_experiment()
+    raw["algorithms"].append({"label": "Bad", "optimizer": "badstep"})
+    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+    runs = ResultStore(tmp_path, create=False).runs_frame()
+    bad = runs[runs["label"] == "Bad"]
+    assert summary.failed == 3 and (bad["status"] == "failed").all()
+    assert (runs[runs["label"] != "Bad"]["status"] == "ok").all()  # the others were stored
+    for err in bad["error"]:
+        assert "as \\udc80.toml" in err and len(err) < MAX_ERROR_CHARS + 100
+        assert "characters left out ...]" in err and err.rstrip().endswith("x")
 
 
 # ---------------------------------------------------------------- CLI helpers
@@ -635,6 +681,40 @@ def test_4_a_broken_plugin_is_named_once_and_the_others_keep_working(tmp_path):
     assert "Broken plugin(s) that may provide it: 'mtjo_broken'" in err[0]
 
 
+INTERRUPTING_MODULE = '''
+from mtjo_bench import Optimizer, hookimpl
+
+
+class Interrupting(Optimizer):
+    """Raises KeyboardInterrupt from its step, as a plugin's own signal handling might."""
+
+    name = "interrupting"
+
+    def step(self, state, ctx):
+        raise KeyboardInterrupt
+
+
+@hookimpl
+def mtjo_register_optimizers(registry):
+    registry.add(Interrupting)
+'''
+
+
+def test_4_a_keyboard_interrupt_raised_by_a_plugin_in_a_worker_fails_its_runs_only(tmp_path):
+    env = fake_plugin_env(tmp_path, "mtjo_interrupting", INTERRUPTING_MODULE, dist="mtjo-interrupting")
+    cfg = write_toml(tmp_path / "ki.toml", optimizer="interrupting")
+    out = tmp_path / "out"
+    res = cli("run", str(cfg), "--out", str(out), "--executor", "process", "--jobs", "2", "--quiet", "--no-report",
+              env=env)
+    # it stopped the whole experiment as if Ctrl-C had been pressed (exit 130), storing nothing
+    assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
+    runs = ResultStore(out, create=False).runs_frame()
+    assert (runs.loc[runs["label"] == "A", "status"] == "failed").all() and len(runs[runs["label"] == "A"]) == 3
+    assert (runs.loc[runs["label"] == "RS", "status"] == "ok").all()
+    assert all("a plugin raised KeyboardInterrupt in a worker process" in e for e in runs.loc[runs["label"] == "A",
+                                                                                               "error"])
+
+
 def test_4_a_plugin_whose_hook_raises_is_skipped(host_with):
     class Faulty:
         @hookimpl
@@ -715,7 +795,16 @@ def test_10_cli_options_are_checked_before_any_run_and_store_untouched(tmp_path)
     assert "no experiment 'nope'" in line and "stored: f" in line
     line = one_line_error(cli_here("export", str(out), "--csv", str(tmp_path / "missing" / "x.csv")))
     assert "does not exist" in line
-    assert sha(db) == before
+    for name in ("results.sqlite", "results.jsonl.xz", "results.sqlite-wal"):  # the store's own files
+        line = one_line_error(cli_here("export", str(out), "--csv", str(out / name)))
+        assert "holds stored results (a results database or archive), which the CSV would overwrite" in line, line
+    import shutil
+
+    shutil.copy(db, tmp_path / "backup.db")  # a results database under another name
+    line = one_line_error(cli_here("export", str(out), "--csv", str(tmp_path / "backup.db")))
+    assert "which the CSV would overwrite" in line
+    assert sha(db) == before and sha(tmp_path / "backup.db") == before
+    assert not list(tmp_path.glob(".*.partial")) and not list(out.glob(".*.partial"))
 
 
 def test_10_labels_that_slug_alike_get_their_own_figure_and_table_files(tmp_path):
