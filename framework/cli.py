@@ -335,13 +335,23 @@ def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
     except ValidationError as e:
         raise ConfigError(" ".join(format_validation_error("generate", "", e, None).split("\n"))) from None
     out = Path(args.out)
+    if any(p.exists() and not p.is_dir() for p in (out, *out.parents)):
+        raise ConfigError(f"--out {out}: not a folder (a file has that name or holds it); give a folder for the "
+                          "three files (it is created if missing)")
     existing = [n for n in files if (out / n).exists()]
     if existing and not args.force:
         raise ConfigError(f"--out {out}: {', '.join(existing)} already exist; choose another folder or add --force")
-    out.mkdir(parents=True, exist_ok=True)
-    for fname, text in files.items():
-        (out / fname).write_text(text, encoding="utf-8")
-        print(f"wrote {out / fname}")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        for fname, text in files.items():  # each written beside, then moved into place
+            partial = out / f".{fname}.partial"
+            partial.write_text(text, encoding="utf-8")
+            os.replace(partial, out / fname)
+            print(f"wrote {out / fname}")
+    except OSError as e:
+        for fname in files:
+            (out / f".{fname}.partial").unlink(missing_ok=True)
+        raise ConfigError(f"--out {out}: cannot write there ({e.strerror}); choose a writable folder") from None
     return 0
 
 
@@ -538,7 +548,12 @@ def _cmd_export(args: argparse.Namespace) -> int:
                               "to write the IOHprofiler files into (it is created if missing)")
         with ResultStore(args.dir, create=False) as store:
             _stored_experiment(store, args.experiment)
-            done = export_ioh(store, args.to or Path(args.dir) / "ioh", args.experiment)
+            where = Path(args.to) if args.to else Path(args.dir) / "ioh"
+            try:
+                done = export_ioh(store, where, args.experiment)
+            except OSError as e:
+                raise ConfigError(f"--to {where}: cannot write the IOHprofiler files there ({e.strerror}); choose a "
+                                  "writable folder with --to") from None
         print(f"wrote {done.runs} runs in IOHprofiler format ({done.files} files) to {done.folder}"
               + (f"; left out {done.skipped} runs without a known optimum or not finished" if done.skipped else ""))
         return 0

@@ -126,10 +126,13 @@ class DaskExecutor(Executor):
             try:
                 # an address Dask cannot parse is refused before a Client exists (a failed one spends a minute
                 # closing itself when it is collected)
-                from distributed.comm.addressing import parse_address
+                from distributed.comm.addressing import parse_address, parse_host_port
                 from distributed.comm.registry import get_backend
 
-                get_backend(parse_address(self.scheduler)[0])
+                scheme, location = parse_address(self.scheduler)
+                get_backend(scheme)
+                if scheme in ("tcp", "tls", "ws", "wss"):  # a host without a port failed inside Client, slowly
+                    parse_host_port(location)
                 self._client = d.Client(self.scheduler, set_as_default=False, timeout=self.connect_timeout)
             except (OSError, ValueError, TypeError) as e:  # unreachable, or an address Dask cannot parse
                 raise ConfigError(f"--scheduler {self.scheduler}: cannot connect to the Dask scheduler "

@@ -1050,6 +1050,12 @@ def test_13_a_scheduler_that_cannot_be_reached_changes_nothing_stored(tmp_path):
     line = one_line_error(cli_here("run", str(edited), "--out", str(out), "--executor", "dask",
                                    "--scheduler", "garbage://x:1"))
     assert "--scheduler garbage://x:1: cannot connect to the Dask scheduler (unknown address scheme" in line
+    for address in ("tcp://localhost", "not an address"):  # no port: the Client failed, then spent 60 s closing
+        start = time.monotonic()
+        line = one_line_error(cli_here("run", str(edited), "--out", str(out), "--executor", "dask",
+                                       "--scheduler", address))
+        assert f"--scheduler {address}: cannot connect to the Dask scheduler (missing port number" in line, line
+        assert time.monotonic() - start < 30
     assert sha(out / "results.sqlite") == before  # the experiment was not registered before connecting
 
 

@@ -187,3 +187,21 @@ def test_the_exported_best_point_is_the_point_of_the_traced_value(tmp_path, host
         x = np.asarray(r["best"]["x"])
         assert x[0] >= 0.5 and (x**2).sum() == r["best"]["y"]  # a feasible point, whose value is the y
         assert not any(np.array_equal(x, a["best_x"]) for a in agents)
+
+
+def test_an_unwritable_target_is_a_one_line_error(tmp_path, capsys, monkeypatch):
+    from pathlib import Path
+
+    cfg = tmp_path / "e.toml"
+    cfg.write_text(EXPERIMENT.replace("runs = 2", "runs = 1"))
+    folder = tmp_path / "out"
+    assert main(["run", str(cfg), "--out", str(folder), "--jobs", "1", "--quiet", "--no-report"]) == 0
+    capsys.readouterr()
+
+    def refuse(self, *a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(Path, "mkdir", refuse)  # what a read-only folder does (root ignores chmod)
+    assert main(["export", str(folder), "--format", "ioh", "--to", str(tmp_path / "ioh")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write the IOHprofiler files there (Permission denied)" in err, err

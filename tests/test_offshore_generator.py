@@ -244,3 +244,22 @@ def test_the_files_header_counts_uavs_in_the_right_number():
     one = write_instance(generate_instance({"uavs": 1, "seed": 2}))["fleet.toml"]
     six = write_instance(generate_instance({"uavs": 6, "seed": 2}))["fleet.toml"]
     assert "generated instance: 1 UAV, seed 2" in one and "generated instance: 6 UAVs, seed 2" in six
+
+
+def test_cli_refuses_an_out_that_is_a_file_or_unwritable_in_one_line(tmp_path, capsys, monkeypatch):
+    from pathlib import Path
+
+    afile = tmp_path / "taken.toml"
+    afile.write_text("x = 1\n")
+    for out in (afile, afile / "sub"):
+        assert main(["generate", "--uavs", "2", "--seed", "1", "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "not a folder (a file has that name or holds it)" in err, err
+    def refuse(self, *a, **k):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr(Path, "write_text", refuse)  # what a read-only folder does (root ignores chmod)
+    assert main(["generate", "--uavs", "2", "--seed", "1", "--out", str(tmp_path / "ro")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot write there (Permission denied); choose a writable folder" in err, err
+    assert not list((tmp_path / "ro").glob("*"))

@@ -297,3 +297,17 @@ def test_obstacles_that_cannot_matter_where_they_are_are_noted():
     # just off the map, within a path's reach: no note; the built-in scenarios: none
     assert notes({"zones": [{"centre": [115, 50, 0], "radius": 5, "risk": 1}]}) == []
     assert notes("scenario1") == notes("scenario2") == []
+
+
+def test_samples_and_zone_samples_legal_alone_but_too_many_together_are_refused(tmp_path):
+    from mtjo_bench.framework.cli import main
+
+    env, fleet = _base()
+    msg = _error(tmp_path, env, fleet, extra=", samples = 100000, zone_samples = 1000")
+    assert "samples = 100000 with zone_samples = 1000 tests 99,999,000 points per path for the zones, above " \
+           "200,000" in msg and "lower either, e.g. zone_samples = 2" in msg, msg
+    _load(tmp_path, env, fleet, extra=", samples = 2001, zone_samples = 100")  # 200,000 exactly: allowed
+    # the generator would sample its certificate with them first: refused before it starts
+    assert main(["generate", "--uavs", "2", "--seed", "1", "--out", str(tmp_path / "g"), "--samples", "100000",
+                 "--zone-samples", "1000"]) == 2
+    assert not (tmp_path / "g").exists()

@@ -84,9 +84,26 @@ class OffshoreParams(ProblemParams):
             raise ValueError(
                 f"samples = {self.samples} is below key_points + 2 = {self.key_points + 2}; "
                 "sample the spline at least once per knot (default samples = 50)")
+        too_many = zone_tests_fault(self.samples, self.zone_samples)
+        if too_many:
+            raise ValueError(too_many)
         check_scenario(Environment.from_spec(self.environment), Fleet.from_spec(self.fleet))
         check_windows(Fleet.from_spec(self.fleet), self)
         return self
+
+
+#: the most zone-test points per path, (samples - 1) * zone_samples (the defaults make 490)
+MAX_ZONE_TESTS = 200_000
+
+
+def zone_tests_fault(samples: int, zone_samples: int) -> str | None:
+    """Why ``samples`` and ``zone_samples`` (each legal alone) are too many together, or None."""
+    inserted = (samples - 1) * zone_samples
+    if inserted <= MAX_ZONE_TESTS:
+        return None
+    return (f"samples = {samples} with zone_samples = {zone_samples} tests {inserted:,} points per path for the "
+            f"zones, above {MAX_ZONE_TESTS:,} ((samples - 1) * zone_samples, which a path's evaluation and its "
+            f"final check hold in memory); lower either, e.g. zone_samples = {max(1, MAX_ZONE_TESTS // (samples - 1))}")
 
 
 #: parameters added after the paper replication: left out of the resolved parameters while
@@ -297,9 +314,14 @@ def _sizes(raw: Mapping[str, Any], where: str) -> dict[str, int]:
     model = create_model("Sizes", __base__=StrictModel,
                          **{k: (int, OffshoreParams.model_fields[k]) for k in given})
     try:
-        return model.model_validate(given).model_dump()
+        sizes = model.model_validate(given).model_dump()
     except ValidationError as e:
         raise ConfigError(" ".join(format_validation_error(where, "", e, model).split("\n"))) from None
+    fault = zone_tests_fault(sizes.get("samples", OffshoreParams.model_fields["samples"].default),
+                             sizes.get("zone_samples", OffshoreParams.model_fields["zone_samples"].default))
+    if fault:  # before the generator samples its certificate with them
+        raise ConfigError(f"{where}: {fault}" if where else fault)
+    return sizes
 
 
 def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
