@@ -635,6 +635,11 @@ def resolve_experiment(
                     "another configuration; rename that one (or drop it, if the sweep is meant to make it)")
     _check_sizes(source, problems, variants, host)
     _check_budgets(source, exp, variants)
+    for r in exp.reporters:  # what a reporter's options name must exist in the experiment
+        fault = host.reporters.get(r).obj.option_faults(options.get(r, {}), [v.label for v in variants],
+                                                        [p.label for p in problems])
+        if fault:
+            raise ConfigError(f"{source}: report_options.{r}.{fault}")
     return ResolvedExperiment(
         name=exp.name, description=exp.description, source=source, runs=exp.runs, seed=exp.seed,
         comparison=ComparisonRule(exp.comparison, epsilon=(

@@ -99,6 +99,16 @@ class Reporter(ABC):
     #: process may use); :func:`build_reports` sets it, a reporter is free to ignore it
     jobs: int | None = None
 
+    @classmethod
+    def option_faults(cls, options: dict[str, Any], labels: list[str], problems: list[str]) -> str | None:
+        """What in this reporter's validated ``options`` (its ``[report_options.NAME]``) names something
+        the experiment lacks, as "KEY...: fault; fix" (``validate`` and ``run`` refuse the file), or None.
+
+        ``labels`` are the experiment's algorithm labels (sweep variants included), ``problems`` its
+        problem labels.  Called once per experiment, before any run; the default finds nothing.
+        """
+        return None
+
     @staticmethod
     def analysis(config: dict[str, Any]) -> dict[str, Any]:
         """The stored experiment's resolved ``[analysis]`` (role, reference, base, alpha).

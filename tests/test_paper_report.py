@@ -367,3 +367,25 @@ def test_a_counter_a_strategy_never_created_in_a_run_counts_zero_there():
     eff = strategy_efficiency(details).iloc[0]
     assert eff["runs"] == 4 and eff["evaluations per run"] == 0.5 and eff["accepted per run"] == 0.25
     assert eff["best improved per run"] == 0.0
+
+
+@pytest.mark.parametrize("options, fault", [
+    ({"cases": {"2UAV-S9": "sea"}}, "report_options.paper.cases: '2UAV-S9' is not a name of the published results; "
+                                    "published: 2UAV-S1, 2UAV-S2, 3UAV-S1, 3UAV-S2 (did you mean '2UAV-S2'?)"),
+    ({"cases": {"2UAV-S1": "see"}}, "report_options.paper.cases.2UAV-S1 = 'see': no problem labelled 'see' in this "
+                                    "experiment; labels: sea (did you mean 'sea'?); map '2UAV-S1' to one of them"),
+    ({"labels": {"MTJO": "NOPE"}}, "report_options.paper.labels.MTJO = 'NOPE': no algorithm labelled 'NOPE'"),
+    ({"labels": {"TJO+Q": "MTJO"}}, "report_options.paper.labels: 'TJO+Q' is not a name of the published results"),
+])
+def test_paper_options_that_name_nothing_are_refused_before_any_run(options, fault):
+    from mtjo_bench.framework.errors import ConfigError
+
+    raw = {"name": "pl", "seed": 1, "runs": 2, "population": 10, "budget": {"iterations": 2}, "reporters": ["paper"],
+           "analysis": {"role": "comparison"}, "report_options": {"paper": options},
+           "problem": {"label": "sea", "name": "sphere", "params": {"dim": 3}},
+           "algorithms": [{"label": "MTJO", "optimizer": "mtjo"}, {"label": "TJO", "optimizer": "tjo"}]}
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(raw, source="pl.toml", host=HOST)
+    assert str(info.value).startswith(f"pl.toml: {fault}"), str(info.value)
+    raw["report_options"]["paper"] = {"labels": {"MTJO": "MTJO", "TJO": "TJO"}, "cases": {"2UAV-S1": "sea"}}
+    resolve_experiment(raw, source="pl.toml", host=HOST)  # names that exist pass

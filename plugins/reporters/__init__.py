@@ -14,11 +14,11 @@ from pathlib import Path
 from mtjo_bench.framework.hookspec import hookimpl
 from mtjo_bench.framework.report import Reporter, ReporterOptions
 
-from .options import FullOptions, PaperOptions
+from .options import FullOptions, PaperOptions, paper_option_faults
 
 
 def _lazy(name: str, target: str, summary: str, options: type[ReporterOptions] = ReporterOptions,
-          formats: frozenset[str] = frozenset()) -> type[Reporter]:
+          formats: frozenset[str] = frozenset(), option_faults: Any = None) -> type[Reporter]:
     """A reporter class that imports its implementation (``module:Class``) when it builds."""
     module, attr = target.split(":")
 
@@ -34,9 +34,10 @@ def _lazy(name: str, target: str, summary: str, options: type[ReporterOptions] =
     def prepare(cls) -> None:
         importlib.import_module(module)
 
+    extra = {"option_faults": classmethod(lambda cls, *a: option_faults(*a))} if option_faults else {}
     return type(attr, (Reporter,), {"name": name, "__doc__": summary, "Options": options, "__init__": __init__,
                                     "build": build, "prepare": classmethod(prepare), "__module__": __name__,
-                                    "target": target, "formats": formats})
+                                    "target": target, "formats": formats, **extra})
 
 
 MarkdownSummary = _lazy("markdown", "mtjo_bench.plugins.reporters.markdown:MarkdownSummary",
@@ -46,7 +47,7 @@ FullReport = _lazy("full", "mtjo_bench.plugins.reporters.full:FullReport",
                    "self-contained report.html and SVG figures).", FullOptions, frozenset({"html"}))
 PaperReport = _lazy("paper", "mtjo_bench.plugins.reporters.paper:PaperReport",
                     "The full report plus the comparison with a published paper's tables, claim by claim.",
-                    PaperOptions, frozenset({"html"}))
+                    PaperOptions, frozenset({"html"}), paper_option_faults)
 FleetReport = _lazy("fleets", "mtjo_bench.plugins.reporters.fleets:FleetReport",
                     "fleets.md: feasible-run rates, costs of feasible runs and wall time by fleet size, algorithm and rule.")
 FixedTargetReport = _lazy("fixed_target", "mtjo_bench.plugins.reporters.fixed_target:FixedTargetReport",

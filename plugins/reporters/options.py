@@ -6,8 +6,10 @@ without importing matplotlib or pandas.
 
 from __future__ import annotations
 
+import difflib
+import tomllib
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 from pydantic import Field, field_validator
 
@@ -53,3 +55,28 @@ class PaperOptions(FullOptions):
             known = sorted(p.stem for p in PUBLISHED_DIR.glob("*.toml"))
             raise ValueError(f"no published file {v!r}; known: {', '.join(known)}")
         return v
+
+
+def _did_you_mean(value: str, choices: list[str]) -> str:
+    close = difflib.get_close_matches(value, choices, n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def paper_option_faults(options: dict[str, Any], labels: list[str], problems: list[str]) -> str | None:
+    """The paper reporter's :meth:`~mtjo_bench.framework.report.Reporter.option_faults`: a published
+    name or an experiment label in ``labels`` / ``cases`` that does not exist (a typo there would
+    leave claims silently unjudged)."""
+    stem = options.get("published", "jmse_2026_14_1187")
+    published = tomllib.loads((PUBLISHED_DIR / f"{stem}.toml").read_text(encoding="utf-8"))
+    names = list(dict.fromkeys([*published.get("algorithms", []), *published.get("ablation", {}).get("variants", [])]))
+    cases = list(published.get("cases", {}))
+    for key, known, theirs, what in (("labels", names, labels, "algorithm labelled"),
+                                     ("cases", cases, problems, "problem labelled")):
+        for pub, ours in options.get(key, {}).items():
+            if pub not in known:
+                return (f"{key}: {pub!r} is not a name of the published results; published: "
+                        f"{', '.join(known)}{_did_you_mean(pub, known)}; use one of those as the key")
+            if ours not in theirs:
+                return (f"{key}.{pub} = {ours!r}: no {what} {ours!r} in this experiment; labels: "
+                        f"{', '.join(theirs)}{_did_you_mean(ours, theirs)}; map {pub!r} to one of them")
+    return None

@@ -34,7 +34,7 @@ from . import tables as T
 from .claims import NOT_A_CLAIM, Claim, ExperimentPlan, ablation_claims, comparison_claims, sensitivity_claims
 from .document import Document
 from .full import FullReport, _slug
-from .options import PUBLISHED_DIR, PaperOptions
+from .options import PUBLISHED_DIR, PaperOptions, paper_option_faults
 from .paths import path_data
 
 __all__ = ["PaperReport", "PaperOptions", "load_published", "experiment_plans", "PROTOCOL_TITLES"]
@@ -103,6 +103,10 @@ class PaperReport(FullReport):
 
     name = "paper"
     Options = PaperOptions
+
+    @classmethod
+    def option_faults(cls, options: dict[str, Any], labels: list[str], problems: list[str]) -> str | None:
+        return paper_option_faults(options, labels, problems)
 
     def decision_rules(self, doc: Document, store: ResultStore) -> None:
         super().decision_rules(doc, store)
