@@ -155,6 +155,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
         wanted = list(args.reporter or dict.fromkeys(r for e in exps for r in e.reporters)) or list(DEFAULT_REPORTERS)
         _check_html([(n, host.reporters.get(n).obj) for n in wanted], host)
+    if args.out is not None and not args.out.strip():
+        raise ConfigError(f"--out {args.out!r}: an empty folder name; give a folder, or leave --out out "
+                          "(results/<experiment name>)")
     if len(exps) > 1 and not args.out:
         raise ConfigError("--out: several experiment files go into one results folder; give --out DIR")
     names = [e.name for e in exps]
@@ -334,6 +337,8 @@ def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
         files = cls.generate(options)
     except ValidationError as e:
         raise ConfigError(" ".join(format_validation_error("generate", "", e, None).split("\n"))) from None
+    if not args.out.strip():
+        raise ConfigError(f"--out {args.out!r}: an empty folder name; give the folder for the three files")
     out = Path(args.out)
     if any(p.exists() and not p.is_dir() for p in (out, *out.parents)):
         raise ConfigError(f"--out {out}: not a folder (a file has that name or holds it); give a folder for the "

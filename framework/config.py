@@ -20,11 +20,12 @@ import re
 import tomllib
 import types
 import typing
+import unicodedata
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal, Mapping, Sequence
+from typing import Annotated, Any, Literal, Mapping, Sequence
 
-from pydantic import BaseModel, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, Field, ValidationError, model_validator
 
 from .errors import ConfigError, MtjoError
 from .models import StrictModel, fits, invalid_defaults
@@ -67,13 +68,29 @@ class BudgetModel(StrictModel):
         return self
 
 
+def _one_line_label(value: str | None) -> str | None:
+    """A label is one line of printable text: it names tables, figures and files."""
+    if value is None:
+        return value
+    bad = next((c for c in value if unicodedata.category(c) in ("Cc", "Cf", "Zl", "Zp")), None)
+    if bad is not None:
+        raise ValueError(f"holds the control character {bad!r} at position {value.index(bad)}; a label is one "
+                         "line of printable text: remove it")
+    if value != value.strip():
+        raise ValueError("starts or ends with white space, which tables and file names would hide; remove it")
+    return value
+
+
+Label = Annotated[str, AfterValidator(_one_line_label)]
+
+
 class StrategyEntry(StrictModel):
     name: str
     params: dict[str, Any] = Field(default_factory=dict)
 
 
 class AlgorithmEntry(StrictModel):
-    label: str = Field(min_length=1)
+    label: Label = Field(min_length=1)
     optimizer: str
     params: dict[str, Any] = Field(default_factory=dict)
     strategies: list[StrategyEntry] = Field(default_factory=list)
@@ -85,7 +102,7 @@ class AlgorithmEntry(StrictModel):
 
 class ProblemEntry(StrictModel):
     name: str
-    label: str | None = None
+    label: Annotated[str | None, AfterValidator(_one_line_label)] = None
     params: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -911,6 +928,10 @@ def sweep_setting(cfg: AlgorithmConfig, dotted: str) -> str | None:
     return None if value is None else _fmt(value)
 
 
+#: the most variants one sweep may make
+MAX_SWEEP_VARIANTS = 10_000
+
+
 def sweep_variants(base: str, parameters: Mapping[str, Sequence[Any]], mode: str = "one_at_a_time"
                    ) -> list[tuple[str, tuple[tuple[str, Any], ...]]]:
     """(label, ((parameter path, value), ...)) of every variant a sweep of ``base`` makes, in order:
@@ -935,6 +956,11 @@ def _expand_sweep(source: str, si: int, sw: SweepEntry, base: AlgorithmEntry, po
         if twice is not None:  # the two would be one variant with one label: the list would mislead
             raise ConfigError(f"{source}: sweeps[{si}].parameters.{pname} = {values!r}: {twice} is listed twice; "
                               "list each value once")
+    made = math.prod(len(v) for _, v in items) if sw.mode == "grid" else sum(len(v) for _, v in items)
+    if made > MAX_SWEEP_VARIANTS:  # each is validated and run: the file would hang validation, not just run long
+        sizes = " x ".join(str(len(v)) for _, v in items) if sw.mode == "grid" else " + ".join(str(len(v)) for _, v in items)
+        raise ConfigError(f"{source}: sweeps[{si}]: {sw.mode} of {sizes} values makes {made:,} variants, above "
+                          f"{MAX_SWEEP_VARIANTS:,}; sweep fewer values, or split it into several sweeps or files")
     out = []
     for label, combo in sweep_variants(base.label, sw.parameters, sw.mode):
         entry = base.model_dump(mode="python")

@@ -127,6 +127,8 @@ def data_file(kind: str, value: str, base_dir: str | Path | None) -> Path:
     for b in builtins(kind):
         if b.name == name:
             return b.path
+    what = ("is a folder, not a file" if path.is_dir() else "is not a regular file" if path.exists()
+            else "does not exist")
     raise ConfigError(
-        f"{kind} = {value!r}: no such file {path} (paths are relative to the experiment file's folder) and no "
-        f"built-in {kind} of that name; give a path or one of: {_names(kind)}")
+        f"{kind} = {value!r}: {path} {what} (paths are relative to the experiment file's folder) and there is no "
+        f"built-in {kind} of that name; give the path of a TOML file or one of: {_names(kind)}")

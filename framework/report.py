@@ -153,8 +153,9 @@ class Reporter(ABC):
         """Write report files for everything in ``store`` into ``out_dir``; return their paths."""
 
 
-def _written(name: str, out: Any) -> list[Path]:
-    """A reporter's return value as paths (any iterable of them), or a TypeError saying what it must return."""
+def _written(name: str, out: Any, folder: Path | None = None) -> list[Path]:
+    """A reporter's return value as paths (any iterable of them), or a TypeError saying what it must
+    return; a path that names no file (none, relative to ``folder`` either) is a FileNotFoundError."""
     if isinstance(out, (str, bytes, os.PathLike)) or not hasattr(out, "__iter__"):
         raise TypeError(f"build() returned {type(out).__name__} {out!r:.80}; it must return a list of the "
                         "paths of the files it wrote")
@@ -163,7 +164,12 @@ def _written(name: str, out: Any) -> list[Path]:
     if bad:
         raise TypeError(f"build() returned a list holding {type(bad[0]).__name__} {bad[0]!r:.80}; every item "
                         "must be the path of a file it wrote")
-    return [Path(p) for p in out]
+    paths = [Path(p) for p in out]
+    missing = [p for p in paths if not p.exists() and not (folder is not None and (folder / p).exists())]
+    if missing:
+        raise FileNotFoundError(f"build() returned {len(missing)} path(s) of no file, e.g. {str(missing[0])!r:.120}; "
+                                "return the paths of the files it wrote")
+    return paths
 
 
 def _failure(name: str, e: BaseException, folder: Path, locate: bool = True) -> ReporterFailure:
@@ -256,7 +262,7 @@ def build_reports(folder: str | Path, names: tuple[str, ...] | list[str] | None 
                 rep.jobs = jobs
                 out = rep.build(store, Path(folder))
                 returned = True
-                written.extend(_written(n, out))
+                written.extend(_written(n, out, Path(folder)))
             except StoreError:
                 raise  # the folder is at fault (a damaged results database), not this reporter
             except (Exception, SystemExit) as e:  # one reporter's fault: recorded, and the others still build

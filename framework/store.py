@@ -373,6 +373,11 @@ class ResultStore:
         try:
             tables = {r[0] for r in self.conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
         except sqlite3.DatabaseError as e:
+            if isinstance(e, sqlite3.OperationalError) and ("disk I/O" in str(e) or "full" in str(e)):
+                # a full or failing disk, not a foreign file: the folder is not to be given up
+                raise StoreError(f"{self.path}: cannot read the results database ({e}): the disk may be full or "
+                                 "failing. Free space or fix the disk, then rerun the same command; the file was "
+                                 "not modified.") from None
             raise StoreError(f"{self.path}: not a readable SQLite database ({e}). Point --out at an empty folder "
                              "or at a folder written by mtjo-bench; the file was not modified.") from None
         if "meta" not in tables:

@@ -145,6 +145,18 @@ def test_sweep_unknown_base_and_bad_path():
     assert "sweeps[0] (TJO[params.schedule=warp]).params.schedule" in _err(raw)
 
 
+def test_a_sweep_of_too_many_variants_is_refused_before_any_is_built():
+    import time
+
+    grid = {"params.adjust_threshold": [0.1 + i / 2000 for i in range(1000)], "population": list(range(10, 1010))}
+    raw = small_experiment(sweeps=[{"base": "TJO", "mode": "grid", "parameters": grid}])
+    start = time.monotonic()
+    msg = _err(raw)  # a million variants: validation ran for minutes, building each
+    assert time.monotonic() - start < 10
+    assert msg == ("exp.toml: sweeps[0]: grid of 1000 x 1000 values makes 1,000,000 variants, above 10,000; sweep "
+                   "fewer values, or split it into several sweeps or files"), msg
+
+
 def test_toml_syntax_error_names_file(tmp_path):
     f = tmp_path / "bad.toml"
     f.write_text("name = 'x\nruns = 3\n")
@@ -662,3 +674,15 @@ def test_a_sweep_variant_whose_base_budget_its_population_spends_names_the_base_
                            sweeps=[{"base": "T", "parameters": {"population": [10, 40]}}])
     msg = _err(raw)
     assert "algorithms[0].budget.evaluations = 30: the initial population of 40 (label 'T[population=40]')" in msg
+
+
+@pytest.mark.parametrize("label, says", [
+    ("TJO\nfast", "holds the control character '\\n' at position 3; a label is one line of printable text"),
+    ("T\u200bJO", "holds the control character '\\u200b' at position 1"),
+    (" TJO", "starts or ends with white space"),
+])
+def test_a_label_that_is_not_one_line_of_printable_text_is_refused(label, says):
+    msg = _err(_with_alg(label=label))
+    assert msg.startswith("exp.toml: algorithms[0].label: ") and says in msg, msg
+    raw = small_experiment(problem={"name": "sphere", "label": label})
+    assert says in _err(raw)

@@ -964,3 +964,26 @@ def test_foreign_database_is_refused_and_left_unchanged(tmp_path, kind, fix, com
     assert ("new --out folder" in res.stderr) or ("empty folder" in res.stderr)
     assert sha(db) == digest
     assert sorted(p.name for p in out.iterdir()) == files
+
+
+def test_a_full_or_failing_disk_is_not_called_a_foreign_file():
+    import sqlite3
+
+    from mtjo_bench.framework.errors import StoreError
+    from mtjo_bench.framework.store import ResultStore
+
+    class Failing:
+        def __init__(self, error):
+            self.error = error
+
+        def execute(self, *a):
+            raise self.error
+
+    store = ResultStore.__new__(ResultStore)  # only what _inspect reads
+    store.path = "out/results.sqlite"
+    for error, says in ((sqlite3.OperationalError("disk I/O error"), "the disk may be full or failing. Free space"),
+                        (sqlite3.DatabaseError("file is not a database"), "not a readable SQLite database")):
+        store.conn = Failing(error)
+        with pytest.raises(StoreError) as info:
+            store._inspect()
+        assert says in str(info.value) and "the file was not modified" in str(info.value), str(info.value)

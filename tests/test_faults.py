@@ -791,6 +791,9 @@ def test_10_cli_options_are_checked_before_any_run_and_store_untouched(tmp_path)
     assert "--reporter: unknown reporter 'nope'" in line and "markdown" in line
     line = one_line_error(cli_here("run", str(more), "--out", str(out), "--quiet", "--scheduler", "tcp://127.0.0.1:1"))
     assert "--scheduler" in line and "--executor dask" in line
+    line = one_line_error(cli_here("run", str(more), "--out", "", "--executor", "serial", "--quiet"))
+    assert line.endswith("--out '': an empty folder name; give a folder, or leave --out out (results/<experiment "
+                         "name>)"), line
     line = one_line_error(cli_here("export", str(out), "--experiment", "nope"))
     assert "no experiment 'nope'" in line and "stored: f" in line
     line = one_line_error(cli_here("export", str(out), "--csv", str(tmp_path / "missing" / "x.csv")))

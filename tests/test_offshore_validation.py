@@ -311,3 +311,14 @@ def test_samples_and_zone_samples_legal_alone_but_too_many_together_are_refused(
     assert main(["generate", "--uavs", "2", "--seed", "1", "--out", str(tmp_path / "g"), "--samples", "100000",
                  "--zone-samples", "1000"]) == 2
     assert not (tmp_path / "g").exists()
+
+
+def test_an_environment_path_that_is_a_folder_or_missing_says_which(tmp_path):
+    env, fleet = _base()
+    (tmp_path / "envdir").mkdir()
+    (tmp_path / "fleet.toml").write_text(_toml(fleet))
+    for given, says in (("envdir", "envdir is a folder, not a file"), ("nowhere.toml", "nowhere.toml does not exist")):
+        (tmp_path / "exp.toml").write_text(EXPERIMENT.format(extra="").replace('"env.toml"', f'"{given}"'))
+        with pytest.raises(ConfigError) as e:
+            load_experiment(tmp_path / "exp.toml", host=HOST)
+        assert f"environment = '{given}': {tmp_path / given} " in str(e.value) and says in str(e.value), str(e.value)

@@ -50,6 +50,7 @@ class PandasFault(Reporter):
     def build(self, store, out_dir: Path):
         return store.runs_frame().groupby("algorithm").size()  # the column is "label"
 FAULTY["rep_exit"] = _reporter("rep_exit", raises=SystemExit(0))
+FAULTY["rep_ghost"] = _reporter("rep_ghost", returns=lambda d: [*_good(d), "/nonexistent/ghost.md"])
 FAULTY["rep_gen"] = _reporter("rep_gen", returns=lambda d: (p for p in _good(d)))  # any iterable of paths
 FAULTY["rep_store"] = _reporter("rep_store", raises=StoreError("results.sqlite: the database is damaged"))
 
@@ -77,6 +78,8 @@ def folder_and_host(tmp_path, host_with, monkeypatch):
     ("rep_str", "TypeError: build() returned str '"),
     ("rep_item", "TypeError: build() returned a list holding int 42; every item must be the path"),
     ("rep_exit", "SystemExit: "),  # a plugin calling sys.exit must not end the command silently
+    # a report line for a file that is not there would send the reader nowhere
+    ("rep_ghost", "FileNotFoundError: build() returned 1 path(s) of no file, e.g. '/nonexistent/ghost.md'"),
 ])
 def test_a_faulty_reporter_fails_alone_with_one_line(folder_and_host, name, says):
     folder, _ = folder_and_host
