@@ -207,8 +207,37 @@ def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
             os.chdir(cwd)
 
 
+#: the spawn-key entry of the stream that seeds numpy's and Python's global generators for a run
+GLOBAL_STREAM = 2**32 - 1
+
+
+@contextmanager
+def _seeded_globals(spec: RunSpec) -> Iterator[None]:
+    """numpy's legacy global generator and Python's ``random`` seeded from the run's own
+    ``SeedSequence`` (a child no agent's stream uses) for the run, the caller's states put back
+    after.  A plugin should draw from ``state.rng``; one that calls ``np.random.rand`` or
+    ``random.random`` still gets the same numbers in every executor and every rerun."""
+    import random
+
+    child = np.random.SeedSequence(spec.seed_entropy, spawn_key=(*spec.spawn_key, GLOBAL_STREAM))
+    words = child.generate_state(4)
+    saved_np, saved_py = np.random.get_state(), random.getstate()
+    np.random.seed(words)
+    random.seed(int.from_bytes(words.tobytes(), "little"))
+    try:
+        yield
+    finally:
+        np.random.set_state(saved_np)
+        random.setstate(saved_py)
+
+
 def _execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
-    """:func:`execute_run` in the working folder it was called in."""
+    """:func:`execute_run` in the working folder it was called in, with the global generators seeded."""
+    with _seeded_globals(spec):
+        return _execute_seeded(spec, host)
+
+
+def _execute_seeded(spec: RunSpec, host: PluginHost) -> RunResult:
     version = package_version()
     reached = [0]  # iterations completed, stored with a failed run
     try:
