@@ -231,7 +231,7 @@ def test_unknown_keys_in_files_and_params(tmp_path):
 
 def test_missing_scenario_file(tmp_path):
     (tmp_path / "exp.toml").write_text(EXPERIMENT.format(extra=""))
-    with pytest.raises(ConfigError, match="no such file .*env.toml .*relative to the experiment"):
+    with pytest.raises(ConfigError, match="env.toml does not exist .*relative to the experiment"):
         load_experiment(tmp_path / "exp.toml", host=HOST)
 
 
