@@ -333,30 +333,34 @@ def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
         given[option] = value
         options[option] = ([toml_value(v) for v in value.split(",")]
                            if "," in value and isinstance(whole, str) else whole)
-    try:
-        files = cls.generate(options)
-    except ValidationError as e:
-        raise ConfigError(" ".join(format_validation_error("generate", "", e, None).split("\n"))) from None
-    if not args.out.strip():
+    if not args.out.strip():  # checked before the instance is generated
         raise ConfigError(f"--out {args.out!r}: an empty folder name; give the folder for the three files")
     out = Path(args.out)
     if any(p.exists() and not p.is_dir() for p in (out, *out.parents)):
         raise ConfigError(f"--out {out}: not a folder (a file has that name or holds it); give a folder for the "
                           "three files (it is created if missing)")
+    try:
+        files = cls.generate(options)
+    except ValidationError as e:
+        raise ConfigError(" ".join(format_validation_error("generate", "", e, None).split("\n"))) from None
     existing = [n for n in files if (out / n).exists()]
     if existing and not args.force:
         raise ConfigError(f"--out {out}: {', '.join(existing)} already exist; choose another folder or add --force")
+    done: list[str] = []
     try:
         out.mkdir(parents=True, exist_ok=True)
         for fname, text in files.items():  # each written beside, then moved into place
             partial = out / f".{fname}.partial"
             partial.write_text(text, encoding="utf-8")
             os.replace(partial, out / fname)
+            done.append(fname)
             print(f"wrote {out / fname}")
     except OSError as e:
         for fname in files:
             (out / f".{fname}.partial").unlink(missing_ok=True)
-        raise ConfigError(f"--out {out}: cannot write there ({e.strerror}); choose a writable folder") from None
+        kept = f" ({', '.join(done)} written before it)" if done else ""
+        raise ConfigError(f"--out {out}: cannot write there ({e.strerror or e}){kept}; choose a writable "
+                          "folder") from None
     return 0
 
 
@@ -572,6 +576,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
         frame = {"runs": store.runs_frame, "history": store.history_frame}[table](args.experiment)
         damaged = {t: len(k) for t, k in store.damaged.items()}
         problems = list(store.problems)
+    target = target.resolve()  # through a symlink: its target is written, the link kept
     partial = target.with_name(f".{target.name}.partial")
     try:  # written beside, then moved into place: a full disk leaves no truncated CSV
         frame.to_csv(partial, index=False)

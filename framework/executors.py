@@ -39,10 +39,11 @@ def execute_in_worker(spec: RunSpec) -> RunResult:
     try:
         return execute_run(spec, get_host())
     except KeyboardInterrupt:
-        # a local pool worker ignores SIGINT (the parent stops it): a KeyboardInterrupt here was
-        # raised by a plugin, and fails this run, not the experiment.  Elsewhere (a Dask worker)
-        # it may be a real Ctrl-C, which goes on as an interruption
-        if signal.getsignal(signal.SIGINT) is not signal.SIG_IGN:
+        # a local pool worker takes no Ctrl-C (_ignore_sigint; the parent stops it), and a Dask worker
+        # runs its tasks off the main thread, where Python delivers no signal: a KeyboardInterrupt
+        # there was raised by a plugin, and fails this run, not the experiment
+        if signal.getsignal(signal.SIGINT) is not _ignore_sigint and \
+                threading.current_thread() is threading.main_thread():
             raise
         return RunResult(spec=spec, status="failed", version=package_version(),
                          error=traceback.format_exc() + "a plugin raised KeyboardInterrupt in a worker process, "
@@ -73,10 +74,12 @@ class SerialExecutor(Executor):
         for spec in specs:
             if not warmed:  # as a pool worker starts warm: the first run's wall time is not the JIT load
                 warmed = True
-                from .warm import warm_host
-
-                warm_host(self.host)
+                self.host.warm_up()
             yield execute_run(spec, self.host)
+
+
+def _ignore_sigint(signum, frame) -> None:
+    """A pool worker's SIGINT handler: nothing (the parent, which took the Ctrl-C too, stops its workers)."""
 
 
 def _exit_with_parent() -> None:
@@ -87,8 +90,9 @@ def _exit_with_parent() -> None:
     when it dies; a daemon thread waits on it and ends the worker at once.
     """
     # Ctrl-C reaches the parent, which stops its workers; a worker that also took it would end its
-    # run with a KeyboardInterrupt the parent cannot tell from a plugin's
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # run with a KeyboardInterrupt the parent cannot tell from a plugin's.  A Python handler, not
+    # SIG_IGN: a program a plugin starts gets the default back at exec and still stops on Ctrl-C
+    signal.signal(signal.SIGINT, _ignore_sigint)
     parent = mp.parent_process()
     if parent is None or parent.sentinel is None:
         return

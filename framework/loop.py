@@ -414,14 +414,17 @@ def _returned_array(call: str, out: Any, shape: tuple[int, ...], must: str, why:
     call: ``must`` says what it must return instead of None, ``why`` why the shape is that."""
     if out is None:
         raise TypeError(f"{call} returned None; it must return {must}")
-    kind = getattr(out, "dtype", None)
-    kind = kind.kind if kind is not None else np.asarray(out).dtype.kind if isinstance(out, (list, tuple)) else None
-    if kind in _NOT_NUMBERS:  # numpy would read "0.5" as 0.5, True as 1 and drop an imaginary part
-        raise TypeError(f"{call} returned {_NOT_NUMBERS[kind]}, not numbers; it must return {must} of floats")
     try:
-        A = np.asarray(out, dtype=float)
+        raw = out if isinstance(out, np.ndarray) else np.asarray(out)
+        kind = raw.dtype.kind
+        if kind == "O":  # objects: what they hold decides (bools, strings, complex numbers)
+            kinds = {np.asarray(v).dtype.kind for v in raw.ravel()[:1000]}
+            kind = next((k for k in kinds if k in _NOT_NUMBERS), "O")
+        A = None if kind in _NOT_NUMBERS else raw.astype(float, copy=False)
     except (TypeError, ValueError) as e:
         raise TypeError(f"{call} returned {type(out).__name__}, not an array of shape {shape} ({e})") from None
+    if A is None:  # numpy would read "0.5" as 0.5, True as 1 and drop an imaginary part
+        raise TypeError(f"{call} returned {_NOT_NUMBERS[kind]}, not numbers; it must return {must} of floats")
     if A.shape != shape:
         raise ValueError(f"{call} returned shape {A.shape}, expected {shape} ({why})")
     return A

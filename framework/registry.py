@@ -11,6 +11,7 @@ from __future__ import annotations
 import difflib
 import inspect
 import re
+import sys
 from dataclasses import dataclass, field
 from typing import Any, Generic, Iterable, TypeVar
 
@@ -140,7 +141,7 @@ def contract_fault(kind: str, obj: Any) -> str | None:
         return f"has selection = {obj.selection!r}: use \"greedy\" or \"replace\""
     if kind == "strategy":
         requires = obj.requires
-        if isinstance(requires, str) or not all(isinstance(h, str) for h in requires):
+        if not isinstance(requires, (set, frozenset, list, tuple)) or not all(isinstance(h, str) for h in requires):
             return f"has requires = {requires!r}: give a set of hook point names, e.g. frozenset({{\"after_update\"}})"
         for hook in sorted(requires):
             methods = STRATEGY_HOOK_METHODS.get(hook, ())
@@ -285,6 +286,22 @@ class PluginHost:
         for r in (self.optimizers, self.strategies, self.problems, self.reporters):
             for name in [n for n, e in r._entries.items() if e.plugin == plugin]:
                 del r._entries[name]
+        # another plugin's preset of an optimizer taken back could never resolve: taken back too, and said
+        for name, e in list(self.optimizers._entries.items()):
+            if isinstance(e.obj, Preset) and e.obj.optimizer not in self.optimizers._entries:
+                del self.optimizers._entries[name]
+                self.broken.append(BrokenPlugin(f"{e.plugin} (preset {name!r})", e.plugin, e.package,
+                                                f"its optimizer {e.obj.optimizer!r} came from plugin {plugin!r}, "
+                                                "which was skipped"))
+
+    def warm_up(self) -> None:
+        """Run the plugins' ``mtjo_warm_up`` hooks in this process; a failure is a warning (the runs
+        then start cold: the first pays the loading in its wall time)."""
+        try:
+            self.pm.hook.mtjo_warm_up()
+        except Exception as e:  # noqa: BLE001 - a plugin's warm-up must not stop the runs
+            sys.stderr.write(f"mtjo-bench: warning: warming up the plugins failed ({type(e).__name__}: {e}); "
+                             "the first run starts cold\n")
 
     @property
     def empty(self) -> bool:

@@ -84,8 +84,8 @@ def storable_text(text: str) -> str:
     """``text`` as the database can hold it: a lone surrogate (an undecodable file name, say) as
     its backslash escape, and at most :data:`MAX_ERROR_CHARS` characters, the cut said."""
     text = text.encode("utf-8", "backslashreplace").decode("utf-8")
-    if len(text) > MAX_ERROR_CHARS:
-        half = MAX_ERROR_CHARS // 2
+    if len(text) > MAX_ERROR_CHARS:  # the cut text, its note included, is at most MAX_ERROR_CHARS: cut once
+        half = (MAX_ERROR_CHARS - 80) // 2
         text = f"{text[:half]}\n[... {len(text) - 2 * half:,} characters left out ...]\n{text[-half:]}"
     return text
 
@@ -209,6 +209,8 @@ def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
 
 #: the spawn-key entry of the stream that seeds numpy's and Python's global generators for a run
 GLOBAL_STREAM = 2**32 - 1
+#: held by a run while the global generators are seeded for it
+_GLOBALS_LOCK = threading.RLock()
 
 
 @contextmanager
@@ -221,14 +223,17 @@ def _seeded_globals(spec: RunSpec) -> Iterator[None]:
 
     child = np.random.SeedSequence(spec.seed_entropy, spawn_key=(*spec.spawn_key, GLOBAL_STREAM))
     words = child.generate_state(4)
-    saved_np, saved_py = np.random.get_state(), random.getstate()
-    np.random.seed(words)
-    random.seed(int.from_bytes(words.tobytes(), "little"))
-    try:
-        yield
-    finally:
-        np.random.set_state(saved_np)
-        random.setstate(saved_py)
+    # the generators are the process's: runs on several threads of one process (a Dask worker
+    # with --nthreads above 1) take turns, or one would reseed the other's stream mid-run
+    with _GLOBALS_LOCK:
+        saved_np, saved_py = np.random.get_state(), random.getstate()
+        np.random.seed(words)
+        random.seed(int.from_bytes(words.tobytes(), "little"))
+        try:
+            yield
+        finally:
+            np.random.set_state(saved_np)
+            random.setstate(saved_py)
 
 
 def _execute_run(spec: RunSpec, host: PluginHost) -> RunResult:

@@ -10,27 +10,15 @@ instead of importing and loading them itself.
 
 from __future__ import annotations
 
-import sys
-
 from .registry import get_host
 
-__all__ = ["warm", "warm_host"]
-
-
-def warm_host(host) -> None:
-    """Run the warm-up hooks of ``host``'s plugins in this process; a failure is a warning (the
-    runs then start cold: the first pays the loading in its wall time)."""
-    try:
-        host.pm.hook.mtjo_warm_up()
-    except Exception as e:  # noqa: BLE001 - a plugin's warm-up must not stop the runs
-        print(f"mtjo-bench: warning: warming up the plugins failed ({type(e).__name__}: {e}); "
-              "the first run starts cold", file=sys.stderr)
+__all__ = ["warm"]
 
 
 def warm() -> None:
     """Discover the plugins and run their warm-up hooks (the fork server's, for its workers)."""
-    warm_host(get_host())
+    get_host().warm_up()
 
 
-if __name__ != "__main__":  # imported by the fork server (multiprocessing preload)
+if __name__ != "__main__":  # imported by the fork server (multiprocessing preload); nothing else imports it
     warm()

@@ -308,8 +308,9 @@ def test_8_an_error_text_with_a_lone_surrogate_or_megabytes_fails_its_run_only(t
     assert summary.failed == 3 and (bad["status"] == "failed").all()
     assert (runs[runs["label"] != "Bad"]["status"] == "ok").all()  # the others were stored
     for err in bad["error"]:
-        assert "as \\udc80.toml" in err and len(err) < MAX_ERROR_CHARS + 100
-        assert "characters left out ...]" in err and err.rstrip().endswith("x")
+        assert "as \\udc80.toml" in err and len(err) <= MAX_ERROR_CHARS
+        left = int(re.search(r"\[\.\.\. ([\d,]+) characters left out \.\.\.\]", err).group(1).replace(",", ""))
+        assert left > 200_000 and err.rstrip().endswith("x")  # the count of the first cut, not of a second
 
 
 # ---------------------------------------------------------------- CLI helpers
@@ -846,6 +847,16 @@ def test_10_cli_options_are_checked_before_any_run_and_store_untouched(tmp_path)
     assert "which the CSV would overwrite" in line
     assert sha(db) == before and sha(tmp_path / "backup.db") == before
     assert not list(tmp_path.glob(".*.partial")) and not list(out.glob(".*.partial"))
+
+
+def test_10_export_through_a_symlink_writes_its_target(tmp_path):
+    out = tmp_path / "out"
+    assert cli_here("run", str(write_toml(tmp_path / "a.toml")), "--out", str(out), "--executor", "serial",
+                    "--quiet", "--no-report").returncode == 0
+    (tmp_path / "keep.csv").write_text("old\n")
+    (tmp_path / "link.csv").symlink_to(tmp_path / "keep.csv")
+    assert cli_here("export", str(out), "--csv", str(tmp_path / "link.csv")).returncode == 0
+    assert (tmp_path / "link.csv").is_symlink() and (tmp_path / "keep.csv").read_text().startswith("experiment,")
 
 
 def test_10_labels_that_slug_alike_get_their_own_figure_and_table_files(tmp_path):

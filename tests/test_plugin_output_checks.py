@@ -177,3 +177,20 @@ def test_an_evaluation_of_strings_or_complex_numbers_is_refused(fitness, kind):
     with pytest.raises(TypeError, match=rf"^Evaluation.fitness holds {kind}; give real numbers, one per row$"):
         Evaluation(np.asarray(fitness), np.zeros(2))
     Evaluation(np.zeros(2), np.array([True, False]))  # a boolean violation (1 = violated) is a number
+
+
+def test_positions_from_array_likes_convert_and_a_ragged_list_is_named():
+    from mtjo_bench.framework.loop import _returned_array
+
+    class Tensorish:  # a torch- or tf-like object: its dtype is not numpy's
+        dtype = "float32"
+
+        def __array__(self, dtype=None, copy=None):
+            return np.ones((2, 3))
+
+    assert _returned_array("optimizer 'x': step()", Tensorish(), (2, 3), "m", "w").sum() == 6.0
+    assert _returned_array("optimizer 'x': step()", [np.float64(1.0)] * 3, (3,), "m", "w").tolist() == [1.0] * 3
+    with pytest.raises(TypeError, match=r"^optimizer 'x': step\(\) returned list, not an array of shape \(2, 3\)"):
+        _returned_array("optimizer 'x': step()", [[1.0, 2.0, 3.0], [1.0, 2.0]], (2, 3), "m", "w")
+    with pytest.raises(TypeError, match=r"^optimizer 'x': step\(\) returned booleans, not numbers"):
+        _returned_array("optimizer 'x': step()", np.array([True, 1.0], dtype=object), (2,), "m", "w")

@@ -188,6 +188,45 @@ def test_a_class_that_breaks_its_contract_skips_its_plugin_with_one_line_and_the
         assert "not a subclass of mtjo_bench.OptimizerParams: derive Params from it" in broken.error
 
 
+def _requires_none():
+    class NoneRequires(Strategy):
+        name = "none_requires"
+        requires = None
+    return NoneRequires
+
+
+def test_requires_that_is_not_a_set_is_named():
+    from mtjo_bench.framework.registry import contract_fault
+
+    assert "has requires = None: give a set of hook point names" in contract_fault("strategy", _requires_none())
+
+
+def test_a_preset_of_a_skipped_plugins_optimizer_is_taken_back_and_said():
+    class Theirs(Optimizer):
+        name = "theirs_opt"
+
+        def step(self, state, ctx):
+            return state.X
+
+    class Skipped:  # registers an optimizer, then a strategy that breaks the contract
+        @hookimpl
+        def mtjo_register_optimizers(self, registry):
+            registry.add(Theirs)
+
+        @hookimpl
+        def mtjo_register_strategies(self, registry):
+            registry.add(_requires_none())
+
+    class Presets:
+        @hookimpl
+        def mtjo_register_optimizers(self, registry):
+            registry.add_preset("their_preset", optimizer="theirs_opt")
+
+    host = build_host(plugins=[Skipped(), Presets()])
+    assert "theirs_opt" not in host.optimizers and "their_preset" not in host.optimizers
+    assert any("preset 'their_preset'" in b.name and "came from plugin" in b.error for b in host.broken), host.broken
+
+
 def test_every_builtin_class_meets_its_contract():
     from mtjo_bench.framework.registry import contract_fault
 

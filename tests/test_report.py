@@ -468,3 +468,15 @@ def test_a_reporter_the_experiment_names_but_no_plugin_provides_fails_alone(tmp_
     assert main(["report", str(tmp_path)]) == 1  # said, not hidden: the command fails
     with pytest.raises(Exception, match="unknown reporter 'extra_reporter'"):
         build_reports(tmp_path, ["extra_reporter"], host=HOST)  # asked for by name: refused before any work
+
+
+def test_the_file_order_of_a_grid_of_many_parameters_is_recovered_from_its_labels():
+    from mtjo_bench.framework.config import sweep_variants
+    from mtjo_bench.plugins.reporters.full import _grid_order
+
+    names = [f"params.p{i}" for i in range(9, 0, -1)]  # the file's order: not the alphabet's
+    given = {k: [1.0, 2.0] for k in names}
+    labels = [lab for lab, _ in sweep_variants("B", given, "grid")] + ["B", "B[params.p3=1.0]"]
+    stored = dict(sorted(given.items()))  # as the store gives the sweep back
+    assert list(_grid_order("B", stored, labels)) == names
+    assert list(_grid_order("B", stored, ["B"])) == sorted(names)  # nothing stored to read it from

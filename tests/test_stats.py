@@ -109,6 +109,9 @@ def test_the_friedman_p_of_few_runs_is_the_permutation_p_and_of_many_chi_squares
     res = stats.friedman_test(t)
     assert res.method == "permutation" and res.pvalue == pytest.approx(6 / 216, abs=0.004)
     assert stats.friedman_test(t).pvalue == res.pvalue  # seeded: a report is a function of its results
+    rng = np.random.default_rng(5)
+    r = np.array([rng.permutation(6) + 1.0 for _ in range(4)])
+    assert stats.friedman_permutation_p(r) == stats.friedman_permutation_p(r[:, ::-1])  # the labels' order aside
     # two runs of five algorithms: the exact p enumerates the 120 orders of the second run
     import itertools
 

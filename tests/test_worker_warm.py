@@ -31,20 +31,38 @@ def test_a_spawned_worker_starts_cold_for_comparison():
     assert state == {KERNEL: False, "numba": False, "host": False}
 
 
-def test_a_failing_warm_up_hook_is_a_warning_not_a_stop(capsys, monkeypatch):
-    from mtjo_bench.framework import warm
+def test_a_failing_warm_up_hook_is_a_warning_not_a_stop(capsys):
+    from mtjo_bench.framework.hookspec import hookimpl
+    from mtjo_bench.framework.registry import build_host
 
     class Broken:
-        class pm:
-            class hook:
-                @staticmethod
-                def mtjo_warm_up():
-                    raise RuntimeError("no compiler here")
+        @hookimpl
+        def mtjo_warm_up(self):
+            raise RuntimeError("no compiler here")
 
-    monkeypatch.setattr(warm, "get_host", lambda: Broken)
-    warm.warm()
+    build_host(entry_points=False, plugins=[Broken()]).warm_up()
     err = capsys.readouterr().err
     assert "warning: warming up the plugins failed (RuntimeError: no compiler here); the first run starts cold" in err
+
+
+def test_the_serial_executor_warms_its_own_host_only(monkeypatch):
+    # a host built directly (library use, an uninstalled checkout): the entry-point host is never built
+    from mtjo_bench.framework import registry
+    from mtjo_bench.framework.executors import SerialExecutor
+
+    def refuse():
+        raise AssertionError("the entry-point host was built")
+
+    monkeypatch.setattr(registry, "get_host", refuse)
+    seen = []
+
+    class Host:
+        def warm_up(self):
+            seen.append("warm")
+
+    assert list(SerialExecutor(host=Host()).map([])) == [] and seen == []  # nothing to run: nothing warmed
+    monkeypatch.setattr("mtjo_bench.framework.executors.execute_run", lambda spec, host: spec)
+    assert list(SerialExecutor(host=Host()).map(["a", "b"])) == ["a", "b"] and seen == ["warm"]
 
 
 def test_the_serial_executor_warms_the_plugins_once_before_its_first_run(tmp_path):
@@ -98,3 +116,12 @@ def test_a_warm_worker_runs_the_parallel_kernel_loop():
     with ProcessPoolExecutor(1, mp_context=worker_context()) as pool:  # a killed worker raises here
         in_worker = pool.submit(_probe.parallel_rows, rows).result()
     assert in_worker == _probe.parallel_rows(rows)
+
+
+def test_a_pool_worker_ignores_ctrl_c_but_a_program_it_starts_does_not():
+    from mtjo_bench.framework.executors import _exit_with_parent
+
+    with multiprocessing.get_context("spawn").Pool(1, initializer=_exit_with_parent) as pool:
+        took, code = pool.apply(_probe.child_on_sigint)
+    # the worker goes on (its parent stops it); a solver it started still ends on Ctrl-C (SIG_IGN was inherited)
+    assert took is False and code is not None and code != 0, (took, code)

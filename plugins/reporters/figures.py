@@ -346,8 +346,9 @@ def _tick_room(names: Sequence[str], width: float, height: float) -> tuple[float
     one tick every 0.42 in, tall enough for upright long labels (about 0.075 in a character
     at 8 pt) beside a plotting area of the nominal height."""
     longest = max((len(line) for n in names for line in str(n).split("\n")), default=0)
-    extra = 0.075 * longest if longest > UPRIGHT_TICKS else 0.0
-    return max(width, 0.42 * len(names) + 0.9), height + extra
+    extra = 0.075 * min(longest, 80) if longest > UPRIGHT_TICKS else 0.0
+    # at most 30 in a panel (about 70 boxes): a sweep of hundreds is read from its table, not its ticks
+    return min(max(width, 0.42 * len(names) + 0.9), 30.0), height + extra
 
 
 def _set_ticks(ax, positions, ticks: Sequence[str]) -> None:
@@ -685,7 +686,8 @@ def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
     # equal-aspect panels: each panel's height follows the view's height-to-width ratio (a square
     # view keeps 4.0 in), else the layout fitted a wide view by pushing the titles out of the figure
     ratio = float(np.ptp(Y)) / max(float(np.ptp(X)), 1e-12)
-    fig, rows, cols = _panel_grid(len(paths), 4.4, 4.0 + 3.6 * (min(max(ratio, 0.25), 4.0) - 1.0))
+    # about 1.2 in of title, ticks and labels beside the map, whose height follows the view (4.0 in square)
+    fig, rows, cols = _panel_grid(len(paths), 4.4, 1.2 + 2.8 * min(max(ratio, 0.25), 4.0))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     names = _names(fleet, max(len(ps) for ps in paths.values()))
     for ax, (label, ps) in zip(axes, paths.items()):

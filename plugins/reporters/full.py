@@ -22,7 +22,6 @@ sections appear follows the store's content (rules in ``docs/reports.md``):
 
 from __future__ import annotations
 
-import itertools
 import re
 import shutil
 from functools import cache, partial
@@ -148,18 +147,23 @@ def _grid_order(base: str, params: dict[str, list[Any]], labels: Iterable[str]) 
 
     The store keeps a configuration as canonical JSON, keys sorted, so a stored sweep's
     parameters come back alphabetical, while the labels of a grid's variants name them
-    in the file's order: the order (of at most 8 parameters) whose grid labels are all
-    among ``labels`` is the file's.  ``params`` as given when none is (no variant stored).
+    in the file's order (``base[k1=v,k2=v]``): the order in which the keys stand in a stored
+    label of the grid, checked by building every label of the grid in that order.
+    ``params`` as given when no stored label fits (no variant stored).
     """
     labels = set(labels)
-    if len(params) <= 8 and all(params.values()):
-        for order in itertools.permutations(params):
-            first = sweep_variants(base, {k: params[k][:1] for k in order}, "grid")[0][0]
-            if first not in labels:  # cheap: one label per order
-                continue
-            ordered = {k: params[k] for k in order}
-            if all(lab in labels for lab, _ in sweep_variants(base, ordered, "grid")):
-                return ordered
+    head = f"{base}["
+    for lab in sorted(labels):
+        if not (lab.startswith(head) and lab.endswith("]")):
+            continue
+        body = lab[len(head) - 1:-1]  # "[k1=v,k2=v" with its opening bracket
+        where = {k: min((body.find(f"{sep}{k}=") for sep in "[," if f"{sep}{k}=" in body), default=-1)
+                 for k in params}
+        if min(where.values()) < 0:
+            continue
+        ordered = {k: params[k] for k in sorted(params, key=where.__getitem__)}
+        if all(made in labels for made, _ in sweep_variants(base, ordered, "grid")):
+            return ordered
     return params
 
 
