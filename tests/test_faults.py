@@ -701,17 +701,21 @@ def mtjo_register_optimizers(registry):
 '''
 
 
-def test_4_a_keyboard_interrupt_raised_by_a_plugin_in_a_worker_fails_its_runs_only(tmp_path):
+@pytest.mark.parametrize("executor", ["process", pytest.param("dask", marks=pytest.mark.slow)])
+def test_4_a_keyboard_interrupt_raised_by_a_plugin_in_a_worker_fails_its_runs_only(tmp_path, executor):
+    if executor == "dask":
+        pytest.importorskip("distributed")
     env = fake_plugin_env(tmp_path, "mtjo_interrupting", INTERRUPTING_MODULE, dist="mtjo-interrupting")
     cfg = write_toml(tmp_path / "ki.toml", optimizer="interrupting")
     out = tmp_path / "out"
-    res = cli("run", str(cfg), "--out", str(out), "--executor", "process", "--jobs", "2", "--quiet", "--no-report",
+    res = cli("run", str(cfg), "--out", str(out), "--executor", executor, "--jobs", "2", "--quiet", "--no-report",
               env=env)
     # it stopped the whole experiment as if Ctrl-C had been pressed (exit 130), storing nothing
     assert res.returncode == 1, (res.returncode, res.stdout, res.stderr)
     runs = ResultStore(out, create=False).runs_frame()
     assert (runs.loc[runs["label"] == "A", "status"] == "failed").all() and len(runs[runs["label"] == "A"]) == 3
     assert (runs.loc[runs["label"] == "RS", "status"] == "ok").all()
+    # the process pool's workers and Dask's task threads alike: the plugin's fault, said as such
     assert all("a plugin raised KeyboardInterrupt in a worker process" in e for e in runs.loc[runs["label"] == "A",
                                                                                                "error"])
 
