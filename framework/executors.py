@@ -70,11 +70,12 @@ class SerialExecutor(Executor):
         self.host = host
 
     def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
-        warmed = False
+        warmed: set[str] = set()
         for spec in specs:
-            if not warmed:  # as a pool worker starts warm: the first run's wall time is not the JIT load
-                warmed = True
-                self.host.warm_up()
+            name = spec.config.problem.name
+            if name not in warmed:  # as a pool worker starts warm: a problem's first run is not timed loading
+                warmed.add(name)
+                self.host.warm_up([name])
             yield execute_run(spec, self.host)
 
 

@@ -67,14 +67,16 @@ def mtjo_register_reporters(registry: "Registry") -> None:
 
 
 @hookspec
-def mtjo_warm_up() -> None:
+def mtjo_warm_up(problems: "list[str] | None") -> None:
     """Prepare this process for running: import heavy modules, load compiled code.
 
     Called once in the process from which the local pool's workers are forked (the
-    ``forkserver`` start method, where the platform has it), so that every worker
-    starts with the work done, and by the serial executor before its first run (whose
-    wall time then holds no loading; a second call in a process should return at once).
-    Optional; it must not change any result, and what it loads must be safe to use
-    after a fork (no threads started).  An exception is reported as a warning and the
-    runs start cold.
+    ``forkserver`` start method, where the platform has it), with ``problems = None``:
+    every worker starts with the work done.  Called by the serial executor before the
+    first run of each problem, with ``problems = [its name]``: that run's wall time then
+    holds no loading, and a plugin loads nothing for problems it does not provide.  An
+    implementation may leave the argument out of its signature (pluggy passes only the
+    arguments it names); a second call in a process should return at once.  Optional;
+    it must not change any result, and what it loads must be safe to use after a fork
+    (no threads started).  An exception is reported as a warning and the runs start cold.
     """

@@ -294,11 +294,11 @@ class PluginHost:
                                                 f"its optimizer {e.obj.optimizer!r} came from plugin {plugin!r}, "
                                                 "which was skipped"))
 
-    def warm_up(self) -> None:
-        """Run the plugins' ``mtjo_warm_up`` hooks in this process; a failure is a warning (the runs
-        then start cold: the first pays the loading in its wall time)."""
+    def warm_up(self, problems: list[str] | None = None) -> None:
+        """Run the plugins' ``mtjo_warm_up`` hooks in this process for ``problems`` (None: all); a
+        failure is a warning (the runs then start cold: the first pays the loading in its wall time)."""
         try:
-            self.pm.hook.mtjo_warm_up()
+            self.pm.hook.mtjo_warm_up(problems=None if problems is None else list(problems))
         except Exception as e:  # noqa: BLE001 - a plugin's warm-up must not stop the runs
             sys.stderr.write(f"mtjo-bench: warning: warming up the plugins failed ({type(e).__name__}: {e}); "
                              "the first run starts cold\n")

@@ -57,12 +57,18 @@ def test_the_serial_executor_warms_its_own_host_only(monkeypatch):
     seen = []
 
     class Host:
-        def warm_up(self):
-            seen.append("warm")
+        def warm_up(self, problems=None):
+            seen.append(problems)
+
+    def spec(problem):
+        from types import SimpleNamespace
+
+        return SimpleNamespace(config=SimpleNamespace(problem=SimpleNamespace(name=problem)))
 
     assert list(SerialExecutor(host=Host()).map([])) == [] and seen == []  # nothing to run: nothing warmed
-    monkeypatch.setattr("mtjo_bench.framework.executors.execute_run", lambda spec, host: spec)
-    assert list(SerialExecutor(host=Host()).map(["a", "b"])) == ["a", "b"] and seen == ["warm"]
+    monkeypatch.setattr("mtjo_bench.framework.executors.execute_run", lambda s, host: s.config.problem.name)
+    ran = list(SerialExecutor(host=Host()).map([spec("a"), spec("a"), spec("b")]))
+    assert ran == ["a", "a", "b"] and seen == [["a"], ["b"]]  # each problem warmed before its first run
 
 
 def test_the_serial_executor_warms_the_plugins_once_before_its_first_run(tmp_path):
@@ -89,8 +95,8 @@ def test_the_serial_executor_warms_the_plugins_once_before_its_first_run(tmp_pat
 
     class Plugin:
         @hookimpl
-        def mtjo_warm_up(self):
-            seen.append("warm")
+        def mtjo_warm_up(self, problems):
+            seen.append(f"warm {problems}")
 
         @hookimpl
         def mtjo_register_optimizers(self, registry):
@@ -100,7 +106,7 @@ def test_the_serial_executor_warms_the_plugins_once_before_its_first_run(tmp_pat
     raw = small_experiment(runs=3)
     raw["algorithms"] = [{"label": "R", "optimizer": "recorder"}]
     run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
-    assert seen == ["warm", "run", "run", "run"]
+    assert seen == ["warm ['sphere']", "run", "run", "run"]  # once, for the problem the runs are of
 
 
 @pytest.mark.skipif("forkserver" not in multiprocessing.get_all_start_methods(), reason="no forkserver here")
@@ -125,3 +131,16 @@ def test_a_pool_worker_ignores_ctrl_c_but_a_program_it_starts_does_not():
         took, code = pool.apply(_probe.child_on_sigint)
     # the worker goes on (its parent stops it); a solver it started still ends on Ctrl-C (SIG_IGN was inherited)
     assert took is False and code is not None and code != 0, (took, code)
+
+
+def test_the_offshore_plugin_warms_its_kernel_only_for_its_problem(monkeypatch):
+    from mtjo_bench.plugins import problems
+    from mtjo_bench.plugins.problems.offshore import problem as offshore
+
+    calls = []
+    monkeypatch.setattr(offshore, "warm_kernel", lambda: calls.append(1))
+    problems.mtjo_warm_up(["sphere", "bbob"])
+    assert calls == []  # a BBOB experiment does not load numba
+    problems.mtjo_warm_up(["offshore_uav"])
+    problems.mtjo_warm_up(None)
+    assert calls == [1, 1]

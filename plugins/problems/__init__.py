@@ -18,8 +18,11 @@ def mtjo_register_problems(registry) -> None:
 
 
 @hookimpl
-def mtjo_warm_up() -> None:
-    """Load the offshore kernel's compiled functions (from numba's cache) into this process."""
+def mtjo_warm_up(problems) -> None:
+    """Load the offshore kernel's compiled functions (from numba's cache) into this process,
+    unless the runs to come are of other problems only."""
+    if problems is not None and OffshoreUAV.name not in problems:
+        return
     from .offshore.problem import warm_kernel
 
     warm_kernel()
