@@ -747,14 +747,15 @@ def test_4_a_plugin_drawing_from_the_global_generators_is_reproducible_in_every_
     env = fake_plugin_env(tmp_path, "mtjo_global_random", GLOBAL_RANDOM_MODULE, dist="mtjo-global-random")
     cfg = write_toml(tmp_path / "g.toml", optimizer="global_random")
     fits = []
-    for i, how in enumerate((["--executor", "serial"], ["--executor", "serial"], ["--executor", "process", "--jobs", "2"])):
+    # two processes, each starting its global generators from the OS's entropy: a serial run and a pool's
+    for i, how in enumerate((["--executor", "serial"], ["--executor", "process", "--jobs", "2"])):
         out = tmp_path / f"out{i}"
         res = cli("run", str(cfg), "--out", str(out), *how, "--quiet", "--no-report", env=env)
         assert res.returncode == 0, res.stderr
         runs = ResultStore(out, create=False).runs_frame().sort_values(["label", "run"])
         fits.append(runs["fitness"].tolist())
     # the same seed and run index gave other numbers in every rerun (5207.5 against 3980.1, say)
-    assert fits[0] == fits[1] == fits[2]
+    assert fits[0] == fits[1]
     assert len(set(fits[0][:3])) == 3  # the runs differ from each other: each run has its own stream
 
 
