@@ -173,7 +173,8 @@ def test_top_view_titles_and_legend_stay_inside_a_figure_of_any_view_shape(exten
         for ax in [ax for ax in fig.axes if ax.get_visible()]:
             box = ax.title.get_window_extent(r)
             assert 0 <= box.y0 and box.y1 <= fig.bbox.height + 0.5, (extent, n, box, fig.bbox)
-            assert ax.get_xlim() == (x0, x1) and ax.get_ylim() == (y0, y1)
+            (a0, a1), (b0, b1) = ax.get_xlim(), ax.get_ylim()  # the map and a margin round it
+            assert a0 < x0 < x1 < a1 and b0 < y0 < y1 < b1 and a1 - a0 < 1.1 * (x1 - x0)
         assert fig.legends[0].get_window_extent(r).y0 >= 0
 
 

@@ -172,3 +172,15 @@ def test_boxplots_of_long_sweep_labels_keep_their_panels_and_separate_ticks():
         ticks = [t.get_window_extent(renderer) for t in ax.get_xticklabels()]
         assert len(ticks) == len(labels)
         assert all(a.x1 <= b.x0 + 1 for a, b in zip(ticks, ticks[1:])), [(t.x0, t.x1) for t in ticks]
+
+
+def test_a_communication_limit_far_above_the_distances_does_not_flatten_them():
+    t = np.linspace(0, 1, 20)
+    series = {"A": {"U1-U2": (t, 5 + 10 * t), "U1-U3": (t, 8 + 5 * t)}}
+    ax = F.distance_figure(series, (3.0, 1000.0)).axes[0]
+    assert ax.get_ylim()[1] < 20  # the curves reach 15 km: not an axis to 1000
+    legend = [x.get_text() for x in ax.get_legend().get_texts()] if ax.get_legend() else \
+        [x.get_text() for x in ax.figure.legends[0].get_texts()]
+    assert "communication 1000 km (above the axis)" in legend and "safety 3 km" in legend, legend
+    near = F.distance_figure(series, (3.0, 40.0)).axes[0]
+    assert near.get_ylim()[1] >= 40  # a limit near the curves stays in view

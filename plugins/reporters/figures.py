@@ -523,7 +523,8 @@ def rank_figure(result: FriedmanResult, title: str = "") -> Figure:
 def _view(environment, fleet=None, paths: Mapping[str, Sequence[np.ndarray]] | None = None
           ) -> tuple[tuple[float, float], tuple[float, float]]:
     """The region a top view shows: the map extent widened to every zone, start, goal and path,
-    so no object is drawn where the terrain was not (a zone off the map left a blank strip)."""
+    so no object is drawn where the terrain was not (a zone off the map left a blank strip), and
+    by 3 % of its span on each side, so a zone's circle or a goal's star at the edge is not cut."""
     (x0, x1), (y0, y1) = environment.extent
     xs, ys = [x0, x1], [y0, y1]
     for z in environment.zones:
@@ -539,7 +540,8 @@ def _view(environment, fleet=None, paths: Mapping[str, Sequence[np.ndarray]] | N
             q = np.asarray(q, float)
             xs += [float(q[:, 0].min()), float(q[:, 0].max())]
             ys += [float(q[:, 1].min()), float(q[:, 1].max())]
-    return (min(xs), max(xs)), (min(ys), max(ys))
+    dx, dy = 0.03 * (max(xs) - min(xs)), 0.03 * (max(ys) - min(ys))
+    return (min(xs) - dx, max(xs) + dx), (min(ys) - dy, max(ys) + dy)
 
 
 def _grid(environment, n: int = 80, fleet=None, paths=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -761,13 +763,23 @@ def _pair_curves(ax, pairs, lim) -> None:
     for i, (pair, (t, d)) in enumerate(pairs.items()):
         ax.plot(t, d, color=_colour(i), ls=_dashes(i), lw=1.5, label=pair)
     shared = len(set(lim.values())) == 1
+    finite = [float(np.nanmax(np.asarray(d, float))) for _, d in pairs.values() if np.isfinite(d).any()]
+    top = max(finite, default=0.0)
+    # a communication limit far above every distance (1000 km, say) would flatten the curves to a line:
+    # the axis stops above the curves and the safety limit, and the legend says where the limit is
+    far = top > 0 and max(hi for _, hi in lim.values()) > 10.0 * top
     for i, pair in enumerate(list(pairs)[:1] if shared else pairs):
         lo, hi = lim[pair]
         for v, ls, what in ((lo, "--", "safety"), (hi, ":", "communication")):
+            note = " (above the axis)" if far and what == "communication" and v > 10.0 * top else ""
             if shared:
-                ax.axhline(v, color="red" if what == "safety" else "black", ls=ls, lw=1, label=f"{what} {v:g} km")
+                ax.axhline(v, color="red" if what == "safety" else "black", ls=ls, lw=1,
+                           label=f"{what} {v:g} km{note}")
             else:  # every pair its own limits, in its colour
-                ax.axhline(v, color=_colour(i), ls=ls, lw=1, label=f"{pair} {what} {v:g} km")
+                ax.axhline(v, color=_colour(i), ls=ls, lw=1, label=f"{pair} {what} {v:g} km{note}")
+    if far:  # every limit not said to be above the axis stays in view
+        shown = [lo for lo, _ in lim.values()] + [hi for _, hi in lim.values() if hi <= 10.0 * top]
+        ax.set_ylim(0.0, 1.15 * max(top, *shown))
     ax.set_ylabel("distance (km)", fontsize=8)
 
 
