@@ -322,3 +322,14 @@ def test_an_environment_path_that_is_a_folder_or_missing_says_which(tmp_path):
         with pytest.raises(ConfigError) as e:
             load_experiment(tmp_path / "exp.toml", host=HOST)
         assert f"environment = '{given}': {tmp_path / given} " in str(e.value) and says in str(e.value), str(e.value)
+
+
+def test_a_lateral_bound_far_wider_than_a_uavs_flight_is_noted():
+    env, fleet = _base()
+    fleet["uavs"] = fleet["uavs"][:1]
+    fleet["uavs"][0]["goal"] = [6.2, 34.1, 2.5]  # 0.22 km from its start
+    notes = OffshoreUAV.notes(OffshoreUAV.resolve_params({"environment": env, "fleet": fleet}))
+    said = [n for n in notes if "lateral_bound = 30 km lets its key points swing" in n]
+    assert len(said) == 1 and said[0].startswith("fleet.uavs[0] (") and "start and goal are 0.224 km apart" in said[0]
+    assert not [n for n in OffshoreUAV.notes(OffshoreUAV.resolve_params({"environment": env, "fleet": _base()[1]}))
+                if "lateral_bound" in n]

@@ -220,6 +220,13 @@ def placement_notes(spec: EnvironmentSpec, fleet: Fleet, lateral_bound: float) -
         if outside(v.centre[0], v.centre[1], 3.0 * v.radius * v.core):
             notes.append(f"wind.vortices[{k}] (centre {list(v.centre)}) lies wholly {where}: "
                          "its wind hardly reaches the paths; check its centre")
+    for i, u in enumerate(fleet):  # key points may swing lateral_bound off a line far shorter than that
+        d = float(np.hypot(*(np.asarray(u.goal, float) - np.asarray(u.start, float))[:2]))
+        if lateral_bound > 2.0 * d:
+            notes.append(f"fleet.uavs[{i}] ({u.name}): start and goal are {d:.3g} km apart, and lateral_bound = "
+                         f"{lateral_bound:g} km lets its key points swing up to that far to the side: most decoded "
+                         f"paths are detours that break the turn limits; a lateral_bound near {max(d / 2, 0.1):.2g} km "
+                         "fits this UAV")
     return notes
 
 
