@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import sys
@@ -156,8 +157,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
         wanted = list(args.reporter or dict.fromkeys(r for e in exps for r in e.reporters)) or list(DEFAULT_REPORTERS)
         _check_html([(n, host.reporters.get(n).obj) for n in wanted], host)
     if args.out is not None and not args.out.strip():
-        raise ConfigError(f"--out {args.out!r}: an empty folder name; give a folder, or leave --out out "
-                          "(results/<experiment name>)")
+        raise ConfigError(f"--out {args.out!r}: an empty folder name; give a folder, or drop --out to write to "
+                          "results/<experiment name>")
     if len(exps) > 1 and not args.out:
         raise ConfigError("--out: several experiment files go into one results folder; give --out DIR")
     names = [e.name for e in exps]
@@ -357,7 +358,8 @@ def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
             print(f"wrote {out / fname}")
     except OSError as e:
         for fname in files:
-            (out / f".{fname}.partial").unlink(missing_ok=True)
+            with contextlib.suppress(OSError):  # a read-only folder refuses the clean-up too
+                (out / f".{fname}.partial").unlink(missing_ok=True)
         kept = f" ({', '.join(done)} written before it)" if done else ""
         raise ConfigError(f"--out {out}: cannot write there ({e.strerror or e}){kept}; choose a writable "
                           "folder") from None
@@ -582,8 +584,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
         frame.to_csv(partial, index=False)
         os.replace(partial, target)
     except OSError as e:
-        partial.unlink(missing_ok=True)
-        raise ConfigError(f"--csv {target}: cannot write ({e.strerror}); choose a writable path") from None
+        with contextlib.suppress(OSError):  # a read-only folder refuses the clean-up too
+            partial.unlink(missing_ok=True)
+        raise ConfigError(f"--csv {target}: cannot write ({e.strerror or e}); choose a writable path") from None
     print(f"wrote {len(frame)} rows to {target}")
     if damaged or problems:
         what = [f"skipped {n} damaged {t} row(s)" for t, n in damaged.items()] + problems

@@ -694,8 +694,11 @@ def _budget_notes(source: str, exp: ExperimentFile, variants: list[Variant]) -> 
         groups.setdefault(what, []).append(v.label)
     if len(groups) < 2:
         return ()
+    items = list(groups.items())
     shown = "; ".join(f"{what}: {', '.join(labels[:4])}" + (f" and {len(labels) - 4} more" if len(labels) > 4 else "")
-                      for what, labels in groups.items())
+                      for what, labels in items[:4])
+    if len(items) > 4:  # a population sweep makes one budget per value: the line stays a line
+        shown += f"; and {len(items) - 4} other budgets"
     return (f"{source}: the algorithms search with unequal budgets ({shown}); their costs compare unequal "
             "searches (give one [budget] of evaluations to compare at equal cost)",)
 

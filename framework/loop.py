@@ -424,7 +424,7 @@ def _returned_array(call: str, out: Any, shape: tuple[int, ...], must: str, why:
     except (TypeError, ValueError) as e:
         raise TypeError(f"{call} returned {type(out).__name__}, not an array of shape {shape} ({e})") from None
     if A is None:  # numpy would read "0.5" as 0.5, True as 1 and drop an imaginary part
-        raise TypeError(f"{call} returned {_NOT_NUMBERS[kind]}, not numbers; it must return {must} of floats")
+        raise TypeError(f"{call} returned {_NOT_NUMBERS[kind]}, not real numbers; it must return {must} of floats")
     if A.shape != shape:
         raise ValueError(f"{call} returned shape {A.shape}, expected {shape} ({why})")
     return A

@@ -136,7 +136,7 @@ def contract_fault(kind: str, obj: Any) -> str | None:
                 "(its strict validation refuses unknown keys and values of the wrong type)")
     if inspect.isabstract(obj):
         missing = ", ".join(f"{m}()" for m in sorted(getattr(obj, "__abstractmethods__", ())))
-        return f"does not implement {missing}, which {lib} requires: define it in the class"
+        return f"leaves the abstract method(s) {missing} undefined, so it cannot be built: define them in the class"
     if kind == "optimizer" and obj.selection not in ("greedy", "replace"):
         return f"has selection = {obj.selection!r}: use \"greedy\" or \"replace\""
     if kind == "strategy":

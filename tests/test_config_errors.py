@@ -624,6 +624,10 @@ def test_unequal_budgets_are_said_before_any_run():
     assert "5 iterations x population 10: A; 5 iterations x population 20: B" in resolve_experiment(
         raw, host=get_host()).notes[0]
     assert resolve_experiment(small_experiment(budget={"evaluations": 300}), host=get_host()).notes == ()
+    # a population sweep: one budget per value, the note stays one short line
+    raw = small_experiment(sweeps=[{"base": "TJO", "parameters": {"population": list(range(10, 110))}}])
+    (note,) = resolve_experiment(raw, host=get_host()).notes
+    assert "; and 96 other budgets)" in note and len(note) < 400, note  # 100 values, 10 shared with TJO and RS
 
 
 def test_validate_prints_each_variant_budget_and_the_comparison_rule(tmp_path):

@@ -836,8 +836,8 @@ def test_10_cli_options_are_checked_before_any_run_and_store_untouched(tmp_path)
     line = one_line_error(cli_here("run", str(more), "--out", str(out), "--quiet", "--scheduler", "tcp://127.0.0.1:1"))
     assert "--scheduler" in line and "--executor dask" in line
     line = one_line_error(cli_here("run", str(more), "--out", "", "--executor", "serial", "--quiet"))
-    assert line.endswith("--out '': an empty folder name; give a folder, or leave --out out (results/<experiment "
-                         "name>)"), line
+    assert line.endswith("--out '': an empty folder name; give a folder, or drop --out to write to "
+                         "results/<experiment name>"), line
     line = one_line_error(cli_here("export", str(out), "--experiment", "nope"))
     assert "no experiment 'nope'" in line and "stored: f" in line
     line = one_line_error(cli_here("export", str(out), "--csv", str(tmp_path / "missing" / "x.csv")))
@@ -862,6 +862,29 @@ def test_10_export_through_a_symlink_writes_its_target(tmp_path):
     (tmp_path / "link.csv").symlink_to(tmp_path / "keep.csv")
     assert cli_here("export", str(out), "--csv", str(tmp_path / "link.csv")).returncode == 0
     assert (tmp_path / "link.csv").is_symlink() and (tmp_path / "keep.csv").read_text().startswith("experiment,")
+
+
+def test_10_export_into_a_read_only_folder_is_one_line(tmp_path, monkeypatch):
+    import pandas as pd
+
+    out = tmp_path / "out"
+    assert cli_here("run", str(write_toml(tmp_path / "a.toml")), "--out", str(out), "--executor", "serial",
+                    "--quiet", "--no-report").returncode == 0
+
+    def read_only(*a, **k):  # a read-only mount refuses the write and the clean-up alike (root ignores chmod)
+        raise OSError(30, "Read-only file system")
+
+    unlink = Path.unlink
+
+    def partial_unlink(self, *a, **k):
+        if self.name.endswith(".partial"):
+            read_only()
+        return unlink(self, *a, **k)
+
+    monkeypatch.setattr(pd.DataFrame, "to_csv", read_only)
+    monkeypatch.setattr(Path, "unlink", partial_unlink)
+    line = one_line_error(cli_here("export", str(out), "--csv", str(tmp_path / "r.csv")))
+    assert "cannot write (Read-only file system); choose a writable path" in line, line
 
 
 def test_10_labels_that_slug_alike_get_their_own_figure_and_table_files(tmp_path):

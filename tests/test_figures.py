@@ -279,3 +279,30 @@ def test_boxes_show_what_matplotlibs_boxplot_shows():
                                np.concatenate([np.c_[m.get_xdata(), m.get_ydata()] for m in ref["means"]]))
     lo, hi = ax.get_ylim()
     assert lo < min(s.min() for s in samples) and hi > max(s.max() for s in samples)
+
+
+def test_a_sensitivity_figure_of_long_grid_settings_keeps_its_panels_readable():
+    import warnings
+
+    import pandas as pd
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    rows = [{"parameter": "strategies.gqi.stall_trigger", "setting": str(v), "mean": 10.0 + v, "std": 1.0,
+             "base": v == 3} for v in (2, 3, 5)]
+    rows += [{"parameter": "grid: strategies.gqi.stall_trigger, strategies.geometric_mutation.individual_fraction",
+              "setting": f"strategies.gqi.stall_trigger={a},strategies.geometric_mutation.individual_fraction={b}",
+              "mean": 10.0 + a * b, "std": 1.0, "base": False} for a in (2, 5) for b in (0.1, 0.3)]
+    fig = F.sensitivity_figure(pd.DataFrame(rows))
+    canvas = FigureCanvasAgg(fig)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # "constrained_layout not applied because axes sizes collapsed to zero"
+        canvas.draw()
+    r = canvas.get_renderer()
+    for ax in [ax for ax in fig.axes if ax.get_visible()]:
+        box = ax.get_window_extent(r)
+        assert box.height > 1.5 * fig.dpi, box  # not squashed by the other panel's long ticks
+        title = ax.title.get_window_extent(r)
+        assert title.y1 <= fig.bbox.height + 0.5
+        for t in ax.get_xticklabels():
+            e = t.get_window_extent(r)
+            assert e.y0 >= -0.5 and e.x0 >= -0.5 and e.x1 <= fig.bbox.width + 0.5, (t.get_text(), e)

@@ -167,7 +167,7 @@ def test_positions_that_are_not_real_numbers_fail_the_run_naming_the_optimizer(v
     with pytest.raises(TypeError) as info:
         run_search(_sphere(), [Odd(Odd.Params())], [[]], Budget(iterations=3), 6, [np.random.default_rng(0)])
     msg = str(info.value)
-    assert msg.startswith(f"optimizer 'odd' (iteration 1): step() returned {kind}, not numbers"), msg
+    assert msg.startswith(f"optimizer 'odd' (iteration 1): step() returned {kind}, not real numbers"), msg
 
 
 @pytest.mark.parametrize("fitness, kind", [(["1.5", "2"], "strings"), ([1 + 2j, 3.0], "complex numbers")])
@@ -192,5 +192,5 @@ def test_positions_from_array_likes_convert_and_a_ragged_list_is_named():
     assert _returned_array("optimizer 'x': step()", [np.float64(1.0)] * 3, (3,), "m", "w").tolist() == [1.0] * 3
     with pytest.raises(TypeError, match=r"^optimizer 'x': step\(\) returned list, not an array of shape \(2, 3\)"):
         _returned_array("optimizer 'x': step()", [[1.0, 2.0, 3.0], [1.0, 2.0]], (2, 3), "m", "w")
-    with pytest.raises(TypeError, match=r"^optimizer 'x': step\(\) returned booleans, not numbers"):
+    with pytest.raises(TypeError, match=r"^optimizer 'x': step\(\) returned booleans, not real numbers"):
         _returned_array("optimizer 'x': step()", np.array([True, 1.0], dtype=object), (2,), "m", "w")

@@ -152,7 +152,7 @@ def _not_a_strategy():
 
 @pytest.mark.parametrize("kind, make, fault", [
     ("optimizers", _nameless, "has no name: set the class attribute `name = \"...\"`"),
-    ("optimizers", _abstract, "does not implement step(), which mtjo_bench.Optimizer requires: define it"),
+    ("optimizers", _abstract, "leaves the abstract method(s) step() undefined, so it cannot be built: define them"),
     ("optimizers", _loose_params, "has Params = <class "),
     ("optimizers", _bad_selection, "has selection = 'greedyy': use \"greedy\" or \"replace\""),
     ("strategies", _no_hook_method, "requires hook point 'end_of_iteration' but does not define end_of_iteration(), "

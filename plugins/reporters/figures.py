@@ -353,7 +353,8 @@ def _tick_room(names: Sequence[str], width: float, height: float) -> tuple[float
 
 def _set_ticks(ax, positions, ticks: Sequence[str]) -> None:
     upright = max((len(line) for t in ticks for line in str(t).split("\n")), default=0) > UPRIGHT_TICKS
-    ax.set_xticks(positions, ticks, rotation=90 if upright else 30, ha="center" if upright else "right", fontsize=8)
+    ax.set_xticks(positions, ticks, rotation=90 if upright else 30, ha="center" if upright else "right",
+                  rotation_mode="default" if upright else "anchor", fontsize=8)
 
 
 def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: str, log: bool | None = None) -> None:
@@ -463,8 +464,12 @@ def sensitivity_figure(table: pd.DataFrame, title: str = "") -> Figure:
     if table.empty:
         raise ValueError("sensitivity_figure: empty table")
     params = list(dict.fromkeys(table["parameter"]))
-    fig = Figure(figsize=(3.4 * len(params) + 0.6, 3.6), layout="constrained")
-    axes = fig.subplots(1, len(params), squeeze=False)[0]
+    # each panel as wide and tall as its settings' ticks need (a grid's settings are long), in rows
+    rooms = [_tick_room([str(v) for v in table.loc[table["parameter"] == p, "setting"]], 3.4, 3.6) for p in params]
+    fig, rows, cols = _panel_grid(len(params), max(w for w, _ in rooms), max(h for _, h in rooms))
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    for ax in axes[len(params):]:
+        ax.set_visible(False)
     for i, (ax, p) in enumerate(zip(axes, params)):
         t = table[table["parameter"] == p]
         x = np.arange(len(t))
@@ -472,8 +477,7 @@ def sensitivity_figure(table: pd.DataFrame, title: str = "") -> Figure:
         base = t["base"].to_numpy(bool)
         # filled, above the hollow markers of the other settings (drawn first, it was covered by them)
         ax.plot(x[base], t["mean"].to_numpy(float)[base], "o", color=_colour(i), mfc=_colour(i), ms=8, zorder=4)
-        # right-aligned at the tick, so a long grid setting is not cut at the figure's right edge
-        ax.set_xticks(x, [str(s) for s in t["setting"]], rotation=25, ha="right", rotation_mode="anchor", fontsize=8)
+        _set_ticks(ax, x, [str(s) for s in t["setting"]])  # upright when long: a grid setting is not cut
         ax.set_title(p, fontsize=9)
         ax.set_ylabel("total cost (mean +/- std)")
         ax.grid(alpha=0.3)
