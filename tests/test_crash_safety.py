@@ -481,6 +481,7 @@ def test_a_consumer_that_stops_early_ends_the_runs_in_flight_instead_of_awaiting
     assert workers and all(w.exitcode == -signal.SIGTERM for w in workers), [w.exitcode for w in workers]
 
 
+@pytest.mark.slow  # ten seconds of pools started and killed: with the long tests, in .ci/run
 def test_a_forkserver_killed_mid_run_blames_no_run(monkeypatch):
     """The workers' forkserver reports their exits: when it dies, every worker counts as dead
     and the pool breaks.  No run is at fault: the runs go to a fresh pool (and forkserver)."""

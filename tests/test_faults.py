@@ -701,7 +701,8 @@ def mtjo_register_optimizers(registry):
 '''
 
 
-@pytest.mark.parametrize("executor", ["process", pytest.param("dask", marks=pytest.mark.slow)])
+@pytest.mark.slow  # a CLI process with a pool (and a Dask cluster): with the long tests, in .ci/run
+@pytest.mark.parametrize("executor", ["process", "dask"])
 def test_4_a_keyboard_interrupt_raised_by_a_plugin_in_a_worker_fails_its_runs_only(tmp_path, executor):
     if executor == "dask":
         pytest.importorskip("distributed")
@@ -743,6 +744,7 @@ def mtjo_register_optimizers(registry):
 '''
 
 
+@pytest.mark.slow  # two CLI processes and a pool: with the long tests, in .ci/run
 def test_4_a_plugin_drawing_from_the_global_generators_is_reproducible_in_every_executor(tmp_path):
     env = fake_plugin_env(tmp_path, "mtjo_global_random", GLOBAL_RANDOM_MODULE, dist="mtjo-global-random")
     cfg = write_toml(tmp_path / "g.toml", optimizer="global_random")
