@@ -350,16 +350,11 @@ def _cmd_generate(args: argparse.Namespace, extra: list[str]) -> int:
     done: list[str] = []
     try:
         out.mkdir(parents=True, exist_ok=True)
-        for fname, text in files.items():  # each written beside, then moved into place
-            partial = out / f".{fname}.partial"
-            partial.write_text(text, encoding="utf-8")
-            os.replace(partial, out / fname)
+        for fname, text in files.items():
+            _write_in_place(out / fname, lambda path, text=text: path.write_text(text, encoding="utf-8"))
             done.append(fname)
             print(f"wrote {out / fname}")
     except OSError as e:
-        for fname in files:
-            with contextlib.suppress(OSError):  # a read-only folder refuses the clean-up too
-                (out / f".{fname}.partial").unlink(missing_ok=True)
         kept = f" ({', '.join(done)} written before it)" if done else ""
         raise ConfigError(f"--out {out}: cannot write there ({e.strerror or e}){kept}; choose a writable "
                           "folder") from None
@@ -512,6 +507,20 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 1 if report_failures else 0
 
 
+def _write_in_place(target: Path, write: Callable[[Path], object]) -> None:
+    """``write(path)`` to a file beside ``target``, then moved onto it: a full disk or a failure
+    midway leaves no truncated file.  On ``OSError`` the partial file is removed (where the folder
+    allows it) and the error raised."""
+    partial = target.with_name(f".{target.name}.partial")
+    try:
+        write(partial)
+        os.replace(partial, target)
+    except OSError:
+        with contextlib.suppress(OSError):  # a read-only folder refuses the clean-up too
+            partial.unlink(missing_ok=True)
+        raise
+
+
 def _refuse_results_file(target: Path) -> None:
     """Refuse a CSV target that would overwrite a results database or archive (this folder's or
     another's): the runs in it would be lost."""
@@ -579,13 +588,9 @@ def _cmd_export(args: argparse.Namespace) -> int:
         damaged = {t: len(k) for t, k in store.damaged.items()}
         problems = list(store.problems)
     target = target.resolve()  # through a symlink: its target is written, the link kept
-    partial = target.with_name(f".{target.name}.partial")
-    try:  # written beside, then moved into place: a full disk leaves no truncated CSV
-        frame.to_csv(partial, index=False)
-        os.replace(partial, target)
+    try:
+        _write_in_place(target, lambda path: frame.to_csv(path, index=False))
     except OSError as e:
-        with contextlib.suppress(OSError):  # a read-only folder refuses the clean-up too
-            partial.unlink(missing_ok=True)
         raise ConfigError(f"--csv {target}: cannot write ({e.strerror or e}); choose a writable path") from None
     print(f"wrote {len(frame)} rows to {target}")
     if damaged or problems:
