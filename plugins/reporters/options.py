@@ -6,7 +6,6 @@ without importing matplotlib or pandas.
 
 from __future__ import annotations
 
-import difflib
 import tomllib
 from pathlib import Path
 from typing import Any, Literal
@@ -57,17 +56,18 @@ class PaperOptions(FullOptions):
         return v
 
 
-def _did_you_mean(value: str, choices: list[str]) -> str:
-    close = difflib.get_close_matches(value, choices, n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
+def load_published(name: str = "jmse_2026_14_1187") -> dict[str, Any]:
+    """The published numbers of ``published/NAME.toml``."""
+    return tomllib.loads((PUBLISHED_DIR / f"{name}.toml").read_text(encoding="utf-8"))
 
 
 def paper_option_faults(options: dict[str, Any], labels: list[str], problems: list[str]) -> str | None:
     """The paper reporter's :meth:`~mtjo_bench.framework.report.Reporter.option_faults`: a published
     name or an experiment label in ``labels`` / ``cases`` that does not exist (a typo there would
     leave claims silently unjudged)."""
-    stem = options.get("published", "jmse_2026_14_1187")
-    published = tomllib.loads((PUBLISHED_DIR / f"{stem}.toml").read_text(encoding="utf-8"))
+    from mtjo_bench.framework.config import _closest as _did_you_mean  # the config errors' own hint
+
+    published = load_published(options.get("published", "jmse_2026_14_1187"))
     names = list(dict.fromkeys([*published.get("algorithms", []), *published.get("ablation", {}).get("variants", [])]))
     cases = list(published.get("cases", {}))
     for key, known, theirs, what in (("labels", names, labels, "algorithm labelled"),

@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import sys
 
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -34,18 +33,13 @@ from . import tables as T
 from .claims import NOT_A_CLAIM, Claim, ExperimentPlan, ablation_claims, comparison_claims, sensitivity_claims
 from .document import Document
 from .full import FullReport, _slug
-from .options import PUBLISHED_DIR, PaperOptions, paper_option_faults
+from .options import PaperOptions, load_published, paper_option_faults
 from .paths import path_data
 
 __all__ = ["PaperReport", "PaperOptions", "load_published", "experiment_plans", "PROTOCOL_TITLES"]
 
 #: the protocols in the order the report counts them: the paper's first
 PROTOCOL_TITLES = {"paper": "the paper's protocol (equal iterations)", "equal-evaluations": "equal evaluations"}
-
-
-def load_published(name: str = "jmse_2026_14_1187") -> dict[str, Any]:
-    """The published numbers of ``published/NAME.toml``."""
-    return tomllib.loads((PUBLISHED_DIR / f"{name}.toml").read_text(encoding="utf-8"))
 
 
 def experiment_plans(reporter: "PaperReport", store: ResultStore) -> list[ExperimentPlan]:
