@@ -197,11 +197,13 @@ def execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
     ``BaseException`` too; only ``KeyboardInterrupt`` (Ctrl-C, and SIGTERM through the
     CLI's handler) passes through, to stop the experiment as an interruption.  A plugin
     that changes the working folder has it changed back after its run (the results
-    folder may be a relative path).
+    folder may be a relative path), and numpy's and Python's global generators are seeded
+    for the run (:func:`_seeded_globals`).
     """
     cwd = os.getcwd()
     try:
-        return _execute_run(spec, host)
+        with _seeded_globals(spec):
+            return _execute_run(spec, host)
     finally:
         if os.getcwd() != cwd:
             os.chdir(cwd)
@@ -238,11 +240,6 @@ def _seeded_globals(spec: RunSpec) -> Iterator[None]:
 
 def _execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
     """:func:`execute_run` in the working folder it was called in, with the global generators seeded."""
-    with _seeded_globals(spec):
-        return _execute_seeded(spec, host)
-
-
-def _execute_seeded(spec: RunSpec, host: PluginHost) -> RunResult:
     version = package_version()
     reached = [0]  # iterations completed, stored with a failed run
     try:

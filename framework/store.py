@@ -26,7 +26,7 @@ import pandas as pd
 from .errors import StoreError
 from .locks import folder_lock
 from .runconfig import RunConfig
-from .runs import RunResult, RunSpec, storable_text
+from .runs import RunResult, RunSpec
 from .values import dumps_strict, loads_strict
 
 __all__ = ["ResultStore", "RunRecord", "VariantRecord", "SCHEMA_VERSION", "DB_NAME"]
@@ -107,7 +107,7 @@ class RunRecord:
             key=s.key, config_hash=s.config_hash, run_index=s.run_index, experiment=s.experiment,
             problem=s.problem_label, label=s.label, params_json=_dumps(s.config.as_dict()),
             seed_entropy=str(s.seed_entropy), spawn_key=_dumps(list(s.spawn_key)), status=res.status,
-            error=storable_text(res.error), total_fitness=total, agents_json=_dumps(res.agents), summary_json=_dumps(res.summary),
+            error=res.error, total_fitness=total, agents_json=_dumps(res.agents), summary_json=_dumps(res.summary),
             iterations=res.iterations, evaluations=res.evaluations, wall_time=res.wall_time, version=res.version,
             host=platform.node(), finished=time.time(),
         )
