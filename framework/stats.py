@@ -250,7 +250,11 @@ class WilcoxonResult:
     method: str
 
 
-def signed_rank_test(x: Sequence[float], y: Sequence[float], exact_max_n: int = 50) -> WilcoxonResult:
+#: the most non-zero pairs whose signed-rank p is exact (above: the normal approximation)
+SIGNED_RANK_EXACT_MAX = 50
+
+
+def signed_rank_test(x: Sequence[float], y: Sequence[float], exact_max_n: int = SIGNED_RANK_EXACT_MAX) -> WilcoxonResult:
     """Two-sided Wilcoxon signed-rank test of paired samples ``x`` and ``y``.
 
     Zero differences are dropped (Wilcox's rule), absolute differences get average
@@ -359,12 +363,17 @@ def vargha_delaney_a12(x: Sequence[float], y: Sequence[float]) -> float:
     return float((gt + 0.5 * eq) / (x.size * y.size))
 
 
+#: Vargha and Delaney's bounds on |A - 0.5| below which an effect is negligible, small, medium (else large)
+A12_BOUNDS = ((0.06, "negligible"), (0.14, "small"), (0.21, "medium"))
+
+
 def a12_magnitude(a: float) -> str:
-    """Vargha and Delaney's labels on |A - 0.5|: <0.06 negligible, <0.14 small, <0.21 medium, else large."""
+    """Vargha and Delaney's labels on |A - 0.5| (:data:`A12_BOUNDS`): <0.06 negligible, <0.14 small,
+    <0.21 medium, else large."""
     if not np.isfinite(a):
         return "n/a"
     e = abs(a - 0.5)
-    return "negligible" if e < 0.06 else "small" if e < 0.14 else "medium" if e < 0.21 else "large"
+    return next((label for bound, label in A12_BOUNDS if e < bound), "large")
 
 
 def _paired(totals: pd.DataFrame, a: str, b: str) -> tuple[np.ndarray, np.ndarray, int]:

@@ -402,16 +402,17 @@ class FullReport(Reporter):
             "Leader of a case: the fewest infinite or failed runs, then the lowest mean of the finite totals; rows "
             "that print alike are a tie. A description of the runs, not a test.",
             "Pairwise verdict (the reference against each other algorithm): Wilcoxon signed-rank over the runs both "
-            "finished (exact p up to 50 non-zero pairs, else the normal approximation), Holm over the other "
+            f"finished (exact p up to {stats.SIGNED_RANK_EXACT_MAX} non-zero pairs, else the normal approximation), "
+            "Holm over the other "
             "algorithms of the case. \"better\" or \"worse\" only when the Holm p is below alpha and the "
             "side the signed ranks favour agrees with Vargha-Delaney's A12; \"mixed\" when they disagree; "
             "\"all pairs tied\" when every difference is 0; \"too few pairs\" when no test of the family can "
             "reach alpha (an exact p is at least 2 / 2^n for n non-zero pairs, times the family's size under "
             "Holm); else \"not significant\".",
             "Effect size: A12 (the probability that a reference run costs less; 0.5: no effect), labelled by "
-            "|A12 - 0.5|: below 0.06 negligible, below 0.14 small, below 0.21 medium, else large (n/a where there are "
-            "too few pairs). A12 compares the "
-            "two sets of runs (unpaired); a significant finding whose effect is negligible says so.",
+            "|A12 - 0.5|: " + ", ".join(f"below {bound:g} {label}" for bound, label in stats.A12_BOUNDS)
+            + ", else large (n/a where there are too few pairs). A12 compares the two sets of runs (unpaired); a "
+            "significant finding whose effect is negligible says so.",
             f"Average ranks: with three or more algorithms, the Friedman test over the runs every algorithm "
             f"finished (ranks within a run, ties averaged, infinite last); its p from chi-square with "
             f"{stats.FRIEDMAN_PERMUTATION_BELOW} or more runs, below by {stats.FRIEDMAN_RESAMPLES:,} seeded "

@@ -162,7 +162,7 @@ def wilcoxon_pvalue_table(wtab: pd.DataFrame, key: str = "wilcoxon_p", column: s
         rows.append({"experiment": exp, "problem": prob, **{o: gi.at[o, column] if o in gi.index else np.nan for o in others}})
     kind = "Holm-adjusted p-values" if column == "p_holm" else "p-values"
     note = (f"Two-sided Wilcoxon signed-rank {kind} of {ref} against each algorithm on the per-run total cost, "
-            "paired by run index (exact for up to 50 non-zero pairs)."
+            f"paired by run index (exact for up to {S.SIGNED_RANK_EXACT_MAX} non-zero pairs)."
             + (" n/a: not tested (no finished run)." if (wtab["outcome"] == S.NO_FINISHED_RUN).any() else "")
             + reference_notes(wtab))
     return Table(key, f"Wilcoxon signed-rank test {kind}: {ref} against the other algorithms", pd.DataFrame(rows), note)
