@@ -172,6 +172,12 @@ def _number(value: Any) -> float | None:
     return float(value) if isinstance(value, (int, float)) else None
 
 
+def _failed_runs(runs: pd.DataFrame) -> dict[str, int]:
+    """Label -> its failed runs in ``runs`` (one case's runs frame), in the experiment file's order."""
+    order = runs.sort_values("position", kind="stable")
+    return {lab: int(g.loc[g["status"] != "ok", "run"].nunique()) for lab, g in order.groupby("label", sort=False)}
+
+
 def _strategy_records(details: pd.DataFrame):
     """``(position, label, run, strategy, counters)`` of every agent of every finished run, once
     per strategy attached to the agent (the loop stores a dict, maybe empty, for each)."""
@@ -487,13 +493,12 @@ class FullReport(Reporter):
             case_details = details[~details["label"].isin(list(aliases)) & (details["problem"] == prob)]
             self._case(doc, exp, prob, uniq[uniq["problem"] == prob], case_history, case_details,
                        wtab[wtab["problem"] == prob])
-            totals = stats.run_totals(runs[runs["problem"] == prob])
+            case = runs[runs["problem"] == prob]
+            totals = stats.run_totals(case)
             if plan is not None:
                 self._ablation(doc, exp, prob, totals, plan, case_history(), case_details)
             if analysis["role"] == "sensitivity" and raw.get("sweeps"):
-                case = runs[runs["problem"] == prob]
-                failed = {lab: int(g.loc[g["status"] != "ok", "run"].nunique()) for lab, g in case.groupby("label")}
-                self._sensitivity(doc, exp, prob, raw, totals, hashes, cfgs, failed)
+                self._sensitivity(doc, exp, prob, raw, totals, hashes, cfgs, _failed_runs(case))
         if self._friedman_tests > 1:
             k = self._friedman_tests
             self.headlines.append(f"{exp}: {k} Friedman tests, one per problem, each at alpha = {self.alpha}: over the "
@@ -588,8 +593,7 @@ class FullReport(Reporter):
               details: pd.DataFrame, wtab: pd.DataFrame) -> None:
         doc.heading(f"{exp}: {prob}", 3)
         desc = stats.describe_costs(runs)
-        order = runs.sort_values("position", kind="stable")
-        failed = {lab: int(g.loc[g["status"] != "ok", "run"].nunique()) for lab, g in order.groupby("label", sort=False)}
+        failed = _failed_runs(runs)
         self._tab(doc, T.agent_stats_table(desc, self._stem(exp, prob, "agent_stats"),
                                            f"{exp} / {prob}: statistics of the best cost per agent and algorithm",
                                            failed))
