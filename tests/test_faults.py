@@ -271,12 +271,9 @@ class BadStepPlugin:
         registry.add(Bad)
 
 
-@pytest.mark.parametrize("step,expect", [
-    (lambda st: np.full_like(st.X, np.nan) if st.t == 3 else st.X.copy(), r"iteration 3\).*NaN positions"),
-    (lambda st: None, r"iteration 1\): step\(\) returned None"),
-    (lambda st: np.hstack([st.X, st.X[:, :1]]), r"iteration 1\): step\(\) returned shape \(10, 5\), expected \(10, 4\)"),
-], ids=["nan", "none", "extra-column"])
-def test_8_bad_optimizer_output_fails_the_run_naming_optimizer_and_iteration(tmp_path, host_with, step, expect):
+def _bad_runs(tmp_path, host_with, step):
+    """The stored runs of label Bad (optimizer ``badstep`` stepping with ``step``) beside small_experiment's
+    others, once every Bad run is checked failed and every other run ok."""
     host = host_with(BadStepPlugin(step))
     raw = small_experiment()
     raw["algorithms"].append({"label": "Bad", "optimizer": "badstep"})
@@ -284,7 +281,17 @@ def test_8_bad_optimizer_output_fails_the_run_naming_optimizer_and_iteration(tmp
     runs = ResultStore(tmp_path, create=False).runs_frame()
     bad = runs[runs["label"] == "Bad"]
     assert summary.failed == 3 and (bad["status"] == "failed").all()
-    assert (runs[runs["label"] != "Bad"]["status"] == "ok").all()
+    assert (runs[runs["label"] != "Bad"]["status"] == "ok").all()  # the others were stored
+    return bad
+
+
+@pytest.mark.parametrize("step,expect", [
+    (lambda st: np.full_like(st.X, np.nan) if st.t == 3 else st.X.copy(), r"iteration 3\).*NaN positions"),
+    (lambda st: None, r"iteration 1\): step\(\) returned None"),
+    (lambda st: np.hstack([st.X, st.X[:, :1]]), r"iteration 1\): step\(\) returned shape \(10, 5\), expected \(10, 4\)"),
+], ids=["nan", "none", "extra-column"])
+def test_8_bad_optimizer_output_fails_the_run_naming_optimizer_and_iteration(tmp_path, host_with, step, expect):
+    bad = _bad_runs(tmp_path, host_with, step)
     last_lines = [e.strip().splitlines()[-1] for e in bad["error"]]
     assert all("optimizer 'badstep'" in ln for ln in last_lines)
     assert all(re.search(expect, ln) for ln in last_lines), last_lines
@@ -299,15 +306,7 @@ def _raise_odd_text(state):
 def test_8_an_error_text_with_a_lone_surrogate_or_megabytes_fails_its_run_only(tmp_path, host_with):
     from mtjo_bench.framework.runs import MAX_ERROR_CHARS
 
-    host = host_with(BadStepPlugin(_raise_odd_text))
-    raw = small_experiment()
-    raw["algorithms"].append({"label": "Bad", "optimizer": "badstep"})
-    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
-    runs = ResultStore(tmp_path, create=False).runs_frame()
-    bad = runs[runs["label"] == "Bad"]
-    assert summary.failed == 3 and (bad["status"] == "failed").all()
-    assert (runs[runs["label"] != "Bad"]["status"] == "ok").all()  # the others were stored
-    for err in bad["error"]:
+    for err in _bad_runs(tmp_path, host_with, _raise_odd_text)["error"]:
         assert "as \\udc80.toml" in err and len(err) <= MAX_ERROR_CHARS
         left = int(re.search(r"\[\.\.\. ([\d,]+) characters left out \.\.\.\]", err).group(1).replace(",", ""))
         assert left > 200_000 and err.rstrip().endswith("x")  # the count of the first cut, not of a second
