@@ -577,10 +577,11 @@ def friedman_permutation_p(ranks: np.ndarray, resamples: int = FRIEDMAN_RESAMPLE
     block independently; p = (1 + resamples at least as extreme) / (1 + resamples).  The
     tie correction is the same in every resample, so the sum of squared rank sums decides.
     """
+    ranks = np.asarray(ranks, dtype=float)
     n, k = ranks.shape
     # one order of the columns whatever the labels' order (each column by its ranks, block by block):
     # the same shuffles then meet the same matrix, and the p does not depend on how labels are listed
-    ranks = np.asarray(ranks, dtype=float)[:, np.lexsort(np.asarray(ranks, dtype=float)[::-1])]
+    ranks = ranks[:, np.lexsort(ranks[::-1])]
     rng = np.random.default_rng(seed)
     observed = float((ranks.sum(axis=0) ** 2).sum())
     hits = 0
