@@ -28,6 +28,16 @@ class ProblemParams(StrictModel):
     type than declared are errors: :class:`~mtjo_bench.framework.models.StrictModel`)."""
 
 
+def _real_rows(what: str, given: Any) -> np.ndarray:
+    """``given`` as a float array, converted once; strings and complex numbers refused (numpy would
+    read "0.5" as 0.5 and drop an imaginary part without a word)."""
+    raw = np.asarray(given)
+    if raw.dtype.kind in "USc":
+        raise TypeError(f"Evaluation.{what} holds {'complex numbers' if raw.dtype.kind == 'c' else 'strings'}; "
+                        "give real numbers, one per row")
+    return raw.astype(float, copy=False)
+
+
 @dataclass(frozen=True)
 class Evaluation:
     """Per-row result of evaluating a population.
@@ -47,15 +57,9 @@ class Evaluation:
     components: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for what, given in (("fitness", self.fitness), ("violation", self.violation)):
-            kind = np.asarray(given).dtype.kind
-            if kind in "USc":  # numpy would read "0.5" as 0.5 and drop an imaginary part without a word
-                raise TypeError(f"Evaluation.{what} holds {'complex numbers' if kind == 'c' else 'strings'}; give "
-                                "real numbers, one per row")
-        f = np.asarray(self.fitness, dtype=float)
+        f, v = (_real_rows(what, given) for what, given in (("fitness", self.fitness), ("violation", self.violation)))
         if f.ndim != 1:
             raise ValueError(f"Evaluation.fitness must be 1-D (n,), got shape {f.shape}")
-        v = np.asarray(self.violation, dtype=float)
         if v.shape != f.shape:
             raise ValueError(
                 f"Evaluation.violation shape {v.shape} differs from fitness shape {f.shape}"
