@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal, Mapping, Sequence
 
-from pydantic import AfterValidator, BaseModel, Field, ValidationError, model_validator
+from pydantic import AfterValidator, BaseModel, Field, StringConstraints, ValidationError, model_validator
 
 from .errors import ConfigError, MtjoError
 from .models import StrictModel, fits, invalid_defaults
@@ -82,6 +82,8 @@ def _one_line_label(value: str | None) -> str | None:
 
 
 Label = Annotated[str, AfterValidator(_one_line_label)]
+#: a name that must not be empty either (the empty check comes first, with pydantic's own message)
+NonEmptyLabel = Annotated[str, StringConstraints(min_length=1), AfterValidator(_one_line_label)]
 
 
 class StrategyEntry(StrictModel):

@@ -163,6 +163,15 @@ def test_two_uavs_with_one_name_are_refused(tmp_path):
     assert "uavs[1] is named 'UAV-2' like uavs[0]" in _error(tmp_path, env, fleet)
 
 
+@pytest.mark.parametrize("name, says", [("", "at least 1 character"), (" A", "white space"),
+                                         ("A\tB", "control character")])
+def test_a_uav_name_is_one_non_empty_line(tmp_path, name, says):
+    env, fleet = _base()
+    fleet["uavs"][0]["name"] = name  # "" once fell back to 'UAV-1' silently
+    msg = _error(tmp_path, env, fleet)
+    assert "fleet.uavs[0].name" in msg and says in msg and "\n" not in msg, msg
+
+
 @pytest.mark.parametrize("where", ["zone", "peak", "vortex"])
 def test_non_positive_radius(tmp_path, where):
     env, fleet = _base()

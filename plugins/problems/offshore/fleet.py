@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import numpy as np
 from pydantic import Field, model_validator
 
+from mtjo_bench.framework.config import NonEmptyLabel
 from mtjo_bench.framework.models import StrictModel
 
 from .environment import COORDINATE_MAX  # one bound for every place on the map
@@ -28,7 +29,7 @@ DISTANCE_MAX = 1e6         # km: communication distance
 
 
 class UAVSpec(StrictModel):
-    name: str | None = Field(None, description="display name (default 'UAV-<i>')")
+    name: NonEmptyLabel | None = Field(None, description="display name, one line (default 'UAV-<i>')")
     start: tuple[float, float, float] = Field(description="start position (x, y, z) in km")
     goal: tuple[float, float, float] = Field(description="goal position (x, y, z) in km")
     speed: tuple[float, float] = Field((40.0, 60.0), description="speed range [v_min, v_max] in km/h, 0 < v_min <= v_max")
