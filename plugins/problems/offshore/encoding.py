@@ -12,6 +12,7 @@ x', is linear in the knot values, so sampling it at ``M`` x' positions is a fixe
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,11 +27,21 @@ def spline_matrix(n_key: int, at: np.ndarray) -> np.ndarray:
 
     Knots sit at fractions ``0, 1/(K+1), ..., 1``; ``at`` are fractions in [0, 1].
     Row ``m`` holds the weights of the knot values in the spline's value at ``at[m]``.
+    The caller gets its own copy of a matrix computed once per ``(K, at)`` in a process
+    (a generated fleet builds hundreds of encodings with the same few).
     """
+    at = np.ascontiguousarray(at, dtype=float)
+    return _spline_matrix(int(n_key), at.tobytes()).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _spline_matrix(n_key: int, at: bytes) -> np.ndarray:
     from scipy.interpolate import CubicSpline  # not at plugin discovery: only a built problem needs it
 
     knots = np.linspace(0.0, 1.0, n_key + 2)
-    return CubicSpline(knots, np.eye(n_key + 2), axis=0, bc_type="not-a-knot")(np.asarray(at, float))
+    B = CubicSpline(knots, np.eye(n_key + 2), axis=0, bc_type="not-a-knot")(np.frombuffer(at, dtype=float))
+    B.flags.writeable = False
+    return B
 
 
 @dataclass(frozen=True)
