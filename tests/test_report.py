@@ -11,6 +11,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from mtjo_bench.framework import stats
 from mtjo_bench.framework.cli import main
 from mtjo_bench.framework.config import resolve_experiment
 from mtjo_bench.framework.executors import SerialExecutor
@@ -283,6 +284,17 @@ def test_offshore_report_has_path_section(tmp_path):
         d = s.run_details()
     lengths = {u["length"] for s_ in d["summary"] for u in s_["uavs"]}
     assert set(t.loc[t["Result"] == "Path length (km)", "TJO"]) <= lengths
+    # a label without a feasible run is drawn with an infeasible run, and the caption and table say so
+    # (with 6 iterations neither finds one; the test reads that from the store, not from this comment)
+    with ResultStore(tmp_path, create=False) as s:
+        totals = stats.run_totals(s.runs_frame())
+    none = [lab for lab in ("TJO", "RS") if not totals.loc[totals["label"] == lab, "feasible"].any()]
+    assert none, "the test needs a label without a feasible run"
+    md = (tmp_path / "report" / "report.md").read_text()
+    caption = f"{', '.join(none)}: no feasible run; a panel marked (infeasible) shows that algorithm's best"
+    assert md.count(caption) == 3 * 2  # 3-D, top view, distance: image alt text and caption
+    note = md[md.index("path length and synchronized flight time"):]
+    assert all(f"{lab}: no feasible run; its best run (lowest total) violates a constraint." in note for lab in none)
 
 
 def _chromium() -> str | None:

@@ -153,3 +153,15 @@ def test_the_path_table_gives_no_flight_time_where_the_arrival_windows_do_not_in
     assert ("A: the straight flight between two path samples of u2 meets the terrain"
             in path_table(summaries, "paths", "best paths").note)
     assert "n/a" in to_markdown(table.frame)
+
+
+def test_the_path_table_calls_a_best_run_feasible_only_when_it_is():
+    # the terrain note said "so the run counts as feasible" of a label with no feasible run at all
+    from mtjo_bench.plugins.reporters.tables import path_table
+
+    base = {"names": ["u1"], "lengths": [10.0], "arrival_time": 0.5, "terrain_between": ["u1"]}
+    note = path_table({"A": {**base, "feasible": True}, "B": {**base, "feasible": False}}, "paths", "p").note
+    assert "A: the straight flight between two path samples of u1 meets the terrain; the cost tests the samples " \
+           "only (as in the paper), so the run counts as feasible." in note
+    assert "B: no feasible run; its best run (lowest total) violates a constraint." in note
+    assert note.count("counts as feasible") == 1

@@ -688,12 +688,20 @@ class FullReport(Reporter):
         self._fig(doc, self._stem(exp, prob, "environment"),
                   f"{prob}: terrain, restricted zones, wind field, starts (^) and goals (*)",
                   F.environment_figure, env, fleet)
+        # a label without a feasible run is drawn with its best infeasible run, and says so in its panel
+        bad = set(pdata.infeasible)
+        said = (f"; {', '.join(pdata.infeasible)}: no feasible run; a panel marked (infeasible) shows that "
+                "algorithm's best (lowest total) infeasible run" if bad else "")
+
+        def marked(d):
+            return {(f"{lab} (infeasible)" if lab in bad else lab): v for lab, v in d.items()}
+
         self._fig(doc, self._stem(exp, prob, "paths_3d"),
-                  f"{prob}: best run's paths of each algorithm over the terrain, with the restricted spheres",
-                  F.paths_3d_figure, env, pdata.paths, fleet)
+                  f"{prob}: best run's paths of each algorithm over the terrain, with the restricted spheres" + said,
+                  F.paths_3d_figure, env, marked(pdata.paths), fleet)
         self._fig(doc, self._stem(exp, prob, "paths_top"),
-                  f"{prob}: best run's paths, top view with terrain contours and zones",
-                  F.top_view_figure, env, pdata.paths, fleet)
+                  f"{prob}: best run's paths, top view with terrain contours and zones" + said,
+                  F.top_view_figure, env, marked(pdata.paths), fleet)
         if pdata.distances:
             # the time axis places sample k at k / (M - 1) of the common arrival time, which a run
             # whose arrival windows do not intersect does not have (the path table says n/a)
@@ -703,8 +711,8 @@ class FullReport(Reporter):
                       f"{prob}: inter-UAV distance over time of each algorithm's best run, with its limits"
                       + (f"; {', '.join(nominal)}: no synchronized arrival (the arrival windows do not intersect), "
                          "so the time axis is nominal: sample k at k / (M - 1) of the compromise arrival time"
-                         if nominal else ""),
-                      F.distance_figure, pdata.distances, pdata.limits)
+                         if nominal else "") + said,
+                      F.distance_figure, marked(pdata.distances), pdata.limits)
         if pdata.summaries:
             self._tab(doc, T.path_table(pdata.summaries, self._stem(exp, prob, "paths"),
                                         f"{exp} / {prob}: path length and synchronized flight time of the best run"))

@@ -34,6 +34,8 @@ class PathData:
     summaries: dict[str, dict[str, Any]] = field(default_factory=dict)
     #: pair name -> (safety, communication) distance limits of that pair
     limits: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: the labels without a feasible run: their best run (lowest total) violates a constraint
+    infeasible: list[str] = field(default_factory=list)
 
 
 def distance_series(paths: list[np.ndarray], names: list[str], arrival_time: float) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -80,11 +82,13 @@ def path_data(details: pd.DataFrame, totals: pd.DataFrame, problems: Registry) -
         paths = [problem.decode(np.asarray(a["best_x"], float)[None, :], a["agent"])[0] for a in agents]
         names = [a["name"] for a in agents]
         data.paths[rec.label] = paths
+        if not bool(rec.feasible):
+            data.infeasible.append(rec.label)
         summary = row["summary"]
         if "uavs" in summary and "arrival_time" in summary:
             t_arr = float(summary["arrival_time"])
             data.summaries[rec.label] = {"names": names, "lengths": [float(u["length"]) for u in summary["uavs"]],
-                                         "arrival_time": t_arr,
+                                         "arrival_time": t_arr, "feasible": bool(rec.feasible),
                                          # older stores lack the two: their windows were taken to intersect
                                          "windows_intersect": bool(summary.get("windows_intersect", True)),
                                          "arrival_window": summary.get("arrival_window"),

@@ -139,10 +139,14 @@ def path_table(summaries: Mapping[str, Mapping[str, Any]], key: str, title: str)
                      **{lab: float(summaries[lab]["arrival_time"]) if synced[lab] else np.nan for lab in labels}})
     note = "Best run = the run with the lowest total cost (feasible runs first). Flight times are equal across UAVs by the synchronized-arrival rule."
     for lab in labels:
+        feasible = bool(summaries[lab].get("feasible", True))
+        if not feasible:
+            note += f" {lab}: no feasible run; its best run (lowest total) violates a constraint."
         crossing = summaries[lab].get("terrain_between") or []
         if crossing:
             note += (f" {lab}: the straight flight between two path samples of {', '.join(crossing)} meets the "
-                     "terrain; the cost tests the samples only (as in the paper), so the run counts as feasible.")
+                     "terrain; the cost tests the samples only (as in the paper)"
+                     + (", so the run counts as feasible." if feasible else "."))
         if not synced[lab]:
             lo, hi = (summaries[lab].get("arrival_window") or [np.nan, np.nan])
             note += (f" {lab}: no synchronized arrival: the UAVs' arrival windows do not intersect (latest earliest "
