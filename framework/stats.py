@@ -31,7 +31,7 @@ __all__ = [
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
     "rank_sum_test", "paired_mean_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
-    "best_at_evaluations", "case_reference", "NO_FINISHED_RUN", "ALL_TIED",
+    "best_at_evaluations", "ranked_fitness", "case_reference", "NO_FINISHED_RUN", "ALL_TIED",
 ]
 
 #: columns that identify one comparison case (a problem inside an experiment)
@@ -142,8 +142,7 @@ def describe_costs(runs: pd.DataFrame) -> pd.DataFrame:
     does (:func:`run_totals`), not by its penalised fitness.
     """
     ok = runs[runs["status"] == "ok"]
-    if "comparison" in ok.columns:
-        ok = ok.assign(fitness=_ranked(ok["fitness"], ok["comparison"].to_numpy(), ~ok["feasible"].to_numpy(bool)))
+    ok = ok.assign(fitness=ranked_fitness(ok))
     rows = []
     keys = ["experiment", "problem", "position", "label"]
     for k, grp in ok.groupby(keys + ["agent", "agent_name"], sort=True):
@@ -653,6 +652,15 @@ def _ranked(values, rules, infeasible) -> np.ndarray:
     values = np.asarray(values, dtype=float)
     mask = np.isin(np.asarray(rules, dtype=object), list(FEASIBILITY_FIRST_RULES)) & np.asarray(infeasible, bool)
     return np.where(mask, np.inf, values) if mask.any() else values
+
+
+def ranked_fitness(runs: pd.DataFrame) -> np.ndarray:
+    """Each row's ``fitness`` as its run's rule ranks it: ``inf`` for an agent whose best is
+    infeasible under a rule that ranks feasibility first (as :func:`describe_costs` counts it and
+    :func:`run_totals` counts the run).  A frame without a ``comparison`` column is taken as is."""
+    if "comparison" not in runs.columns:
+        return runs["fitness"].to_numpy(float)
+    return _ranked(runs["fitness"], runs["comparison"].to_numpy(), ~runs["feasible"].to_numpy(bool))
 
 
 def ranked_best(history: pd.DataFrame) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from mtjo_bench.framework import stats
@@ -73,6 +74,24 @@ def test_cost_boxplot_marks_infinite_runs(store, tmp_path):
     ticks = [t.get_text() for t in fig.axes[0].get_xticklabels()]
     assert any("1 inf" in t for t in ticks)
     _check(fig, tmp_path, "box_inf")
+
+
+def test_per_agent_boxes_count_an_infeasible_agent_as_its_rule_does(store):
+    # under feasibility_first the per-agent panels drew infeasible agents' penalised costs as boxes
+    # while the tables counted them infinite
+    runs, _ = store
+    two = pd.concat([runs.assign(agent=0, agent_name="A"), runs.assign(agent=1, agent_name="B")], ignore_index=True)
+    two = two.assign(comparison="feasibility_first", feasible=True)
+    bad = two.index[(two["agent"] == 1) & (two["label"] == "RS")][:3]
+    two.loc[bad, "feasible"] = False  # finite fitness, infeasible
+    fig = F.cost_boxplot(two)
+    panels = {ax.get_title(): [t.get_text() for t in ax.get_xticklabels()] for ax in fig.axes if ax.get_visible()}
+    desc = stats.describe_costs(two)
+    for agent in ("A", "B", "total"):
+        for lab, tick in zip(["TJO", "TJO text", "RS"], panels[agent]):
+            n_inf = int(desc.loc[(desc["agent_name"] == agent) & (desc["label"] == lab), "infinite"].iloc[0])
+            assert (f"({n_inf} inf)" in tick) == (n_inf > 0), (agent, lab, tick)
+    assert "(3 inf)" in panels["B"][2] and "(3 inf)" in panels["total"][2]
 
 
 @pytest.mark.parametrize("axis", ["iteration", "evaluations"])

@@ -25,7 +25,7 @@ import pandas as pd
 from matplotlib import ticker
 from matplotlib.figure import Figure
 
-from mtjo_bench.framework.stats import FriedmanResult, finite_mean_std, run_totals
+from mtjo_bench.framework.stats import FriedmanResult, finite_mean_std, ranked_fitness, run_totals
 
 __all__ = [
     "FigureQueue", "save_figure", "cost_boxplot", "convergence_figure", "ablation_figure", "sensitivity_figure",
@@ -382,6 +382,8 @@ def cost_boxplot(runs: pd.DataFrame, title: str = "") -> Figure:
     labels = _labels_in_order(ok)
     agents = list(dict.fromkeys(ok.sort_values("agent")["agent_name"]))
     totals = run_totals(ok)
+    # an agent's cost as its rule ranks it (infeasible under feasibility first: infinite), as the tables count it
+    ok = ok.assign(fitness=ranked_fitness(ok))
     panels = ([(a, ok[ok["agent_name"] == a], "fitness") for a in agents] if len(agents) > 1 else [])
     panels.append(("total" if len(agents) > 1 else "cost", totals, "total"))
     fig, rows, cols = _panel_grid(len(panels), *_tick_room(labels, 3.6, 4.2))
