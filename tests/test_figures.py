@@ -102,6 +102,20 @@ def test_convergence_figure(store, tmp_path, axis):
     _check(fig, tmp_path, f"conv_{axis}")
 
 
+def test_a_convergence_figure_without_a_finite_median_says_why(store, tmp_path):
+    # it was an empty axis with a dummy range
+    _, hist = store
+    bands = stats.convergence_bands(hist)
+    bands.loc[bands["label"] == "RS", "median"] = np.inf
+    ax = F.convergence_figure(bands).axes[0]
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend == ["TJO", "TJO text", "RS (median infinite throughout)"] and not ax.texts
+    bands["median"] = np.inf
+    fig = F.convergence_figure(bands)
+    assert [t.get_text().startswith("no finite median") for t in fig.axes[0].texts] == [True]
+    _check(fig, tmp_path, "conv_inf")
+
+
 def test_ablation_figure(store, tmp_path):
     runs, _ = store
     fig = F.ablation_figure(stats.run_totals(runs))

@@ -413,7 +413,9 @@ def convergence_figure(bands: pd.DataFrame, axis: str = "iteration", title: str 
     for i, lab in enumerate(_labels_in_order(bands)):
         b = bands[bands["label"] == lab]
         med = b["median"].to_numpy(float)
-        ax.plot(b["x"], np.where(np.isfinite(med), med, np.nan), color=_colour(i), ls=_dashes(i), label=lab, lw=1.6)
+        # a label whose median is never finite draws no line: its legend entry says why
+        shown = lab if np.isfinite(med).any() else f"{lab} (median infinite throughout)"
+        ax.plot(b["x"], np.where(np.isfinite(med), med, np.nan), color=_colour(i), ls=_dashes(i), label=shown, lw=1.6)
         lo = b["lo"].to_numpy(float)
         hi = b["hi"].to_numpy(float)
         ok = np.isfinite(lo) & np.isfinite(hi)
@@ -421,6 +423,12 @@ def convergence_figure(bands: pd.DataFrame, axis: str = "iteration", title: str 
                         color=_colour(i), alpha=0.18, lw=0)
     vals = bands[["median", "lo", "hi"]].to_numpy(float)
     fin = vals[np.isfinite(vals)]
+    if not np.isfinite(bands["median"].to_numpy(float)).any():
+        ax.text(0.5, 0.5, "no finite median: at every point at least half of each algorithm's runs have an\n"
+                "infinite best so far (no finite cost, or no feasible point under a feasibility-first rule)",
+                transform=ax.transAxes, ha="center", va="center", fontsize=9)
+        if not fin.size:
+            ax.set_yticks([])
     if log is None:
         log = bool(fin.size and fin.min() > 0 and fin.max() / fin.min() > 10)
     if log:
