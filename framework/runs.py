@@ -155,6 +155,19 @@ class RunTimeout(Exception):
     """A run went past its ``timeout_s``."""
 
 
+#: how long past its time limit a run may still finish an import it is in (then it is stopped anyway)
+IMPORT_GRACE_S = 60.0
+
+
+def _importing(frame) -> bool:
+    """Whether ``frame`` or a caller of it is executing inside Python's import machinery."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib._bootstrap"):
+            return True
+        frame = frame.f_back
+    return False
+
+
 @contextmanager
 def _time_limit(seconds: float | None) -> Iterator[Callable[[int], None] | None]:
     """Yield an ``on_iteration`` check that raises :class:`RunTimeout` past ``seconds``.
@@ -175,6 +188,12 @@ def _time_limit(seconds: float | None) -> Iterator[Callable[[int], None] | None]
             raise RunTimeout(f"run exceeded its time limit timeout_s = {seconds:g} s (stopped after iteration {t})")
 
     def alarm(signum, frame) -> None:
+        # an exception inside an import leaves the modules it finished bound to a half-made
+        # parent (a later ``import matplotlib`` then lacks attributes in every run of this
+        # process): wait for the import to end, up to IMPORT_GRACE_S, then stop the run
+        if _importing(frame) and time.monotonic() < deadline + IMPORT_GRACE_S:
+            signal.setitimer(signal.ITIMER_REAL, 0.01)
+            return
         raise RunTimeout(f"run exceeded its time limit timeout_s = {seconds:g} s "
                          f"(interrupted during iteration {last[0] + 1})")
 

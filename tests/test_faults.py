@@ -986,6 +986,45 @@ def test_9_a_run_past_timeout_s_is_failed_and_the_others_go_on(tmp_path, host_wi
     assert all("time limit timeout_s = 0.5 s" in e and where in e for e in slow["error"])
 
 
+class ImportingPlugin:
+    """An optimizer whose first step imports a package that takes a while to import."""
+
+    @hookimpl
+    def mtjo_register_optimizers(self, registry):
+        class Importing(Optimizer):
+            name = "importing"
+
+            def step(self, state, ctx):
+                import slow_pkg  # noqa: F401 - the import is the point
+
+                return state.X.copy()
+
+        registry.add(Importing)
+
+
+def test_9_a_time_limit_lets_an_import_finish_before_it_stops_the_run(tmp_path, host_with, monkeypatch):
+    # the alarm used to fire inside the import: the package's finished submodule kept a half-made
+    # parent (here: one without `ready`), and every later run of the process got an AttributeError
+    pkg = tmp_path / "lib" / "slow_pkg"
+    pkg.mkdir(parents=True)
+    (pkg / "__init__.py").write_text("import time\nfrom . import child\nend = time.monotonic() + 1.0\n"
+                                     "while time.monotonic() < end:\n    pass\nready = True\n")
+    (pkg / "child.py").write_text("import slow_pkg as parent\n\ndef ask():\n    return parent.ready\n")
+    monkeypatch.syspath_prepend(str(tmp_path / "lib"))
+    for name in ("slow_pkg", "slow_pkg.child"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    host = host_with(ImportingPlugin())
+    raw = small_experiment(timeout_s=0.2)
+    raw["runs"] = 1
+    raw["algorithms"] = [{"label": "Imp", "optimizer": "importing"}]
+    run_experiment(resolve_experiment(raw, host=host), tmp_path / "out", executor=SerialExecutor(host=host))
+    runs = ResultStore(tmp_path / "out", create=False).runs_frame()
+    assert (runs["status"] == "failed").all() and "time limit timeout_s = 0.2 s" in runs["error"].iloc[0]
+    import slow_pkg.child
+
+    assert slow_pkg.child.ask() is True  # the package is whole: the run stopped after its import
+
+
 def test_9_timeout_s_does_not_change_run_keys():
     from mtjo_bench.framework.runs import expand_runs
 
