@@ -11,8 +11,13 @@ the name cleaned up to letters, digits and ``_.+-``; names that clean up alike g
 The JSON file lists, per dimension (a "scenario"), every run with its instance, its
 evaluations and its best point; the ``.dat`` file holds the runs in the same order,
 each a header line ``evaluations raw_y`` followed by one line per improvement of the
-best value (IOHexperimenter's "improvement" trigger), from the run's stored trace.
-``raw_y`` is the objective value itself, not ``f - f_opt``.  Only finished
+best value (IOHexperimenter's "improvement" trigger), from the run's stored trace, and a
+last line at the run's final evaluation when that was no improvement, so a reader knows
+how long the run was.  As in the files ``ioh``'s own ``Analyzer`` writes (ioh 0.4.2, the
+version the JSON names), ``raw_y`` and the best ``y`` are ``f - f_opt`` (0 at the
+optimum), so IOHanalyzer's precision targets mean the same on every instance.  ioh's
+last line holds the last point's own value; the stored trace keeps best-so-far values
+only, so this one repeats the best (IOHanalyzer reads best-so-far either way).  Only finished
 single-agent runs of problems with a known optimum have a trace; other runs are
 left out and counted in the returned summary.  Runs with a BBOB problem keep
 BBOB's function ids and names; any other problem gets an id from 1000 to 65535 that a hash
@@ -31,7 +36,10 @@ from .errors import MtjoError
 from .report import UniqueNames
 from .store import ResultStore
 
-__all__ = ["IOHExport", "export_ioh"]
+__all__ = ["IOHExport", "export_ioh", "IOH_FORMAT_VERSION"]
+
+#: the ioh release whose Analyzer files the export writes (``tests/test_ioh_export.py`` compares)
+IOH_FORMAT_VERSION = "0.4.2"
 
 
 @dataclass(frozen=True)
@@ -91,7 +99,9 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
         dim = len(a["best_x"])
         trace = a["trace"]
         name = f"{rec.label} ({rec.experiment})" if rec.label in shared else rec.label
-        best = {"evals": int(trace[-1][0]), "y": float(trace[-1][1])}
+        f_opt = float(a["optimum"])
+        trace = [(int(e), float(y) - f_opt) for e, y in trace]  # precision: f - f_opt, as ioh logs it
+        best = {"evals": trace[-1][0], "y": trace[-1][1]}
         # the trace holds the best feasible value: its own point, or the final best when that is
         # feasible (then it is that point); a run stored before trace_x with an infeasible final
         # best has no known point for it, and none is written
@@ -120,7 +130,9 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
             lines = []
             for r in runs:
                 lines.append("evaluations raw_y")
-                lines.extend(f"{int(e)} {y!r}" for e, y in r["trace"])
+                lines.extend(f"{e} {y!r}" for e, y in r["trace"])
+                if r["evals"] > r["trace"][-1][0]:  # the run went on without improving: its length
+                    lines.append(f"{r['evals']} {r['trace'][-1][1]!r}")
             dat.write_text("\n".join(lines) + "\n", encoding="utf-8")
             files += 1
             n_runs += len(runs)
@@ -130,7 +142,7 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
                 "runs": [{"instance": r["instance"], "evals": r["evals"], "best": r["best"]} for r in runs],
             })
         meta = {
-            "version": "0.3.18", "suite": suite, "function_id": fid, "function_name": fname,
+            "version": IOH_FORMAT_VERSION, "suite": suite, "function_id": fid, "function_name": fname,
             "maximization": False, "algorithm": {"name": label, "info": "exported by mtjo-bench"},
             "attributes": ["evaluations", "raw_y"], "scenarios": scenarios,
         }

@@ -44,26 +44,65 @@ def exported(tmp_path_factory):
         details = store.run_details()
     dm = DataManager()
     dm.add_folder(str(tmp / "ioh"))
-    return details, dm
+    return details, dm, tmp / "ioh"
 
 
 def test_iohinspector_finds_the_same_runs_evaluations_and_final_values(exported):
-    details, dm = exported
+    details, dm, _ = exported
     ov = dm.overview
     assert len(ov) == len(details) == 2 * (8 + 1) * 2
     ours = sorted(
         (r.label, len(r.agents[0]["best_x"]), (r.config["problem"]["params"] if isinstance(r.config, dict) else r.config.problem.params).get("instance", 1),
-         r.agents[0]["evaluations"], r.agents[0]["fitness"])
+         r.agents[0]["evaluations"], r.agents[0]["fitness"] - r.agents[0]["optimum"])
         for r in details.itertuples())
     theirs = sorted(zip(ov["algorithm_name"], ov["dimension"], ov["instance"], ov["evals"], ov["best_y"]))
     assert [t[:4] for t in theirs] == [o[:4] for o in ours]
-    np.testing.assert_allclose([t[4] for t in theirs], [o[4] for o in ours], rtol=0, atol=0)
+    np.testing.assert_allclose([t[4] for t in theirs], [o[4] for o in ours], rtol=0, atol=0)  # f - f_opt
     assert set(ov.filter(pl.col("suite") == "BBOB")["function_id"]) == {1, 21}
     # a test function's id comes from its name and parameters, not from its place among the problems
     # (rastrigin was f1 in one export and f2 in another, and f1_sphere met BBOB's f1_Sphere)
     (fid,) = set(ov.filter(pl.col("suite") == "mtjo-bench")["function_id"])
     assert fid == _function_id('rastrigin:{"lower": null, "rotate": false, "shift": true, "upper": null}', set())
     assert 1000 <= fid <= 65535
+
+
+def test_the_files_are_those_ioh_itself_writes_for_the_same_points(exported, tmp_path):
+    """ioh's own Analyzer logs f - f_opt (the export wrote f, so targets differed per instance),
+    names its version, and ends a run with a line at its last evaluation."""
+    import json
+
+    import ioh
+
+    from mtjo_bench.framework.ioh_export import IOH_FORMAT_VERSION
+
+    details, dm, folder = exported
+    rec = next(r for r in details.itertuples() if r.label == "CMA-ES" and r.summary.get("function") == 21 and len(r.agents[0]["best_x"]) == 4)
+    a = rec.agents[0]
+    inst = (rec.config["problem"]["params"] if isinstance(rec.config, dict) else rec.config.problem.params)["instance"]
+    problem = ioh.get_problem(21, inst, 4)
+    logger = ioh.logger.Analyzer(root=str(tmp_path), folder_name="theirs", algorithm_name="x")
+    problem.attach_logger(logger)
+    problem(np.asarray(a["best_x"], float))
+    problem.reset()
+    logger.close()
+    theirs = json.loads(next((tmp_path / "theirs").glob("*.json")).read_text())
+    run = theirs["scenarios"][0]["runs"][0]
+    # ioh subtracts in its own arithmetic: the last bit may differ
+    assert run["best"]["y"] == pytest.approx(a["fitness"] - a["optimum"], rel=1e-12, abs=1e-12)
+    assert IOH_FORMAT_VERSION == theirs["version"]
+    ours = json.loads(next(folder.glob("CMA-ES/IOHprofiler_f21_*.json")).read_text())
+    assert set(ours) == set(theirs) and ours["attributes"] == theirs["attributes"]
+    assert set(ours["scenarios"][0]["runs"][0]) == set(run) and set(ours["scenarios"][0]["runs"][0]["best"]) == set(run["best"])
+    ys = [r["best"]["y"] for sc in ours["scenarios"] for r in sc["runs"]]
+    assert ys and all(y >= 0 for y in ys)  # f - f_opt of a minimisation never goes below 0
+
+
+def test_a_run_that_ends_without_improving_ends_with_a_line_at_its_last_evaluation(exported):
+    details, dm, _ = exported
+    data = dm.load(monotonic=False)
+    last = data.group_by("data_id").agg(pl.col("evaluations").max())
+    ov = dm.overview.join(last, on="data_id")
+    np.testing.assert_array_equal(ov["evaluations"].to_numpy(), ov["evals"].to_numpy())
 
 
 def test_a_test_functions_id_is_its_hash_unless_another_problem_of_the_export_has_it():
@@ -73,7 +112,7 @@ def test_a_test_functions_id_is_its_hash_unless_another_problem_of_the_export_ha
 
 
 def test_loaded_curves_end_at_the_stored_best_and_never_pass_the_budget(exported):
-    details, dm = exported
+    details, dm, _ = exported
     data = dm.load(monotonic=False)
     last = data.group_by("data_id").agg(pl.col("raw_y").min(), pl.col("evaluations").max(),
                                         pl.col("evaluations").min().alias("first"))
@@ -182,10 +221,10 @@ def test_the_exported_best_point_is_the_point_of_the_traced_value(tmp_path, host
     runs = [r for meta in sorted((tmp_path / "ioh").rglob("*.json"))
             for r in json.loads(meta.read_text())["scenarios"][0]["runs"]]
     assert len(runs) == len(agents) > 0
-    assert sorted(r["best"]["y"] for r in runs) == sorted(a["trace"][-1][1] for a in agents)
+    assert sorted(r["best"]["y"] for r in runs) == sorted(a["trace"][-1][1] - 0.25 for a in agents)  # f - f_opt
     for r in runs:
         x = np.asarray(r["best"]["x"])
-        assert x[0] >= 0.5 and (x**2).sum() == r["best"]["y"]  # a feasible point, whose value is the y
+        assert x[0] >= 0.5 and (x**2).sum() - 0.25 == r["best"]["y"]  # a feasible point, whose f - f_opt is the y
         assert not any(np.array_equal(x, a["best_x"]) for a in agents)
 
 
