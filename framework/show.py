@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .stats import CASE, block_ranks, first_alike, run_totals, summary_table
+from .stats import CASE, best_runs, block_ranks, first_alike, run_totals, summary_table
 
 if TYPE_CHECKING:  # pragma: no cover
     import pandas as pd
@@ -28,8 +28,9 @@ __all__ = ["results_table", "print_results", "show_folder"]
 def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
     """One row per (experiment, problem, label), in the experiment file's order.
 
-    Columns: experiment, problem, label, runs, failed, mean, median, best,
-    best_error (best minus the known optimum, summed over agents: ``f - f_opt`` of the
+    Columns: experiment, problem, label, runs, failed, mean, median, best (the total of the
+    best run as the reports pick it: the lowest total among the feasible runs, else among
+    all), best_feasible (whether that run is feasible), best_error (best minus the known optimum, summed over agents: ``f - f_opt`` of the
     best run; NaN where the problem knows no optimum), feasible_rate (0..1, NaN without
     a finished run), rank (average Friedman rank; NaN with fewer than two complete
     runs), same_as (the first label with the same configuration, i.e. the same run
@@ -57,18 +58,21 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
         if (exp, prob, orig) in ranks:
             ranks[(exp, prob, lab)] = ranks[(exp, prob, orig)]
     errors = _best_errors(runs, totals)
+    bests = {(b.experiment, b.problem, b.label): (float(b.total), bool(b.feasible))
+             for b in best_runs(totals).itertuples(index=False)} if len(totals) else {}
     rows = []
     for rec in summary.itertuples(index=False):
         key = (rec.experiment, rec.problem, rec.label)
         rows.append({
             "experiment": rec.experiment, "problem": rec.problem, "label": rec.label, "runs": rec.runs,
-            "failed": rec.failed, "mean": rec.mean, "median": rec.median, "best": rec.min,
+            "failed": rec.failed, "mean": rec.mean, "median": rec.median,
+            "best": bests.get(key, (float("nan"), False))[0], "best_feasible": bests.get(key, (0.0, False))[1],
             "best_error": errors.get(key, float("nan")), "infinite": rec.infinite,
             "feasible_rate": rec.feasible / rec.runs if rec.runs else float("nan"),
             "rank": ranks.get(key, float("nan")), "same_as": alias.get(key, ""),
         })
     return pd.DataFrame(rows, columns=["experiment", "problem", "label", "runs", "failed", "mean", "median",
-                                       "best", "best_error", "infinite", "feasible_rate", "rank", "same_as"])
+                                       "best", "best_feasible", "best_error", "infinite", "feasible_rate", "rank", "same_as"])
 
 
 def _best_errors(runs: "pd.DataFrame", totals: "pd.DataFrame") -> dict[tuple[str, str, str], float]:
@@ -150,7 +154,8 @@ def print_results(table: "pd.DataFrame", console: "Console",
             rank = "-" if math.isnan(r.rank) else f"{r.rank:.2f}"
             rank = f"[bold]{rank}[/bold]" if best_rank is not None and r.rank == best_rank else rank
             feas = "-" if math.isnan(r.feasible_rate) else f"{100 * r.feasible_rate:.0f} %"
-            best = _num(r.best_error if with_error else r.best)
+            best = _num(r.best_error) if with_error else _num(r.best) + (
+                " *" if math.isfinite(r.best) and not getattr(r, "best_feasible", True) else "")
             t.add_row(escape(r.label), runs, mean, _num(r.median), best, feas, rank)
         for (e, pr, lab), want in list(expected.items()):
             if (e, pr) == (exp, prob):  # a label of this problem with no run stored yet
@@ -168,7 +173,8 @@ def print_results(table: "pd.DataFrame", console: "Console",
     if incomplete:
         console.print("k/N = k of the N runs the experiment asks for are stored: it was interrupted or is still "
                       "running; rerun the same command to finish it", style="dim")
-    console.print("mean and median over the finite run totals (inf counted apart); best = lowest total; "
+    console.print("mean and median over the finite run totals (inf counted apart); best = lowest total of a feasible "
+                  "run (the reports' best run), or of any run where none is feasible, then marked *; "
                   "best - f_opt (in place of best where the problem knows its optimum) = the best feasible run's distance to "
                   "it (- without a feasible run); "
                   "feasible = share of runs with every agent feasible; rank = average Friedman rank (1 = best; a "

@@ -101,8 +101,20 @@ def test_results_table_statistics_match_the_summary():
     runs.loc[(runs["label"] == "A") & (runs["run"] == 0), "feasible"] = False  # ...made infeasible here
     t = results_table(runs).set_index("label")
     assert t.loc["A", "best_error"] == 1.0 and t.loc["B", "best_error"] == -1.0  # A: run 1 (4 - 3); B: run 1
+    # best is the reports' best run: feasible first (A's lower total 2.0 is now infeasible)
+    assert t.loc["A", "best"] == 4.0 and t.loc["A", "best_feasible"] and t.loc["B", "best"] == 2.0
     runs["feasible"] = False
-    assert results_table(runs)["best_error"].isna().all()  # no feasible run: no distance to the optimum
+    t = results_table(runs)
+    assert t["best_error"].isna().all()  # no feasible run: no distance to the optimum
+    assert t["best"].tolist() == [2.0, 2.0] and not t["best_feasible"].any()  # the lowest of all, marked
+    from rich.console import Console
+
+    from mtjo_bench.framework.show import print_results
+
+    console = Console(width=150, record=True, color_system=None)
+    print_results(t.assign(best_error=float("nan")), console)
+    rows = [line for line in console.export_text().splitlines() if line.startswith("│ ")]
+    assert len(rows) == 2 and all("│ 2 * │" in " ".join(r.split()) for r in rows), rows
 
 
 def test_labels_with_brackets_are_printed_whole_not_read_as_markup():
