@@ -145,6 +145,22 @@ def test_a_problem_no_run_solved_feasibly_is_said_under_the_mean_headline():
                                      "is ranked by cost.")
 
 
+def test_a_leader_by_mean_with_fewer_feasible_runs_is_said_so_under_the_fitness_rule():
+    # a penalised mean named TJO (1 of 6 feasible) ahead of PSO (2 of 6) without a word on feasibility
+    rep = FullReport(host=HOST)
+    rep.headlines = []
+    summary = pd.DataFrame({"problem": ["sea"] * 3, "label": ["PSO", "TJO", "RS"], "mean": [1158.0, 1120.0, 1515.0],
+                            "infinite": [0, 0, 0], "failed": [0, 0, 0], "runs": [6, 6, 6], "feasible": [2, 1, 0]})
+    rep._best_mean_headline("e", summary)
+    assert rep.headlines[0].endswith("TJO in 1 of 1 (sea).")
+    assert rep.headlines[1] == ("e: the comparison rule ranks an infeasible run by its penalised cost, and the leader "
+                                "by mean has fewer feasible runs than another algorithm in 1 of 1: sea: TJO has 1 "
+                                "feasible run(s) of 6, PSO 2 of 6.")
+    rep.headlines = []  # under feasibility first the means are of feasible runs only: nothing to add
+    rep._best_mean_headline("e", summary, feasibility_first=True)
+    assert len(rep.headlines) == 1
+
+
 def test_a_problem_whose_every_run_is_unscorable_is_not_said_to_hold_penalties():
     rep = FullReport(host=HOST)
     rep.headlines = []

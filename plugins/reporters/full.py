@@ -521,6 +521,7 @@ class FullReport(Reporter):
             return
         wins: dict[str, list[str]] = {}
         tied: list[str] = []
+        fewer: list[str] = []  # where the leader by mean has fewer feasible runs than another label
         unsolved = [str(prob) for prob, g in cases
                     if g["feasible"].sum() == 0 and (g["runs"].sum() + g["infinite"].sum()) > 0]
         for prob, g in cases:
@@ -532,6 +533,11 @@ class FullReport(Reporter):
                 tied.append(str(prob))  # no single lowest mean to name
                 continue
             wins.setdefault(lead["label"], []).append(str(prob))
+            most = g.sort_values("feasible", ascending=False, kind="stable").iloc[0]
+            if not feasibility_first and int(most["feasible"]) > int(lead["feasible"]):
+                fewer.append(f"{prob}: {lead['label']} has {int(lead['feasible'])} feasible run(s) of "
+                             f"{int(lead['runs'] + lead['failed'])}, {most['label']} {int(most['feasible'])} of "
+                             f"{int(most['runs'] + most['failed'])}")
         n = len(cases)
         ranked = sorted(wins.items(), key=lambda kv: -len(kv[1]))
         text = "; ".join(f"{lab} in {len(p)} of {n} ({', '.join(p)})" for lab, p in ranked)
@@ -539,6 +545,10 @@ class FullReport(Reporter):
             text += ("; " if text else "") + f"tied in {len(tied)} of {n} ({', '.join(tied)})"
         self.headlines.append(f"{exp}: fewest infinite or failed runs, then lowest mean total cost (a description "
                               f"of these runs, not a test): {text}.")
+        if fewer:
+            self.headlines.append(f"{exp}: the comparison rule ranks an infeasible run by its penalised cost, and "
+                                  f"the leader by mean has fewer feasible runs than another algorithm in "
+                                  f"{len(fewer)} of {n}: {'; '.join(fewer)}.")
         if unsolved:
             scored = {str(prob): int(g["runs"].sum()) > 0 for prob, g in cases}
             if feasibility_first:
