@@ -436,8 +436,10 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
     Columns: experiment, problem, reference, other, n_pairs (non-zero differences
     used), zeros, dropped (pairs missing a side, e.g. a failed run), ref_median,
     other_median, T_plus (ranks of ref - other > 0), p, p_holm (Holm over the others
-    within the case), a12 (= A12(other, ref) on the pairs the test uses: probability that a
-    reference run costs less; 0.5 is no effect), magnitude, outcome ("better"/"worse" when
+    within the case), a12 (= A12(other, ref): the probability that a reference run costs less than a
+    run of the other, ties counting half, each run against every run of the other over the
+    runs that have a partner (all runs when none failed; tied pairs included, which the
+    signed-rank test drops); 0.5 is no effect), magnitude, outcome ("better"/"worse" when
     p_holm < alpha and the pairs and A12 agree on the direction, "mixed" when they do not,
     else "not significant", or "too few pairs" when no p can reach alpha: :func:`_outcome`).
 
@@ -479,7 +481,8 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
                 continue
             x, y, dropped = _paired(grp, ref, other)
             res = signed_rank_test(x, y)
-            # on the pairs the test uses (a run whose partner failed is out); none: no effect size
+            # unpaired, over the runs with a partner (a run whose partner failed is out, a tied pair is in);
+            # none: no effect size
             a = vargha_delaney_a12(y, x) if x.size else float("nan")
             rs = rank_sum_test(xa, ya)
             case_rows.append({

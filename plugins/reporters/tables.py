@@ -181,7 +181,9 @@ def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> T
             "T_plus", "p", "p_holm", "a12", "magnitude", "outcome", "p_ranksum_holm", "ranksum_outcome", "disagree"]
     note = ("Signed-rank test on runs paired by run index (common random numbers), primary. n_pairs: non-zero "
             "differences used; zeros: tied pairs dropped; dropped: pairs missing a run. a12 = probability that a "
-            "run of the reference costs less than one of the other, on the pairs the test uses (0.5: no effect). "
+            "run of the reference costs less than one of the other (ties count half), each run against every run "
+            "of the other over the runs that have a partner: all runs when none failed, tied pairs included "
+            "(0.5: no effect). "
             "outcome: better/worse when p_holm < alpha and A12 and the paired differences point the same way, "
             "'mixed' when they do not; 'not significant' is not 'no difference', and 'too few pairs' means the "
             "problem's tests cannot reach alpha at all (the exact test's smallest p is 2 / 2^n, times the number "
