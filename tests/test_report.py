@@ -62,6 +62,19 @@ def folder(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.fixture(scope="module")
+def small_folder(tmp_path_factory) -> Path:
+    """Two small experiments with a built full report: for the tests that rebuild a copy of it
+    (a rebuild of ``folder`` costs ten seconds)."""
+    out = tmp_path_factory.mktemp("small_report")
+    for name in ("first", "second"):
+        raw = {**BASE, "name": name, "runs": 2, "problems": [{"name": "sphere", "params": {"dim": 2}}],
+               "algorithms": [{"label": "TJO", "optimizer": "tjo"}, {"label": "RS", "optimizer": "random_search"}]}
+        run_experiment(resolve_experiment(raw, host=HOST), out, executor=SerialExecutor(host=HOST))
+    build_reports(out, ["full"], host=HOST)
+    return out
+
+
 def test_full_report_files_and_sections(folder):
     root = folder / "report"
     md = (root / "report.md").read_text(encoding="utf-8")
@@ -267,9 +280,9 @@ def test_reference_comes_from_the_experiment_file(tmp_path):
 
 
 @pytest.mark.slow  # builds the full report three times, SVG twins included
-def test_cli_report_full_writes_html_and_svg_only_when_asked(folder, tmp_path, capsys):
+def test_cli_report_full_writes_html_and_svg_only_when_asked(small_folder, tmp_path, capsys):
     copy = tmp_path / "copy"
-    shutil.copytree(folder, copy)
+    shutil.copytree(small_folder, copy)
     assert main(["report", str(copy), "--reporter", "full"]) == 0
     assert "report.html" not in capsys.readouterr().out
     root = copy / "report"
@@ -341,11 +354,11 @@ def test_html_renders_in_headless_chromium(folder, tmp_path):
     assert dom.count("<table>") >= 10 and 'id="table-compare_wilcoxon_p"' in dom
 
 
-def test_an_interrupted_report_leaves_the_previous_one_whole(folder, tmp_path, monkeypatch):
+def test_an_interrupted_report_leaves_the_previous_one_whole(small_folder, tmp_path, monkeypatch):
     # the figures were deleted before the new ones were drawn: a Ctrl-C left report.md linking
     # figures that were gone (1 PNG of 11 in a user's trial)
     copy = tmp_path / "copy"
-    shutil.copytree(folder, copy)
+    shutil.copytree(small_folder, copy)
     root = copy / "report"
     before = {p.relative_to(root): p.read_bytes() for p in root.rglob("*") if p.is_file()}
     calls = []
@@ -434,13 +447,13 @@ def test_the_distance_figure_says_when_its_time_axis_is_nominal():
     assert [c for c in captions if "inter-UAV distance" in c][0].endswith("with its limits")
 
 
-def test_a_report_whose_move_into_place_fails_keeps_every_file_the_old_one_links(folder, tmp_path, monkeypatch):
+def test_a_report_whose_move_into_place_fails_keeps_every_file_the_old_one_links(small_folder, tmp_path, monkeypatch):
     # the old figures were deleted before the new ones were moved in: a move that failed
     # (a figures folder on another file system) left report.md linking nothing
     import mtjo_bench.plugins.reporters.full as full
 
     copy = tmp_path / "copy"
-    shutil.copytree(folder, copy)
+    shutil.copytree(small_folder, copy)
     root = copy / "report"
     (root / "figures" / "notes.txt").write_text("mine")  # not the reporter's: never touched
     real, calls = shutil.move, []
