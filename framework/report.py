@@ -19,7 +19,7 @@ if TYPE_CHECKING:  # pragma: no cover - the store (pandas) is loaded only when a
     from .store import ResultStore
 
 __all__ = ["Reporter", "ReporterOptions", "ReporterFailure", "UniqueNames", "build_reports", "DEFAULT_REPORTERS",
-           "FAILED_REPORTERS_DIR", "markdown_cell", "markdown_table"]
+           "FAILED_REPORTERS_DIR", "markdown_cell", "markdown_table", "incomplete_note"]
 
 #: reporters `mtjo-bench run` and `mtjo-bench report` use unless told otherwise
 DEFAULT_REPORTERS: tuple[str, ...] = ("markdown",)
@@ -72,6 +72,27 @@ def markdown_table(df: Any, cell: Callable[[Any], str] = str) -> str:
     for rec in df.itertuples(index=False):
         lines.append("| " + " | ".join(markdown_cell(cell(v)) for v in rec) + " |")
     return "\n".join(lines)
+
+
+def incomplete_note(experiment: str, runs: Any, expected: dict[tuple[str, str, str], int]) -> str | None:
+    """The sentence a report gives an experiment with fewer runs stored than it asks for (one
+    interrupted or still running), or ``None`` when every run is stored.
+
+    ``runs`` is a runs frame (:meth:`ResultStore.runs_frame`), ``expected`` is
+    :meth:`ResultStore.expected_runs`; a run counts once, finished or failed."""
+    want = {k: n for k, n in expected.items() if k[0] == experiment}
+    if not want:
+        return None
+    mine = runs[runs["experiment"] == experiment]
+    have = mine.groupby(["problem", "label"], sort=False)["run"].nunique().to_dict()
+    stored = sum(min(int(have.get((prob, lab), 0)), n) for (_, prob, lab), n in want.items())
+    total = sum(want.values())
+    if stored >= total:
+        return None
+    empty = [f"{lab} on {prob}" for (_, prob, lab) in want if not have.get((prob, lab))]
+    return (f"{experiment}: incomplete: {stored} of the {total} runs it asks for are stored (interrupted or still "
+            "running; rerun the same `mtjo-bench run` command to finish it), so every finding on it is of the "
+            "stored runs only" + (f"; no run stored yet of {', '.join(empty)}" if empty else "") + ".")
 
 
 class ReporterOptions(StrictModel):

@@ -194,11 +194,8 @@ def show_folder(folder: str | Path, console: "Console", experiment: str | None =
         names = store.experiments() if runs.empty and experiment is not None else None
         expected: dict[tuple[str, str, str], int] = {}
         if not runs.empty:
-            limits = store.run_limits()  # the runs each experiment asks for, as the frames count them
             shown = set(runs["experiment"])
-            for v in store.variants_frame().itertuples(index=False):
-                if v.experiment in shown:
-                    expected[(v.experiment, v.problem, v.label)] = limits.get(v.experiment, 0)
+            expected = {k: n for k, n in store.expected_runs().items() if k[0] in shown}
     if runs.empty:
         if names is not None and experiment not in names:
             from .errors import ConfigError

@@ -651,6 +651,15 @@ class ResultStore:
                 out[name] = int(cfg["runs"])
         return out
 
+    def expected_runs(self, experiment: str | None = None) -> dict[tuple[str, str, str], int]:
+        """(experiment, problem, label) -> the runs its experiment asks for, for every variant
+        (of ``experiment``), stored runs or not: what an interrupted experiment lacks is the
+        difference to the runs stored."""
+        limits = self.run_limits()
+        return {(v.experiment, v.problem, v.label): limits.get(v.experiment, 0)
+                for v in self.variants_frame().itertuples(index=False)
+                if experiment is None or v.experiment == experiment}
+
     def _frame(self, read: Callable[[str | None], pd.DataFrame], experiment: str | None) -> pd.DataFrame:
         """The frame ``read`` builds, read once per database state: a report's reporters share the reads.
 

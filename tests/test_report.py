@@ -521,3 +521,29 @@ def test_the_file_order_of_a_grid_of_many_parameters_is_recovered_from_its_label
     stored = dict(sorted(given.items()))  # as the store gives the sweep back
     assert list(_grid_order("B", stored, labels)) == names
     assert list(_grid_order("B", stored, ["B"])) == sorted(names)  # nothing stored to read it from
+
+
+def test_a_report_of_an_interrupted_experiment_says_what_is_not_stored(tmp_path):
+    # the report named a leader over the runs stored without a word that most were missing
+    import sqlite3
+
+    from mtjo_bench.framework.store import DB_NAME
+
+    raw = {**BASE, "name": "cut", "runs": 3,
+           "problems": [{"name": "sphere", "params": {"dim": 2}}, {"name": "rastrigin", "params": {"dim": 2}}],
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"}, {"label": "RS", "optimizer": "random_search"}]}
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    build_reports(tmp_path, ["full", "markdown"], host=HOST)
+    assert "incomplete" not in (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    assert "incomplete" not in (tmp_path / "summary.md").read_text(encoding="utf-8")
+    with sqlite3.connect(tmp_path / DB_NAME) as con:  # what an interrupt leaves: some runs not stored
+        hashes = dict(con.execute("SELECT problem || ':' || label, config_hash FROM variants").fetchall())
+        con.execute("DELETE FROM runs WHERE config_hash = ? AND run_index = 2", (hashes["sphere:TJO"],))
+        con.execute("DELETE FROM runs WHERE config_hash = ?", (hashes["rastrigin:RS"],))
+    build_reports(tmp_path, ["full", "markdown"], host=HOST)
+    said = ("cut: incomplete: 8 of the 12 runs it asks for are stored (interrupted or still running; rerun the same "
+            "`mtjo-bench run` command to finish it), so every finding on it is of the stored runs only; no run "
+            "stored yet of RS on rastrigin.")
+    head = (tmp_path / "report" / "report.md").read_text(encoding="utf-8").split("## Experiment")[0]
+    assert f"- {said}" in head
+    assert f"- {said}" in (tmp_path / "summary.md").read_text(encoding="utf-8")

@@ -34,7 +34,7 @@ import pandas as pd
 from mtjo_bench.framework import stats
 from mtjo_bench.framework.config import algorithm_of, sweep_setting, sweep_variants
 from mtjo_bench.framework.registry import PluginHost
-from mtjo_bench.framework.report import Reporter, UniqueNames
+from mtjo_bench.framework.report import Reporter, UniqueNames, incomplete_note
 from mtjo_bench.framework.runconfig import AlgorithmConfig
 from mtjo_bench.framework.store import ResultStore
 
@@ -370,7 +370,11 @@ class FullReport(Reporter):
             history = cache(store.history_frame)
             details = store.run_details()
             variants = store.variants_frame()
+            expected = store.expected_runs()
             for exp in store.experiments():
+                note = incomplete_note(exp, runs, expected)
+                if note:  # before the experiment's own findings: they are of part of its runs
+                    self.headlines.append(note)
                 if (runs["experiment"] == exp).any():
                     self._experiment(body, exp, store.experiment_config(exp), runs[runs["experiment"] == exp],
                                      cache(partial(_experiment_history, history, exp)),

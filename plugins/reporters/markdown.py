@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from mtjo_bench.framework.report import Reporter, markdown_table
+from mtjo_bench.framework.report import Reporter, incomplete_note, markdown_table
 from mtjo_bench.framework.stats import run_totals, summary_table
 from mtjo_bench.framework.store import ResultStore
 
@@ -38,6 +38,9 @@ class MarkdownSummary(Reporter):
             parts.append("No runs stored yet.")
         else:
             table = summary_table(runs)
+            expected = store.expected_runs()
+            notes = [n for n in (incomplete_note(e, runs, expected) for e in dict.fromkeys(table["experiment"])) if n]
+            parts += [f"- {n}" for n in notes] + ([""] if notes else [])
             for (exp, prob), grp in table.groupby(["experiment", "problem"], sort=False):
                 parts += [f"## {exp}: {prob}", "", _md(grp.drop(columns=["experiment", "problem"])), ""]
         target = out_dir / "summary.md"
