@@ -629,6 +629,10 @@ class Search:
                 _call_plugin("strategy", s, "setup", None, _STRATEGY_FIX, st, ctx)
             self._histories[i].append((0, ctx.evaluations, st.best_f, st.best_v))
 
+    def evaluations_so_far(self) -> int:
+        """Function evaluations spent so far, summed over the agents (at any point, a failure's too)."""
+        return int(sum(c.evaluations for c in self.contexts))
+
     def active_agents(self) -> list[int]:
         """Agents that take part in the next iteration (none once the budget is spent)."""
         self._require_setup()
@@ -716,16 +720,21 @@ def run_search(
     bound_handling: BoundHandling = "clip",
     on_iteration: Callable[[int], None] | None = None,
     epsilon: EpsilonSchedule | None = None,
+    on_start: Callable[[Search], None] | None = None,
 ) -> RunOutcome:
     """Run one independent search to the end of its budget (a driver over :class:`Search`).
 
     One optimizer (and strategy list, and generator) per agent; agents are updated in
     turn within each iteration, and a candidate of agent ``i`` is scored against the
-    current best of every other agent.  ``on_iteration(t)`` is called after each iteration.
+    current best of every other agent.  ``on_iteration(t)`` is called after each iteration;
+    ``on_start(search)`` once before the initial populations, so a caller can read
+    :meth:`Search.evaluations_so_far` of a search that raised.
     """
     search = Search(problem=problem, optimizers=optimizers, strategies=strategies, budget=budget,
                     population=population, rngs=rngs, comparison=comparison, bound_handling=bound_handling,
                     epsilon=epsilon)
+    if on_start is not None:
+        on_start(search)
     search.setup()
     while search.step():
         if on_iteration is not None:

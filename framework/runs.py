@@ -261,6 +261,7 @@ def _execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
     """:func:`execute_run` in the working folder it was called in, with the global generators seeded."""
     version = package_version()
     reached = [0]  # iterations completed, stored with a failed run
+    searches: list = []  # the run's Search, whose evaluations a failed run is stored with
     try:
         problem, optimizers, strategies, rngs = build_run(spec, host)
         cfg = spec.config
@@ -274,12 +275,14 @@ def _execute_run(spec: RunSpec, host: PluginHost) -> RunResult:
             outcome = run_search(
                 problem, optimizers, strategies, cfg.budget, cfg.algorithm.population, rngs,
                 comparison=cfg.comparison, bound_handling=cfg.bound_handling, on_iteration=on_iteration,
+                on_start=searches.append,
             )
     except (KeyboardInterrupt, GeneratorExit):  # Ctrl-C and SIGTERM (cli._Terminated) stop the experiment
         raise
     except BaseException:  # noqa: BLE001 - a plugin's failure is data, sys.exit() included: stored with its traceback
+        spent = searches[0].evaluations_so_far() if searches else 0
         return RunResult(spec=spec, status="failed", error=traceback.format_exc(), iterations=reached[0],
-                         progress_known=True, version=version)
+                         evaluations=spent, progress_known=True, version=version)
     try:
         agents, summary = storable(spec.config.problem.name, problem, outcome)
     except UnstorableValue as e:

@@ -89,8 +89,8 @@ class RunRecord:
     total_fitness: float | None  # sum over agents; inf if any is not finite; None if failed
     agents_json: str
     summary_json: str
-    iterations: int
-    evaluations: int
+    iterations: int | None
+    evaluations: int | None
     wall_time: float
     version: str
     host: str  # machine name
@@ -100,6 +100,7 @@ class RunRecord:
     def from_result(cls, res: RunResult) -> "RunRecord":
         s: RunSpec = res.spec
         total = None
+        known = res.status == "ok" or res.progress_known
         if res.status == "ok":
             fits = [float(a["fitness"]) for a in res.agents]
             total = math.fsum(fits) if all(math.isfinite(f) for f in fits) else math.inf
@@ -108,8 +109,9 @@ class RunRecord:
             problem=s.problem_label, label=s.label, params_json=_dumps(s.config.as_dict()),
             seed_entropy=str(s.seed_entropy), spawn_key=_dumps(list(s.spawn_key)), status=res.status,
             error=res.error, total_fitness=total, agents_json=_dumps(res.agents), summary_json=_dumps(res.summary),
-            iterations=res.iterations, evaluations=res.evaluations, wall_time=res.wall_time, version=res.version,
-            host=platform.node(), finished=time.time(),
+            # a failed run whose progress is unknown (its worker died) has no counts: NULL, not 0
+            iterations=res.iterations if known else None, evaluations=res.evaluations if known else None,
+            wall_time=res.wall_time, version=res.version, host=platform.node(), finished=time.time(),
         )
 
 

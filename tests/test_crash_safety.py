@@ -773,6 +773,9 @@ def _check_dying_worker(tmp_path: Path, env: dict[str, str], executor: str, runs
     errors = runs_frame.loc[runs_frame.label == "dies", "error"]
     assert errors.str.contains("worker process died while executing this run").all(), errors.tolist()
     assert integrity(out / DB_NAME) == "ok"
+    with ResultStore(out, create=False) as store:  # what it spent is unknown: no count, not 0
+        dead = store.runs_frame().query("label == 'dies'")
+    assert dead["iterations"].isna().all() and dead["total_evaluations"].isna().all(), dead
     return errors.iloc[0]
 
 

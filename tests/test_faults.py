@@ -984,6 +984,9 @@ def test_9_a_run_past_timeout_s_is_failed_and_the_others_go_on(tmp_path, host_wi
     assert summary.failed == 3 and (slow["status"] == "failed").all()
     assert (runs[runs["label"] == "RS"]["status"] == "ok").all()
     assert all("time limit timeout_s = 0.5 s" in e and where in e for e in slow["error"])
+    # a failed run keeps what it spent: its iterations and evaluations agree (evaluations read 0)
+    pop = raw["population"]
+    assert (slow["total_evaluations"] >= pop * (slow["iterations"] + 1)).all(), slow[["iterations", "total_evaluations"]]
 
 
 class ImportingPlugin:
