@@ -158,3 +158,14 @@ def test_told_values_keep_the_best_real_and_push_infinite_rows_above_the_worst()
     assert ranks[3] < ranks[1]
     none_finite = told_values(np.full(3, np.inf), np.array([0.3, 0.1, 0.2]), "fitness", ranks=False)
     assert sorted(none_finite.tolist()) == [0.0, 1.0, 2.0]  # no finite value: ranks
+
+
+def test_cmaes_runs_in_one_dimension():
+    # pycma's per-coordinate scales failed in 1-D (IndexError in _stds_into_limits): 3 of 4 runs failed
+    raw = {"name": "cma_1d", "runs": 4, "seed": 1, "population": 10, "budget": {"evaluations": 1500},
+           "problem": {"name": "sphere", "params": {"dim": 1}},
+           "algorithms": [{"label": "CMA-ES", "optimizer": "cmaes"}]}
+    results = [execute_run(spec, get_host()) for spec in expand_runs(resolve_experiment(raw, host=get_host()))]
+    assert all(r.status == "ok" for r in results), [r.error[-300:] for r in results]
+    gaps = [r.agents[0]["fitness"] - r.agents[0]["optimum"] for r in results]
+    assert all(r.evaluations == 1500 for r in results) and max(gaps) < 1e-8, gaps

@@ -61,10 +61,15 @@ class CMAESParams(OptimizerParams):
 
 def cma_options(rng: np.random.Generator, lower: np.ndarray, upper: np.ndarray, popsize: int) -> dict:
     """The pycma options the adapter uses (also what a direct pycma run needs to match it)."""
+    span = upper - lower
     return {
         "popsize": int(popsize),
         "bounds": [lower.tolist(), upper.tolist()],
-        "CMA_stds": (upper - lower).tolist(),
+        # per-coordinate scales from 2-D up.  pycma's 1-D path fails where it scales or caps a
+        # coordinate's std (_stds_into_limits: IndexError, then "not yet initialized"): in 1-D the
+        # scale is a plain factor on sigma0 (cma_sigma0) and the cap at a share of the bounds'
+        # range is left out (the bounds still hold every point)
+        **({"CMA_stds": span.tolist()} if span.size > 1 else {"maxstd": math.inf}),
         "randn": lambda *shape: rng.standard_normal(shape),
         "seed": math.nan,
         "maxfevals": math.inf,
@@ -73,6 +78,12 @@ def cma_options(rng: np.random.Generator, lower: np.ndarray, upper: np.ndarray, 
         "verb_log": 0,
         "verb_disp": 0,
     }
+
+
+def cma_sigma0(sigma0: float, lower: np.ndarray, upper: np.ndarray) -> float:
+    """pycma's initial step: ``sigma0`` in units of the span, which ``CMA_stds`` carries from 2-D
+    up and this factor carries in 1-D (see :func:`cma_options`)."""
+    return float(sigma0) if lower.size > 1 else float(sigma0) * float(upper[0] - lower[0])
 
 
 class CMAES(Optimizer):
@@ -89,7 +100,7 @@ class CMAES(Optimizer):
         opts = cma_options(state.rng, state.lower, state.upper, state.n)
         if ranks:  # told values are ranks: function-value criteria would fire on their flat best
             opts.update(tolfun=0.0, tolfunhist=0.0, tolstagnation=math.inf)
-        return cma.CMAEvolutionStrategy(x0.tolist(), p.sigma0, opts)
+        return cma.CMAEvolutionStrategy(x0.tolist(), cma_sigma0(p.sigma0, state.lower, state.upper), opts)
 
     def setup(self, state, ctx) -> None:
         if state.n < 2:
