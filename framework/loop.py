@@ -111,6 +111,9 @@ class Context:
         self._trace_best = np.inf
         #: the point of the trace's last value (the best feasible point evaluated so far)
         self.trace_x: np.ndarray | None = None
+        #: (positions, fitness, violation) of every batch evaluated since the optimizer's step began:
+        #: an Evaluated the step returns must consist of these rows (:func:`_genuine`)
+        self._issued: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
 
     @property
     def comparison(self) -> Comparator:
@@ -166,6 +169,7 @@ class Context:
                                  allowed)
             if self.trace is not None:
                 self._record(X[:allowed], ev)
+            self._issued.append((X[:allowed].copy(), ev.fitness.copy(), ev.violation.copy()))
             self.evaluations += allowed
         else:
             ev = Evaluation(np.empty(0), np.empty(0), {})
@@ -475,6 +479,35 @@ def _checked(opt: Optimizer, X: Any, st: SearchState, t: int) -> np.ndarray:
     return A
 
 
+#: iterations in a row an agent may evaluate nothing under an evaluation-only budget (then the run fails)
+IDLE_LIMIT = 1000
+
+
+def _genuine(opt: Optimizer, cand: Evaluated, issued: list[tuple[np.ndarray, np.ndarray, np.ndarray]], t: int,
+             st: SearchState) -> None:
+    """Refuse an Evaluated from ``step()`` with an evaluated row that no ``ctx.evaluate`` call of
+    this step gave and that is no row of the population or of the personal bests with its own
+    values (a row kept as it is): values made up, or positions changed after their evaluation
+    (outside the bounds, say), would enter the population, the bests and the history unscored."""
+    rows = np.flatnonzero(np.asarray(cand.evaluated, dtype=bool))
+    if rows.size == 0:
+        return
+    known: dict[bytes, list[tuple[float, float]]] = {}
+    for X, f, v in [*issued, (st.X, st.fitness, st.violation), (st.pbest_X, st.pbest_f, st.pbest_v)]:
+        for x, fi, vi in zip(np.ascontiguousarray(X, dtype=float), f, v):
+            known.setdefault(x.tobytes(), []).append((float(fi), float(vi)))
+    X = np.ascontiguousarray(cand.X, dtype=float)
+    for r in rows:
+        pairs = known.get(X[r].tobytes())
+        if pairs is None or (float(cand.fitness[r]), float(cand.violation[r])) not in pairs:
+            what = "position" if pairs is None else "fitness or violation"
+            raise ValueError(
+                f"optimizer {opt.name!r} (iteration {t}): step() returned an Evaluated whose row {int(r)} is marked "
+                f"evaluated, but its {what} is not one ctx.evaluate() gave in this step (nor a population row's): "
+                "return the rows ctx.evaluate() returned (combined with Evaluated.where if need be), or plain "
+                "positions for the framework to evaluate")
+
+
 def _initial_state(problem: Problem, agent: int, population: int, rng: np.random.Generator,
                    comparison: Comparator | str = "fitness") -> SearchState:
     """A not yet evaluated population of ``agent`` (every value "unset": ``+inf``).
@@ -601,6 +634,7 @@ class Search:
         self.contexts: list[Context] = []
         self._histories: list[list[tuple[int, int, float, float]]] = [[] for _ in range(m)]
         self._start: float | None = None
+        self._idle = [0] * m  # per agent: iterations in a row without an evaluation
 
     def setup(self) -> None:
         """Sample every agent's initial population, then evaluate them in turn.
@@ -662,9 +696,21 @@ class Search:
             if self.comparison.epsilon is not None:
                 _set(st, "comparison", self.comparison.epsilon.level(self._eps0[i], st.progress))
             best_before = (st.best_f, st.best_v)
+            ctx._issued = []
+            spent = ctx.evaluations
             out = _call_plugin("optimizer", opt, "step", t, _OPTIMIZER_FIX, st, ctx)
-            cand = out if isinstance(out, Evaluated) else ctx._evaluate(_checked(opt, out, st, t))
-            _checked(opt, cand.X, st, t)
+            if isinstance(out, Evaluated):
+                cand = out
+                _checked(opt, cand.X, st, t)
+                _genuine(opt, cand, ctx._issued, t, st)
+            else:
+                cand = ctx._evaluate(_checked(opt, out, st, t))
+            ctx._issued = []
+            self._idle[i] = 0 if ctx.evaluations > spent else self._idle[i] + 1
+            if self._idle[i] >= IDLE_LIMIT and T is None:
+                raise ValueError(f"optimizer {opt.name!r} (iteration {t}): step() evaluated no point in {IDLE_LIMIT:,} "
+                                 "iterations in a row, so an evaluation budget would never be spent: evaluate "
+                                 "candidates with ctx.evaluate() or return new positions")
             ctx.accept(np.arange(st.n), cand, force=opt.selection == "replace")
             for s in self.strategies[i]:
                 _call_plugin("strategy", s, "after_update", t, _STRATEGY_FIX, st, ctx)

@@ -194,3 +194,75 @@ def test_positions_from_array_likes_convert_and_a_ragged_list_is_named():
         _returned_array("optimizer 'x': step()", [[1.0, 2.0, 3.0], [1.0, 2.0]], (2, 3), "m", "w")
     with pytest.raises(TypeError, match=r"^optimizer 'x': step\(\) returned booleans, not real numbers"):
         _returned_array("optimizer 'x': step()", np.array([True, 1.0], dtype=object), (2,), "m", "w")
+
+
+# ---------------------------------------------------------------- an optimizer's own Evaluated
+from mtjo_bench.framework.optimizer import Evaluated, Optimizer  # noqa: E402
+from mtjo_bench.framework.problem import Evaluation  # noqa: E402
+
+
+class Returning(Optimizer):
+    """step() hands back an Evaluated built by ``make(state, ctx)``."""
+
+    name = "returning"
+    make: object = None
+
+    def step(self, state, ctx):
+        return type(self).make(state, ctx)
+
+
+def _made_up(state, ctx):  # values nobody computed
+    return Evaluated(state.X.copy(), Evaluation(np.zeros(state.n), np.zeros(state.n), {}), np.ones(state.n, bool))
+
+
+def _moved(state, ctx):  # evaluated, then moved outside the bounds
+    ev = ctx.evaluate(state.lower + state.rng.random(state.X.shape) * state.span)
+    return Evaluated(ev.X + 10 * state.span, Evaluation(ev.fitness, ev.violation, {}), ev.evaluated)
+
+
+def _kept_and_evaluated(state, ctx):  # half new (evaluated here), half the population's own rows
+    ev = ctx.evaluate(state.lower + state.rng.random(state.X.shape) * state.span)
+    keep = np.arange(state.n) % 2 == 0
+    current = Evaluated(state.X.copy(), Evaluation(state.fitness.copy(), state.violation.copy(), {}),
+                        np.ones(state.n, bool))
+    return ev.where(~keep, current)
+
+
+def _nothing(state, ctx):  # never evaluates: an evaluation budget would never be spent
+    return Evaluated(state.X.copy(), Evaluation(state.fitness.copy(), state.violation.copy(), {}),
+                     np.zeros(state.n, bool))
+
+
+@pytest.mark.parametrize("make, says", [
+    (_made_up, "row 0 is marked evaluated, but its fitness or violation is not one ctx.evaluate() gave"),
+    (_moved, "row 0 is marked evaluated, but its position is not one ctx.evaluate() gave"),
+])
+def test_an_evaluated_that_ctx_evaluate_did_not_give_fails_the_run(monkeypatch, make, says):
+    # made-up values were stored as the run's history (best 0.0 where the re-scored best was 15818),
+    # moved positions as its best (outside the bounds)
+    monkeypatch.setattr(Returning, "make", staticmethod(make))
+    with pytest.raises(ValueError) as info:
+        run_search(_sphere(), [Returning(Returning.Params())], [[]], Budget(iterations=3), 6,
+                   [np.random.default_rng(0)])
+    msg = str(info.value)
+    assert msg.startswith("optimizer 'returning' (iteration 1): step() returned an Evaluated whose ") and says in msg
+
+
+def test_an_evaluated_of_new_and_kept_rows_is_accepted(monkeypatch):
+    monkeypatch.setattr(Returning, "make", staticmethod(_kept_and_evaluated))
+    out = run_search(_sphere(), [Returning(Returning.Params())], [[]], Budget(iterations=4), 6,
+                     [np.random.default_rng(0)])
+    assert out.iterations == 4 and out.evaluations == 6 * 5
+
+
+def test_an_optimizer_that_never_evaluates_fails_instead_of_looping_forever(monkeypatch):
+    from mtjo_bench.framework.loop import IDLE_LIMIT
+
+    monkeypatch.setattr(Returning, "make", staticmethod(_nothing))
+    with pytest.raises(ValueError) as info:
+        run_search(_sphere(), [Returning(Returning.Params())], [[]], Budget(evaluations=100), 6,
+                   [np.random.default_rng(0)])
+    assert f"step() evaluated no point in {IDLE_LIMIT:,} iterations in a row" in str(info.value)
+    out = run_search(_sphere(), [Returning(Returning.Params())], [[]], Budget(iterations=5), 6,
+                     [np.random.default_rng(0)])  # an iteration budget ends it anyway: nothing to refuse
+    assert out.iterations == 5 and out.evaluations == 6

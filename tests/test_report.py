@@ -433,7 +433,7 @@ def test_the_distance_figure_says_when_its_time_axis_is_nominal():
     captions = []
     rep._fig = lambda doc, stem, caption, *args: captions.append(caption)
     rep._tab = lambda doc, table: None
-    pdata = SimpleNamespace(environment=None, fleet=None, paths={}, limits={},
+    pdata = SimpleNamespace(environment=None, fleet=None, paths={}, limits={}, infeasible=[],
                             distances={"A": {}, "B": {}},
                             summaries={lab: {"names": ["u1", "u2"], "lengths": [1.0, 2.0], "arrival_time": 0.5,
                                              "windows_intersect": lab == "A"} for lab in "AB"})
