@@ -60,3 +60,28 @@ def test_committed_report_rebuilds_byte_identically(tmp_path):
     assert missing == [] and differ == [], (
         f"the committed report is not what the committed results give: {len(missing)} missing, "
         f"{len(differ)} different (first: {(missing + differ)[:5]}); regenerate reports/paper")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["paper", "fleets", "bbob"])
+def test_committed_results_hold_the_experiment_files_as_they_are(tmp_path, name):
+    """Rerunning a committed report's command must leave its archive as it is: the definitions
+    stored in it are those the experiment files resolve to now (the paper archive lacked a
+    report option added to its files later, so the README's rerun rewrote it)."""
+    import json
+
+    from mtjo_bench.framework.config import load_experiment
+    from mtjo_bench.framework.experiment import _stored_config
+
+    folder = ROOT / "reports" / name
+    if not (folder / ARCHIVE_NAME).is_file():
+        pytest.skip(f"no committed archive in reports/{name}")
+    shutil.copy2(folder / ARCHIVE_NAME, tmp_path / ARCHIVE_NAME)
+    load_archive(tmp_path)
+    with ResultStore(tmp_path, create=False) as store:
+        sources = dict(store.conn.execute("SELECT name, source FROM experiments").fetchall())
+        stored = {exp: store.experiment_config(exp) for exp in sources}
+    assert sources
+    for exp, source in sources.items():
+        now = json.loads(json.dumps(_stored_config(load_experiment(ROOT / source, host=HOST))))
+        assert now == stored[exp], f"reports/{name}: {exp} ({source}) changed since it was run: rerun its command"
