@@ -38,6 +38,13 @@ def _host():
     return get_host()
 
 
+def preset_summary(preset: Preset, desc: str) -> str:
+    """``list``'s description of a preset: what it is made of, then its own words."""
+    strategies = ", ".join(s for s, _ in preset.strategies)
+    made = f"preset of {preset.optimizer}" + (f" + {strategies}" if strategies else " (no strategies)")
+    return f"{made}. {desc}" if desc else f"{made}."
+
+
 def _cmd_list(args: argparse.Namespace) -> int:
     from rich.table import Table
 
@@ -52,7 +59,7 @@ def _cmd_list(args: argparse.Namespace) -> int:
         for e in reg.entries():
             desc = e.summary
             if isinstance(e.obj, Preset):
-                desc = f"preset of {e.obj.optimizer} + {', '.join(s for s, _ in e.obj.strategies)}. {desc}"
+                desc = preset_summary(e.obj, desc)
             rows.append((e.name, e.package, e.plugin, desc))
         if narrow:
             table = Table(title=_PLURAL[kind], title_justify="left", show_header=False, box=None,

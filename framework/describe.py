@@ -11,7 +11,7 @@ from __future__ import annotations
 import textwrap
 from typing import TYPE_CHECKING, Any
 
-from .docgen import field_constraints, field_default, type_name
+from .docgen import field_constraints, field_default, plain, type_name
 from .errors import PluginError
 from .registry import KINDS, Entry, PluginHost, Preset
 
@@ -58,7 +58,7 @@ def _params_table(title: str, model: Any, overrides: dict[str, Any] | None = Non
         t.add_column(col, overflow="fold", no_wrap=col == "parameter")
     for n, typ, rng, default, desc in parameter_rows(model):
         if overrides and n in overrides:
-            default = f"{overrides[n]!r} (preset; plain default {default})"
+            default = f"{plain(overrides[n])!r} (preset; plain default {default})"
         t.add_row(*map(escape, (n, typ, rng or "-", str(default), desc)))
     return t
 

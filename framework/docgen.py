@@ -6,7 +6,10 @@ file differs from what the registered plugins say.
 
 from __future__ import annotations
 
+import enum
 import sys
+import types
+import typing
 from typing import Any
 
 from pydantic import BaseModel
@@ -17,9 +20,30 @@ from .registry import PluginHost, Preset, get_host
 __all__ = ["parameters_markdown", "field_constraints", "field_default", "type_name"]
 
 
+def _choices(ann: Any) -> list[Any] | None:
+    """The values an enum or ``Literal`` annotation (or an optional one) allows, else None."""
+    if isinstance(ann, type) and issubclass(ann, enum.Enum):
+        return [m.value for m in ann]
+    if typing.get_origin(ann) is typing.Literal:
+        return list(typing.get_args(ann))
+    if typing.get_origin(ann) in (typing.Union, types.UnionType):
+        found = [c for a in typing.get_args(ann) if a is not type(None) for c in (_choices(a) or [])]
+        return found or None
+    return None
+
+
+def plain(value: Any) -> Any:
+    """An enum member as its value (what a TOML file writes), anything else as it is."""
+    return value.value if isinstance(value, enum.Enum) else value
+
+
 def field_constraints(field: Any) -> str:
-    """The range of a pydantic field as text, e.g. ``>= 1, <= 200`` (empty when unconstrained)."""
+    """The range of a pydantic field as text, e.g. ``>= 1, <= 200`` or ``one of 'a', 'b'``
+    (empty when unconstrained)."""
     parts = []
+    choices = _choices(field.annotation)
+    if choices is not None and isinstance(field.annotation, type):  # an enum: its values are nowhere else
+        parts.append("one of " + ", ".join(repr(c) for c in choices))
     for m in field.metadata:
         for attr, sym in (("ge", ">="), ("gt", ">"), ("le", "<="), ("lt", "<"),
                           ("min_length", "min length"), ("max_length", "max length")):
@@ -30,7 +54,10 @@ def field_constraints(field: Any) -> str:
 
 
 def type_name(ann: Any) -> str:
-    """A readable name of a field's type annotation."""
+    """A readable name of a field's type annotation (an enum: the type of its values)."""
+    if isinstance(ann, type) and issubclass(ann, enum.Enum):
+        kinds = {type(m.value).__name__ for m in ann}
+        return kinds.pop() if len(kinds) == 1 else "choice"
     s = getattr(ann, "__name__", None) if isinstance(ann, type) else None
     s = s or str(ann).replace("typing.", "")
     return s.replace("|", "or").replace("NoneType", "None")
@@ -41,8 +68,8 @@ def field_default(field: Any) -> str:
     if field.default is PydanticUndefined and field.default_factory is None:
         return "required"
     if field.default_factory is not None:
-        return repr(field.default_factory())
-    return repr(field.default)
+        return repr(plain(field.default_factory()))
+    return repr(plain(field.default))
 
 
 def _model_table(model: type[BaseModel]) -> list[str]:

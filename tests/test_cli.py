@@ -489,3 +489,27 @@ def test_show_lists_experiments_in_the_stores_order_as_the_report_does(tmp_path)
     with ResultStore(tmp_path, create=False) as store:
         assert store.experiments() == ["zeta", "alpha"]
     assert text.index("zeta: ") < text.index("alpha: "), text
+
+
+def test_describe_shows_an_enum_parameter_by_its_values_and_list_a_preset_without_strategies():
+    # the type read 'Init', the range '-', the default "<Init.population: 'population'>"; a preset with
+    # no strategies read "preset of nm + . ..."
+    import enum
+
+    from pydantic import Field
+
+    from mtjo_bench.framework.cli import preset_summary
+    from mtjo_bench.framework.describe import parameter_rows
+    from mtjo_bench.framework.optimizer import OptimizerParams
+    from mtjo_bench.framework.registry import Preset
+
+    class Init(str, enum.Enum):
+        population = "population"
+        axis = "axis"
+
+    class P(OptimizerParams):
+        init: Init = Field(Init.population, description="where to start")
+
+    assert parameter_rows(P) == [("init", "str", "one of 'population', 'axis'", "'population'", "where to start")]
+    bare = Preset(name="nm_plain", optimizer="nm")
+    assert preset_summary(bare, "Nelder-Mead.") == "preset of nm (no strategies). Nelder-Mead."
