@@ -29,7 +29,7 @@ from pydantic import AfterValidator, BaseModel, Field, StringConstraints, Valida
 
 from .errors import ConfigError, MtjoError
 from .models import StrictModel, fits, invalid_defaults
-from .optimizer import FRAMEWORK_HOOKS
+from .optimizer import FRAMEWORK_HOOKS, missing_module
 from .problem import bounds_error
 from .registry import PluginHost, Preset, plugin_versions
 from .runconfig import (
@@ -96,7 +96,7 @@ class AlgorithmEntry(StrictModel):
     optimizer: str
     params: dict[str, Any] = Field(default_factory=dict)
     strategies: list[StrategyEntry] = Field(default_factory=list)
-    population: int | None = Field(None, ge=2)
+    population: int | None = Field(None, ge=2, le=1_000_000)
     budget: BudgetModel | None = Field(
         None, description="this algorithm's own budget, replacing the experiment's (e.g. plain TJO given "
                           "the evaluations another variant spends)")
@@ -326,13 +326,19 @@ def _pattern_fix(loc: Sequence[Any], value: Any, pattern: str) -> str:
                           re.sub(r"[^A-Za-z0-9_]", "_", value).strip("_")):
             if candidate and re.fullmatch(pattern, candidate):
                 return f"; rename it, e.g. {loc[-1]} = \"{candidate}\""
+        if re.fullmatch(pattern, f"my_{loc[-1]}"):  # nothing of the value is left (".." say)
+            return f"; rename it, e.g. {loc[-1]} = \"my_{loc[-1]}\""
     return "; rename it"
 
 
 def _shown(value: Any) -> str:
-    """A refused value as it is shown: a whole section (an inlined scenario) is named, not dumped."""
+    """A refused value as it is shown: a whole section (an inlined scenario) is named, not dumped;
+    a long string is cut, with its own length (not its quoted form's)."""
     got = repr(value)
-    return got if len(got) <= 120 else got[:100] + f"... ({len(got)} characters)"
+    if len(got) <= 120:
+        return got
+    size = f"{len(value)} characters" if isinstance(value, str) else f"{len(got)} characters as written"
+    return got[:100] + f"... ({size})"
 
 
 def _fixed_length(field: Any) -> int | None:
@@ -381,8 +387,16 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
         value = _element(e.get("input"), where)
         quoted = " without quotes" if _unquoted_fits(e["type"], value) else ""
         example = kind[1]
+        given = e.get("input")
+        if e["type"] in ("list_type", "tuple_type") and not where and isinstance(given, Mapping):
+            # one [table] where an array of tables is wanted ([problem] vs [[problems]], say)
+            return (f". Give an array of tables: write [[{name}]] (two brackets) above each table, or "
+                    f"{name} = [{{ ... }}, ...]")
         if where or (e["loc"] and isinstance(e["loc"][-1], int)):  # an element of an array
             example = f"[{example}, ...]"
+        elif (e["type"] in ("list_type", "tuple_type") and isinstance(given, str)
+              and str in typing.get_args(getattr(field, "annotation", None))):
+            example = json.dumps([given])  # an array of strings given one string: that one, as an array
         elif _legal_default(field) and _scalars(field.default):
             example = _toml(field.default)
         table = _model_itself(getattr(field, "annotation", None)) if e["type"] in ("dict_type", "model_type") else None
@@ -857,6 +871,10 @@ def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: in
                 break
         else:
             strategies.append((se.name, dict(se.params)))
+    absent = missing_module(cls)
+    if absent is not None:  # before its parameters: their validators may need the module themselves
+        raise ConfigError(f"{source}: {path}.optimizer = {a.optimizer!r}: needs the Python package {absent}; "
+                          "or use another optimizer")
     params = _validate_params(source, f"{path}.params", cls.Params, params)
     offered = set(cls.hook_points) | set(FRAMEWORK_HOOKS)
     resolved_s: list[tuple[str, dict[str, Any]]] = []

@@ -223,6 +223,9 @@ class Optimizer(ABC):
         swarm); personal and global bests are kept either way.
     min_population : the smallest population the update rule works with (DE's
         mutation needs distinct partners); a smaller one is refused at validation
+    requires_modules : ``(module, how to install it)`` pairs of optional packages the
+        optimizer imports when it runs; an experiment naming it while one is missing is
+        refused at validation with that install line (``check`` says so too)
     """
 
     name: ClassVar[str] = ""
@@ -230,6 +233,7 @@ class Optimizer(ABC):
     hook_points: ClassVar[frozenset[str]] = frozenset()
     selection: ClassVar[Literal["greedy", "replace"]] = "greedy"
     min_population: ClassVar[int] = 2
+    requires_modules: ClassVar[tuple[tuple[str, str], ...]] = ()
 
     def __init__(self, params: OptimizerParams) -> None:
         self.params = params
@@ -284,3 +288,18 @@ class Strategy(ABC):
     # hook point "end_of_iteration"
     def end_of_iteration(self, state: SearchState, ctx: "Context") -> None:
         """Refine the best (when stalled or late), once per iteration."""
+
+
+def missing_module(cls: Any) -> str | None:
+    """The first of ``cls.requires_modules`` that cannot be imported, as "'mod' (install: ...)",
+    or ``None``.  Found without importing it (``importlib.util.find_spec``)."""
+    import importlib.util
+
+    for module, install in getattr(cls, "requires_modules", ()) or ():
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            return f"{module!r}, which is not installed: {install}"
+    return None

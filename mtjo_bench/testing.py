@@ -61,7 +61,7 @@ from .framework.config import format_validation_error, invalid_default_messages,
 from .framework.errors import ConfigError, MtjoError, StateWriteError
 from .framework.models import invalid_defaults
 from .framework.loop import Budget, run_search
-from .framework.optimizer import FRAMEWORK_HOOKS
+from .framework.optimizer import FRAMEWORK_HOOKS, missing_module
 from .framework.problem import Evaluation, Problem, ProblemParams, bounds_error
 from .framework.registry import KINDS, PluginHost, Preset, get_host
 from .framework.runs import expand_runs
@@ -311,8 +311,11 @@ def check_optimizer(name: str, host: PluginHost | None = None,
     (default: its defaults)."""
     host = _host(host)
     obj = host.optimizers.get(name).obj  # unknown name: PluginError listing the valid ones
-    _checked_params(obj, params, host)
     kind = "preset" if isinstance(obj, Preset) else "optimizer"
+    absent = missing_module(host.optimizers.get(obj.optimizer).obj if isinstance(obj, Preset) else obj)
+    if absent is not None:  # every check would fail on the import alone
+        return [CheckResult(name, kind, "dependencies", False, f"needs the Python package {absent}")]
+    _checked_params(obj, params, host)
     return _run_checks(name, kind, _search_checks(lambda: _instances(host, name, optimizer_params=params)))
 
 

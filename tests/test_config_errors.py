@@ -690,3 +690,46 @@ def test_a_label_that_is_not_one_line_of_printable_text_is_refused(label, says):
     assert msg.startswith("exp.toml: algorithms[0].label: ") and says in msg, msg
     raw = small_experiment(problem={"name": "sphere", "label": label})
     assert says in _err(raw)
+
+
+def test_an_optimizer_whose_package_is_missing_is_refused_with_the_install_line(monkeypatch):
+    # without the nevergrad extra the error blamed the plugin's default and suggested another name
+    import importlib.util
+
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.errors import ConfigError
+    from mtjo_bench.framework.registry import get_host
+    from mtjo_bench.testing import check_optimizer
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "nevergrad" else real(name, *a))
+    raw = {"name": "ng", "runs": 1, "seed": 1, "population": 8, "budget": {"iterations": 2},
+           "problem": {"name": "sphere", "params": {"dim": 2}},
+           "algorithms": [{"label": "RS", "optimizer": "random_search"}, {"label": "NG", "optimizer": "nevergrad"}]}
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(raw, host=get_host())
+    msg = str(info.value)
+    assert msg.startswith("<config>: algorithms[1].optimizer = 'nevergrad': needs the Python package 'nevergrad', "
+                          "which is not installed: pip install -e \".[nevergrad]\"") and "default" not in msg, msg
+    (res,) = check_optimizer("nevergrad", get_host())
+    assert not res.passed and res.check == "dependencies" and "'nevergrad', which is not installed" in res.detail
+
+
+@pytest.mark.parametrize("change, says", [
+    # an array of names given one name: that name as an array, not "reporters = [1, 2]"
+    ({"reporters": "full"}, 'reporters: Input should be a valid list; got \'full\'. Give an array, e.g. reporters = ["full"]'),
+    # one [problems] table: the two brackets, not "problems = [1, 2]"
+    ({"problems": {"name": "sphere"}, "problem": None},
+     "problems: Input should be a valid list; got {'name': 'sphere'}. Give an array of tables: write [[problems]] "
+     "(two brackets) above each table"),
+    # the characters of the name, not of its quoted form
+    ({"name": "a" * 201}, "(201 characters)"),
+    ({"name": ".."}, 'rename it, e.g. name = "my_name"'),
+    ({"algorithms": [{"label": "A", "optimizer": "tjo", "population": 2_000_000}]}, "2 <= population <= 1000000"),
+])
+def test_a_wrong_value_gets_a_fix_that_fits_the_field(change, says):
+    raw = small_experiment()
+    raw.update(change)
+    raw = {k: v for k, v in raw.items() if v is not None}
+    msg = _err(raw)
+    assert says in msg and "\n" not in msg, msg

@@ -75,6 +75,7 @@ class Nevergrad(Optimizer):
     name = "nevergrad"
     Params = NevergradParams
     selection = "replace"
+    requires_modules = (("nevergrad", 'pip install -e ".[nevergrad]" in a checkout (or pip install nevergrad)'),)
 
     def setup(self, state, ctx) -> None:
         import nevergrad as ng
