@@ -117,6 +117,7 @@ def print_results(table: "pd.DataFrame", console: "Console",
 
     expected = dict(expected or {})
     incomplete = False
+    below_optimum = False
     for (exp, prob), grp in table.groupby(["experiment", "problem"], sort=False):
         t = Table(title=escape(f"{exp}: {prob}"), title_justify="left")
         with_error = bool(grp["best_error"].notna().any()) if "best_error" in grp.columns else False
@@ -156,6 +157,9 @@ def print_results(table: "pd.DataFrame", console: "Console",
             feas = "-" if math.isnan(r.feasible_rate) else f"{100 * r.feasible_rate:.0f} %"
             best = _num(r.best_error) if with_error else _num(r.best) + (
                 " *" if math.isfinite(r.best) and not getattr(r, "best_feasible", True) else "")
+            if with_error and r.best_error < 0:  # a feasible run below the optimum the problem states
+                best += " !"
+                below_optimum = True
             t.add_row(escape(r.label), runs, mean, _num(r.median), best, feas, rank)
         for (e, pr, lab), want in list(expected.items()):
             if (e, pr) == (exp, prob):  # a label of this problem with no run stored yet
@@ -170,6 +174,9 @@ def print_results(table: "pd.DataFrame", console: "Console",
         incomplete = True
         console.print(f"{exp}: {prob}: no run stored yet ({len(wants)} label(s), {max(wants)} run(s) each)",
                       markup=False)
+    if below_optimum:
+        console.print("! = a feasible run scored below the problem's optimum(): that optimum is wrong (mtjo-bench "
+                      "check PROBLEM tests it), so best - f_opt there means nothing", style="bold")
     if incomplete:
         console.print("k/N = k of the N runs the experiment asks for are stored: it was interrupted or is still "
                       "running; rerun the same command to finish it", style="dim")

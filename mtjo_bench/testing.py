@@ -467,8 +467,32 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
             raise _Fail(f"{e} (every run would fail when it is stored)") from None
         return f"describe(), agent_names() and components storable (summary keys {sorted(summary)[:6]})"
 
+    def optimum() -> str:
+        known = [(a, problem.optimum(a)) for a in agents]
+        known = [(a, float(f)) for a, f in known if f is not None]
+        if not known:
+            return "no known optimum (optimum() is None): nothing to check"
+        opt, _ = _instances(host, "pso")
+        found = []
+        for a, f_opt in known:
+            _expect(np.isfinite(f_opt), f"agent {a}: optimum() = {f_opt}; a known optimum is a finite value")
+            X = sample(a, 200)
+            ev = problem.evaluate(X, a, team())
+            values = list(ev.fitness[ev.violation == 0])
+            if problem.n_agents == 1:  # a short search gets closer than a sample
+                out = run_search(problem, [opt], [[]], Budget(evaluations=1000), 20, [np.random.default_rng(3)])
+                if out.agents[0].violation == 0:
+                    values.append(out.agents[0].fitness)
+            low = min(values, default=np.inf)
+            _expect(not low < f_opt - 1e-9 * max(1.0, abs(f_opt)),
+                    f"agent {a}: optimum() = {f_opt:g}, but a feasible point scores {low:g}, below it; optimum() "
+                    "must be the smallest feasible value (show's best - f_opt and the fixed-target report rely on it)")
+            found.append(f"{f_opt:g}")
+        return f"no feasible point found below optimum() ({', '.join(found)})"
+
     return _run_checks(name, "problem", {"bounds": bounds, "shape": shape, "determinism": determinism,
-                                         "comparison": comparison, "counting": counting, "storable": storable})
+                                         "comparison": comparison, "counting": counting, "storable": storable,
+                                         "optimum": optimum})
 
 
 def check_plugin(name: str, host: PluginHost | None = None,

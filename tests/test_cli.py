@@ -101,6 +101,14 @@ def test_results_table_statistics_match_the_summary():
     runs.loc[(runs["label"] == "A") & (runs["run"] == 0), "feasible"] = False  # ...made infeasible here
     t = results_table(runs).set_index("label")
     assert t.loc["A", "best_error"] == 1.0 and t.loc["B", "best_error"] == -1.0  # A: run 1 (4 - 3); B: run 1
+    from rich.console import Console
+
+    from mtjo_bench.framework.show import print_results
+
+    below = Console(width=150, record=True, color_system=None)  # B below its optimum: said, not printed as a gap
+    print_results(t.reset_index(), below)
+    text = below.export_text()
+    assert "-1 !" in text and "! = a feasible run scored below the problem's optimum()" in text, text
     # best is the reports' best run: feasible first (A's lower total 2.0 is now infeasible)
     assert t.loc["A", "best"] == 4.0 and t.loc["A", "best_feasible"] and t.loc["B", "best"] == 2.0
     runs["feasible"] = False

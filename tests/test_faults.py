@@ -812,7 +812,7 @@ def test_3_workers_and_resource_tracker_exit_when_the_cli_is_killed(tmp_path):
 
 
 # ---------------------------------------------------------------- 10: report and CLI details
-@pytest.mark.parametrize("name, fix", [("..", "; rename it"), (".", "; rename it"),
+@pytest.mark.parametrize("name, fix", [("..", '; rename it, e.g. name = "my_name"'), (".", '; rename it, e.g. name = "my_name"'),
                                        (".hidden", '; rename it, e.g. name = "hidden"'),
                                        ("-x", '; rename it, e.g. name = "x"'),
                                        ("../evil", '; rename it, e.g. name = "evil"')])

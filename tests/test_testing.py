@@ -178,6 +178,19 @@ class _Described(_Unvectorized):
         return type(self).summary
 
 
+class _WrongOptimum(_Described):
+    """The sphere (minimum 0 at the origin) claiming an optimum of ``type(self).f_opt``."""
+
+    name = "wrong_optimum"
+    f_opt: float = 5.0
+
+    def describe(self, team):
+        return {}
+
+    def optimum(self, agent=0):
+        return type(self).f_opt
+
+
 class _Plugin:
     @hookimpl
     def mtjo_register_optimizers(self, registry):
@@ -191,7 +204,7 @@ class _Plugin:
 
     @hookimpl
     def mtjo_register_problems(self, registry):
-        for cls in (_Unvectorized, _NegativeViolation, _Described, _MinusInf, _HalfNaN):
+        for cls in (_Unvectorized, _NegativeViolation, _Described, _MinusInf, _HalfNaN, _WrongOptimum):
             registry.add(cls)
 
 
@@ -258,6 +271,15 @@ def test_minus_inf_fails_the_comparison_check_and_unscorable_rows_are_counted(ho
     assert not verdicts["comparison"].passed and "a fitness of -inf" in verdicts["comparison"].detail
     nan = {r.check: r for r in check_problem("half_nan", host=host)}["comparison"]
     assert nan.passed and nan.detail.endswith("25 of 50 random rows unscorable (+inf, NaN included)"), nan.detail
+
+
+def test_a_problem_whose_optimum_is_above_what_it_scores_fails_the_optimum_check(host, monkeypatch):
+    # 7 of 7 checks passed; show then printed best - f_opt = -4.99994
+    (res,) = [r for r in check_problem("wrong_optimum", host=host) if r.check == "optimum"]
+    assert not res.passed and "optimum() = 5, but a feasible point scores" in res.detail, res.detail
+    monkeypatch.setattr(_WrongOptimum, "f_opt", 0.0)
+    (res,) = [r for r in check_problem("wrong_optimum", host=host) if r.check == "optimum"]
+    assert res.passed, res.detail
 
 
 def test_negative_violations_fail_the_comparison_check(host):
