@@ -715,7 +715,10 @@ def _budget_notes(source: str, exp: ExperimentFile, variants: list[Variant]) -> 
                       for what, labels in items[:4])
     if len(items) > 4:  # a population sweep makes one budget per value: the line stays a line
         shown += f"; and {len(items) - 4} other budgets"
-    return (f"{source}: the algorithms search with unequal budgets ({shown}); their costs compare unequal "
+    per_iteration = any((v.budget or shared).evaluations is None for v in variants)
+    also = ("; labels under one iteration budget may still spend unequal evaluations, since an iteration's cost "
+            "depends on the optimizer (HHO's dives, a strategy's candidates, a one-point step)" if per_iteration else "")
+    return (f"{source}: the algorithms search with unequal budgets ({shown}){also}; their costs compare unequal "
             "searches (give one [budget] of evaluations to compare at equal cost)",)
 
 

@@ -616,8 +616,16 @@ def test_unequal_budgets_are_said_before_any_run():
     exp = resolve_experiment(raw, host=get_host())
     (note,) = exp.notes
     assert note.endswith("the algorithms search with unequal budgets (500 evaluations: TJO; 10 iterations x "
-                         "population 10: PSO); their costs compare unequal searches (give one [budget] of "
-                         "evaluations to compare at equal cost)"), note
+                         "population 10: PSO); labels under one iteration budget may still spend unequal "
+                         "evaluations, since an iteration's cost depends on the optimizer (HHO's dives, a "
+                         "strategy's candidates, a one-point step); their costs compare unequal searches (give one "
+                         "[budget] of evaluations to compare at equal cost)"), note
+    # every label under an evaluation budget: nothing per iteration to warn of
+    raw = small_experiment(budget={"evaluations": 500},
+                           algorithms=[{"label": "TJO", "optimizer": "tjo"},
+                                       {"label": "PSO", "optimizer": "pso", "budget": {"evaluations": 300}}])
+    (note,) = resolve_experiment(raw, host=get_host()).notes
+    assert "labels under one iteration budget" not in note, note
     # one iteration budget and two populations: unequal evaluations too; equal ones say nothing
     raw = small_experiment(algorithms=[{"label": "A", "optimizer": "tjo"},
                                        {"label": "B", "optimizer": "tjo", "population": 20}])
