@@ -716,8 +716,8 @@ def _budget_notes(source: str, exp: ExperimentFile, variants: list[Variant]) -> 
     if len(items) > 4:  # a population sweep makes one budget per value: the line stays a line
         shown += f"; and {len(items) - 4} other budgets"
     per_iteration = any((v.budget or shared).evaluations is None for v in variants)
-    also = ("; labels under one iteration budget may still spend unequal evaluations, since an iteration's cost "
-            "depends on the optimizer (HHO's dives, a strategy's candidates, a one-point step)" if per_iteration else "")
+    also = ("; an iteration's evaluations also differ by optimizer, so one iteration budget is no equal cost either"
+            if per_iteration else "")
     return (f"{source}: the algorithms search with unequal budgets ({shown}){also}; their costs compare unequal "
             "searches (give one [budget] of evaluations to compare at equal cost)",)
 

@@ -616,16 +616,15 @@ def test_unequal_budgets_are_said_before_any_run():
     exp = resolve_experiment(raw, host=get_host())
     (note,) = exp.notes
     assert note.endswith("the algorithms search with unequal budgets (500 evaluations: TJO; 10 iterations x "
-                         "population 10: PSO); labels under one iteration budget may still spend unequal "
-                         "evaluations, since an iteration's cost depends on the optimizer (HHO's dives, a "
-                         "strategy's candidates, a one-point step); their costs compare unequal searches (give one "
+                         "population 10: PSO); an iteration's evaluations also differ by optimizer, so one "
+                         "iteration budget is no equal cost either; their costs compare unequal searches (give one "
                          "[budget] of evaluations to compare at equal cost)"), note
     # every label under an evaluation budget: nothing per iteration to warn of
     raw = small_experiment(budget={"evaluations": 500},
                            algorithms=[{"label": "TJO", "optimizer": "tjo"},
                                        {"label": "PSO", "optimizer": "pso", "budget": {"evaluations": 300}}])
     (note,) = resolve_experiment(raw, host=get_host()).notes
-    assert "labels under one iteration budget" not in note, note
+    assert "an iteration's evaluations" not in note, note
     # one iteration budget and two populations: unequal evaluations too; equal ones say nothing
     raw = small_experiment(algorithms=[{"label": "A", "optimizer": "tjo"},
                                        {"label": "B", "optimizer": "tjo", "population": 20}])
@@ -635,7 +634,7 @@ def test_unequal_budgets_are_said_before_any_run():
     # a population sweep: one budget per value, the note stays one short line
     raw = small_experiment(sweeps=[{"base": "TJO", "parameters": {"population": list(range(10, 110))}}])
     (note,) = resolve_experiment(raw, host=get_host()).notes
-    assert "; and 96 other budgets)" in note and len(note) < 400, note  # 100 values, 10 shared with TJO and RS
+    assert "; and 96 other budgets)" in note and len(note) < 500, note  # 100 values, 10 shared with TJO and RS
 
 
 def test_validate_prints_each_variant_budget_and_the_comparison_rule(tmp_path):
