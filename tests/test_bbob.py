@@ -114,7 +114,8 @@ def test_missing_nevergrad_extra_is_a_one_line_error(monkeypatch):
     with pytest.raises(ConfigError) as e:
         resolve_experiment(_ng_experiment("DE"), host=get_host())
     msg = str(e.value)
-    assert "\n" not in msg and "algorithms[0].params.name" in msg and 'pip install -e ".[nevergrad]"' in msg
+    assert "\n" not in msg and 'pip install -e ".[nevergrad]"' in msg
+    assert msg.startswith("<config>: algorithms[0].optimizer = 'nevergrad': needs the Python package 'nevergrad'"), msg
 
 
 def test_nevergrad_losses_keep_the_comparison_rule():

@@ -15,7 +15,7 @@ HOST = get_host()
 OPTIMIZERS = HOST.optimizers.names()
 
 SEARCH_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison", "inf/nan", "state"}
-PROBLEM_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison", "storable"}
+PROBLEM_CHECKS = {"shape", "bounds", "counting", "determinism", "comparison", "storable", "optimum"}
 
 
 def _assert_all_passed(results, expected):
