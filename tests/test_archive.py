@@ -397,6 +397,7 @@ sys.exit(cli.main(["report", sys.argv[1]]))
 """
 
 
+@pytest.mark.slow  # 2-7 s of processes: out of the default run (3 minutes on 2 cores); .ci/run runs it
 def test_report_loads_the_reporters_modules_while_it_rebuilds_the_database(committed, tmp_path):
     import subprocess
     import sys
@@ -513,6 +514,7 @@ def test_without_fork_the_rebuild_runs_in_a_thread(committed, tmp_path, capsys, 
     assert "rebuilt results.sqlite" in capsys.readouterr().out and (folder / "report" / "report.md").is_file()
 
 
+@pytest.mark.slow  # 2-7 s of processes: out of the default run (3 minutes on 2 cores); .ci/run runs it
 def test_a_rebuild_waits_for_the_folders_lock_so_two_commands_rebuild_it_once(committed, tmp_path):
     """Two commands on a fresh clone: the one that comes second waits for the first's rebuild
     (held here by the test), then finds the database; neither builds it beside the other."""
@@ -546,6 +548,7 @@ def test_a_database_whose_creation_fails_is_not_left_behind(tmp_path, monkeypatc
     assert list((tmp_path / "new").iterdir()) == []  # no 0-byte file to refuse the folder for ever
 
 
+@pytest.mark.slow  # 2-7 s of processes: out of the default run (3 minutes on 2 cores); .ci/run runs it
 def test_two_reports_of_one_folder_take_turns(committed, tmp_path):
     import subprocess
     import sys

@@ -36,6 +36,7 @@ def test_list_shows_builtins_with_their_package():
     assert "mtjo-bench 0.1.0" in out and "builtin-optimizers" in out
 
 
+@pytest.mark.slow  # 2-7 s of processes: out of the default run (3 minutes on 2 cores); .ci/run runs it
 def test_run_quick_writes_store_and_report_then_resumes(tmp_path, monkeypatch):
     out = tmp_path / "q"
     # the main job in a real process, with its worker pool; the commands after it read the

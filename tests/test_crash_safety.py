@@ -364,6 +364,7 @@ def _pools_that_cannot_start(monkeypatch, failing: int) -> list:
     return made
 
 
+@pytest.mark.slow  # 2-7 s of processes: out of the default run (3 minutes on 2 cores); .ci/run runs it
 def test_a_pool_that_cannot_start_a_worker_is_replaced_and_no_run_is_blamed(monkeypatch):
     from mtjo_bench.framework import executors
 
@@ -440,6 +441,7 @@ def _run_0_dies_and_run_1_first_ignores_sigterm(spec):
     return execute_run(spec, get_host())
 
 
+@pytest.mark.slow  # 2-7 s of processes: out of the default run (3 minutes on 2 cores); .ci/run runs it
 def test_a_broken_pool_kills_a_worker_that_ignores_sigterm_instead_of_waiting_for_it(tmp_path, monkeypatch):
     """The pool ends its other workers with SIGTERM when one dies, and joins them: a plugin that
     ignores SIGTERM would hold the experiment until its run ends."""
@@ -514,6 +516,7 @@ def test_a_forkserver_killed_mid_run_blames_no_run(monkeypatch):
     assert sorted(r.spec.run_index for r in results) == [0, 1] and all(r.status == "ok" for r in results)
 
 
+@pytest.mark.slow  # 2-7 s of processes: out of the default run (3 minutes on 2 cores); .ci/run runs it
 def test_an_interrupted_pool_ends_its_workers_instead_of_waiting_for_their_runs(monkeypatch):
     from mtjo_bench.framework import executors
 
@@ -620,6 +623,7 @@ def _dies_mid_result_leaving_a_fork(spec):
     os._exit(1)
 
 
+@pytest.mark.slow  # 2-7 s of processes: out of the default run (3 minutes on 2 cores); .ci/run runs it
 def test_a_process_left_holding_the_result_pipe_is_ended_so_the_pool_can_break(monkeypatch):
     import threading
 

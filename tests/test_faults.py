@@ -658,6 +658,7 @@ import mtjo_no_such_module_xyz  # the package forgot a dependency
 '''
 
 
+@pytest.mark.slow  # 2-7 s of processes: out of the default run (3 minutes on 2 cores); .ci/run runs it
 def test_4_a_broken_plugin_is_named_once_and_the_others_keep_working(tmp_path):
     env = fake_plugin_env(tmp_path, "mtjo_broken", BROKEN_MODULE, dist="mtjo-brokenpkg")
     res = cli("list", "--width", "250", env=env)
