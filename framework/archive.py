@@ -45,6 +45,7 @@ from the committed files; the folder's own ``results.sqlite`` keeps full precisi
 from __future__ import annotations
 
 import bz2
+import contextlib
 import hashlib
 import json
 import lzma
@@ -445,7 +446,8 @@ def _remove_stale_views() -> None:
 
 def _run_counts(db: Path) -> tuple[int, int]:
     """(runs, finished runs) in the database ``db``."""
-    with sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True) as conn:
+    # closed, not only committed (what sqlite3's own context manager does)
+    with contextlib.closing(sqlite3.connect(f"{db.resolve().as_uri()}?mode=ro", uri=True)) as conn:
         n, ok = conn.execute("SELECT COUNT(*), COALESCE(SUM(status = 'ok'), 0) FROM runs").fetchone()
     return int(n), int(ok)
 

@@ -156,7 +156,7 @@ def print_results(table: "pd.DataFrame", console: "Console",
             rank = f"[bold]{rank}[/bold]" if best_rank is not None and r.rank == best_rank else rank
             feas = "-" if math.isnan(r.feasible_rate) else f"{100 * r.feasible_rate:.0f} %"
             best = _num(r.best_error) if with_error else _num(r.best) + (
-                " *" if math.isfinite(r.best) and not getattr(r, "best_feasible", True) else "")
+                " *" if not math.isnan(r.best) and not getattr(r, "best_feasible", True) else "")
             if with_error and r.best_error < 0:  # a feasible run below the optimum the problem states
                 best += " !"
                 below_optimum = True

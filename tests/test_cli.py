@@ -124,6 +124,9 @@ def test_results_table_statistics_match_the_summary():
     print_results(t.assign(best_error=float("nan")), console)
     rows = [line for line in console.export_text().splitlines() if line.startswith("│ ")]
     assert len(rows) == 2 and all("│ 2 * │" in " ".join(r.split()) for r in rows), rows
+    infinite = Console(width=150, record=True, color_system=None)  # feasibility first: the best is inf, marked too
+    print_results(t.assign(best_error=float("nan"), best=float("inf")), infinite)
+    assert all("│ inf * │" in " ".join(r.split()) for r in infinite.export_text().splitlines() if r.startswith("│ "))
 
 
 def test_labels_with_brackets_are_printed_whole_not_read_as_markup():

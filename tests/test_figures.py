@@ -113,6 +113,10 @@ def test_a_convergence_figure_without_a_finite_median_says_why(store, tmp_path):
     bands["median"] = np.inf
     fig = F.convergence_figure(bands)
     assert [t.get_text().startswith("no finite median") for t in fig.axes[0].texts] == [True]
+    lo, hi = fig.axes[0].get_xlim()  # the iterations, not a dummy range around 0
+    assert lo <= bands["x"].min() and hi >= bands["x"].max() and hi - lo <= 1.2 * (bands["x"].max() - bands["x"].min())
+    bands[["lo", "hi"]] = np.inf  # nothing finite at all: the axis still spans the iterations
+    assert F.convergence_figure(bands).axes[0].get_xlim() == (bands["x"].min(), bands["x"].max())
     _check(fig, tmp_path, "conv_inf")
 
 

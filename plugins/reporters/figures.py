@@ -429,6 +429,9 @@ def convergence_figure(bands: pd.DataFrame, axis: str = "iteration", title: str 
                 transform=ax.transAxes, ha="center", va="center", fontsize=9)
         if not fin.size:
             ax.set_yticks([])
+            xs = bands["x"].to_numpy(float)
+            if xs.size and xs.min() < xs.max():  # nothing drawn to span the axis: the iterations do
+                ax.set_xlim(xs.min(), xs.max())
     if log is None:
         log = bool(fin.size and fin.min() > 0 and fin.max() / fin.min() > 10)
     if log:
