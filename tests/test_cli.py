@@ -296,7 +296,7 @@ def test_readme_plugin_example_installs_lists_and_runs(example_plugin, tmp_path)
     checked = env.run("check", "gaussian_es", "--width", "160")
     assert "gaussian_es: 8 of 8 checks passed" in checked.stdout, checked.stdout
     checked = env.run("check", "spring_design", "--width", "160")  # the package's problem
-    assert "spring_design: 7 of 7 checks passed" in checked.stdout, checked.stdout
+    assert "spring_design: 8 of 8 checks passed" in checked.stdout, checked.stdout
     spring = env.run("run", folder / "spring.toml", "--out", tmp_path / "s", "--jobs", "2", "--quiet")
     assert "30 run(s) done, 0 failed" in spring.stdout
     own = subprocess.run([env.python, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-p", "no:xdist",
