@@ -388,7 +388,9 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
         quoted = " without quotes" if _unquoted_fits(e["type"], value) else ""
         example = kind[1]
         given = e.get("input")
-        if e["type"] in ("list_type", "tuple_type") and not where and isinstance(given, Mapping):
+        item = _list_item(getattr(field, "annotation", None))
+        if e["type"] in ("list_type", "tuple_type") and not where and isinstance(given, Mapping) \
+                and _model_itself(item) is not None:
             # one [table] where an array of tables is wanted ([problem] vs [[problems]], say)
             return (f". Give an array of tables: write [[{name}]] (two brackets) above each table, or "
                     f"{name} = [{{ ... }}, ...]")
@@ -399,6 +401,8 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
             example = json.dumps([given])  # an array of strings given one string: that one, as an array
         elif _legal_default(field) and _scalars(field.default):
             example = _toml(field.default)
+        elif getattr(field, "default_factory", None) is not None and _scalars(made := field.default_factory()):
+            example = _toml(made)  # a list default is a factory (reporters = ["markdown"])
         table = _model_itself(getattr(field, "annotation", None)) if e["type"] in ("dict_type", "model_type") else None
         if table is not None and table.model_fields and not where and not (e["loc"] and isinstance(e["loc"][-1], int)):
             keys = list(table.model_fields)  # a table of a known model: its keys, not a made-up one
@@ -526,6 +530,15 @@ def _parent_fields(model: type[BaseModel] | None, loc: Sequence[Any]) -> list[st
     """The field names of the model at ``loc`` of ``model`` (none if it is no model)."""
     m = _walk(model, loc)[0]
     return sorted(m.model_fields) if m is not None else []
+
+
+def _list_item(ann: Any) -> Any:
+    """The element type of a list or tuple annotation, alone or in an Optional / a union (else None)."""
+    if typing.get_origin(ann) in (list, tuple):
+        return (typing.get_args(ann) or (None,))[0]
+    if typing.get_origin(ann) in (typing.Union, types.UnionType):
+        return next((_list_item(a) for a in typing.get_args(ann) if typing.get_origin(a) in (list, tuple)), None)
+    return None
 
 
 def _model_itself(ann: Any) -> type[BaseModel] | None:

@@ -133,12 +133,14 @@ class Context:
         lo, hi = self.lower, self.upper
         if self.bound_handling == "clip":
             return np.clip(X, lo, hi)
+        out = (X < lo) | (X > hi)
         if self.bound_handling == "reflect":
+            if not out.any():  # the modulo would move a point inside the bounds by an ulp
+                return X
             span = hi - lo
             Y = np.mod(X - lo, 2 * span)
             Y = np.where(Y > span, 2 * span - Y, Y)
-            return lo + Y
-        out = (X < lo) | (X > hi)
+            return np.where(out, lo + Y, X)
         if not out.any():
             return X
         fresh = lo + self.rng.random(X.shape) * (hi - lo)
@@ -233,8 +235,15 @@ class Context:
 
         A row is replaced when it is strictly better under the run's comparison
         rule (or always, with ``force``, if it was evaluated).  Personal and global
-        bests are refreshed.  Returns the boolean mask of accepted rows.
+        bests are refreshed.  Returns the boolean mask of accepted rows.  Every evaluated
+        row of ``cand`` must be one this context's ``evaluate`` gave in the current
+        iteration, or a population or personal-best row with its own values.
         """
+        _genuine("ctx.accept()", cand, self._issued, self.state.t, self.state)
+        return self._accept(index, cand, force=force)
+
+    def _accept(self, index: np.ndarray, cand: Evaluated, *, force: bool = False) -> np.ndarray:
+        """:meth:`accept` of a candidate the loop has checked already."""
         st = self.state
         index = np.asarray(index, dtype=int)
         if force:
@@ -260,7 +269,13 @@ class Context:
         PSO's cognitive term) continue from the new rows.  The global best is never
         forgotten: it changes only if a new row beats it.  Rows the budget cut
         (``evaluated`` False) are left as they were.  Returns the mask of replaced rows.
+        The rows are checked as :meth:`accept` checks them.
         """
+        _genuine("ctx.restart()", cand, self._issued, self.state.t, self.state)
+        return self._restart(index, cand)
+
+    def _restart(self, index: np.ndarray, cand: Evaluated) -> np.ndarray:
+        """:meth:`restart` of a candidate already checked (or built by a test of the mechanics)."""
         st = self.state
         index = np.asarray(index, dtype=int)
         take = np.asarray(cand.evaluated, dtype=bool).copy()
@@ -483,29 +498,79 @@ def _checked(opt: Optimizer, X: Any, st: SearchState, t: int) -> np.ndarray:
 IDLE_LIMIT = 1000
 
 
-def _genuine(opt: Optimizer, cand: Evaluated, issued: list[tuple[np.ndarray, np.ndarray, np.ndarray]], t: int,
+def _rows_in(R: np.ndarray, K: np.ndarray, key: int = 0) -> np.ndarray:
+    """Per row of ``R``: whether ``K`` holds a row equal to it, entry by entry.
+
+    Rows are first matched on column ``key`` alone (a sort and a binary search; no arithmetic
+    on the values, which could round equal rows differently), then confirmed entry by entry,
+    instead of comparing every pair of rows."""
+    found = np.zeros(len(R), dtype=bool)
+    if not len(K):
+        return found
+    order = np.argsort(K[:, key], kind="stable")
+    sk = K[order, key]
+    lo = np.searchsorted(sk, R[:, key], side="left")
+    hi = np.searchsorted(sk, R[:, key], side="right")
+    has = hi > lo
+    found[has] = (K[order[lo[has]]] == R[has]).all(axis=1)
+    for i in np.flatnonzero(has & ~found & (hi - lo > 1)):  # a key shared by several rows: the others too
+        found[i] = bool((K[order[lo[i]:hi[i]]] == R[i]).all(axis=1).any())
+    return found
+
+
+def _genuine(where: str, cand: Evaluated, issued: list[tuple[np.ndarray, np.ndarray, np.ndarray]], t: int,
              st: SearchState) -> None:
-    """Refuse an Evaluated from ``step()`` with an evaluated row that no ``ctx.evaluate`` call of
-    this step gave and that is no row of the population or of the personal bests with its own
-    values (a row kept as it is): values made up, or positions changed after their evaluation
-    (outside the bounds, say), would enter the population, the bests and the history unscored."""
-    rows = np.flatnonzero(np.asarray(cand.evaluated, dtype=bool))
-    if rows.size == 0:
+    """Refuse ``cand`` (handed over by ``where``) when an evaluated row is none that
+    ``ctx.evaluate`` gave in this iteration and no row of the population or of the personal
+    bests with its own values (a row kept as it is): values made up, or positions changed after
+    their evaluation (outside the bounds, say), would enter the population, the bests and the
+    history unscored.
+
+    Rows are compared entry by entry on (position, fitness, violation): first against the row of
+    the same index of each source (the usual case: one batch ``ctx.evaluate`` returned, or the
+    population kept in place), then the rest among every known row (:func:`_rows_in`)."""
+    mask = np.asarray(cand.evaluated, dtype=bool)
+    if not mask.any():
         return
-    known: dict[bytes, list[tuple[float, float]]] = {}
-    for X, f, v in [*issued, (st.X, st.fitness, st.violation), (st.pbest_X, st.pbest_f, st.pbest_v)]:
-        for x, fi, vi in zip(np.ascontiguousarray(X, dtype=float), f, v):
-            known.setdefault(x.tobytes(), []).append((float(fi), float(vi)))
     X = np.ascontiguousarray(cand.X, dtype=float)
-    for r in rows:
-        pairs = known.get(X[r].tobytes())
-        if pairs is None or (float(cand.fitness[r]), float(cand.violation[r])) not in pairs:
-            what = "position" if pairs is None else "fitness or violation"
-            raise ValueError(
-                f"optimizer {opt.name!r} (iteration {t}): step() returned an Evaluated whose row {int(r)} is marked "
-                f"evaluated, but its {what} is not one ctx.evaluate() gave in this step (nor a population row's): "
-                "return the rows ctx.evaluate() returned (combined with Evaluated.where if need be), or plain "
-                "positions for the framework to evaluate")
+    f = np.asarray(cand.fitness, dtype=float)
+    v = np.asarray(cand.violation, dtype=float)
+    sources = [*issued, (st.X, st.fitness, st.violation), (st.pbest_X, st.pbest_f, st.pbest_v)]
+    # first each row against the row of the same index of every source (a batch, or the population
+    # kept in place): vectorised, and all that the usual optimizer needs
+    pending = mask.copy()
+    for bx, bf, bv in sources:
+        if np.ndim(bx) != 2 or bx.shape[1] != X.shape[1]:
+            continue
+        k = min(bf.shape[0], X.shape[0])
+        same = (X[:k] == bx[:k]).all(axis=1) & (f[:k] == bf[:k]) & (v[:k] == bv[:k])
+        pending[:k] &= ~same
+        if not pending.any():
+            return
+    rows = np.flatnonzero(pending)  # rows taken from elsewhere (another index): looked up among every known row
+    d = X.shape[1]
+    R = np.column_stack([X[rows], f[rows], v[rows]])
+    found = np.zeros(len(rows), dtype=bool)
+    K = np.empty((0, d + 2))
+    # the batches of this iteration first (a row scattered from a smaller batch, as HHO's second
+    # dive), then the population and personal bests; keyed on the fitness, which tells rows apart
+    for part in (sources[:-2], sources[-2:]):
+        known = [np.column_stack([np.asarray(a, dtype=float).reshape(len(b), -1), b, c])
+                 for a, b, c in part if len(b) and np.size(a) == len(b) * d]
+        if not known:
+            continue
+        K = np.concatenate([K, *known])
+        found[~found] = _rows_in(R[~found], np.concatenate(known), key=d)
+        if found.all():
+            return
+    r = int(rows[np.flatnonzero(~found)[0]])
+    moved = not _rows_in(X[r:r + 1], K[:, :d])[0]
+    what = "position" if moved else "fitness or violation"
+    raise ValueError(
+        f"{where} (iteration {t}): got an Evaluated whose row {r} is marked evaluated, but its {what} is not "
+        "one ctx.evaluate() gave in this iteration (nor a population row's): pass the rows ctx.evaluate() "
+        "returned (combined with Evaluated.where if need be), or return plain positions for the framework to "
+        "evaluate")
 
 
 def _initial_state(problem: Problem, agent: int, population: int, rng: np.random.Generator,
@@ -696,26 +761,26 @@ class Search:
             if self.comparison.epsilon is not None:
                 _set(st, "comparison", self.comparison.epsilon.level(self._eps0[i], st.progress))
             best_before = (st.best_f, st.best_v)
-            ctx._issued = []
+            ctx._issued = []  # the rows evaluated in this agent's iteration, strategies' hooks included
             spent = ctx.evaluations
             out = _call_plugin("optimizer", opt, "step", t, _OPTIMIZER_FIX, st, ctx)
             if isinstance(out, Evaluated):
                 cand = out
                 _checked(opt, cand.X, st, t)
-                _genuine(opt, cand, ctx._issued, t, st)
+                _genuine(f"optimizer {opt.name!r}: step()", cand, ctx._issued, t, st)
             else:
                 cand = ctx._evaluate(_checked(opt, out, st, t))
-            ctx._issued = []
-            self._idle[i] = 0 if ctx.evaluations > spent else self._idle[i] + 1
-            if self._idle[i] >= IDLE_LIMIT and T is None:
-                raise ValueError(f"optimizer {opt.name!r} (iteration {t}): step() evaluated no point in {IDLE_LIMIT:,} "
-                                 "iterations in a row, so an evaluation budget would never be spent: evaluate "
-                                 "candidates with ctx.evaluate() or return new positions")
-            ctx.accept(np.arange(st.n), cand, force=opt.selection == "replace")
+            ctx._accept(np.arange(st.n), cand, force=opt.selection == "replace")
             for s in self.strategies[i]:
                 _call_plugin("strategy", s, "after_update", t, _STRATEGY_FIX, st, ctx)
             for s in self.strategies[i]:
                 _call_plugin("strategy", s, "end_of_iteration", t, _STRATEGY_FIX, st, ctx)
+            ctx._issued = []
+            self._idle[i] = 0 if ctx.evaluations > spent else self._idle[i] + 1
+            if self._idle[i] >= IDLE_LIMIT and T is None:
+                raise ValueError(f"optimizer {opt.name!r} (iteration {t}): no point was evaluated in {IDLE_LIMIT:,} "
+                                 "iterations in a row (step() and the strategies), so an evaluation budget would "
+                                 "never be spent: evaluate candidates with ctx.evaluate() or return new positions")
             improved = st.comparison.better(st.best_f, st.best_v, best_before[0], best_before[1])
             _set(st, "stall", 0 if improved else st.stall + 1)
             stalls = st.ind_stall.base  # the writable array behind the read-only view

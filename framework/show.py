@@ -30,7 +30,8 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
 
     Columns: experiment, problem, label, runs, failed, mean, median, best (the total of the
     best run as the reports pick it: the lowest total among the feasible runs, else among
-    all), best_feasible (whether that run is feasible), best_error (best minus the known optimum, summed over agents: ``f - f_opt`` of the
+    all), best_feasible (whether that run is feasible), below_optimum (a feasible run lies
+    below the known optimum by more than rounding: the problem's optimum() is wrong), best_error (best minus the known optimum, summed over agents: ``f - f_opt`` of the
     best run; NaN where the problem knows no optimum), feasible_rate (0..1, NaN without
     a finished run), rank (average Friedman rank; NaN with fewer than two complete
     runs), same_as (the first label with the same configuration, i.e. the same run
@@ -67,15 +68,16 @@ def results_table(runs: "pd.DataFrame") -> "pd.DataFrame":
             "experiment": rec.experiment, "problem": rec.problem, "label": rec.label, "runs": rec.runs,
             "failed": rec.failed, "mean": rec.mean, "median": rec.median,
             "best": bests.get(key, (float("nan"), False))[0], "best_feasible": bests.get(key, (0.0, False))[1],
-            "best_error": errors.get(key, float("nan")), "infinite": rec.infinite,
+            "best_error": errors.get(key, (float("nan"), False))[0],
+            "below_optimum": errors.get(key, (float("nan"), False))[1], "infinite": rec.infinite,
             "feasible_rate": rec.feasible / rec.runs if rec.runs else float("nan"),
             "rank": ranks.get(key, float("nan")), "same_as": alias.get(key, ""),
         })
     return pd.DataFrame(rows, columns=["experiment", "problem", "label", "runs", "failed", "mean", "median",
-                                       "best", "best_feasible", "best_error", "infinite", "feasible_rate", "rank", "same_as"])
+                                       "best", "best_feasible", "best_error", "below_optimum", "infinite", "feasible_rate", "rank", "same_as"])
 
 
-def _best_errors(runs: "pd.DataFrame", totals: "pd.DataFrame") -> dict[tuple[str, str, str], float]:
+def _best_errors(runs: "pd.DataFrame", totals: "pd.DataFrame") -> dict[tuple[str, str, str], tuple[float, bool]]:
     """Per (experiment, problem, label) whose finished runs all know their optimum: the
     lowest total of a feasible run minus the optima summed over agents (``f - f_opt``, >= 0;
     NaN without a feasible run: an infeasible point's fitness may lie below the optimum)."""
@@ -85,12 +87,15 @@ def _best_errors(runs: "pd.DataFrame", totals: "pd.DataFrame") -> dict[tuple[str
     keys = ["experiment", "problem", "label", "run"]
     opt = ok.groupby(keys, sort=False)["optimum"].agg(lambda v: v.sum() if v.notna().all() else float("nan"))
     t = totals.set_index(keys)
-    err = (t["total"] - opt.reindex(t.index)).where(t["feasible"].astype(bool), np.inf)
+    f_opt = opt.reindex(t.index)
+    err = (t["total"] - f_opt).where(t["feasible"].astype(bool), np.inf)
+    # below the optimum by more than rounding (the tolerance of `mtjo-bench check`'s optimum check)
+    below = err < -1e-9 * np.maximum(1.0, f_opt.abs())
     out = {}
     for k, g in err.groupby(level=[0, 1, 2], sort=False):
         if g.notna().all():
             best = float(g.min())
-            out[k] = best if math.isfinite(best) else float("nan")
+            out[k] = (best if math.isfinite(best) else float("nan"), bool(below.loc[g.index].any()))
     return out
 
 
@@ -157,7 +162,7 @@ def print_results(table: "pd.DataFrame", console: "Console",
             feas = "-" if math.isnan(r.feasible_rate) else f"{100 * r.feasible_rate:.0f} %"
             best = _num(r.best_error) if with_error else _num(r.best) + (
                 " *" if not math.isnan(r.best) and not getattr(r, "best_feasible", True) else "")
-            if with_error and r.best_error < 0:  # a feasible run below the optimum the problem states
+            if with_error and getattr(r, "below_optimum", False):  # a feasible run below the stated optimum
                 best += " !"
                 below_optimum = True
             t.add_row(escape(r.label), runs, mean, _num(r.median), best, feas, rank)

@@ -729,6 +729,9 @@ def test_an_optimizer_whose_package_is_missing_is_refused_with_the_install_line(
     ({"problems": {"name": "sphere"}, "problem": None},
      "problems: Input should be a valid list; got {'name': 'sphere'}. Give an array of tables: write [[problems]] "
      "(two brackets) above each table"),
+    # a table where an array of names is wanted: not told to write [[reporters]]
+    ({"reporters": {"markdown": True}}, "reporters: Input should be a valid list; got {'markdown': True}. Give an "
+     'array, e.g. reporters = ["markdown"]'),
     # the characters of the name, not of its quoted form
     ({"name": "a" * 201}, "(201 characters)"),
     ({"name": ".."}, 'rename it, e.g. name = "my_name"'),

@@ -245,7 +245,7 @@ def test_an_evaluated_that_ctx_evaluate_did_not_give_fails_the_run(monkeypatch, 
         run_search(_sphere(), [Returning(Returning.Params())], [[]], Budget(iterations=3), 6,
                    [np.random.default_rng(0)])
     msg = str(info.value)
-    assert msg.startswith("optimizer 'returning' (iteration 1): step() returned an Evaluated whose ") and says in msg
+    assert msg.startswith("optimizer 'returning': step() (iteration 1): got an Evaluated whose ") and says in msg
 
 
 def test_an_evaluated_of_new_and_kept_rows_is_accepted(monkeypatch):
@@ -262,7 +262,59 @@ def test_an_optimizer_that_never_evaluates_fails_instead_of_looping_forever(monk
     with pytest.raises(ValueError) as info:
         run_search(_sphere(), [Returning(Returning.Params())], [[]], Budget(evaluations=100), 6,
                    [np.random.default_rng(0)])
-    assert f"step() evaluated no point in {IDLE_LIMIT:,} iterations in a row" in str(info.value)
+    assert f"no point was evaluated in {IDLE_LIMIT:,} iterations in a row (step() and the strategies)" in str(info.value)
     out = run_search(_sphere(), [Returning(Returning.Params())], [[]], Budget(iterations=5), 6,
                      [np.random.default_rng(0)])  # an iteration budget ends it anyway: nothing to refuse
     assert out.iterations == 5 and out.evaluations == 6
+
+
+def _clipped_then_evaluated(state, ctx):  # its own clipping, then the batch as ctx.evaluate gave it
+    X = np.clip(state.X + state.rng.standard_normal(state.X.shape), state.lower, state.upper)
+    ev = ctx.evaluate(X)
+    return Evaluated(X, Evaluation(ev.fitness, ev.violation, {}), ev.evaluated)
+
+
+def test_reflect_leaves_rows_inside_the_bounds_as_they_are(monkeypatch):
+    # the modulo moved a point inside the bounds by an ulp, and the check then refused the optimizer's own rows
+    monkeypatch.setattr(Returning, "make", staticmethod(_clipped_then_evaluated))
+    out = run_search(_sphere(), [Returning(Returning.Params())], [[]], Budget(iterations=5), 6,
+                     [np.random.default_rng(0)], bound_handling="reflect")
+    assert out.iterations == 5
+    from _strategy_util import make_state
+
+    ctx, _ = make_state(_sphere(), 6)
+    ctx.bound_handling = "reflect"
+    inside = np.array([[0.1, -4.9, 3.3, 99.99, -100.0]])
+    assert np.array_equal(ctx.repair(inside), inside)
+    assert np.allclose(ctx.repair(np.array([[101.0, 0.1, 0.0, 0.0, -102.0]])), [[99.0, 0.1, 0.0, 0.0, -98.0]])
+
+
+class OnePoint(Strategy):
+    """Evaluates one point per iteration in end_of_iteration and offers it."""
+
+    name = "one_point"
+
+    def end_of_iteration(self, state, ctx):
+        ctx.accept(np.array([0]), ctx.evaluate(state.best_x[None, :] * 0.5))
+
+
+class Faking(Strategy):
+    """Offers a made-up row through ctx.accept."""
+
+    name = "faking"
+
+    def end_of_iteration(self, state, ctx):
+        ctx.accept(np.array([0]), Evaluated(state.X[:1].copy(), Evaluation(np.array([-1.0]), np.zeros(1), {}),
+                                            np.ones(1, bool)))
+
+
+def test_the_idle_guard_counts_the_strategies_evaluations_and_accept_checks_its_rows(monkeypatch):
+    monkeypatch.setattr(Returning, "make", staticmethod(_nothing))  # the optimizer itself evaluates nothing
+    out = run_search(_sphere(), [Returning(Returning.Params())], [[OnePoint(OnePoint.Params())]],
+                     Budget(evaluations=1500), 6, [np.random.default_rng(0)])
+    assert out.evaluations == 1500 and out.iterations == 1494  # the strategy spends it, one point at a time
+    with pytest.raises(ValueError) as info:  # made-up values through ctx.accept reached the bests and history
+        run_search(_sphere(), [Returning(Returning.Params())], [[Faking(Faking.Params())]], Budget(iterations=3), 6,
+                   [np.random.default_rng(0)])
+    assert str(info.value).startswith("ctx.accept() (iteration 1): got an Evaluated whose row 0 is marked "
+                                      "evaluated, but its fitness or violation is not one"), str(info.value)

@@ -172,6 +172,9 @@ def test_a_leader_by_mean_with_fewer_feasible_runs_is_said_so_under_the_fitness_
     rep.headlines = []  # under feasibility first the means are of feasible runs only: nothing to add
     rep._best_mean_headline("e", summary, feasibility_first=True)
     assert len(rep.headlines) == 1
+    rep.headlines = []  # every run feasible (an interrupted experiment: 3 of 3 against 5 of 5): nothing to say
+    rep._best_mean_headline("e", summary.assign(runs=[5, 3, 6], feasible=[5, 3, 0]))
+    assert len(rep.headlines) == 1, rep.headlines
 
 
 def test_a_problem_whose_every_run_is_unscorable_is_not_said_to_hold_penalties():

@@ -40,7 +40,9 @@ def test_restart_replaces_rows_and_resets_their_personal_bests():
     worse = st.fitness.max() + 1.0
     rows = np.array([1, 4])
     new = np.full((2, 3), 2.5)
-    taken = ctx.restart(rows, _cand(new, [worse, worse]))
+    # the mechanics with values chosen here: _restart and _accept skip the check that the rows came from
+    # ctx.evaluate (tests/test_plugin_output_checks.py tests that check)
+    taken = ctx._restart(rows, _cand(new, [worse, worse]))
     assert taken.tolist() == [True, True]
     np.testing.assert_array_equal(st.X[rows], new)
     np.testing.assert_array_equal(st.pbest_X[rows], new)
@@ -51,7 +53,7 @@ def test_restart_replaces_rows_and_resets_their_personal_bests():
     # accept(force=True), by contrast, keeps the better personal best
     other = np.array([2])
     before = st.pbest_X[other].copy()
-    ctx.accept(other, _cand(new[:1], [worse]), force=True)
+    ctx._accept(other, _cand(new[:1], [worse]), force=True)
     np.testing.assert_array_equal(st.X[other], new[:1])
     np.testing.assert_array_equal(st.pbest_X[other], before)
 
@@ -59,7 +61,7 @@ def test_restart_replaces_rows_and_resets_their_personal_bests():
 def test_restart_updates_the_global_best_and_skips_unevaluated_rows():
     ctx, st = make_state(problem("sphere", 3, shift=False), 6, seed=3)
     keep = st.X[5].copy()
-    taken = ctx.restart(np.array([0, 5]), _cand(np.zeros((2, 3)), [0.0, np.inf], evaluated=[True, False]))
+    taken = ctx._restart(np.array([0, 5]), _cand(np.zeros((2, 3)), [0.0, np.inf], evaluated=[True, False]))
     assert taken.tolist() == [True, False]
     assert st.best_f == 0.0 and np.array_equal(st.best_x, np.zeros(3))
     np.testing.assert_array_equal(st.X[5], keep)

@@ -537,8 +537,11 @@ class FullReport(Reporter):
                 tied.append(str(prob))  # no single lowest mean to name
                 continue
             wins.setdefault(lead["label"], []).append(str(prob))
-            most = g.sort_values("feasible", ascending=False, kind="stable").iloc[0]
-            if not feasibility_first and int(most["feasible"]) > int(lead["feasible"]):
+            # shares, not counts (an interrupted experiment has unequal run counts), and only where the
+            # leader has an infeasible run that its penalised cost could have ranked
+            share = g["feasible"] / (g["runs"] + g["failed"]).clip(lower=1)
+            most = g.loc[share.sort_values(ascending=False, kind="stable").index[0]]
+            if not feasibility_first and share[most.name] > share[lead.name] and lead["feasible"] < lead["runs"]:
                 fewer.append(f"{prob}: {lead['label']} has {int(lead['feasible'])} feasible run(s) of "
                              f"{int(lead['runs'] + lead['failed'])}, {most['label']} {int(most['feasible'])} of "
                              f"{int(most['runs'] + most['failed'])}")

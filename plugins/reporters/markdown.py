@@ -39,7 +39,7 @@ class MarkdownSummary(Reporter):
         else:
             table = summary_table(runs)
             expected = store.expected_runs()
-            notes = [n for n in (incomplete_note(e, runs, expected) for e in dict.fromkeys(table["experiment"])) if n]
+            notes = [n for n in (incomplete_note(e, runs, expected) for e in store.experiments()) if n]
             parts += [f"- {n}" for n in notes] + ([""] if notes else [])
             for (exp, prob), grp in table.groupby(["experiment", "problem"], sort=False):
                 parts += [f"## {exp}: {prob}", "", _md(grp.drop(columns=["experiment", "problem"])), ""]
