@@ -874,10 +874,11 @@ def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: in
     strategies: list[tuple[str, dict[str, Any]]] = []
     if isinstance(obj, Preset):
         preset = obj.name
-        params = {**obj.params, **params}
-        strategies = [(n, dict(p)) for n, p in obj.strategies]
         opt_name = obj.optimizer
         cls = host.optimizers.get(opt_name).obj
+        _check_preset(source, path, obj, cls, host)
+        params = {**obj.params, **params}
+        strategies = [(n, dict(p)) for n, p in obj.strategies]
     else:
         opt_name, cls = a.optimizer, obj
     for se in a.strategies:
@@ -927,6 +928,23 @@ def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: in
                    population=pop, preset=preset,
                    budget=Budget(**a.budget.model_dump()) if a.budget is not None else None,
                    plugins=plugin_versions(used))
+
+
+def _check_preset(source: str, path: str, preset: Preset, cls: type, host: PluginHost) -> None:
+    """Refuse a preset whose own parameters or strategies are wrong, naming the preset (and the
+    plugin that registered it), not the experiment file that only named it."""
+    entry = host.optimizers.get(preset.name)
+    who = f"preset {preset.name!r} (registered by plugin {entry.plugin!r})"
+    where = f"{path}.optimizer = {preset.name!r}"
+    try:
+        _validate_params(who, "params", cls.Params, preset.params)
+        for k, (sname, sparams) in enumerate(preset.strategies):
+            if sname not in host.strategies:
+                raise ConfigError(f"{who}: strategies[{k}]: {host.strategies.unknown_message(sname)}")
+            _validate_params(who, f"strategies[{k}] ({sname}).params", host.strategies.get(sname).obj.Params, sparams)
+    except ConfigError as e:
+        raise ConfigError(f"{source}: {where}: {e} (a fault of the preset: fix its registration, or name "
+                          f"{preset.optimizer!r} with your own parameters and strategies)") from None
 
 
 def _set_path(entry: dict[str, Any], dotted: str, value: Any) -> None:
@@ -1053,6 +1071,12 @@ def _check_sizes(source: str, problems: Sequence[ProblemSetup], variants: Sequen
             bad = next(filter(None, (bounds_error(prob, a) for a in range(prob.n_agents))), None)
             if bad is not None:  # refused before any run: every run would search an empty or unbounded box
                 raise ConfigError(bad if p.label == p.name else f"problem {p.name!r}: {bad}")
+            for a in range(prob.n_agents):  # the framework samples and repairs by the bounds, sizes by dimension()
+                size = len(prob.bounds(a)[0])
+                if prob.dimension(a) != size:
+                    raise ConfigError(f"problem {p.name!r}: agent {a}: dimension() = {prob.dimension(a)} but its "
+                                      f"bounds have {size} entries; make dimension() return the length of the "
+                                      "bounds (the default does)")
             dims = sum(prob.dimension(a) for a in range(prob.n_agents))
         except MtjoError as e:
             raise ConfigError(f"{source}: problem {p.label!r}: {e}") from None

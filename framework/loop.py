@@ -167,7 +167,7 @@ class Context:
         evaluated[:allowed] = True
         if allowed > 0:
             team = self.team if self.problem.n_agents > 1 else None
-            ev = _problem_output(self.problem, self.problem.evaluate(X[:allowed], agent=self.agent, team=team),
+            ev = _problem_output(self.problem, _scored(self.problem, X[:allowed], self.agent, team),
                                  allowed)
             if self.trace is not None:
                 self._record(X[:allowed], ev)
@@ -447,6 +447,17 @@ def _returned_array(call: str, out: Any, shape: tuple[int, ...], must: str, why:
     if A.shape != shape:
         raise ValueError(f"{call} returned shape {A.shape}, expected {shape} ({why})")
     return A
+
+
+def _scored(problem: Problem, X: np.ndarray, agent: int, team: Any) -> Any:
+    """``problem.evaluate(X, agent, team)``; a ValueError or TypeError raised inside it (an
+    :class:`Evaluation` built with mismatched shapes, say) names the problem, unless it does."""
+    try:
+        return problem.evaluate(X, agent=agent, team=team)
+    except (ValueError, TypeError) as e:
+        if not str(e).startswith("problem ") and len(e.args) == 1 and isinstance(e.args[0], str):
+            e.args = (f"problem {problem.name!r}: evaluate(): {e.args[0]}",)
+        raise
 
 
 def _problem_output(problem: Problem, ev: Any, n: int) -> Evaluation:
@@ -796,8 +807,8 @@ class Search:
         agents: list[AgentOutcome] = []
         for i in range(m):
             # a copy: the best is read-only, and a problem may write its input
-            ev = _problem_output(self.problem, self.problem.evaluate(np.array(team[i][None, :]), agent=i,
-                                                                     team=team if m > 1 else None), 1)
+            ev = _problem_output(self.problem, _scored(self.problem, np.array(team[i][None, :]), i,
+                                                       team if m > 1 else None), 1)
             agents.append(
                 AgentOutcome(
                     best_x=team[i].copy(),

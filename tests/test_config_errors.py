@@ -743,3 +743,28 @@ def test_a_wrong_value_gets_a_fix_that_fits_the_field(change, says):
     raw = {k: v for k, v in raw.items() if v is not None}
     msg = _err(raw)
     assert says in msg and "\n" not in msg, msg
+
+
+def test_a_broken_preset_is_blamed_on_itself_not_on_the_file_that_names_it():
+    # its strategy parameter out of range read "abl.toml: algorithms[2].strategies[0].params.blend", a key
+    # the file never set
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.errors import ConfigError
+    from mtjo_bench.framework.hookspec import hookimpl
+    from mtjo_bench.framework.registry import build_host
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_optimizers(self, registry):
+            registry.add_preset("tjo_bad_gqi", optimizer="tjo", strategies=[("gqi", {"stall_trigger": -1})])
+            registry.add_preset("tjo_ghost", optimizer="tjo", strategies=[("no_such_strategy", {})])
+
+    host = build_host(plugins=[Plugin()])
+    for name, says in (("tjo_bad_gqi", "strategies[0] (gqi).params.stall_trigger: Input should be greater"),
+                       ("tjo_ghost", "strategies[0]: unknown strategy 'no_such_strategy'")):
+        raw = small_experiment(algorithms=[{"label": "P", "optimizer": name}])
+        with pytest.raises(ConfigError) as info:
+            resolve_experiment(raw, source="abl.toml", host=host)
+        msg = str(info.value)
+        assert msg.startswith(f"abl.toml: algorithms[0].optimizer = {name!r}: preset {name!r} (registered by plugin ")
+        assert says in msg and "a fault of the preset" in msg and "\n" not in msg, msg

@@ -91,3 +91,49 @@ def test_offshore_uav_from_the_registry_scores_a_fleet():
         assert ev.fitness.shape == (5,) and ev.violation.shape == (5,)
         assert np.all(ev.fitness > 0) and np.all(ev.violation >= 0)
         assert p.block_info(agent) is not None
+
+
+def test_a_problem_whose_dimension_disagrees_with_its_bounds_is_refused_at_validation_and_evaluate_errors_name_it():
+    # it was accepted and every run stored ok; a mismatched Evaluation failed runs without naming the problem
+    import numpy as np
+    import pytest
+
+    from mtjo_bench.framework.config import resolve_experiment
+    from mtjo_bench.framework.errors import ConfigError
+    from mtjo_bench.framework.hookspec import hookimpl
+    from mtjo_bench.framework.loop import Budget, run_search
+    from mtjo_bench.framework.problem import Evaluation, Problem, ProblemParams
+    from mtjo_bench.framework.registry import build_host
+
+    class Off(Problem):
+        name = "off_by_one"
+        Params = ProblemParams
+        short = False
+
+        def bounds(self, agent=0):
+            return np.full(4, -1.0), np.full(4, 1.0)
+
+        def dimension(self, agent=0):
+            return 3
+
+        def evaluate(self, X, agent=0, team=None):
+            f = np.sum(np.asarray(X) ** 2, axis=1)
+            return Evaluation(f[:-1] if type(self).short else f, np.zeros(len(X)))
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_problems(self, registry):
+            registry.add(Off)
+
+    host = build_host(plugins=[Plugin()])
+    raw = {"name": "d", "runs": 1, "seed": 1, "population": 6, "budget": {"iterations": 2},
+           "problem": {"name": "off_by_one"}, "algorithms": [{"label": "RS", "optimizer": "random_search"}]}
+    with pytest.raises(ConfigError, match=r"agent 0: dimension\(\) = 3 but its bounds have 4 entries"):
+        resolve_experiment(raw, host=host)
+    Off.short = True
+    rs = host.optimizers.get("random_search").obj
+    try:
+        with pytest.raises(ValueError, match=r"^problem 'off_by_one': evaluate\(\): Evaluation"):
+            run_search(Off(Off.Params()), [rs(rs.Params())], [[]], Budget(iterations=2), 6, [np.random.default_rng(0)])
+    finally:
+        Off.short = False
