@@ -114,8 +114,12 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
             "best": best, "trace": trace,
         })
     if not table:
-        raise MtjoError(f"{store.path}: no finished run of a problem with a known optimum to export "
-                        "(the IOHprofiler format needs f over evaluations); run a bbob or test-function experiment first")
+        multi = int(sum(rec.status == "ok" and len(rec.agents) != 1 for rec in details.itertuples(index=False)))
+        why = (f" ({multi} finished run(s) are of multi-agent problems, which it leaves out: the format holds one "
+               "objective per run)" if multi else "")
+        raise MtjoError(f"{store.path}: no finished single-agent run of a problem with a known optimum to export "
+                        f"(the IOHprofiler format needs f over evaluations){why}; run a bbob or test-function "
+                        "experiment first")
     files = 0
     n_runs = 0
     folders = UniqueNames(_slug)  # one folder per algorithm: names that clean up alike get _2, _3, ...

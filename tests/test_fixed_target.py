@@ -177,3 +177,17 @@ def test_a_significant_pair_whose_mean_and_ranks_disagree_is_mixed():
     assert row.verdict == "mixed"
     clear = auc.assign(auc=np.where(auc["label"] == "A", auc["auc"] + 0.2, auc["auc"]))
     assert pairwise_verdicts(clear)["verdict"].tolist() == ["better"]
+
+
+def test_the_report_names_the_runs_it_leaves_out():
+    # an algorithm whose every run failed vanished from the report without a word
+    from mtjo_bench.plugins.reporters.fixed_target import _left_out
+
+    details = pd.DataFrame({
+        "label": ["A", "A", "NG", "NG", "M"], "status": ["ok", "ok", "failed", "failed", "ok"],
+        "agents": [[{"optimum": 0.0, "trace": [[1, 2.0]]}], [{"optimum": 0.0, "trace": [[1, 1.0]]}], [], [],
+                   [{"optimum": 0.0, "trace": [[1, 1.0]]}, {"optimum": 0.0, "trace": [[1, 1.0]]}]]})
+    said = _left_out(details)
+    assert said.startswith("Left out of every table and figure below: 2 failed run(s) (NG 2 of 2; their errors")
+    assert "1 run(s) of multi-agent problems" in said and "without a known optimum" not in said
+    assert _left_out(details.iloc[:2]) == ""

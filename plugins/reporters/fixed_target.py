@@ -292,6 +292,27 @@ def _save_png(fig: Figure, path: Path) -> Path:
     return save_figure(fig, Path(path).with_suffix(""), dpi=100)[0]
 
 
+def _left_out(details: pd.DataFrame) -> str:
+    """The sentence naming the runs this analysis leaves out, and why ("" when none is)."""
+    if details.empty:
+        return ""
+    failed = details[details["status"] != "ok"]
+    ok = details[details["status"] == "ok"]
+    multi = int(sum(len(a) != 1 for a in ok["agents"]))
+    unknown = int(sum(len(a) == 1 and ("optimum" not in a[0] or "trace" not in a[0]) for a in ok["agents"]))
+    said = []
+    if len(failed):
+        per = failed.groupby("label", sort=False).size()
+        total = details.groupby("label", sort=False).size()
+        said.append(f"{len(failed)} failed run(s) (" + ", ".join(f"{lab} {n} of {total[lab]}" for lab, n in per.items())
+                    + "; their errors are in `mtjo-bench export DIR --table runs`)")
+    if multi:
+        said.append(f"{multi} run(s) of multi-agent problems (the analysis is of one objective per run)")
+    if unknown:
+        said.append(f"{unknown} run(s) of problems without a known optimum")
+    return ("Left out of every table and figure below: " + "; ".join(said) + ".") if said else ""
+
+
 # ------------------------------------------------------------------ the reporter
 def _fmt(v: float) -> str:
     if not np.isfinite(v):
@@ -317,8 +338,12 @@ class FixedTargetReport(Reporter):
     def build(self, store: ResultStore, out_dir: Path) -> list[Path]:
         folder = Path(out_dir) / "fixed_target"
         folder.mkdir(parents=True, exist_ok=True)
-        traces = error_traces(store.run_details())
+        details = store.run_details()
+        traces = error_traces(details)
         parts = ["# Fixed-target analysis", ""]
+        left = _left_out(details)
+        if left:
+            parts += [left, ""]
         # labels that name one configuration hold the same runs: tested once, under the first label
         variants = store.variants_frame().drop_duplicates(["experiment", "label"]).sort_values("position",
                                                                                               kind="stable")
