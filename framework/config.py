@@ -713,6 +713,17 @@ def _budget_notes(source: str, exp: ExperimentFile, variants: list[Variant]) -> 
     iteration budget): allowed, and said, since their costs then compare unequal searches."""
     groups: dict[str, list[str]] = {}
     shared = Budget(**exp.budget.model_dump())
+    short = [v.label for v in variants
+             if (v.budget or shared).evaluations is not None and (v.budget or shared).iterations is None
+             and (v.budget or shared).evaluations - v.population < v.population]
+    notes: tuple[str, ...] = ()
+    if short:  # allowed (a smoke test), and said: no generation after the initial sample is whole
+        b = next(v for v in variants if v.label == short[0])
+        spent = (b.budget or shared).evaluations
+        notes = (f"{source}: {', '.join(short[:4])}{' and others' if len(short) > 4 else ''}: the evaluation budget "
+                 f"leaves less than one population after the initial one (e.g. {b.label}: {spent} evaluations, "
+                 f"population {b.population}), so not one generation is whole: the costs compare initial samples, "
+                 "not searches (give at least 3 x population, far more to compare optimizers)",)
     for v in variants:
         b = v.budget or shared
         if b.evaluations is not None:  # with an iteration cap too, the population decides which binds
@@ -722,7 +733,7 @@ def _budget_notes(source: str, exp: ExperimentFile, variants: list[Variant]) -> 
             what = f"{b.iterations} iterations x population {v.population}"
         groups.setdefault(what, []).append(v.label)
     if len(groups) < 2:
-        return ()
+        return notes
     items = list(groups.items())
     shown = "; ".join(f"{what}: {', '.join(labels[:4])}" + (f" and {len(labels) - 4} more" if len(labels) > 4 else "")
                       for what, labels in items[:4])
@@ -731,8 +742,8 @@ def _budget_notes(source: str, exp: ExperimentFile, variants: list[Variant]) -> 
     per_iteration = any((v.budget or shared).evaluations is None for v in variants)
     also = ("; an iteration's evaluations also differ by optimizer, so one iteration budget is no equal cost either"
             if per_iteration else "")
-    return (f"{source}: the algorithms search with unequal budgets ({shown}){also}; their costs compare unequal "
-            "searches (give one [budget] of evaluations to compare at equal cost)",)
+    return notes + (f"{source}: the algorithms search with unequal budgets ({shown}){also}; their costs compare "
+                    "unequal searches (give one [budget] of evaluations to compare at equal cost)",)
 
 
 def _check_budgets(source: str, exp: ExperimentFile, variants: list[Variant]) -> None:

@@ -450,12 +450,13 @@ def _returned_array(call: str, out: Any, shape: tuple[int, ...], must: str, why:
 
 
 def _scored(problem: Problem, X: np.ndarray, agent: int, team: Any) -> Any:
-    """``problem.evaluate(X, agent, team)``; a ValueError or TypeError raised inside it (an
-    :class:`Evaluation` built with mismatched shapes, say) names the problem, unless it does."""
+    """``problem.evaluate(X, agent, team)``; an :class:`Evaluation` that ``evaluate`` built wrongly
+    (mismatched shapes, say) is blamed on the problem by name.  The problem's own errors keep
+    their words (a failed run's line names the problem and the plugin's line already)."""
     try:
         return problem.evaluate(X, agent=agent, team=team)
     except (ValueError, TypeError) as e:
-        if not str(e).startswith("problem ") and len(e.args) == 1 and isinstance(e.args[0], str):
+        if len(e.args) == 1 and isinstance(e.args[0], str) and e.args[0].startswith("Evaluation"):
             e.args = (f"problem {problem.name!r}: evaluate(): {e.args[0]}",)
         raise
 

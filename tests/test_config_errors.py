@@ -768,3 +768,14 @@ def test_a_broken_preset_is_blamed_on_itself_not_on_the_file_that_names_it():
         msg = str(info.value)
         assert msg.startswith(f"abl.toml: algorithms[0].optimizer = {name!r}: preset {name!r} (registered by plugin ")
         assert says in msg and "a fault of the preset" in msg and "\n" not in msg, msg
+
+
+def test_a_budget_below_one_generation_is_said_before_any_run():
+    # 50 evaluations at population 40: one cut batch after the initial sample, reported as a comparison
+    raw = small_experiment(budget={"evaluations": 50}, population=40)
+    (note,) = resolve_experiment(raw, host=get_host()).notes
+    assert note.endswith("TJO, RS: the evaluation budget leaves less than one population after the initial one "
+                         "(e.g. TJO: 50 evaluations, population 40), so not one generation is whole: the costs "
+                         "compare initial samples, not searches (give at least 3 x population, far more to compare "
+                         "optimizers)"), note
+    assert resolve_experiment(small_experiment(budget={"evaluations": 300}), host=get_host()).notes == ()

@@ -343,3 +343,12 @@ def test_a_sensitivity_figure_of_long_grid_settings_keeps_its_panels_readable():
         for t in ax.get_xticklabels():
             e = t.get_window_extent(r)
             assert e.y0 >= -0.5 and e.x0 >= -0.5 and e.x1 <= fig.bbox.width + 0.5, (t.get_text(), e)
+
+
+def test_a_grid_sweep_panel_joins_no_settings_with_a_line():
+    # the combinations of a grid were joined as if they lay on an ordered axis
+    t = pd.DataFrame({"parameter": ["a", "a", "grid: b, c", "grid: b, c"], "setting": ["0.1", "0.2", "b=1,c=2", "b=2,c=1"],
+                      "mean": [1.0, 2.0, 3.0, 2.5], "std": [0.1, 0.2, 0.3, 0.1], "base": [True, False, False, True]})
+    fig = F.sensitivity_figure(t)
+    styles = {ax.get_title(): ax.lines[0].get_linestyle() for ax in fig.axes if ax.get_visible() and ax.lines}
+    assert styles["a"] == "-" and styles["grid: b, c"] == "None", styles

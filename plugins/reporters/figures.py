@@ -486,7 +486,10 @@ def sensitivity_figure(table: pd.DataFrame, title: str = "") -> Figure:
     for i, (ax, p) in enumerate(zip(axes, params)):
         t = table[table["parameter"] == p]
         x = np.arange(len(t))
-        ax.errorbar(x, t["mean"], yerr=t["std"].fillna(0.0), fmt="-o", color=_colour(i), capsize=4, mfc="white")
+        # a grid's settings are combinations with no order between them: markers only, no line
+        unordered = str(p).startswith("grid:")
+        ax.errorbar(x, t["mean"], yerr=t["std"].fillna(0.0), fmt="o" if unordered else "-o", color=_colour(i),
+                    capsize=4, mfc="white")
         base = t["base"].to_numpy(bool)
         # filled, above the hollow markers of the other settings (drawn first, it was covered by them)
         ax.plot(x[base], t["mean"].to_numpy(float)[base], "o", color=_colour(i), mfc=_colour(i), ms=8, zorder=4)

@@ -18,8 +18,9 @@ at every evaluation.  From it:
 * **fixed-budget view**: the median error at 10 %, 50 % and 100 % of the budget.
 
 Comparison rule of the headline (fixed before any numbers are looked at): per run, the
-area under its own ECDF (the mean over the log grid of the fraction of the 51 targets
-reached; 1 = every target at the first evaluation), paired by problem and run index
+area under its own ECDF (the mean of the fraction of the 51 targets reached within
+``x * dim`` evaluations over a log grid of x from 1 to the largest budget / dim, 20 points
+per decade; 1 = every target within the first ``dim`` evaluations), paired by problem and run index
 between two algorithms; two-sided Wilcoxon signed-rank test, Holm-corrected over all
 pairs of algorithms of one experiment, ``alpha = 0.01``: "better" / "worse" when
 significant and the mean AUC and the side the signed ranks favour agree, "mixed" when
@@ -394,7 +395,9 @@ class FixedTargetReport(Reporter):
                 runs=("auc", "size"), mean_auc=("auc", "mean"), targets_reached=("final", "mean")).reindex(labels)
             summary = summary.sort_values("mean_auc", ascending=False).reset_index()
             parts += ["### Aggregated ECDF, per algorithm", "",
-                      "`mean_auc`: mean area under the per-run ECDF (1 = every target at the first evaluation); "
+                      "`mean_auc`: mean area under the per-run ECDF: the fraction of the 51 targets reached within x * dim "
+                      "evaluations, averaged over a log grid of x from 1 to the largest budget / dim (1 = every "
+                      "target within the first dim evaluations); "
                       "`targets_reached`: fraction of (run, target) pairs reached within the budget.", "",
                       _md(summary), ""]
             v = verdicts[verdicts["experiment"] == exp] if "experiment" in verdicts.columns else verdicts
