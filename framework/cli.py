@@ -113,7 +113,8 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from .config import load_experiment
     from .runs import expand_runs
 
-    exp = load_experiment(args.config, host=_host())
+    host = _host()
+    exp = load_experiment(args.config, host=host)
     _print_notes([exp])
     specs = expand_runs(exp)
     print(f"{args.config}: valid. experiment {exp.name!r}: {len(exp.problems)} problem(s) x "
@@ -125,7 +126,12 @@ def _cmd_validate(args: argparse.Namespace) -> int:
         b = v.budget or exp.budget
         budget = ", ".join(f"{k}={n}" for k, n in (("iterations", b.iterations), ("evaluations", b.evaluations))
                            if n is not None)
-        print(f"  {v.label:<40} optimizer={v.optimizer} strategies={strat} population={v.population} {budget}")
+        # the parameters that differ from the optimizer's defaults (a preset's, or the file's own)
+        defaults = host.optimizers.get(v.optimizer).obj.Params().model_dump(mode="json")
+        changed = {k: val for k, val in v.params.items() if defaults.get(k, object()) != val}
+        shown = (" params={" + ", ".join(f"{k}={val!r}" for k, val in changed.items()) + "}") if changed else ""
+        print(f"  {v.label:<40} optimizer={v.optimizer}{shown} strategies={strat} population={v.population} "
+              f"{budget}")
     return 0
 
 

@@ -649,6 +649,10 @@ def test_validate_prints_each_variant_budget_and_the_comparison_rule(tmp_path):
     lines = res.stdout.splitlines()
     assert lines[0].endswith("; comparison = epsilon, bound_handling = clip")
     assert lines[1].split()[-1] == "evaluations=300" and lines[2].split()[-1] == "iterations=5"
+    # an optimizer's parameters that differ from its defaults are in the plan (two nevergrad entries read alike)
+    cfg.write_text(cfg.read_text().replace('optimizer = "pso"', 'optimizer = "pso"\nparams = { c1 = 1.0 }'))
+    lines = cli_here("validate", cfg).stdout.splitlines()
+    assert "optimizer=pso params={c1=1.0} strategies=-" in lines[2] and "params=" not in lines[1], lines
 
 
 @pytest.mark.parametrize("overrides, tail", [
