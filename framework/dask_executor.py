@@ -101,6 +101,7 @@ class DaskExecutor(Executor):
         self.connect_timeout = connect_timeout
         self._cluster: Any = None
         self._client: Any = None
+        self._tornado_level: int | None = None  # tornado's callback-error level before map() quieted it
         # keys are derived from run keys; the token keeps two clients of one
         # shared scheduler from colliding on a stale task of the same key
         self._token = secrets.token_hex(4)
@@ -166,6 +167,9 @@ class DaskExecutor(Executor):
         if self._cluster is not None:
             self._cluster.close()
             self._cluster = None
+        if self._tornado_level is not None:
+            logging.getLogger("tornado.application").setLevel(self._tornado_level)
+            self._tornado_level = None
 
     # ------------------------------------------------------------ running
     def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
@@ -174,6 +178,13 @@ class DaskExecutor(Executor):
             return
         d = self._distributed
         client = self._connect()
+        # a Ctrl-C inside one of distributed's blocking calls schedules a cancel callback on its event
+        # loop that can itself fail (a NameError inside distributed's sync/cancel was seen) and log a
+        # traceback beside the command's one line: tornado's callback errors stay quiet until close()
+        callbacks = logging.getLogger("tornado.application")
+        if self._tornado_level is None:
+            self._tornado_level = callbacks.level
+            callbacks.setLevel(logging.CRITICAL)
         futures = {
             client.submit(execute_in_worker, s, key=f"mtjo-run-{s.key}-{self._token}", pure=False): s
             for s in pending
@@ -186,6 +197,10 @@ class DaskExecutor(Executor):
         finally:
             # the consumer stopped early (interrupt, store error); a lost scheduler has dropped them already
             if futures and client.status == "running":
+                # the command says in one line what stopped it: the client's loggers stay quiet from here on,
+                # as after a lost scheduler
+                for name in ("distributed.client", "distributed.utils"):
+                    logging.getLogger(name).setLevel(logging.CRITICAL)
                 client.cancel(list(futures))
 
     def _result(self, fut: Any, spec: RunSpec) -> RunResult:
