@@ -563,7 +563,7 @@ def _genuine(where: str, cand: Evaluated, issued: list[tuple[np.ndarray, np.ndar
     d = X.shape[1]
     R = np.column_stack([X[rows], f[rows], v[rows]])
     found = np.zeros(len(rows), dtype=bool)
-    K = np.empty((0, d + 2))
+    searched: list[np.ndarray] = []  # the known rows looked through, for the message only
     # the batches of this iteration first (a row scattered from a smaller batch, as HHO's second
     # dive), then the population and personal bests; keyed on the fitness, which tells rows apart
     for part in (sources[:-2], sources[-2:]):
@@ -571,11 +571,12 @@ def _genuine(where: str, cand: Evaluated, issued: list[tuple[np.ndarray, np.ndar
                  for a, b, c in part if len(b) and np.size(a) == len(b) * d]
         if not known:
             continue
-        K = np.concatenate([K, *known])
-        found[~found] = _rows_in(R[~found], np.concatenate(known), key=d)
+        searched.append(np.concatenate(known))
+        found[~found] = _rows_in(R[~found], searched[-1], key=d)
         if found.all():
             return
     r = int(rows[np.flatnonzero(~found)[0]])
+    K = np.concatenate(searched) if searched else np.empty((0, d + 2))
     moved = not _rows_in(X[r:r + 1], K[:, :d])[0]
     what = "position" if moved else "fitness or violation"
     raise ValueError(
