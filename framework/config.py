@@ -713,19 +713,17 @@ def _budget_notes(source: str, exp: ExperimentFile, variants: list[Variant]) -> 
     iteration budget): allowed, and said, since their costs then compare unequal searches."""
     groups: dict[str, list[str]] = {}
     shared = Budget(**exp.budget.model_dump())
-    short = [v.label for v in variants
-             if (v.budget or shared).evaluations is not None and (v.budget or shared).iterations is None
-             and (v.budget or shared).evaluations - v.population < v.population]
+    budgets = [v.budget or shared for v in variants]  # the budget each variant searches with
+    short = [(v, b) for v, b in zip(variants, budgets)
+             if b.evaluations is not None and b.iterations is None and b.evaluations - v.population < v.population]
     notes: tuple[str, ...] = ()
     if short:  # allowed (a smoke test), and said: no generation after the initial sample is whole
-        b = next(v for v in variants if v.label == short[0])
-        spent = (b.budget or shared).evaluations
-        notes = (f"{source}: {', '.join(short[:4])}{' and others' if len(short) > 4 else ''}: the evaluation budget "
-                 f"leaves less than one population after the initial one (e.g. {b.label}: {spent} evaluations, "
-                 f"population {b.population}), so not one generation is whole: the costs compare initial samples, "
-                 "not searches (give at least 3 x population, far more to compare optimizers)",)
-    for v in variants:
-        b = v.budget or shared
+        (v0, b0), names = short[0], [v.label for v, _ in short]
+        notes = (f"{source}: {', '.join(names[:4])}{' and others' if len(names) > 4 else ''}: the evaluation budget "
+                 f"leaves less than one population after the initial one (e.g. {v0.label}: {b0.evaluations} "
+                 f"evaluations, population {v0.population}), so not one generation is whole: the costs compare "
+                 "initial samples, not searches (give at least 3 x population, far more to compare optimizers)",)
+    for v, b in zip(variants, budgets):
         if b.evaluations is not None:  # with an iteration cap too, the population decides which binds
             what = f"{b.evaluations} evaluations" + (f" or {b.iterations} iterations x population {v.population}"
                                                       if b.iterations else "")
@@ -739,7 +737,7 @@ def _budget_notes(source: str, exp: ExperimentFile, variants: list[Variant]) -> 
                       for what, labels in items[:4])
     if len(items) > 4:  # a population sweep makes one budget per value: the line stays a line
         shown += f"; and {len(items) - 4} other budgets"
-    per_iteration = any((v.budget or shared).evaluations is None for v in variants)
+    per_iteration = any(b.evaluations is None for b in budgets)
     also = ("; an iteration's evaluations also differ by optimizer, so one iteration budget is no equal cost either"
             if per_iteration else "")
     return notes + (f"{source}: the algorithms search with unequal budgets ({shown}){also}; their costs compare "
