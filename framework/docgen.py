@@ -8,8 +8,6 @@ from __future__ import annotations
 
 import enum
 import sys
-import types
-import typing
 from typing import Any
 
 from pydantic import BaseModel
@@ -20,15 +18,11 @@ from .registry import PluginHost, Preset, get_host
 __all__ = ["parameters_markdown", "field_constraints", "field_default", "type_name"]
 
 
-def _choices(ann: Any) -> list[Any] | None:
-    """The values an enum or ``Literal`` annotation (or an optional one) allows, else None."""
+def _enum_values(ann: Any) -> list[Any] | None:
+    """The values an enum annotation allows (else None): its type's name alone would not say them,
+    as a ``Literal`` type's name does."""
     if isinstance(ann, type) and issubclass(ann, enum.Enum):
         return [m.value for m in ann]
-    if typing.get_origin(ann) is typing.Literal:
-        return list(typing.get_args(ann))
-    if typing.get_origin(ann) in (typing.Union, types.UnionType):
-        found = [c for a in typing.get_args(ann) if a is not type(None) for c in (_choices(a) or [])]
-        return found or None
     return None
 
 
@@ -41,8 +35,8 @@ def field_constraints(field: Any) -> str:
     """The range of a pydantic field as text, e.g. ``>= 1, <= 200`` or ``one of 'a', 'b'``
     (empty when unconstrained)."""
     parts = []
-    choices = _choices(field.annotation)
-    if choices is not None and isinstance(field.annotation, type):  # an enum: its values are nowhere else
+    choices = _enum_values(field.annotation)
+    if choices is not None:
         parts.append("one of " + ", ".join(repr(c) for c in choices))
     for m in field.metadata:
         for attr, sym in (("ge", ">="), ("gt", ">"), ("le", "<="), ("lt", "<"),
