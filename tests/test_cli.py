@@ -102,13 +102,7 @@ def test_results_table_statistics_match_the_summary():
     runs.loc[(runs["label"] == "A") & (runs["run"] == 0), "feasible"] = False  # ...made infeasible here
     t = results_table(runs).set_index("label")
     assert t.loc["A", "best_error"] == 1.0 and t.loc["B", "best_error"] == -1.0  # A: run 1 (4 - 3); B: run 1
-    from rich.console import Console
-
-    from mtjo_bench.framework.show import print_results
-
-    below = Console(width=150, record=True, color_system=None)  # B below its optimum: said, not printed as a gap
-    print_results(t.reset_index(), below)
-    text = below.export_text()
+    text = _printed(t.reset_index())  # B below its optimum: said, not printed as a gap
     assert "-1 !" in text and "! = a feasible run scored below the problem's optimum()" in text, text
     # best is the reports' best run: feasible first (A's lower total 2.0 is now infeasible)
     assert t.loc["A", "best"] == 4.0 and t.loc["A", "best_feasible"] and t.loc["B", "best"] == 2.0
@@ -116,17 +110,21 @@ def test_results_table_statistics_match_the_summary():
     t = results_table(runs)
     assert t["best_error"].isna().all()  # no feasible run: no distance to the optimum
     assert t["best"].tolist() == [2.0, 2.0] and not t["best_feasible"].any()  # the lowest of all, marked
+    rows = [line for line in _printed(t.assign(best_error=float("nan"))).splitlines() if line.startswith("│ ")]
+    assert len(rows) == 2 and all("│ 2 * │" in " ".join(r.split()) for r in rows), rows
+    infinite = _printed(t.assign(best_error=float("nan"), best=float("inf")))  # feasibility first: inf, marked too
+    assert all("│ inf * │" in " ".join(r.split()) for r in infinite.splitlines() if r.startswith("│ "))
+
+
+def _printed(table, width: int = 150) -> str:
+    """What ``show`` prints of a results table, as plain text."""
     from rich.console import Console
 
     from mtjo_bench.framework.show import print_results
 
-    console = Console(width=150, record=True, color_system=None)
-    print_results(t.assign(best_error=float("nan")), console)
-    rows = [line for line in console.export_text().splitlines() if line.startswith("│ ")]
-    assert len(rows) == 2 and all("│ 2 * │" in " ".join(r.split()) for r in rows), rows
-    infinite = Console(width=150, record=True, color_system=None)  # feasibility first: the best is inf, marked too
-    print_results(t.assign(best_error=float("nan"), best=float("inf")), infinite)
-    assert all("│ inf * │" in " ".join(r.split()) for r in infinite.export_text().splitlines() if r.startswith("│ "))
+    console = Console(width=width, record=True, color_system=None)
+    print_results(table, console)
+    return console.export_text()
 
 
 def test_labels_with_brackets_are_printed_whole_not_read_as_markup():

@@ -17,6 +17,8 @@ from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.plugins.reporters import figures as F
 from mtjo_bench.plugins.reporters.paths import distance_series
 
+from _figure_util import laid_out
+
 HOST = get_host()
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -191,10 +193,6 @@ def test_open_sea_and_calm_draw_without_warnings_or_broken_scales(tmp_path):
 @pytest.mark.parametrize("extent", [[[-12, 100], [0, 100]], [[0, 200], [0, 50]], [[0, 40], [0, 100]]])
 def test_top_view_titles_and_legend_stay_inside_a_figure_of_any_view_shape(extent):
     # a wide view (a zone reaching past the map, say) had the layout push the titles out of the figure
-    import warnings
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
     from mtjo_bench.plugins.problems.offshore.environment import Environment
 
     env = Environment.from_spec({"extent": extent})
@@ -202,11 +200,7 @@ def test_top_view_titles_and_legend_stay_inside_a_figure_of_any_view_shape(exten
     paths = [np.array([[x0 + 2, y0 + 2, 1.0], [x1 - 2, y1 - 2, 1.0]])]
     for n in (1, 4, 6):
         fig = F.top_view_figure(env, {f"A{k}": paths for k in range(n)})
-        canvas = FigureCanvasAgg(fig)
-        with warnings.catch_warnings():
-            warnings.simplefilter("error")
-            canvas.draw()
-        r = canvas.get_renderer()
+        r = laid_out(fig)
         for ax in [ax for ax in fig.axes if ax.get_visible()]:
             box = ax.title.get_window_extent(r)
             assert 0 <= box.y0 and box.y1 <= fig.bbox.height + 0.5, (extent, n, box, fig.bbox)
@@ -319,10 +313,7 @@ def test_boxes_show_what_matplotlibs_boxplot_shows():
 
 
 def test_a_sensitivity_figure_of_long_grid_settings_keeps_its_panels_readable():
-    import warnings
-
     import pandas as pd
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     rows = [{"parameter": "strategies.gqi.stall_trigger", "setting": str(v), "mean": 10.0 + v, "std": 1.0,
              "base": v == 3} for v in (2, 3, 5)]
@@ -330,11 +321,7 @@ def test_a_sensitivity_figure_of_long_grid_settings_keeps_its_panels_readable():
               "setting": f"strategies.gqi.stall_trigger={a},strategies.geometric_mutation.individual_fraction={b}",
               "mean": 10.0 + a * b, "std": 1.0, "base": False} for a in (2, 5) for b in (0.1, 0.3)]
     fig = F.sensitivity_figure(pd.DataFrame(rows))
-    canvas = FigureCanvasAgg(fig)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # "constrained_layout not applied because axes sizes collapsed to zero"
-        canvas.draw()
-    r = canvas.get_renderer()
+    r = laid_out(fig)
     for ax in [ax for ax in fig.axes if ax.get_visible()]:
         box = ax.get_window_extent(r)
         assert box.height > 1.5 * fig.dpi, box  # not squashed by the other panel's long ticks

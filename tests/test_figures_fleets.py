@@ -12,6 +12,8 @@ from mtjo_bench.plugins.problems.offshore.generator import generate_instance
 from mtjo_bench.plugins.reporters import figures as F
 from mtjo_bench.plugins.reporters.paths import distance_series
 
+from _figure_util import laid_out
+
 
 def _fleet_problem(uavs: int, rename: bool = True, limits=None):
     inst = generate_instance({"uavs": uavs, "seed": 5})
@@ -150,9 +152,6 @@ def test_more_uavs_than_colours_are_told_apart_by_their_line_style():
 
 
 def test_boxplots_of_long_sweep_labels_keep_their_panels_and_separate_ticks():
-    import warnings
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     labels = [f"PSO[params.c1={a},params.c2={b}]" for a in (1.0, 1.5, 2.0) for b in (1.0, 2.0)] + ["PSO"]
     rng = np.random.default_rng(1)
@@ -161,11 +160,7 @@ def test_boxplots_of_long_sweep_labels_keep_their_panels_and_separate_ticks():
              "total_evaluations": 10, "wall_time": 1.0}
             for i, lab in enumerate(labels) for r in range(4) for a in range(2)]
     fig = F.cost_boxplot(pd.DataFrame(rows))
-    canvas = FigureCanvasAgg(fig)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # "constrained_layout not applied because axes sizes collapsed to zero"
-        canvas.draw()
-    renderer = canvas.get_renderer()
+    renderer = laid_out(fig)
     for ax in [ax for ax in fig.axes if ax.get_visible()]:
         box = ax.get_window_extent(renderer)
         assert box.height > 0.4 * fig.dpi * 4.2 and box.width > 0.8 * fig.dpi * 3.6, box  # not a thumbnail
