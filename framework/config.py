@@ -394,6 +394,15 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
             # one [table] where an array of tables is wanted ([problem] vs [[problems]], say)
             return (f". Give an array of tables: write [[{name}]] (two brackets) above each table, or "
                     f"{name} = [{{ ... }}, ...]")
+        element_model = _model_itself(item)
+        if element_model is not None and element_model.model_fields and e["type"] in ("dict_type", "model_type") \
+                and (where or (e["loc"] and isinstance(e["loc"][-1], int))):
+            # an element of an array of tables given something else: the model's own keys
+            keys = list(element_model.model_fields)
+            needed = [k for k, f in element_model.model_fields.items() if f.is_required()] or keys[:1]
+            shown = json.dumps(value) if isinstance(value, str) else "..."  # a bare string names the entry
+            first = ", ".join(f"{k} = {shown}" for k in needed)
+            return f". Give a table with the keys {', '.join(keys)}, e.g. {name} = [{{ {first} }}, ...]"
         if where or (e["loc"] and isinstance(e["loc"][-1], int)):  # an element of an array
             example = f"[{example}, ...]"
         elif (e["type"] in ("list_type", "tuple_type") and isinstance(given, str)
@@ -890,6 +899,12 @@ def _resolve_algorithm(source: str, path: str, a: AlgorithmEntry, population: in
         strategies = [(n, dict(p)) for n, p in obj.strategies]
     else:
         opt_name, cls = a.optimizer, obj
+    given = [se.name for se in a.strategies]
+    twice = sorted({n for n in given if given.count(n) > 1})
+    if twice:  # before a preset's strategies are merged in: a second entry would silently override the first
+        raise ConfigError(f"{source}: {path}.strategies: each strategy may appear once; {', '.join(map(repr, twice))} "
+                          f"is given {max(given.count(n) for n in twice)} times ({given}); keep one entry and put "
+                          "all its parameters in it")
     for se in a.strategies:
         for k, (n, p) in enumerate(strategies):
             if n == se.name:

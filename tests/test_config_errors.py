@@ -347,6 +347,18 @@ def test_pydantic_messages_come_with_their_fix():
     assert msg({"uavs": [{}]}) == "f.toml: uavs[0].centre: required field is missing (centre (x, y, z) in km). Add it."
 
 
+def test_a_string_where_an_array_of_tables_is_wanted_gets_a_working_entry():
+    # strategies = ["gqi"]: the hint is an entry that validates, with the entry's required keys
+    msg = _err(_with_alg(strategies=["gqi"]))
+    assert msg.endswith("got 'gqi'. Give a table with the keys name, params, e.g. strategies = [{ name = \"gqi\" }, ...]")
+    raw = small_experiment()
+    raw["algorithms"] = ["tjo"]
+    assert _err(raw).endswith('e.g. algorithms = [{ label = "tjo", optimizer = "tjo" }, ...]')
+    fixed = small_experiment()
+    fixed["algorithms"] = [{"label": "tjo", "optimizer": "tjo", "strategies": [{"name": "gqi"}]}]
+    resolve_experiment(fixed, source="exp.toml", host=HOST)  # the suggested entries are accepted
+
+
 def test_a_type_hint_shows_an_array_default_and_array_elements():
     raw = small_experiment(problem={"name": "offshore_uav", "params": {
         "environment": "scenario1", "fleet": "two_uav", "altitude": "x"}})
@@ -547,7 +559,8 @@ def test_hints_for_short_tuples_and_lists_of_tables_are_said_once_and_right():
 
     assert msg({"pos": [1.0]}) == "f.toml: pos: give exactly 3 items (position); got [1.0] (1 item(s)), " \
                                   "e.g. pos = [0.0, 0.0, 0.0]"
-    assert "Give a table with the keys" not in msg({"subs": [5]})  # an element: not the list's own example
+    # an element: the element's own keys, not the list's default
+    assert msg({"subs": [5]}).endswith("got 5. Give a table with the keys a, e.g. subs = [{ a = ... }, ...]")
     with pytest.raises(ValidationError) as info:
         M.model_validate(5)
     assert format_validation_error("f.toml", "", info.value, M).startswith("f.toml: <top level>: ")
@@ -783,3 +796,16 @@ def test_a_budget_below_one_generation_is_said_before_any_run():
                          "compare initial samples, not searches (give at least 3 x population, far more to compare "
                          "optimizers)"), note
     assert resolve_experiment(small_experiment(budget={"evaluations": 300}), host=get_host()).notes == ()
+
+
+def test_a_strategy_given_twice_is_refused_not_merged():
+    # the second entry used to override the first's parameters without a word
+    msg = _err(_with_alg(strategies=[{"name": "gqi", "params": {"candidates": 1}},
+                                     {"name": "gqi", "params": {"candidates": 5}}]))
+    assert msg == ("exp.toml: algorithms[0].strategies: each strategy may appear once; 'gqi' is given 2 times "
+                   "(['gqi', 'gqi']); keep one entry and put all its parameters in it")
+    # a strategy the preset already has may still be given once, to set its parameters
+    raw = small_experiment()
+    raw["algorithms"] = [{"label": "M", "optimizer": "mtjo", "strategies": [{"name": "gqi", "params": {"candidates": 2}}]}]
+    exp = resolve_experiment(raw, source="exp.toml", host=HOST)
+    assert [dict(p)["candidates"] for n, p in exp.variants[0].strategies if n == "gqi"] == [2]
