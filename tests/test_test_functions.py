@@ -112,3 +112,15 @@ def test_bad_instance_and_rotated_schwefel_are_one_line_errors():
     with pytest.raises(ConfigError) as e:
         resolve_experiment(_with_problems([{"name": "sphere", "params": {"instance": []}}]), host=get_host())
     assert "problems[0].params.instance: an empty list" in str(e.value)
+
+
+def test_rosenbrock_in_one_dimension_is_refused_not_a_constant_zero():
+    # its sum runs over neighbouring pairs: in 1-D it is 0 everywhere, which read as every run at the optimum
+    with pytest.raises(ConfigError) as e:
+        resolve_experiment(_with_problems([{"name": "rosenbrock", "params": {"dim": [1, 3]}}]), host=get_host())
+    assert str(e.value).endswith("dim: rosenbrock is defined for at least 2 variables (in fewer it is constant); "
+                                 "got dim = 1. Set dim >= 2")
+    exp = resolve_experiment(_with_problems([{"name": "rosenbrock", "params": {"dim": 2}}, {"name": "sphere",
+                                                                                          "params": {"dim": 1}}]),
+                             host=get_host())
+    assert [p.params["dim"] for p in exp.problems] == [2, 1]

@@ -92,6 +92,8 @@ class TestFunction(Problem):
     #: instances mirror coordinates instead of translating (Schwefel)
     mirror: ClassVar[bool] = False
     optimum_value: ClassVar[float] = 0.0
+    #: fewest variables the function is defined for (Rosenbrock couples neighbours: 2)
+    min_dim: ClassVar[int] = 1
 
     def __init__(self, params: TestFunctionParams) -> None:
         super().__init__(params)
@@ -118,6 +120,9 @@ class TestFunction(Problem):
 
     @classmethod
     def _check(cls, params: TestFunctionParams) -> None:
+        if params.dim < cls.min_dim:
+            raise ConfigError(f"dim: {cls.name} is defined for at least {cls.min_dim} variables (in fewer it is "
+                              f"constant); got dim = {params.dim}. Set dim >= {cls.min_dim}")
         if params.rotate and cls.mirror:
             raise ConfigError(f"rotate: {cls.name} cannot be rotated (rotated, it leaves the box where its "
                               "minimum is 0); got rotate = true. Set rotate = false")
@@ -157,18 +162,18 @@ class TestFunction(Problem):
 
 
 def _make(name: str, fn, bounds: tuple[float, float], doc: str, native: float = 0.0,
-          mirror: bool = False) -> type[TestFunction]:
+          mirror: bool = False, min_dim: int = 1) -> type[TestFunction]:
     return type(name.capitalize(), (TestFunction,), {
         "name": name, "function": staticmethod(fn), "default_bounds": bounds, "__doc__": doc,
-        "__module__": __name__, "native_optimum": native, "mirror": mirror,
+        "__module__": __name__, "native_optimum": native, "mirror": mirror, "min_dim": min_dim,
     })
 
 
 TEST_FUNCTIONS: tuple[type[TestFunction], ...] = (
     _make("sphere", _sphere, (-100.0, 100.0), "Sphere: sum x_i^2; unimodal, separable; bounds [-100, 100]."),
     _make("rastrigin", _rastrigin, (-5.12, 5.12), "Rastrigin: 10 d + sum(x^2 - 10 cos 2 pi x); multimodal; bounds [-5.12, 5.12]."),
-    _make("rosenbrock", _rosenbrock, (-30.0, 30.0), "Rosenbrock: sum 100 (x_{i+1} - x_i^2)^2 + (1 - x_i)^2; curved valley; bounds [-30, 30].",
-          native=1.0),
+    _make("rosenbrock", _rosenbrock, (-30.0, 30.0), "Rosenbrock: sum 100 (x_{i+1} - x_i^2)^2 + (1 - x_i)^2; curved valley; bounds [-30, 30]; dim >= 2.",
+          native=1.0, min_dim=2),
     _make("ackley", _ackley, (-32.768, 32.768), "Ackley: multimodal with a narrow global basin; bounds [-32.768, 32.768]."),
     _make("griewank", _griewank, (-600.0, 600.0), "Griewank: 1 + sum x^2/4000 - prod cos(x_i/sqrt i); bounds [-600, 600]."),
     _make("schwefel", _schwefel, (-500.0, 500.0), "Schwefel 2.26: 418.98 d - sum x sin sqrt|x|; deceptive; bounds [-500, 500].",
