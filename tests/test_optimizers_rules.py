@@ -182,8 +182,9 @@ def test_ssa_step_leaders_and_followers():
     np.testing.assert_allclose(got, want, rtol=1e-12)
 
 
-def test_issa_reduces_to_ssa_on_a_ranked_chain():
-    n, d = 6, 3
+@pytest.mark.parametrize("n", [6, 7, 11])  # odd n: ISSA rounded 3.5 and 5.5 up where SSA takes floor(n / 2)
+def test_issa_reduces_to_ssa_on_a_ranked_chain(n):
+    d = 3
     X, f = _population(8, n, d, -5, 5)
     order = np.argsort(f)
     X, f = X[order], f[order]
@@ -300,3 +301,12 @@ def test_random_search_redraws_every_row_uniformly():
     got = optimizer("random_search").step(hand_state(X, f, -5, 5, seed=9), None)
     want = [[-5.0 + u * 10.0 for u in row] for row in np.random.default_rng(9).random((n, d))]
     np.testing.assert_allclose(got, want, rtol=1e-15)
+
+
+def test_leaders_are_counted_by_floor_of_the_exact_product():
+    from mtjo_bench.plugins.optimizers.ssa import leader_count
+
+    # 0.3 * 30 is 8.999999999999998 in binary: nine leaders, as the ratio means, not eight
+    assert [leader_count(0.3, n) for n in (30, 100, 7, 1)] == [9, 30, 2, 1]
+    assert [leader_count(0.5, n) for n in (6, 7, 11)] == [3, 3, 5]
+    assert leader_count(0.999, 3) == 2

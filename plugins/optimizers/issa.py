@@ -13,7 +13,7 @@ schedule ``2 exp(-(4 l / L)^2)``:
 1. **ranked chain** - the salps are ordered best first under the run's comparison rule
    (by current fitness with the default rule; ties by index), so the chain runs from
    good to poor salps;
-2. **pioneers** (ratio ``p_pion``) - the first ``m = max(1, round(p_pion n))`` salps of
+2. **pioneers** (ratio ``p_pion``) - the first ``m = max(1, floor(p_pion n))`` salps of
    the ranked chain are leaders and move by canonical Eq. 3.1 around ``F`` (``c2`` and
    ``c3`` per dimension, ``c3 >= 0.5`` adds);
 3. **followers** - every other salp draws ``u ~ U[0, 1]``; with probability ``p_foll``
@@ -38,7 +38,7 @@ from pydantic import Field
 from mtjo_bench.framework.loop import ranking
 from mtjo_bench.framework.optimizer import Optimizer, OptimizerParams
 
-from .ssa import c1_schedule, leader_moves
+from .ssa import c1_schedule, leader_count, leader_moves
 
 __all__ = ["ISSA", "ISSAParams"]
 
@@ -59,7 +59,7 @@ class ISSA(Optimizer):
         p: ISSAParams = self.params
         rng = state.rng
         n, d = state.X.shape
-        m = min(n, max(1, int(round(p.p_pion * n))))
+        m = leader_count(p.p_pion, n)  # as SSA counts its leaders
         c1 = c1_schedule(state.progress)
         order = ranking(state.fitness, state.violation, ctx.comparison)
         chain = state.X[order].copy()

@@ -46,6 +46,15 @@ def c1_schedule(progress: float, peak: float = 2.0, rate: float = 4.0) -> float:
     return float(peak * np.exp(-((rate * progress) ** 2)))
 
 
+def leader_count(fraction: float, n: int) -> int:
+    """``floor(fraction n)`` leaders, at least 1 and at most ``n``; the product is rounded to the
+    nearest integer first when within 1e-9 of it (``0.3 * 30`` is 8.999999999999998 in binary)."""
+    prod = fraction * n
+    near = round(prod)
+    whole = near if abs(prod - near) <= 1e-9 else int(np.floor(prod))
+    return min(n, max(1, int(whole)))
+
+
 def leader_moves(rng: np.random.Generator, food: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  c1: float, m: int) -> np.ndarray:
     """Eq. 3.1 for ``m`` leaders, shape (m, D); draws ``c2`` then ``c3``."""
@@ -77,7 +86,7 @@ class SSA(Optimizer):
     def step(self, state, ctx) -> np.ndarray:
         p: SSAParams = self.params
         n = state.n
-        m = max(1, int(np.floor(p.leader_fraction * n)))
+        m = leader_count(p.leader_fraction, n)
         c1 = c1_schedule(state.progress, p.c1_peak, p.c1_rate)
         X = state.X.copy()
         X[:m] = leader_moves(state.rng, state.best_x, state.lower, state.upper, c1, m)
