@@ -137,6 +137,9 @@ def test_sensitivity_figure(tmp_path):
                       "base": [True, False, False, True, False]})
     fig = F.sensitivity_figure(t)
     assert len(fig.axes) == 2
+    # the undefined std (one finite run) has no bar; it was drawn as a bar of zero height
+    bars = [len(seg) for seg in fig.axes[1].collections[0].get_segments()]
+    assert bars == [0, 2, 2], bars
     _check(fig, tmp_path, "sens")
 
 

@@ -488,7 +488,8 @@ def sensitivity_figure(table: pd.DataFrame, title: str = "") -> Figure:
         x = np.arange(len(t))
         # a grid's settings are combinations with no order between them: markers only, no line
         unordered = str(p).startswith("grid:")
-        ax.errorbar(x, t["mean"], yerr=t["std"].fillna(0.0), fmt="o" if unordered else "-o", color=_colour(i),
+        # a setting with fewer than two finite runs has no std (NaN): no bar, rather than a bar of zero
+        ax.errorbar(x, t["mean"], yerr=t["std"], fmt="o" if unordered else "-o", color=_colour(i),
                     capsize=4, mfc="white")
         base = t["base"].to_numpy(bool)
         # filled, above the hollow markers of the other settings (drawn first, it was covered by them)
