@@ -848,7 +848,8 @@ def bootstrap_ci(data: tuple[np.ndarray, ...], statistic, *, paired: bool = Fals
     is SciPy's: the same numbers as ``scipy.stats.bootstrap(..., method="percentile")``
     (tested), without its per-call overhead (a report asks for hundreds).  A sample with
     fewer than two values gives ``(nan, nan)``; a statistic that is the same on every
-    resample (e.g. a constant sample) gives that value twice.
+    resample (e.g. a constant sample) gives that value twice; one that is not finite on
+    some resamples (an infinite value in a sample) gives ``(nan, nan)``.
     """
     def resampled(data: tuple[np.ndarray, ...], draws: list[np.ndarray]) -> np.ndarray:
         return statistic(*[d[..., i] for d, i in zip(data, draws)], axis=-1)
@@ -877,7 +878,9 @@ def _bootstrap(data: tuple[np.ndarray, ...], statistic, theta: Callable[[tuple[n
     else:
         draws = [rng.integers(0, d.size, (int(resamples), d.size)) for d in data]
     lo, hi = _percentile_interval(np.asarray(theta(data, draws), dtype=float), level)
-    return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (point, point)
+    # resamples whose statistic is not finite (an infinite value drawn) leave no interval: NaN,
+    # never a zero-width one that a verdict would read as decisive
+    return (lo, hi) if np.isfinite(lo) and np.isfinite(hi) else (math.nan, math.nan)
 
 
 def _a12_axis(x: np.ndarray, y: np.ndarray, axis: int = -1) -> np.ndarray:

@@ -231,6 +231,14 @@ def test_bootstrap_intervals_are_seeded_and_cover_the_truth():
     assert stats.bootstrap_ci((x,), np.mean, seed=6) != (lo, hi)
     assert stats.bootstrap_ci((np.full(5, 2.0),), np.mean) == (2.0, 2.0)
     assert all(math.isnan(v) for v in stats.bootstrap_ci((np.array([1.0]),), np.mean))
+    # a statistic finite on the sample but infinite on a third of the resamples: no interval,
+    # not the zero-width [point, point] that a verdict would read as decisive
+    def finite_with_its_minimum(v, axis=-1):
+        return np.where(np.min(v, axis=axis) > 1.0, np.inf, np.mean(v, axis=axis))
+
+    values = np.arange(1.0, 21.0)
+    assert np.isfinite(finite_with_its_minimum(values))
+    assert all(math.isnan(v) for v in stats.bootstrap_ci((values,), finite_with_its_minimum, seed=1))
     y = x + 1.0 + rng.normal(0, 0.1, 200)
     a_lo, a_hi = stats.a12_ci(y, x)
     assert a_lo <= stats.vargha_delaney_a12(y, x) <= a_hi
