@@ -389,3 +389,18 @@ def test_paper_options_that_name_nothing_are_refused_before_any_run(options, fau
     assert str(info.value).startswith(f"pl.toml: {fault}"), str(info.value)
     raw["report_options"]["paper"] = {"labels": {"MTJO": "MTJO", "TJO": "TJO"}, "cases": {"2UAV-S1": "sea"}}
     resolve_experiment(raw, source="pl.toml", host=HOST)  # names that exist pass
+
+
+def test_the_replication_tables_give_no_interval_of_a_mean_from_too_few_finite_runs():
+    # the paper's ablation and sensitivity tables printed a "95 %" bootstrap interval from 2 runs
+    from types import SimpleNamespace
+
+    from mtjo_bench.plugins.reporters.paper import _robust_columns
+
+    plan = SimpleNamespace(rule=SimpleNamespace(resamples=500, seed=3))
+    few = np.r_[np.arange(1.0, stats.MIN_INTERVAL_N), np.inf, np.inf]  # MIN_INTERVAL_N - 1 finite runs
+    cols = _robust_columns(few, plan)
+    assert cols["mean 95% CI"] == "n/a" and cols["runs"] == few.size and cols["infinite runs"] == 2
+    enough = np.arange(1.0, stats.MIN_INTERVAL_N + 1)
+    lo, hi = (float(v) for v in re.findall(r"[-\d.]+", _robust_columns(enough, plan)["mean 95% CI"]))
+    assert lo < enough.mean() < hi

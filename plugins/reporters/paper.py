@@ -320,7 +320,9 @@ def side_by_side(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.DataFrame
 
 def _robust_columns(x: np.ndarray, plan: ExperimentPlan) -> dict[str, Any]:
     fin = x[np.isfinite(x)]
-    lo, hi = stats.bootstrap_ci((fin,), np.mean, resamples=plan.rule.resamples, seed=plan.rule.seed)
+    # below MIN_INTERVAL_N finite runs a bootstrap interval covers far less than 95 %: n/a, as everywhere else
+    lo, hi = (stats.bootstrap_ci((fin,), np.mean, resamples=plan.rule.resamples, seed=plan.rule.seed)
+              if fin.size >= stats.MIN_INTERVAL_N else (np.nan, np.nan))
     q25, q50, q75 = np.quantile(fin, [0.25, 0.5, 0.75]) if fin.size else (np.nan,) * 3
     mean, std = stats.finite_mean_std(fin)
     return {"mean (ours)": mean, "mean 95% CI": T.fmt_interval(lo, hi),
@@ -343,7 +345,8 @@ def ablation_beside_paper(plan: ExperimentPlan, runs: pd.DataFrame, published: d
                          "feasible rate": float(t["feasible"].mean()), "evaluations per run": t["evaluations"].mean()})
     title = f"Ablation: the paper's {pub['table']} beside this replication; {_context(plan)}"
     return T.Table(_slug(plan.name, "vs_paper"), title, pd.DataFrame(rows),
-                   "Per-run total cost (sum over UAVs); ours: finite runs, bootstrap CI of the mean (seeded).")
+                   "Per-run total cost (sum over UAVs); ours: finite runs, bootstrap CI of the mean (seeded; n/a below "
+                   f"{stats.MIN_INTERVAL_N} finite runs).")
 
 
 def sensitivity_beside_paper(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[str, Any],
@@ -364,4 +367,5 @@ def sensitivity_beside_paper(plan: ExperimentPlan, runs: pd.DataFrame, published
                              "std (paper)": s, **_robust_columns(t["total"].to_numpy(float), plan)})
     return T.Table(_slug(plan.name, "vs_paper"),
                    f"Sensitivity: the paper's {pub['table']} beside this replication; {_context(plan)}",
-                   pd.DataFrame(rows), "Per-run total cost; ours: finite runs, bootstrap CI of the mean (seeded).")
+                   pd.DataFrame(rows), "Per-run total cost; ours: finite runs, bootstrap CI of the mean (seeded; n/a below "
+                   f"{stats.MIN_INTERVAL_N} finite runs).")
