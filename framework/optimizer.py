@@ -113,8 +113,9 @@ class SearchState:
     best_x, best_f, best_v : global best of this population
     lower, upper : bounds, (d,)
     t : 1-based index of the iteration being computed (0 during initialisation)
-    progress : fraction of the budget used at the start of iteration ``t``,
-        ``max(t / T, evaluations / max_evaluations)``: what ``t / T`` means in papers
+    progress : what papers write ``t / T``: ``max(t / T, evaluations / max_evaluations)``
+        with ``t`` 1-based (1 in the last iteration of an iteration budget) and the
+        evaluations used before iteration ``t`` (below 1 throughout an evaluation budget)
     stall : consecutive completed iterations without strict improvement of ``best_f``
     ind_stall : per individual, consecutive iterations without personal-best improvement
     evaluations : rows this agent has evaluated so far

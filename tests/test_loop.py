@@ -141,3 +141,30 @@ def test_context_cuts_a_batch_at_the_budget():
     assert np.isinf(res.fitness[7:]).all() and ctx.exhausted and ctx.remaining == 0
     again = ctx.evaluate(np.zeros((3, 2)))
     assert not again.evaluated.any() and ctx.evaluations == 7
+
+
+class _Recorder(RandomSearch):
+    """Random search that records the ``t`` and ``progress`` each iteration reads."""
+
+    def step(self, state, ctx):
+        self.seen.append((state.t, state.progress))
+        return super().step(state, ctx)
+
+
+@pytest.mark.parametrize("budget, expected", [
+    # an iteration budget: t / T with t from 1, so the last iteration reads 1
+    (Budget(iterations=5), [(t, t / 5) for t in range(1, 6)]),
+    # an evaluation budget of N (T + 1): the share used before each iteration, below 1 throughout
+    (Budget(evaluations=4 * 6), [(t, 4 * t / 24) for t in range(1, 6)]),
+    # both: the further of the two
+    (Budget(iterations=10, evaluations=4 * 6), [(t, max(t / 10, 4 * t / 24)) for t in range(1, 6)]),
+])
+def test_progress_is_t_over_T_or_the_evaluations_used_before_the_iteration(budget, expected):
+    from mtjo_bench.plugins.problems.test_functions import TEST_FUNCTIONS
+
+    cls = next(c for c in TEST_FUNCTIONS if c.name == "sphere")
+    opt = _Recorder(RandomSearch.Params())
+    opt.seen = []
+    run_search(cls(cls.Params(dim=2)), [opt], [[]], budget, 4, [np.random.default_rng(0)])
+    assert [t for t, _ in opt.seen] == [t for t, _ in expected]
+    assert [p for _, p in opt.seen] == pytest.approx([p for _, p in expected], rel=1e-15)
