@@ -789,8 +789,8 @@ class FullReport(Reporter):
         doc.heading(f"{exp}: {prob}: parameter sensitivity", 4)
         self._tab(doc, T.sensitivity_table(rows, self._stem(exp, prob, "sensitivity"), f"{exp} / {prob}: parameter sensitivity"))
         self._fig(doc, self._stem(exp, prob, "sensitivity"),
-                  f"{prob}: mean +/- std of the total cost per setting (filled marker: base setting; no bar: "
-                  "fewer than two finite runs, so no std)",
+                  f"{prob}: mean +/- std of the total cost per setting (filled marker: base setting"
+                  + ("; no bar: fewer than two finite runs, so no std)" if rows["std"].isna().any() else ")"),
                   F.sensitivity_figure, rows)
         for p, g in rows.groupby("parameter", sort=False):
             # as the headline of the comparison: the fewest infinite or failed runs first, then the lowest mean
