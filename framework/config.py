@@ -676,8 +676,6 @@ def resolve_experiment(
             )
         base_v, base_entry = by_label[sw.base]
         new = _expand_sweep(source, si, sw, base_entry, exp.population, host)
-        if not sw.keep_base:
-            variants = [v for v in variants if v.label != sw.base]
         for v in new:
             same = next((w for w in variants if w.label == v.label), None)
             if same is None:
@@ -688,6 +686,11 @@ def resolve_experiment(
                 raise ConfigError(
                     f"{source}: sweeps[{si}]: it makes the variant {v.label!r}, a label {where} already gives to "
                     "another configuration; rename that one (or drop it, if the sweep is meant to make it)")
+    # a base is left out only when every sweep over it says keep_base = false (one sweep's
+    # choice must not take the base away from another sweep that keeps it)
+    kept = {sw.base for sw in exp.sweeps if sw.keep_base}
+    dropped = {sw.base for sw in exp.sweeps if not sw.keep_base} - kept
+    variants = [v for v in variants if v.label not in dropped]
     _check_sizes(source, problems, variants, host)
     _check_budgets(source, exp, variants)
     for r in exp.reporters:  # what a reporter's options name must exist in the experiment

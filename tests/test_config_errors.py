@@ -181,6 +181,18 @@ def test_valid_file_resolves_defaults_and_sweeps():
     assert tjo.params["schedule"] == "table1" and tjo.params["adjust_threshold"] == 0.5
 
 
+def test_keep_base_false_in_one_sweep_does_not_take_the_base_from_another_that_keeps_it():
+    one_at_a_time = {"base": "TJO", "parameters": {"params.adjust_threshold": [0.3, 0.7]}}
+    grid = {"base": "TJO", "mode": "grid", "keep_base": False,
+            "parameters": {"params.schedule": ["table1", "text"], "population": [10, 20]}}
+    labels = [v.label for v in resolve_experiment(small_experiment(sweeps=[one_at_a_time, grid]), host=HOST).variants]
+    assert labels[:2] == ["TJO", "RS"] and len(labels) == 2 + 2 + 4
+    # every sweep over the base leaves it out: then it is left out
+    labels = [v.label for v in resolve_experiment(small_experiment(
+        sweeps=[{**one_at_a_time, "keep_base": False}, grid]), host=HOST).variants]
+    assert "TJO" not in labels and labels[0] == "RS" and len(labels) == 1 + 2 + 4
+
+
 def test_sweep_must_not_add_a_strategy():
     raw = small_experiment(sweeps=[{"base": "TJO", "parameters": {"strategies.gqi.stall_trigger": [3]}}])
     msg = _err(raw)
