@@ -647,7 +647,11 @@ class ResultStore:
         ``runs``, or another experiment sharing them).  Read in Python, not with SQLite's
         JSON functions, so a store written before strict JSON stays readable."""
         out = {}
-        for name, text in self.conn.execute("SELECT name, config_json FROM experiments"):
+        try:
+            stored = self.conn.execute("SELECT name, config_json FROM experiments").fetchall()
+        except sqlite3.DatabaseError as e:  # a damaged page: one line with the way out, not a traceback
+            raise self._unreadable(e) from None
+        for name, text in stored:
             cfg = self._decode("experiments", name, text)
             if cfg is not None:
                 out[name] = int(cfg["runs"])
@@ -691,6 +695,9 @@ class ResultStore:
             return pd.read_sql_query(q, self.conn, params=args)
         except sqlite3.DatabaseError as e:
             raise self._unreadable(e) from None
+        except pd.errors.DatabaseError as e:  # pandas wraps the sqlite3 error in its own (not a subclass)
+            cause = e.__cause__ if isinstance(e.__cause__, sqlite3.DatabaseError) else e
+            raise self._unreadable(cause) from None
 
     def _joined(self, experiment: str | None) -> pd.DataFrame:
         """Runs joined to their variants, ``agents`` decoded (``None`` where damaged): read

@@ -533,6 +533,27 @@ def test_6_export_saves_the_intact_runs_and_counts_what_it_skipped(tmp_path, sto
     assert sha(out / "results.sqlite") == before
 
 
+@pytest.mark.parametrize("table", ["experiments", "runs"])
+@pytest.mark.xdist_group("stored_folder")  # one worker builds the fixture once
+def test_6_export_of_a_page_sqlite_cannot_read_is_one_line_not_a_traceback(tmp_path, stored_folder, table):
+    # show sends the user to export; a broken page of the experiments table made export print a traceback
+    out = tmp_path / "out"
+    shutil.copytree(stored_folder, out)
+    db = out / "results.sqlite"
+    con = sqlite3.connect(db)
+    root = con.execute("SELECT rootpage FROM sqlite_master WHERE name = ?", (table,)).fetchone()[0]
+    size = con.execute("PRAGMA page_size").fetchone()[0]
+    con.close()
+    data = bytearray(db.read_bytes())
+    data[(root - 1) * size:root * size] = b"\xff" * size  # the table's root page, header included
+    db.write_bytes(bytes(data))
+    before = sha(db)
+    res = cli_here("export", str(out), "--csv", str(tmp_path / "runs.csv"))
+    line = one_line_error(res)
+    assert "cannot be read (database disk image is malformed)" in line and ".recover" in line, line
+    assert sha(db) == before and not (tmp_path / "runs.csv").exists()
+
+
 def test_6_a_store_with_old_nan_tokens_stays_readable(tmp_path):
     """Stores written before strict JSON hold NaN tokens that SQLite 3.40 calls malformed."""
     run_experiment(resolve_experiment(small_experiment(), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
