@@ -826,10 +826,65 @@ def _resolve_analysis(exp: ExperimentFile, source: str, variants: Sequence[Varia
                               f"of the largest, {sorted(largest)}); not nested: {', '.join(loose)}. Give those "
                               "variants strategies of the largest set only, or choose role = 'comparison'")
         base = base or min(sets, key=lambda lab: len(sets[lab]))  # first of the fewest, in file order
+        _check_ablation(source, variants, base, sets, explicit=a.base is not None)
     elif base is not None:
         raise ConfigError(f"{source}: analysis.base: only an ablation has a base variant; "
                           f"set role = 'ablation' or remove base")
     return {"role": role, "reference": a.reference or labels[0], "base": base, "alpha": a.alpha}
+
+
+def _check_ablation(source: str, variants: Sequence[Variant], base: str, sets: Mapping[str, set[str]],
+                    *, explicit: bool) -> None:
+    """An ablation credits each difference to the strategies a variant adds to the base: refuse
+    one whose variants differ in anything else (optimizer, its parameters, population, the
+    parameters of a strategy two variants share) or do not all contain the base's strategies.
+    An algorithm's own budget may differ (an equal-evaluations control); the budget notes say so."""
+    fix = "or choose role = 'comparison'"
+    where = "analysis.base" if explicit else "analysis.role"
+    by = {v.label: v for v in variants}
+    b = by[base]
+    short = [lab for lab, st in sets.items() if not sets[base] <= st]
+    if short:
+        raise ConfigError(f"{source}: {where}: an ablation's variants add strategies to its base {base!r} "
+                          f"({sorted(sets[base]) or 'no strategies'}); {', '.join(repr(x) for x in short)} lack some. "
+                          f"Set analysis.base to a variant whose strategies every other one has, {fix}")
+    for v in variants:
+        if v.label == base:
+            continue
+        diff = None
+        if v.optimizer != b.optimizer:
+            diff = f"optimizer {v.optimizer!r} against {b.optimizer!r}"
+        elif v.population != b.population:
+            diff = f"population {v.population} against {b.population}"
+        else:
+            key = next((k for k in sorted(set(v.params) | set(b.params))
+                        if _canonical_json(v.params.get(k)) != _canonical_json(b.params.get(k))), None)
+            if key is not None:
+                diff = f"params.{key} = {_shown(v.params.get(key))} against {_shown(b.params.get(key))}"
+        if diff is None:  # a strategy both have, with other parameters
+            mine, theirs = dict(v.strategies), dict(b.strategies)
+            for name in sorted(set(mine) & set(theirs)):
+                key = next((k for k in sorted(set(mine[name]) | set(theirs[name]))
+                            if _canonical_json(mine[name].get(k)) != _canonical_json(theirs[name].get(k))), None)
+                if key is not None:
+                    diff = (f"strategies.{name}.{key} = {_shown(mine[name].get(key))} against "
+                            f"{_shown(theirs[name].get(key))}")
+                    break
+        if diff is not None:
+            raise ConfigError(f"{source}: analysis.role: an ablation's variants may differ only in the strategies "
+                              f"they add to the base {base!r}; {v.label!r} differs from it in {diff}. Give it the "
+                              f"base's settings, {fix}")
+    # a strategy that two non-base variants share must be configured alike too
+    seen: dict[str, tuple[str, dict[str, Any]]] = dict((n, (base, dict(p))) for n, p in b.strategies)
+    for v in variants:
+        for name, params in v.strategies:
+            first = seen.setdefault(name, (v.label, dict(params)))
+            if _canonical_json(first[1]) != _canonical_json(dict(params)):
+                key = next(k for k in sorted(set(first[1]) | set(params))
+                           if _canonical_json(first[1].get(k)) != _canonical_json(dict(params).get(k)))
+                raise ConfigError(f"{source}: analysis.role: an ablation's variants may differ only in the strategies "
+                                  f"they add; {name!r} has {key} = {_shown(dict(params).get(key))} in {v.label!r} and "
+                                  f"{_shown(first[1].get(key))} in {first[0]!r}. Configure it alike in both, {fix}")
 
 
 def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: PluginHost) -> list[ProblemSetup]:

@@ -821,3 +821,40 @@ def test_a_strategy_given_twice_is_refused_not_merged():
     raw["algorithms"] = [{"label": "M", "optimizer": "mtjo", "strategies": [{"name": "gqi", "params": {"candidates": 2}}]}]
     exp = resolve_experiment(raw, source="exp.toml", host=HOST)
     assert [dict(p)["candidates"] for n, p in exp.variants[0].strategies if n == "gqi"] == [2]
+
+
+def _ablation(*algorithms, base=None):
+    raw = small_experiment()
+    raw["algorithms"] = list(algorithms)
+    raw["analysis"] = {"role": "ablation", **({"base": base} if base else {})}
+    return raw
+
+
+NONE = {"label": "none", "optimizer": "tjo"}
+G = {"label": "G", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]}
+Q = {"label": "Q", "optimizer": "tjo", "strategies": [{"name": "gqi"}]}
+GQ = {"label": "G+Q", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}, {"name": "gqi"}]}
+
+
+@pytest.mark.parametrize("raw, said", [
+    # a base the others do not add to: the full variant, or one another variant lacks
+    (_ablation(NONE, G, GQ, base="G+Q"), "analysis.base: an ablation's variants add strategies to its base 'G+Q' "
+                                         "(['gqi', 'risk_guidance']); 'none', 'G' lack some."),
+    (_ablation(NONE, G, Q, GQ, base="G"), "'none', 'Q' lack some."),
+    # anything but the strategies differs: the difference would be credited to them
+    (_ablation(NONE, {**G, "optimizer": "pso", "strategies": []}), "'G' differs from it in optimizer 'pso' against 'tjo'"),
+    (_ablation(NONE, {**G, "params": {"adjust_threshold": 0.9}}), "'G' differs from it in params.adjust_threshold = 0.9 "
+                                                                 "against 0.5"),
+    (_ablation(NONE, {**G, "population": 12}), "'G' differs from it in population 12 against"),
+    (_ablation(NONE, Q, {**GQ, "strategies": [{"name": "risk_guidance"}, {"name": "gqi", "params": {"candidates": 3}}]}),
+     "'gqi' has candidates = 3 in 'G+Q' and 1 in 'Q'"),
+])
+def test_an_ablation_whose_variants_differ_in_more_than_their_strategies_is_refused(raw, said):
+    msg = _err(raw)
+    assert said in msg and "\n" not in msg and msg.endswith("or choose role = 'comparison'"), msg
+
+
+def test_an_ablation_with_an_equal_evaluations_control_is_accepted():
+    control = {**NONE, "label": "none (2,000 evaluations)", "budget": {"evaluations": 2000}}
+    exp = resolve_experiment(_ablation(NONE, G, GQ, control), source="exp.toml", host=HOST)
+    assert exp.analysis["base"] == "none" and len(exp.variants) == 4

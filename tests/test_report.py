@@ -550,3 +550,21 @@ def test_a_report_of_an_interrupted_experiment_says_what_is_not_stored(tmp_path)
     head = (tmp_path / "report" / "report.md").read_text(encoding="utf-8").split("## Experiment")[0]
     assert f"- {said}" in head
     assert f"- {said}" in (tmp_path / "summary.md").read_text(encoding="utf-8")
+
+
+def test_the_ablation_headline_tests_the_full_variant_against_the_base_itself(folder):
+    # it pointed at the Wilcoxon tables, which test the experiment's reference: not this pair when that is another
+    import re
+
+    from scipy import stats as ss
+
+    md = (folder / "report" / "report.md").read_text(encoding="utf-8")
+    line = next(x for x in md.splitlines() if x.startswith("- ablation_sphere / sphere (ablation):"))
+    with ResultStore(folder, create=False) as s:
+        runs = s.runs_frame("ablation_sphere")
+    by = runs.pivot_table(index="run", columns="label", values="fitness")
+    p = ss.wilcoxon(by["MTJO"], by["TJO"], method="exact").pvalue
+    said = re.search(r"MTJO against TJO: signed-rank p = ([0-9.e-]+) over 3 non-tied pairs, too few pairs "
+                     r"\(one test at alpha = 0\.05\)\.$", line)
+    assert said is not None, line
+    assert float(said.group(1)) == pytest.approx(p, rel=1e-3)

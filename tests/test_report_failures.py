@@ -46,7 +46,7 @@ EXPERIMENTS = [
     {**BASE, "name": "fail", "algorithms": [RS, DEAD, {"label": "Flaky", "optimizer": "boom"}, TJO]},
     {**BASE, "name": "failref", "analysis": {"reference": "Dead"}, "algorithms": [RS, DEAD, TJO]},
     {**BASE, "name": "ablation_fail", "runs": 3, "analysis": {"role": "ablation", "base": "Dead"},
-     "algorithms": [DEAD, {"label": "TJO+G", "optimizer": "tjo", "strategies": [{"name": "risk_guidance"}]}]},
+     "algorithms": [DEAD, {"label": "Dead+Q", "optimizer": "dead", "strategies": [{"name": "gqi"}]}]},
     {**BASE, "name": "sens_fail", "algorithms": [{"label": "Flaky", "optimizer": "boom"}],
      "sweeps": [{"base": "Flaky", "parameters": {"population": [8, 12]}}]},
     {**BASE, "name": "sens_dead", "runs": 2, "algorithms": [DEAD], "sweeps": [{"base": "Dead", "parameters": {"population": [8]}}]},

@@ -500,7 +500,7 @@ class FullReport(Reporter):
             case = runs[runs["problem"] == prob]
             totals = stats.run_totals(case)
             if plan is not None:
-                self._ablation(doc, exp, prob, totals, plan, case_history(), case_details)
+                self._ablation(doc, exp, prob, totals, plan, case_history(), case_details, case)
             if analysis["role"] == "sensitivity" and raw.get("sweeps"):
                 self._sensitivity(doc, exp, prob, raw, totals, hashes, cfgs, _failed_runs(case))
         if self._friedman_tests > 1:
@@ -735,14 +735,18 @@ class FullReport(Reporter):
                                         f"{exp} / {prob}: path length and synchronized flight time of the best run"))
 
     def _ablation(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, plan, history: pd.DataFrame,
-                  details: pd.DataFrame) -> None:
+                  details: pd.DataFrame, case: pd.DataFrame) -> None:
         base, sets, names = plan
         doc.heading(f"{exp}: {prob}: ablation", 4)
         table = T.ablation_table(totals, sets, names, base, self._stem(exp, prob, "ablation"),
                                  f"{exp} / {prob}: ablation (strategies included per variant)")
         self._tab(doc, table)
-        self._fig(doc, self._stem(exp, prob, "ablation"), f"{prob}: ablation, total cost per variant (boxplot; mean +/- std)",
-                  F.ablation_figure, totals, list(sets))
+        if totals.empty:  # every run of every variant failed: nothing to draw
+            doc.text("No variant has a finished run: no ablation figure.")
+        else:
+            self._fig(doc, self._stem(exp, prob, "ablation"),
+                      f"{prob}: ablation, total cost per variant (boxplot; mean +/- std)",
+                      F.ablation_figure, totals, list(sets))
         f = table.frame.set_index("Variant")
         full = max(sets, key=lambda v: len(sets[v]))
         if not (totals["label"] == base).any():  # every run of the base failed: nothing to measure against
@@ -751,7 +755,7 @@ class FullReport(Reporter):
             doc.text(said[0].upper() + said[1:] + ".")
             self.headlines.append(f"{exp} / {prob} (ablation): {said}.")
         else:
-            self._ablation_against_base(doc, exp, prob, totals, base, full, f, history)
+            self._ablation_against_base(doc, exp, prob, totals, base, full, f, history, case)
         eff = strategy_efficiency(details)
         if not eff.empty:
             self._tab(doc, T.Table(self._stem(exp, prob, "strategy_efficiency"),
@@ -761,22 +765,38 @@ class FullReport(Reporter):
                                    "improvements per 1,000 evaluations = 1,000 x all improvements / all evaluations."))
 
     def _ablation_against_base(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, base: str, full: str,
-                               f: pd.DataFrame, history: pd.DataFrame) -> None:
-        """The ablation headline (the full variant against the base) and every variant at the base's evaluations."""
+                               f: pd.DataFrame, history: pd.DataFrame, case: pd.DataFrame) -> None:
+        """The ablation headline (the full variant against the base, with their own signed-rank test, whatever
+        the experiment's reference) and every variant at the base's evaluations."""
         imp = f.at[full, f"Improvement over {base} (%)"]
         finite = totals[np.isfinite(totals["total"].to_numpy(float))]
         med = finite.groupby("label")["total"].median()  # over finite totals, as in the tables
+        shares = {lab: (int((finite["label"] == lab).sum()), int((totals["label"] == lab).sum())) for lab in (base, full)}
+        # means and medians are of the finite runs: say over how many, where some are infinite
+        over = ("; over the finite runs only: " + ", ".join(f"{k} of {n} for {lab}" for lab, (k, n) in shares.items())
+                if any(k < n for k, n in shares.values()) else "")
         self.headlines.append(f"{exp} / {prob} (ablation): mean total cost {T.fmt(f.at[base, 'Mean'])} for {base}, "
                               f"{T.fmt(f.at[full, 'Mean'])} for {full} ("
                               + (_change(imp) if np.isfinite(imp) else "") + "medians "
-                              f"{T.fmt(float(med.get(base, np.nan)))} and {T.fmt(float(med.get(full, np.nan)))}); "
-                              "whether the difference is significant is in the Wilcoxon tables.")
+                              f"{T.fmt(float(med.get(base, np.nan)))} and {T.fmt(float(med.get(full, np.nan)))}{over}); "
+                              + self._base_against_full(case, base, full) + ".")
         if not history.empty:
             budget = stats.base_budget(history, base)
             at = stats.best_at_evaluations(history, budget)
             table = T.equal_evaluations_table(totals, at, base, budget, self._stem(exp, prob, "equal_evaluations"),
                                               f"{exp} / {prob}: every variant at {base}'s evaluations")
             self._tab(doc, table)
+
+    def _base_against_full(self, case: pd.DataFrame, base: str, full: str) -> str:
+        """The signed-rank test of ``full`` against ``base`` alone (the Wilcoxon tables test the
+        experiment's reference, which may be neither), under the rule of those tables."""
+        w = stats.wilcoxon_table(case[case["label"].isin([base, full])], base, self.alpha)
+        if w.empty or full == base:
+            return "no test (one variant)"
+        r = w.iloc[0]
+        said = {"better": f"{base} costs less", "worse": f"{full} costs less"}.get(r["outcome"], r["outcome"])
+        return (f"{full} against {base}: signed-rank p = {T.fmt(float(r['p']))} over {int(r['n_pairs'])} "
+                f"non-tied pairs, {said} (one test at alpha = {self.alpha})")
 
     def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,
                      hashes: dict[str, str], cfgs: dict[str, AlgorithmConfig], failed: dict[str, int]) -> None:
