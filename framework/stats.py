@@ -31,7 +31,7 @@ __all__ = [
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
     "rank_sum_test", "paired_mean_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
-    "best_at_evaluations", "ranked_fitness", "case_reference", "NO_FINISHED_RUN", "ALL_TIED",
+    "best_at_evaluations", "ranked_fitness", "case_reference", "NO_FINISHED_RUN", "ALL_TIED", "test_outcome",
 ]
 
 #: columns that identify one comparison case (a problem inside an experiment)
@@ -402,7 +402,7 @@ def paired_direction(res: "WilcoxonResult") -> int:
     return -1 if res.statistic < centre else 1 if res.statistic > centre else 0
 
 
-def _outcome(p: float, alpha: float, a12: float, n_pairs: int | None, direction: int | None = None,
+def test_outcome(p: float, alpha: float, a12: float, n_pairs: int | None, direction: int | None = None,
              floor: float | None = None) -> str:
     """A test's outcome for "reference against other".
 
@@ -507,10 +507,10 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
                 continue
             direction, a12_all = side
             r["outcome"] = (ALL_TIED if r["n_pairs"] == 0 and r["zeros"] > 0
-                            else _outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor))
+                            else test_outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor))
             if r["outcome"] == "too few pairs":  # a label from a pair or two would read as a finding
                 r["magnitude"] = "n/a"
-            r["ranksum_outcome"] = _outcome(phr, alpha, a12_all, None)  # its own estimand: all runs
+            r["ranksum_outcome"] = test_outcome(phr, alpha, a12_all, None)  # its own estimand: all runs
             # the tests disagree when one finds a difference the other does not (or the other way round);
             # "too few pairs" and "not significant" are both no finding
             r["disagree"] = _finding(r["outcome"]) != _finding(r["ranksum_outcome"])

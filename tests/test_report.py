@@ -568,3 +568,12 @@ def test_the_ablation_headline_tests_the_full_variant_against_the_base_itself(fo
                      r"\(one test at alpha = 0\.05\)\.$", line)
     assert said is not None, line
     assert float(said.group(1)) == pytest.approx(p, rel=1e-3)
+
+
+def test_every_variant_at_the_bases_evaluations_has_an_outcome_under_the_stated_rule(folder):
+    # the table gave raw and Holm p-values only; with 3 runs no p can reach alpha, which it did not say
+    t = pd.read_csv(folder / "report" / "tables" / "ablation_sphere_sphere_equal_evaluations.csv").set_index("variant")
+    assert t.loc["TJO", "outcome vs base"] != t.loc["TJO", "outcome vs base"]  # the base itself: empty (NaN in CSV)
+    assert set(t.drop(index="TJO")["outcome vs base"]) == {"too few pairs"}
+    md = (folder / "report" / "report.md").read_text(encoding="utf-8")
+    assert "Outcome (alpha = 0.05, Holm over the variants): better / worse when the Holm p is below alpha" in md

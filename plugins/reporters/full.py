@@ -784,7 +784,7 @@ class FullReport(Reporter):
             budget = stats.base_budget(history, base)
             at = stats.best_at_evaluations(history, budget)
             table = T.equal_evaluations_table(totals, at, base, budget, self._stem(exp, prob, "equal_evaluations"),
-                                              f"{exp} / {prob}: every variant at {base}'s evaluations")
+                                              f"{exp} / {prob}: every variant at {base}'s evaluations", self.alpha)
             self._tab(doc, table)
 
     def _base_against_full(self, case: pd.DataFrame, base: str, full: str) -> str:

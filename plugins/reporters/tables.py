@@ -287,20 +287,22 @@ def fmt_interval(lo: float, hi: float) -> str:
 
 
 def equal_evaluations_table(totals: pd.DataFrame, at: pd.DataFrame, base: str, budget: int, key: str,
-                            title: str) -> Table:
+                            title: str, alpha: float = 0.05) -> Table:
     """Each ablation variant's best total cost after the base variant's evaluations per agent,
     beside its final cost, with the signed-rank test against the base's best at that count
-    (both from the histories)."""
+    (both from the histories) and its outcome under the Wilcoxon tables' rule (Holm over the variants)."""
     labels = list(dict.fromkeys(totals.sort_values("position", kind="stable")["label"]))
     b = at[at["label"] == base].set_index("run")["total"]
-    rows, ps = [], []
+    rows, ps, tests = [], [], []
     for lab in labels:
         t = totals[totals["label"] == lab]
         a = at[at["label"] == lab].set_index("run")
         both = a.index.intersection(b.index)
         x, y = a.loc[both, "total"].to_numpy(float), b.loc[both].to_numpy(float)
-        p = S.signed_rank_test(x, y).pvalue if lab != base and len(both) else np.nan
+        res = S.signed_rank_test(x, y) if lab != base and len(both) else None
+        p = res.pvalue if res is not None else np.nan
         ps.append(p)
+        tests.append(res)
         rows.append({"variant": lab, "evaluations per run": t["evaluations"].mean(),
                      "final total (median)": t["total"].median(),
                      f"total after {budget} evaluations per agent (median)": a["total"].median() if len(a) else np.nan,
@@ -309,7 +311,15 @@ def equal_evaluations_table(totals: pd.DataFrame, at: pd.DataFrame, base: str, b
                      "A12 vs base": S.vargha_delaney_a12(y, x) if lab != base and len(both) else np.nan})
     frame = pd.DataFrame(rows)
     frame["p vs base (Holm)"] = S.holm(ps)
-    note = (f"At {budget} evaluations per agent ({base}'s whole budget), the best-so-far total cost of each run, "
+    most = max((r.n for r in tests if r is not None), default=0)
+    floor = min(1.0, sum(r is not None for r in tests) * 2.0 / 2.0 ** most)  # the smallest p Holm can give here
+    frame["outcome vs base"] = [
+        "" if r is None else S.test_outcome(float(ph), alpha, float(a12), r.n, S.paired_direction(r), floor)
+        for r, ph, a12 in zip(tests, frame["p vs base (Holm)"], frame["A12 vs base"])]
+    note = (f"Outcome (alpha = {alpha:g}, Holm over the variants): better / worse when the Holm p is below alpha "
+            "and the pairs and A12 agree (better: the variant costs less there), too few pairs when no p can reach "
+            "alpha, else not significant. "
+            f"At {budget} evaluations per agent ({base}'s whole budget), the best-so-far total cost of each run, "
             f"paired by run with {base}'s best-so-far at the same count (both from the convergence histories; a "
             "final total re-scores the best set against the final team, so it can differ from the last "
             "best-so-far); A12 > 0.5: the variant costs less there. A variant that "
