@@ -6,6 +6,7 @@ import argparse
 import contextlib
 import os
 import re
+import stat
 import sys
 import threading
 import warnings
@@ -524,6 +525,14 @@ def _write_in_place(target: Path, write: Callable[[Path], object]) -> None:
     """``write(path)`` to a file beside ``target``, then moved onto it: a full disk or a failure
     midway leaves no truncated file.  On ``OSError`` the partial file is removed (where the folder
     allows it) and the error raised."""
+    try:
+        mode = target.stat().st_mode
+    except OSError:  # not there yet (or not reachable: the write below says why)
+        mode = None
+    if mode is not None and not stat.S_ISREG(mode) and not stat.S_ISDIR(mode):
+        # a FIFO, a terminal or a device (/dev/stdout): written into, never replaced by a regular file
+        write(target)
+        return
     partial = target.with_name(f".{target.name}.partial")
     try:
         write(partial)

@@ -554,6 +554,28 @@ def test_6_export_of_a_page_sqlite_cannot_read_is_one_line_not_a_traceback(tmp_p
     assert sha(db) == before and not (tmp_path / "runs.csv").exists()
 
 
+@pytest.mark.xdist_group("stored_folder")  # one worker builds the fixture once
+def test_6_export_into_a_fifo_or_a_device_writes_into_it_and_never_replaces_it(tmp_path, stored_folder):
+    # the CSV was written beside the target and moved onto it: a FIFO (and /dev/full) became a regular file
+    import stat
+    import threading
+
+    fifo = tmp_path / "runs.csv"
+    os.mkfifo(fifo)
+    got: list[bytes] = []
+    reader = threading.Thread(target=lambda: got.append(fifo.read_bytes()), daemon=True)
+    reader.start()
+    res = cli_here("export", str(stored_folder), "--csv", str(fifo))
+    reader.join(timeout=60)
+    assert res.returncode == 0, res.stderr
+    assert stat.S_ISFIFO(fifo.stat().st_mode) and got and got[0].startswith(b"experiment,problem,label")
+    assert got[0].count(b"\n") == 41  # the header and the 40 rows
+    if os.path.exists("/dev/full") and stat.S_ISCHR(os.stat("/dev/full").st_mode):
+        line = one_line_error(cli_here("export", str(stored_folder), "--csv", "/dev/full"))
+        assert "--csv /dev/full: cannot write (No space left on device)" in line, line
+        assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
+
+
 def test_6_a_store_with_old_nan_tokens_stays_readable(tmp_path):
     """Stores written before strict JSON hold NaN tokens that SQLite 3.40 calls malformed."""
     run_experiment(resolve_experiment(small_experiment(), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
