@@ -92,6 +92,10 @@ class BrokenPlugin:
                 "every other plugin works")
 
 
+#: the distribution of the built-in plugins (their package string is "mtjo-bench VERSION")
+_OWN_DIST = "mtjo-bench"
+
+
 def _one_line(e: BaseException) -> str:
     text = " ".join(str(e).split())
     return f"{type(e).__name__}: {text}" if text else type(e).__name__
@@ -186,7 +190,7 @@ class Registry(Generic[T]):
             raise PluginError(
                 f"{self.kind} name {key!r} is claimed twice: by plugin {old.plugin!r} "
                 f"(package {old.package}) and by plugin {self._current[0]!r} "
-                f"(package {self._current[1]}); rename one of them"
+                f"(package {self._current[1]}), which is skipped; rename one of them"
             )
         self._entries[key] = Entry(key, obj, self._current[0], self._current[1], self.kind)
 
@@ -262,19 +266,22 @@ class PluginHost:
         ]
         for hook_name, registry in calls:
             hook = getattr(pm.hook, hook_name)
-            # call each implementation separately so every entry knows its plugin
-            for impl in reversed(hook.get_hookimpls()):
+            # call each implementation separately so every entry knows its plugin; the project's own
+            # plugins first, so that a name another plugin claims too stays the built-in one
+            impls = sorted(reversed(hook.get_hookimpls()),
+                           key=lambda i: not packages.get(id(i.plugin), "").startswith(f"{_OWN_DIST} "))
+            for impl in impls:
                 package = packages.get(id(impl.plugin), "<not installed>")
                 if any(b.name == impl.plugin_name for b in self.broken):
                     continue
                 registry._set_current(impl.plugin_name, package)
                 try:
                     impl.function(registry=registry)
-                except PluginContractError as e:  # a class unfit to register: its plugin is skipped
+                except PluginError as e:
+                    # a class unfit to register, or a name another plugin registered first: this plugin is
+                    # skipped (the message names both), the others and every command go on
                     self._skip(impl.plugin_name, package, str(e))
-                except PluginError:
-                    raise  # a name claimed twice: an error naming both plugins
-                except Exception as e:  # noqa: BLE001 - a faulty plugin must not break the others
+                except (Exception, SystemExit) as e:  # noqa: BLE001 - a faulty plugin must not break the others
                     self._skip(impl.plugin_name, package, f"{hook_name} raised {_one_line(e)}")
             registry._set_current("<direct>", "<unknown>")
         for r in (self.optimizers, self.strategies, self.problems, self.reporters):
@@ -345,7 +352,7 @@ def _load_entry_points(pm: pluggy.PluginManager, packages: dict[int, str], broke
             try:
                 plugin = ep.load()
                 pm.register(plugin, name=ep.name)
-            except Exception as e:  # noqa: BLE001 - ImportError, SyntaxError, a hook that does not validate ...
+            except (Exception, SystemExit) as e:  # noqa: BLE001 - ImportError, SyntaxError, sys.exit() at import ...
                 broken.append(BrokenPlugin(ep.name, f"{ep.name} = {ep.value}", package, _one_line(e)))
                 continue
             packages[id(plugin)] = package

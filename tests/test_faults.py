@@ -725,6 +725,47 @@ def test_4_a_broken_plugin_is_named_once_and_the_others_keep_working(tmp_path):
     assert "Broken plugin(s) that may provide it: 'mtjo_broken'" in err[0]
 
 
+CLASHING_MODULE = '''
+from mtjo_bench import Optimizer, hookimpl
+
+
+class NotPso(Optimizer):
+    name = "pso"  # the built-in's name
+
+    def step(self, state, ctx):
+        return state.X
+
+
+class Own(Optimizer):
+    name = "clash_own"
+
+    def step(self, state, ctx):
+        return state.X
+
+
+@hookimpl
+def mtjo_register_optimizers(registry):
+    registry.add(Own)
+    registry.add(NotPso)
+'''
+
+
+@pytest.mark.parametrize("module, code, said", [
+    # sys.exit() at import was a BaseException the loader let through: every command exited 4, silently
+    ("mtjo_exits", "raise SystemExit(4)\n", "SystemExit: 4"),
+    # a name another plugin has: every command was refused, also those that never use the name
+    ("mtjo_clashing", CLASHING_MODULE, "optimizer name 'pso' is claimed twice: by plugin 'builtin-optimizers'"),
+])
+def test_4_a_plugin_that_exits_at_import_or_claims_a_taken_name_is_skipped_alone(tmp_path, module, code, said):
+    env = fake_plugin_env(tmp_path, module, code, dist="mtjo-misfit")
+    res = cli("list", "--width", "250", env=env)
+    assert res.returncode == 0 and "Traceback" not in res.stderr, (res.returncode, res.stderr)
+    assert said in one_line_error(res, code=0)
+    assert "broken plugins" in res.stdout and "random_search" in res.stdout and "clash_own" not in res.stdout
+    # the name stays the built-in's, whichever order the plugins load in
+    assert cli("describe", "pso", env=env).stdout.startswith("pso (optimizer) from mtjo-bench ")
+
+
 INTERRUPTING_MODULE = '''
 from mtjo_bench import Optimizer, hookimpl
 

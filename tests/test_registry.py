@@ -24,12 +24,12 @@ class TwinPlugin:
         registry.add(Twin)
 
 
-def test_name_collision_names_both_plugins():
-    with pytest.raises(PluginError) as info:
-        build_host(plugins=[TwinPlugin()])
-    msg = str(info.value)
-    assert "optimizer name 'tjo' is claimed twice" in msg
-    assert "builtin-optimizers" in msg and "mtjo-bench" in msg and "rename one of them" in msg
+def test_name_collision_names_both_plugins_and_skips_the_newcomer():
+    host = build_host(plugins=[TwinPlugin()])
+    msg = next(b.error for b in host.broken if "claimed twice" in b.error)
+    assert "optimizer name 'tjo' is claimed twice: by plugin 'builtin-optimizers'" in msg
+    assert "mtjo-bench" in msg and "which is skipped; rename one of them" in msg
+    assert host.optimizers.get("tjo").obj is not Twin and "woa" in host.optimizers
 
 
 def test_plugins_without_entry_points_register_in_a_fresh_host():
