@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import errno
 import os
 import re
 import stat
@@ -521,6 +522,27 @@ def _cmd_report(args: argparse.Namespace) -> int:
     return 1 if report_failures else 0
 
 
+#: what to do about a path the system refuses, by errno
+_PATH_FIXES = {
+    errno.ENAMETOOLONG: "give a shorter path (most file systems allow 255 bytes per name, 4096 in all)",
+    errno.EACCES: "make it readable (and its folder writable where results go) or give another path",
+    errno.EPERM: "make it readable (and its folder writable where results go) or give another path",
+    errno.ELOOP: "the path is a loop of symbolic links; give the real path",
+    errno.EIO: "the device cannot be read; give a regular file",
+}
+
+
+def _path_fault(e: OSError) -> str | None:
+    """One line for a path the system refuses (too long, no permission, a symlink loop, a failing
+    device), as bad input; None for any other OS error (not the input's fault: raised as it is)."""
+    fix = _PATH_FIXES.get(e.errno)
+    if fix is None:
+        return None
+    name = str(e.filename) if e.filename is not None else "a path"
+    shown = name if len(name) <= 120 else f"{name[:60]}...{name[-40:]} ({len(name)} characters)"
+    return f"{shown}: {e.strerror or e}; {fix}"
+
+
 def _write_in_place(target: Path, write: Callable[[Path], object]) -> None:
     """``write(path)`` to a file beside ``target``, then moved onto it: a full disk or a failure
     midway leaves no truncated file.  On ``OSError`` the partial file is removed (where the folder
@@ -889,6 +911,12 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into `head` and the like
         sys.stderr.close()
         return 0
+    except OSError as e:
+        line = _path_fault(e)
+        if line is None:
+            raise
+        print(f"mtjo-bench: error: {line}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         what = ("finished runs are stored, rerun the same command to resume" if args.command == "run"
                 else "rerun the same command")

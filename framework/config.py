@@ -631,6 +631,9 @@ def read_toml(path: Path) -> dict[str, Any]:
         text = path.read_text(encoding="utf-8")
     except UnicodeDecodeError as e:
         raise ConfigError(f"{path}: not UTF-8 text: {e}") from None
+    except OSError as e:  # unreadable (permissions), a device that fails, a name too long ...
+        raise ConfigError(f"{path}: cannot read the file ({e.strerror or e}); make it readable or give another "
+                          "file") from None
     if text.startswith("\ufeff"):
         raise ConfigError(f"{path}: the file starts with a byte-order mark (U+FEFF), which TOML does not allow; "
                           "save it as UTF-8 without BOM")

@@ -121,8 +121,13 @@ def experiment_path(arg: str | Path) -> Path:
 def data_file(kind: str, value: str, base_dir: str | Path | None) -> Path:
     """Resolve a ``kind`` ("environment" or "fleet") file: a path relative to ``base_dir``, else a built-in name."""
     path = Path(base_dir or ".") / value
-    if path.is_file():
-        return path
+    try:
+        if path.is_file():
+            return path
+    except OSError as e:  # a name too long, a symlink loop: said for this field, not as a traceback
+        shown = value if len(value) <= 120 else f"{value[:60]}... ({len(value)} characters)"
+        raise ConfigError(f"{kind} = {shown!r}: cannot use that path ({e.strerror or e}); give the path of a "
+                          f"TOML file or one of: {_names(kind)}") from None
     name = value.removesuffix(".toml")
     for b in builtins(kind):
         if b.name == name:

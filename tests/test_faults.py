@@ -576,6 +576,26 @@ def test_6_export_into_a_fifo_or_a_device_writes_into_it_and_never_replaces_it(t
         assert stat.S_ISCHR(os.stat("/dev/full").st_mode)
 
 
+def test_6_a_path_the_system_refuses_is_one_line_naming_it_and_the_fix(tmp_path):
+    # a name too long, or a file that cannot be read, ended in an OSError traceback
+    long = tmp_path / ("b" * 5000)
+    for args in (("validate", f"{long}.toml"), ("run", "demo", "--out", str(long), "--quiet"), ("show", str(long)),
+                 ("export", str(tmp_path), "--csv", f"{long}.csv")):
+        line = one_line_error(cli_here(*args))
+        assert "(50" in line and "characters): File name too long; give a shorter path" in line, (args, line)
+        assert len(line) < 400
+    assert not any(tmp_path.iterdir())  # nothing was written
+    cfg = small_experiment(problem={"name": "offshore_uav", "params": {"environment": "a" * 5000, "fleet": "two_uav"}})
+    with pytest.raises(ConfigError) as e:
+        resolve_experiment(cfg, host=HOST, base_dir=tmp_path)
+    assert "environment = 'aaaa" in str(e.value) and "(5000 characters)': cannot use that path (File name too long)" \
+        in str(e.value)
+    if os.path.exists("/proc/self/mem"):  # reading it fails with EIO
+        line = one_line_error(cli_here("validate", "/proc/self/mem"))
+        assert line.endswith("/proc/self/mem: cannot read the file (Input/output error); make it readable or give "
+                             "another file"), line
+
+
 def test_6_a_store_with_old_nan_tokens_stays_readable(tmp_path):
     """Stores written before strict JSON hold NaN tokens that SQLite 3.40 calls malformed."""
     run_experiment(resolve_experiment(small_experiment(), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
