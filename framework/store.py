@@ -143,6 +143,34 @@ _JSON_COLUMNS = (
 )
 
 
+def _agents_fit(v: Any) -> bool:
+    return isinstance(v, list) and all(isinstance(a, dict) and {"agent", "fitness", "violation"} <= a.keys()
+                                       for a in v)
+
+
+def _variant_fits(v: Any) -> bool:
+    return isinstance(v, dict) and all(isinstance(v.get(k), dict) for k in ("problem", "algorithm", "budget"))
+
+
+#: (table, column) -> (SQL that is true for a well-formed JSON value of the wrong shape, the same
+#: test in Python on the decoded value: True when it fits).  The shapes the readers index into
+_SHAPES: dict[tuple[str, str], tuple[str, Callable[[Any], bool]]] = {
+    # the big columns by their first character only (this project writes compact JSON), which costs
+    # next to nothing over thousands of rows; the readers check the elements of each value they decode
+    ("runs", "agents_json"): ("substr(agents_json, 1, 1) != '[' OR (agents_json != '[]' AND "
+                              "instr(agents_json, '\"fitness\"') = 0)", _agents_fit),
+    ("runs", "summary_json"): ("substr(summary_json, 1, 1) != '{' AND summary_json != 'null'",
+                               lambda v: v is None or isinstance(v, dict)),
+    ("histories", "history_json"): ("substr(history_json, 1, 1) != '['", lambda v: isinstance(v, list)),
+    ("experiments", "config_json"): ("json_type(config_json) != 'object' OR json_type(config_json, '$.runs') "
+                                     "IS NOT 'integer'",
+                                     lambda v: isinstance(v, dict) and type(v.get("runs")) is int),
+    ("variants", "config_json"): ("json_type(config_json) != 'object' OR json_type(config_json, '$.problem') IS NOT "
+                                  "'object' OR json_type(config_json, '$.algorithm') IS NOT 'object' OR "
+                                  "json_type(config_json, '$.budget') IS NOT 'object'", _variant_fits),
+}
+
+
 def damaged_json_rows(conn: sqlite3.Connection) -> dict[str, set[str]]:
     """Keys of the rows whose JSON cannot be decoded, by table: SQLite's ``json_valid``
     first (in C, over every row), Python's decoder for the rows it rejects (stores written
@@ -151,14 +179,23 @@ def damaged_json_rows(conn: sqlite3.Connection) -> dict[str, set[str]]:
     out: dict[str, set[str]] = {}
     for table, keycol, cols in _JSON_COLUMNS:
         cond = " OR ".join(f"NOT json_valid({c})" for c in cols)
+        # well-formed JSON of a shape no reader can use (an object where a list of agents belongs ...),
+        # in the same pass over the table (json_type needs valid JSON: CASE keeps it from the others)
+        shaped = " OR ".join(f"CASE WHEN json_valid({c}) THEN ({_SHAPES[(table, c)][0]}) ELSE 0 END"
+                             for c in cols if (table, c) in _SHAPES) or "0"
         try:
-            rows = conn.execute(f"SELECT {keycol}, {', '.join(cols)} FROM {table} WHERE {cond}").fetchall()
+            rows = conn.execute(f"SELECT {keycol}, ({shaped}), {', '.join(cols)} FROM {table} "
+                                f"WHERE ({cond}) OR ({shaped})").fetchall()
         except sqlite3.DatabaseError as e:
             raise type(e)(f"reading {table}: {e}") from None
-        for key, *texts in rows:
+        for key, wrong, *texts in rows:
             try:
-                for t in texts:
-                    loads_strict(t)
+                if wrong:
+                    raise ValueError("wrong shape")
+                for c, t in zip(cols, texts):
+                    v = loads_strict(t)
+                    if (table, c) in _SHAPES and not _SHAPES[(table, c)][1](v):
+                        raise ValueError("wrong shape")
             except (TypeError, ValueError):
                 out.setdefault(table, set()).add(str(key))
     return out
@@ -427,10 +464,15 @@ class ResultStore:
         except sqlite3.DatabaseError as e:
             raise StoreError(f"{self.path}: the results database is damaged ({e}). {self._recover_hint()}") from None
 
-    def _decode(self, table: str, key: str, text: Any) -> Any:
-        """Decoded JSON, or ``None`` for a damaged value (counted; only when salvaging)."""
+    def _decode(self, table: str, key: str, text: Any, column: str = "config_json") -> Any:
+        """Decoded JSON, or ``None`` for a damaged value (counted; only when salvaging): one that
+        does not decode, or that has a shape its readers cannot use (:data:`_SHAPES`)."""
         try:
-            return loads_strict(text)
+            value = loads_strict(text)
+            fits = _SHAPES.get((table, column), (None, None))[1]
+            if fits is not None and not fits(value):
+                raise ValueError(f"{table}.{column}: wrong shape")
+            return value
         except (TypeError, ValueError):
             if not self.salvage:
                 raise StoreError(f"{self.path}: the results database is damaged: unreadable JSON in "
@@ -630,7 +672,7 @@ class ResultStore:
         row = self.conn.execute("SELECT config_json FROM experiments WHERE name=?", (name,)).fetchone()
         if row is None:
             raise StoreError(f"{self.path}: no experiment {name!r}; stored: {', '.join(self.experiments())}")
-        return loads_strict(row[0])
+        return self._decode("experiments", name, row[0])
 
     def variants_frame(self) -> pd.DataFrame:
         """One row per (experiment, problem, label): position, config_hash, ``config`` (a :class:`RunConfig`)."""
@@ -715,7 +757,7 @@ class ResultStore:
             args = (experiment,)
         q += " ORDER BY v.experiment, v.position, r.run_index"
         base = self._wanted(self._query(q, args))
-        base["agents"] = [self._decode("runs", k, t) for k, t in zip(base["key"], base.pop("agents_json"))]
+        base["agents"] = [self._decode("runs", k, t, "agents_json") for k, t in zip(base["key"], base.pop("agents_json"))]
         return base
 
     def _comparison_rule(self, rules: dict[Any, str], key: str, config_json: Any) -> str:
@@ -778,7 +820,7 @@ class ResultStore:
     def _read_run_details(self, experiment: str | None) -> pd.DataFrame:
         base = self._joined(experiment)
         keys = base["key"]
-        base["summary"] = [self._decode("runs", k, t) for k, t in zip(keys, base.pop("summary_json"))]
+        base["summary"] = [self._decode("runs", k, t, "summary_json") for k, t in zip(keys, base.pop("summary_json"))]
         # a variant's configuration is the same text for each of its runs: decoded and built once
         # (RunConfig is frozen, so its runs share one); a damaged text fails each of its rows
         built: dict[str, RunConfig] = {}
@@ -826,7 +868,7 @@ class ResultStore:
         for exp, prob, label, position, run, key, agent, text, config_json in rows:
             if exp not in limits or not run < limits[exp]:
                 continue
-            hist = self._decode("histories", key, text)
+            hist = self._decode("histories", key, text, "history_json")
             if hist is None or not len(hist):
                 continue
             blocks.append(np.asarray(hist, dtype=float).reshape(-1, 4))

@@ -175,7 +175,8 @@ def test_runs_frame_and_run_details_share_one_read_of_the_runs(tmp_path, monkeyp
     with ResultStore(tmp_path) as store:
         decoded: list[str] = []
         real = store._decode
-        monkeypatch.setattr(store, "_decode", lambda table, key, text: decoded.append(table) or real(table, key, text))
+        monkeypatch.setattr(store, "_decode",
+                            lambda table, key, text, *column: decoded.append(table) or real(table, key, text, *column))
         runs, details = store.runs_frame(), store.run_details()
         n = len(details)
         assert n == 6 and set(runs["key"]) == set(details["key"])

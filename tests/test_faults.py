@@ -477,8 +477,17 @@ def _damage(db: Path, kind: str) -> None:
         db.write_bytes(bytes(data))
     else:
         con = sqlite3.connect(db)
+        first_run = "WHERE rowid = (SELECT MIN(rowid) FROM runs)"
         if kind == "garbled-json":
-            con.execute("UPDATE runs SET agents_json='{\"agent\": [1, ' WHERE rowid = (SELECT MIN(rowid) FROM runs)")
+            con.execute(f"UPDATE runs SET agents_json='{{\"agent\": [1, ' {first_run}")
+        elif kind == "agents-object":  # well-formed JSON of the wrong shape: readers indexed into it
+            con.execute(f"UPDATE runs SET agents_json='{{\"a\": 1}}' {first_run}")
+        elif kind == "agents-elements":
+            con.execute(f"UPDATE runs SET agents_json='[{{\"a\": 1}}]' {first_run}")
+        elif kind == "experiment-list":
+            con.execute("UPDATE experiments SET config_json='[]'")
+        elif kind == "variant-empty":
+            con.execute("UPDATE variants SET config_json='{}' WHERE rowid = (SELECT MIN(rowid) FROM variants)")
         elif kind == "dropped-table":
             con.execute("DROP TABLE histories")
         con.commit()
@@ -499,6 +508,10 @@ def stored_folder(tmp_path_factory) -> Path:
     ("zero-bytes", "the file is empty (0 bytes)"),
     ("garbage-page", "the results database is damaged (integrity check:"),
     ("garbled-json", "unreadable JSON in runs: 1 row(s)"),
+    ("agents-object", "unreadable JSON in runs: 1 row(s)"),
+    ("agents-elements", "unreadable JSON in runs: 1 row(s)"),
+    ("experiment-list", "unreadable JSON in experiments: 1 row(s)"),
+    ("variant-empty", "unreadable JSON in variants: 1 row(s)"),
     ("dropped-table", "table(s) histories missing"),
 ])
 @pytest.mark.xdist_group("stored_folder")  # one worker builds the fixture once
@@ -518,7 +531,8 @@ def test_6_a_damaged_store_is_refused_in_one_line_and_left_unchanged(tmp_path, s
         assert sha(db) == before
 
 
-@pytest.mark.parametrize("kind,rows", [("garbled-json", 39), ("dropped-table", 40)])
+@pytest.mark.parametrize("kind,rows", [("garbled-json", 39), ("agents-object", 39), ("agents-elements", 39),
+                                       ("dropped-table", 40)])
 @pytest.mark.xdist_group("stored_folder")  # one worker builds the fixture once
 def test_6_export_saves_the_intact_runs_and_counts_what_it_skipped(tmp_path, stored_folder, kind, rows):
     out = tmp_path / "out"
@@ -527,8 +541,8 @@ def test_6_export_saves_the_intact_runs_and_counts_what_it_skipped(tmp_path, sto
     before = sha(out / "results.sqlite")
     res = cli_here("export", str(out), "--csv", str(tmp_path / "runs.csv"))
     line = one_line_error(res, code=1)
-    assert "is damaged" in line and ("skipped 1 damaged runs row(s)" in line if kind == "garbled-json"
-                                     else "histories missing" in line)
+    assert "is damaged" in line and ("histories missing" in line if kind == "dropped-table"
+                                     else "skipped 1 damaged runs row(s)" in line)
     assert f"wrote {rows} rows" in res.stdout
     assert sha(out / "results.sqlite") == before
 
