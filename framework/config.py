@@ -146,7 +146,7 @@ class ExperimentFile(StrictModel):
     bound_handling: BoundHandling = "clip"
     budget: BudgetModel
     problem: ProblemEntry | None = None
-    problems: list[ProblemEntry] | None = None
+    problems: list[ProblemEntry] | None = Field(None, min_length=1)
     algorithms: list[AlgorithmEntry] = Field(min_length=1)
     sweeps: list[SweepEntry] = Field(default_factory=list)
     timeout_s: float | None = Field(None, gt=0, le=1e7,

@@ -238,7 +238,8 @@ def bounds_error(problem: Problem, agent: int = 0) -> str | None:
     caller names the problem), or None.
 
     The bounds must be two finite float arrays of one shape ``(d,)``, ``d >= 1``, with
-    ``lower < upper`` everywhere (an empty interval leaves nothing to search).
+    ``lower < upper`` everywhere (an empty interval leaves nothing to search) and a finite
+    ``upper - lower`` (a span that overflows makes every sampled point infinite).
     """
     where = f"bounds(agent={agent})"
     fix = (f"every lower bound must be finite and below its upper bound: fix the problem's parameters or "
@@ -255,4 +256,12 @@ def bounds_error(problem: Problem, agent: int = 0) -> str | None:
         j = int(bad[0])
         return (f"{where}: lower[{j}] = {lo[j]:g}, upper[{j}] = {hi[j]:g} ({bad.size} of {lo.size} coordinates "
                 f"like this); {fix}")
+    with np.errstate(over="ignore"):
+        span = hi - lo
+    wide = np.flatnonzero(~np.isfinite(span))
+    if wide.size:  # finite bounds whose span overflows: every sampled point would be infinite
+        j = int(wide[0])
+        return (f"{where}: lower[{j}] = {lo[j]:g}, upper[{j}] = {hi[j]:g}: the span upper - lower overflows to "
+                f"infinity ({wide.size} of {lo.size} coordinates like this); bounds must be less than about 1.8e308 "
+                f"apart: {fix}")
     return None

@@ -858,3 +858,12 @@ def test_an_ablation_with_an_equal_evaluations_control_is_accepted():
     control = {**NONE, "label": "none (2,000 evaluations)", "budget": {"evaluations": 2000}}
     exp = resolve_experiment(_ablation(NONE, G, GQ, control), source="exp.toml", host=HOST)
     assert exp.analysis["base"] == "none" and len(exp.variants) == 4
+
+
+def test_an_empty_problems_list_is_refused_as_algorithms_is():
+    # it validated as "0 problem(s) ... = 0 runs" and run made an empty folder
+    raw = small_experiment()
+    raw.pop("problem", None)
+    raw["problems"] = []
+    assert _err(raw) == "exp.toml: problems: List should have at least 1 item after validation, not 0; got []. " \
+                        "Give at least 1 item(s)"

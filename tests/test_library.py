@@ -39,6 +39,22 @@ def test_an_environment_or_fleet_file_given_by_path_is_one_line(rel, kind):
     assert res.stderr.startswith(f"mtjo-bench: error: {path}: {kind} file, not an experiment")
 
 
+@pytest.mark.parametrize("key", ["environment", "fleet"])
+def test_an_experiment_file_given_as_an_environment_or_fleet_is_one_line(tmp_path, key):
+    # its every top-level key was refused on a line of its own ("environment.runs: unknown key", ...)
+    params = {"environment": "scenario1", "fleet": "two_uav", key: "exp.toml"}
+    exp = tmp_path / "exp.toml"
+    exp.write_text('name = "e"\nruns = 2\nseed = 1\npopulation = 10\n[budget]\niterations = 3\n'
+                   '[problem]\nname = "offshore_uav"\nparams = { '
+                   + ", ".join(f'{k} = "{v}"' for k, v in params.items())
+                   + ' }\n[[algorithms]]\nlabel = "T"\noptimizer = "tjo"\n', encoding="utf-8")
+    res = cli_here("validate", exp)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
+    article = "an" if key == "environment" else "a"
+    assert f"{key} = 'exp.toml': {exp} is an experiment file (it has [[algorithms]]), not {article} {key} file" \
+        in res.stderr
+
+
 def _root():
     from mtjo_bench.framework.library import builtin_root
 

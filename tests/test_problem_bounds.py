@@ -54,6 +54,9 @@ BAD = {
     "scalars": ((0.0, 1.0), "lower and upper have shapes () and (), expected one shape (d,), d >= 1"),
     "empty": ((np.zeros(0), np.zeros(0)), "have shapes (0,) and (0,)"),
     "not a pair": ((np.zeros(3), np.ones(3), np.ones(3)), "bounds(agent=0) returned tuple, not two arrays"),
+    # finite, but the span overflows: every sampled point was infinite and every run failed
+    "span overflows": ((np.full(2, -1e308), np.array([1.0, 1e308])),
+                       "lower[1] = -1e+308, upper[1] = 1e+308: the span upper - lower overflows to infinity (1 of 2"),
 }
 
 

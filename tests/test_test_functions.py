@@ -124,3 +124,11 @@ def test_rosenbrock_in_one_dimension_is_refused_not_a_constant_zero():
                                                                                           "params": {"dim": 1}}]),
                              host=get_host())
     assert [p.params["dim"] for p in exp.problems] == [2, 1]
+
+
+def test_bounds_whose_span_overflows_are_refused_as_a_parameter():
+    with pytest.raises(ConfigError) as e:
+        resolve_experiment(_with_problems([{"name": "sphere", "params": {"lower": -1e308, "upper": 1e308}}]),
+                           host=get_host())
+    assert "upper - lower (1e+308 - -1e+308) overflows to infinity; give bounds less than about 1.8e308 apart" \
+        in str(e.value)

@@ -17,6 +17,7 @@ name, ``dim`` and ``instance``: the same instance is the same problem everywhere
 
 from __future__ import annotations
 
+import math
 import zlib
 from typing import Any, Callable, ClassVar, Mapping
 
@@ -44,6 +45,9 @@ class TestFunctionParams(ProblemParams):
     def _order(self) -> "TestFunctionParams":
         if self.lower is not None and self.upper is not None and not self.lower < self.upper:
             raise ValueError(f"lower ({self.lower}) must be below upper ({self.upper})")
+        if self.lower is not None and self.upper is not None and not math.isfinite(self.upper - self.lower):
+            raise ValueError(f"upper - lower ({self.upper:g} - {self.lower:g}) overflows to infinity; give bounds "
+                             "less than about 1.8e308 apart")
         if self.rotate and self.dim > MAX_ROTATED_DIM:
             raise ValueError(f"rotate = true needs dim <= {MAX_ROTATED_DIM} (a dense rotation); got dim = {self.dim}. "
                              "Lower dim or set rotate = false")

@@ -349,6 +349,10 @@ def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
     return {"environment": inst.environment, "fleet": inst.fleet, "generate": o.model_dump(mode="json")}
 
 
+def _article(word: str) -> str:
+    return "an" if word[:1] in "aeiou" else "a"
+
+
 def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) -> dict[str, Any]:
     if isinstance(value, Mapping):
         return dict(value)
@@ -359,6 +363,11 @@ def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) ->
         data = read_toml(path)
     except ConfigError as e:
         raise ConfigError(f"{key} = {value!r}: {e}") from None
+    if "algorithms" in data or "problem" in data or "problems" in data:  # an experiment, not a section
+        raise ConfigError(f"{key} = {value!r}: {path} is an experiment file (it has "
+                          f"{'[[algorithms]]' if 'algorithms' in data else 'problems'}), not {_article(key)} {key} "
+                          f"file; give the path of {_article(key)} {key} file or a built-in name "
+                          f"(`mtjo-bench scenarios` lists them)")
     try:
         spec.model_validate(data)
     except ValidationError as e:
