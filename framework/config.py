@@ -15,6 +15,7 @@ import difflib
 import itertools
 import json
 import math
+import numbers
 import os
 import re
 import tomllib
@@ -1156,12 +1157,18 @@ def _check_sizes(source: str, problems: Sequence[ProblemSetup], variants: Sequen
             bad = next(filter(None, (bounds_error(prob, a) for a in range(prob.n_agents))), None)
             if bad is not None:  # refused before any run: every run would search an empty or unbounded box
                 raise ConfigError(bad if p.label == p.name else f"problem {p.name!r}: {bad}")
+            which = "" if p.label == p.name else f"problem {p.name!r}: "  # the caller names the label
             for a in range(prob.n_agents):  # the framework samples and repairs by the bounds, sizes by dimension()
                 size = len(prob.bounds(a)[0])
                 if prob.dimension(a) != size:
-                    raise ConfigError(f"problem {p.name!r}: agent {a}: dimension() = {prob.dimension(a)} but its "
+                    raise ConfigError(f"{which}agent {a}: dimension() = {prob.dimension(a)} but its "
                                       f"bounds have {size} entries; make dimension() return the length of the "
                                       "bounds (the default does)")
+                f_opt = prob.optimum(a)  # a NaN here made every run's f - f_opt NaN, in the IOH export too
+                if f_opt is not None and not (isinstance(f_opt, numbers.Real) and not isinstance(f_opt, bool)
+                                              and math.isfinite(float(f_opt))):
+                    raise ConfigError(f"{which}agent {a}: optimum() = {f_opt!r}; a known optimum is a "
+                                      "finite number, else None: fix the problem's optimum()")
             dims = sum(prob.dimension(a) for a in range(prob.n_agents))
         except MtjoError as e:
             raise ConfigError(f"{source}: problem {p.label!r}: {e}") from None

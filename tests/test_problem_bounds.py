@@ -88,3 +88,15 @@ def test_a_search_built_by_hand_refuses_them_too(monkeypatch):
 def test_good_bounds_pass(host):
     resolve_experiment(small_experiment(problem={"name": "boxed"}), host=host)
     assert next(r for r in check_problem("boxed", host=host) if r.check == "bounds").passed
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), "0", True])
+def test_an_optimum_that_is_not_a_finite_number_is_refused_at_validation(host, monkeypatch, value):
+    # a NaN optimum was stored with every run: f - f_opt was NaN everywhere, and the IOH export wrote "y": NaN
+    monkeypatch.setattr(_Boxed, "optimum", lambda self, agent=0: value)
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(small_experiment(problem={"name": "boxed"}), source="exp.toml", host=host)
+    assert str(info.value) == (f"exp.toml: problem 'boxed': agent 0: optimum() = {value!r}; a known optimum is a "
+                               "finite number, else None: fix the problem's optimum()")
+    monkeypatch.setattr(_Boxed, "optimum", lambda self, agent=0: np.float64(0.0))
+    resolve_experiment(small_experiment(problem={"name": "boxed"}), source="exp.toml", host=host)

@@ -128,7 +128,8 @@ def test_a_problem_whose_dimension_disagrees_with_its_bounds_is_refused_at_valid
     host = build_host(plugins=[Plugin()])
     raw = {"name": "d", "runs": 1, "seed": 1, "population": 6, "budget": {"iterations": 2},
            "problem": {"name": "off_by_one"}, "algorithms": [{"label": "RS", "optimizer": "random_search"}]}
-    with pytest.raises(ConfigError, match=r"agent 0: dimension\(\) = 3 but its bounds have 4 entries"):
+    with pytest.raises(ConfigError, match=r"^<config>: problem 'off_by_one': agent 0: dimension\(\) = 3 but its "
+                                          r"bounds have 4 entries"):  # the problem named once
         resolve_experiment(raw, host=host)
     Off.short = True
     rs = host.optimizers.get("random_search").obj
