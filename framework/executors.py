@@ -11,6 +11,7 @@ entry point, :func:`execute_in_worker`, from the installed entry points.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import multiprocessing.connection
 import os
@@ -21,7 +22,7 @@ import traceback
 from abc import ABC, abstractmethod
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from typing import Iterable, Iterator
+from typing import Callable, Iterable, Iterator
 
 from .errors import ConfigError, ExecutorError
 from .registry import PluginHost, get_host
@@ -71,12 +72,45 @@ class SerialExecutor(Executor):
 
     def map(self, specs: Iterable[RunSpec]) -> Iterator[RunResult]:
         warmed: set[str] = set()
-        for spec in specs:
-            name = spec.config.problem.name
-            if name not in warmed:  # as a pool worker starts warm: a problem's first run is not timed loading
-                warmed.add(name)
-                self.host.warm_up([name])
-            yield execute_run(spec, self.host)
+        with _ctrl_c_marked() as pressed:
+            for spec in specs:
+                name = spec.config.problem.name
+                if name not in warmed:  # as a pool worker starts warm: a problem's first run is not timed loading
+                    warmed.add(name)
+                    self.host.warm_up([name])
+                try:
+                    res = execute_run(spec, self.host)
+                except KeyboardInterrupt as e:
+                    # Ctrl-C, or the CLI's SIGTERM (a subclass), stops the experiment; a plain one that no
+                    # Ctrl-C caused was raised by a plugin, and fails its run (as in a worker process)
+                    if pressed() or type(e) is not KeyboardInterrupt:
+                        raise
+                    res = RunResult(spec=spec, status="failed", version=package_version(),
+                                    error=traceback.format_exc() + "a plugin raised KeyboardInterrupt with no "
+                                    "Ctrl-C pressed: the run is failed")
+                yield res
+
+
+@contextlib.contextmanager
+def _ctrl_c_marked() -> Iterator[Callable[[], bool]]:
+    """While active, Ctrl-C is recorded before it raises KeyboardInterrupt as Python's own handler
+    does; yields whether one came.  Only in the main thread with Python's default handler in place
+    (another handler, the caller's, is left alone: then every KeyboardInterrupt counts as Ctrl-C)."""
+    if threading.current_thread() is not threading.main_thread() or \
+            signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        yield lambda: True
+        return
+    came = []
+
+    def on_sigint(signum, frame) -> None:
+        came.append(signum)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, on_sigint)
+    try:
+        yield lambda: bool(came)
+    finally:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def _ignore_sigint(signum, frame) -> None:

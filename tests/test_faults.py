@@ -839,6 +839,54 @@ def test_4_a_keyboard_interrupt_raised_by_a_plugin_in_a_worker_fails_its_runs_on
                                                                                                "error"])
 
 
+class _RaisesInterrupt(Optimizer):
+    """Raises KeyboardInterrupt from its step, with no Ctrl-C pressed."""
+
+    name = "raises_interrupt"
+
+    def step(self, state, ctx):
+        raise KeyboardInterrupt
+
+
+class _PressesCtrlC(Optimizer):
+    """Sends this process SIGINT from its step: a real Ctrl-C, as the terminal would."""
+
+    name = "presses_ctrl_c"
+
+    def step(self, state, ctx):
+        import signal
+
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(5)  # the signal arrives first
+        return state.X
+
+
+class _InterruptPlugin:
+    @hookimpl
+    def mtjo_register_optimizers(self, registry):
+        registry.add(_RaisesInterrupt)
+        registry.add(_PressesCtrlC)
+
+
+def test_4_a_keyboard_interrupt_a_plugin_raises_under_the_serial_executor_fails_its_runs_only(tmp_path):
+    # it stopped the experiment as a Ctrl-C would, every time: the runs after it never ran
+    host = build_host(plugins=[_InterruptPlugin()])
+    raw = small_experiment(runs=2)
+    raw["algorithms"] = [{"label": "KI", "optimizer": "raises_interrupt"}, {"label": "RS", "optimizer": "random_search"}]
+    summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+    assert summary.failed == 2 and summary.ok == 2
+    runs = ResultStore(tmp_path, create=False).runs_frame()
+    errors = runs.loc[runs["label"] == "KI", "error"]
+    assert len(errors) == 2 and all("a plugin raised KeyboardInterrupt with no Ctrl-C pressed" in e for e in errors)
+    # a real Ctrl-C still stops the experiment, with the finished runs kept
+    raw["name"] = "pressed"
+    raw["algorithms"] = [{"label": "RS", "optimizer": "random_search"}, {"label": "C", "optimizer": "presses_ctrl_c"}]
+    with pytest.raises(KeyboardInterrupt):
+        run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
+    stored = ResultStore(tmp_path, create=False).runs_frame("pressed")
+    assert set(stored["label"]) == {"RS"} and (stored["status"] == "ok").all()
+
+
 GLOBAL_RANDOM_MODULE = '''
 import random
 
