@@ -85,7 +85,8 @@ def test_the_console_script_is_the_guarded_entry_point():
 # ------------------------------------------------------------------ the built wheel
 # building the wheel and a venv for it costs about 10 s of CPU: these run with the long
 # tests (`pytest -m slow`, in .ci/run, which also installs the wheel with its dependencies)
-WHEEL_SOURCES = ("pyproject.toml", "README.md", "framework", "plugins", "scenarios", "mtjo_bench")
+WHEEL_SOURCES = ("pyproject.toml", "README.md", "LICENSE", "MANIFEST.in", "framework", "plugins", "scenarios",
+                 "mtjo_bench")
 
 
 @pytest.fixture(scope="module")
@@ -132,6 +133,40 @@ def test_wheel_carries_the_builtin_scenarios(wheel_env):
         assert f"mtjo_bench/scenarios/{rel}" in names, rel
     published = [p.name for p in (ROOT / "plugins" / "reporters" / "published").glob("*.toml")]
     assert published and all(f"mtjo_bench/plugins/reporters/published/{n}" in names for n in published)
+    # the licence ships with it (MIT asks for its notice in every copy)
+    meta = zipfile.ZipFile(wheel).read(next(n for n in names if n.endswith(".dist-info/METADATA"))).decode()
+    assert "License-Expression: MIT" in meta and "License-File: LICENSE" in meta
+    assert any(n.endswith(".dist-info/licenses/LICENSE") for n in names)
+
+
+@pytest.mark.slow
+def test_the_sdist_holds_the_docs_example_and_licence_and_no_half_test_suite(tmp_path):
+    # it held tests/test_*.py without their conftest and helpers (38 collection errors), and no docs
+    import shutil
+    import subprocess
+    import sys
+    import tarfile
+
+    src = tmp_path / "src"
+    src.mkdir()
+    for name in (*WHEEL_SOURCES, "docs", "examples", "tests"):
+        p = ROOT / name
+        if p.is_dir():
+            shutil.copytree(p, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+        else:
+            shutil.copy2(p, src / name)
+    proc = subprocess.run([sys.executable, "-c", "import sys; from setuptools import build_meta; "
+                           "print(build_meta.build_sdist(sys.argv[1]))", str(tmp_path / "dist")],
+                          cwd=src, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    sdist = next((tmp_path / "dist").glob("mtjo_bench-*.tar.gz"))
+    with tarfile.open(sdist) as tar:
+        names = {n.split("/", 1)[1] for n in tar.getnames() if "/" in n}
+    assert {"LICENSE", "README.md", "pyproject.toml", "framework/cli.py", "scenarios/demo.toml"} <= names
+    assert {f"docs/{p.name}" for p in (ROOT / "docs").glob("*.md")} <= names
+    assert {f"examples/{p}" for p in ("plugin-example/pyproject.toml", "plugin-example/mtjo_example_plugin.py")} <= names
+    assert not any(n.startswith("tests/") or "__pycache__" in n or "/build/" in n for n in names), \
+        sorted(n for n in names if n.startswith("tests/"))[:5]
 
 
 @pytest.mark.slow
