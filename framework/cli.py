@@ -186,6 +186,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .executors import make_executor
     from .experiment import run_experiment
     from .report import build_reports
+    from .runs import package_version
     from .show import show_folder
 
     _restore(out, console)
@@ -231,6 +232,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 f"{exp.name}{stored_as}: {summary.ok} run(s) done, {summary.failed} failed, "
                 f"{summary.skipped} already stored{busy}; results in {out / 'results.sqlite'}", highlight=False, markup=False,
                 soft_wrap=True)  # a path is not broken across lines
+            if summary.other_builds:  # reused, not recomputed: the numbers of another code may differ
+                made = ", ".join(f"{n} by {v}" for v, n in sorted(summary.other_builds.items()))
+                print(f"mtjo-bench: warning: {exp.name}: {sum(summary.other_builds.values())} of the stored runs were "
+                      f"made by another build of mtjo-bench ({made}; this is {package_version()}) and are reused as "
+                      "they are; run into a new --out folder to recompute every run with this build",
+                      file=sys.stderr)
     for f in failures:
         print(f"  failed: {f}", file=sys.stderr)
     if failures:

@@ -11,7 +11,7 @@ from typing import Callable
 from .config import ProblemSetup, ResolvedExperiment, Variant
 from .errors import StoreError
 from .executors import Executor
-from .runs import RunResult, RunSpec, expand_runs
+from .runs import RunResult, RunSpec, expand_runs, package_version
 from .store import ResultStore, VariantRecord
 
 __all__ = ["ExperimentSummary", "run_experiment", "register_experiment"]
@@ -30,6 +30,8 @@ class ExperimentSummary:
     busy: dict[str, int] = dataclasses.field(default_factory=dict)
     #: the name the experiment is stored under (``NAME.vK`` with ``new_version``)
     name: str = ""
+    #: finished runs it reuses that another build of mtjo-bench made, by that build's version
+    other_builds: dict[str, int] = dataclasses.field(default_factory=dict)
 
 
 def _variant_rows(specs: list[RunSpec]) -> list[VariantRecord]:
@@ -104,6 +106,8 @@ def run_experiment(
             raise StoreError(f"{store.path}: cannot claim runs ({e}); nothing was computed. "
                              "Free space or fix the folder, then rerun the same command.") from None
         total_unique = len(unique)
+        this = package_version()
+        other_builds = ({v: n for v, n in store.run_versions(exp.name).items() if v != this} if skipped else {})
         if on_start is not None:
             on_start(len(pending), skipped)
         ok = failed = 0
@@ -124,4 +128,4 @@ def run_experiment(
             executor.close()
             store.release()
     return ExperimentSummary(total=total_unique, skipped=skipped, ok=ok, failed=failed, out=Path(out), busy=busy,
-                             name=exp.name)
+                             name=exp.name, other_builds=other_builds)

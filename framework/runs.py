@@ -11,6 +11,7 @@ child per agent.  Nothing depends on which executor or process runs it.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -21,6 +22,7 @@ import traceback
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from importlib import metadata
+from pathlib import Path
 from typing import Any, Callable, Iterator
 
 import numpy as np
@@ -34,11 +36,41 @@ from .values import UnstorableValue, plain
 __all__ = ["RunSpec", "RunResult", "expand_runs", "execute_run", "config_hash", "package_version", "storable"]
 
 
+@functools.lru_cache(maxsize=1)
 def package_version() -> str:
+    """The version stored with every run: the release and a fingerprint of this build's code,
+    ``0.1.0+src.1a2b3c4d5e6f`` (PEP 440 local label).  Every commit of a development series
+    carries one release number; the fingerprint (SHA-256 of the package's ``.py`` files, their
+    paths and bytes) tells runs of different code apart, whether installed as a wheel or
+    editable.  Computed once per process (about 60 files)."""
     try:
-        return metadata.version("mtjo-bench")
+        release = metadata.version("mtjo-bench")
     except metadata.PackageNotFoundError:  # running from a source tree without install
-        return "0+unknown"
+        release = "0+unknown"
+    return f"{release}+src.{code_fingerprint()}"
+
+
+def code_fingerprint() -> str:
+    """12 hex digits of SHA-256 over the sorted (path within the package, bytes) of every
+    ``.py`` file of ``mtjo_bench`` and its subpackages, wherever their folders are."""
+    import mtjo_bench
+    import mtjo_bench.framework
+    import mtjo_bench.plugins
+    import mtjo_bench.scenarios
+
+    files: dict[str, Path] = {}
+    # each package's own folder (its __file__'s: an editable install's __path__ may hold more);
+    # the top package's files alone, its subpackages under their own names (their folders differ
+    # between a checkout and an installed wheel)
+    for mod, deep in ((mtjo_bench, False), (mtjo_bench.framework, True), (mtjo_bench.plugins, True),
+                      (mtjo_bench.scenarios, True)):
+        base = Path(mod.__file__).parent
+        for f in (base.rglob("*.py") if deep else base.glob("*.py")):
+            files[f"{mod.__name__}/{f.relative_to(base).as_posix()}"] = f
+    digest = hashlib.sha256()
+    for name in sorted(files):
+        digest.update(name.encode() + b"\0" + files[name].read_bytes() + b"\0")
+    return digest.hexdigest()[:12]
 
 
 def _canonical(obj: Any) -> str:

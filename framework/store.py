@@ -699,6 +699,16 @@ class ResultStore:
                 out[name] = int(cfg["runs"])
         return out
 
+    def run_versions(self, experiment: str) -> dict[str, int]:
+        """version (release and code fingerprint) -> how many finished runs of ``experiment`` it made."""
+        try:
+            rows = self.conn.execute(
+                "SELECT r.version, COUNT(DISTINCT r.key) FROM runs r JOIN variants v ON r.config_hash = v.config_hash "
+                "WHERE v.experiment = ? AND r.status = 'ok' GROUP BY r.version", (experiment,)).fetchall()
+        except sqlite3.DatabaseError as e:
+            raise self._unreadable(e) from None
+        return {str(v): int(n) for v, n in rows}
+
     def expected_runs(self, experiment: str | None = None) -> dict[tuple[str, str, str], int]:
         """(experiment, problem, label) -> the runs its experiment asks for, for every variant
         (of ``experiment``), stored runs or not: what an interrupted experiment lacks is the

@@ -16,8 +16,12 @@ __all__ = ["warm"]
 
 
 def warm() -> None:
-    """Discover the plugins and run their warm-up hooks (the fork server's, for its workers)."""
+    """Discover the plugins and run their warm-up hooks (the fork server's, for its workers), and
+    fingerprint the code once for every worker (the version stored with each run)."""
+    from .runs import package_version
+
     get_host().warm_up()
+    package_version()
 
 
 if __name__ != "__main__":  # imported by the fork server (multiprocessing preload); nothing else imports it

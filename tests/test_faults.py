@@ -610,6 +610,30 @@ def test_6_a_path_the_system_refuses_is_one_line_naming_it_and_the_fix(tmp_path)
                              "another file"), line
 
 
+def test_5_runs_reused_from_another_build_are_said_on_resume(tmp_path):
+    # every commit called itself 0.1.0: runs of older code were reused without a word
+    from mtjo_bench.framework.runs import code_fingerprint, package_version
+
+    assert re.fullmatch(r"\d+\.\d+\.\d+\+src\.[0-9a-f]{12}", package_version()), package_version()
+    assert package_version().endswith(code_fingerprint())
+    cfg = write_toml(tmp_path / "a.toml")
+    out = tmp_path / "out"
+    args = ("run", str(cfg), "--out", str(out), "--executor", "serial", "--quiet", "--no-report")
+    assert cli_here(*args).returncode == 0
+    runs = ResultStore(out, create=False).runs_frame()
+    assert set(runs["version"]) == {package_version()}
+    again = cli_here(*args)
+    assert again.returncode == 0 and "another build" not in again.stderr  # the same build: nothing to say
+    con = sqlite3.connect(out / "results.sqlite")
+    con.execute("UPDATE runs SET version = '0.1.0' WHERE rowid IN (SELECT rowid FROM runs LIMIT 2)")
+    con.commit()
+    con.close()
+    res = cli_here(*args)
+    assert res.returncode == 0
+    assert (f"mtjo-bench: warning: f: 2 of the stored runs were made by another build of mtjo-bench (2 by 0.1.0; "
+            f"this is {package_version()}) and are reused as they are") in res.stderr, res.stderr
+
+
 def test_6_a_store_with_old_nan_tokens_stays_readable(tmp_path):
     """Stores written before strict JSON hold NaN tokens that SQLite 3.40 calls malformed."""
     run_experiment(resolve_experiment(small_experiment(), host=HOST), tmp_path, executor=SerialExecutor(host=HOST))

@@ -140,6 +140,25 @@ def test_wheel_carries_the_builtin_scenarios(wheel_env):
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("wheel_env")
+def test_the_installed_wheel_stores_the_same_build_version_as_the_checkout(wheel_env):
+    # the code fingerprint is of the files, wherever they are installed
+    from mtjo_bench.framework.runs import package_version
+
+    import os
+    import subprocess
+
+    _, env, work = wheel_env
+    clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    res = subprocess.run([str(env.python), "-c", "import mtjo_bench.framework.runs as r; print(r.__file__); "
+                          "print(r.package_version())"], capture_output=True, text=True, cwd=work, env=clean,
+                         timeout=300)
+    assert res.returncode == 0, res.stderr
+    where, version = res.stdout.split()
+    assert not where.startswith(str(ROOT)) and version == package_version(), (where, version)
+
+
+@pytest.mark.slow
 def test_the_sdist_holds_the_docs_example_and_licence_and_no_half_test_suite(tmp_path):
     # it held tests/test_*.py without their conftest and helpers (38 collection errors), and no docs
     import shutil
