@@ -35,6 +35,7 @@ class TempVenv:
         if inherit not in ("all", "packages"):
             raise ValueError(f"inherit must be 'all' or 'packages', not {inherit!r}")
         self.root = Path(root)
+        self.inherit = inherit
         venv.EnvBuilder(system_site_packages=True, with_pip=False, symlinks=os.name != "nt").create(self.root)
         bindir = "Scripts" if os.name == "nt" else "bin"
         self.bin = self.root / bindir
@@ -60,13 +61,22 @@ class TempVenv:
             raise AssertionError(f"pip install failed ({proc.returncode}):\n{proc.stdout}\n{proc.stderr}")
         return proc
 
-    def run(self, *args: str | Path, cwd: Path | None = None, check: bool = True,
-            timeout: float = 1800) -> subprocess.CompletedProcess:
-        """``python -m mtjo_bench ARGS`` in this venv (COLUMNS=200, MPLBACKEND=Agg)."""
+    def environ(self) -> dict[str, str]:
+        """The environment for this venv's processes: no PYTHONPATH or VIRTUAL_ENV of the caller,
+        COLUMNS=200, MPLBACKEND=Agg, and for a venv with its own mtjo-bench (``inherit="packages"``)
+        a numba cache under the venv: the kernel compiled for its install path stays in the test's
+        temporary folder, not in the user's ``~/.cache/mtjo-bench/numba`` (one folder per venv path)."""
         env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
         env.update(COLUMNS="200", MPLBACKEND="Agg")
+        if self.inherit == "packages":
+            env["NUMBA_CACHE_DIR"] = str(self.root / "numba-cache")
+        return env
+
+    def run(self, *args: str | Path, cwd: Path | None = None, check: bool = True,
+            timeout: float = 1800) -> subprocess.CompletedProcess:
+        """``python -m mtjo_bench ARGS`` in this venv (:meth:`environ`)."""
         proc = subprocess.run([self.python, "-m", "mtjo_bench", *map(str, args)], capture_output=True,
-                              text=True, cwd=cwd, env=env, timeout=timeout)
+                              text=True, cwd=cwd, env=self.environ(), timeout=timeout)
         if check and proc.returncode != 0:
             raise AssertionError(f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}")
         return proc

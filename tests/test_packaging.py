@@ -145,13 +145,11 @@ def test_the_installed_wheel_stores_the_same_build_version_as_the_checkout(wheel
     # the code fingerprint is of the files, wherever they are installed
     from mtjo_bench.framework.runs import package_version
 
-    import os
     import subprocess
 
     _, env, work = wheel_env
-    clean = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
     res = subprocess.run([str(env.python), "-c", "import mtjo_bench.framework.runs as r; print(r.__file__); "
-                          "print(r.package_version())"], capture_output=True, text=True, cwd=work, env=clean,
+                          "print(r.package_version())"], capture_output=True, text=True, cwd=work, env=env.environ(),
                          timeout=300)
     assert res.returncode == 0, res.stderr
     where, version = res.stdout.split()
@@ -222,7 +220,6 @@ def test_installed_wheel_runs_the_demo_from_inside_the_checkout(wheel_env, tmp_p
     # mtjo_bench/ before the installed one: every run failed ("No module named
     # 'mtjo_bench.framework'"), and once its subpackages were found beside it, the workers
     # ran the checkout's code while the parent ran the installed one
-    import os
     import shutil
     import subprocess
 
@@ -235,8 +232,7 @@ def test_installed_wheel_runs_the_demo_from_inside_the_checkout(wheel_env, tmp_p
     init.write_text(init.read_text(encoding="utf-8").replace(future, future + (
         "import os as _os, sys as _sys\n"
         "open(_os.environ['MTJO_TEST_MARKER'], 'a').write(' '.join(_sys.argv) + '\\n')\n"), 1), encoding="utf-8")
-    envvars = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
-    envvars.update(COLUMNS="200", MPLBACKEND="Agg", MTJO_TEST_MARKER=str(marker))
+    envvars = {**env.environ(), "MTJO_TEST_MARKER": str(marker)}
     proc = subprocess.run([env.bin / "mtjo-bench", "run", "demo", "--out", work / "demo_in_checkout", "--jobs", "2",
                            "--no-report"], cwd=checkout, capture_output=True, text=True, timeout=1800, env=envvars)
     assert proc.returncode == 0, proc.stdout + proc.stderr
