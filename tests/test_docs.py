@@ -111,3 +111,18 @@ def test_readme_quick_start_is_two_commands_that_exist():
     ci = (ROOT / ".ci" / "run").read_text()
     assert 'pip install --quiet -e ".[test]"' in ci and "pytest_must_collect -q\n" in ci
     assert "pytest_must_collect -q -m slow" in ci and "mtjo_bench-*.whl" in ci
+
+
+def test_the_benchmark_example_of_performance_md_runs():
+    # the public-API recipe for benchmarking one's own optimizer; untimed here, so it cannot rot
+    import os
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    assert "examples/benchmark/test_bench_offshore.py" in (root / "docs" / "performance.md").read_text()
+    env = {k: v for k, v in os.environ.items() if k != "PYTEST_ADDOPTS"}
+    res = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:xdist", "-p", "no:cacheprovider",
+                          "-o", "addopts=", "--benchmark-disable", str(root / "examples" / "benchmark")],
+                         capture_output=True, text=True, timeout=600, env=env, cwd=root)
+    assert res.returncode == 0 and "2 passed" in res.stdout, res.stdout + res.stderr
