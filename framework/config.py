@@ -388,6 +388,9 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
         value = _element(e.get("input"), where)
         quoted = " without quotes" if _unquoted_fits(e["type"], value) else ""
         example = kind[1]
+        size = _fixed_length(field) if e["type"] == "tuple_type" else None
+        if size:  # a fixed-length array: an example of its own length ("start = [1.0, 2.0, 3.0]")
+            example = "[" + ", ".join(f"{k + 1}.0" for k in range(size)) + "]"
         given = e.get("input")
         item = _list_item(getattr(field, "annotation", None))
         if e["type"] in ("list_type", "tuple_type") and not where and isinstance(given, Mapping) \

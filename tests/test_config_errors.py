@@ -357,6 +357,8 @@ def test_pydantic_messages_come_with_their_fix():
                                              "Give a finite number (nan and inf are not allowed here), e.g. x = 0.5"
     assert msg({**ok, "inner": 5}).endswith("got 5. Give a table with the keys centre, radius, e.g. inner = { centre = ... }")
     assert msg({"uavs": [{}]}) == "f.toml: uavs[0].centre: required field is missing (centre (x, y, z) in km). Add it."
+    # a fixed-length array given a string: an example of its own length (it showed two items for three)
+    assert msg({"uavs": [{"centre": "a"}]}).endswith("got 'a'. Give an array, e.g. centre = [1.0, 2.0, 3.0]")
 
 
 def test_a_string_where_an_array_of_tables_is_wanted_gets_a_working_entry():
