@@ -124,7 +124,12 @@ def _cmd_validate(args: argparse.Namespace) -> int:
           f"({len({s.key for s in specs})} distinct); comparison = {exp.comparison.name}, "
           f"bound_handling = {exp.bound_handling}")
     for v in exp.variants:
-        strat = "+".join(n for n, _ in v.strategies) or "-"
+        parts = []
+        for n, sp in v.strategies:  # each with the parameters that differ from the strategy's defaults
+            sdefaults = host.strategies.get(n).obj.Params().model_dump(mode="json")
+            schanged = {k: val for k, val in sp.items() if sdefaults.get(k, object()) != val}
+            parts.append(n + ("{" + ", ".join(f"{k}={val!r}" for k, val in schanged.items()) + "}" if schanged else ""))
+        strat = "+".join(parts) or "-"
         b = v.budget or exp.budget
         budget = ", ".join(f"{k}={n}" for k, n in (("iterations", b.iterations), ("evaluations", b.evaluations))
                            if n is not None)

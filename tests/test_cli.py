@@ -238,6 +238,19 @@ def test_validate_prints_plan():
     assert "valid" in out and "3 problem(s) x 3 variant(s) x 5 runs = 45 runs" in out
 
 
+def test_validate_shows_the_strategy_parameters_a_variant_changes(tmp_path):
+    # two sweep variants of a strategy parameter printed the same line
+    cfg = tmp_path / "s.toml"
+    cfg.write_text('name = "s"\nruns = 2\nseed = 1\npopulation = 10\n[budget]\niterations = 3\n'
+                   '[problem]\nname = "sphere"\n[[algorithms]]\nlabel = "T"\noptimizer = "tjo"\n'
+                   'strategies = [{ name = "gqi" }]\n[[sweeps]]\nbase = "T"\n'
+                   '[sweeps.parameters]\n"strategies.gqi.candidates" = [1, 3]\n', encoding="utf-8")
+    out = cli_here("validate", cfg).stdout
+    lines = {ln.split()[0]: ln for ln in out.splitlines()[1:]}
+    assert "strategies=gqi population" in lines["T[strategies.gqi.candidates=1]"]  # the default: nothing shown
+    assert "strategies=gqi{candidates=3} population" in lines["T[strategies.gqi.candidates=3]"]
+
+
 def test_user_errors_are_one_message_without_traceback(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text((ROOT / "scenarios" / "quick.toml").read_text().replace('optimizer = "tjo"', 'optimizer = "tj0"', 1))
