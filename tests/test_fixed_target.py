@@ -109,8 +109,17 @@ def test_reporter_writes_markdown_and_png_only(tmp_path):
                     "### ERT / dim to reach f - f_opt <= 0.1", "### Fixed budget"):
         assert heading in md
     assert "f01 Sphere 2-D" in md and "sphere 2-D" in md
+    assert "5 problems (3 functions), dimension 2," in md
     ert = pd.read_csv(folder / "ert.csv")
     assert len(ert) == 3 * 2 * 51  # 3 functions x 2 algorithms x 51 targets
+
+
+def test_a_function_in_two_dimensions_is_counted_once():
+    # "rastrigin 2-D" and "rastrigin 5-D" were counted as two functions
+    from mtjo_bench.plugins.reporters.fixed_target import _functions
+
+    groups = pd.Series(["rastrigin 2-D", "rastrigin 5-D", "sph 5-D", "f01 Sphere 2-D", "f01 Sphere 5-D"])
+    assert _functions(groups) == 3
 
 
 def _ert_cells(md: str, target: str) -> dict[tuple[str, str], str]:

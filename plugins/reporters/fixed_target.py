@@ -70,6 +70,12 @@ def _group_name(label: str, summary: dict[str, Any], dim: int) -> str:
     return f"{base} {dim}-D"
 
 
+def _functions(groups: pd.Series) -> int:
+    """How many functions the groups of :func:`_group_name` are: a group is a function in one
+    dimension ("rastrigin 2-D", "rastrigin 5-D": one function)."""
+    return len({g.rsplit(" ", 1)[0] for g in groups})
+
+
 def error_traces(details: pd.DataFrame) -> pd.DataFrame:
     """One row per finished single-agent run that has a known optimum.
 
@@ -383,7 +389,7 @@ class FixedTargetReport(Reporter):
             dims = sorted(set(t_exp["dim"]))
             budget = int(t_exp["budget"].max())
             parts += [f"## {exp}", "",
-                      f"{_count(t_exp['problem'].nunique(), 'problem')} ({_count(t_exp['group'].nunique(), 'function')}), "
+                      f"{_count(t_exp['problem'].nunique(), 'problem')} ({_count(_functions(t_exp['group']), 'function')}), "
                       f"dimension {', '.join(map(str, dims))}, {_count(len(labels), 'algorithm')}, "
                       f"{_count(len(t_exp), 'run')}, budget up to {budget} evaluations.", ""]
             agg = ecdf(r_exp, ["label"])
