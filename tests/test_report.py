@@ -577,3 +577,21 @@ def test_every_variant_at_the_bases_evaluations_has_an_outcome_under_the_stated_
     assert set(t.drop(index="TJO")["outcome vs base"]) == {"too few pairs"}
     md = (folder / "report" / "report.md").read_text(encoding="utf-8")
     assert "Outcome (alpha = 0.05, Holm over the variants): better / worse when the Holm p is below alpha" in md
+
+
+def test_unequal_evaluations_per_run_are_said_in_the_headlines(folder):
+    # under an iteration budget MTJO's strategies spend more evaluations than TJO: the headline
+    # "lowest mean" compared unequal searches without a word
+    md = (folder / "report" / "report.md").read_text(encoding="utf-8").split("## Experiment")[0]
+    with ResultStore(folder, create=False) as s:
+        runs = s.runs_frame("compare")
+    per_run = runs.groupby(["problem", "label", "run"])["evaluations"].sum().groupby(["problem", "label"]).mean()
+    ratio = per_run.groupby("problem").max() / per_run.groupby("problem").min()
+    prob = ratio.idxmax()
+    lo, hi = per_run[prob].idxmin(), per_run[prob].idxmax()
+    assert ratio.max() > 1.05
+    tied = per_run[prob][per_run[prob] == per_run[prob].min()].index  # the fewest: any of them may be named
+    assert any(f"compare: the algorithms spent unequal evaluations per run (widest on {prob}: {lab} "
+               f"{per_run[prob][lo]:,.0f}, {hi} {per_run[prob][hi]:,.0f}, {ratio.max():.2f}x)" in md for lab in tied), md
+    assert "ablation_sphere: the algorithms spent unequal" in md  # MTJO's strategies there too
+    assert "sensitivity: the algorithms spent unequal" not in md  # adjust_threshold changes no count

@@ -313,6 +313,10 @@ def _move_into_place(stage: Path, root: Path, *, html: bool) -> None:
         old.unlink(missing_ok=True)
 
 
+#: evaluations per run that differ by more than this factor between algorithms are said in the headlines
+UNEQUAL_EFFORT = 1.05
+
+
 class FullReport(Reporter):
     """report/report.md (and on request a self-contained report.html) with headline findings, all tables
     and figures.
@@ -566,6 +570,29 @@ class FullReport(Reporter):
                 why = "the costs compared there include penalties, and the lowest is infeasible"
             self.headlines.append(f"{exp}: no run of any algorithm found a feasible solution on {len(unsolved)} of {n} "
                                   f"problem{'s' if n != 1 else ''} ({', '.join(unsolved)}): {why}.")
+        self._unequal_effort_headline(exp, cases)
+
+    def _unequal_effort_headline(self, exp: str, cases) -> None:
+        """Where the algorithms spent evaluations per run that differ by more than
+        :data:`UNEQUAL_EFFORT` (an iteration budget, a population sweep, own budgets), the case with
+        the widest spread: the costs above compare unequal searches."""
+        widest = None
+        for prob, g in cases:
+            if "evaluations" not in g.columns:  # a summary without counts (built by hand): nothing to compare
+                return
+            ev = g.set_index("label")["evaluations"].dropna()
+            ev = ev[ev > 0]
+            if len(ev) < 2:
+                continue
+            ratio = float(ev.max() / ev.min())
+            if ratio > UNEQUAL_EFFORT and (widest is None or ratio > widest[0]):
+                widest = (ratio, prob, ev.idxmin(), float(ev.min()), ev.idxmax(), float(ev.max()))
+        if widest is None:
+            return
+        ratio, prob, lo, e_lo, hi, e_hi = widest
+        self.headlines.append(f"{exp}: the algorithms spent unequal evaluations per run (widest on {prob}: {lo} "
+                              f"{e_lo:,.0f}, {hi} {e_hi:,.0f}, {ratio:.2f}x), so the costs above compare unequal "
+                              "searches; one [budget] of evaluations compares them at equal cost.")
 
     def _wilcoxon_headline(self, exp: str, wtab: pd.DataFrame) -> None:
         for ref, g in wtab.groupby("reference", sort=False):
