@@ -281,7 +281,7 @@ def _run_checks(plugin: str, kind: str, checks: Mapping[str, Callable[[], str]])
             out.append(CheckResult(plugin, kind, name, False, str(e)))
         except _NotExercised as e:
             out.append(CheckResult(plugin, kind, name, True, str(e), exercised=False))
-        except Exception as e:  # a plugin's fault is that check's verdict, reported with its cause
+        except (Exception, SystemExit) as e:  # a plugin's fault (sys.exit() too) is that check's verdict
             last = traceback.format_exception_only(type(e), e)[-1].strip()
             out.append(CheckResult(plugin, kind, name, False, f"raised {last}"))
     return out

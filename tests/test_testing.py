@@ -51,6 +51,15 @@ class _Crashing(_Greedy):
         raise RuntimeError("boom")
 
 
+class _Exiting(_Greedy):
+    """Calls sys.exit() in its update rule."""
+
+    name = "exiting_opt"
+
+    def step(self, state, ctx):
+        raise SystemExit(3)
+
+
 class _SwitchParams(OptimizerParams):
     broken: bool = False
 
@@ -194,7 +203,7 @@ class _WrongOptimum(_Described):
 class _Plugin:
     @hookimpl
     def mtjo_register_optimizers(self, registry):
-        for cls in (_Greedy, _Unseeded, _Frozen, _Crashing, _Switch):
+        for cls in (_Greedy, _Unseeded, _Frozen, _Crashing, _Exiting, _Switch):
             registry.add(cls)
 
     @hookimpl
@@ -241,6 +250,13 @@ def test_a_crashing_rule_fails_with_its_cause(host):
     assert all("RuntimeError: boom" in r.detail for r in results)
     with pytest.raises(AssertionError, match="7 of 8 contract checks failed"):  # its defaults are fine
         assert_plugin("crashing_opt", host)
+
+
+def test_a_sys_exit_in_a_plugin_is_a_failed_check_not_the_end_of_check(host):
+    # `mtjo-bench check` exited 3, silently
+    results = check_optimizer("exiting_opt", host)
+    failed = [r for r in results if not r.passed]
+    assert failed and all(r.detail == "raised SystemExit: 3" for r in failed)
 
 
 def test_an_optimizer_is_checked_with_the_params_given(host):
