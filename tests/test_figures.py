@@ -342,3 +342,17 @@ def test_a_grid_sweep_panel_joins_no_settings_with_a_line():
     fig = F.sensitivity_figure(t)
     styles = {ax.get_title(): ax.lines[0].get_linestyle() for ax in fig.axes if ax.get_visible() and ax.lines}
     assert styles["a"] == "-" and styles["grid: b, c"] == "None", styles
+
+
+def test_sensitivity_and_ablation_bars_count_the_infinite_runs_they_leave_out():
+    # the means of 1 finite run of 5 read as a setting's mean; all-infinite settings were blank ticks
+    t = pd.DataFrame({"parameter": ["a", "a", "a"], "setting": ["0.1", "0.2", "0.3"], "mean": [1.0, 2.0, np.nan],
+                      "std": [0.1, np.nan, np.nan], "infinite": [0, 4, 5], "failed": [0, 0, 1],
+                      "base": [True, False, False]})
+    fig = F.sensitivity_figure(t)
+    assert [x.get_text() for x in fig.axes[0].get_xticklabels()] == ["0.1", "0.2\n(4 inf)", "0.3\n(5 inf)\n(1 failed)"]
+    totals = pd.DataFrame({"label": ["A"] * 3 + ["B"] * 3, "total": [1.0, 2.0, 3.0, np.inf, 2.0, np.inf],
+                           "run": [0, 1, 2] * 2, "position": [0] * 3 + [1] * 3})
+    fig = F.ablation_figure(totals, ["A", "B"])
+    for ax in fig.axes:  # the boxplot and the bars alike
+        assert [x.get_text() for x in ax.get_xticklabels()] == ["A", "B\n(2 inf)"]

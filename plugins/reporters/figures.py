@@ -357,9 +357,14 @@ def _set_ticks(ax, positions, ticks: Sequence[str]) -> None:
                   rotation_mode="default" if upright else "anchor", fontsize=8)
 
 
+def _with_inf(names: Sequence[str], groups: Sequence[np.ndarray]) -> list[str]:
+    """Tick labels that count each group's infinite values under its name ("MTJO\n(3 inf)")."""
+    return [f"{n}\n({int(np.isinf(g).sum())} inf)" if np.isinf(g).any() else n for n, g in zip(names, groups)]
+
+
 def _finite_box(ax, groups: Sequence[np.ndarray], names: Sequence[str], ylabel: str, log: bool | None = None) -> None:
     finite = [g[np.isfinite(g)] for g in groups]
-    ticks = [f"{n}\n({int(np.isinf(g).sum())} inf)" if np.isinf(g).any() else n for n, g in zip(names, groups)]
+    ticks = _with_inf(names, groups)
     pos = [i + 1 for i, f in enumerate(finite) if f.size]
     _boxes(ax, [f for f in finite if f.size], pos)
     _set_ticks(ax, range(1, len(names) + 1), ticks)
@@ -459,7 +464,8 @@ def ablation_figure(totals: pd.DataFrame, order: Sequence[str] | None = None, ti
     means, stds = (list(c) for c in zip(*(finite_mean_std(g) for g in groups)))
     x = np.arange(len(labels))
     ax2.bar(x, means, yerr=stds, capsize=4, color=[_colour(i) for i in range(len(labels))], alpha=0.8)
-    _set_ticks(ax2, x, labels)
+    # the bars are of the finite runs: as in the boxplot, the infinite ones are counted under the tick
+    _set_ticks(ax2, x, _with_inf(labels, groups))
     ax2.set_ylabel("mean +/- std of finite totals")
     ax2.set_title("mean and standard deviation")
     ax2.grid(axis="y", alpha=0.3)
@@ -494,7 +500,12 @@ def sensitivity_figure(table: pd.DataFrame, title: str = "") -> Figure:
         base = t["base"].to_numpy(bool)
         # filled, above the hollow markers of the other settings (drawn first, it was covered by them)
         ax.plot(x[base], t["mean"].to_numpy(float)[base], "o", color=_colour(i), mfc=_colour(i), ms=8, zorder=4)
-        _set_ticks(ax, x, [str(s) for s in t["setting"]])  # upright when long: a grid setting is not cut
+        # a setting's infinite and failed runs under its tick: its mean is of the others (none: no marker)
+        bad = [(int(t["infinite"].iloc[k]) if "infinite" in t else 0, int(t["failed"].iloc[k]) if "failed" in t else 0)
+               for k in range(len(t))]
+        ticks = [str(s) + "".join(f"\n({n} {what})" for n, what in zip(b, ("inf", "failed")) if n)
+                 for s, b in zip(t["setting"], bad)]
+        _set_ticks(ax, x, ticks)  # upright when long: a grid setting is not cut
         ax.set_title(p, fontsize=9)
         ax.set_ylabel("total cost (mean +/- std)")
         ax.grid(alpha=0.3)
