@@ -350,8 +350,14 @@ def test_ctrl_c_inside_a_run_still_stops_the_experiment(tmp_path, host_with):
         name = "interrupted"
         Params = OptimizerParams
 
-        def step(self, state, ctx):
-            raise KeyboardInterrupt
+        def step(self, state, ctx):  # a real Ctrl-C (a plugin's own KeyboardInterrupt fails its run: test_faults)
+            import os
+            import signal
+            import time
+
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(5)  # the signal arrives first
+            return state.X
 
     host = host_with(_registering(Interrupted))
     raw = small_experiment(runs=1)

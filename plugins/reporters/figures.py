@@ -358,7 +358,7 @@ def _set_ticks(ax, positions, ticks: Sequence[str]) -> None:
 
 
 def _with_inf(names: Sequence[str], groups: Sequence[np.ndarray]) -> list[str]:
-    """Tick labels that count each group's infinite values under its name ("MTJO\n(3 inf)")."""
+    """Tick labels that count each group's infinite values under its name ("name\n(3 inf)")."""
     return [f"{n}\n({int(np.isinf(g).sum())} inf)" if np.isinf(g).any() else n for n, g in zip(names, groups)]
 
 
