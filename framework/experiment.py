@@ -107,7 +107,12 @@ def run_experiment(
                              "Free space or fix the folder, then rerun the same command.") from None
         total_unique = len(unique)
         this = package_version()
-        other_builds = ({v: n for v, n in store.run_versions(exp.name).items() if v != this} if skipped else {})
+        if skipped:  # the stored runs this experiment reuses: its own keys that were not claimed to compute
+            todo = {s.key for s in pending}
+            reused = store.run_versions(exp.name, (k for k in unique if k not in todo))
+            other_builds = {v: n for v, n in reused.items() if v != this}
+        else:
+            other_builds = {}
         if on_start is not None:
             on_start(len(pending), skipped)
         ok = failed = 0

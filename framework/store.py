@@ -699,15 +699,22 @@ class ResultStore:
                 out[name] = int(cfg["runs"])
         return out
 
-    def run_versions(self, experiment: str) -> dict[str, int]:
-        """version (release and code fingerprint) -> how many finished runs of ``experiment`` it made."""
+    def run_versions(self, experiment: str, keys: Iterable[str]) -> dict[str, int]:
+        """version (release and code fingerprint) -> how many of the finished runs ``keys`` of
+        ``experiment`` it made (a run of another experiment that shares a configuration but lies
+        beyond this one's ``runs`` is not among ``keys``)."""
+        wanted = set(keys)
         try:
             rows = self.conn.execute(
-                "SELECT r.version, COUNT(DISTINCT r.key) FROM runs r JOIN variants v ON r.config_hash = v.config_hash "
-                "WHERE v.experiment = ? AND r.status = 'ok' GROUP BY r.version", (experiment,)).fetchall()
+                "SELECT DISTINCT r.key, r.version FROM runs r JOIN variants v ON r.config_hash = v.config_hash "
+                "WHERE v.experiment = ? AND r.status = 'ok'", (experiment,)).fetchall()
         except sqlite3.DatabaseError as e:
             raise self._unreadable(e) from None
-        return {str(v): int(n) for v, n in rows}
+        out: dict[str, int] = {}
+        for key, version in rows:
+            if key in wanted:
+                out[str(version)] = out.get(str(version), 0) + 1
+        return out
 
     def expected_runs(self, experiment: str | None = None) -> dict[tuple[str, str, str], int]:
         """(experiment, problem, label) -> the runs its experiment asks for, for every variant
