@@ -1167,7 +1167,12 @@ def _check_sizes(source: str, problems: Sequence[ProblemSetup], variants: Sequen
                     raise ConfigError(f"{which}agent {a}: dimension() = {prob.dimension(a)} but its "
                                       f"bounds have {size} entries; make dimension() return the length of the "
                                       "bounds (the default does)")
-                f_opt = prob.optimum(a)  # a NaN here made every run's f - f_opt NaN, in the IOH export too
+                try:
+                    f_opt = prob.optimum(a)  # a NaN here made every run's f - f_opt NaN, in the IOH export too
+                except Exception as e:  # noqa: BLE001 - the plugin's fault, named as optimum()'s
+                    raise ConfigError(f"{which}agent {a}: optimum() raised {type(e).__name__}: "
+                                      f"{' '.join(str(e).split())}; fix the problem's optimum() (None when the "
+                                      "optimum is not known)") from None
                 if f_opt is not None and not (isinstance(f_opt, numbers.Real) and not isinstance(f_opt, bool)
                                               and math.isfinite(float(f_opt))):
                     raise ConfigError(f"{which}agent {a}: optimum() = {f_opt!r}; a known optimum is a "

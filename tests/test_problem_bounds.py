@@ -100,3 +100,15 @@ def test_an_optimum_that_is_not_a_finite_number_is_refused_at_validation(host, m
                                "finite number, else None: fix the problem's optimum()")
     monkeypatch.setattr(_Boxed, "optimum", lambda self, agent=0: np.float64(0.0))
     resolve_experiment(small_experiment(problem={"name": "boxed"}), source="exp.toml", host=host)
+
+
+def test_an_optimum_that_raises_is_named_as_optimums_fault(host, monkeypatch):
+    # it read "cannot be built from its parameters"
+    def broken(self, agent=0):
+        raise KeyError("f_opt")
+
+    monkeypatch.setattr(_Boxed, "optimum", broken)
+    with pytest.raises(ConfigError) as info:
+        resolve_experiment(small_experiment(problem={"name": "boxed"}), source="exp.toml", host=host)
+    assert str(info.value) == ("exp.toml: problem 'boxed': agent 0: optimum() raised KeyError: 'f_opt'; fix the "
+                               "problem's optimum() (None when the optimum is not known)")
