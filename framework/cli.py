@@ -111,6 +111,15 @@ def _cmd_scenarios(args: argparse.Namespace) -> int:
     return 0
 
 
+def _changed_params(model: Any, given: dict[str, Any], start: str, end: str) -> str:
+    """``given``'s entries that differ from ``model``'s defaults, as ``START k=v, ... END`` (empty
+    when none). A parameter without a default always counts as given; the defaults are read
+    without building the model, which a required parameter would refuse."""
+    defaults = model.model_construct().model_dump(mode="json")
+    changed = {k: val for k, val in given.items() if defaults.get(k, object()) != val}
+    return (start + ", ".join(f"{k}={val!r}" for k, val in changed.items()) + end) if changed else ""
+
+
 def _cmd_validate(args: argparse.Namespace) -> int:
     from .config import load_experiment
     from .runs import expand_runs
@@ -124,19 +133,13 @@ def _cmd_validate(args: argparse.Namespace) -> int:
           f"({len({s.key for s in specs})} distinct); comparison = {exp.comparison.name}, "
           f"bound_handling = {exp.bound_handling}")
     for v in exp.variants:
-        parts = []
-        for n, sp in v.strategies:  # each with the parameters that differ from the strategy's defaults
-            sdefaults = host.strategies.get(n).obj.Params().model_dump(mode="json")
-            schanged = {k: val for k, val in sp.items() if sdefaults.get(k, object()) != val}
-            parts.append(n + ("{" + ", ".join(f"{k}={val!r}" for k, val in schanged.items()) + "}" if schanged else ""))
-        strat = "+".join(parts) or "-"
+        # each strategy and the optimizer with the parameters that differ from their defaults
+        strat = "+".join(n + _changed_params(host.strategies.get(n).obj.Params, sp, "{", "}")
+                         for n, sp in v.strategies) or "-"
         b = v.budget or exp.budget
         budget = ", ".join(f"{k}={n}" for k, n in (("iterations", b.iterations), ("evaluations", b.evaluations))
                            if n is not None)
-        # the parameters that differ from the optimizer's defaults (a preset's, or the file's own)
-        defaults = host.optimizers.get(v.optimizer).obj.Params().model_dump(mode="json")
-        changed = {k: val for k, val in v.params.items() if defaults.get(k, object()) != val}
-        shown = (" params={" + ", ".join(f"{k}={val!r}" for k, val in changed.items()) + "}") if changed else ""
+        shown = _changed_params(host.optimizers.get(v.optimizer).obj.Params, v.params, " params={", "}")
         print(f"  {v.label:<40} optimizer={v.optimizer}{shown} strategies={strat} population={v.population} "
               f"{budget}")
     return 0
@@ -540,7 +543,7 @@ _PATH_FIXES = {
     errno.EACCES: "make it readable (and its folder writable where results go) or give another path",
     errno.EPERM: "make it readable (and its folder writable where results go) or give another path",
     errno.ELOOP: "the path is a loop of symbolic links; give the real path",
-    errno.EIO: "the device cannot be read; give a regular file",
+    errno.EIO: "the device failed to read or write it; check the disk, or give a regular file elsewhere",
 }
 
 
@@ -548,11 +551,14 @@ def _path_fault(e: OSError) -> str | None:
     """One line for a path the system refuses (too long, no permission, a symlink loop, a failing
     device), as bad input; None for any other OS error (not the input's fault: raised as it is)."""
     fix = _PATH_FIXES.get(e.errno)
-    if fix is None:
+    if fix is None or e.filename is None:  # no path to name: not a bad input of the user's
         return None
-    name = str(e.filename) if e.filename is not None else "a path"
-    shown = name if len(name) <= 120 else f"{name[:60]}...{name[-40:]} ({len(name)} characters)"
+    shown = " -> ".join(_short_path(str(n)) for n in (e.filename, e.filename2) if n is not None)
     return f"{shown}: {e.strerror or e}; {fix}"
+
+
+def _short_path(name: str) -> str:
+    return name if len(name) <= 120 else f"{name[:60]}...{name[-40:]} ({len(name)} characters)"
 
 
 def _write_in_place(target: Path, write: Callable[[Path], object]) -> None:
@@ -820,6 +826,9 @@ def build_parser() -> argparse.ArgumentParser:
 class _Terminated(KeyboardInterrupt):
     """SIGTERM, turned into the interruption Ctrl-C raises: the same clean stop (pools shut
     down, finished runs already stored), a message, and exit code 143."""
+
+    #: a signal's, not a plugin's: the serial executor lets it stop the experiment
+    from_signal = True
 
 
 def _on_sigterm(signum, frame) -> None:

@@ -81,9 +81,9 @@ class SerialExecutor(Executor):
                 try:
                     res = execute_run(spec, self.host)
                 except KeyboardInterrupt as e:
-                    # Ctrl-C, or the CLI's SIGTERM (a subclass), stops the experiment; a plain one that no
-                    # Ctrl-C caused was raised by a plugin, and fails its run (as in a worker process)
-                    if pressed() or type(e) is not KeyboardInterrupt:
+                    # Ctrl-C, or the CLI's SIGTERM (marked from_signal), stops the experiment; one that no
+                    # signal caused (of any subclass) was raised by a plugin, and fails its run (as in a worker)
+                    if pressed() or getattr(e, "from_signal", False):
                         raise
                     res = RunResult(spec=spec, status="failed", version=package_version(),
                                     error=traceback.format_exc() + "a plugin raised KeyboardInterrupt with no "
@@ -106,11 +106,14 @@ def _ctrl_c_marked() -> Iterator[Callable[[], bool]]:
         came.append(signum)
         raise KeyboardInterrupt
 
-    signal.signal(signal.SIGINT, on_sigint)
+    previous = signal.signal(signal.SIGINT, on_sigint)
     try:
         yield lambda: bool(came)
     finally:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+        # put back what was there, unless someone installed a handler of their own meanwhile (kept), or
+        # the generator is closed off the main thread (where no handler can be set; ours only records)
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) is on_sigint:
+            signal.signal(signal.SIGINT, previous)
 
 
 def _ignore_sigint(signum, frame) -> None:

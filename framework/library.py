@@ -124,9 +124,9 @@ def data_file(kind: str, value: str, base_dir: str | Path | None) -> Path:
     try:
         if path.is_file():
             return path
-    except OSError as e:  # a name too long, a symlink loop: said for this field, not as a traceback
-        shown = value if len(value) <= 120 else f"{value[:60]}... ({len(value)} characters)"
-        raise ConfigError(f"{kind} = {shown!r}: cannot use that path ({e.strerror or e}); give the path of a "
+    except OSError as e:  # a name too long (a symlink loop reads as "not a file"): said for this field
+        shown = repr(value) if len(value) <= 120 else f"{value[:60]!r}... ({len(value)} characters)"
+        raise ConfigError(f"{kind} = {shown}: cannot use that path ({e.strerror or e}); give the path of a "
                           f"TOML file or one of: {_names(kind)}") from None
     name = value.removesuffix(".toml")
     for b in builtins(kind):

@@ -266,10 +266,17 @@ class PluginHost:
         ]
         for hook_name, registry in calls:
             hook = getattr(pm.hook, hook_name)
-            # call each implementation separately so every entry knows its plugin; the project's own
-            # plugins first, so that a name another plugin claims too stays the built-in one
-            impls = sorted(reversed(hook.get_hookimpls()),
-                           key=lambda i: not packages.get(id(i.plugin), "").startswith(f"{_OWN_DIST} "))
+            # call each implementation separately so every entry knows its plugin: the project's own
+            # plugins first, so that a name another plugin claims too stays the built-in one, then
+            # the others by package and plugin name (entry points are found in the file system's
+            # order, which differs between machines: a clash must resolve alike on every host)
+            def order(i) -> tuple[bool, str, str]:
+                package = packages.get(id(i.plugin), "")
+                if package.startswith(f"{_OWN_DIST} "):
+                    return (False, "", "")  # the built-ins keep their own order (a stable sort)
+                return (True, package, str(i.plugin_name))
+
+            impls = sorted(reversed(hook.get_hookimpls()), key=order)
             for impl in impls:
                 package = packages.get(id(impl.plugin), "<not installed>")
                 if any(b.name == impl.plugin_name for b in self.broken):

@@ -43,6 +43,29 @@ def host_with():
     return build
 
 
+def plugin_of(*, optimizers=(), strategies=(), problems=()):
+    """A plugin object registering the given classes, for ``build_host(plugins=[...])``."""
+    from mtjo_bench.framework.hookspec import hookimpl
+
+    class Plugin:
+        @hookimpl
+        def mtjo_register_optimizers(self, registry):
+            for cls in optimizers:
+                registry.add(cls)
+
+        @hookimpl
+        def mtjo_register_strategies(self, registry):
+            for cls in strategies:
+                registry.add(cls)
+
+        @hookimpl
+        def mtjo_register_problems(self, registry):
+            for cls in problems:
+                registry.add(cls)
+
+    return Plugin()
+
+
 def small_experiment(**overrides) -> dict:
     raw = {
         "name": "t",

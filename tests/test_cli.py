@@ -238,6 +238,32 @@ def test_validate_prints_plan():
     assert "valid" in out and "3 problem(s) x 3 variant(s) x 5 runs = 45 runs" in out
 
 
+def test_validate_prints_the_plan_of_a_strategy_with_a_required_parameter(tmp_path, monkeypatch):
+    # building the strategy's Params() for its defaults raised after "valid." was printed
+    from pydantic import Field
+
+    import mtjo_bench.framework.cli as cli_module
+    from conftest import plugin_of
+    from mtjo_bench.framework.registry import build_host
+    from mtjo_bench.plugins.strategies.gqi import GQI, GQIParams
+
+    class NeedsParams(GQIParams):
+        weight: float = Field(gt=0)
+
+    class Needs(GQI):
+        name = "needs_weight"
+        Params = NeedsParams
+
+    host = build_host(plugins=[plugin_of(strategies=[Needs])])
+    monkeypatch.setattr(cli_module, "_host", lambda: host)
+    cfg = tmp_path / "r.toml"
+    cfg.write_text('name = "r"\nruns = 2\nseed = 1\npopulation = 10\n[budget]\niterations = 3\n'
+                   '[problem]\nname = "sphere"\n[[algorithms]]\nlabel = "T"\noptimizer = "tjo"\n'
+                   'strategies = [{ name = "needs_weight", params = { weight = 2.0 } }]\n', encoding="utf-8")
+    res = cli_here("validate", cfg)
+    assert res.returncode == 0 and "strategies=needs_weight{weight=2.0} population=10" in res.stdout, res.stderr
+
+
 def test_validate_shows_the_strategy_parameters_a_variant_changes(tmp_path):
     # two sweep variants of a strategy parameter printed the same line
     cfg = tmp_path / "s.toml"

@@ -602,7 +602,7 @@ def test_6_a_path_the_system_refuses_is_one_line_naming_it_and_the_fix(tmp_path)
     cfg = small_experiment(problem={"name": "offshore_uav", "params": {"environment": "a" * 5000, "fleet": "two_uav"}})
     with pytest.raises(ConfigError) as e:
         resolve_experiment(cfg, host=HOST, base_dir=tmp_path)
-    assert "environment = 'aaaa" in str(e.value) and "(5000 characters)': cannot use that path (File name too long)" \
+    assert "environment = 'aaaa" in str(e.value) and "'... (5000 characters): cannot use that path (File name too long)" \
         in str(e.value)
     if os.path.exists("/proc/self/mem"):  # reading it fails with EIO
         line = one_line_error(cli_here("validate", "/proc/self/mem"))
@@ -632,6 +632,14 @@ def test_5_runs_reused_from_another_build_are_said_on_resume(tmp_path):
     assert res.returncode == 0
     assert (f"mtjo-bench: warning: f: 2 of the stored runs were made by another build of mtjo-bench (2 by 0.1.0; "
             f"this is {package_version()}) and are reused as they are") in res.stderr, res.stderr
+    # another experiment sharing the configurations with fewer runs reuses (and counts) only its own
+    con = sqlite3.connect(out / "results.sqlite")
+    con.execute("UPDATE runs SET version = '0.1.0'")
+    con.commit()
+    con.close()
+    res = cli_here("run", str(write_toml(tmp_path / "g.toml", name="g", runs=1)), *args[2:])
+    assert res.returncode == 0 and "g: 0 run(s) done, 0 failed, 2 already stored" in res.stdout, res.stdout
+    assert "g: 2 of the stored runs were made by another build of mtjo-bench (2 by 0.1.0;" in res.stderr, res.stderr
 
 
 def test_6_a_store_with_old_nan_tokens_stays_readable(tmp_path):
@@ -783,29 +791,24 @@ def test_4_a_broken_plugin_is_named_once_and_the_others_keep_working(tmp_path):
     assert "Broken plugin(s) that may provide it: 'mtjo_broken'" in err[0]
 
 
-CLASHING_MODULE = '''
-from mtjo_bench import Optimizer, hookimpl
+def _optimizer_module(*optimizers: tuple[str, str]) -> str:
+    """A plugin module registering one do-nothing optimizer per (name, docstring)."""
+    classes = "".join(f'''
 
+class Opt{k}(Optimizer):
+    """{doc}"""
 
-class NotPso(Optimizer):
-    name = "pso"  # the built-in's name
-
-    def step(self, state, ctx):
-        return state.X
-
-
-class Own(Optimizer):
-    name = "clash_own"
+    name = "{name}"
 
     def step(self, state, ctx):
         return state.X
+''' for k, (name, doc) in enumerate(optimizers))
+    adds = "".join(f"\n    registry.add(Opt{k})" for k in range(len(optimizers)))
+    return (f"from mtjo_bench import Optimizer, hookimpl\n{classes}\n\n@hookimpl\n"
+            f"def mtjo_register_optimizers(registry):{adds}\n")
 
 
-@hookimpl
-def mtjo_register_optimizers(registry):
-    registry.add(Own)
-    registry.add(NotPso)
-'''
+CLASHING_MODULE = _optimizer_module(("clash_own", "a name of its own"), ("pso", "the built-in's name"))
 
 
 @pytest.mark.parametrize("module, code, said", [
@@ -822,6 +825,23 @@ def test_4_a_plugin_that_exits_at_import_or_claims_a_taken_name_is_skipped_alone
     assert "broken plugins" in res.stdout and "random_search" in res.stdout and "clash_own" not in res.stdout
     # the name stays the built-in's, whichever order the plugins load in
     assert cli("describe", "pso", env=env).stdout.startswith("pso (optimizer) from mtjo-bench ")
+
+
+def _claiming(doc: str) -> str:
+    return _optimizer_module(("claimed_by_two", doc))
+
+
+def test_4_a_name_two_other_plugins_claim_goes_to_the_first_package_by_name(tmp_path):
+    # the winner followed the file system's order of entry points: another host could resolve the name to
+    # the other class
+    zeta = fake_plugin_env(tmp_path, "mtjo_zeta", _claiming("from zeta"), dist="mtjo-zeta")
+    alpha = fake_plugin_env(tmp_path, "mtjo_alpha", _claiming("from alpha"), dist="mtjo-alpha")
+    for first, second in ((zeta, alpha), (alpha, zeta)):  # either order on the path
+        env = {**first, "PYTHONPATH": os.pathsep.join([first["PYTHONPATH"].split(os.pathsep)[0],
+                                                       second["PYTHONPATH"].split(os.pathsep)[0]])}
+        res = cli("describe", "claimed_by_two", env=env)
+        assert res.returncode == 0 and "from mtjo-alpha 0.1" in res.stdout and "from alpha" in res.stdout, res.stdout
+        assert "claimed twice: by plugin 'mtjo_alpha'" in res.stderr and "'mtjo_zeta'" in res.stderr, res.stderr
 
 
 INTERRUPTING_MODULE = '''
@@ -885,10 +905,22 @@ class _PressesCtrlC(Optimizer):
         return state.X
 
 
+class _OwnInterrupt(KeyboardInterrupt):
+    """A plugin's own subclass of KeyboardInterrupt."""
+
+
+class _RaisesOwnInterrupt(_RaisesInterrupt):
+    name = "raises_own_interrupt"
+
+    def step(self, state, ctx):
+        raise _OwnInterrupt
+
+
 class _InterruptPlugin:
     @hookimpl
     def mtjo_register_optimizers(self, registry):
         registry.add(_RaisesInterrupt)
+        registry.add(_RaisesOwnInterrupt)
         registry.add(_PressesCtrlC)
 
 
@@ -896,12 +928,17 @@ def test_4_a_keyboard_interrupt_a_plugin_raises_under_the_serial_executor_fails_
     # it stopped the experiment as a Ctrl-C would, every time: the runs after it never ran
     host = build_host(plugins=[_InterruptPlugin()])
     raw = small_experiment(runs=2)
-    raw["algorithms"] = [{"label": "KI", "optimizer": "raises_interrupt"}, {"label": "RS", "optimizer": "random_search"}]
+    raw["algorithms"] = [{"label": "KI", "optimizer": "raises_interrupt"}, {"label": "RS", "optimizer": "random_search"},
+                         {"label": "Own", "optimizer": "raises_own_interrupt"}]
+    import signal
+
+    before = signal.getsignal(signal.SIGINT)
     summary = run_experiment(resolve_experiment(raw, host=host), tmp_path, executor=SerialExecutor(host=host))
-    assert summary.failed == 2 and summary.ok == 2
+    assert summary.failed == 4 and summary.ok == 2
+    assert signal.getsignal(signal.SIGINT) is before  # the executor's Ctrl-C marker is gone again
     runs = ResultStore(tmp_path, create=False).runs_frame()
-    errors = runs.loc[runs["label"] == "KI", "error"]
-    assert len(errors) == 2 and all("a plugin raised KeyboardInterrupt with no Ctrl-C pressed" in e for e in errors)
+    errors = runs.loc[runs["label"].isin(["KI", "Own"]), "error"]
+    assert len(errors) == 4 and all("a plugin raised KeyboardInterrupt with no Ctrl-C pressed" in e for e in errors)
     # a real Ctrl-C still stops the experiment, with the finished runs kept
     raw["name"] = "pressed"
     raw["algorithms"] = [{"label": "RS", "optimizer": "random_search"}, {"label": "C", "optimizer": "presses_ctrl_c"}]
