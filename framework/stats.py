@@ -31,7 +31,7 @@ __all__ = [
     "holm", "wilcoxon_table", "vargha_delaney_a12", "a12_magnitude", "friedman_test",
     "FriedmanResult", "critical_difference", "convergence_bands", "pick_reference", "best_runs", "block_ranks",
     "rank_sum_test", "paired_mean_test", "bootstrap_ci", "a12_ci", "robust_summary", "paired_samples", "base_budget",
-    "best_at_evaluations", "ranked_fitness", "case_reference", "NO_FINISHED_RUN", "ALL_TIED", "test_outcome",
+    "best_at_evaluations", "ranked_fitness", "case_reference", "NO_FINISHED_RUN", "ALL_TIED", "pair_outcome", "holm_floor",
 ]
 
 #: columns that identify one comparison case (a problem inside an experiment)
@@ -402,7 +402,14 @@ def paired_direction(res: "WilcoxonResult") -> int:
     return -1 if res.statistic < centre else 1 if res.statistic > centre else 0
 
 
-def test_outcome(p: float, alpha: float, a12: float, n_pairs: int | None, direction: int | None = None,
+def holm_floor(tests: int, most_pairs: int) -> float:
+    """The smallest p Holm's correction can give a family of ``tests`` signed-rank tests of at
+    most ``most_pairs`` non-zero pairs: ``tests x 2 / 2^most_pairs`` (the exact test's smallest
+    p is 2 / 2^n), at most 1."""
+    return min(1.0, tests * 2.0 / 2.0 ** most_pairs)
+
+
+def pair_outcome(p: float, alpha: float, a12: float, n_pairs: int | None, direction: int | None = None,
              floor: float | None = None) -> str:
     """A test's outcome for "reference against other".
 
@@ -441,7 +448,7 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
     runs that have a partner (all runs when none failed; tied pairs included, which the
     signed-rank test drops); 0.5 is no effect), magnitude, outcome ("better"/"worse" when
     p_holm < alpha and the pairs and A12 agree on the direction, "mixed" when they do not,
-    else "not significant", or "too few pairs" when no p can reach alpha: :func:`_outcome`).
+    else "not significant", or "too few pairs" when no p can reach alpha: :func:`pair_outcome`).
 
     A test whose every pair is tied (every difference 0) has the outcome :data:`ALL_TIED`.
     A label whose every run failed gets a row with :data:`NO_FINISHED_RUN` as its
@@ -497,7 +504,7 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
         adj_rs = holm([r["p_ranksum"] for r in case_rows])
         tested = [r for r, side in zip(case_rows, sides) if side is not None]
         most = max((r["n_pairs"] for r in tested), default=0)
-        floor = min(1.0, len(tested) * 2.0 / 2.0 ** most)  # Holm's smallest p over the case's tests
+        floor = holm_floor(len(tested), most)
         for r, ph, phr, side in zip(case_rows, adj, adj_rs, sides):
             r["p_holm"] = float(ph)
             r["p_ranksum_holm"] = float(phr)
@@ -507,10 +514,10 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
                 continue
             direction, a12_all = side
             r["outcome"] = (ALL_TIED if r["n_pairs"] == 0 and r["zeros"] > 0
-                            else test_outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor))
+                            else pair_outcome(ph, alpha, r["a12"], r["n_pairs"], direction, floor))
             if r["outcome"] == "too few pairs":  # a label from a pair or two would read as a finding
                 r["magnitude"] = "n/a"
-            r["ranksum_outcome"] = test_outcome(phr, alpha, a12_all, None)  # its own estimand: all runs
+            r["ranksum_outcome"] = pair_outcome(phr, alpha, a12_all, None)  # its own estimand: all runs
             # the tests disagree when one finds a difference the other does not (or the other way round);
             # "too few pairs" and "not significant" are both no finding
             r["disagree"] = _finding(r["outcome"]) != _finding(r["ranksum_outcome"])

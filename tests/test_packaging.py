@@ -169,9 +169,14 @@ def test_the_sdist_holds_the_docs_example_and_licence_and_no_half_test_suite(tmp
     for name in (*WHEEL_SOURCES, "docs", "examples", "tests"):
         p = ROOT / name
         if p.is_dir():
-            shutil.copytree(p, src / name, ignore=shutil.ignore_patterns("__pycache__"))
+            shutil.copytree(p, src / name, ignore=shutil.ignore_patterns("*.egg-info", "build"))
         else:
             shutil.copy2(p, src / name)
+    # stray bytecode and a plugin example's build leftovers, as a working checkout has them
+    for junk in (src / "framework" / "__pycache__" / "cli.cpython-311.pyc",
+                 src / "examples" / "plugin-example" / "build" / "lib" / "x.py"):
+        junk.parent.mkdir(parents=True, exist_ok=True)
+        junk.write_bytes(b"junk")
     proc = subprocess.run([sys.executable, "-c", "import sys; from setuptools import build_meta; "
                            "print(build_meta.build_sdist(sys.argv[1]))", str(tmp_path / "dist")],
                           cwd=src, capture_output=True, text=True, timeout=600)

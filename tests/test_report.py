@@ -591,7 +591,20 @@ def test_unequal_evaluations_per_run_are_said_in_the_headlines(folder):
     lo, hi = per_run[prob].idxmin(), per_run[prob].idxmax()
     assert ratio.max() > 1.05
     tied = per_run[prob][per_run[prob] == per_run[prob].min()].index  # the fewest: any of them may be named
-    assert any(f"compare: the algorithms spent unequal evaluations per run (widest on {prob}: {lab} "
+    assert any(f"compare: the algorithms spent unequal evaluations per run (all agents' together; widest on {prob}: {lab} "
                f"{per_run[prob][lo]:,.0f}, {hi} {per_run[prob][hi]:,.0f}, {ratio.max():.2f}x)" in md for lab in tied), md
     assert "ablation_sphere: the algorithms spent unequal" in md  # MTJO's strategies there too
     assert "sensitivity: the algorithms spent unequal" not in md  # adjust_threshold changes no count
+
+
+def test_an_ablation_of_a_base_and_its_equal_evaluations_control_attributes_nothing(tmp_path):
+    # the "full" variant was the base itself: "TJO ... for TJO ...; no test (one variant)"
+    raw = {**BASE, "name": "control_only", "runs": 3, "problems": [{"name": "sphere", "params": {"dim": 4}}],
+           "analysis": {"role": "ablation", "base": "TJO"},
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"},
+                          {"label": "TJO (400 evaluations)", "optimizer": "tjo", "budget": {"evaluations": 400}}]}
+    run_experiment(resolve_experiment(raw, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    build_reports(tmp_path, ["full"], host=HOST)
+    md = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
+    said = "no variant adds a strategy to the ablation base TJO: nothing to attribute to a strategy"
+    assert f"- control_only / sphere (ablation): {said}." in md and "one variant" not in md

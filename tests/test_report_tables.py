@@ -165,3 +165,17 @@ def test_the_path_table_calls_a_best_run_feasible_only_when_it_is():
            "only (as in the paper), so the run counts as feasible." in note
     assert "B: no feasible run; its best run (lowest total) violates a constraint." in note
     assert note.count("counts as feasible") == 1
+
+
+def test_the_equal_evaluations_outcome_says_better_where_the_variant_costs_less_there():
+    # the outcome column had only been seen at "too few pairs": a flipped side would have passed
+    from mtjo_bench.plugins.reporters import tables as T
+
+    runs = np.arange(12)
+    base, cheap, dear = 10.0 + runs, 5.0 + runs * 0.9, 20.0 + runs
+    tied = base.copy()
+    at = pd.DataFrame({"label": ["B"] * 12 + ["C"] * 12 + ["D"] * 12 + ["E"] * 12, "run": np.tile(runs, 4),
+                       "total": np.r_[base, cheap, dear, tied], "reached": True})
+    totals = at.assign(position=at["label"].map({"B": 0, "C": 1, "D": 2, "E": 3}), evaluations=100.0)
+    table = T.equal_evaluations_table(totals, at, "B", 100, "k", "t", alpha=0.05).frame.set_index("variant")
+    assert table["outcome vs base"].to_dict() == {"B": "", "C": "better", "D": "worse", "E": "all pairs tied"}

@@ -590,7 +590,8 @@ class FullReport(Reporter):
         if widest is None:
             return
         ratio, prob, lo, e_lo, hi, e_hi = widest
-        self.headlines.append(f"{exp}: the algorithms spent unequal evaluations per run (widest on {prob}: {lo} "
+        self.headlines.append(f"{exp}: the algorithms spent unequal evaluations per run (all agents' together; "
+                              f"widest on {prob}: {lo} "
                               f"{e_lo:,.0f}, {hi} {e_hi:,.0f}, {ratio:.2f}x), so the costs above compare unequal "
                               "searches; one [budget] of evaluations compares them at equal cost.")
 
@@ -775,8 +776,13 @@ class FullReport(Reporter):
                       f"{prob}: ablation, total cost per variant (boxplot; mean +/- std)",
                       F.ablation_figure, totals, list(sets))
         f = table.frame.set_index("Variant")
-        full = max(sets, key=lambda v: len(sets[v]))
-        if not (totals["label"] == base).any():  # every run of the base failed: nothing to measure against
+        adders = [v for v in sets if len(sets[v]) > len(sets[base])]  # the variants that add a strategy
+        full = max(adders, key=lambda v: len(sets[v])) if adders else None
+        if full is None:  # only the base and controls of it (own budgets): no strategy to attribute anything to
+            said = f"no variant adds a strategy to the ablation base {base}: nothing to attribute to a strategy"
+            doc.text(said[0].upper() + said[1:] + ".")
+            self.headlines.append(f"{exp} / {prob} (ablation): {said}.")
+        elif not (totals["label"] == base).any():  # every run of the base failed: nothing to measure against
             said = (f"the ablation base {base} has no finished run: no improvement over it and no comparison at "
                     "its evaluations")
             doc.text(said[0].upper() + said[1:] + ".")
@@ -818,8 +824,8 @@ class FullReport(Reporter):
         """The signed-rank test of ``full`` against ``base`` alone (the Wilcoxon tables test the
         experiment's reference, which may be neither), under the rule of those tables."""
         w = stats.wilcoxon_table(case[case["label"].isin([base, full])], base, self.alpha)
-        if w.empty or full == base:
-            return "no test (one variant)"
+        if w.empty or w.iloc[0]["outcome"] == stats.NO_FINISHED_RUN:
+            return f"no test ({full} has no finished run)"
         r = w.iloc[0]
         said = {"better": f"{base} costs less", "worse": f"{full} costs less"}.get(r["outcome"], r["outcome"])
         return (f"{full} against {base}: signed-rank p = {T.fmt(float(r['p']))} over {int(r['n_pairs'])} "

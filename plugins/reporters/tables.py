@@ -312,9 +312,10 @@ def equal_evaluations_table(totals: pd.DataFrame, at: pd.DataFrame, base: str, b
     frame = pd.DataFrame(rows)
     frame["p vs base (Holm)"] = S.holm(ps)
     most = max((r.n for r in tests if r is not None), default=0)
-    floor = min(1.0, sum(r is not None for r in tests) * 2.0 / 2.0 ** most)  # the smallest p Holm can give here
+    floor = S.holm_floor(sum(r is not None for r in tests), most)
     frame["outcome vs base"] = [
-        "" if r is None else S.test_outcome(float(ph), alpha, float(a12), r.n, S.paired_direction(r), floor)
+        "" if r is None else S.ALL_TIED if r.n == 0  # every pair tied, as the Wilcoxon tables say it
+        else S.pair_outcome(float(ph), alpha, float(a12), r.n, S.paired_direction(r), floor)
         for r, ph, a12 in zip(tests, frame["p vs base (Holm)"], frame["A12 vs base"])]
     note = (f"Outcome (alpha = {alpha:g}, Holm over the variants): better / worse when the Holm p is below alpha "
             "and the pairs and A12 agree (better: the variant costs less there), too few pairs when no p can reach "
