@@ -92,8 +92,13 @@ def finite_mean_std(values) -> tuple[float, float]:
     """
     v = np.asarray(values, dtype=float).ravel()
     fin = v[np.isfinite(v)]
-    mean = float(fin.mean()) if fin.size else float("nan")
-    std = float(fin.std(ddof=1)) if fin.size > 1 else float("nan")
+    # values near the float limit (a penalty of 1e308) overflow a plain sum or square: computed on
+    # the values divided by the largest magnitude, then scaled back (the same numbers otherwise)
+    big = float(np.max(np.abs(fin))) if fin.size else 0.0
+    scale = big if big > 1e150 else 1.0
+    x = fin / scale if scale != 1.0 else fin
+    mean = float(x.mean()) * scale if fin.size else float("nan")
+    std = float(x.std(ddof=1)) * scale if fin.size > 1 else float("nan")
     return mean, std
 
 
@@ -986,12 +991,12 @@ def robust_summary(runs: pd.DataFrame, reference: str | None = None, *, level: f
             v = g["total"].to_numpy(float)
             fin = v[np.isfinite(v)]
             q25, q50, q75 = (np.quantile(fin, [0.25, 0.5, 0.75]) if fin.size else (np.nan,) * 3)
+            m_std = finite_mean_std(fin)
             m_lo, m_hi = (bootstrap_ci((fin,), _mean_axis, level=level, resamples=resamples, seed=seed)
                           if fin.size >= MIN_INTERVAL_N else (np.nan, np.nan))
             row = {"experiment": exp, "problem": prob, "label": lab, "runs": int(v.size),
                    "feasible_rate": float(g["feasible"].mean()) if len(g) else np.nan,
-                   "infinite": int(np.isinf(v).sum()), "mean": float(fin.mean()) if fin.size else np.nan,
-                   "std": float(fin.std(ddof=1)) if fin.size > 1 else np.nan, "median": float(q50),
+                   "infinite": int(np.isinf(v).sum()), "mean": m_std[0], "std": m_std[1], "median": float(q50),
                    "q25": float(q25), "q75": float(q75), "iqr": float(q75 - q25), "mean_lo": m_lo, "mean_hi": m_hi,
                    "reference": ref, "reference_note": why}
             if lab == ref:

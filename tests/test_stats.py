@@ -380,6 +380,10 @@ def test_finite_mean_std_one_rule_for_every_table():
     for empty in ([], [np.inf, np.inf], [np.nan]):
         m0, s0 = finite_mean_std(empty)
         assert np.isnan(m0) and np.isnan(s0)
+    # totals near the float limit: the mean of two finite values is finite (the plain sum overflowed to inf)
+    with np.errstate(over="raise"):
+        big_mean, big_std = finite_mean_std([1e308, 1.5e308, np.inf])
+    assert big_mean == pytest.approx(1.25e308, rel=1e-12) and big_std == pytest.approx(np.sqrt(0.125) * 1e308, rel=1e-12)
 
 
 # ---------------------------------------------------------------- evaluation-axis readings against a plain reference
