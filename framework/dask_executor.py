@@ -189,10 +189,24 @@ class DaskExecutor(Executor):
             client.submit(execute_in_worker, s, key=f"mtjo-run-{s.key}-{self._token}", pure=False): s
             for s in pending
         }
+        retried: set[str] = set()
         try:
-            for fut in d.as_completed(list(futures), loop=client.loop):
+            done = d.as_completed(list(futures), loop=client.loop)
+            for fut in done:
                 spec = futures.pop(fut)
-                yield self._result(fut, spec)
+                if spec.key not in retried and self._killed_workers(fut):
+                    # Dask counts a worker's death against every task it held, so a run that only shared
+                    # a worker with a crashing one can be given up too: each is tried once more, under a
+                    # new key; a run that kills its workers again is the culprit (the numbers of a run
+                    # that finishes are the same: they depend on its spec alone)
+                    retried.add(spec.key)
+                    again = client.submit(execute_in_worker, spec, key=f"mtjo-run-{spec.key}-{self._token}-again",
+                                          pure=False)
+                    futures[again] = spec
+                    done.add(again)
+                    fut.release()
+                    continue
+                yield self._result(fut, spec, again=spec.key in retried)
                 fut.release()
         finally:
             # the consumer stopped early (interrupt, store error); a lost scheduler has dropped them already
@@ -203,14 +217,20 @@ class DaskExecutor(Executor):
                     logging.getLogger(name).setLevel(logging.CRITICAL)
                 client.cancel(list(futures))
 
-    def _result(self, fut: Any, spec: RunSpec) -> RunResult:
+    def _killed_workers(self, fut: Any) -> bool:
+        """Whether Dask gave ``fut``'s task up for the workers that died while it held it."""
+        return getattr(fut, "status", None) == "error" and isinstance(fut.exception(), self._distributed.KilledWorker)
+
+    def _result(self, fut: Any, spec: RunSpec, again: bool = False) -> RunResult:
         # a result whose worker died before it was fetched is recomputed by the
         # scheduler; result() waits for that instead of reporting it as lost
         try:
             return fut.result()
         except self._distributed.KilledWorker as exc:
-            return _died(spec, f"Dask gave the task up after it killed {exc.allowed_failures + 1} "
-                               f"workers, last {exc.last_worker.address}")
+            n = exc.allowed_failures + 1
+            twice = ", and again when tried once more" if again else ""
+            return _died(spec, f"Dask gave the task up after it killed {n} worker{'s' if n != 1 else ''}, "
+                               f"last {exc.last_worker.address}{twice}")
         except self._distributed.utils.CancelledError as exc:  # FutureCancelledError since 2024.x
             # nobody here cancelled it (that happens only after the consumer stopped): the task
             # was dropped by the scheduler, or with the connection to it, and never ran to an end

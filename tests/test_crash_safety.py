@@ -802,7 +802,11 @@ def test_dask_worker_dying_fails_only_its_run(tmp_path, crash_plugin_env):
     allowed = 0 if QUICK else 3
     env = {**crash_plugin_env, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": str(allowed)}
     err = _check_dying_worker(tmp_path, env, "dask", 1 if QUICK else 2, "--jobs", "2")
-    assert f"Dask gave the task up after it killed {allowed + 1} workers" in err
+    killed = f"{allowed + 1} worker{'s' if allowed + 1 != 1 else ''}"  # "1 worker", "4 workers"
+    assert f"Dask gave the task up after it killed {killed}, last " in err
+    # every given-up task is tried once more (a run that only shared a dying worker then finishes: the
+    # test's innocent runs were stored failed about 1 time in 10 before); the crashing one dies again
+    assert err.endswith(", and again when tried once more)"), err
 
 
 # ---------------------------------------------------------------- read-only output
