@@ -143,6 +143,18 @@ _JSON_COLUMNS = (
 )
 
 
+#: the archive's file name, as the hints name it (framework/archive.py writes it)
+ARCHIVE_HINT = "results.jsonl.xz"
+
+
+class _EveryRun(dict):
+    """:meth:`ResultStore.run_limits` when the experiments table cannot be read while salvaging:
+    no limit is known, every readable run is kept."""
+
+
+_EVERY_RUN = _EveryRun()
+
+
 def _agents_fit(v: Any) -> bool:
     return isinstance(v, list) and all(isinstance(a, dict) and {"agent", "fitness", "violation"} <= a.keys()
                                        for a in v)
@@ -329,6 +341,8 @@ class ResultStore:
         self._frames: dict[tuple[str, str | None], tuple[tuple[int, int], pd.DataFrame]] = {}
         #: damage found when opening (``salvage`` only): missing tables, integrity-check failures
         self.problems: list[str] = []
+        #: tables unreadable while salvaging whose absence widens what is read ("experiments": no run limit)
+        self.unlimited: set[str] = set()
         self._owner = f"{platform.node()}:{os.getpid()}:{secrets.token_hex(4)}"
         if create:
             if self.folder.is_symlink() and not self.folder.exists():
@@ -401,8 +415,10 @@ class ResultStore:
 
     def _recover_hint(self) -> str:
         if self.salvage:
-            return (f"The damaged part cannot be read; `sqlite3 {self.path} .recover | sqlite3 recovered.sqlite` "
-                    "may save more of it. The file was not modified.")
+            return (f"The damaged part cannot be read. The folder's archive ({ARCHIVE_HINT}), if it has one, "
+                    "rebuilds the database: move the damaged file aside and run `mtjo-bench report` on the folder. "
+                    f"SQLite's own `sqlite3 {self.path} .recover` may save more where the shell supports it. "
+                    "The file was not modified.")
         return (f"`mtjo-bench export {self.folder}` writes the runs that can still be read to CSV (it skips "
                 "the damaged rows and says how many); rerun the experiment into a new --out folder. "
                 "The file was not modified.")
@@ -692,6 +708,12 @@ class ResultStore:
         try:
             stored = self.conn.execute("SELECT name, config_json FROM experiments").fetchall()
         except sqlite3.DatabaseError as e:  # a damaged page: one line with the way out, not a traceback
+            if self.salvage:  # export: the runs may still be readable; each experiment's run count is not
+                if "experiments" not in self.unlimited:
+                    self.unlimited.add("experiments")
+                    self.problems.append(f"the experiments table cannot be read ({e}): every readable run is "
+                                         "written, also runs beyond an experiment's current `runs`")
+                return _EVERY_RUN
             raise self._unreadable(e) from None
         for name, text in stored:
             cfg = self._decode("experiments", name, text)
@@ -743,6 +765,8 @@ class ResultStore:
 
     def _wanted(self, frame: pd.DataFrame) -> pd.DataFrame:
         limits = self.run_limits()
+        if limits is _EVERY_RUN:
+            return frame.reset_index(drop=True)
         keep = frame["run_index"] < frame["experiment"].map(limits)
         return frame[keep.fillna(False).astype(bool)].reset_index(drop=True)
 
@@ -883,7 +907,7 @@ class ResultStore:
         blocks, owners = [], []
         rules: dict[Any, str] = {}
         for exp, prob, label, position, run, key, agent, text, config_json in rows:
-            if exp not in limits or not run < limits[exp]:
+            if limits is not _EVERY_RUN and (exp not in limits or not run < limits[exp]):
                 continue
             hist = self._decode("histories", key, text, "history_json")
             if hist is None or not len(hist):

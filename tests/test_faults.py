@@ -563,9 +563,15 @@ def test_6_export_of_a_page_sqlite_cannot_read_is_one_line_not_a_traceback(tmp_p
     db.write_bytes(bytes(data))
     before = sha(db)
     res = cli_here("export", str(out), "--csv", str(tmp_path / "runs.csv"))
-    line = one_line_error(res)
-    assert "cannot be read (database disk image is malformed)" in line and ".recover" in line, line
-    assert sha(db) == before and not (tmp_path / "runs.csv").exists()
+    if table == "runs":  # the runs themselves: nothing can be written
+        line = one_line_error(res)
+        assert "cannot be read (database disk image is malformed)" in line and ".recover" in line, line
+        assert "results.jsonl.xz" in line and not (tmp_path / "runs.csv").exists()
+    else:  # only the experiments: every readable run is written, with the damage said (it refused them all)
+        line = one_line_error(res, code=1)
+        assert "the experiments table cannot be read" in line and "every readable run is written" in line, line
+        assert "wrote 40 rows" in res.stdout
+    assert sha(db) == before
 
 
 @pytest.mark.xdist_group("stored_folder")  # one worker builds the fixture once
