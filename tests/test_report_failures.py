@@ -138,5 +138,8 @@ def test_the_sensitivity_table_counts_failed_runs_and_the_headline_ranks_them_wi
     assert line.startswith("fewest infinite or failed runs, then lowest mean total cost "), line
     best = t.assign(bad=t["infinite"] + t["failed"]).sort_values(["bad", "mean"], kind="stable").iloc[0]
     assert f" {best['setting']}" in line.split(";")[0], line
+    # a leader whose mean leaves runs out says how many (it read as the mean of every run)
+    said = f", where {int(best['bad'])} run(s) are infinite or failed and the mean is of the others"
+    assert (said in line) == (best["bad"] > 0), line
     dead = head.split("sens_dead / sphere (sensitivity): population: ")[1].split("\n")[0]
     assert dead.startswith("no setting has a finite mean total cost (every run infinite or failed)"), dead

@@ -860,5 +860,8 @@ class FullReport(Reporter):
                 continue
             rule = ("fewest infinite or failed runs, then lowest mean total cost" if (g["_bad"] > 0).any()
                     else "lowest mean total cost")
-            self.headlines.append(f"{exp} / {prob} (sensitivity): {p}: {rule} {where}{base_txt} "
+            # a mean that leaves runs out says so: it may rest on a run or two
+            left = (f", where {int(lead[0][0])} run(s) are infinite or failed and the mean is of the others"
+                    if lead[0][0] > 0 else "")
+            self.headlines.append(f"{exp} / {prob} (sensitivity): {p}: {rule} {where}{left}{base_txt} "
                                   "(a description; the tests are in the Wilcoxon table).")
