@@ -59,3 +59,15 @@ def _root():
     from mtjo_bench.framework.library import builtin_root
 
     return builtin_root()
+
+
+def test_a_fleet_file_given_as_the_environment_is_named_a_fleet_file(tmp_path):
+    # it read "environment.uavs: unknown key"
+    fleet = _root() / "fleet" / "two_uav.toml"
+    exp = tmp_path / "exp.toml"
+    exp.write_text('name = "e"\nruns = 2\nseed = 1\npopulation = 10\n[budget]\niterations = 3\n'
+                   f'[problem]\nname = "offshore_uav"\nparams = {{ environment = "{fleet}", fleet = "two_uav" }}\n'
+                   '[[algorithms]]\nlabel = "T"\noptimizer = "tjo"\n', encoding="utf-8")
+    res = cli_here("validate", exp)
+    assert res.returncode == 2 and res.stderr.count("\n") == 1, res.stderr
+    assert f"{fleet} is a fleet file (it has uavs), not an environment file" in res.stderr

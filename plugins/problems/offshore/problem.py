@@ -15,7 +15,7 @@ from pydantic import BaseModel, Field, ValidationError, create_model, model_vali
 
 from mtjo_bench.framework.config import format_validation_error, read_toml
 from mtjo_bench.framework.errors import ConfigError
-from mtjo_bench.framework.library import data_file
+from mtjo_bench.framework.library import data_file, data_kind
 from mtjo_bench.framework.models import StrictModel
 from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
@@ -363,9 +363,12 @@ def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) ->
         data = read_toml(path)
     except ConfigError as e:
         raise ConfigError(f"{key} = {value!r}: {e}") from None
-    if "algorithms" in data or "problem" in data or "problems" in data:  # an experiment, not a section
-        raise ConfigError(f"{key} = {value!r}: {path} is an experiment file (it has "
-                          f"{'[[algorithms]]' if 'algorithms' in data else 'problems'}), not {_article(key)} {key} "
+    other = ("an experiment" if "algorithms" in data or "problem" in data or "problems" in data
+             else None if data_kind(data) in (None, key) else _article(data_kind(data)) + " " + data_kind(data))
+    if other is not None:  # an experiment, or the other kind of section (a fleet given as the environment)
+        why = (("it has [[algorithms]]" if "algorithms" in data else "it has problems") if other == "an experiment"
+               else f"it has {', '.join(sorted(data))}")
+        raise ConfigError(f"{key} = {value!r}: {path} is {other} file ({why}), not {_article(key)} {key} "
                           f"file; give the path of {_article(key)} {key} file or a built-in name "
                           f"(`mtjo-bench scenarios` lists them)")
     try:
