@@ -817,7 +817,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("check", help="run the framework's contract checks on an installed optimizer, strategy "
                        "or problem (exit 1 if one fails)")
     s.add_argument("name")
-    s.add_argument("--params", default=None, help="a problem's params as a JSON object (default: its example)")
+    s.add_argument("--params", default=None, help="the plugin's params as a JSON object (default: an "
+                   "optimizer's or strategy's defaults, a problem's example)")
     s.add_argument("--width", type=int, default=None, help="table width (default: terminal)")
     s.set_defaults(func=_cmd_check)
     return p

@@ -399,6 +399,11 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
             return (f". Give an array of tables: write [[{name}]] (two brackets) above each table, or "
                     f"{name} = [{{ ... }}, ...]")
         element_model = _model_itself(item)
+        if element_model is not None and element_model.model_fields and e["type"] == "list_type" and not where \
+                and isinstance(given, str):  # strategies = "gqi": an array of one table that names it
+            needed = [k for k, f in element_model.model_fields.items() if f.is_required()] or list(element_model.model_fields)[:1]
+            first = ", ".join(f"{k} = {json.dumps(given)}" for k in needed)
+            return f". Give an array of tables, e.g. {name} = [{{ {first} }}]"
         if element_model is not None and element_model.model_fields and e["type"] in ("dict_type", "model_type") \
                 and (where or (e["loc"] and isinstance(e["loc"][-1], int))):
             # an element of an array of tables given something else: the model's own keys

@@ -334,6 +334,7 @@ class ResultStore:
     def __init__(self, folder: str | Path, *, create: bool = True, salvage: bool = False) -> None:
         self.folder = Path(folder)
         self.path = self.folder / DB_NAME
+        self.create = create  # run's store (True) or a reader's (show, report, export)
         self.salvage = salvage
         #: rows skipped as unreadable while reading (``salvage`` only), by table
         self.damaged: dict[str, set[str]] = {}
@@ -397,8 +398,7 @@ class ResultStore:
                     leftover.unlink(missing_ok=True)
                 raise StoreError(f"{self.path}: cannot create the results database ({e}); nothing was stored. "
                                  "Free space or fix the folder, then rerun the same command.") from None
-            raise StoreError(f"{self.path}: cannot open the results database ({e}). "
-                             "Point --out at an empty folder or at a folder written by mtjo-bench.") from None
+            raise StoreError(f"{self.path}: cannot open the results database ({e}). {self._where_hint()}") from None
 
     def _connect(self, create: bool = True) -> sqlite3.Connection:
         wal = self.path.with_name(self.path.name + "-wal")
@@ -412,6 +412,13 @@ class ResultStore:
         except sqlite3.Error as e:
             raise StoreError(f"{self.path}: cannot open the results database ({e}). "
                              "Choose a readable, writable --out folder.") from None
+
+    def _where_hint(self) -> str:
+        """What to give instead of a folder whose database is not one: a new one for ``run``, a
+        results folder for the readers (which have no --out)."""
+        if self.create:
+            return "Point --out at an empty folder or at a folder written by mtjo-bench"
+        return "Give a results folder written by mtjo-bench (or rerun the experiment into a new --out folder)"
 
     def _recover_hint(self) -> str:
         if self.salvage:
@@ -433,8 +440,8 @@ class ResultStore:
                 raise StoreError(f"{self.path}: cannot read the results database ({e}): the disk may be full or "
                                  "failing. Free space or fix the disk, then rerun the same command; the file was "
                                  "not modified.") from None
-            raise StoreError(f"{self.path}: not a readable SQLite database ({e}). Point --out at an empty folder "
-                             "or at a folder written by mtjo-bench; the file was not modified.") from None
+            raise StoreError(f"{self.path}: not a readable SQLite database ({e}). {self._where_hint()}; the file "
+                             "was not modified.") from None
         if "meta" not in tables:
             what = f"tables: {sorted(tables)}" if tables else "no tables"
             raise StoreError(f"{self.path}: this SQLite file was not written by mtjo-bench ({what}); "

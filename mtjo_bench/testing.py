@@ -281,7 +281,9 @@ def _run_checks(plugin: str, kind: str, checks: Mapping[str, Callable[[], str]])
             out.append(CheckResult(plugin, kind, name, False, str(e)))
         except _NotExercised as e:
             out.append(CheckResult(plugin, kind, name, True, str(e), exercised=False))
-        except (Exception, SystemExit) as e:  # a plugin's fault (sys.exit() too) is that check's verdict
+        except (KeyboardInterrupt, GeneratorExit):  # Ctrl-C stops check
+            raise
+        except BaseException as e:  # noqa: BLE001 - a plugin's fault (sys.exit(), its own BaseException) is that check's verdict
             last = traceback.format_exception_only(type(e), e)[-1].strip()
             out.append(CheckResult(plugin, kind, name, False, f"raised {last}"))
     return out

@@ -368,6 +368,9 @@ def test_a_string_where_an_array_of_tables_is_wanted_gets_a_working_entry():
     raw = small_experiment()
     raw["algorithms"] = ["tjo"]
     assert _err(raw).endswith('e.g. algorithms = [{ label = "tjo", optimizer = "tjo" }, ...]')
+    # one string where the array is: an array of one table naming it (it suggested [1, 2])
+    assert _err(_with_alg(strategies="gqi")).endswith(
+        "got 'gqi'. Give an array of tables, e.g. strategies = [{ name = \"gqi\" }]")
     fixed = small_experiment()
     fixed["algorithms"] = [{"label": "tjo", "optimizer": "tjo", "strategies": [{"name": "gqi"}]}]
     resolve_experiment(fixed, source="exp.toml", host=HOST)  # the suggested entries are accepted

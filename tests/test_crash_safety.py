@@ -960,6 +960,7 @@ def _foreign(path: Path, kind: str) -> None:
     ("schema", "schema version '99'", "run"),
     ("sqlite", "not written by mtjo-bench", "run"),
     ("text", "Point --out at an empty folder", "run"),
+    ("text", "Give a results folder written by mtjo-bench", "show"),  # show has no --out to point
     ("schema", "schema version '99'", "report"),
     ("sqlite", "not written by mtjo-bench", "export"),
 ])
@@ -992,7 +993,7 @@ def test_a_full_or_failing_disk_is_not_called_a_foreign_file():
             raise self.error
 
     store = ResultStore.__new__(ResultStore)  # only what _inspect reads
-    store.path = "out/results.sqlite"
+    store.path, store.create = "out/results.sqlite", True
     for error, says in ((sqlite3.OperationalError("disk I/O error"), "the disk may be full or failing. Free space"),
                         (sqlite3.DatabaseError("file is not a database"), "not a readable SQLite database")):
         store.conn = Failing(error)

@@ -60,6 +60,17 @@ class _Exiting(_Greedy):
         raise SystemExit(3)
 
 
+class _OwnBase(BaseException):
+    """A plugin's own BaseException."""
+
+
+class _RaisingBase(_Greedy):
+    name = "raising_base_opt"
+
+    def step(self, state, ctx):
+        raise _OwnBase("stop")
+
+
 class _SwitchParams(OptimizerParams):
     broken: bool = False
 
@@ -203,7 +214,7 @@ class _WrongOptimum(_Described):
 class _Plugin:
     @hookimpl
     def mtjo_register_optimizers(self, registry):
-        for cls in (_Greedy, _Unseeded, _Frozen, _Crashing, _Exiting, _Switch):
+        for cls in (_Greedy, _Unseeded, _Frozen, _Crashing, _Exiting, _RaisingBase, _Switch):
             registry.add(cls)
 
     @hookimpl
@@ -257,6 +268,8 @@ def test_a_sys_exit_in_a_plugin_is_a_failed_check_not_the_end_of_check(host):
     results = check_optimizer("exiting_opt", host)
     failed = [r for r in results if not r.passed]
     assert failed and all(r.detail == "raised SystemExit: 3" for r in failed)
+    failed = [r for r in check_optimizer("raising_base_opt", host) if not r.passed]  # a traceback before
+    assert failed and all(r.detail.startswith("raised ") and r.detail.endswith("_OwnBase: stop") for r in failed)
 
 
 def test_an_optimizer_is_checked_with_the_params_given(host):

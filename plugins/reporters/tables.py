@@ -319,7 +319,7 @@ def equal_evaluations_table(totals: pd.DataFrame, at: pd.DataFrame, base: str, b
         for r, ph, a12 in zip(tests, frame["p vs base (Holm)"], frame["A12 vs base"])]
     note = (f"Outcome (alpha = {alpha:g}, Holm over the variants): better / worse when the Holm p is below alpha "
             "and the pairs and A12 agree (better: the variant costs less there), too few pairs when no p can reach "
-            "alpha, else not significant. "
+            "alpha, all pairs tied when every pair is equal (its p of 1 is no test), else not significant. "
             f"At {budget} evaluations per agent ({base}'s whole budget), the best-so-far total cost of each run, "
             f"paired by run with {base}'s best-so-far at the same count (both from the convergence histories; a "
             "final total re-scores the best set against the final team, so it can differ from the last "
