@@ -217,12 +217,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
                 if skipped and not args.quiet:
                     progress.console.print(f"{exp.name}: resuming, {skipped} run(s) already stored in {out}, {n} to go",
                                            markup=False, highlight=False)
-                task = progress.add_task(escape(exp.name), total=n)
+                # nothing to run: no bar of "0/0 runs, ETA -:--:--" (the result line says it)
+                task = progress.add_task(escape(exp.name), total=n) if n else None
 
             def on_result(res, i: int, n: int) -> None:
                 if res.status != "ok":
                     failures.append(_failure_line(res))
-                progress.update(task, completed=i)
+                if task is not None:
+                    progress.update(task, completed=i)
 
             executor = make_executor(args.executor, host=host, jobs=args.jobs, scheduler=args.scheduler)
             if args.scheduler is not None:  # an unreachable scheduler is refused before the store is touched
@@ -928,7 +930,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mtjo-bench: terminated (SIGTERM); {what}", file=sys.stderr)
         return 143
     except MtjoError as e:
-        print(f"mtjo-bench: error: {e}", file=sys.stderr)
+        # several errors (a file's every bad field) are one line each, each a whole error line
+        print("\n".join(f"mtjo-bench: error: {line}" for line in str(e).splitlines() or [""]), file=sys.stderr)
         return 2
     except BrokenPipeError:  # output piped into `head` and the like
         sys.stderr.close()

@@ -264,6 +264,27 @@ def test_validate_prints_the_plan_of_a_strategy_with_a_required_parameter(tmp_pa
     assert res.returncode == 0 and "strategies=needs_weight{weight=2.0} population=10" in res.stdout, res.stderr
 
 
+def test_every_line_of_several_errors_is_a_whole_error_line(tmp_path):
+    # the lines after the first came without the "mtjo-bench: error:" prefix
+    cfg = tmp_path / "two.toml"
+    cfg.write_text('name = "t"\nruns = 0\nseed = 1\npopulation = 1\n[budget]\niterations = 3\n'
+                   '[problem]\nname = "sphere"\n[[algorithms]]\nlabel = "T"\noptimizer = "tjo"\n', encoding="utf-8")
+    res = cli_here("validate", cfg)
+    lines = res.stderr.splitlines()
+    assert res.returncode == 2 and len(lines) == 2, res.stderr
+    assert all(ln.startswith(f"mtjo-bench: error: {cfg}: ") for ln in lines), lines
+    assert "runs:" in lines[0] and "population:" in lines[1]
+
+
+def test_a_resume_with_nothing_to_run_draws_no_empty_progress_bar(tmp_path):
+    cfg = ROOT / "scenarios" / "quick.toml"
+    args = ("run", cfg, "--out", tmp_path / "q", "--executor", "serial", "--no-report")
+    assert cli_here(*args).returncode == 0
+    again = cli_here(*args)
+    assert again.returncode == 0 and "45 already stored" in again.stdout
+    assert "0/0" not in again.stdout + again.stderr, again.stdout  # it drew "quick 0/0 runs ETA -:--:--"
+
+
 def test_validate_shows_the_strategy_parameters_a_variant_changes(tmp_path):
     # two sweep variants of a strategy parameter printed the same line
     cfg = tmp_path / "s.toml"
