@@ -401,17 +401,15 @@ def _hint(e: Mapping[str, Any], field: Any) -> str:
         element_model = _model_itself(item)
         if element_model is not None and element_model.model_fields and e["type"] == "list_type" and not where \
                 and isinstance(given, str):  # strategies = "gqi": an array of one table that names it
-            needed = [k for k, f in element_model.model_fields.items() if f.is_required()] or list(element_model.model_fields)[:1]
-            first = ", ".join(f"{k} = {json.dumps(given)}" for k in needed)
+            first = ", ".join(f"{k} = {json.dumps(given)}" for k in _required_keys(element_model))
             return f". Give an array of tables, e.g. {name} = [{{ {first} }}]"
         if element_model is not None and element_model.model_fields and e["type"] in ("dict_type", "model_type") \
                 and (where or (e["loc"] and isinstance(e["loc"][-1], int))):
             # an element of an array of tables given something else: the model's own keys
-            keys = list(element_model.model_fields)
-            needed = [k for k, f in element_model.model_fields.items() if f.is_required()] or keys[:1]
             shown = json.dumps(value) if isinstance(value, str) else "..."  # a bare string names the entry
-            first = ", ".join(f"{k} = {shown}" for k in needed)
-            return f". Give a table with the keys {', '.join(keys)}, e.g. {name} = [{{ {first} }}, ...]"
+            first = ", ".join(f"{k} = {shown}" for k in _required_keys(element_model))
+            return (f". Give a table with the keys {', '.join(element_model.model_fields)}, "
+                    f"e.g. {name} = [{{ {first} }}, ...]")
         if where or (e["loc"] and isinstance(e["loc"][-1], int)):  # an element of an array
             example = f"[{example}, ...]"
         elif (e["type"] in ("list_type", "tuple_type") and isinstance(given, str)
@@ -550,6 +548,11 @@ def _parent_fields(model: type[BaseModel] | None, loc: Sequence[Any]) -> list[st
     return sorted(m.model_fields) if m is not None else []
 
 
+def _required_keys(model: type[BaseModel]) -> list[str]:
+    """The keys an example entry of ``model`` must show: its required fields, else its first."""
+    return [k for k, f in model.model_fields.items() if f.is_required()] or list(model.model_fields)[:1]
+
+
 def _list_item(ann: Any) -> Any:
     """The element type of a list or tuple annotation, alone or in an Optional / a union (else None)."""
     if typing.get_origin(ann) in (list, tuple):
@@ -620,14 +623,13 @@ def load_experiment(path: str | Path, *, host: PluginHost) -> ResolvedExperiment
     ``path`` is a file, else a built-in name such as ``"demo"``; ``host`` holds the
     plugins the file may name (``registry.build_host()``).
     """
-    from .library import data_kind, experiment_path
+    from .library import article, data_kind, experiment_path
 
     p = experiment_path(path)  # a file, else a built-in name such as "demo"
     raw = read_toml(p)
     kind = data_kind(raw)
     if kind is not None:  # a dozen schema errors would not say what the file is
-        article = "an" if kind[0] in "aeiou" else "a"
-        raise ConfigError(f"{p}: {article} {kind} file, not an experiment (it has no [[algorithms]]); an experiment "
+        raise ConfigError(f"{p}: {article(kind)} {kind} file, not an experiment (it has no [[algorithms]]); an experiment "
                           f"uses it as params = {{ {kind} = \"PATH\" }} of an offshore problem, PATH relative to the "
                           "experiment file")
     return resolve_experiment(raw, source=str(p), base_dir=p.parent, host=host)
@@ -868,35 +870,27 @@ def _check_ablation(source: str, variants: Sequence[Variant], base: str, sets: M
             diff = f"optimizer {v.optimizer!r} against {b.optimizer!r}"
         elif v.population != b.population:
             diff = f"population {v.population} against {b.population}"
-        else:
-            key = next((k for k in sorted(set(v.params) | set(b.params))
-                        if _canonical_json(v.params.get(k)) != _canonical_json(b.params.get(k))), None)
-            if key is not None:
-                diff = f"params.{key} = {_shown(v.params.get(key))} against {_shown(b.params.get(key))}"
-        if diff is None:  # a strategy both have, with other parameters
-            mine, theirs = dict(v.strategies), dict(b.strategies)
-            for name in sorted(set(mine) & set(theirs)):
-                key = next((k for k in sorted(set(mine[name]) | set(theirs[name]))
-                            if _canonical_json(mine[name].get(k)) != _canonical_json(theirs[name].get(k))), None)
-                if key is not None:
-                    diff = (f"strategies.{name}.{key} = {_shown(mine[name].get(key))} against "
-                            f"{_shown(theirs[name].get(key))}")
-                    break
+        elif (key := _first_difference(v.params, b.params)) is not None:
+            diff = f"params.{key} = {_shown(v.params.get(key))} against {_shown(b.params.get(key))}"
         if diff is not None:
             raise ConfigError(f"{source}: analysis.role: an ablation's variants may differ only in the strategies "
                               f"they add to the base {base!r}; {v.label!r} differs from it in {diff}. Give it the "
                               f"base's settings, {fix}")
-    # a strategy that two non-base variants share must be configured alike too
-    seen: dict[str, tuple[str, dict[str, Any]]] = dict((n, (base, dict(p))) for n, p in b.strategies)
+    # a strategy two variants share (the base among them, first) must be configured alike in both
+    seen: dict[str, tuple[str, dict[str, Any]]] = {n: (base, dict(p)) for n, p in b.strategies}
     for v in variants:
         for name, params in v.strategies:
-            first = seen.setdefault(name, (v.label, dict(params)))
-            if _canonical_json(first[1]) != _canonical_json(dict(params)):
-                key = next(k for k in sorted(set(first[1]) | set(params))
-                           if _canonical_json(first[1].get(k)) != _canonical_json(dict(params).get(k)))
+            label, first = seen.setdefault(name, (v.label, dict(params)))
+            if (key := _first_difference(dict(params), first)) is not None:
                 raise ConfigError(f"{source}: analysis.role: an ablation's variants may differ only in the strategies "
                                   f"they add; {name!r} has {key} = {_shown(dict(params).get(key))} in {v.label!r} and "
-                                  f"{_shown(first[1].get(key))} in {first[0]!r}. Configure it alike in both, {fix}")
+                                  f"{_shown(first.get(key))} in {label!r}. Configure it alike in both, {fix}")
+
+
+def _first_difference(a: Mapping[str, Any], b: Mapping[str, Any]) -> str | None:
+    """The first key (sorted) whose value differs between the parameter tables ``a`` and ``b``
+    (a key missing on one side differs), or None when they are alike."""
+    return next((k for k in sorted(set(a) | set(b)) if _canonical_json(a.get(k)) != _canonical_json(b.get(k))), None)
 
 
 def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: PluginHost) -> list[ProblemSetup]:

@@ -23,7 +23,7 @@ from typing import Mapping
 
 from .errors import ConfigError
 
-__all__ = ["BuiltinFile", "builtin_root", "builtins", "experiment_path", "data_file", "data_kind", "KIND_FOLDERS"]
+__all__ = ["BuiltinFile", "builtin_root", "builtins", "experiment_path", "data_file", "data_kind", "article", "KIND_FOLDERS"]
 
 #: folder of each kind of data file inside the library ("" = top level and any other folder)
 KIND_FOLDERS: dict[str, str] = {"environment": "env", "fleet": "fleet"}
@@ -46,6 +46,11 @@ def builtin_root() -> Path:
 
 #: top-level keys that make a file outside ``env/`` and ``fleet/`` an environment or a fleet
 _DATA_KEYS = {"environment": {"extent", "terrain", "zones", "wind"}, "fleet": {"uavs"}}
+
+
+def article(word: str) -> str:
+    """"an" or "a" for one of the file kinds ("an environment", "a fleet", "an experiment")."""
+    return "an" if word[:1] in "aeiou" else "a"
 
 
 def data_kind(data: Mapping[str, object]) -> str | None:

@@ -15,7 +15,7 @@ from pydantic import BaseModel, Field, ValidationError, create_model, model_vali
 
 from mtjo_bench.framework.config import format_validation_error, read_toml
 from mtjo_bench.framework.errors import ConfigError
-from mtjo_bench.framework.library import data_file, data_kind
+from mtjo_bench.framework.library import article, data_file, data_kind
 from mtjo_bench.framework.models import StrictModel
 from mtjo_bench.framework.problem import BlockInfo, Evaluation, Problem, ProblemParams
 
@@ -349,10 +349,6 @@ def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
     return {"environment": inst.environment, "fleet": inst.fleet, "generate": o.model_dump(mode="json")}
 
 
-def _article(word: str) -> str:
-    return "an" if word[:1] in "aeiou" else "a"
-
-
 def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) -> dict[str, Any]:
     if isinstance(value, Mapping):
         return dict(value)
@@ -363,13 +359,12 @@ def _load_section(key: str, value: Any, base_dir: Any, spec: type[BaseModel]) ->
         data = read_toml(path)
     except ConfigError as e:
         raise ConfigError(f"{key} = {value!r}: {e}") from None
-    other = ("an experiment" if "algorithms" in data or "problem" in data or "problems" in data
-             else None if data_kind(data) in (None, key) else _article(data_kind(data)) + " " + data_kind(data))
-    if other is not None:  # an experiment, or the other kind of section (a fleet given as the environment)
-        why = (("it has [[algorithms]]" if "algorithms" in data else "it has problems") if other == "an experiment"
+    kind = "experiment" if {"algorithms", "problem", "problems"} & data.keys() else data_kind(data)
+    if kind not in (None, key):  # an experiment, or the other kind of section (a fleet given as the environment)
+        why = (("it has [[algorithms]]" if "algorithms" in data else "it has problems") if kind == "experiment"
                else f"it has {', '.join(sorted(data))}")
-        raise ConfigError(f"{key} = {value!r}: {path} is {other} file ({why}), not {_article(key)} {key} "
-                          f"file; give the path of {_article(key)} {key} file or a built-in name "
+        raise ConfigError(f"{key} = {value!r}: {path} is {article(kind)} {kind} file ({why}), not {article(key)} {key} "
+                          f"file; give the path of {article(key)} {key} file or a built-in name "
                           f"(`mtjo-bench scenarios` lists them)")
     try:
         spec.model_validate(data)
