@@ -46,9 +46,15 @@ def execute_in_worker(spec: RunSpec) -> RunResult:
         if signal.getsignal(signal.SIGINT) is not _ignore_sigint and \
                 threading.current_thread() is threading.main_thread():
             raise
-        return RunResult(spec=spec, status="failed", version=package_version(),
-                         error=traceback.format_exc() + "a plugin raised KeyboardInterrupt in a worker process, "
-                         "where no Ctrl-C arrives (the parent stops its workers): the run is failed")
+        return _interrupted_by_plugin(spec, "in a worker process, where no Ctrl-C arrives (the parent stops "
+                                            "its workers)")
+
+
+def _interrupted_by_plugin(spec: RunSpec, where: str) -> RunResult:
+    """The failed run of a KeyboardInterrupt no signal caused (a plugin raised it ``where``),
+    with its traceback (call inside the ``except``)."""
+    return RunResult(spec=spec, status="failed", version=package_version(),
+                     error=traceback.format_exc() + f"a plugin raised KeyboardInterrupt {where}: the run is failed")
 
 
 class Executor(ABC):
@@ -85,9 +91,7 @@ class SerialExecutor(Executor):
                     # signal caused (of any subclass) was raised by a plugin, and fails its run (as in a worker)
                     if pressed() or getattr(e, "from_signal", False):
                         raise
-                    res = RunResult(spec=spec, status="failed", version=package_version(),
-                                    error=traceback.format_exc() + "a plugin raised KeyboardInterrupt with no "
-                                    "Ctrl-C pressed: the run is failed")
+                    res = _interrupted_by_plugin(spec, "with no Ctrl-C pressed")
                 yield res
 
 

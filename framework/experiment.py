@@ -106,11 +106,10 @@ def run_experiment(
             raise StoreError(f"{store.path}: cannot claim runs ({e}); nothing was computed. "
                              "Free space or fix the folder, then rerun the same command.") from None
         total_unique = len(unique)
-        this = package_version()
         if skipped:  # the stored runs this experiment reuses: its own keys that were not claimed to compute
             todo = {s.key for s in pending}
             reused = store.run_versions(exp.name, (k for k in unique if k not in todo))
-            other_builds = {v: n for v, n in reused.items() if v != this}
+            other_builds = {v: n for v, n in reused.items() if v != package_version()}
         else:
             other_builds = {}
         if on_start is not None:

@@ -143,10 +143,6 @@ _JSON_COLUMNS = (
 )
 
 
-#: the archive's file name, as the hints name it (framework/archive.py writes it)
-ARCHIVE_HINT = "results.jsonl.xz"
-
-
 class _EveryRun(dict):
     """:meth:`ResultStore.run_limits` when the experiments table cannot be read while salvaging:
     no limit is known, every readable run is kept."""
@@ -342,8 +338,8 @@ class ResultStore:
         self._frames: dict[tuple[str, str | None], tuple[tuple[int, int], pd.DataFrame]] = {}
         #: damage found when opening (``salvage`` only): missing tables, integrity-check failures
         self.problems: list[str] = []
-        #: tables unreadable while salvaging whose absence widens what is read ("experiments": no run limit)
-        self.unlimited: set[str] = set()
+        #: salvaging with the experiments table unreadable: no run limit is known, every run is read
+        self._no_run_limits = False
         self._owner = f"{platform.node()}:{os.getpid()}:{secrets.token_hex(4)}"
         if create:
             if self.folder.is_symlink() and not self.folder.exists():
@@ -422,7 +418,9 @@ class ResultStore:
 
     def _recover_hint(self) -> str:
         if self.salvage:
-            return (f"The damaged part cannot be read. The folder's archive ({ARCHIVE_HINT}), if it has one, "
+            from .archive import ARCHIVE_NAME  # archive.py imports this module
+
+            return (f"The damaged part cannot be read. The folder's archive ({ARCHIVE_NAME}), if it has one, "
                     "rebuilds the database: move the damaged file aside and run `mtjo-bench report` on the folder. "
                     f"SQLite's own `sqlite3 {self.path} .recover` may save more where the shell supports it. "
                     "The file was not modified.")
@@ -716,8 +714,8 @@ class ResultStore:
             stored = self.conn.execute("SELECT name, config_json FROM experiments").fetchall()
         except sqlite3.DatabaseError as e:  # a damaged page: one line with the way out, not a traceback
             if self.salvage:  # export: the runs may still be readable; each experiment's run count is not
-                if "experiments" not in self.unlimited:
-                    self.unlimited.add("experiments")
+                if not self._no_run_limits:
+                    self._no_run_limits = True
                     self.problems.append(f"the experiments table cannot be read ({e}): every readable run is "
                                          "written, also runs beyond an experiment's current `runs`")
                 return _EVERY_RUN

@@ -501,8 +501,7 @@ def sensitivity_figure(table: pd.DataFrame, title: str = "") -> Figure:
         # filled, above the hollow markers of the other settings (drawn first, it was covered by them)
         ax.plot(x[base], t["mean"].to_numpy(float)[base], "o", color=_colour(i), mfc=_colour(i), ms=8, zorder=4)
         # a setting's infinite and failed runs under its tick: its mean is of the others (none: no marker)
-        bad = [(int(t["infinite"].iloc[k]) if "infinite" in t else 0, int(t["failed"].iloc[k]) if "failed" in t else 0)
-               for k in range(len(t))]
+        bad = t.reindex(columns=["infinite", "failed"], fill_value=0).astype(int).itertuples(index=False)
         ticks = [str(s) + "".join(f"\n({n} {what})" for n, what in zip(b, ("inf", "failed")) if n)
                  for s, b in zip(t["setting"], bad)]
         _set_ticks(ax, x, ticks)  # upright when long: a grid setting is not cut
