@@ -640,6 +640,11 @@ def _cmd_export(args: argparse.Namespace) -> int:
                                   "writable folder with --to") from None
         print(f"wrote {done.runs} runs in IOHprofiler format ({done.files} files) to {done.folder}"
               + (f"; left out {done.skipped} runs without a known optimum or not finished" if done.skipped else ""))
+        for prob, (n, lowest) in done.below_optimum.items():
+            print(f"mtjo-bench: warning: {prob}: {n} run(s) reached a feasible value below the problem's "
+                  f"optimum() (lowest f - f_opt {lowest:.6g}), so that optimum is wrong and their y (f - f_opt) "
+                  "goes below 0; written as stored: fix optimum() (`mtjo-bench check PROBLEM` tests it)",
+                  file=sys.stderr)
         return 0
     target = Path(args.csv) if args.csv else Path(args.dir) / f"{table}.csv"
     _refuse_results_file(target)

@@ -27,12 +27,14 @@ of its name and parameters fixes (the same in every export), suite ``mtjo-bench`
 from __future__ import annotations
 
 import json
+import math
 import re
 import zlib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import MtjoError
+from .problem import below_optimum
 from .report import UniqueNames
 from .store import ResultStore
 
@@ -48,6 +50,9 @@ class IOHExport:
     runs: int
     skipped: int
     files: int
+    #: per problem whose runs went below its ``optimum()`` (that optimum is wrong): how many runs did,
+    #: and the lowest ``f - f_opt`` written; written as it is, and said by the CLI
+    below_optimum: dict[str, tuple[int, float]] = field(default_factory=dict)
 
 
 def _slug(text: str) -> str:
@@ -79,6 +84,7 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
     table: dict[tuple[str, int, str], dict[int, list[dict]]] = {}
     other_ids: dict[str, int] = {}
     skipped = 0
+    below: dict[str, tuple[int, float]] = {}
     for rec in details.itertuples(index=False):
         agents = rec.agents
         if rec.status != "ok" or len(agents) != 1 or "trace" not in agents[0] or not agents[0]["trace"]:
@@ -100,6 +106,9 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
         trace = a["trace"]
         name = f"{rec.label} ({rec.experiment})" if rec.label in shared else rec.label
         f_opt = float(a["optimum"])
+        if below_optimum(min(float(y) for _, y in trace), f_opt):
+            runs, lowest = below.get(rec.problem, (0, math.inf))
+            below[rec.problem] = (runs + 1, min(lowest, min(float(y) for _, y in trace) - f_opt))
         trace = [(int(e), float(y) - f_opt) for e, y in trace]  # precision: f - f_opt, as ioh logs it
         best = {"evals": trace[-1][0], "y": trace[-1][1]}
         # the trace holds the best feasible value: its own point, or the final best when that is
@@ -152,4 +161,4 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
         }
         (alg_dir / f"IOHprofiler_f{fid}_{fname}.json").write_text(json.dumps(meta, indent=1), encoding="utf-8")
         files += 1
-    return IOHExport(target, n_runs, skipped, files)
+    return IOHExport(target, n_runs, skipped, files, below)

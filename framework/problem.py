@@ -20,12 +20,26 @@ import numpy as np
 from .errors import ConfigError
 from .models import StrictModel
 
-__all__ = ["Evaluation", "Problem", "ProblemParams", "BlockInfo", "bounds_error"]
+__all__ = ["Evaluation", "Problem", "ProblemParams", "BlockInfo", "bounds_error", "below_optimum", "OPTIMUM_TOLERANCE"]
 
 
 class ProblemParams(StrictModel):
     """Base class of a problem's parameter model (unknown keys and values of another
     type than declared are errors: :class:`~mtjo_bench.framework.models.StrictModel`)."""
+
+
+#: how far below a problem's ``optimum()`` a feasible value may lie and still be rounding:
+#: relative to ``|f_opt|``, absolute where ``|f_opt| < 1``
+OPTIMUM_TOLERANCE = 1e-9
+
+
+def below_optimum(value: Any, f_opt: Any) -> np.ndarray:
+    """Where ``value`` lies below the known optimum ``f_opt`` by more than rounding
+    (:data:`OPTIMUM_TOLERANCE`): a feasible value there proves ``optimum()`` wrong.  The
+    one rule of ``mtjo-bench check``, ``show``'s ``!``, the fixed-target report and the
+    IOHprofiler export; arrays broadcast, NaN is never below."""
+    value, f_opt = np.asarray(value, dtype=float), np.asarray(f_opt, dtype=float)
+    return value - f_opt < -OPTIMUM_TOLERANCE * np.maximum(1.0, np.abs(f_opt))
 
 
 def _real_rows(what: str, given: Any) -> np.ndarray:
@@ -79,7 +93,8 @@ class Evaluation:
                                 "per row") from None
         for k, c in comps.items():
             if c.shape != f.shape:
-                raise ValueError(f"component {k!r} has shape {c.shape}, expected {f.shape}")
+                raise ValueError(f"Evaluation component {k!r} has shape {c.shape}, expected {f.shape} (one value per "
+                                 "row)")
         object.__setattr__(self, "components", comps)
 
     def __len__(self) -> int:

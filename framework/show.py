@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .problem import below_optimum
 from .stats import CASE, best_runs, block_ranks, first_alike, run_totals, summary_table
 
 if TYPE_CHECKING:  # pragma: no cover
@@ -81,6 +82,8 @@ def _best_errors(runs: "pd.DataFrame", totals: "pd.DataFrame") -> dict[tuple[str
     """Per (experiment, problem, label) whose finished runs all know their optimum: the
     lowest total of a feasible run minus the optima summed over agents (``f - f_opt``, >= 0;
     NaN without a feasible run: an infeasible point's fitness may lie below the optimum)."""
+    import pandas as pd
+
     if "optimum" not in runs.columns:
         return {}
     ok = runs[runs["status"] == "ok"]
@@ -89,8 +92,7 @@ def _best_errors(runs: "pd.DataFrame", totals: "pd.DataFrame") -> dict[tuple[str
     t = totals.set_index(keys)
     f_opt = opt.reindex(t.index)
     err = (t["total"] - f_opt).where(t["feasible"].astype(bool), np.inf)
-    # below the optimum by more than rounding (the tolerance of `mtjo-bench check`'s optimum check)
-    below = err < -1e-9 * np.maximum(1.0, f_opt.abs())
+    below = pd.Series(below_optimum(t["total"], f_opt) & t["feasible"].astype(bool).to_numpy(), index=t.index)
     out = {}
     for k, g in err.groupby(level=[0, 1, 2], sort=False):
         if g.notna().all():

@@ -62,7 +62,7 @@ from .framework.errors import ConfigError, MtjoError, StateWriteError
 from .framework.models import invalid_defaults
 from .framework.loop import Budget, run_search
 from .framework.optimizer import FRAMEWORK_HOOKS, missing_module
-from .framework.problem import Evaluation, Problem, ProblemParams, bounds_error
+from .framework.problem import Evaluation, Problem, ProblemParams, below_optimum, bounds_error
 from .framework.registry import KINDS, PluginHost, Preset, get_host
 from .framework.runs import expand_runs
 
@@ -481,12 +481,20 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
             X = sample(a, 200)
             ev = problem.evaluate(X, a, team())
             values = list(ev.fitness[ev.violation == 0])
-            if problem.n_agents == 1:  # a short search gets closer than a sample
-                out = run_search(problem, [opt], [[]], Budget(evaluations=1000), 20, [np.random.default_rng(3)])
-                if out.agents[0].violation == 0:
-                    values.append(out.agents[0].fitness)
+            if problem.n_agents == 1:
+                # a short search gets closer than a sample; under the feasibility-first rule, so that on a
+                # problem whose fitness leaves the violation out it seeks feasible points (under the fitness
+                # rule it would end infeasible there and find nothing to compare); the trace holds the best
+                # feasible value of every point it evaluated, the final best or not
+                out = run_search(problem, [opt], [[]], Budget(evaluations=1000), 20, [np.random.default_rng(3)],
+                                 comparison="feasibility_first")
+                best = out.agents[0]
+                if best.violation == 0:
+                    values.append(best.fitness)
+                if best.trace is not None and len(best.trace):
+                    values.append(float(best.trace[-1, 1]))
             low = min(values, default=np.inf)
-            _expect(not low < f_opt - 1e-9 * max(1.0, abs(f_opt)),
+            _expect(not below_optimum(low, f_opt),
                     f"agent {a}: optimum() = {f_opt:g}, but a feasible point scores {low:g}, below it; optimum() "
                     "must be the smallest feasible value (show's best - f_opt and the fixed-target report rely on it)")
             found.append(f"{f_opt:g}")

@@ -200,3 +200,39 @@ def test_the_report_names_the_runs_it_leaves_out():
     assert said.startswith("Left out of every table and figure below: 2 failed run(s) (NG 2 of 2; their errors")
     assert "1 run(s) of multi-agent problems" in said and "without a known optimum" not in said
     assert _left_out(details.iloc[:2]) == ""
+
+
+def test_a_problem_whose_runs_went_below_its_optimum_is_left_out_and_the_export_says_so(tmp_path, capsys):
+    """A wrong optimum() (above values the runs reached) made every run "solved" to 1e-8 in the
+    fixed-target tables (the error was clamped at 0) and wrote negative y to the IOHprofiler
+    files without a word.  The stored optimum of sphere is moved to 0.5 here, as a wrong
+    optimum() would have stored it; rastrigin's stays right."""
+    import json
+    import sqlite3
+
+    from mtjo_bench.framework.cli import main
+
+    folder = _run_fixed_target(
+        tmp_path, 'name = "wrong"\nruns = 2\nseed = 2\nbudget = { evaluations = 400 }\n',
+        '[[problems]]\nname = "sphere"\nparams = { dim = 2 }\n'
+        '[[problems]]\nname = "rastrigin"\nparams = { dim = 2 }\n' + CMAES_AND_RS)
+    out = folder.parent
+    assert "Left out, every run of" not in (folder / "fixed_target.md").read_text()
+    below = 0
+    with sqlite3.connect(out / "results.sqlite") as db:
+        for key, agents in db.execute("SELECT key, agents_json FROM runs WHERE problem = 'sphere'").fetchall():
+            moved = [dict(a, optimum=0.5) for a in json.loads(agents)]
+            below += min(y for _, y in moved[0]["trace"]) < 0.5
+            db.execute("UPDATE runs SET agents_json = ? WHERE key = ?", (json.dumps(moved), key))
+    assert below > 0
+    assert main(["report", str(out), "--reporter", "fixed_target"]) == 0
+    md = (folder / "fixed_target.md").read_text()
+    assert f"Left out, every run of: sphere (wrong): {below} run(s) reached a feasible value below its optimum()" in md, md
+    assert "That optimum is wrong" in md
+    assert "rastrigin" in md.split("## wrong")[1] and "sphere 2-D" not in md.split("## wrong")[1]
+    capsys.readouterr()
+    assert main(["export", str(out), "--format", "ioh", "--to", str(tmp_path / "ioh")]) == 0
+    err = capsys.readouterr().err
+    assert (f"mtjo-bench: warning: sphere: {below} run(s) reached a feasible value below the problem's optimum() "
+            "(lowest f - f_opt -0.") in err, err
+    assert "rastrigin" not in err

@@ -154,6 +154,18 @@ def test_a_component_that_is_not_numbers_is_named():
         Evaluation(np.zeros(2), np.zeros(2), {"length": np.ones(2), "sq": [object(), object()]})
 
 
+def test_a_component_of_the_wrong_length_is_blamed_on_the_problem():
+    """A component with one value where there are n rows fails the run under the problem's name,
+    as a wrong fitness shape does (the message starts with "Evaluation", which the loop names)."""
+    rs = HOST.optimizers.get("random_search").obj
+    short = _NegativeWhereX0Positive(_sphere(), returns=lambda ev: type(ev)(ev.fitness, ev.violation,
+                                                                             {"cost": ev.fitness[:1]}))
+    with pytest.raises(ValueError) as info:
+        run_search(short, [rs(rs.Params())], [[]], Budget(iterations=3), 8, [np.random.default_rng(0)])
+    msg = str(info.value)
+    assert msg.startswith("problem 'sphere': evaluate(): Evaluation component 'cost' has shape (1,), expected (8,)"), msg
+
+
 @pytest.mark.parametrize("value, kind", [(True, "booleans"), ("0.5", "strings"), (0.5 + 1j, "complex numbers")])
 def test_positions_that_are_not_real_numbers_fail_the_run_naming_the_optimizer(value, kind):
     from mtjo_bench.framework.optimizer import Optimizer

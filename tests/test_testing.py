@@ -211,6 +211,30 @@ class _WrongOptimum(_Described):
         return type(self).f_opt
 
 
+class _ConstrainedWrongOptimum(_Described):
+    """The sphere in 10-D subject to ``sum(x) >= 30`` (optimum 90 at x = 3), claiming ``type(self).f_opt``.
+
+    Its fitness leaves the violation out (no penalty), as a constrained problem with its
+    violation reported apart does: under the fitness rule a search ends at the origin,
+    infeasible, and random points are almost never feasible."""
+
+    name = "constrained_wrong_optimum"
+    f_opt: float = 100.0
+
+    def bounds(self, agent=0):
+        return np.full(10, -5.0), np.full(10, 5.0)
+
+    def evaluate(self, X, agent=0, team=None):
+        X = np.asarray(X, dtype=float)
+        return Evaluation(np.sum(X * X, axis=1), np.maximum(30.0 - X.sum(axis=1), 0.0))
+
+    def describe(self, team):
+        return {}
+
+    def optimum(self, agent=0):
+        return type(self).f_opt
+
+
 class _Plugin:
     @hookimpl
     def mtjo_register_optimizers(self, registry):
@@ -224,7 +248,8 @@ class _Plugin:
 
     @hookimpl
     def mtjo_register_problems(self, registry):
-        for cls in (_Unvectorized, _NegativeViolation, _Described, _MinusInf, _HalfNaN, _WrongOptimum):
+        for cls in (_Unvectorized, _NegativeViolation, _Described, _MinusInf, _HalfNaN, _WrongOptimum,
+                    _ConstrainedWrongOptimum):
             registry.add(cls)
 
 
@@ -308,6 +333,17 @@ def test_a_problem_whose_optimum_is_above_what_it_scores_fails_the_optimum_check
     assert not res.passed and "optimum() = 5, but a feasible point scores" in res.detail, res.detail
     monkeypatch.setattr(_WrongOptimum, "f_opt", 0.0)
     (res,) = [r for r in check_problem("wrong_optimum", host=host) if r.check == "optimum"]
+    assert res.passed, res.detail
+
+
+def test_the_optimum_check_searches_for_feasible_points_of_a_constrained_problem(host, monkeypatch):
+    """An optimum above the constrained minimum fails the check although the problem's fitness
+    ignores its violation (the search of the check ran under the fitness rule, ended
+    infeasible and the check passed); the true optimum passes."""
+    (res,) = [r for r in check_problem("constrained_wrong_optimum", host=host) if r.check == "optimum"]
+    assert not res.passed and "optimum() = 100, but a feasible point scores" in res.detail, res.detail
+    monkeypatch.setattr(_ConstrainedWrongOptimum, "f_opt", 90.0)
+    (res,) = [r for r in check_problem("constrained_wrong_optimum", host=host) if r.check == "optimum"]
     assert res.passed, res.detail
 
 

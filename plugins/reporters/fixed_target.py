@@ -37,6 +37,7 @@ the reporter that writes ``fixed_target/fixed_target.md`` with PNG figures and
 
 from __future__ import annotations
 
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from mtjo_bench.framework.problem import below_optimum
 from mtjo_bench.framework.report import Reporter, markdown_table
 from mtjo_bench.framework.stats import ALL_TIED, first_alike, holm, paired_direction, signed_rank_test
 from mtjo_bench.framework.store import ResultStore
@@ -99,9 +101,27 @@ def error_traces(details: pd.DataFrame) -> pd.DataFrame:
             "position": int(rec.position), "run": int(rec.run), "dim": dim,
             "budget": int(agent["evaluations"]), "evals": trace[:, 0],
             "error": np.maximum(trace[:, 1] - float(agent["optimum"]), 0.0),
+            # below the optimum by more than rounding: optimum() is wrong (the error above reads it as 0)
+            "below": bool(trace.size and below_optimum(trace[:, 1].min(), float(agent["optimum"]))),
+            "lowest": float(trace[:, 1].min() - float(agent["optimum"])) if trace.size else math.inf,
         })
     return pd.DataFrame(rows, columns=["experiment", "problem", "group", "label", "position", "run", "dim",
-                                       "budget", "evals", "error"])
+                                       "budget", "evals", "error", "below", "lowest"])
+
+
+def _wrong_optima(traces: pd.DataFrame) -> tuple[pd.DataFrame, str]:
+    """``traces`` without the problems a run went below the optimum of, and the sentence saying
+    so ("" when none did): their targets measure distance to a wrong value, and every such run
+    would count as solved to 1e-8."""
+    if traces.empty or not traces["below"].any():
+        return traces, ""
+    bad = traces[traces["below"]].groupby(["experiment", "problem"], sort=False).agg(
+        runs=("run", "size"), lowest=("lowest", "min"))
+    keep = ~pd.MultiIndex.from_frame(traces[["experiment", "problem"]]).isin(bad.index)
+    said = "; ".join(f"{prob} ({exp}): {int(r.runs)} run(s) reached a feasible value below its optimum() "
+                     f"(lowest f - f_opt {r.lowest:.4g})" for (exp, prob), r in bad.iterrows())
+    return traces[keep], (f"Left out, every run of: {said}. That optimum is wrong, so the targets of the problem "
+                          "mean nothing; fix optimum() (`mtjo-bench check PROBLEM` tests it).")
 
 
 def _first_hits(evals: np.ndarray, error: np.ndarray, targets: np.ndarray) -> np.ndarray:
@@ -346,11 +366,13 @@ class FixedTargetReport(Reporter):
         folder = Path(out_dir) / "fixed_target"
         folder.mkdir(parents=True, exist_ok=True)
         details = store.run_details()
-        traces = error_traces(details)
+        traces, wrong = _wrong_optima(error_traces(details))
         parts = ["# Fixed-target analysis", ""]
         left = _left_out(details)
         if left:
             parts += [left, ""]
+        if wrong:
+            parts += [wrong, ""]
         # labels that name one configuration hold the same runs: tested once, under the first label
         variants = store.variants_frame().drop_duplicates(["experiment", "label"]).sort_values("position",
                                                                                               kind="stable")
@@ -362,7 +384,8 @@ class FixedTargetReport(Reporter):
             traces = traces[[(e, lab) not in aliases for e, lab in zip(traces["experiment"], traces["label"])]]
         written: list[Path] = []
         if traces.empty:
-            parts.append("No finished run of a problem with a known optimum: nothing to analyse.")
+            parts.append("Nothing left to analyse." if wrong else
+                         "No finished run of a problem with a known optimum: nothing to analyse.")
             target = folder / "fixed_target.md"
             target.write_text("\n".join(parts) + "\n", encoding="utf-8")
             return [target]
