@@ -362,7 +362,36 @@ def _load_entry_points(pm: pluggy.PluginManager, packages: dict[int, str], broke
             except (Exception, SystemExit) as e:  # noqa: BLE001 - ImportError, SyntaxError, sys.exit() at import ...
                 broken.append(BrokenPlugin(ep.name, f"{ep.name} = {ep.value}", package, _one_line(e)))
                 continue
+            idle = _does_nothing(pm, plugin)
+            if idle:
+                pm.unregister(plugin)
+                broken.append(BrokenPlugin(ep.name, f"{ep.name} = {ep.value}", package, idle))
+                continue
             packages[id(plugin)] = package
+
+
+def _does_nothing(pm: pluggy.PluginManager, plugin: Any) -> str | None:
+    """Why ``plugin`` (just registered) would do nothing or not what its author meant, else None: a
+    function marked ``@hookimpl`` whose name is no hook (a typo: pluggy accepts it and never calls
+    it), or no hook implementation at all (``@hookimpl`` forgotten, say)."""
+    hooks = sorted(n for n in dir(hookspec) if n.startswith("mtjo_") and callable(getattr(hookspec, n)))
+    callers = pm.get_hookcallers(plugin) or []
+    unknown = sorted(c.name for c in callers if c.spec is None)
+    if unknown:
+        said = []
+        for name in unknown:
+            near = difflib.get_close_matches(name, hooks, n=1)
+            said.append(f"{name!r}" + (f" (did you mean {near[0]!r}?)" if near else ""))
+        return (f"its @hookimpl function(s) {', '.join(said)} name no hook, so nothing would call them; the hooks "
+                f"are {', '.join(hooks)}")
+    if callers:
+        return None
+    unmarked = sorted(n for n in dir(plugin) if n in hooks and callable(getattr(plugin, n, None)))
+    if unmarked:
+        return (f"{', '.join(unmarked)} is not marked @hookimpl, so it registers nothing; put "
+                "`@mtjo_bench.hookimpl` on the line above each hook function")
+    return ("it implements no hook, so it registers nothing; mark a function such as "
+            "mtjo_register_optimizers(registry) with `@mtjo_bench.hookimpl` (docs/plugins.md)")
 
 
 _HOST: PluginHost | None = None

@@ -822,6 +822,12 @@ CLASHING_MODULE = _optimizer_module(("clash_own", "a name of its own"), ("pso", 
     ("mtjo_exits", "raise SystemExit(4)\n", "SystemExit: 4"),
     # a name another plugin has: every command was refused, also those that never use the name
     ("mtjo_clashing", CLASHING_MODULE, "optimizer name 'pso' is claimed twice: by plugin 'builtin-optimizers'"),
+    # a hook name misspelled or @hookimpl forgotten: pluggy took the module and never called it, without a word
+    ("mtjo_typo", CLASHING_MODULE.replace("def mtjo_register_optimizers", "def mtjo_register_optimiser"),
+     "its @hookimpl function(s) 'mtjo_register_optimiser' (did you mean 'mtjo_register_optimizers'?) name no hook"),
+    ("mtjo_undecorated", CLASHING_MODULE.replace("@hookimpl\n", ""),
+     "mtjo_register_optimizers is not marked @hookimpl, so it registers nothing"),
+    ("mtjo_empty", "X = 1\n", "it implements no hook, so it registers nothing"),
 ])
 def test_4_a_plugin_that_exits_at_import_or_claims_a_taken_name_is_skipped_alone(tmp_path, module, code, said):
     env = fake_plugin_env(tmp_path, module, code, dist="mtjo-misfit")
