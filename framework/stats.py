@@ -178,6 +178,8 @@ def pick_reference(labels: Sequence[str], reference: str | None = None) -> str:
 NO_FINISHED_RUN = "no finished run: not tested"
 #: the outcome of a signed-rank test whose every pair is tied (every difference 0: nothing to rank)
 ALL_TIED = "all pairs tied"
+#: the rank-sum test's outcome where its family cannot reach alpha with so few runs (its "too few pairs")
+TOO_FEW_RUNS = "too few runs"
 
 
 def case_reference(labels: Sequence[str], finished: Iterable[str], reference: str | None = None) -> tuple[str, str]:
@@ -414,6 +416,16 @@ def holm_floor(tests: int, most_pairs: int) -> float:
     return min(1.0, tests * 2.0 / 2.0 ** most_pairs)
 
 
+def ranksum_floor(tests: int, sizes: Sequence[tuple[int, int]]) -> float:
+    """The smallest p Holm's correction can give a family of ``tests`` rank-sum tests of samples of
+    ``sizes`` (runs of the reference, runs of the other): ``tests`` times the smallest p of
+    :func:`rank_sum_test` on two samples wholly apart, for the sizes that reach the lowest (two
+    samples of 2 runs: 1/3; Holm over two tests: 2/3), at most 1; 1 without a test."""
+    lows = [rank_sum_test(np.arange(n1, dtype=float), np.arange(n1, n1 + n2, dtype=float))
+            for n1, n2 in set(sizes) if n1 and n2]
+    return min(1.0, tests * min(lows)) if lows else 1.0
+
+
 def pair_outcome(p: float, alpha: float, a12: float, n_pairs: int | None, direction: int | None = None,
              floor: float | None = None) -> str:
     """A test's outcome for "reference against other".
@@ -476,11 +488,13 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
         ref, why = case_reference(labels, grp["label"], reference)
         case_rows = []
         sides = []  # per row: the side the pairs favour, and A12 over all runs (the rank-sum test's)
+        run_counts = []  # per row: the finished runs of the reference and of the other (the rank-sum test's)
         for other in labels:
             if other == ref:
                 continue
             xa = grp.loc[grp["label"] == ref, "total"].to_numpy(float)
             ya = grp.loc[grp["label"] == other, "total"].to_numpy(float)
+            run_counts.append((xa.size, ya.size))
             if ya.size == 0:  # every run of it failed: listed, never tested, not in Holm's family
                 case_rows.append({
                     "experiment": exp, "problem": prob, "reference": ref, "other": other, "n_pairs": 0,
@@ -510,6 +524,7 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
         tested = [r for r, side in zip(case_rows, sides) if side is not None]
         most = max((r["n_pairs"] for r in tested), default=0)
         floor = holm_floor(len(tested), most)
+        floor_rs = ranksum_floor(len(tested), [sizes for sizes, side in zip(run_counts, sides) if side is not None])
         for r, ph, phr, side in zip(case_rows, adj, adj_rs, sides):
             r["p_holm"] = float(ph)
             r["p_ranksum_holm"] = float(phr)
@@ -523,6 +538,8 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
             if r["outcome"] == "too few pairs":  # a label from a pair or two would read as a finding
                 r["magnitude"] = "n/a"
             r["ranksum_outcome"] = pair_outcome(phr, alpha, a12_all, None)  # its own estimand: all runs
+            if r["ranksum_outcome"] == "not significant" and floor_rs >= alpha:
+                r["ranksum_outcome"] = TOO_FEW_RUNS
             # the tests disagree when one finds a difference the other does not (or the other way round);
             # "too few pairs" and "not significant" are both no finding
             r["disagree"] = _finding(r["outcome"]) != _finding(r["ranksum_outcome"])

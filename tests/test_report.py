@@ -138,6 +138,21 @@ def test_the_mean_headline_names_no_winner_where_rows_tie_and_counts_failures_as
     # flat: every row alike; needle: B's 9 failed runs weigh more than A's one infinite run
     assert line.endswith("A in 1 of 2 (needle); tied in 1 of 2 (flat).") and "not a test" in line, line
     assert line.startswith("e: fewest infinite or failed runs, then lowest mean total cost")
+    # means that differ in the tenth digit print alike (18.0718): a tie, not a leader the tables cannot show
+    rep.headlines = []
+    close = pd.DataFrame({"problem": ["p", "p", "p"], "label": ["A", "B", "C"],
+                          "mean": [18.0718030994991, 18.0718031001196, 18.0718030994991 + 1e-9],
+                          "infinite": [0, 0, 0], "failed": [0, 0, 0], "runs": [5, 5, 5], "feasible": [5, 5, 5]})
+    rep._best_mean_headline("e", close)
+    assert rep.headlines[0].endswith("tied in 1 of 1 (p)."), rep.headlines
+
+
+def test_settings_whose_means_print_alike_lead_together():
+    from mtjo_bench.plugins.reporters.full import _leaders
+
+    g = pd.DataFrame({"bad": [0, 0, 0, 1], "m": [1.313530014, 1.313530054, 1.313530093, 1.0]})
+    assert _leaders(g, "bad", "m") == 3  # the fourth prints lower but has an infinite run
+    assert _leaders(g.assign(m=[1.3135, 1.3136, 1.3137, 1.0]), "bad", "m") == 1
 
 
 def test_a_problem_no_run_solved_feasibly_is_said_under_the_mean_headline():

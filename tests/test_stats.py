@@ -174,14 +174,28 @@ def test_wilcoxon_table_flags_where_signed_rank_and_rank_sum_disagree():
     assert w["p_ranksum"] == pytest.approx(ref)
 
 
-@pytest.mark.parametrize("n, outcome", [(3, "too few pairs"), (5, "too few pairs"), (6, "worse")])
-def test_an_outcome_the_pairs_cannot_reach_is_too_few_pairs_not_no_difference(n, outcome):
-    # B lower in every pair: the exact p is 2 / 2^n (0.0625 at 5 pairs, 0.03125 at 6)
+@pytest.mark.parametrize("n, outcome, ranksum", [(3, "too few pairs", "too few runs"),
+                                                 (5, "too few pairs", "not significant"), (6, "worse", None)])
+def test_an_outcome_the_pairs_cannot_reach_is_too_few_pairs_not_no_difference(n, outcome, ranksum):
+    # B lower in every pair: the exact p is 2 / 2^n (0.0625 at 5 pairs, 0.03125 at 6); the rank-sum test of
+    # 3 runs against 3 cannot go below 2 / C(6, 3) = 0.1 (it said "not significant"), of 5 against 5 it can
     runs = _runs({"A": [float(v) + 1.0 for v in range(n)], "B": [float(v) for v in range(n)]})
     w = stats.wilcoxon_table(runs, "A", alpha=0.05).iloc[0]
     assert w["p"] == pytest.approx(2 / 2 ** n) and w["outcome"] == outcome
     if outcome == "too few pairs":  # neither test finds anything: they do not disagree
-        assert w["ranksum_outcome"] == "not significant" and not bool(w["disagree"])
+        assert w["ranksum_outcome"] == ranksum and not bool(w["disagree"])
+
+
+def test_the_rank_sum_floor_is_the_smallest_exact_p_times_the_family():
+    from math import comb
+
+    assert stats.ranksum_floor(1, [(2, 2)]) == pytest.approx(2 / comb(4, 2))  # 1/3
+    assert stats.ranksum_floor(2, [(2, 2)]) == pytest.approx(2 / 3)
+    assert stats.ranksum_floor(3, [(5, 5), (5, 4)]) == pytest.approx(3 * 2 / comb(10, 5))
+    assert stats.ranksum_floor(0, []) == 1.0 and stats.ranksum_floor(9, [(2, 2)]) == 1.0
+    # two runs each, the reference lower in both: significant by neither test, and said so
+    w = stats.wilcoxon_table(_runs({"A": [0.0, 1.0], "B": [5.0, 6.0], "C": [7.0, 8.0]}), "A", alpha=0.05)
+    assert set(w["outcome"]) == {"too few pairs"} and set(w["ranksum_outcome"]) == {"too few runs"}
     noisy = _runs({"A": [1.0, 5.0, 2.0, 8.0, 3.0, 9.0, 4.0], "B": [2.0, 4.0, 3.0, 7.0, 4.0, 8.0, 5.0]})
     assert stats.wilcoxon_table(noisy, "A", alpha=0.05).iloc[0]["outcome"] == "not significant"
 

@@ -254,6 +254,14 @@ def strategy_efficiency(details: pd.DataFrame) -> pd.DataFrame:
                         columns=cols)
 
 
+def _leaders(g: pd.DataFrame, bad: str, mean: str) -> int:
+    """How many of the first rows of ``g`` (sorted by ``bad``, then ``mean``) lead together: the
+    same count of infinite or failed runs and means that print alike (the tables' rule: rows that
+    print alike are a tie, so a difference in the tenth digit names no leader)."""
+    top = (g[bad].iloc[0], T.fmt(float(g[mean].iloc[0])))
+    return int(sum(1 for k, m in zip(g[bad], g[mean]) if (k, T.fmt(float(m))) == top)) if len(g) else 0
+
+
 def _change(percent: float) -> str:
     """"12.3 % lower mean; ", or "the same mean; " where the two print alike."""
     text = T.fmt(abs(percent))
@@ -537,7 +545,7 @@ class FullReport(Reporter):
             g = g.assign(_mean=g["mean"].fillna(np.inf), _bad=g["infinite"] + g["failed"])
             g = g.sort_values(["_bad", "_mean"], kind="stable")
             lead = g.iloc[0]
-            if len(g) > 1 and (g.iloc[1]["_bad"], g.iloc[1]["_mean"]) == (lead["_bad"], lead["_mean"]):
+            if _leaders(g, "_bad", "_mean") > 1:
                 tied.append(str(prob))  # no single lowest mean to name
                 continue
             wins.setdefault(lead["label"], []).append(str(prob))
@@ -852,8 +860,9 @@ class FullReport(Reporter):
             b = g[g["base"]]
             base_txt = f"; base setting {b.iloc[0]['setting']}" if len(b) else ""
             lead = list(zip(g["_bad"].head(2), g["_m"].head(2)))
-            where = (f"tied between {g.iloc[0]['setting']} and {g.iloc[1]['setting']}" if len(lead) == 2
-                     and lead[0] == lead[1] else f"at {g.iloc[0]['setting']}")
+            first = _leaders(g, "_bad", "_m")
+            tie = [str(x) for x in g["setting"].iloc[:first]]
+            where = (f"tied between {', '.join(tie[:-1])} and {tie[-1]}" if first > 1 else f"at {tie[0]}")
             if not np.isfinite(lead[0][1]):
                 self.headlines.append(f"{exp} / {prob} (sensitivity): {p}: no setting has a finite mean total cost "
                                       f"(every run infinite or failed){base_txt}.")
