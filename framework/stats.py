@@ -51,7 +51,8 @@ def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
     infeasible has ``total = inf``: under its own experiment's rule it lost to every
     feasible run whatever its cost, so every statistic ranks it with the infinite ones
     (and no mean includes it).  Columns: experiment, problem, position, label, run,
-    total, feasible, evaluations, wall_time.  Failed runs are not included (see
+    total, feasible, evaluations, wall_time, violation (summed over the agents) and cost (the
+    total before that rule).  Failed runs are not included (see
     :func:`summary_table`).
     """
     ok = runs[runs["status"] == "ok"]
@@ -75,10 +76,19 @@ def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
     # groupby sum can differ from this in the last bit (its own summation order)
     cols["total"] = np.bincount(group, weights=np.where(np.isnan(fitness), 0.0, fitness), minlength=n).astype(float)
     cols["feasible"] = np.bincount(group, weights=~ok["feasible"].to_numpy(bool), minlength=n) == 0
+    cost = cols["total"]
     if "comparison" in ok.columns:
         cols["total"] = _ranked(cols["total"], ok["comparison"].to_numpy()[first], ~cols["feasible"])
     cols["evaluations"] = ok["total_evaluations"].to_numpy()[first]
     cols["wall_time"] = wall_first
+    # the agents' violations summed and the total before the rule made an infeasible one infinite: what
+    # tells the best of runs that are all infeasible under a feasibility-first rule (best_runs)
+    if "violation" in ok.columns:
+        viol = ok["violation"].to_numpy(float)
+        cols["violation"] = np.bincount(group, weights=np.where(np.isnan(viol), np.inf, viol), minlength=n)
+    else:
+        cols["violation"] = np.zeros(n)
+    cols["cost"] = cost
     return pd.DataFrame(cols)
 
 
@@ -210,8 +220,11 @@ def _case_labels(runs: pd.DataFrame) -> list[str]:
 
 def best_runs(totals: pd.DataFrame) -> pd.DataFrame:
     """Per case and label, the best run of :func:`run_totals` rows: feasible runs first,
-    then the lowest total cost, then the lowest run index."""
-    t = totals.assign(_inf=~totals["feasible"].astype(bool)).sort_values(["_inf", "total", "run"], kind="stable")
+    then the lowest total cost; among runs that tie there (every run infeasible under a rule that
+    ranks feasibility first makes every total infinite) the least violation, then the lowest cost
+    before that rule, then the lowest run index."""
+    keys = ["_inf", "total"] + [k for k in ("violation", "cost") if k in totals.columns] + ["run"]
+    t = totals.assign(_inf=~totals["feasible"].astype(bool)).sort_values(keys, kind="stable")
     return t.groupby(["experiment", "problem", "label"], sort=False).head(1).drop(columns="_inf").reset_index(drop=True)
 
 

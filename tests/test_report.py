@@ -341,7 +341,7 @@ def test_offshore_report_has_path_section(tmp_path):
     caption = f"{', '.join(none)}: no feasible run; a panel marked (infeasible) shows that algorithm's best"
     assert md.count(caption) == 3 * 2  # 3-D, top view, distance: image alt text and caption
     note = md[md.index("path length and synchronized flight time"):]
-    assert all(f"{lab}: no feasible run; its best run (lowest total) violates a constraint." in note for lab in none)
+    assert all(f"{lab}: no feasible run; its best run (lowest total; where every total is infinite, least violation) violates a constraint." in note for lab in none)
 
 
 def _chromium() -> str | None:

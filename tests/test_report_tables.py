@@ -163,7 +163,7 @@ def test_the_path_table_calls_a_best_run_feasible_only_when_it_is():
     note = path_table({"A": {**base, "feasible": True}, "B": {**base, "feasible": False}}, "paths", "p").note
     assert "A: the straight flight between two path samples of u1 meets the terrain; the cost tests the samples " \
            "only (as in the paper), so the run counts as feasible." in note
-    assert "B: no feasible run; its best run (lowest total) violates a constraint." in note
+    assert "B: no feasible run; its best run (lowest total; where every total is infinite, least violation) violates a constraint." in note
     assert note.count("counts as feasible") == 1
 
 

@@ -529,7 +529,10 @@ def test_run_totals_match_a_groupby_with_inf_nan_failed_and_shuffled_rows(seed):
     for frame in (runs, runs.iloc[:0], runs.iloc[:1], runs[runs["experiment"] == "e2"]):
         got, want = stats.run_totals(frame), _groupby_totals(frame)
         # the same runs, in the same order, with the same keys, flags, counts and times
-        pd.testing.assert_frame_equal(got.drop(columns="total"), want.drop(columns="total"), check_exact=True)
+        pd.testing.assert_frame_equal(got.drop(columns=["total", "violation", "cost"]), want.drop(columns="total"),
+                                      check_exact=True)
+        # no comparison column: the cost is the total; without a violation column every violation is 0
+        assert got["cost"].tolist() == got["total"].tolist() and (got["violation"] == 0).all()
         # totals: the agents' costs summed in row order, NaN left out (pandas' own order can
         # differ in the last bit)
         ok = frame[frame["status"] == "ok"]
@@ -736,3 +739,17 @@ def test_an_agents_infeasible_best_counts_as_the_total_does(rule, agent_mean, ag
     assert d.at["UAV-1", "mean"] == pytest.approx(agent_mean) and d.at["UAV-1", "infinite"] == agent_inf
     assert d.at["UAV-2", "mean"] == pytest.approx(4.0) and d.at["UAV-2", "infinite"] == 0
     assert d.at["total", "infinite"] == agent_inf  # the run with the infeasible agent
+
+
+def test_the_best_of_runs_all_infeasible_under_feasibility_first_is_the_least_violating():
+    # every total is infinite under the rule: the best run was the lowest run index, whatever it violated
+    runs = _runs({"PSO": [84296.1, 81602.6, 90000.0]}).assign(
+        feasible=False, violation=[13.158, 13.033, 13.033], comparison="feasibility_first")
+    totals = stats.run_totals(runs)
+    assert np.isinf(totals["total"]).all()
+    best = stats.best_runs(totals).iloc[0]
+    assert best["run"] == 1 and best["violation"] == 13.033 and best["cost"] == 81602.6
+    # a feasible run still comes first, and under the fitness rule the (penalised) total decides
+    assert stats.best_runs(stats.run_totals(runs.assign(feasible=[False, False, True]))).iloc[0]["run"] == 2
+    fit = stats.run_totals(runs.assign(comparison="fitness"))
+    assert stats.best_runs(fit).iloc[0]["run"] == 1 and np.isfinite(fit["total"]).all()

@@ -744,7 +744,7 @@ class FullReport(Reporter):
         # a label without a feasible run is drawn with its best infeasible run, and says so in its panel
         bad = set(pdata.infeasible)
         said = (f"; {', '.join(pdata.infeasible)}: no feasible run; a panel marked (infeasible) shows that "
-                "algorithm's best (lowest total) infeasible run" if bad else "")
+                "algorithm's best infeasible run (lowest total; where every total is infinite, least violation)" if bad else "")
 
         def marked(d):
             return {(f"{lab} (infeasible)" if lab in bad else lab): v for lab, v in d.items()}

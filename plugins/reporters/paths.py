@@ -34,7 +34,7 @@ class PathData:
     summaries: dict[str, dict[str, Any]] = field(default_factory=dict)
     #: pair name -> (safety, communication) distance limits of that pair
     limits: dict[str, tuple[float, float]] = field(default_factory=dict)
-    #: the labels without a feasible run: their best run (lowest total) violates a constraint
+    #: the labels without a feasible run: their best run (lowest total; where every total is infinite, least violation) violates a constraint
     infeasible: list[str] = field(default_factory=list)
 
 

@@ -141,7 +141,7 @@ def path_table(summaries: Mapping[str, Mapping[str, Any]], key: str, title: str)
     for lab in labels:
         feasible = bool(summaries[lab].get("feasible", True))
         if not feasible:
-            note += f" {lab}: no feasible run; its best run (lowest total) violates a constraint."
+            note += f" {lab}: no feasible run; its best run (lowest total; where every total is infinite, least violation) violates a constraint."
         crossing = summaries[lab].get("terrain_between") or []
         if crossing:
             note += (f" {lab}: the straight flight between two path samples of {', '.join(crossing)} meets the "
