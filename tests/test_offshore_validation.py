@@ -285,6 +285,22 @@ def test_key_points_below_sea_level_are_refused(tmp_path):
     assert "altitude = [-1.0, 6.0]: z_low must be >= 0 km" in msg and "e.g. altitude = [0.5, 6]" in msg
 
 
+@pytest.mark.parametrize("field, bad, legal", [
+    ("wind_b", "1e307", "1e6"), ("wind_a", "1e308", "1e6"), ("time_weight", "1e300", "1e6"),
+    ("weights.w1", "1e308", "1e6"), ("wind_b", "-1e307", "-1e6"),
+])
+def test_weights_and_wind_constants_that_overflow_every_cost_are_refused(tmp_path, field, bad, legal):
+    # wind_b = 1e307 was valid and every run then failed on a fitness of -inf; w1 = 1e308 made every row +inf
+    env, fleet = _base()
+
+    def extra(value):
+        return f", weights = {{ w1 = {value} }}" if field == "weights.w1" else f", {field} = {value}"
+
+    msg = _error(tmp_path, env, fleet, extra=extra(bad))
+    assert f"problem.params.{field}: " in msg and "<= 1000000.0" in msg, msg
+    _load(tmp_path, env, fleet, extra=extra(legal))  # the bound itself is legal
+
+
 def test_obstacles_that_cannot_matter_where_they_are_are_noted():
     """A zone far off the map or wholly under the sea is valid but most likely a typo: noted."""
     from _offshore_util import SCEN

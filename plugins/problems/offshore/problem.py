@@ -30,15 +30,18 @@ __all__ = ["OffshoreUAV", "OffshoreParams", "Weights", "warm_kernel"]
 
 #: the highest key-point altitude allowed (km; CHOOSE, docs/offshore.md): 1e300 overflowed the costs
 ALTITUDE_MAX = 1000.0
+#: the largest weight, wind constant (|b|) and time weight (CHOOSE, docs/offshore.md): the cost terms are of
+#: order 1 to 1e4, and a weight or wind offset of 1e307 overflowed every cost to +inf or -inf
+WEIGHT_MAX = 1e6
 
 
 class Weights(StrictModel):
-    w1: float = Field(2.0, ge=0, description="weight of the path length Cl")
-    w2: float = Field(20.0, ge=0, description="weight of the length-scaled zone risk Cl * Cr")
-    w3: float = Field(2.0, ge=0, description="weight of the smoothness cost Cs")
-    w4: float = Field(300.0, ge=0, description="weight of the wind cost Cv")
-    w5: float = Field(1.0, ge=0, description="weight of the terrain cost Ct (0 or inf; 0 ignores terrain)")
-    w6: float = Field(1.0, ge=0, description="weight of the inter-UAV distance cost Cd")
+    w1: float = Field(2.0, ge=0, le=WEIGHT_MAX, description="weight of the path length Cl")
+    w2: float = Field(20.0, ge=0, le=WEIGHT_MAX, description="weight of the length-scaled zone risk Cl * Cr")
+    w3: float = Field(2.0, ge=0, le=WEIGHT_MAX, description="weight of the smoothness cost Cs")
+    w4: float = Field(300.0, ge=0, le=WEIGHT_MAX, description="weight of the wind cost Cv")
+    w5: float = Field(1.0, ge=0, le=WEIGHT_MAX, description="weight of the terrain cost Ct (0 or inf; 0 ignores terrain)")
+    w6: float = Field(1.0, ge=0, le=WEIGHT_MAX, description="weight of the inter-UAV distance cost Cd")
 
 
 class OffshoreParams(ProblemParams):
@@ -53,8 +56,9 @@ class OffshoreParams(ProblemParams):
     climb_cost: Literal["change", "angle", "both"] = Field(
         "both", description="climb part of Cs: 'change' counts |phi_j - phi_j-1| beyond the limit (Eq. 39 as "
         "restated), 'angle' counts |phi_j| beyond the limit (the 45 deg climb constraint), 'both' adds the two")
-    wind_a: float = Field(1.0, gt=0, description="sigmoid scale a of Eq. 44: Cv = a / (1 + exp(-x)) - b")
-    wind_b: float = Field(0.5, description="sigmoid offset b of Eq. 44 (a / 2 makes calm air cost 0)")
+    wind_a: float = Field(1.0, gt=0, le=WEIGHT_MAX, description="sigmoid scale a of Eq. 44: Cv = a / (1 + exp(-x)) - b")
+    wind_b: float = Field(0.5, ge=-WEIGHT_MAX, le=WEIGHT_MAX,
+                          description="sigmoid offset b of Eq. 44 (a / 2 makes calm air cost 0)")
     clearance_scale: float = Field(1.0, gt=0, description="terrain clearance (km) at which the obstacle block risk falls to 1/e")
     generate: InstanceOptions | None = Field(
         None, description="a generated instance instead of environment and fleet files: the generator's options "
@@ -67,7 +71,7 @@ class OffshoreParams(ProblemParams):
     violation: Literal["sum", "normalized"] = Field(
         "sum", description="violation degree: 'sum' of the families in their own units (as before) or "
         "'normalized': every family made dimensionless by its documented scale (docs/offshore.md) before summing")
-    time_weight: float = Field(0.0, ge=0, description="weight of the arrival-time gap (hours) added to the cost; "
+    time_weight: float = Field(0.0, ge=0, le=WEIGHT_MAX, description="weight of the arrival-time gap (hours) added to the cost; "
                                "0 keeps Eq. 37 unchanged")
 
     @model_validator(mode="after")
