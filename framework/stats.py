@@ -92,6 +92,14 @@ def run_totals(runs: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(cols)
 
 
+def overflow_scale(*samples: np.ndarray) -> float:
+    """What finite ``samples`` are divided by before a sum, a square or a difference, and the
+    result multiplied by after: their largest magnitude where it exceeds 1e150 (a penalty of
+    1e308 overflows a plain sum of two), else 1 (the same numbers as without it)."""
+    big = max((float(np.max(np.abs(v))) for v in samples if np.size(v)), default=0.0)
+    return big if big > 1e150 else 1.0
+
+
 def finite_mean_std(values) -> tuple[float, float]:
     """Mean and sample standard deviation (``ddof=1``) of the finite entries of ``values``.
 
@@ -102,10 +110,7 @@ def finite_mean_std(values) -> tuple[float, float]:
     """
     v = np.asarray(values, dtype=float).ravel()
     fin = v[np.isfinite(v)]
-    # values near the float limit (a penalty of 1e308) overflow a plain sum or square: computed on
-    # the values divided by the largest magnitude, then scaled back (the same numbers otherwise)
-    big = float(np.max(np.abs(fin))) if fin.size else 0.0
-    scale = big if big > 1e150 else 1.0
+    scale = overflow_scale(fin)
     x = fin / scale if scale != 1.0 else fin
     mean = float(x.mean()) * scale if fin.size else float("nan")
     std = float(x.std(ddof=1)) * scale if fin.size > 1 else float("nan")
@@ -1022,7 +1027,9 @@ def robust_summary(runs: pd.DataFrame, reference: str | None = None, *, level: f
             fin = v[np.isfinite(v)]
             q25, q50, q75 = (np.quantile(fin, [0.25, 0.5, 0.75]) if fin.size else (np.nan,) * 3)
             m_std = finite_mean_std(fin)
-            m_lo, m_hi = (bootstrap_ci((fin,), _mean_axis, level=level, resamples=resamples, seed=seed)
+            k = overflow_scale(fin)  # means of values near the float limit: on the values / k, scaled back
+            m_lo, m_hi = (np.multiply(bootstrap_ci((fin / k,), _mean_axis, level=level, resamples=resamples,
+                                                   seed=seed), k)
                           if fin.size >= MIN_INTERVAL_N else (np.nan, np.nan))
             row = {"experiment": exp, "problem": prob, "label": lab, "runs": int(v.size),
                    "feasible_rate": float(g["feasible"].mean()) if len(g) else np.nan,
@@ -1034,11 +1041,13 @@ def robust_summary(runs: pd.DataFrame, reference: str | None = None, *, level: f
             else:
                 x, y, _ = _paired(grp, ref, lab)
                 ok = np.isfinite(x) & np.isfinite(y)
-                d_lo, d_hi = (bootstrap_ci((x[ok], y[ok]), _diff_mean_axis, paired=True, level=level,
-                                           resamples=resamples, seed=seed)
+                k = overflow_scale(x[ok], y[ok])
+                xs, ys = x[ok] / k, y[ok] / k
+                d_lo, d_hi = (np.multiply(bootstrap_ci((xs, ys), _diff_mean_axis, paired=True, level=level,
+                                                       resamples=resamples, seed=seed), k)
                               if ok.sum() >= MIN_INTERVAL_N else (np.nan, np.nan))
-                row.update(pairs=int(ok.sum()), diff_mean=float(np.mean(y[ok] - x[ok])) if ok.any() else np.nan,
-                           diff_lo=d_lo, diff_hi=d_hi)
+                row.update(pairs=int(ok.sum()), diff_mean=float(np.mean(ys - xs)) * k if ok.any() else np.nan,
+                           diff_lo=float(d_lo), diff_hi=float(d_hi))
             rows.append(row)
     cols = ["experiment", "problem", "label", "runs", "feasible_rate", "infinite", "mean", "std", "median", "q25",
             "q75", "iqr", "mean_lo", "mean_hi", "reference", "pairs", "diff_mean", "diff_lo", "diff_hi",

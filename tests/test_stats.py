@@ -753,3 +753,21 @@ def test_the_best_of_runs_all_infeasible_under_feasibility_first_is_the_least_vi
     assert stats.best_runs(stats.run_totals(runs.assign(feasible=[False, False, True]))).iloc[0]["run"] == 2
     fit = stats.run_totals(runs.assign(comparison="fitness"))
     assert stats.best_runs(fit).iloc[0]["run"] == 1 and np.isfinite(fit["total"]).all()
+
+
+def test_robust_summary_of_costs_near_the_float_limit_does_not_overflow():
+    # 16 totals around 8e307: the mean's interval was n/a (every resample's sum overflowed) and the paired
+    # mean difference printed -inf although every pair was finite
+    rng = np.random.default_rng(5)
+    ref = 6e307 + rng.random(16) * 4e307
+    other = ref * rng.uniform(0.05, 0.3, 16)
+    r = stats.robust_summary(_runs({"R": list(ref), "O": list(other)}), "R", resamples=400).set_index("label")
+    # the same numbers as on the values / 1e300, scaled back
+    small = stats.robust_summary(_runs({"R": list(ref / 1e300), "O": list(other / 1e300)}), "R",
+                                 resamples=400).set_index("label")
+    for col in ("mean", "mean_lo", "mean_hi", "diff_mean", "diff_lo", "diff_hi"):
+        for lab in ("R", "O"):
+            want = small.at[lab, col] * 1e300
+            got = r.at[lab, col]
+            assert (np.isnan(got) and np.isnan(want)) or got == pytest.approx(want, rel=1e-12), (lab, col, got, want)
+    assert np.isfinite(r.at["R", "mean_lo"]) and r.at["O", "diff_mean"] < 0 and np.isfinite(r.at["O", "diff_lo"])
