@@ -673,14 +673,26 @@ def resolve_experiment(
     for r in exp.reporters:  # options left at their defaults are checked too: a bad one fails the report
         if r not in exp.report_options:
             refuse_invalid_defaults(source, f"report_options.{r}", host.reporters.get(r).obj.Options, {})
-    problems = _resolve_problems(exp, source, base_dir or Path("."), host)
+    # the problems and each algorithm are checked apart, and every error among them said at once (a
+    # file with a bad problem parameter and a bad optimizer parameter took two rounds of validate)
+    errors: list[str] = []
+    try:
+        problems = _resolve_problems(exp, source, base_dir or Path("."), host)
+    except ConfigError as e:
+        errors.append(str(e))
     labels = [a.label for a in exp.algorithms]
     dup = sorted({x for x in labels if labels.count(x) > 1})
     if dup:
-        raise ConfigError(f"{source}: algorithms: labels must be unique; repeated: {', '.join(dup)}. "
-                          "Give each entry its own label (e.g. add its setting: \"TJO (pop 50)\")")
-    variants = [_resolve_algorithm(source, f"algorithms[{i}]", a, exp.population, host)
-                for i, a in enumerate(exp.algorithms)]
+        errors.append(f"{source}: algorithms: labels must be unique; repeated: {', '.join(dup)}. "
+                      "Give each entry its own label (e.g. add its setting: \"TJO (pop 50)\")")
+    variants = []
+    for i, a in enumerate(exp.algorithms):
+        try:
+            variants.append(_resolve_algorithm(source, f"algorithms[{i}]", a, exp.population, host))
+        except ConfigError as e:
+            errors.append(str(e))
+    if errors:
+        raise ConfigError("\n".join(errors))
     by_label = {v.label: (v, exp.algorithms[i]) for i, v in enumerate(variants)}
     for si, sw in enumerate(exp.sweeps):
         if sw.base not in by_label:

@@ -872,3 +872,15 @@ def test_an_empty_problems_list_is_refused_as_algorithms_is():
     raw["problems"] = []
     assert _err(raw) == "exp.toml: problems: List should have at least 1 item after validation, not 0; got []. " \
                         "Give at least 1 item(s)"
+
+
+def test_errors_in_the_problem_and_in_several_algorithms_are_said_at_once():
+    # a bad problem parameter hid the algorithms' errors: one round of validate per error
+    raw = small_experiment(problem={"name": "sphere", "params": {"dim": "x"}})
+    raw["algorithms"] = [{"label": "A", "optimizer": "tjo", "params": {"nope": 1}},
+                         {"label": "B", "optimizer": "tj0"}, {"label": "C", "optimizer": "woa"}]
+    lines = _err(raw).splitlines()
+    assert len(lines) == 3, lines
+    assert lines[0].startswith("exp.toml: problem.params.dim: ")
+    assert lines[1].startswith("exp.toml: algorithms[0].params") and "nope" in lines[1]
+    assert lines[2].startswith("exp.toml: algorithms[1].optimizer: unknown optimizer 'tj0'")

@@ -179,3 +179,21 @@ def test_the_equal_evaluations_outcome_says_better_where_the_variant_costs_less_
     totals = at.assign(position=at["label"].map({"B": 0, "C": 1, "D": 2, "E": 3}), evaluations=100.0)
     table = T.equal_evaluations_table(totals, at, "B", 100, "k", "t", alpha=0.05).frame.set_index("variant")
     assert table["outcome vs base"].to_dict() == {"B": "", "C": "better", "D": "worse", "E": "all pairs tied"}
+
+
+def test_the_robust_csv_holds_each_interval_end_as_a_number_at_full_precision(tmp_path):
+    # the CSV held the Markdown's "[82.0637, 94.4891]" strings (4 decimals) although CSVs hold raw numbers
+    from mtjo_bench.framework import stats
+
+    rng = np.random.default_rng(3)
+    runs = _runs({"A": list(1.0 + rng.random(12) / 3), "B": list(2.0 + rng.random(12) / 3)})
+    summary = stats.robust_summary(runs, "A", resamples=50)
+    t = T.robust_table(summary, "k", "t")
+    (csv,) = [p for p in T.write_table(t, tmp_path) if p.suffix == ".csv"]
+    back = pd.read_csv(csv)
+    assert "mean 95% CI" not in back.columns and "diff. 95% CI" not in back.columns
+    cols = list(back.columns)
+    assert cols[cols.index("mean") + 1: cols.index("mean") + 3] == ["mean 95% CI low", "mean 95% CI high"]
+    np.testing.assert_array_equal(back["mean 95% CI low"], summary["mean_lo"])
+    np.testing.assert_array_equal(back["diff. 95% CI high"], summary["diff_hi"])  # NaN on the reference's row
+    assert str(t.frame["mean 95% CI"].iloc[0]).startswith("[")  # the shown table keeps the joined interval

@@ -404,7 +404,7 @@ class FixedTargetReport(Reporter):
         auc = run_auc(rt)
         verdicts = pairwise_verdicts(auc)
         ert = ert_table(rt)
-        ert.to_csv(folder / "ert.csv", index=False, float_format="%.6g")
+        ert.to_csv(folder / "ert.csv", index=False)  # full precision, as every CSV of the reports
         written.append(folder / "ert.csv")
         for exp, t_exp in traces.groupby("experiment", sort=False):
             r_exp = rt[rt["experiment"] == exp]

@@ -27,12 +27,15 @@ __all__ = [
 
 @dataclass(frozen=True)
 class Table:
-    """A report table: ``key`` is its file stem, ``frame`` holds raw values."""
+    """A report table: ``key`` is its file stem, ``frame`` holds raw values; ``raw``, where
+    given, is what the CSV holds instead (numbers a shown cell joins, such as an interval's two
+    ends, in columns of their own at full precision)."""
 
     key: str
     title: str
     frame: pd.DataFrame
     note: str = ""
+    raw: pd.DataFrame | None = None
 
 
 def fmt(v: Any) -> str:
@@ -87,7 +90,7 @@ def write_table(table: Table, folder: str | Path) -> list[Path]:
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     csv, md, tex = (folder / f"{table.key}.{ext}" for ext in ("csv", "md", "tex"))
-    table.frame.to_csv(csv, index=False)
+    (table.frame if table.raw is None else table.raw).to_csv(csv, index=False)
     body = f"**{table.title}**\n\n{to_markdown(table.frame)}\n"
     md.write_text(body + (f"\n{table.note}\n" if table.note else ""), encoding="utf-8")
     tex.write_text(to_latex(table), encoding="utf-8")
@@ -280,7 +283,14 @@ def robust_table(robust: pd.DataFrame, key: str, title: str) -> Table:
             f"difference = algorithm minus {ref} over runs with the same index where both are finite (> 0: {ref} "
             "costs less; a run infinite on either side is left out, so the infinite counts must be read beside "
             "it). Feasible rate: share of runs feasible for every agent." + reference_notes(f))
-    return Table(key, title, frame, note)
+    # the CSV: each interval as its two ends, numbers at full precision (NaN, an empty cell, where n/a)
+    raw = frame.drop(columns=["mean 95% CI", "diff. 95% CI"])
+    for name, lo, hi, after in (("mean 95% CI", "mean_lo", "mean_hi", "mean"),
+                                ("diff. 95% CI", "diff_lo", "diff_hi", f"paired mean diff. to {ref}")):
+        at = raw.columns.get_loc(after) + 1
+        raw.insert(at, f"{name} high", f[hi].to_numpy(float))
+        raw.insert(at, f"{name} low", f[lo].to_numpy(float))
+    return Table(key, title, frame, note, raw)
 
 
 def fmt_interval(lo: float, hi: float) -> str:

@@ -128,7 +128,8 @@ class TerrainSpec(_Spec):
 
 class EnvironmentSpec(_Spec):
     extent: tuple[tuple[float, float], tuple[float, float]] = Field(
-        ((0.0, 100.0), (0.0, 100.0)), description="map extent [[x_min, x_max], [y_min, y_max]] in km (plots)")
+        ((0.0, 100.0), (0.0, 100.0)), description="map extent [[x_min, x_max], [y_min, y_max]] in km: the plots' frame; validation notes "
+        "obstacles that lie wholly off it")
     wind: WindSpec = Field(default_factory=WindSpec, description="wind field")
     zones: list[ZoneSpec] = Field(default_factory=list, description="spherical restricted zones")
     terrain: TerrainSpec = Field(default_factory=TerrainSpec, description="island terrain")
