@@ -257,6 +257,26 @@ def test_inline_tables_and_direct_validation():
         OffshoreUAV.resolve_params({"environment": env, "fleet": fleet})
 
 
+def test_a_goal_far_above_the_key_points_altitude_range_or_a_steep_straight_climb_is_noted(tmp_path):
+    # a goal at 50 km with key points capped at 6 km validated in silence; every run ended infeasible
+    env, fleet = _base()
+    assert not [n for n in _load(tmp_path, env, fleet).notes if "climb" in n]  # the paper's fleet climbs gently
+    fleet["uavs"] = fleet["uavs"][:1]  # alone: no partner's communication distance to keep
+    fleet["uavs"][0]["goal"][2] = 50
+    notes = [n for n in _load(tmp_path, env, fleet).notes if "climb" in n]
+    assert len(notes) == 1 and "fleet.uavs[0]" in notes[0], notes
+    assert "its goal at z = 50 km lies 44 km above the key points' altitude range [0.5, 6.0] km" in notes[0]
+    assert "above its limit of 45 deg" in notes[0] and "raise altitude's upper end to 50 km or more" in notes[0]
+    assert not [n for n in _load(tmp_path, env, fleet, extra=", altitude = [0.5, 55]").notes if "altitude range" in n]
+    # start and goal almost above each other: the straight line itself climbs too steeply
+    env, fleet = _base()
+    fleet["uavs"] = fleet["uavs"][:1]
+    u = fleet["uavs"][0]
+    u["goal"] = [u["start"][0] + 0.001, u["start"][1], u["start"][2] + 0.5]
+    notes = [n for n in _load(tmp_path, env, fleet).notes if "climb" in n]
+    assert len(notes) == 1 and "a straight climb of 90 deg, above its limit of 45 deg" in notes[0], notes
+
+
 def test_an_island_narrower_than_the_sample_spacing_is_noted(tmp_path):
     env, fleet = _base()
     exp = _load(tmp_path, env, fleet)

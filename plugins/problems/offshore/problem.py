@@ -234,6 +234,45 @@ def placement_notes(spec: EnvironmentSpec, fleet: Fleet, lateral_bound: float) -
     return notes
 
 
+def climb_notes(fleet: Fleet, altitude: Sequence[float], key_points: int) -> list[str]:
+    """Warnings: UAVs whose climb limit their start and goal, or the key points' altitude
+    range, make hard or impossible to keep.
+
+    The key points lie within ``altitude`` (world z), at x' fractions ``k / (K + 1)`` of the
+    start-goal distance ``L``: a start or goal outside that range is reached over the first
+    or last section, about ``L / (K + 1)`` along the line, whose climb is estimated as the
+    altitude gap over that length.  A start and goal whose straight line climbs above the limit
+    need a longer path.  Estimates (a path swinging sideways is longer), so notes, not refusals.
+    """
+    z_low, z_high = float(altitude[0]), float(altitude[1])
+    notes = []
+    for i, u in enumerate(fleet):
+        d = float(np.hypot(*(np.asarray(u.goal, float) - np.asarray(u.start, float))[:2]))
+        limit = float(np.rad2deg(u.max_climb))
+        rise = abs(float(u.goal[2]) - float(u.start[2]))
+        direct = float(np.rad2deg(np.arctan2(rise, d)))
+        said = False
+        for end, z in (("start", float(u.start[2])), ("goal", float(u.goal[2]))):
+            gap = max(z - z_high, z_low - z, 0.0)
+            section = d / (key_points + 1)
+            angle = float(np.rad2deg(np.arctan2(gap, section)))
+            if gap > 0.0 and angle > limit:
+                side = "above" if z > z_high else "below"
+                fix = (f"raise altitude's upper end to {z:g} km or more" if z > z_high
+                       else f"lower altitude's lower end to {max(z, 0.0):g} km or less")
+                notes.append(f"fleet.uavs[{i}] ({u.name}): its {end} at z = {z:g} km lies {gap:g} km {side} the key "
+                             f"points' altitude range {[z_low, z_high]} km, to be covered over the {section:.3g} km "
+                             f"of its {'first' if end == 'start' else 'last'} section: a climb of about {angle:.0f} "
+                             f"deg, above its limit of {limit:g} deg, so most paths break it; {fix}")
+                said = True
+        if not said and direct > limit:
+            notes.append(f"fleet.uavs[{i}] ({u.name}): its start and goal are {d:.3g} km apart with {rise:g} km of "
+                         f"altitude between them, a straight climb of {direct:.0f} deg, above its limit of "
+                         f"{limit:g} deg: only a path much longer than the straight line can keep it; check the "
+                         "start and goal")
+    return notes
+
+
 def window_notes(fleet: Fleet) -> list[str]:
     """Warnings: UAVs whose straight flight cannot meet the fleet's latest earliest arrival."""
     notes = []
@@ -445,14 +484,18 @@ class OffshoreUAV(Problem):
     @classmethod
     def notes(cls, resolved: Mapping[str, Any]) -> list[str]:
         """Validation warnings: arrival windows that need detours to intersect, islands that
-        path samples can step over, obstacles that cannot matter where they are."""
+        path samples can step over, obstacles that cannot matter where they are, climbs that
+        the starts, goals and key-point altitude range make hard to keep."""
         fleet = Fleet.from_spec(resolved["fleet"])
         env = EnvironmentSpec.model_validate(dict(resolved["environment"]))
         fields = cls.Params.model_fields
         samples = int(resolved.get("samples", fields["samples"].default))
-        z_low = float(resolved.get("altitude", fields["altitude"].default)[0])
+        altitude = resolved.get("altitude", fields["altitude"].default)
+        z_low = float(altitude[0])
         lateral = float(resolved.get("lateral_bound", fields["lateral_bound"].default))
-        return window_notes(fleet) + sampling_notes(env, fleet, samples, z_low) + placement_notes(env, fleet, lateral)
+        key_points = int(resolved.get("key_points", fields["key_points"].default))
+        return (window_notes(fleet) + sampling_notes(env, fleet, samples, z_low) + placement_notes(env, fleet, lateral)
+                + climb_notes(fleet, altitude, key_points))
 
     @classmethod
     def generate(cls, options: Mapping[str, Any]) -> dict[str, str]:
