@@ -378,3 +378,14 @@ def test_a_lateral_bound_far_wider_than_a_uavs_flight_is_noted():
     assert len(said) == 1 and said[0].startswith("fleet.uavs[0] (") and "start and goal are 0.224 km apart" in said[0]
     assert not [n for n in OffshoreUAV.notes(OffshoreUAV.resolve_params({"environment": env, "fleet": _base()[1]}))
                 if "lateral_bound" in n]
+
+
+def test_a_start_at_sea_level_over_an_open_sea_is_not_told_to_lower_a_peak():
+    from mtjo_bench.plugins.problems.offshore import OffshoreUAV
+
+    fleet = {"uavs": [{"name": "U", "start": [5, 5, 0], "goal": [50, 40, 3]}]}
+    with pytest.raises(ConfigError) as info:
+        OffshoreUAV.resolve_params({"environment": {}, "fleet": fleet})
+    msg = str(info.value)
+    assert "fleet.uavs[0].start = [5.0, 5.0, 0.0] is at or below the terrain" in msg
+    assert msg.endswith("raise z (with no terrain peak the surface is the sea at 0 km)") and "lower the" not in msg

@@ -623,3 +623,22 @@ def test_an_ablation_of_a_base_and_its_equal_evaluations_control_attributes_noth
     md = (tmp_path / "report" / "report.md").read_text(encoding="utf-8")
     said = "no variant adds a strategy to the ablation base TJO: nothing to attribute to a strategy"
     assert f"- control_only / sphere (ablation): {said}." in md and "one variant" not in md
+
+
+def test_the_path_section_of_an_open_sea_and_one_uav_says_what_is_there(tmp_path):
+    # the captions named terrain, zones and wind that the scenario lacked, and the path table spoke of the
+    # synchronized arrival of one UAV
+    raw = {**BASE, "name": "open", "runs": 2,
+           "problem": {"label": "solo", "name": "offshore_uav",
+                       "params": {"environment": {"extent": [[0, 60], [0, 60]]},
+                                  "fleet": {"uavs": [{"name": "Solo", "start": [5, 5, 2], "goal": [50, 40, 3]}]}}},
+           "algorithms": [{"label": "TJO", "optimizer": "tjo"}, {"label": "RS", "optimizer": "random_search"}]}
+    summary = run_experiment(resolve_experiment(raw, base_dir=SCENARIOS, host=HOST), tmp_path,
+                             executor=SerialExecutor(host=HOST))
+    assert summary.failed == 0
+    build_reports(tmp_path, ["full"], host=HOST)
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "*solo: open sea (no terrain, zones or wind), starts (^) and goals (*)*" in md
+    assert "best run's paths of each algorithm over the sea" in md and "restricted spheres" not in md
+    assert "*solo: best run's paths, top view" in md and "terrain contours" not in md
+    assert "synchronized-arrival rule" not in md and "one UAV: nothing to synchronize with" in md

@@ -738,8 +738,12 @@ class FullReport(Reporter):
 
     def _paths(self, doc: Document, exp: str, prob: str, pdata) -> None:
         env, fleet = pdata.environment, pdata.fleet
+        # the captions name what the scenario holds: an open sea without zones or wind says so
+        peaks, zones, wind = len(env.terrain.heights) > 0, len(env.zones) > 0, len(env.wind.vortices) > 0
+        held = [w for w, has in (("terrain", peaks), ("restricted zones", zones), ("wind field", wind)) if has]
         self._fig(doc, self._stem(exp, prob, "environment"),
-                  f"{prob}: terrain, restricted zones, wind field, starts (^) and goals (*)",
+                  f"{prob}: {', '.join(held) if held else 'open sea (no terrain, zones or wind)'}, starts (^) and "
+                  "goals (*)",
                   F.environment_figure, env, fleet)
         # a label without a feasible run is drawn with its best infeasible run, and says so in its panel
         bad = set(pdata.infeasible)
@@ -750,10 +754,13 @@ class FullReport(Reporter):
             return {(f"{lab} (infeasible)" if lab in bad else lab): v for lab, v in d.items()}
 
         self._fig(doc, self._stem(exp, prob, "paths_3d"),
-                  f"{prob}: best run's paths of each algorithm over the terrain, with the restricted spheres" + said,
+                  f"{prob}: best run's paths of each algorithm over the {'terrain' if peaks else 'sea'}"
+                  + (", with the restricted spheres" if zones else "") + said,
                   F.paths_3d_figure, env, marked(pdata.paths), fleet)
         self._fig(doc, self._stem(exp, prob, "paths_top"),
-                  f"{prob}: best run's paths, top view with terrain contours and zones" + said,
+                  f"{prob}: best run's paths, top view"
+                  + (f" with {' and '.join(w for w, has in (('terrain contours', peaks), ('zones', zones)) if has)}"
+                     if peaks or zones else "") + said,
                   F.top_view_figure, env, marked(pdata.paths), fleet)
         if pdata.distances:
             # the time axis places sample k at k / (M - 1) of the common arrival time, which a run

@@ -140,7 +140,11 @@ def path_table(summaries: Mapping[str, Mapping[str, Any]], key: str, title: str)
         rows.append({"No": name, "Result": "Path length (km)", **{lab: float(summaries[lab]["lengths"][i]) for lab in labels}})
         rows.append({"No": name, "Result": "Flight time (h)",
                      **{lab: float(summaries[lab]["arrival_time"]) if synced[lab] else np.nan for lab in labels}})
-    note = "Best run = the run with the lowest total cost (feasible runs first). Flight times are equal across UAVs by the synchronized-arrival rule."
+    note = "Best run = the run with the lowest total cost (feasible runs first)."
+    if len(names) > 1 and any(synced.values()):
+        note += " Flight times are equal across UAVs by the synchronized-arrival rule."
+    elif len(names) == 1:
+        note += " Flight time: the path length at the UAV's top speed (one UAV: nothing to synchronize with)."
     for lab in labels:
         feasible = bool(summaries[lab].get("feasible", True))
         if not feasible:

@@ -319,7 +319,9 @@ def check_scenario(env: Environment, fleet: Fleet) -> None:
                 height = f"{h:.3f}" if abs(h) < 1e6 else f"{h:.6g}"  # never a 300-digit number
                 raise ConfigError(
                     f"{field} = {p.tolist()} is at or below the terrain (height {height} km there); "
-                    f"its z must exceed {height} km: raise z or move the point or lower the terrain peak")
+                    f"its z must exceed {height} km: raise z"
+                    + (" or move the point or lower the terrain peak" if len(env.terrain.heights) else
+                       " (with no terrain peak the surface is the sea at 0 km)"))
             for j, z in enumerate(env.zones):
                 d = float(np.linalg.norm(p - z.centre))
                 if d < z.radius:
