@@ -15,6 +15,7 @@ from mtjo_bench.framework.registry import get_host
 from mtjo_bench.framework.loop import Budget, run_search
 from mtjo_bench.framework.runs import build_run, execute_run, expand_runs
 from mtjo_bench.plugins.optimizers.cmaes import CMAES
+from mtjo_bench.framework.problem import Evaluation, Problem
 
 FUNCTION, INSTANCE, DIM, POP, GENERATIONS, SIGMA0 = 10, 3, 5, 10, 60, 0.2
 BUDGET = POP * (1 + GENERATIONS)  # the initial sample plus 60 full generations
@@ -169,3 +170,30 @@ def test_cmaes_runs_in_one_dimension():
     assert all(r.status == "ok" for r in results), [r.error[-300:] for r in results]
     gaps = [r.agents[0]["fitness"] - r.agents[0]["optimum"] for r in results]
     assert all(r.evaluations == 1500 for r in results) and max(gaps) < 1e-8, gaps
+
+
+class _FarBox(Problem):
+    """sum |x - c| / 1e150 over a box of +-1e156 (finite everywhere), c = 3e155 in every coordinate."""
+
+    name = "far_box"
+
+    def __init__(self, dim: int) -> None:
+        self.dim = dim
+
+    def bounds(self, agent=0):
+        return np.full(self.dim, -1e156), np.full(self.dim, 1e156)
+
+    def evaluate(self, X, agent=0, team=None):
+        return Evaluation(np.abs(np.asarray(X) - 3e155).sum(axis=1) / 1e150, np.zeros(len(X)))
+
+
+@pytest.mark.parametrize("dim", [1, 2])
+def test_cmaes_searches_a_box_near_the_float_limit_in_unit_coordinates(dim):
+    # bounds of +-1e156: pycma's bound transform overflowed and every run failed on infinite candidates
+    problem = _FarBox(dim)
+    for seed in range(3):
+        out = run_search(problem, [CMAES(CMAES.Params())], [[]], Budget(evaluations=600), 10,
+                         [np.random.default_rng(seed)])
+        first = out.agents[0].history[0, 2]  # the initial population's best
+        x = out.agents[0].best_x
+        assert np.all(np.abs(x) <= 1e156) and out.agents[0].fitness < first * 1e-3, (first, out.agents[0].fitness)

@@ -13,6 +13,9 @@ The adapter only connects pycma's ``ask``/``tell`` to the framework's loop:
 * **x0** is the best row of the framework's uniform initial population (evaluated
   and counted like every other optimizer's); **sigma0** is ``sigma0`` times the box
   span, per coordinate (pycma's ``CMA_stds``).
+* **huge boxes**: where a bound or the span exceeds 1e100 in size, pycma searches the
+  unit box, ``(x - lower) / span`` (the same search in exact arithmetic: ``CMA_stds`` is
+  the span): its bound transform squares distances, which overflowed at 1e156.
 * **bounds**: pycma's own ``BoundTransform`` (its default bound handler), not the
   framework's repair.  ``ask`` then returns points already inside the box, so the
   framework's repair never moves them and CMA-ES updates from exactly the points
@@ -97,10 +100,12 @@ class CMAES(Optimizer):
         import cma
 
         p: CMAESParams = self.params
-        opts = cma_options(state.rng, state.lower, state.upper, state.n)
+        lower, upper = _frame(state)
+        opts = cma_options(state.rng, lower, upper, state.n)
         if ranks:  # told values are ranks: function-value criteria would fire on their flat best
             opts.update(tolfun=0.0, tolfunhist=0.0, tolstagnation=math.inf)
-        return cma.CMAEvolutionStrategy(x0.tolist(), cma_sigma0(p.sigma0, state.lower, state.upper), opts)
+        x0 = (x0 - state.lower) / state.span if _unit(state) else x0
+        return cma.CMAEvolutionStrategy(x0.tolist(), cma_sigma0(p.sigma0, lower, upper), opts)
 
     def setup(self, state, ctx) -> None:
         if state.n < 2:
@@ -116,11 +121,31 @@ class CMAES(Optimizer):
             x0 = state.lower + state.rng.random(state.d) * state.span
             es = state.memory["cmaes"] = self._start(state, x0, state.memory["cmaes_ranks"])
             state.memory["cmaes_restarts"] += 1
-        X = np.asarray(es.ask(), dtype=float)
+        asked = np.asarray(es.ask(), dtype=float)
+        # in unit coordinates (bounds near the float limit) the points are mapped back, kept inside the box
+        X = np.clip(state.lower + asked * state.span, state.lower, state.upper) if _unit(state) else asked
         out = ctx.evaluate(X)
         if out.evaluated.all():
-            es.tell(list(X), told_values(out.fitness, out.violation, ctx.comparison, state.memory["cmaes_ranks"]).tolist())
+            es.tell(list(asked), told_values(out.fitness, out.violation, ctx.comparison,
+                                             state.memory["cmaes_ranks"]).tolist())
         return out
+
+
+#: bounds beyond this magnitude (or a span beyond it) are searched in unit coordinates: pycma's bound
+#: transform squares distances to the bounds, which overflowed at 1e156 and gave infinite candidates
+UNIT_BEYOND = 1e100
+
+
+def _unit(state) -> bool:
+    """Whether pycma runs on ``(x - lower) / span`` in [0, 1] (bounds near the float limit) instead of x."""
+    return bool(max(np.max(np.abs(state.lower)), np.max(np.abs(state.upper)), np.max(state.span)) > UNIT_BEYOND)
+
+
+def _frame(state) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds pycma sees: the box itself, or [0, 1] per coordinate under :func:`_unit`."""
+    if _unit(state):
+        return np.zeros(state.d), np.ones(state.d)
+    return state.lower, state.upper
 
 
 def _rule_name(comparison) -> str:
