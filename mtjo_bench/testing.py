@@ -430,7 +430,12 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
             _expect(not np.any(ev.fitness == -np.inf), f"agent {a}: a fitness of -inf (it would win every comparison); "
                                                        "bound the objective below")
             unscorable += int(np.sum(ev.fitness == np.inf))
-        # Evaluation reads NaN as +inf: said as a count, since a random sample may well hold unscorable rows
+        # Evaluation reads NaN as +inf: said as a count, since a random sample may well hold unscorable rows;
+        # all of them is no ranking at all (every search starts blind), most likely a bug (NaN everywhere)
+        _expect(unscorable < 50 * len(agents),
+                f"every one of the {50 * len(agents)} random rows is unscorable (+inf, or NaN, which counts as "
+                "+inf): no comparison can rank them, so every search would start blind; return a finite value "
+                "(a penalty) for a row that can be scored, or give initial_population() points that can")
         return (f"violations >= 0, no -inf fitness; {unscorable} of {50 * len(agents)} random rows unscorable "
                 "(+inf, NaN included)")
 

@@ -123,6 +123,13 @@ class _MinusInf(_Unvectorized):
         return Evaluation(np.where(np.asarray(X)[:, 0] < 0, -np.inf, f), np.zeros(len(f)))
 
 
+class _AllNaN(_Unvectorized):
+    name = "all_nan"
+
+    def evaluate(self, X, agent=0, team=None):
+        return Evaluation(np.full(len(X), np.nan), np.zeros(len(X)))
+
+
 class _HalfNaN(_Unvectorized):
     name = "half_nan"
 
@@ -248,7 +255,7 @@ class _Plugin:
 
     @hookimpl
     def mtjo_register_problems(self, registry):
-        for cls in (_Unvectorized, _NegativeViolation, _Described, _MinusInf, _HalfNaN, _WrongOptimum,
+        for cls in (_Unvectorized, _NegativeViolation, _Described, _MinusInf, _HalfNaN, _AllNaN, _WrongOptimum,
                     _ConstrainedWrongOptimum):
             registry.add(cls)
 
@@ -325,6 +332,9 @@ def test_minus_inf_fails_the_comparison_check_and_unscorable_rows_are_counted(ho
     assert not verdicts["comparison"].passed and "a fitness of -inf" in verdicts["comparison"].detail
     nan = {r.check: r for r in check_problem("half_nan", host=host)}["comparison"]
     assert nan.passed and nan.detail.endswith("25 of 50 random rows unscorable (+inf, NaN included)"), nan.detail
+    # NaN on every row passed all checks ("50 of 50 random rows unscorable"); its runs were stored as ok
+    blind = {r.check: r for r in check_problem("all_nan", host=host)}["comparison"]
+    assert not blind.passed and "every one of the 50 random rows is unscorable" in blind.detail, blind.detail
 
 
 def test_a_problem_whose_optimum_is_above_what_it_scores_fails_the_optimum_check(host, monkeypatch):
