@@ -212,6 +212,32 @@ def test_top_view_titles_and_legend_stay_inside_a_figure_of_any_view_shape(exten
         assert fig.legends[0].get_window_extent(r).y0 >= 0
 
 
+def test_a_strait_is_drawn_not_to_scale_and_says_so_and_a_square_sea_to_scale():
+    # a 500 x 20 km strait at equal scale was a 0.2 in strip in each top-view panel and the environment figure
+    from mtjo_bench.plugins.problems.offshore.environment import Environment
+
+    for extent, scaled in (([[0, 500], [0, 20]], False), ([[0, 100], [0, 100]], True), ([[0, 100], [0, 30]], True)):
+        env = Environment.from_spec({"extent": extent})
+        (x0, x1), (y0, y1) = extent
+        paths = {"A": [np.array([[x0 + 2, y0 + 2, 1.0], [x1 - 2, y1 - 2, 1.0]])]}
+        for fig in (F.top_view_figure(env, paths), F.environment_figure(env)):
+            maps = [ax for ax in fig.axes if ax.get_visible() and ax.get_xlabel().startswith("x")]
+            assert maps and all((ax.get_aspect() == 1.0) == scaled for ax in maps), (extent, [ax.get_aspect() for ax in maps])
+            assert all(ax.get_title().endswith("(axes not to scale)") != scaled for ax in maps)
+
+
+def test_labels_of_concentric_zones_do_not_print_over_each_other():
+    from mtjo_bench.plugins.problems.offshore.environment import Environment
+
+    env = Environment.from_spec({"extent": [[0, 100], [0, 100]], "zones": [
+        {"centre": [45, 20, 0], "radius": 3, "risk": 7}, {"centre": [45, 20, 0], "radius": 2, "risk": 20},
+        {"centre": [80, 80, 0], "radius": 5, "risk": 1}]})
+    fig = F.environment_figure(env)
+    spots = [t.get_position() for t in fig.axes[0].texts if t.get_text().startswith("R")]
+    assert len(spots) == 3 and spots[2] == (80.0, 80.0)  # a label alone stays at its centre
+    assert spots[0] == (45.0, 20.0) and spots[1][0] == 45.0 and spots[1][1] > 20.0 + 0.05 * 100
+
+
 def test_the_environment_figure_of_an_open_sea_without_zones_says_so():
     from mtjo_bench.plugins.problems.offshore.environment import Environment
 

@@ -583,11 +583,22 @@ def _grid(environment, n: int = 80, fleet=None, paths=None) -> tuple[np.ndarray,
 
 def _zones_top(ax, environment) -> None:
     t = np.linspace(0, 2 * np.pi, 90)
+    placed: list[tuple[float, float]] = []  # label positions so far
+    # a label is about 6 % of the view across: one nearer an earlier label than that would print over it
+    near = 0.06 * max(float(np.ptp(ax.get_xlim())), float(np.ptp(ax.get_ylim())), 1e-12)
     for j, z in enumerate(environment.zones):
         c = np.asarray(z.centre, dtype=float)
         ax.fill(c[0] + z.radius * np.cos(t), c[1] + z.radius * np.sin(t), color="red", alpha=0.12 + 0.05 * min(z.risk, 10) / 10)
         ax.plot(c[0] + z.radius * np.cos(t), c[1] + z.radius * np.sin(t), color="red", lw=0.8)
-        ax.text(c[0], c[1], f"R{j + 1}\nrisk {z.risk:.3g}", ha="center", va="center", fontsize=7, color="darkred")
+        # a label is placed at its zone's centre, or, where an earlier label sits near it (concentric or
+        # nearly concentric zones printed one over the other), moved up until it is clear of the others
+        x, y = float(c[0]), float(c[1])
+        for _ in range(len(placed)):
+            if not any(np.hypot(x - px, y - py) < near for px, py in placed):
+                break
+            y += near
+        placed.append((x, y))
+        ax.text(x, y, f"R{j + 1}\nrisk {z.risk:.3g}", ha="center", va="center", fontsize=7, color="darkred")
 
 
 def _names(fleet, n: int) -> list[str]:
@@ -612,8 +623,24 @@ def _ends_top(ax, fleet) -> None:
         return
     for i, u in enumerate(fleet):
         s, g = np.asarray(u.start, float), np.asarray(u.goal, float)
+        # a white halo under each marker: the first UAV's blue is the terrain colour map's sea
+        ax.plot(s[0], s[1], "^", color="white", ms=12, mec="white")
+        ax.plot(g[0], g[1], "*", color="white", ms=16, mec="white")
         ax.plot(s[0], s[1], "^", color=_colour(i), ms=8, mec="black")
         ax.plot(g[0], g[1], "*", color=_colour(i), ms=11, mec="black")
+
+
+#: a top view whose height-to-width ratio lies outside [1 / ASPECT_LIMIT, ASPECT_LIMIT] is drawn
+#: with unequal axis scales (its panels said so): at equal scale a 500 x 20 km strait was a 0.2 in strip
+ASPECT_LIMIT = 4.0
+
+
+def _scaled(ax, ratio: float) -> None:
+    """Equal axis scales, unless the view ``ratio`` (height / width) is too far from square."""
+    if 1.0 / ASPECT_LIMIT <= ratio <= ASPECT_LIMIT:
+        ax.set_aspect("equal")
+    else:
+        ax.set_title(ax.get_title() + " (axes not to scale)", fontsize=ax.title.get_fontsize())
 
 
 def environment_figure(environment, fleet=None, altitude: float | None = None, title: str = "") -> Figure:
@@ -621,6 +648,7 @@ def environment_figure(environment, fleet=None, altitude: float | None = None, t
     ``altitude`` (default: mid height of the terrain + 1 km), restricted zones (top view)."""
     X, Y, Z = _grid(environment, 90, fleet)
     z = float(altitude) if altitude is not None else float(Z.max() / 2 + 1.0)
+    ratio = float(np.ptp(Y)) / max(float(np.ptp(X)), 1e-12)
     fig = Figure(figsize=(11, 4.6), layout="constrained")
     ax1, ax2 = fig.subplots(1, 2)
     flat = float(np.ptp(Z)) <= 1e-9 * max(1.0, abs(float(Z.max())))
@@ -652,7 +680,7 @@ def environment_figure(environment, fleet=None, altitude: float | None = None, t
         ax2.set_title(f"wind field at z = {z:.1f} km: calm")
     _zones_top(ax2, environment)
     for ax in (ax1, ax2):
-        ax.set_aspect("equal")
+        _scaled(ax, ratio)
         ax.set_xlabel("x (km)")
         ax.set_ylabel("y (km)")
     if title:
@@ -720,7 +748,7 @@ def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
     # view keeps 4.0 in), else the layout fitted a wide view by pushing the titles out of the figure
     ratio = float(np.ptp(Y)) / max(float(np.ptp(X)), 1e-12)
     # about 1.2 in of title, ticks and labels beside the map, whose height follows the view (4.0 in square)
-    fig, rows, cols = _panel_grid(len(paths), 4.4, 1.2 + 2.8 * min(max(ratio, 0.25), 4.0))
+    fig, rows, cols = _panel_grid(len(paths), 4.4, 1.2 + 2.8 * min(max(ratio, 1.0 / ASPECT_LIMIT), ASPECT_LIMIT))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
     names = _names(fleet, max(len(ps) for ps in paths.values()))
     for ax, (label, ps) in zip(axes, paths.items()):
@@ -733,8 +761,8 @@ def top_view_figure(environment, paths: Mapping[str, Sequence[np.ndarray]], flee
         for i, p in enumerate(ps):
             p = np.asarray(p, float)
             ax.plot(p[:, 0], p[:, 1], color=_colour(i), ls=_dashes(i), lw=1.8, label=names[i])
-        ax.set_aspect("equal")
         ax.set_title(label, fontsize=9)
+        _scaled(ax, ratio)
         ax.set_xlabel("x (km)", fontsize=8)
         ax.set_ylabel("y (km)", fontsize=8)
     _legend(fig, axes[0], len(next(iter(paths.values()))))

@@ -739,7 +739,9 @@ class FullReport(Reporter):
     def _paths(self, doc: Document, exp: str, prob: str, pdata) -> None:
         env, fleet = pdata.environment, pdata.fleet
         # the captions name what the scenario holds: an open sea without zones or wind says so
-        peaks, zones, wind = len(env.terrain.heights) > 0, len(env.zones) > 0, len(env.wind.vortices) > 0
+        # (an environment the path data does not carry is taken to hold all three)
+        peaks, zones, wind = ((True, True, True) if env is None else
+                              (len(env.terrain.heights) > 0, len(env.zones) > 0, len(env.wind.vortices) > 0))
         held = [w for w, has in (("terrain", peaks), ("restricted zones", zones), ("wind field", wind)) if has]
         self._fig(doc, self._stem(exp, prob, "environment"),
                   f"{prob}: {', '.join(held) if held else 'open sea (no terrain, zones or wind)'}, starts (^) and "
