@@ -185,6 +185,13 @@ def _run(make: Callable[[], tuple[Any, list[Any]]], problem: Problem, budget: Bu
                       comparison=comparison)
 
 
+def _blind(ev: Evaluation) -> bool:
+    """Whether no comparison rule can rank the rows of ``ev``: every fitness +inf (NaN included) and every
+    violation the same."""
+    v = np.asarray(ev.violation, dtype=float)
+    return bool(len(ev) and np.all(ev.fitness == np.inf) and np.all(v == v[0]))
+
+
 def _lex_not_worse(hist_v: np.ndarray, hist_f: np.ndarray) -> bool:
     for i in range(1, len(hist_f)):
         if hist_v[i] > hist_v[i - 1] or (hist_v[i] == hist_v[i - 1] and hist_f[i] > hist_f[i - 1]):
@@ -430,12 +437,17 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
             _expect(not np.any(ev.fitness == -np.inf), f"agent {a}: a fitness of -inf (it would win every comparison); "
                                                        "bound the objective below")
             unscorable += int(np.sum(ev.fitness == np.inf))
-        # Evaluation reads NaN as +inf: said as a count, since a random sample may well hold unscorable rows;
-        # all of them is no ranking at all (every search starts blind), most likely a bug (NaN everywhere)
-        _expect(unscorable < 50 * len(agents),
-                f"every one of the {50 * len(agents)} random rows is unscorable (+inf, or NaN, which counts as "
-                "+inf): no comparison can rank them, so every search would start blind; return a finite value "
-                "(a penalty) for a row that can be scored, or give initial_population() points that can")
+            # Evaluation reads NaN as +inf: a random sample may well hold unscorable rows (said as a count), but
+            # rows that every rule ties (fitness +inf and one violation for all) leave a search blind, most likely
+            # a bug (NaN everywhere); a death penalty with distinct violations is ranked by them, and an
+            # initial_population() of scorable points gives a search its start
+            if _blind(ev):
+                start = problem.initial_population(50, a, np.random.default_rng(5))
+                _expect(start is not None and not _blind(problem.evaluate(np.asarray(start, dtype=float), a, team())),
+                        f"agent {a}: every one of 50 random rows is unscorable (+inf, or NaN, which counts as +inf) "
+                        "with the same violation: no comparison rule can rank them, so every search would start "
+                        "blind; return a finite value (a penalty) or violations that tell the rows apart, or give "
+                        "initial_population() points that can be scored")
         return (f"violations >= 0, no -inf fitness; {unscorable} of {50 * len(agents)} random rows unscorable "
                 "(+inf, NaN included)")
 
@@ -480,6 +492,7 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
         if not known:
             return "no known optimum (optimum() is None): nothing to check"
         opt, _ = _instances(host, "pso")
+        tjo, _ = _instances(host, "tjo")
         found = []
         for a, f_opt in known:
             _expect(np.isfinite(f_opt), f"agent {a}: optimum() = {f_opt}; a known optimum is a finite value")
@@ -490,14 +503,16 @@ def check_problem(name: str, params: Mapping[str, Any] | None = None,
                 # a short search gets closer than a sample; under the feasibility-first rule, so that on a
                 # problem whose fitness leaves the violation out it seeks feasible points (under the fitness
                 # rule it would end infeasible there and find nothing to compare); the trace holds the best
-                # feasible value of every point it evaluated, the final best or not
-                out = run_search(problem, [opt], [[]], Budget(evaluations=1000), 20, [np.random.default_rng(3)],
-                                 comparison="feasibility_first")
-                best = out.agents[0]
-                if best.violation == 0:
-                    values.append(best.fitness)
-                if best.trace is not None and len(best.trace):
-                    values.append(float(best.trace[-1, 1]))
+                # feasible value of every point it evaluated, the final best or not.  Two searches of different
+                # kinds from two seeds each: one short search alone often stalls on a constrained problem
+                for search, seed in ((opt, 3), (opt, 4), (tjo, 3), (tjo, 4)):
+                    out = run_search(problem, [search], [[]], Budget(evaluations=1000), 20,
+                                     [np.random.default_rng(seed)], comparison="feasibility_first")
+                    best = out.agents[0]
+                    if best.violation == 0:
+                        values.append(best.fitness)
+                    if best.trace is not None and len(best.trace):
+                        values.append(float(best.trace[-1, 1]))
             low = min(values, default=np.inf)
             _expect(not below_optimum(low, f_opt),
                     f"agent {a}: optimum() = {f_opt:g}, but a feasible point scores {low:g}, below it; optimum() "

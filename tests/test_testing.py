@@ -130,6 +130,28 @@ class _AllNaN(_Unvectorized):
         return Evaluation(np.full(len(X), np.nan), np.zeros(len(X)))
 
 
+class _DeathPenalty(_Unvectorized):
+    """+inf wherever infeasible (sum(x) < 1.9 on [-1, 1]^2: almost every random row), its violation apart."""
+    name = "death_penalty"
+
+    def evaluate(self, X, agent=0, team=None):
+        v = np.maximum(1.9 - np.asarray(X).sum(axis=1), 0.0)
+        return Evaluation(np.where(v > 0, np.inf, np.sum(np.asarray(X) ** 2, axis=1)), v)
+
+
+class _Pocket(_AllNaN):
+    """NaN everywhere but in a small pocket round the origin, where initial_population() starts."""
+    name = "pocket"
+
+    def evaluate(self, X, agent=0, team=None):
+        X = np.asarray(X)
+        r = np.sum(X ** 2, axis=1)
+        return Evaluation(np.where(r < 1e-4, r, np.nan), np.zeros(len(X)))
+
+    def initial_population(self, n, agent, rng):
+        return rng.uniform(-1e-3, 1e-3, (n, self.params.dim))
+
+
 class _HalfNaN(_Unvectorized):
     name = "half_nan"
 
@@ -255,7 +277,8 @@ class _Plugin:
 
     @hookimpl
     def mtjo_register_problems(self, registry):
-        for cls in (_Unvectorized, _NegativeViolation, _Described, _MinusInf, _HalfNaN, _AllNaN, _WrongOptimum,
+        for cls in (_Unvectorized, _NegativeViolation, _Described, _MinusInf, _HalfNaN, _AllNaN, _DeathPenalty, _Pocket,
+                    _WrongOptimum,
                     _ConstrainedWrongOptimum):
             registry.add(cls)
 
@@ -334,7 +357,12 @@ def test_minus_inf_fails_the_comparison_check_and_unscorable_rows_are_counted(ho
     assert nan.passed and nan.detail.endswith("25 of 50 random rows unscorable (+inf, NaN included)"), nan.detail
     # NaN on every row passed all checks ("50 of 50 random rows unscorable"); its runs were stored as ok
     blind = {r.check: r for r in check_problem("all_nan", host=host)}["comparison"]
-    assert not blind.passed and "every one of the 50 random rows is unscorable" in blind.detail, blind.detail
+    assert not blind.passed and "every one of 50 random rows is unscorable" in blind.detail, blind.detail
+    # a death penalty is ranked by its violations, and a problem scorable where initial_population() starts
+    # has a start: both pass (they failed, "no comparison can rank them")
+    for name in ("death_penalty", "pocket"):
+        res = {r.check: r for r in check_problem(name, host=host)}["comparison"]
+        assert res.passed and "of 50 random rows unscorable" in res.detail, (name, res.detail)
 
 
 def test_a_problem_whose_optimum_is_above_what_it_scores_fails_the_optimum_check(host, monkeypatch):

@@ -8,4 +8,4 @@ def test_gaussian_es_keeps_the_framework_contract():
 
 
 def test_spring_design_keeps_the_framework_contract():
-    assert_plugin("spring_design")  # bounds, shapes, determinism, violations >= 0, counting, storable
+    assert_plugin("spring_design")  # bounds, shapes, determinism, violations >= 0, some random row scorable, counting, storable, optimum
