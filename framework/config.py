@@ -909,23 +909,37 @@ def _resolve_problems(exp: ExperimentFile, source: str, base_dir: Path, host: Pl
     entries = [exp.problem] if exp.problem is not None else list(exp.problems or [])
     prefix = (lambda i: "problem") if exp.problem is not None else (lambda i: f"problems[{i}]")
     out: list[ProblemSetup] = []
+    errors: list[str] = []  # each entry's first error, every entry's said at once
     for i, pe in enumerate(entries):
-        if pe.name not in host.problems:
-            raise ConfigError(f"{source}: {prefix(i)}.name: {host.problems.unknown_message(pe.name)}")
-        cls = host.problems.get(pe.name).obj
-        for suffix, raw in _expand_problem(source, f"{prefix(i)}.params", cls, pe.params):
-            try:
-                params = cls.resolve_params(raw, base_dir)
-            except ValidationError as e:
-                raise ConfigError(format_validation_error(source, f"{prefix(i)}.params", e, cls.Params)) from None
-            except MtjoError as e:
-                raise ConfigError(f"{source}: {prefix(i)}.params: {e}") from None
-            refuse_invalid_defaults(source, f"{prefix(i)}.params", cls.Params, raw)
-            out.append(ProblemSetup(label=(pe.label or pe.name) + suffix, name=pe.name, params=params,
-                                    plugins=plugin_versions([host.problems.get(pe.name)])))
+        try:
+            out += _resolve_problem(source, prefix(i), pe, base_dir, host)
+        except ConfigError as e:
+            errors.append(str(e))
+    if errors:
+        raise ConfigError("\n".join(errors))
     plabels = [p.label for p in out]
     if len(set(plabels)) != len(plabels):
         raise ConfigError(f"{source}: problems: give each problem a unique label (labels: {plabels})")
+    return out
+
+
+def _resolve_problem(source: str, where: str, pe: Any, base_dir: Path, host: PluginHost) -> list[ProblemSetup]:
+    """The problems of one ``[problem]`` / ``[[problems]]`` entry ``pe`` (one per combination of
+    its listed parameters), or the first error among them."""
+    if pe.name not in host.problems:
+        raise ConfigError(f"{source}: {where}.name: {host.problems.unknown_message(pe.name)}")
+    cls = host.problems.get(pe.name).obj
+    out = []
+    for suffix, raw in _expand_problem(source, f"{where}.params", cls, pe.params):
+        try:
+            params = cls.resolve_params(raw, base_dir)
+        except ValidationError as e:
+            raise ConfigError(format_validation_error(source, f"{where}.params", e, cls.Params)) from None
+        except MtjoError as e:
+            raise ConfigError(f"{source}: {where}.params: {e}") from None
+        refuse_invalid_defaults(source, f"{where}.params", cls.Params, raw)
+        out.append(ProblemSetup(label=(pe.label or pe.name) + suffix, name=pe.name, params=params,
+                                plugins=plugin_versions([host.problems.get(pe.name)])))
     return out
 
 

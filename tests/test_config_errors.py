@@ -884,3 +884,8 @@ def test_errors_in_the_problem_and_in_several_algorithms_are_said_at_once():
     assert lines[0].startswith("exp.toml: problem.params.dim: ")
     assert lines[1].startswith("exp.toml: algorithms[0].params") and "nope" in lines[1]
     assert lines[2].startswith("exp.toml: algorithms[1].optimizer: unknown optimizer 'tj0'")
+    # two bad problems: both said (the second was found only once the first was fixed)
+    raw.pop("problem", None)
+    raw["problems"] = [{"name": "sphere", "params": {"dim": "x"}}, {"name": "rastrigin", "params": {"dim": "y"}}]
+    lines = _err(raw).splitlines()
+    assert [line.split(":")[1].strip() for line in lines[:2]] == ["problems[0].params.dim", "problems[1].params.dim"], lines
