@@ -100,6 +100,18 @@ def overflow_scale(*samples: np.ndarray) -> float:
     return big if big > 1e150 else 1.0
 
 
+def median_of(values) -> float:
+    """``np.median`` of ``values`` (inf counts as a value, NaN none), computed on the values over
+    :func:`overflow_scale` of the finite ones and scaled back: the two middle values of 6e307 and
+    1.2e308 averaged to inf.  NaN for no value."""
+    v = np.asarray(values, dtype=float).ravel()
+    v = v[~np.isnan(v)]
+    if not v.size:
+        return float("nan")
+    k = overflow_scale(v[np.isfinite(v)])
+    return float(np.median(v / k)) * k if k != 1.0 else float(np.median(v))
+
+
 def finite_mean_std(values) -> tuple[float, float]:
     """Mean and sample standard deviation (``ddof=1``) of the finite entries of ``values``.
 
@@ -127,7 +139,7 @@ def _finite_stats(values: pd.Series) -> dict[str, float | int]:
         "mean": mean,
         "std": std,
         "min": float(fin.min()) if fin.size else nan,
-        "median": float(np.median(fin)) if fin.size else nan,
+        "median": median_of(fin),
         "max": float(fin.max()) if fin.size else nan,
     }
 
@@ -435,10 +447,11 @@ def holm_floor(tests: int, most_pairs: int) -> float:
 
 
 def ranksum_floor(tests: int, sizes: Sequence[tuple[int, int]]) -> float:
-    """The smallest p Holm's correction can give a family of ``tests`` rank-sum tests of samples of
-    ``sizes`` (runs of the reference, runs of the other): ``tests`` times the smallest p of
-    :func:`rank_sum_test` on two samples wholly apart, for the sizes that reach the lowest (two
-    samples of 2 runs: 1/3; Holm over two tests: 2/3), at most 1; 1 without a test."""
+    """The smallest p Holm's correction can give a family of ``tests`` rank-sum tests of untied
+    samples of ``sizes`` (runs of the reference, runs of the other): ``tests`` times the smallest p
+    of :func:`rank_sum_test` on two samples wholly apart, for the sizes that reach the lowest (two
+    samples of 2 runs: 1/3; Holm over two tests: 2/3), at most 1; 1 without a test.  Samples with
+    ties take the normal approximation, which can go below it (``wilcoxon_table`` then claims none)."""
     lows = [rank_sum_test(np.arange(n1, dtype=float), np.arange(n1, n1 + n2, dtype=float))
             for n1, n2 in set(sizes) if n1 and n2]
     return min(1.0, tests * min(lows)) if lows else 1.0
@@ -507,17 +520,19 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
         case_rows = []
         sides = []  # per row: the side the pairs favour, and A12 over all runs (the rank-sum test's)
         run_counts = []  # per row: the finished runs of the reference and of the other (the rank-sum test's)
+        tied = []  # per row: whether its two samples hold equal values (the rank-sum p is then not the exact one)
         for other in labels:
             if other == ref:
                 continue
             xa = grp.loc[grp["label"] == ref, "total"].to_numpy(float)
             ya = grp.loc[grp["label"] == other, "total"].to_numpy(float)
             run_counts.append((xa.size, ya.size))
+            tied.append(np.unique(np.concatenate([xa, ya])).size < xa.size + ya.size)
             if ya.size == 0:  # every run of it failed: listed, never tested, not in Holm's family
                 case_rows.append({
                     "experiment": exp, "problem": prob, "reference": ref, "other": other, "n_pairs": 0,
                     "zeros": 0, "dropped": int(case.loc[case["label"].isin([ref, other]), "run"].nunique()),
-                    "ref_median": float(np.median(xa)), "other_median": float("nan"), "T_plus": float("nan"),
+                    "ref_median": median_of(xa), "other_median": float("nan"), "T_plus": float("nan"),
                     "p": float("nan"), "method": "", "a12": float("nan"), "magnitude": "n/a",
                     "p_ranksum": float("nan"), "reference_note": why,
                 })
@@ -532,7 +547,7 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
             case_rows.append({
                 "experiment": exp, "problem": prob, "reference": ref, "other": other,
                 "n_pairs": res.n, "zeros": res.zeros, "dropped": dropped,
-                "ref_median": float(np.median(xa)), "other_median": float(np.median(ya)),
+                "ref_median": median_of(xa), "other_median": median_of(ya),
                 "T_plus": res.statistic, "p": res.pvalue, "method": res.method, "a12": a,
                 "magnitude": a12_magnitude(a), "p_ranksum": rs, "reference_note": why,
             })
@@ -542,7 +557,10 @@ def wilcoxon_table(runs: pd.DataFrame, reference: str | None = None, alpha: floa
         tested = [r for r, side in zip(case_rows, sides) if side is not None]
         most = max((r["n_pairs"] for r in tested), default=0)
         floor = holm_floor(len(tested), most)
-        floor_rs = ranksum_floor(len(tested), [sizes for sizes, side in zip(run_counts, sides) if side is not None])
+        # the floor holds for the exact distribution of untied samples: with ties (infinite totals, a shared
+        # optimum) SciPy's tie-corrected normal approximation can go lower, and no floor is claimed
+        floor_rs = (0.0 if any(t for t, side in zip(tied, sides) if side is not None) else
+                    ranksum_floor(len(tested), [sizes for sizes, side in zip(run_counts, sides) if side is not None]))
         for r, ph, phr, side in zip(case_rows, adj, adj_rs, sides):
             r["p_holm"] = float(ph)
             r["p_ranksum_holm"] = float(phr)

@@ -136,7 +136,7 @@ def test_the_mean_headline_names_no_winner_where_rows_tie_and_counts_failures_as
     rep._best_mean_headline("e", summary)
     (line,) = rep.headlines
     # flat: every row alike; needle: B's 9 failed runs weigh more than A's one infinite run
-    assert line.endswith("A in 1 of 2 (needle); tied in 1 of 2 (flat).") and "not a test" in line, line
+    assert line.endswith("A in 1 of 2 (needle); tied in 1 of 2 (flat: A, B).") and "not a test" in line, line
     assert line.startswith("e: fewest infinite or failed runs, then lowest mean total cost")
     # means that differ in the tenth digit print alike (18.0718): a tie, not a leader the tables cannot show
     rep.headlines = []
@@ -144,7 +144,7 @@ def test_the_mean_headline_names_no_winner_where_rows_tie_and_counts_failures_as
                           "mean": [18.0718030994991, 18.0718031001196, 18.0718030994991 + 1e-9],
                           "infinite": [0, 0, 0], "failed": [0, 0, 0], "runs": [5, 5, 5], "feasible": [5, 5, 5]})
     rep._best_mean_headline("e", close)
-    assert rep.headlines[0].endswith("tied in 1 of 1 (p)."), rep.headlines
+    assert rep.headlines[0].endswith("tied in 1 of 1 (p: A, B, C)."), rep.headlines
 
 
 def test_settings_whose_means_print_alike_lead_together():
@@ -641,4 +641,5 @@ def test_the_path_section_of_an_open_sea_and_one_uav_says_what_is_there(tmp_path
     assert "*solo: open sea (no terrain, zones or wind), starts (^) and goals (*)*" in md
     assert "best run's paths of each algorithm over the sea" in md and "restricted spheres" not in md
     assert "*solo: best run's paths, top view" in md and "terrain contours" not in md
-    assert "synchronized-arrival rule" not in md and "one UAV: nothing to synchronize with" in md
+    assert "synchronized" not in md and "one UAV: nothing to synchronize with" in md
+    assert "solo: path length and flight time of the best run" in md

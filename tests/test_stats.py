@@ -179,7 +179,7 @@ def test_wilcoxon_table_flags_where_signed_rank_and_rank_sum_disagree():
 def test_an_outcome_the_pairs_cannot_reach_is_too_few_pairs_not_no_difference(n, outcome, ranksum):
     # B lower in every pair: the exact p is 2 / 2^n (0.0625 at 5 pairs, 0.03125 at 6); the rank-sum test of
     # 3 runs against 3 cannot go below 2 / C(6, 3) = 0.1 (it said "not significant"), of 5 against 5 it can
-    runs = _runs({"A": [float(v) + 1.0 for v in range(n)], "B": [float(v) for v in range(n)]})
+    runs = _runs({"A": [float(v) + 1.5 for v in range(n)], "B": [float(v) for v in range(n)]})  # no ties
     w = stats.wilcoxon_table(runs, "A", alpha=0.05).iloc[0]
     assert w["p"] == pytest.approx(2 / 2 ** n) and w["outcome"] == outcome
     if outcome == "too few pairs":  # neither test finds anything: they do not disagree
@@ -196,6 +196,11 @@ def test_the_rank_sum_floor_is_the_smallest_exact_p_times_the_family():
     # two runs each, the reference lower in both: significant by neither test, and said so
     w = stats.wilcoxon_table(_runs({"A": [0.0, 1.0], "B": [5.0, 6.0], "C": [7.0, 8.0]}), "A", alpha=0.05)
     assert set(w["outcome"]) == {"too few pairs"} and set(w["ranksum_outcome"]) == {"too few runs"}
+    # ties (infinite totals): the tie-corrected p is no exact p and can go below the floor, so no floor is
+    # claimed (B was "better" beside C's "too few runs" in one family)
+    w = stats.wilcoxon_table(_runs({"A": [1., 2., 3., 4.], "B": [np.inf] * 4, "C": [5., 6., 7., .5]}), "A",
+                             alpha=0.05).set_index("other")
+    assert w.at["B", "ranksum_outcome"] == "better" and w.at["C", "ranksum_outcome"] == "not significant"
     noisy = _runs({"A": [1.0, 5.0, 2.0, 8.0, 3.0, 9.0, 4.0], "B": [2.0, 4.0, 3.0, 7.0, 4.0, 8.0, 5.0]})
     assert stats.wilcoxon_table(noisy, "A", alpha=0.05).iloc[0]["outcome"] == "not significant"
 
@@ -771,3 +776,12 @@ def test_robust_summary_of_costs_near_the_float_limit_does_not_overflow():
             got = r.at[lab, col]
             assert (np.isnan(got) and np.isnan(want)) or got == pytest.approx(want, rel=1e-12), (lab, col, got, want)
     assert np.isfinite(r.at["R", "mean_lo"]) and r.at["O", "diff_mean"] < 0 and np.isfinite(r.at["O", "diff_lo"])
+
+
+def test_the_median_of_two_costs_near_the_float_limit_is_finite():
+    # 6.098e307 and 1.224e308 averaged to inf in the run summary and the report's statistics table
+    assert stats.median_of([6.098e307, 1.224e308]) == pytest.approx(9.169e307, rel=1e-4)
+    assert stats.median_of([1.0, 2.0, np.inf, np.nan]) == 2.0 and np.isnan(stats.median_of([np.nan]))
+    assert stats.median_of([1.0, 4.0]) == float(np.median([1.0, 4.0]))  # the same numbers below the scale
+    s = stats.summary_table(_runs({"A": [6.098e307, 1.224e308]})).iloc[0]
+    assert np.isfinite(s["median"]) and s["median"] == pytest.approx(9.169e307, rel=1e-4)

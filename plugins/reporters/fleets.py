@@ -15,6 +15,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from mtjo_bench.framework import stats as S
 from mtjo_bench.framework.registry import Registry
 from mtjo_bench.framework.report import Reporter, markdown_table
 from mtjo_bench.framework.store import ResultStore
@@ -76,7 +77,7 @@ def cost_table(runs: pd.DataFrame) -> pd.DataFrame:
     for (n, lab, rule), g in runs.groupby(["uavs", "label", "rule"], sort=True):
         c = g.loc[g["feasible"], "total"].to_numpy(float)
         rows.append({"uavs": n, "algorithm": lab, "rule": rule, "feasible runs": int(c.size),
-                     "median cost": float(np.median(c)) if c.size else np.nan,
+                     "median cost": S.median_of(c),
                      "min cost": float(c.min()) if c.size else np.nan,
                      "max cost": float(c.max()) if c.size else np.nan,
                      "median wall time (s)": float(g["wall_time"].median()),

@@ -545,8 +545,9 @@ class FullReport(Reporter):
             g = g.assign(_mean=g["mean"].fillna(np.inf), _bad=g["infinite"] + g["failed"])
             g = g.sort_values(["_bad", "_mean"], kind="stable")
             lead = g.iloc[0]
-            if _leaders(g, "_bad", "_mean") > 1:
-                tied.append(str(prob))  # no single lowest mean to name
+            first = _leaders(g, "_bad", "_mean")
+            if first > 1:  # no single lowest mean to name: the labels that share it are
+                tied.append(f"{prob}: {', '.join(map(str, g['label'].iloc[:first]))}")
                 continue
             wins.setdefault(lead["label"], []).append(str(prob))
             # shares, not counts (an interrupted experiment has unequal run counts), and only where the
@@ -561,7 +562,7 @@ class FullReport(Reporter):
         ranked = sorted(wins.items(), key=lambda kv: -len(kv[1]))
         text = "; ".join(f"{lab} in {len(p)} of {n} ({', '.join(p)})" for lab, p in ranked)
         if tied:
-            text += ("; " if text else "") + f"tied in {len(tied)} of {n} ({', '.join(tied)})"
+            text += ("; " if text else "") + f"tied in {len(tied)} of {n} ({'; '.join(tied)})"
         self.headlines.append(f"{exp}: fewest infinite or failed runs, then lowest mean total cost (a description "
                               f"of these runs, not a test): {text}.")
         if fewer:
@@ -776,8 +777,10 @@ class FullReport(Reporter):
                          if nominal else "") + said,
                       F.distance_figure, marked(pdata.distances), pdata.limits)
         if pdata.summaries:
+            uavs = max(len(s["names"]) for s in pdata.summaries.values())
+            timed = "flight time" if uavs == 1 else "synchronized flight time"
             self._tab(doc, T.path_table(pdata.summaries, self._stem(exp, prob, "paths"),
-                                        f"{exp} / {prob}: path length and synchronized flight time of the best run"))
+                                        f"{exp} / {prob}: path length and {timed} of the best run"))
 
     def _ablation(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, plan, history: pd.DataFrame,
                   details: pd.DataFrame, case: pd.DataFrame) -> None:
@@ -820,7 +823,7 @@ class FullReport(Reporter):
         the experiment's reference) and every variant at the base's evaluations."""
         imp = f.at[full, f"Improvement over {base} (%)"]
         finite = totals[np.isfinite(totals["total"].to_numpy(float))]
-        med = finite.groupby("label")["total"].median()  # over finite totals, as in the tables
+        med = finite.groupby("label")["total"].agg(stats.median_of)  # over finite totals, as in the tables
         shares = {lab: (int((finite["label"] == lab).sum()), int((totals["label"] == lab).sum())) for lab in (base, full)}
         # means and medians are of the finite runs: say over how many, where some are infinite
         over = ("; over the finite runs only: " + ", ".join(f"{k} of {n} for {lab}" for lab, (k, n) in shares.items())

@@ -195,8 +195,8 @@ def wilcoxon_detail_table(wtab: pd.DataFrame, key: str = "wilcoxon_detail") -> T
             "'mixed' when they do not; 'not significant' is not 'no difference', and 'too few pairs' means the "
             "problem's tests cannot reach alpha at all (the exact test's smallest p is 2 / 2^n, times the number "
             "of tests under Holm). Robustness column: the unpaired rank-sum test on all runs, Holm-corrected the "
-            "same way ('too few runs' where its tests cannot reach alpha: samples of n1 and n2 runs give an exact p "
-            "of at least 2 / C(n1 + n2, n1)); disagree = one test finds a difference the other does not."
+            "same way ('too few runs' where its tests cannot reach alpha: untied samples of n1 and n2 runs give an "
+            "exact p of at least 2 / C(n1 + n2, n1)); disagree = one test finds a difference the other does not."
             + (f" '{S.NO_FINISHED_RUN}': every run of the other failed; it is not in Holm's family."
                if (wtab["outcome"] == S.NO_FINISHED_RUN).any() else "")
             + (f" '{S.ALL_TIED}': every paired difference is 0, so there is nothing to rank (not a finding of "
