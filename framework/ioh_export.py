@@ -50,8 +50,8 @@ class IOHExport:
     runs: int
     skipped: int
     files: int
-    #: per problem whose runs went below its ``optimum()`` (that optimum is wrong): how many runs did,
-    #: and the lowest ``f - f_opt`` written; written as it is, and said by the CLI
+    #: per "experiment: problem" whose runs went below its ``optimum()`` (that optimum is wrong): how
+    #: many runs did, and the lowest ``f - f_opt`` written; written as it is, and said by the CLI
     below_optimum: dict[str, tuple[int, float]] = field(default_factory=dict)
 
 
@@ -106,9 +106,11 @@ def export_ioh(store: ResultStore, target: str | Path, experiment: str | None = 
         trace = a["trace"]
         name = f"{rec.label} ({rec.experiment})" if rec.label in shared else rec.label
         f_opt = float(a["optimum"])
-        if below_optimum(min(float(y) for _, y in trace), f_opt):
-            runs, lowest = below.get(rec.problem, (0, math.inf))
-            below[rec.problem] = (runs + 1, min(lowest, min(float(y) for _, y in trace) - f_opt))
+        reached = min(float(y) for _, y in trace)
+        if below_optimum(reached, f_opt):
+            where = f"{rec.experiment}: {rec.problem}"
+            runs, lowest = below.get(where, (0, math.inf))
+            below[where] = (runs + 1, min(lowest, reached - f_opt))
         trace = [(int(e), float(y) - f_opt) for e, y in trace]  # precision: f - f_opt, as ioh logs it
         best = {"evals": trace[-1][0], "y": trace[-1][1]}
         # the trace holds the best feasible value: its own point, or the final best when that is

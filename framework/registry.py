@@ -376,7 +376,9 @@ def _does_nothing(pm: pluggy.PluginManager, plugin: Any) -> str | None:
     it), or no hook implementation at all (``@hookimpl`` forgotten, say)."""
     hooks = sorted(n for n in dir(hookspec) if n.startswith("mtjo_") and callable(getattr(hookspec, n)))
     callers = pm.get_hookcallers(plugin) or []
-    unknown = sorted(c.name for c in callers if c.spec is None)
+    # a hook of no spec is a typo unless its implementation says it is optional (pluggy's optionalhook)
+    unknown = sorted(c.name for c in callers if c.spec is None
+                     and not all(i.optionalhook for i in c.get_hookimpls() if i.plugin is plugin))
     if unknown:
         said = []
         for name in unknown:

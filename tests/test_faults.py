@@ -828,6 +828,11 @@ CLASHING_MODULE = _optimizer_module(("clash_own", "a name of its own"), ("pso", 
     ("mtjo_undecorated", CLASHING_MODULE.replace("@hookimpl\n", ""),
      "mtjo_register_optimizers is not marked @hookimpl, so it registers nothing"),
     ("mtjo_empty", "X = 1\n", "it implements no hook, so it registers nothing"),
+    # an optional hook of pluggy's (optionalhook=True) beside a real one is no typo: the plugin works
+    ("mtjo_optional", CLASHING_MODULE.replace("@hookimpl\ndef mtjo_register_optimizers",
+                                              "@hookimpl(optionalhook=True)\ndef mtjo_future_hook(registry):\n"
+                                              "    pass\n\n\n@hookimpl\ndef mtjo_register_optimizers"),
+     "optimizer name 'pso' is claimed twice"),
 ])
 def test_4_a_plugin_that_exits_at_import_or_claims_a_taken_name_is_skipped_alone(tmp_path, module, code, said):
     env = fake_plugin_env(tmp_path, module, code, dist="mtjo-misfit")

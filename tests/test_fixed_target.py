@@ -233,6 +233,6 @@ def test_a_problem_whose_runs_went_below_its_optimum_is_left_out_and_the_export_
     capsys.readouterr()
     assert main(["export", str(out), "--format", "ioh", "--to", str(tmp_path / "ioh")]) == 0
     err = capsys.readouterr().err
-    assert (f"mtjo-bench: warning: sphere: {below} run(s) reached a feasible value below the problem's optimum() "
+    assert (f"mtjo-bench: warning: wrong: sphere: {below} run(s) reached a feasible value below the problem's optimum() "
             "(lowest f - f_opt -0.") in err, err
     assert "rastrigin" not in err

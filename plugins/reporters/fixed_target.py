@@ -366,13 +366,11 @@ class FixedTargetReport(Reporter):
         folder = Path(out_dir) / "fixed_target"
         folder.mkdir(parents=True, exist_ok=True)
         details = store.run_details()
-        traces, wrong = _wrong_optima(error_traces(details))
+        traces = error_traces(details)
         parts = ["# Fixed-target analysis", ""]
         left = _left_out(details)
         if left:
             parts += [left, ""]
-        if wrong:
-            parts += [wrong, ""]
         # labels that name one configuration hold the same runs: tested once, under the first label
         variants = store.variants_frame().drop_duplicates(["experiment", "label"]).sort_values("position",
                                                                                               kind="stable")
@@ -382,6 +380,9 @@ class FixedTargetReport(Reporter):
             parts += ["Same configuration, same runs, analysed once under the first label: "
                       + "; ".join(f"{lab} = {orig} ({exp})" for (exp, lab), orig in aliases.items()) + ".", ""]
             traces = traces[[(e, lab) not in aliases for e, lab in zip(traces["experiment"], traces["label"])]]
+        traces, wrong = _wrong_optima(traces)  # counted once per run: after the aliases are dropped
+        if wrong:
+            parts += [wrong, ""]
         written: list[Path] = []
         if traces.empty:
             parts.append("Nothing left to analyse." if wrong else
