@@ -45,3 +45,7 @@ def test_the_recheck_counts_the_stored_verdicts_and_the_current_ones(tmp_path):
     rows = _tool().recheck(str(tmp_path))
     assert all(r["then"] == 3 for r in rows)
     assert [r["now"] for r in rows] == [stored[r["label"]] for r in rows]
+    # by problem: the same counts, one row per problem (one here), the problem named
+    by_problem = _tool().recheck(str(tmp_path), by_problem=True)
+    assert [(r["problem"], r["label"], r["runs"], r["then"]) for r in by_problem] == \
+        [(details["problem"].iloc[0], r["label"], r["runs"], r["then"]) for r in rows]

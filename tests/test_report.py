@@ -341,6 +341,7 @@ def test_offshore_report_has_path_section(tmp_path):
     caption = f"{', '.join(none)}: no feasible run; a panel marked (infeasible) shows that algorithm's best"
     assert md.count(caption) == 3 * 2  # 3-D, top view, distance: image alt text and caption
     note = md[md.index("path length and synchronized flight time"):]
+    assert "stored by an older build" not in note  # runs of this build carry the between-samples check
     assert all(f"{lab}: no feasible run; its best run (lowest total; where every total is infinite, least violation) violates a constraint." in note for lab in none)
 
 
@@ -580,9 +581,13 @@ def test_the_ablation_headline_tests_the_full_variant_against_the_base_itself(fo
     by = runs.pivot_table(index="run", columns="label", values="fitness")
     p = ss.wilcoxon(by["MTJO"], by["TJO"], method="exact").pvalue
     said = re.search(r"MTJO against TJO: signed-rank p = ([0-9.e-]+) over 3 non-tied pairs, too few pairs "
-                     r"\(one test at alpha = 0\.05\)\.$", line)
+                     r"\(one test at alpha = 0\.05\); in the Wilcoxon table's family of (\d) tests against MTJO "
+                     r"\(Holm\), p = ([0-9.e-]+): too few pairs\.$", line)
     assert said is not None, line
     assert float(said.group(1)) == pytest.approx(p, rel=1e-3)
+    # the family's p is that pair's Holm p in the Wilcoxon table of the experiment's reference
+    w = stats.wilcoxon_table(runs, "MTJO", 0.05).set_index("other")
+    assert int(said.group(2)) == len(w) and float(said.group(3)) == pytest.approx(w.at["TJO", "p_holm"], rel=1e-3)
 
 
 def test_every_variant_at_the_bases_evaluations_has_an_outcome_under_the_stated_rule(folder):

@@ -197,3 +197,17 @@ def test_the_robust_csv_holds_each_interval_end_as_a_number_at_full_precision(tm
     np.testing.assert_array_equal(back["mean 95% CI low"], summary["mean_lo"])
     np.testing.assert_array_equal(back["diff. 95% CI high"], summary["diff_hi"])  # NaN on the reference's row
     assert str(t.frame["mean 95% CI"].iloc[0]).startswith("[")  # the shown table keeps the joined interval
+
+
+def test_the_path_table_says_when_a_best_run_predates_the_between_samples_check():
+    # the committed replication's runs were stored before the final check tested the flight between samples;
+    # the table read the missing check as passed, in silence
+    from mtjo_bench.plugins.reporters.tables import path_table
+
+    base = {"names": ["u1", "u2"], "lengths": [10.0, 11.0], "arrival_time": 0.5}
+    note = path_table({"A": {**base, "between_unchecked": True}, "B": base}, "paths", "p").note
+    assert "The best runs of A were stored by an older build, whose final check did not yet test the straight" in note
+    both = path_table({"A": {**base, "between_unchecked": True}, "B": {**base, "between_unchecked": True}}, "paths",
+                      "p").note
+    assert both.count("older build") == 1 and "Every best run here was stored by an older build" in both
+    assert "older build" not in path_table({"B": base}, "paths", "p").note

@@ -848,8 +848,20 @@ class FullReport(Reporter):
             return f"no test ({full} has no finished run)"
         r = w.iloc[0]
         said = {"better": f"{base} costs less", "worse": f"{full} costs less"}.get(r["outcome"], r["outcome"])
-        return (f"{full} against {base}: signed-rank p = {T.fmt(float(r['p']))} over {int(r['n_pairs'])} "
+        text = (f"{full} against {base}: signed-rank p = {T.fmt(float(r['p']))} over {int(r['n_pairs'])} "
                 f"non-tied pairs, {said} (one test at alpha = {self.alpha})")
+        # the same pair in the Wilcoxon table's family (the reference against every other variant, Holm over
+        # them), where it may read otherwise: both said, so the two verdicts are not taken for a contradiction
+        ref = getattr(self, "reference", None)
+        if ref in (base, full):
+            fam = stats.wilcoxon_table(case, ref, self.alpha)
+            other = full if ref == base else base
+            row = fam[fam["other"] == other]
+            tested = int((fam["outcome"] != stats.NO_FINISHED_RUN).sum())
+            if len(row) and tested > 1 and row.iloc[0]["outcome"] != stats.NO_FINISHED_RUN:
+                text += (f"; in the Wilcoxon table's family of {tested} tests against {ref} (Holm), p = "
+                         f"{T.fmt(float(row.iloc[0]['p_holm']))}: {row.iloc[0]['outcome']}")
+        return text
 
     def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,
                      hashes: dict[str, str], cfgs: dict[str, AlgorithmConfig], failed: dict[str, int]) -> None:

@@ -94,7 +94,10 @@ def path_data(details: pd.DataFrame, totals: pd.DataFrame, problems: Registry) -
                                          "arrival_window": summary.get("arrival_window"),
                                          # the UAVs whose flight between two samples meets the terrain
                                          "terrain_between": [u["name"] for u in summary["uavs"]
-                                                             if not u.get("checks", {}).get("terrain_between_samples", True)]}
+                                                             if not u.get("checks", {}).get("terrain_between_samples", True)],
+                                         # stored by a build whose final check did not test that flight yet
+                                         "between_unchecked": any("terrain_between_samples" not in u.get("checks", {})
+                                                                  for u in summary["uavs"])}
             if len(paths) > 1:
                 data.distances[rec.label] = distance_series(paths, names, t_arr)
     return data

@@ -158,6 +158,12 @@ def path_table(summaries: Mapping[str, Mapping[str, Any]], key: str, title: str)
             lo, hi = (summaries[lab].get("arrival_window") or [np.nan, np.nan])
             note += (f" {lab}: no synchronized arrival: the UAVs' arrival windows do not intersect (latest earliest "
                      f"arrival {lo:.4f} h > earliest latest arrival {hi:.4f} h), so its flight times are n/a.")
+    older = [lab for lab in labels if summaries[lab].get("between_unchecked")]
+    if older:
+        who = "Every best run here was" if len(older) == len(labels) else f"The best runs of {', '.join(older)} were"
+        note += (f" {who} stored by an older build, whose final check did not yet test the straight flight between "
+                 "two path samples against the terrain: the verdicts are of the samples only (tools/recheck_final.py "
+                 "in the repository runs the current check on the stored plans).")
     return Table(key, title, pd.DataFrame(rows), note)
 
 
