@@ -169,7 +169,9 @@ def test_the_ablation_files_cross_two_terrains_and_both_settings(file):
 def test_experiments_are_found_by_their_options_not_their_names(tmp_path):
     raw = tomllib.loads((PAPER / "ablation.toml").read_text())
     raw.update(name="whatever-name", runs=2, population=8, budget={"iterations": 3},
-               problems=[{"label": "sphere", "name": "sphere", "params": {"dim": 3}}])
+               problems=[{"label": "sea", "name": "offshore_uav",
+                          "params": {"environment": "scenario1", "fleet": "two_uav"}},
+                         {"label": "sphere", "name": "sphere", "params": {"dim": 3}}])
     raw["algorithms"] = raw["algorithms"][:4]
     run_experiment(resolve_experiment(raw, base_dir=PAPER, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
     plain = {**raw, "name": "not-for-the-paper", "reporters": ["markdown"], "report_options": {}, "seed": 5}
@@ -182,7 +184,11 @@ def test_experiments_are_found_by_their_options_not_their_names(tmp_path):
     md = (tmp_path / "report" / "report.md").read_text()
     assert "### Discussion\n\nWhat the numbers say.\n\nAnd what they do not." in md
     claims = pd.read_csv(tmp_path / "report" / "tables" / "paper_claims.csv")
-    assert set(claims["source"]) == {"Table 14"} and set(claims["case"]) == {"sphere"} and len(claims) >= 4
+    assert set(claims["source"]) == {"Table 14"} and set(claims["case"]) == {"sea"} and len(claims) >= 4
+    # Table 14 is of two UAVs: a problem of another fleet gets no claim, and the report says why (a six-UAV
+    # instance was judged against the paper's two-UAV means, and a mapped case of another fleet crashed)
+    assert ("whatever-name: sphere is a problem of 1 agent(s), the paper's Table 14 one of 2 UAVs: not set beside it, "
+            "no claim judged") in md
     assert not (tmp_path / "report" / "tables" / "paper_claims_equal_evaluations.csv").exists()
 
 
@@ -404,3 +410,26 @@ def test_the_replication_tables_give_no_interval_of_a_mean_from_too_few_finite_r
     enough = np.arange(1.0, stats.MIN_INTERVAL_N + 1)
     lo, hi = (float(v) for v in re.findall(r"[-\d.]+", _robust_columns(enough, plan)["mean 95% CI"]))
     assert lo < enough.mean() < hi
+
+
+def test_a_published_case_mapped_to_a_problem_of_another_fleet_is_said_not_compared(tmp_path):
+    # cases = {"2UAV-S1" = "<a 4-UAV instance>"} crashed the reporter (IndexError in side_by_side);
+    # a comparison whose problems match no published case judged nothing without a word
+    raw = tomllib.loads((PAPER / "comparison.toml").read_text())
+    raw.update(name="mapped", runs=2, population=8, budget={"iterations": 2},
+               problems=[{"label": "three", "name": "offshore_uav",
+                          "params": {"environment": "scenario1", "fleet": "three_uav"}}])
+    raw["algorithms"] = [a for a in raw["algorithms"] if a["label"] in ("MTJO", "TJO")]
+    raw["report_options"]["paper"]["cases"] = {"2UAV-S1": "three"}
+    run_experiment(resolve_experiment(raw, base_dir=PAPER, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    assert build_reports(tmp_path, ["paper"], host=HOST)
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert ("mapped: three is a problem of 3 agent(s), the paper's case 2UAV-S1 (Tables 5 and 6) one of 2 UAVs: "
+            "not set beside it, no claim judged") in md
+    assert not (tmp_path / "failed_reporters").exists()
+    raw["report_options"]["paper"].pop("cases")
+    raw.update(name="unmapped", seed=3)
+    run_experiment(resolve_experiment(raw, base_dir=PAPER, host=HOST), tmp_path, executor=SerialExecutor(host=HOST))
+    build_reports(tmp_path, ["paper"], host=HOST)
+    md = (tmp_path / "report" / "report.md").read_text()
+    assert "unmapped: no problem is one of the paper's cases (2UAV-S1, 2UAV-S2, 3UAV-S1, 3UAV-S2) or mapped to one" in md

@@ -67,6 +67,26 @@ class ExperimentPlan:
         return self.cases.get(name, name)
 
 
+def uav_count(runs: pd.DataFrame) -> int:
+    """The number of agents (UAVs) of one problem's finished runs (0 without one)."""
+    ok = runs[runs["status"] == "ok"]
+    return int(ok["agent"].nunique()) if len(ok) else 0
+
+
+def fleet_of(pub: Mapping[str, Any]) -> int | None:
+    """The fleet size of a published table: its ``uavs``, or the number of per-UAV rows of a case's means."""
+    if "uavs" in pub:
+        return int(pub["uavs"])
+    return len(pub["mean"]) if isinstance(pub.get("mean"), list) and pub["mean"] and isinstance(pub["mean"][0], list) else None
+
+
+def comparable(runs: pd.DataFrame, pub: Mapping[str, Any]) -> bool:
+    """Whether a problem's runs (of one problem) have the published table's fleet (a claim about two UAVs
+    says nothing of six; per-UAV columns would not line up)."""
+    want = fleet_of(pub)
+    return want is None or uav_count(runs) in (0, want)
+
+
 def _totals(totals: pd.DataFrame, label: str) -> pd.Series:
     return totals[totals["label"] == label].set_index("run")["total"]
 
@@ -150,6 +170,8 @@ def comparison_claims(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.Data
         case = plan.case(case_name)
         every = runs[runs["problem"] == case]
         cr = every[every["status"] == "ok"]
+        if not comparable(every, pub):
+            continue
         if not (cr["label"] == me).any():
             if (every["label"] == me).any():  # it ran and every run failed: its claims stay, inconclusive
                 claims += _unfinished_claims(plan, case, pub, published, every,
@@ -237,6 +259,8 @@ def ablation_claims(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[st
     variants = list(pub["variants"])
     claims: list[Claim] = []
     for case in dict.fromkeys(runs.sort_values("position")["problem"]):
+        if not comparable(runs[runs["problem"] == case], pub):
+            continue
         cr = runs[(runs["problem"] == case) & (runs["status"] == "ok")]
         totals = stats.run_totals(cr)
         present = [v for v in variants if (totals["label"] == plan.label(v)).any()]
@@ -274,6 +298,8 @@ def sensitivity_claims(plan: ExperimentPlan, runs: pd.DataFrame, published: dict
     base = plan.label(published["proposed"])
     claims: list[Claim] = []
     for case in dict.fromkeys(runs.sort_values("position")["problem"]):
+        if not comparable(runs[runs["problem"] == case], pub):
+            continue
         cr = runs[(runs["problem"] == case) & (runs["status"] == "ok")]
         totals = stats.run_totals(cr)
         pairs, info = [], {}

@@ -30,7 +30,8 @@ from mtjo_bench.framework.store import ResultStore
 from mtjo_bench.framework.verdicts import VERDICTS, DecisionRule, better_family
 
 from . import tables as T
-from .claims import NOT_A_CLAIM, Claim, ExperimentPlan, ablation_claims, comparison_claims, sensitivity_claims
+from .claims import (NOT_A_CLAIM, Claim, ExperimentPlan, ablation_claims, comparable, comparison_claims, fleet_of,
+                     sensitivity_claims, uav_count)
 from .document import Document
 from .full import FullReport, _slug
 from .options import PaperOptions, load_published, paper_option_faults
@@ -135,15 +136,19 @@ class PaperReport(FullReport):
                  "how much, how stable it is. No scenario or parameter was tuned to make a number agree. The "
                  "rules of the verdicts below are in \"Claims against the published results\", at the top.")
         claims = []
+        unmatched = []
         for plan in plans:
             er = runs[runs["experiment"] == plan.name]
             published = load_published(self.options(store.experiment_config(plan.name)).published)
+            unmatched += _unmatched(plan, er, published)
             if plan.table == "comparison":
                 claims += comparison_claims(plan, er, details[details["experiment"] == plan.name], published)
             elif plan.table == "ablation":
                 claims += ablation_claims(plan, er, published)
             else:
                 claims += sensitivity_claims(plan, er, published, _aliases(store, plan.name))
+        if unmatched:
+            doc.bullets(unmatched)
         frame = pd.DataFrame([c.__dict__ for c in _once(claims)]).drop(columns=["runs"], errors="ignore")
         if len(frame):
             self._verdict_sections(doc, frame)
@@ -218,6 +223,8 @@ class PaperReport(FullReport):
         doc.heading(f"{plan.name}: where the gain comes from; {_context(plan)}", 3)
         rows = []
         for case in dict.fromkeys(runs.sort_values("position")["problem"]):
+            if not comparable(runs[runs["problem"] == case], published["ablation"]):
+                continue
             totals = stats.run_totals(runs[(runs["problem"] == case) & (runs["status"] == "ok")])
             h = history[history["problem"] == case]
             if not (totals["label"] == top).any() or not (totals["label"] == base).any():
@@ -262,6 +269,31 @@ class PaperReport(FullReport):
                                    "verdict on 'the variant costs less' by the decision rules above."))
 
 
+def _unmatched(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[str, Any]) -> list[str]:
+    """Sentences for what of ``plan`` the published tables cannot be set beside: a problem whose fleet is
+    not the table's, or (comparison) no problem that is a published case or mapped to one."""
+    problems = list(dict.fromkeys(runs.sort_values("position")["problem"]))
+    said = []
+    if plan.table == "comparison":
+        matched = [(name, plan.case(name)) for name in published["cases"] if plan.case(name) in problems]
+        for name, case in matched:
+            pub = published["cases"][name]
+            if not comparable(runs[runs["problem"] == case], pub):
+                said.append(f"{plan.name}: {case} is a problem of {uav_count(runs[runs['problem'] == case])} agent(s), "
+                            f"the paper's case {name} ({pub['tables']}) one of {fleet_of(pub)} UAVs: not set beside "
+                            "it, no claim judged")
+        if not matched:
+            said.append(f"{plan.name}: no problem is one of the paper's cases ({', '.join(published['cases'])}) or "
+                        "mapped to one ([report_options.paper] cases): no claim judged")
+        return said
+    pub = published[plan.table]
+    for case in problems:
+        if not comparable(runs[runs["problem"] == case], pub):
+            said.append(f"{plan.name}: {case} is a problem of {uav_count(runs[runs['problem'] == case])} agent(s), "
+                        f"the paper's {pub['table']} one of {fleet_of(pub)} UAVs: not set beside it, no claim judged")
+    return said
+
+
 def _context(plan: ExperimentPlan) -> str:
     """"the paper's protocol (equal iterations)" or "equal evaluations", and the setting if any."""
     return PROTOCOL_TITLES[plan.protocol] + (f", {plan.setting}" if plan.setting else "")
@@ -279,7 +311,7 @@ def side_by_side(plan: ExperimentPlan, runs: pd.DataFrame, details: pd.DataFrame
     for case_name, pub in published["cases"].items():
         case = plan.case(case_name)
         cr = runs[(runs["problem"] == case) & (runs["status"] == "ok")]
-        if cr.empty:
+        if cr.empty or not comparable(cr, pub):
             continue
         rows = []
         names = sorted(cr["agent_name"].unique())
@@ -335,6 +367,8 @@ def ablation_beside_paper(plan: ExperimentPlan, runs: pd.DataFrame, published: d
     pub = published["ablation"]
     rows = []
     for case in dict.fromkeys(runs.sort_values("position")["problem"]):
+        if not comparable(runs[runs["problem"] == case], pub):
+            continue
         tot = stats.run_totals(runs[(runs["problem"] == case) & (runs["status"] == "ok")])
         for v, m, s in zip(pub["variants"], pub["mean"], pub["std"]):
             t = tot[tot["label"] == plan.label(v)]
@@ -356,6 +390,8 @@ def sensitivity_beside_paper(plan: ExperimentPlan, runs: pd.DataFrame, published
     base = plan.label(published["proposed"])
     rows = []
     for case in dict.fromkeys(runs.sort_values("position")["problem"]):
+        if not comparable(runs[runs["problem"] == case], pub):
+            continue
         tot = stats.run_totals(runs[(runs["problem"] == case) & (runs["status"] == "ok")])
         for row in pub["rows"]:
             for setting, m, s in zip(row["settings"], row["mean"], row["std"]):
