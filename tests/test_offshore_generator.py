@@ -263,3 +263,27 @@ def test_cli_refuses_an_out_that_is_a_file_or_unwritable_in_one_line(tmp_path, c
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot write there (Permission denied); choose a writable folder" in err, err
     assert not list((tmp_path / "ro").glob("*"))
+
+
+def test_a_certificate_outside_the_problems_own_search_box_is_refused():
+    # generate.lateral_bound = 50 beside lateral_bound = 20, or altitude = [0.5, 3] under goals at 3-5 km, validated
+    # in silence: the "feasibility certificate" lay outside the box the search explores
+    with pytest.raises(ConfigError, match=r"generate\.lateral_bound = 50 and lateral_bound = 20 differ"):
+        OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1, "lateral_bound": 50}, "lateral_bound": 20})
+    with pytest.raises(ConfigError, match=r"certificate fails in this problem's search box \(altitude = \[0\.5, 3\.0\]\)"
+                                          r".*key-point altitude outside the altitude range"):
+        OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1}, "altitude": [0.5, 3.0]})
+    # the same lateral bound twice, and an altitude range that holds the certificate, are fine
+    OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1, "lateral_bound": 20}, "lateral_bound": 20})
+    OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1}, "altitude": [0.5, 8.0]})
+
+
+def test_a_generator_refusal_in_an_experiment_file_names_its_keys_not_the_command_lines_flags():
+    # "raise --spacing or lower --safety" was printed for a [problem.params.generate] table
+    with pytest.raises(ConfigError) as info:
+        OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1, "bend": 29.0}})
+    msg = str(info.value)
+    assert "lower generate.bend or raise lateral_bound" in msg and "--" not in msg, msg
+    with pytest.raises(ConfigError, match=r"generate\.key_points: key_points, samples, zone_samples are the problem's "
+                                          r"own parameters.*set key_points = 5 beside generate"):
+        OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1, "key_points": 5}})

@@ -222,20 +222,29 @@ def generate_instance(options: InstanceOptions | dict[str, Any], key_points: int
     return inst
 
 
-def verify_certificate(inst: Instance) -> dict[str, Any]:
-    """The problem's own final verdict (``describe``) on the instance's certificate."""
+def verify_certificate(inst: Instance, altitude: Any = None) -> dict[str, Any]:
+    """The problem's own final verdict (``describe``) on the instance's certificate, in the search
+    box of the generator's ``lateral_bound`` and of ``altitude`` (the problem's default if None)."""
     from .problem import OffshoreParams, OffshoreUAV
 
     c = inst.certificate
+    extra = {} if altitude is None else {"altitude": tuple(altitude)}
     params = OffshoreParams(environment=inst.environment, fleet=inst.fleet, key_points=c["key_points"],
                             samples=c["samples"], zone_samples=c["zone_samples"],
-                            lateral_bound=inst.options.lateral_bound)
+                            lateral_bound=inst.options.lateral_bound, **extra)
     problem = OffshoreUAV(params)
     team = [np.asarray(p["x"], dtype=float) for p in c["paths"]]
+    K = int(c["key_points"])
     for i, x in enumerate(team):
         lo, hi = problem.bounds(i)
-        if not ((x >= lo) & (x <= hi)).all():
-            return {"feasible": False, "failures": [f"{c['paths'][i]['name']}: certificate outside the bounds"]}
+        out = np.flatnonzero((x < lo) | (x > hi))
+        if out.size:
+            j = int(out[0])
+            what = (f"lateral offset y' = {x[j]:.3g} km outside +-{hi[j]:g} km (lateral_bound)" if j < K else
+                    f"key-point altitude outside the altitude range (its z' {x[j]:.3g} against [{lo[j]:.3g}, "
+                    f"{hi[j]:.3g}])")
+            return {"feasible": False, "failures": [f"{c['paths'][i]['name']}: certificate outside the search box: "
+                                                    f"{what}"]}
     return problem.describe(team)
 
 

@@ -8,6 +8,7 @@ against point k.  The reference of every parameter and CHOOSE decision is
 
 from __future__ import annotations
 
+import re
 from typing import Any, ClassVar, Literal, Mapping, Sequence
 
 import numpy as np
@@ -23,7 +24,7 @@ from .cost import COMPONENTS, CostSettings
 from .encoding import PathEncoding
 from .environment import Environment, EnvironmentSpec
 from .fleet import Fleet, FleetSpec
-from .generator import InstanceOptions, generate_instance
+from .generator import InstanceOptions, generate_instance, verify_certificate
 
 __all__ = ["OffshoreUAV", "OffshoreParams", "Weights", "warm_kernel"]
 
@@ -376,6 +377,13 @@ def _sizes(raw: Mapping[str, Any], where: str) -> dict[str, int]:
     return sizes
 
 
+def _file_key(flag: str) -> str:
+    """The key of an experiment file that the generator's command-line flag ``flag`` (without ``--``) is: the
+    problem's own parameters (the sizes, lateral_bound) as they are, the generator's options as generate.*."""
+    key = flag.replace("-", "_")
+    return key if key in (*_SIZES, "lateral_bound") else f"generate.{key}"
+
+
 def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
     """Environment and fleet of ``raw["generate"]``; the options as resolved."""
     for key in ("environment", "fleet"):
@@ -385,12 +393,31 @@ def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
     opts = dict(raw["generate"]) if isinstance(raw["generate"], Mapping) else raw["generate"]
     if not isinstance(opts, dict):
         raise ConfigError(f"generate: give a table of generator options (uavs, seed, ...), got {opts!r}")
+    sizes_given = [k for k in _SIZES if k in opts]
+    if sizes_given:
+        k = sizes_given[0]
+        raise ConfigError(f"generate.{k}: {', '.join(_SIZES)} are the problem's own parameters, not the "
+                          f"generator's (its certificate uses the problem's): set {k} = {opts[k]!r} beside generate, "
+                          "not inside it")
+    if "lateral_bound" in opts and "lateral_bound" in raw and opts["lateral_bound"] != raw["lateral_bound"]:
+        raise ConfigError(f"generate.lateral_bound = {opts['lateral_bound']!r} and lateral_bound = "
+                          f"{raw['lateral_bound']!r} differ: the certificate would be built in a box the search does "
+                          "not have; give lateral_bound once (the generator takes the problem's)")
     opts.setdefault("lateral_bound", raw.get("lateral_bound", 30.0))
     try:
         o = InstanceOptions.model_validate(opts)
     except ValidationError as e:
         raise ConfigError(format_validation_error("generator options", "generate", e, InstanceOptions)) from None
-    inst = generate_instance(o, **_sizes(raw, ""))  # the caller names the section
+    try:
+        inst = generate_instance(o, **_sizes(raw, ""))  # the caller names the section
+    except ConfigError as e:  # the generator speaks in command-line flags; in a file they are generate.* keys
+        raise ConfigError(re.sub(r"--([a-z][a-z_-]*)", lambda m: _file_key(m.group(1)), str(e))) from None
+    if "altitude" in raw:  # the certificate in this problem's own box (the generator builds it in the default one)
+        verdict = verify_certificate(inst, raw["altitude"])
+        if not verdict["feasible"]:
+            raise ConfigError(f"generate: the instance's feasibility certificate fails in this problem's search box "
+                              f"(altitude = {list(raw['altitude'])}): {'; '.join(verdict['failures'][:2])}; widen "
+                              "altitude to hold the starts' and goals' heights (generate.start_z, generate.goal_z)")
     return {"environment": inst.environment, "fleet": inst.fleet, "generate": o.model_dump(mode="json")}
 
 
