@@ -114,7 +114,6 @@ def rate_figure(runs: pd.DataFrame) -> Figure:
                    color=F._colour(i), label=lab)
         ax.set_xticks(range(len(sizes)), [f"{n} UAVs" for n in sizes])
         ax.set_ylim(0, 105)
-        ax.axhline(90, color="black", ls=":", lw=1)
         ax.set_title(f"comparison = {rule}", fontsize=9)
         ax.set_ylabel("feasible runs (%)")
         ax.grid(axis="y", alpha=0.3)

@@ -33,7 +33,10 @@ class MarkdownSummary(Reporter):
         runs = store.runs_frame()
         parts = ["# Results summary", "",
                  "Statistics of the total best fitness per run (summed over agents). Runs with an "
-                 "infinite cost are counted in `infinite` and left out of mean/std/min/median/max.", ""]
+                 "infinite cost are counted in `infinite` and left out of mean/std/min/median/max. `feasible` counts the "
+                 "runs with every agent's violation 0 (the problem's own test, which the search uses; a problem's "
+                 "final check may be stricter, as the offshore problem's test of the flight between path samples "
+                 "in the full and fleets reports).", ""]
         if runs.empty:
             parts.append("No runs stored yet.")
         else:
