@@ -343,7 +343,12 @@ def build_host(*, entry_points: bool = True, plugins: Iterable[Any] = ()) -> Plu
     if entry_points:
         _load_entry_points(pm, packages, broken)
     for p in plugins:
-        pm.register(p)
+        name = pm.register(p)
+        idle = _does_nothing(pm, p)
+        if idle:  # as for an entry point: a misnamed hook or a missing @hookimpl is said, not ignored
+            pm.unregister(p)
+            label = getattr(p, "__name__", type(p).__name__)
+            broken.append(BrokenPlugin(str(name or label), label, "<direct>", idle))
     return PluginHost(pm, packages, broken)
 
 

@@ -1466,3 +1466,17 @@ def test_12_a_command_line_option_given_twice_is_one_line(tmp_path, argv, option
 
     assert _repeated_option(build_parser(), "run", ["demo", "--reporter", "a", "--reporter", "b", "--quiet",
                                                     "--quiet"]) is None
+
+
+def test_a_directly_registered_plugin_that_does_nothing_is_listed_as_broken():
+    # build_host(plugins=[module]) took a misnamed hook in silence (the entry-point path said so)
+    import types
+
+    from mtjo_bench.framework.registry import build_host as fresh_host
+
+    mod = types.ModuleType("mtjo_direct_typo")
+    exec(CLASHING_MODULE.replace("def mtjo_register_optimizers", "def mtjo_register_optimiser"), mod.__dict__)
+    host = fresh_host(entry_points=False, plugins=[mod])
+    (b,) = host.broken
+    assert b.package == "<direct>" and "'mtjo_register_optimiser' (did you mean 'mtjo_register_optimizers'?)" in b.error
+    assert "clash_own" not in host.optimizers

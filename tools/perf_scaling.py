@@ -57,11 +57,13 @@ def median_time(fn: Callable[[], object], repeat: int, number: int = 1) -> float
 def fleet(n_uav: int) -> dict:
     """``n_uav`` UAVs, starts on x = 5 and goals on x = 92, spread over y in [10, 90].
 
-    The points avoid Scenario 1's zones and islands and are >= 3 km apart.
+    The points avoid Scenario 1's zones and islands and are >= 3 km apart; the communication
+    distance is 100 km, since the spread ends lie up to 80 km apart (the default 40 km is refused
+    at validation, as no path could keep it).
     """
     ys = np.linspace(10.0, 90.0, n_uav)
-    return {"uavs": [{"name": f"U{i + 1}", "start": [5.0, float(y), 2.0], "goal": [92.0, float(y), 5.0]}
-                     for i, y in enumerate(ys)]}
+    return {"uavs": [{"name": f"U{i + 1}", "start": [5.0, float(y), 2.0], "goal": [92.0, float(y), 5.0],
+                      "distance": [3.0, 100.0]} for i, y in enumerate(ys)]}
 
 
 def problem(n_uav: int = 2, key_points: int = 10) -> OffshoreUAV:
