@@ -87,6 +87,8 @@ class BrokenPlugin:
 
     @property
     def message(self) -> str:
+        if self.package == "<direct>":  # given to build_host(plugins=...), not installed
+            return f"plugin {self.name!r} (registered directly) was skipped: {self.error}"
         return (f"plugin {self.name!r} (entry point {self.entry_point!r}, package {self.package}) is broken "
                 f"and was skipped: {self.error}. Fix or reinstall that package, or uninstall it; "
                 "every other plugin works")
@@ -347,8 +349,8 @@ def build_host(*, entry_points: bool = True, plugins: Iterable[Any] = ()) -> Plu
         idle = _does_nothing(pm, p)
         if idle:  # as for an entry point: a misnamed hook or a missing @hookimpl is said, not ignored
             pm.unregister(p)
-            label = getattr(p, "__name__", type(p).__name__)
-            broken.append(BrokenPlugin(str(name or label), label, "<direct>", idle))
+            label = getattr(p, "__name__", type(p).__name__)  # a module's name, or an object's class
+            broken.append(BrokenPlugin(label, label, "<direct>", idle))
     return PluginHost(pm, packages, broken)
 
 

@@ -270,12 +270,18 @@ def test_a_certificate_outside_the_problems_own_search_box_is_refused():
     # in silence: the "feasibility certificate" lay outside the box the search explores
     with pytest.raises(ConfigError, match=r"generate\.lateral_bound = 50 and lateral_bound = 20 differ"):
         OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1, "lateral_bound": 50}, "lateral_bound": 20})
-    with pytest.raises(ConfigError, match=r"certificate fails in this problem's search box \(altitude = \[0\.5, 3\.0\]\)"
-                                          r".*key-point altitude outside the altitude range"):
+    with pytest.raises(ConfigError, match=r"fails the final verdict in altitude = \[0\.5, 3\.0\] \(UAV-1: certificate "
+                                          r"outside the search box: key-point altitude outside the altitude range.*"
+                                          r"widen altitude to hold the starts' and goals' heights \(generate\.start_z"):
         OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1}, "altitude": [0.5, 3.0]})
-    # the same lateral bound twice, and an altitude range that holds the certificate, are fine
+    # against the problem's default lateral bound (30) too, when only the generator's is given
+    with pytest.raises(ConfigError, match=r"generate\.lateral_bound = 50 and lateral_bound = 30\.0 \(its default\)"):
+        OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1, "lateral_bound": 50, "bend": 40}})
+    # the same lateral bound twice, and an altitude range that holds the certificate, are fine; so are goals above
+    # the default range when altitude is widened for them (the generator checked in the default range and refused)
     OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1, "lateral_bound": 20}, "lateral_bound": 20})
     OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1}, "altitude": [0.5, 8.0]})
+    OffshoreUAV.resolve_params({"generate": {"uavs": 3, "seed": 1, "goal_z": [7.0, 8.0]}, "altitude": [0.5, 9.0]})
 
 
 def test_a_generator_refusal_in_an_experiment_file_names_its_keys_not_the_command_lines_flags():

@@ -648,3 +648,28 @@ def test_the_path_section_of_an_open_sea_and_one_uav_says_what_is_there(tmp_path
     assert "*solo: best run's paths, top view" in md and "terrain contours" not in md
     assert "synchronized" not in md and "one UAV: nothing to synchronize with" in md
     assert "solo: path length and flight time of the best run" in md
+
+
+def test_the_ablation_headline_says_the_familys_outcome_as_who_costs_less():
+    # the family's "better" is the reference's side: with the base as reference it means the base costs less
+    import math
+
+    def runs(values):
+        rows = []
+        for pos, (lab, vals) in enumerate(values.items()):
+            for r, v in enumerate(vals):
+                rows.append({"experiment": "e", "problem": "p", "position": pos, "label": lab, "run": r,
+                             "status": "ok", "agent": 0, "agent_name": "U", "fitness": v, "feasible": math.isfinite(v),
+                             "total_evaluations": 10, "wall_time": 0.1, "key": f"{lab}-{r}"})
+        return pd.DataFrame(rows)
+
+    case = runs({"B": [float(v) for v in range(12)], "M": [v + 100.0 for v in range(12)],
+                 "X": [v + 0.5 for v in range(12)]})
+    rep = FullReport(host=HOST)
+    rep.alpha, rep.reference = 0.05, "B"
+    text = rep._base_against_full(case, "B", "M")
+    assert "M against B: signed-rank p = " in text and "B costs less (one test at alpha = 0.05)" in text, text
+    assert text.endswith("in the Wilcoxon table's family of 2 tests against B (Holm), p = 9.766e-04: B costs less"), text
+    # a label with the full variant's runs (same keys) is tested once, as in the table
+    twin = pd.concat([case, case[case["label"] == "M"].assign(label="M2", position=3)], ignore_index=True)
+    assert "family of 2 tests" in rep._base_against_full(twin, "B", "M")

@@ -854,13 +854,19 @@ class FullReport(Reporter):
         # them), where it may read otherwise: both said, so the two verdicts are not taken for a contradiction
         ref = getattr(self, "reference", None)
         if ref in (base, full):
-            fam = stats.wilcoxon_table(case, ref, self.alpha)
+            # the table's own family: labels with another's configuration (the same runs) are tested once, there
+            same = stats.first_alike((lab, frozenset(g["key"])) for lab, g in case.groupby("label", sort=False)) \
+                if "key" in case.columns else {}
+            fam = stats.wilcoxon_table(case[[same.get(lab, lab) == lab for lab in case["label"]]], ref, self.alpha)
             other = full if ref == base else base
             row = fam[fam["other"] == other]
             tested = int((fam["outcome"] != stats.NO_FINISHED_RUN).sum())
             if len(row) and tested > 1 and row.iloc[0]["outcome"] != stats.NO_FINISHED_RUN:
+                # the table's outcome is the reference's side: said as who costs less, as above
+                less = {"better": ref, "worse": other}.get(row.iloc[0]["outcome"])
+                fam_said = f"{less} costs less" if less else row.iloc[0]["outcome"]
                 text += (f"; in the Wilcoxon table's family of {tested} tests against {ref} (Holm), p = "
-                         f"{T.fmt(float(row.iloc[0]['p_holm']))}: {row.iloc[0]['outcome']}")
+                         f"{T.fmt(float(row.iloc[0]['p_holm']))}: {fam_said}")
         return text
 
     def _sensitivity(self, doc: Document, exp: str, prob: str, raw: dict[str, Any], totals: pd.DataFrame,

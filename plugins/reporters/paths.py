@@ -74,6 +74,7 @@ def path_data(details: pd.DataFrame, totals: pd.DataFrame, problems: Registry) -
         for j in range(i + 1, problem.n_agents):
             data.limits[f"{names[i]}-{names[j]}"] = tuple(float(v) for v in problem.fleet.pair_limits(i, j))
     by_key = ok.set_index(["label", "run"])
+    expected = getattr(problem, "final_checks", ())  # checks this build's final verdict makes
     order = list(dict.fromkeys(totals.sort_values("position", kind="stable")["label"]))
     best = best_runs(totals).set_index("label").loc[order].reset_index()
     for rec in best.itertuples(index=False):
@@ -96,8 +97,8 @@ def path_data(details: pd.DataFrame, totals: pd.DataFrame, problems: Registry) -
                                          "terrain_between": [u["name"] for u in summary["uavs"]
                                                              if not u.get("checks", {}).get("terrain_between_samples", True)],
                                          # stored by a build whose final check did not test that flight yet
-                                         "between_unchecked": any("terrain_between_samples" not in u.get("checks", {})
-                                                                  for u in summary["uavs"])}
+                                         "between_unchecked": "terrain_between_samples" in expected and any(
+                                             "terrain_between_samples" not in u.get("checks", {}) for u in summary["uavs"])}
             if len(paths) > 1:
                 data.distances[rec.label] = distance_series(paths, names, t_arr)
     return data

@@ -122,8 +122,9 @@ def _certificate_x(K: int, bend: float, dz: float) -> np.ndarray:
 
 
 def generate_instance(options: InstanceOptions | dict[str, Any], key_points: int = 10, samples: int = 50,
-                      zone_samples: int = 10, max_tries: int = 400) -> Instance:
-    """Build the instance of ``options`` (same options -> same instance, bit for bit)."""
+                      zone_samples: int = 10, max_tries: int = 400, altitude: Any = None) -> Instance:
+    """Build the instance of ``options`` (same options -> same instance, bit for bit); its certificate
+    is verified in the search box of ``options.lateral_bound`` and ``altitude`` (None: the default)."""
     from .encoding import PathEncoding
     from .environment import Environment
     from .fleet import Fleet
@@ -215,10 +216,14 @@ def generate_instance(options: InstanceOptions | dict[str, Any], key_points: int
     certificate = {"key_points": key_points, "samples": samples, "zone_samples": zone_samples,
                    "paths": [{"name": f"UAV-{i + 1}", "x": X[i].round(12).tolist()} for i in range(N)]}
     inst = Instance(o, environment, fleet, certificate)
-    verdict = verify_certificate(inst)
-    if not verdict["feasible"]:  # the construction guarantees it; refuse loudly if it does not hold
-        _refuse(f"uavs = {N}, seed = {o.seed}: the constructed plan fails the final verdict "
-                f"({'; '.join(verdict['failures'][:3])}); change --bend or --spacing")
+    verdict = verify_certificate(inst, altitude)
+    if not verdict["feasible"]:  # the construction guarantees it in the default box; refuse loudly if it does not hold
+        boxed = any("outside the search box" in f for f in verdict["failures"])
+        fix = ("widen altitude to hold the starts' and goals' heights (--start-z, --goal-z), or lower them"
+               if boxed else "change --bend or --spacing")
+        _refuse(f"uavs = {N}, seed = {o.seed}: the constructed plan fails the final verdict"
+                f"{'' if altitude is None else f' in altitude = {list(altitude)}'} "
+                f"({'; '.join(verdict['failures'][:3])}); {fix}")
     return inst
 
 

@@ -24,7 +24,7 @@ from .cost import COMPONENTS, CostSettings
 from .encoding import PathEncoding
 from .environment import Environment, EnvironmentSpec
 from .fleet import Fleet, FleetSpec
-from .generator import InstanceOptions, generate_instance, verify_certificate
+from .generator import InstanceOptions, generate_instance
 
 __all__ = ["OffshoreUAV", "OffshoreParams", "Weights", "warm_kernel"]
 
@@ -399,25 +399,21 @@ def _generated(raw: Mapping[str, Any]) -> dict[str, Any]:
         raise ConfigError(f"generate.{k}: {', '.join(_SIZES)} are the problem's own parameters, not the "
                           f"generator's (its certificate uses the problem's): set {k} = {opts[k]!r} beside generate, "
                           "not inside it")
-    if "lateral_bound" in opts and "lateral_bound" in raw and opts["lateral_bound"] != raw["lateral_bound"]:
-        raise ConfigError(f"generate.lateral_bound = {opts['lateral_bound']!r} and lateral_bound = "
-                          f"{raw['lateral_bound']!r} differ: the certificate would be built in a box the search does "
-                          "not have; give lateral_bound once (the generator takes the problem's)")
+    own = raw.get("lateral_bound", OffshoreParams.model_fields["lateral_bound"].default)
+    if "lateral_bound" in opts and opts["lateral_bound"] != own:
+        raise ConfigError(f"generate.lateral_bound = {opts['lateral_bound']!r} and lateral_bound = {own!r}"
+                          f"{'' if 'lateral_bound' in raw else ' (its default)'} differ: the certificate would be built "
+                          "in a box the search does not have; give lateral_bound once, beside generate (the generator "
+                          "takes the problem's)")
     opts.setdefault("lateral_bound", raw.get("lateral_bound", 30.0))
     try:
         o = InstanceOptions.model_validate(opts)
     except ValidationError as e:
         raise ConfigError(format_validation_error("generator options", "generate", e, InstanceOptions)) from None
-    try:
-        inst = generate_instance(o, **_sizes(raw, ""))  # the caller names the section
+    try:  # the certificate is checked in this problem's own box: its altitude range too
+        inst = generate_instance(o, altitude=raw.get("altitude"), **_sizes(raw, ""))  # the caller names the section
     except ConfigError as e:  # the generator speaks in command-line flags; in a file they are generate.* keys
         raise ConfigError(re.sub(r"--([a-z][a-z_-]*)", lambda m: _file_key(m.group(1)), str(e))) from None
-    if "altitude" in raw:  # the certificate in this problem's own box (the generator builds it in the default one)
-        verdict = verify_certificate(inst, raw["altitude"])
-        if not verdict["feasible"]:
-            raise ConfigError(f"generate: the instance's feasibility certificate fails in this problem's search box "
-                              f"(altitude = {list(raw['altitude'])}): {'; '.join(verdict['failures'][:2])}; widen "
-                              "altitude to hold the starts' and goals' heights (generate.start_z, generate.goal_z)")
     return {"environment": inst.environment, "fleet": inst.fleet, "generate": o.model_dump(mode="json")}
 
 
@@ -453,6 +449,9 @@ class OffshoreUAV(Problem):
     Params: ClassVar[type[ProblemParams]] = OffshoreParams
     #: what `mtjo-bench check offshore_uav` builds when given no params (built-in names)
     example_params: ClassVar[dict[str, Any]] = {"environment": "scenario1", "fleet": "two_uav"}
+    #: per-UAV checks of the final verdict (``describe``) that later builds added: a stored summary without
+    #: one was made by an older build (the path table says so)
+    final_checks: ClassVar[tuple[str, ...]] = ("terrain_between_samples",)
 
     def __init__(self, params: OffshoreParams) -> None:
         super().__init__(params)
