@@ -1019,13 +1019,9 @@ def test_4_a_plugin_whose_hook_raises_is_skipped(host_with):
 # ---------------------------------------------------------------- 3: orphaned workers
 def _trials_tool():
     """tools/crash_trials.py, whose /proc helpers (children, running) this test shares."""
-    import importlib.util
+    from _tools import load_tool
 
-    path = Path(__file__).resolve().parents[1] / "tools" / "crash_trials.py"
-    spec = importlib.util.spec_from_file_location("crash_trials", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_tool("crash_trials")
 
 
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")

@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
+from _tools import load_tool
 from conftest import small_experiment
 
 from mtjo_bench.framework.config import resolve_experiment
@@ -18,11 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location("recheck_final", ROOT / "tools" / "recheck_final.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["recheck_final"] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_tool("recheck_final")
 
 
 def test_the_recheck_counts_the_stored_verdicts_and_the_current_ones(tmp_path):
