@@ -666,10 +666,14 @@ def test_the_ablation_headline_says_the_familys_outcome_as_who_costs_less():
     case = runs({"B": [float(v) for v in range(12)], "M": [v + 100.0 for v in range(12)],
                  "X": [v + 0.5 for v in range(12)]})
     rep = FullReport(host=HOST)
-    rep.alpha, rep.reference = 0.05, "B"
-    text = rep._base_against_full(case, "B", "M")
+    rep.alpha = 0.05
+    text = rep._base_against_full(case, "B", "M", stats.wilcoxon_table(case, "B", 0.05))
     assert "M against B: signed-rank p = " in text and "B costs less (one test at alpha = 0.05)" in text, text
     assert text.endswith("in the Wilcoxon table's family of 2 tests against B (Holm), p = 9.766e-04: B costs less"), text
     # a label with the full variant's runs (same keys) is tested once, as in the table
     twin = pd.concat([case, case[case["label"] == "M"].assign(label="M2", position=3)], ignore_index=True)
-    assert "family of 2 tests" in rep._base_against_full(twin, "B", "M")
+    # the family is the report's Wilcoxon table, whose labels of another's configuration are left out (the runs
+    # of M2 are M's)
+    same = stats.first_alike((lab, frozenset(g["key"])) for lab, g in twin.groupby("label", sort=False))
+    uniq = twin[[same[lab] == lab for lab in twin["label"]]]
+    assert "family of 2 tests" in rep._base_against_full(twin, "B", "M", stats.wilcoxon_table(uniq, "B", 0.05))

@@ -512,7 +512,8 @@ class FullReport(Reporter):
             case = runs[runs["problem"] == prob]
             totals = stats.run_totals(case)
             if plan is not None:
-                self._ablation(doc, exp, prob, totals, plan, case_history(), case_details, case)
+                self._ablation(doc, exp, prob, totals, plan, case_history(), case_details, case,
+                               wtab[wtab["problem"] == prob])
             if analysis["role"] == "sensitivity" and raw.get("sweeps"):
                 self._sensitivity(doc, exp, prob, raw, totals, hashes, cfgs, _failed_runs(case))
         if self._friedman_tests > 1:
@@ -783,7 +784,7 @@ class FullReport(Reporter):
                                         f"{exp} / {prob}: path length and {timed} of the best run"))
 
     def _ablation(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, plan, history: pd.DataFrame,
-                  details: pd.DataFrame, case: pd.DataFrame) -> None:
+                  details: pd.DataFrame, case: pd.DataFrame, family: pd.DataFrame) -> None:
         base, sets, names = plan
         doc.heading(f"{exp}: {prob}: ablation", 4)
         table = T.ablation_table(totals, sets, names, base, self._stem(exp, prob, "ablation"),
@@ -808,7 +809,7 @@ class FullReport(Reporter):
             doc.text(said[0].upper() + said[1:] + ".")
             self.headlines.append(f"{exp} / {prob} (ablation): {said}.")
         else:
-            self._ablation_against_base(doc, exp, prob, totals, base, full, f, history, case)
+            self._ablation_against_base(doc, exp, prob, totals, base, full, f, history, case, family)
         eff = strategy_efficiency(details)
         if not eff.empty:
             self._tab(doc, T.Table(self._stem(exp, prob, "strategy_efficiency"),
@@ -818,7 +819,8 @@ class FullReport(Reporter):
                                    "improvements per 1,000 evaluations = 1,000 x all improvements / all evaluations."))
 
     def _ablation_against_base(self, doc: Document, exp: str, prob: str, totals: pd.DataFrame, base: str, full: str,
-                               f: pd.DataFrame, history: pd.DataFrame, case: pd.DataFrame) -> None:
+                               f: pd.DataFrame, history: pd.DataFrame, case: pd.DataFrame,
+                               family: pd.DataFrame) -> None:
         """The ablation headline (the full variant against the base, with their own signed-rank test, whatever
         the experiment's reference) and every variant at the base's evaluations."""
         imp = f.at[full, f"Improvement over {base} (%)"]
@@ -832,7 +834,7 @@ class FullReport(Reporter):
                               f"{T.fmt(f.at[full, 'Mean'])} for {full} ("
                               + (_change(imp) if np.isfinite(imp) else "") + "medians "
                               f"{T.fmt(float(med.get(base, np.nan)))} and {T.fmt(float(med.get(full, np.nan)))}{over}); "
-                              + self._base_against_full(case, base, full) + ".")
+                              + self._base_against_full(case, base, full, family) + ".")
         if not history.empty:
             budget = stats.base_budget(history, base)
             at = stats.best_at_evaluations(history, budget)
@@ -840,9 +842,10 @@ class FullReport(Reporter):
                                               f"{exp} / {prob}: every variant at {base}'s evaluations", self.alpha)
             self._tab(doc, table)
 
-    def _base_against_full(self, case: pd.DataFrame, base: str, full: str) -> str:
+    def _base_against_full(self, case: pd.DataFrame, base: str, full: str, family: pd.DataFrame) -> str:
         """The signed-rank test of ``full`` against ``base`` alone (the Wilcoxon tables test the
-        experiment's reference, which may be neither), under the rule of those tables."""
+        experiment's reference, which may be neither), under the rule of those tables; ``family`` is
+        this problem's Wilcoxon table, where the same pair is read too when the reference is one of them."""
         w = stats.wilcoxon_table(case[case["label"].isin([base, full])], base, self.alpha)
         if w.empty or w.iloc[0]["outcome"] == stats.NO_FINISHED_RUN:
             return f"no test ({full} has no finished run)"
@@ -852,15 +855,11 @@ class FullReport(Reporter):
                 f"non-tied pairs, {said} (one test at alpha = {self.alpha})")
         # the same pair in the Wilcoxon table's family (the reference against every other variant, Holm over
         # them), where it may read otherwise: both said, so the two verdicts are not taken for a contradiction
-        ref = getattr(self, "reference", None)
+        ref = family["reference"].iloc[0] if len(family) else None  # the one the table used (a stand-in too)
         if ref in (base, full):
-            # the table's own family: labels with another's configuration (the same runs) are tested once, there
-            same = stats.first_alike((lab, frozenset(g["key"])) for lab, g in case.groupby("label", sort=False)) \
-                if "key" in case.columns else {}
-            fam = stats.wilcoxon_table(case[[same.get(lab, lab) == lab for lab in case["label"]]], ref, self.alpha)
             other = full if ref == base else base
-            row = fam[fam["other"] == other]
-            tested = int((fam["outcome"] != stats.NO_FINISHED_RUN).sum())
+            row = family[family["other"] == other]
+            tested = int((family["outcome"] != stats.NO_FINISHED_RUN).sum())
             if len(row) and tested > 1 and row.iloc[0]["outcome"] != stats.NO_FINISHED_RUN:
                 # the table's outcome is the reference's side: said as who costs less, as above
                 less = {"better": ref, "worse": other}.get(row.iloc[0]["outcome"])
