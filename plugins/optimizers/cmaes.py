@@ -100,11 +100,13 @@ class CMAES(Optimizer):
         import cma
 
         p: CMAESParams = self.params
-        lower, upper = _frame(state)
+        unit = state.memory["cmaes_unit"]
+        # the bounds pycma sees: the box itself, or [0, 1] per coordinate in unit coordinates
+        lower, upper = (np.zeros(state.d), np.ones(state.d)) if unit else (state.lower, state.upper)
         opts = cma_options(state.rng, lower, upper, state.n)
         if ranks:  # told values are ranks: function-value criteria would fire on their flat best
             opts.update(tolfun=0.0, tolfunhist=0.0, tolstagnation=math.inf)
-        x0 = (x0 - state.lower) / state.span if _unit(state) else x0
+        x0 = (x0 - state.lower) / state.span if unit else x0
         return cma.CMAEvolutionStrategy(x0.tolist(), cma_sigma0(p.sigma0, lower, upper), opts)
 
     def setup(self, state, ctx) -> None:
@@ -112,6 +114,7 @@ class CMAES(Optimizer):
             raise ValueError(f"cmaes needs a population of at least 2; got {state.n}")
         x0 = state.X[int(ranking(state.fitness, state.violation, ctx.comparison)[0])]
         state.memory["cmaes_ranks"] = _rule_name(ctx.comparison) != "fitness"
+        state.memory["cmaes_unit"] = _unit(state)  # the box is fixed: decided once
         state.memory["cmaes"] = self._start(state, x0, state.memory["cmaes_ranks"])
         state.memory["cmaes_restarts"] = 0
 
@@ -123,7 +126,8 @@ class CMAES(Optimizer):
             state.memory["cmaes_restarts"] += 1
         asked = np.asarray(es.ask(), dtype=float)
         # in unit coordinates (bounds near the float limit) the points are mapped back, kept inside the box
-        X = np.clip(state.lower + asked * state.span, state.lower, state.upper) if _unit(state) else asked
+        X = (np.clip(state.lower + asked * state.span, state.lower, state.upper) if state.memory["cmaes_unit"]
+             else asked)
         out = ctx.evaluate(X)
         if out.evaluated.all():
             es.tell(list(asked), told_values(out.fitness, out.violation, ctx.comparison,
@@ -140,12 +144,6 @@ def _unit(state) -> bool:
     """Whether pycma runs on ``(x - lower) / span`` in [0, 1] (bounds near the float limit) instead of x."""
     return bool(max(np.max(np.abs(state.lower)), np.max(np.abs(state.upper)), np.max(state.span)) > UNIT_BEYOND)
 
-
-def _frame(state) -> tuple[np.ndarray, np.ndarray]:
-    """The bounds pycma sees: the box itself, or [0, 1] per coordinate under :func:`_unit`."""
-    if _unit(state):
-        return np.zeros(state.d), np.ones(state.d)
-    return state.lower, state.upper
 
 
 def _rule_name(comparison) -> str:

@@ -94,16 +94,18 @@ def error_traces(details: pd.DataFrame) -> pd.DataFrame:
         if "optimum" not in agent or "trace" not in agent:
             continue
         trace = np.asarray(agent["trace"], dtype=float).reshape(-1, 2)
+        f_opt = float(agent["optimum"])
+        reached = float(trace[:, 1].min()) if trace.size else math.inf  # the best feasible value evaluated
         dim = len(agent["best_x"])
         rows.append({
             "experiment": rec.experiment, "problem": rec.problem,
             "group": _group_name(rec.problem, rec.summary, dim), "label": rec.label,
             "position": int(rec.position), "run": int(rec.run), "dim": dim,
             "budget": int(agent["evaluations"]), "evals": trace[:, 0],
-            "error": np.maximum(trace[:, 1] - float(agent["optimum"]), 0.0),
+            "error": np.maximum(trace[:, 1] - f_opt, 0.0),
             # below the optimum by more than rounding: optimum() is wrong (the error above reads it as 0)
-            "below": bool(trace.size and below_optimum(trace[:, 1].min(), float(agent["optimum"]))),
-            "lowest": float(trace[:, 1].min() - float(agent["optimum"])) if trace.size else math.inf,
+            "below": bool(below_optimum(reached, f_opt)),
+            "lowest": reached - f_opt,
         })
     return pd.DataFrame(rows, columns=["experiment", "problem", "group", "label", "position", "run", "dim",
                                        "budget", "evals", "error", "below", "lowest"])
