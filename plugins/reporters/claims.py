@@ -259,8 +259,6 @@ def ablation_claims(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[st
     variants = list(pub["variants"])
     claims: list[Claim] = []
     for case in dict.fromkeys(runs.sort_values("position")["problem"]):
-        if not comparable(runs[runs["problem"] == case], pub):
-            continue
         cr = runs[(runs["problem"] == case) & (runs["status"] == "ok")]
         totals = stats.run_totals(cr)
         present = [v for v in variants if (totals["label"] == plan.label(v)).any()]
@@ -298,8 +296,6 @@ def sensitivity_claims(plan: ExperimentPlan, runs: pd.DataFrame, published: dict
     base = plan.label(published["proposed"])
     claims: list[Claim] = []
     for case in dict.fromkeys(runs.sort_values("position")["problem"]):
-        if not comparable(runs[runs["problem"] == case], pub):
-            continue
         cr = runs[(runs["problem"] == case) & (runs["status"] == "ok")]
         totals = stats.run_totals(cr)
         pairs, info = [], {}

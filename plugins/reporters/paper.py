@@ -137,10 +137,14 @@ class PaperReport(FullReport):
                  "rules of the verdicts below are in \"Claims against the published results\", at the top.")
         claims = []
         unmatched = []
+        # per plan, its published file and its runs, without the problems its table cannot be set beside
+        read = []
         for plan in plans:
-            er = runs[runs["experiment"] == plan.name]
             published = load_published(self.options(store.experiment_config(plan.name)).published)
-            unmatched += _unmatched(plan, er, published)
+            er, said = _fitting(plan, runs[runs["experiment"] == plan.name], published)
+            read.append((plan, published, er))
+            unmatched += said
+        for plan, published, er in read:
             if plan.table == "comparison":
                 claims += comparison_claims(plan, er, details[details["experiment"] == plan.name], published)
             elif plan.table == "ablation":
@@ -152,9 +156,8 @@ class PaperReport(FullReport):
         frame = pd.DataFrame([c.__dict__ for c in _once(claims)]).drop(columns=["runs"], errors="ignore")
         if len(frame):
             self._verdict_sections(doc, frame)
-        for plan in plans:
-            published = load_published(self.options(store.experiment_config(plan.name)).published)
-            er, ed = runs[runs["experiment"] == plan.name], details[details["experiment"] == plan.name]
+        for plan, published, er in read:
+            ed = details[details["experiment"] == plan.name]
             eh = history[history["experiment"] == plan.name]
             if plan.table == "comparison":
                 for table in side_by_side(plan, er, ed, published, self.host.problems):
@@ -223,8 +226,6 @@ class PaperReport(FullReport):
         doc.heading(f"{plan.name}: where the gain comes from; {_context(plan)}", 3)
         rows = []
         for case in dict.fromkeys(runs.sort_values("position")["problem"]):
-            if not comparable(runs[runs["problem"] == case], published["ablation"]):
-                continue
             totals = stats.run_totals(runs[(runs["problem"] == case) & (runs["status"] == "ok")])
             h = history[history["problem"] == case]
             if not (totals["label"] == top).any() or not (totals["label"] == base).any():
@@ -269,9 +270,11 @@ class PaperReport(FullReport):
                                    "verdict on 'the variant costs less' by the decision rules above."))
 
 
-def _unmatched(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[str, Any]) -> list[str]:
-    """Sentences for what of ``plan`` the published tables cannot be set beside: a problem whose fleet is
-    not the table's, or (comparison) no problem that is a published case or mapped to one."""
+def _fitting(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[str, Any]) -> tuple[pd.DataFrame, list[str]]:
+    """``plan``'s runs without the problems its ablation or sensitivity table cannot be set beside (a
+    fleet that is not the table's), and a sentence for each problem left out; for a comparison the
+    runs as they are (each case is matched to its own problem where it is read) and a sentence for a
+    case whose problem has another fleet, or for no problem that is a published case or mapped to one."""
     problems = list(dict.fromkeys(runs.sort_values("position")["problem"]))
     said = []
     if plan.table == "comparison":
@@ -285,13 +288,13 @@ def _unmatched(plan: ExperimentPlan, runs: pd.DataFrame, published: dict[str, An
         if not matched:
             said.append(f"{plan.name}: no problem is one of the paper's cases ({', '.join(published['cases'])}) or "
                         "mapped to one ([report_options.paper] cases): no claim judged")
-        return said
+        return runs, said
     pub = published[plan.table]
-    for case in problems:
-        if not comparable(runs[runs["problem"] == case], pub):
-            said.append(f"{plan.name}: {case} is a problem of {uav_count(runs[runs['problem'] == case])} agent(s), "
-                        f"the paper's {pub['table']} one of {fleet_of(pub)} UAVs: not set beside it, no claim judged")
-    return said
+    unfit = [case for case in problems if not comparable(runs[runs["problem"] == case], pub)]
+    for case in unfit:
+        said.append(f"{plan.name}: {case} is a problem of {uav_count(runs[runs['problem'] == case])} agent(s), "
+                    f"the paper's {pub['table']} one of {fleet_of(pub)} UAVs: not set beside it, no claim judged")
+    return runs[~runs["problem"].isin(unfit)], said
 
 
 def _context(plan: ExperimentPlan) -> str:
@@ -367,8 +370,6 @@ def ablation_beside_paper(plan: ExperimentPlan, runs: pd.DataFrame, published: d
     pub = published["ablation"]
     rows = []
     for case in dict.fromkeys(runs.sort_values("position")["problem"]):
-        if not comparable(runs[runs["problem"] == case], pub):
-            continue
         tot = stats.run_totals(runs[(runs["problem"] == case) & (runs["status"] == "ok")])
         for v, m, s in zip(pub["variants"], pub["mean"], pub["std"]):
             t = tot[tot["label"] == plan.label(v)]
@@ -390,8 +391,6 @@ def sensitivity_beside_paper(plan: ExperimentPlan, runs: pd.DataFrame, published
     base = plan.label(published["proposed"])
     rows = []
     for case in dict.fromkeys(runs.sort_values("position")["problem"]):
-        if not comparable(runs[runs["problem"] == case], pub):
-            continue
         tot = stats.run_totals(runs[(runs["problem"] == case) & (runs["status"] == "ok")])
         for row in pub["rows"]:
             for setting, m, s in zip(row["settings"], row["mean"], row["std"]):
